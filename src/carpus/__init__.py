@@ -1,0 +1,49 @@
+"""carpus: fast, tested musculoskeletal modelling of the human wrist.
+
+>>> import carpus, numpy as np
+>>> model = carpus.load_model("monsabert2018")
+>>> q = np.deg2rad([[30.0, 0.0]])          # (n_poses, n_dof): flexion, deviation
+>>> carpus.moment_arms(model, q).shape      # (n_poses, n_muscles, n_dof), metres
+(1, 7, 2)
+"""
+
+from carpus.errors import CarpusError, FileFormatError, SpecError, UnknownNameError
+from carpus.geometry import (
+    kinematics,
+    length,
+    lengthening_speed,
+    marker_positions,
+    moment_arms,
+    path_geometry,
+    path_points,
+    segment_poses,
+    wrap_states,
+)
+from carpus.model import Model, compile
+from carpus.models import available_models, load_model, model_spec
+from carpus.state import State, default_state
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "CarpusError",
+    "FileFormatError",
+    "SpecError",
+    "UnknownNameError",
+    "Model",
+    "compile",
+    "State",
+    "default_state",
+    "available_models",
+    "load_model",
+    "model_spec",
+    "kinematics",
+    "segment_poses",
+    "marker_positions",
+    "length",
+    "lengthening_speed",
+    "moment_arms",
+    "path_geometry",
+    "path_points",
+    "wrap_states",
+]

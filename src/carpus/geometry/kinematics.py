@@ -1,0 +1,149 @@
+"""Segment poses and velocity Jacobians for coordinates ``q`` of shape ``(..., n_dof)``.
+
+Joints are chains of hinges composed as a product of exponentials (see
+:mod:`carpus.spec`), so axes may be oblique and need not be orthogonal. Every
+function broadcasts over the leading axes of ``q``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from carpus.model import Model
+
+__all__ = [
+    "Kinematics",
+    "kinematics",
+    "segment_poses",
+    "axis_rotation",
+    "cross",
+    "point_positions",
+    "point_jacobians",
+    "marker_positions",
+]
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True, slots=True)
+class Kinematics:
+    """Poses and spatial Jacobians of every segment.
+
+    Attributes
+    ----------
+    rotation : (..., n_seg, 3, 3)
+        Segment-to-world rotation.
+    translation : (..., n_seg, 3) m
+        Segment origin in the world frame.
+    angular_jacobian : (..., n_seg, 3, n_dof) rad/rad
+        Column j is the segment's angular velocity per unit ``qdot_j``.
+    linear_jacobian : (..., n_seg, 3, n_dof) m/rad
+        Spatial form: the velocity of a world point ``x`` moving with the segment
+        is ``sum_j (W[:, j] x x + V[:, j]) qdot_j``.
+    """
+
+    rotation: FloatArray
+    translation: FloatArray
+    angular_jacobian: FloatArray
+    linear_jacobian: FloatArray
+
+
+def cross(a: FloatArray, b: FloatArray, axis: int = -1) -> FloatArray:
+    """Cross product along ``axis`` with broadcasting (faster than ``np.cross``)."""
+    a0, a1, a2 = np.moveaxis(a, axis, 0)
+    b0, b1, b2 = np.moveaxis(b, axis, 0)
+    out = np.stack((a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0), axis=0)
+    return np.moveaxis(out, 0, axis)
+
+
+def _mv(m: FloatArray, v: FloatArray) -> FloatArray:
+    """Matrix ``(..., 3, 3)`` times vector ``(..., 3)`` with broadcasting."""
+    return (m @ v[..., None])[..., 0]
+
+
+def axis_rotation(axis: FloatArray, angle: FloatArray) -> FloatArray:
+    """Rotation matrices about a fixed unit ``axis`` (3,) by ``angle`` (...) rad → (..., 3, 3)."""
+    x, y, z = axis
+    k = np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+    k2 = k @ k
+    s = np.sin(angle)[..., None, None]
+    c = np.cos(angle)[..., None, None]
+    return np.eye(3) + s * k + (1.0 - c) * k2
+
+
+def kinematics(model: Model, q: FloatArray) -> Kinematics:
+    """Segment poses and spatial Jacobians.
+
+    Parameters
+    ----------
+    model : Model
+    q : (..., n_dof) rad
+
+    Returns
+    -------
+    Kinematics
+        Arrays with leading shape ``q.shape[:-1]``.
+    """
+    q = model.check_q(q)
+    batch = q.shape[:-1]
+    n_seg, n_dof = model.n_segments, model.n_dof
+    rot = np.empty(batch + (n_seg, 3, 3))
+    trans = np.empty(batch + (n_seg, 3))
+    wj = np.zeros(batch + (n_seg, 3, n_dof))
+    vj = np.zeros(batch + (n_seg, 3, n_dof))
+    hinge_seg = model.hinge_segment
+    for s in range(n_seg):
+        parent = int(model.segment_parent[s])
+        if parent < 0:
+            r_a = np.broadcast_to(np.eye(3), batch + (3, 3))
+            t_a = np.zeros(batch + (3,))
+        else:
+            r_a, t_a = rot[..., parent, :, :], trans[..., parent, :]
+            wj[..., s, :, :] = wj[..., parent, :, :]
+            vj[..., s, :, :] = vj[..., parent, :, :]
+        for k in np.flatnonzero(hinge_seg == s):
+            axis, point = model.hinge_axis[k], model.hinge_point[k]
+            j, ratio = int(model.hinge_coordinate[k]), float(model.hinge_ratio[k])
+            w = r_a @ axis
+            c = r_a @ point + t_a
+            wj[..., s, :, j] += ratio * w
+            vj[..., s, :, j] -= ratio * cross(w, c)
+            r_k = axis_rotation(axis, ratio * q[..., j])
+            t_a = _mv(r_a, point - r_k @ point) + t_a
+            r_a = r_a @ r_k
+        rot[..., s, :, :] = r_a @ model.segment_rotation[s]
+        trans[..., s, :] = r_a @ model.segment_offset[s] + t_a
+    return Kinematics(rot, trans, wj, vj)
+
+
+def segment_poses(model: Model, q: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Rotations ``(..., n_seg, 3, 3)`` and origins ``(..., n_seg, 3)`` (m) of every segment."""
+    kin = kinematics(model, q)
+    return kin.rotation, kin.translation
+
+
+def point_positions(kin: Kinematics, segment: NDArray[np.int64], local: FloatArray) -> FloatArray:
+    """World positions of points fixed on segments.
+
+    ``segment`` has any shape ``S``; ``local`` is ``S + (3,)`` (m, segment frame).
+    Returns ``(..., *S, 3)`` m.
+    """
+    r = np.take(kin.rotation, segment, axis=-3)
+    t = np.take(kin.translation, segment, axis=-2)
+    return (r @ local[..., None])[..., 0] + t
+
+
+def point_jacobians(kin: Kinematics, segment: NDArray[np.int64], world: FloatArray) -> FloatArray:
+    """d(point)/dq ``(..., *S, 3, n_dof)`` (m/rad) of world points ``(..., *S, 3)`` moving with ``segment``."""
+    w = np.take(kin.angular_jacobian, segment, axis=-3)
+    v = np.take(kin.linear_jacobian, segment, axis=-3)
+    return cross(w, world[..., :, None], axis=-2) + v
+
+
+def marker_positions(model: Model, q: FloatArray) -> FloatArray:
+    """World positions ``(..., n_mark, 3)`` (m) of the model's markers."""
+    kin = kinematics(model, q)
+    return point_positions(kin, model.marker_segment, model.marker_position)

@@ -1,0 +1,379 @@
+"""The compiled, frozen model and :func:`compile`.
+
+A :class:`Model` is a struct of read-only arrays in SI units and radians with a
+name-to-index map for every kind of object. It never changes; edit a model with
+``dataclasses.replace`` or by editing its spec and compiling again.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from types import MappingProxyType
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from carpus.errors import SpecError, unknown
+from carpus.spec import ModelSpec, PointPathSpec, PolynomialPathSpec
+
+if TYPE_CHECKING:
+    from carpus.geometry.paths import AbstractPathSet
+
+__all__ = ["Model", "compile"]
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+
+def _frozen(a: Any, dtype: Any = np.float64) -> NDArray[Any]:
+    arr = np.array(a, dtype=dtype)
+    arr.setflags(write=False)
+    return arr
+
+
+def _index(names: tuple[str, ...]) -> Mapping[str, int]:
+    return MappingProxyType({n: i for i, n in enumerate(names)})
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class Model:
+    """A compiled musculoskeletal model (SI units, radians, read-only arrays).
+
+    Shapes use ``n_dof`` coordinates, ``n_seg`` segments, ``n_hinge`` hinges,
+    ``n_mus`` muscles and ``n_mark`` markers.
+
+    Attributes
+    ----------
+    coordinate_range : (n_dof, 2) rad
+    coordinate_default : (n_dof,) rad
+    segment_parent : (n_seg,) int, -1 for the ground; parents precede children.
+    segment_offset : (n_seg, 3) m, frame origin in the parent frame at q = 0.
+    segment_rotation : (n_seg, 3, 3), frame-to-parent rotation at q = 0.
+    segment_mass : (n_seg,) kg
+    segment_com : (n_seg, 3) m, segment frame.
+    segment_inertia : (n_seg, 3, 3) kg m^2 about the centre of mass, segment frame.
+    hinge_segment, hinge_coordinate : (n_hinge,) int; hinges of one segment are
+        contiguous, nearest-parent first.
+    hinge_ratio : (n_hinge,) rad of hinge rotation per rad of coordinate.
+    hinge_axis : (n_hinge, 3) unit, parent frame at q = 0.
+    hinge_point : (n_hinge, 3) m, parent frame at q = 0.
+    max_isometric_force : (n_mus,) N
+    optimal_fiber_length, tendon_slack_length : (n_mus,) m
+    pennation_angle : (n_mus,) rad
+    max_contraction_velocity : (n_mus,) optimal lengths per second
+    pcsa : (n_mus,) m^2, NaN where unknown
+    marker_segment : (n_mark,) int; marker_position : (n_mark, 3) m.
+    paths : tuple of path sets, each answering for some of the muscles.
+    gravity : (3,) m/s^2, world frame.
+    """
+
+    name: str
+    description: str
+    citation: str
+    coordinate_names: tuple[str, ...]
+    coordinate_index: Mapping[str, int]
+    coordinate_range: FloatArray
+    coordinate_default: FloatArray
+    coordinate_locked: NDArray[np.bool_]
+    coordinate_description: tuple[str, ...]
+    segment_names: tuple[str, ...]
+    segment_index: Mapping[str, int]
+    segment_parent: IntArray
+    segment_offset: FloatArray
+    segment_rotation: FloatArray
+    segment_mass: FloatArray
+    segment_com: FloatArray
+    segment_inertia: FloatArray
+    hinge_segment: IntArray
+    hinge_coordinate: IntArray
+    hinge_ratio: FloatArray
+    hinge_axis: FloatArray
+    hinge_point: FloatArray
+    muscle_names: tuple[str, ...]
+    muscle_index: Mapping[str, int]
+    max_isometric_force: FloatArray
+    optimal_fiber_length: FloatArray
+    tendon_slack_length: FloatArray
+    pennation_angle: FloatArray
+    max_contraction_velocity: FloatArray
+    pcsa: FloatArray
+    curve_family: tuple[str, ...]
+    wrap_cylinder_names: tuple[str, ...]
+    wrap_cylinder_index: Mapping[str, int]
+    marker_names: tuple[str, ...]
+    marker_index: Mapping[str, int]
+    marker_segment: IntArray
+    marker_position: FloatArray
+    paths: tuple[AbstractPathSet, ...]
+    passive_moments: tuple[Any, ...]
+    gravity: FloatArray
+
+    @property
+    def n_dof(self) -> int:
+        """Number of coordinates."""
+        return len(self.coordinate_names)
+
+    @property
+    def n_muscles(self) -> int:
+        """Number of muscles."""
+        return len(self.muscle_names)
+
+    @property
+    def n_segments(self) -> int:
+        """Number of segments."""
+        return len(self.segment_names)
+
+    def coordinate(self, name: str) -> int:
+        """Index of coordinate ``name``; the error lists the valid names."""
+        try:
+            return self.coordinate_index[name]
+        except KeyError:
+            raise unknown("coordinate", name, self.coordinate_names) from None
+
+    def muscle(self, name: str) -> int:
+        """Index of muscle ``name``; the error lists the valid names."""
+        try:
+            return self.muscle_index[name]
+        except KeyError:
+            raise unknown("muscle", name, self.muscle_names) from None
+
+    def segment(self, name: str) -> int:
+        """Index of segment ``name``; the error lists the valid names."""
+        try:
+            return self.segment_index[name]
+        except KeyError:
+            raise unknown("segment", name, self.segment_names) from None
+
+    def marker(self, name: str) -> int:
+        """Index of marker ``name``; the error lists the valid names."""
+        try:
+            return self.marker_index[name]
+        except KeyError:
+            raise unknown("marker", name, self.marker_names) from None
+
+    def check_q(self, q: Any, what: str = "q") -> FloatArray:
+        """Return ``q`` as a float array of shape ``(..., n_dof)`` or raise a clear error."""
+        arr = np.asarray(q, dtype=np.float64)
+        if arr.ndim == 0 or arr.shape[-1] != self.n_dof:
+            raise SpecError(
+                f"{what} must have shape (..., {self.n_dof}) for model {self.name!r} "
+                f"(coordinates {', '.join(self.coordinate_names)}); got shape {arr.shape}"
+            )
+        return arr
+
+
+def _vec(value: Any, what: str, shape: tuple[int, ...] = (3,)) -> FloatArray:
+    try:
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise SpecError(f"{what} must be numeric; got {value!r}") from None
+    if arr.shape != shape:
+        raise SpecError(f"{what} must have shape {shape}; got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise SpecError(f"{what} must be finite; got {value!r}")
+    return arr
+
+
+def _unit(value: Any, what: str) -> FloatArray:
+    v = _vec(value, what)
+    n = float(np.linalg.norm(v))
+    if n < 1e-12:
+        raise SpecError(f"{what} has zero length: {tuple(v.tolist())}")
+    return v / n
+
+
+def _unique(names: list[str], kind: str) -> tuple[str, ...]:
+    seen: set[str] = set()
+    for n in names:
+        if not n:
+            raise SpecError(f"a {kind} has an empty name")
+        if n in seen:
+            raise SpecError(f"duplicate {kind} name {n!r}")
+        seen.add(n)
+    return tuple(names)
+
+
+def _segment_order(spec: ModelSpec) -> list[int]:
+    """Indices of ``spec.segments`` with every parent before its children."""
+    names = [s.name for s in spec.segments]
+    by_name = {n: i for i, n in enumerate(names)}
+    for s in spec.segments:
+        if s.parent is not None and s.parent not in by_name:
+            raise SpecError(f"segment {s.name!r}: unknown parent segment {s.parent!r}")
+    order: list[int] = []
+    placed: set[str] = set()
+    pending = list(range(len(names)))
+    while pending:
+        progressed = False
+        for i in list(pending):
+            parent = spec.segments[i].parent
+            if parent is None or parent in placed:
+                order.append(i)
+                placed.add(names[i])
+                pending.remove(i)
+                progressed = True
+        if not progressed:
+            loop = ", ".join(names[i] for i in pending)
+            raise SpecError(f"segments form a loop: {loop}")
+    return order
+
+
+def _nonnegative(value: float, what: str) -> float:
+    v = float(value)
+    if not np.isfinite(v) or v < 0:
+        raise SpecError(f"{what} must be finite and >= 0; got {value!r}")
+    return v
+
+
+def _positive(value: float, what: str) -> float:
+    v = float(value)
+    if not np.isfinite(v) or v <= 0:
+        raise SpecError(f"{what} must be finite and > 0; got {value!r}")
+    return v
+
+
+def compile(spec: ModelSpec) -> Model:  # noqa: A001 - the public verb of the design
+    """Validate ``spec`` and build a frozen :class:`Model`.
+
+    Parameters
+    ----------
+    spec : ModelSpec
+        The name-based description (SI units, radians).
+
+    Returns
+    -------
+    Model
+        Arrays in SI units and radians, read-only, with name-to-index maps.
+
+    Raises
+    ------
+    SpecError
+        Naming the offending item: unknown segment, coordinate, muscle or cylinder
+        name; zero-length axis; negative length, mass or force; a path with fewer
+        than two points; a loop in the segment tree.
+    """
+    from carpus.geometry.paths import compile_paths
+
+    coord_names = _unique([c.name for c in spec.coordinates], "coordinate")
+    coord_index = _index(coord_names)
+    ranges = []
+    for c in spec.coordinates:
+        lo, hi = _vec(c.range, f"coordinate {c.name!r} range", (2,))
+        if lo > hi:
+            raise SpecError(f"coordinate {c.name!r}: range min {lo} > max {hi}")
+        ranges.append((lo, hi))
+
+    _unique([s.name for s in spec.segments], "segment")
+    order = _segment_order(spec)
+    segs = [spec.segments[i] for i in order]
+    seg_names = tuple(s.name for s in segs)
+    seg_index = _index(seg_names)
+
+    hinge_rows: list[tuple[int, int, float, FloatArray, FloatArray]] = []
+    for si, s in enumerate(segs):
+        if s.mass < 0 or not np.isfinite(s.mass):
+            raise SpecError(f"segment {s.name!r}: mass must be >= 0; got {s.mass!r}")
+        for h in s.hinges:
+            if h.coordinate not in coord_index:
+                raise SpecError(
+                    f"segment {s.name!r}: hinge uses unknown coordinate {h.coordinate!r}"
+                )
+            hinge_rows.append(
+                (
+                    si,
+                    coord_index[h.coordinate],
+                    float(h.ratio),
+                    _unit(h.axis, f"segment {s.name!r} hinge axis ({h.coordinate})"),
+                    _vec(h.point, f"segment {s.name!r} hinge point ({h.coordinate})"),
+                )
+            )
+
+    rotations = []
+    for s in segs:
+        r = _vec(s.rotation, f"segment {s.name!r} rotation", (3, 3))
+        if not np.allclose(r @ r.T, np.eye(3), atol=1e-9) or np.linalg.det(r) < 0:
+            raise SpecError(f"segment {s.name!r}: rotation is not a proper rotation matrix")
+        rotations.append(r)
+
+    muscle_names = _unique([m.name for m in spec.muscles], "muscle")
+    for m in spec.muscles:
+        _nonnegative(m.max_isometric_force, f"muscle {m.name!r} max_isometric_force")
+        _positive(m.optimal_fiber_length, f"muscle {m.name!r} optimal_fiber_length")
+        _nonnegative(m.tendon_slack_length, f"muscle {m.name!r} tendon_slack_length")
+        _positive(m.max_contraction_velocity, f"muscle {m.name!r} max_contraction_velocity")
+        if not 0 <= m.pennation_angle < np.pi / 2:
+            raise SpecError(
+                f"muscle {m.name!r}: pennation_angle must be in [0, pi/2) rad; "
+                f"got {m.pennation_angle!r}"
+            )
+        if m.pcsa is not None:
+            _positive(m.pcsa, f"muscle {m.name!r} pcsa")
+        if not isinstance(m.path, PointPathSpec | PolynomialPathSpec):
+            raise SpecError(f"muscle {m.name!r}: path must be a PointPathSpec or PolynomialPathSpec")
+
+    cyl_names = _unique([c.name for c in spec.wrap_cylinders], "wrap cylinder")
+    marker_names = _unique([k.name for k in spec.markers], "marker")
+    for k in spec.markers:
+        if k.segment not in seg_index:
+            raise SpecError(f"marker {k.name!r}: unknown segment {k.segment!r}")
+
+    for p in spec.passive_moments:
+        cname = getattr(p, "coordinate", None)
+        if cname not in coord_index:
+            raise SpecError(f"passive moment {type(p).__name__}: unknown coordinate {cname!r}")
+
+    paths = compile_paths(spec, coord_index, seg_index)
+
+    h = hinge_rows
+    return Model(
+        name=spec.name,
+        description=spec.description,
+        citation=spec.citation,
+        coordinate_names=coord_names,
+        coordinate_index=coord_index,
+        coordinate_range=_frozen(ranges).reshape(len(coord_names), 2),
+        coordinate_default=_frozen([c.default for c in spec.coordinates]),
+        coordinate_locked=_frozen([c.locked for c in spec.coordinates], bool),
+        coordinate_description=tuple(c.description for c in spec.coordinates),
+        segment_names=seg_names,
+        segment_index=seg_index,
+        segment_parent=_frozen(
+            [-1 if s.parent is None else seg_index[s.parent] for s in segs], np.int64
+        ),
+        segment_offset=_frozen([_vec(s.offset, f"segment {s.name!r} offset") for s in segs]),
+        segment_rotation=_frozen(rotations).reshape(len(segs), 3, 3),
+        segment_mass=_frozen([s.mass for s in segs]),
+        segment_com=_frozen([_vec(s.com, f"segment {s.name!r} com") for s in segs]).reshape(
+            len(segs), 3
+        ),
+        segment_inertia=_frozen(
+            [_vec(s.inertia, f"segment {s.name!r} inertia", (3, 3)) for s in segs]
+        ).reshape(len(segs), 3, 3),
+        hinge_segment=_frozen([r[0] for r in h], np.int64),
+        hinge_coordinate=_frozen([r[1] for r in h], np.int64),
+        hinge_ratio=_frozen([r[2] for r in h]),
+        hinge_axis=_frozen([r[3] for r in h]).reshape(len(h), 3),
+        hinge_point=_frozen([r[4] for r in h]).reshape(len(h), 3),
+        muscle_names=muscle_names,
+        muscle_index=_index(muscle_names),
+        max_isometric_force=_frozen([m.max_isometric_force for m in spec.muscles]),
+        optimal_fiber_length=_frozen([m.optimal_fiber_length for m in spec.muscles]),
+        tendon_slack_length=_frozen([m.tendon_slack_length for m in spec.muscles]),
+        pennation_angle=_frozen([m.pennation_angle for m in spec.muscles]),
+        max_contraction_velocity=_frozen([m.max_contraction_velocity for m in spec.muscles]),
+        pcsa=_frozen([np.nan if m.pcsa is None else m.pcsa for m in spec.muscles]),
+        curve_family=tuple(m.curve_family for m in spec.muscles),
+        wrap_cylinder_names=cyl_names,
+        wrap_cylinder_index=_index(cyl_names),
+        marker_names=marker_names,
+        marker_index=_index(marker_names),
+        marker_segment=_frozen([seg_index[k.segment] for k in spec.markers], np.int64),
+        marker_position=_frozen(
+            [_vec(k.position, f"marker {k.name!r} position") for k in spec.markers]
+        ).reshape(len(marker_names), 3),
+        paths=paths,
+        passive_moments=tuple(spec.passive_moments),
+        gravity=_frozen(_vec(spec.gravity, "gravity")),
+    )

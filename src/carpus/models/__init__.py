@@ -1,0 +1,49 @@
+"""Built-in models: data files and the builders that turn them into specs.
+
+``load_model(name)`` compiles a built-in model; ``model_spec(name)`` gives its
+editable spec; ``available_models()`` lists the names with one-line descriptions.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+from carpus.errors import unknown
+from carpus.model import Model, compile
+from carpus.spec import ModelSpec
+
+__all__ = ["available_models", "model_spec", "load_model"]
+
+
+def _monsabert(**options: Any) -> ModelSpec:
+    from carpus.models.monsabert2018 import Monsabert2018Options, monsabert2018_spec
+
+    return monsabert2018_spec(Monsabert2018Options(**options))
+
+
+_BUILDERS: dict[str, tuple[Callable[..., ModelSpec], str]] = {
+    "monsabert2018": (
+        _monsabert,
+        "Goislard de Monsabert et al. 2018 cadaver wrist: 2 DoF, 7 muscles, wrapping cylinders",
+    ),
+}
+
+
+def available_models() -> dict[str, str]:
+    """Built-in model names mapped to a one-line description."""
+    return {name: desc for name, (_, desc) in _BUILDERS.items()}
+
+
+def model_spec(name: str, **options: Any) -> ModelSpec:
+    """The editable spec of built-in model ``name``; ``options`` go to its builder."""
+    try:
+        builder, _ = _BUILDERS[name]
+    except KeyError:
+        raise unknown("model", name, _BUILDERS) from None
+    return builder(**options)
+
+
+def load_model(name: str, **options: Any) -> Model:
+    """Compile built-in model ``name``; unknown names list the available models."""
+    return compile(model_spec(name, **options))

@@ -1,0 +1,279 @@
+"""Editable, name-based model specifications.
+
+A spec is what the file readers and the built-in datasets produce. It refers to
+segments, coordinates and wrap surfaces by name and can be edited freely; it is
+validated and turned into arrays by :func:`carpus.compile`. All quantities are SI
+(m, kg, N, s) and angles are radians; degrees exist only in files and on the CLI.
+
+Kinematic convention
+--------------------
+Each segment frame sits, at the reference pose (all coordinates zero), at
+``offset`` / ``rotation`` in its parent's frame. A joint is an ordered list of
+hinges (product of exponentials): the hinge axes and points are given in the
+parent frame at the reference pose, the first hinge is nearest the parent, and
+each later hinge's axis is carried along by the earlier ones. Axes need not be
+orthogonal.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+__all__ = [
+    "Vec3",
+    "CoordinateSpec",
+    "HingeSpec",
+    "SegmentSpec",
+    "MarkerSpec",
+    "PathCondition",
+    "PathPointSpec",
+    "WrapCylinderSpec",
+    "WrapSpec",
+    "PointPathSpec",
+    "PolynomialPathSpec",
+    "MuscleSpec",
+    "ModelSpec",
+]
+
+Vec3 = tuple[float, float, float]
+ZERO3: Vec3 = (0.0, 0.0, 0.0)
+
+
+def _identity() -> tuple[Vec3, Vec3, Vec3]:
+    return ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
+
+
+def _zero33() -> tuple[Vec3, Vec3, Vec3]:
+    return (ZERO3, ZERO3, ZERO3)
+
+
+@dataclass
+class CoordinateSpec:
+    """A generalised coordinate.
+
+    Attributes
+    ----------
+    name : str
+        Unique name, e.g. ``"flexion"``.
+    range : tuple of float
+        ``(min, max)`` in rad.
+    default : float
+        Default value in rad.
+    locked : bool
+        Whether the coordinate is held at its default (kept for OpenSim parity).
+    description : str
+        Sign convention in words, e.g. ``"+ = palmar flexion"``.
+    """
+
+    name: str
+    range: tuple[float, float] = (-np.pi, np.pi)
+    default: float = 0.0
+    locked: bool = False
+    description: str = ""
+
+
+@dataclass
+class HingeSpec:
+    """A rotation of ``ratio * q[coordinate]`` about an axis through a point.
+
+    ``axis`` (unit-free, normalised at compile time) and ``point`` (m) are in the
+    parent segment's frame at the reference pose.
+    """
+
+    coordinate: str
+    axis: Vec3
+    point: Vec3 = ZERO3
+    ratio: float = 1.0
+
+
+@dataclass
+class SegmentSpec:
+    """A rigid body.
+
+    Attributes
+    ----------
+    name : str
+        Unique name.
+    parent : str or None
+        Parent segment; ``None`` means fixed to the ground (the world frame).
+    hinges : list of HingeSpec
+        Joint to the parent, nearest-parent hinge first. Empty means welded.
+    offset : Vec3
+        Origin of this frame in the parent frame at the reference pose (m).
+    rotation : 3x3 tuple
+        Rows of the rotation matrix from this frame to the parent frame.
+    mass : float
+        kg.
+    com : Vec3
+        Centre of mass in this frame (m).
+    inertia : 3x3 tuple
+        Inertia tensor about the centre of mass, in this frame (kg m^2).
+    """
+
+    name: str
+    parent: str | None = None
+    hinges: list[HingeSpec] = field(default_factory=list)
+    offset: Vec3 = ZERO3
+    rotation: tuple[Vec3, Vec3, Vec3] = field(default_factory=_identity)
+    mass: float = 0.0
+    com: Vec3 = ZERO3
+    inertia: tuple[Vec3, Vec3, Vec3] = field(default_factory=_zero33)
+
+
+@dataclass
+class MarkerSpec:
+    """A named point fixed on a segment (landmark, joint centre), in m."""
+
+    name: str
+    segment: str
+    position: Vec3
+
+
+@dataclass
+class PathCondition:
+    """A via point is active iff ``range[0] - 1e-5 <= q[coordinate] <= range[1] + 1e-5`` (rad).
+
+    The 1e-5 rad inclusive tolerance is OpenSim's ``ConditionalPathPoint`` rule.
+    """
+
+    coordinate: str
+    range: tuple[float, float]
+
+
+@dataclass
+class PathPointSpec:
+    """A path point fixed on a segment (m, segment frame), optionally conditional."""
+
+    segment: str
+    position: Vec3
+    name: str = ""
+    condition: PathCondition | None = None
+
+
+@dataclass
+class WrapCylinderSpec:
+    """An infinite wrapping cylinder fixed on a segment.
+
+    Attributes
+    ----------
+    name : str
+        Unique name.
+    segment : str
+        Segment the cylinder is fixed to.
+    point : Vec3
+        A point on the axis (m, segment frame).
+    axis : Vec3
+        Axis direction (segment frame); normalised at compile time.
+    radius : float
+        m, > 0.
+    side : Vec3
+        A direction (segment frame) naming the side of the cylinder the path must
+        pass on. The wrapped arc is the one, of the two around the cylinder, that
+        crosses this side. The component along the axis is ignored.
+    """
+
+    name: str
+    segment: str
+    point: Vec3
+    axis: Vec3
+    radius: float
+    side: Vec3
+
+
+@dataclass
+class WrapSpec:
+    """Wrapping of the path segment that starts at point ``after`` (0-based).
+
+    With several ``cylinders``, each is wrapped alone and the most constraining one
+    (the longest path) is used; Monsabert et al. 2018 pair a carpal and a
+    retinaculum cylinder this way. ``conditions`` (one per cylinder, or None)
+    restricts a cylinder to a coordinate range, e.g. "C_flex only in flexion".
+    """
+
+    after: int
+    cylinders: list[str]
+    conditions: list[PathCondition | None] | None = None
+
+
+@dataclass
+class PointPathSpec:
+    """A muscle path made of via points and wraps."""
+
+    points: list[PathPointSpec]
+    wraps: list[WrapSpec] = field(default_factory=list)
+
+
+@dataclass
+class PolynomialPathSpec:
+    """A surrogate path: the MTU length is a polynomial in the coordinates.
+
+    ``length(q) = sum_k coefficients[k] * prod_j q_j ** exponents[k][j]`` (m, rad),
+    and the moment arms are its exact negative gradient. ``exponents`` has one row
+    per term and one column per coordinate listed in ``coordinates``.
+    """
+
+    coordinates: list[str]
+    exponents: list[list[int]]
+    coefficients: list[float]
+
+
+@dataclass
+class MuscleSpec:
+    """A muscle-tendon unit.
+
+    Attributes
+    ----------
+    name : str
+        Unique name.
+    path : PointPathSpec or PolynomialPathSpec
+        Its geometry.
+    max_isometric_force : float
+        F_max (N).
+    optimal_fiber_length : float
+        l_opt (m).
+    tendon_slack_length : float
+        l_ts (m).
+    pennation_angle : float
+        Pennation at optimal fibre length (rad).
+    max_contraction_velocity : float
+        In optimal fibre lengths per second.
+    pcsa : float or None
+        Physiological cross-sectional area (m^2) where known.
+    curve_family : str
+        Tag of the force-length-velocity curves this muscle was published with.
+    """
+
+    name: str
+    path: PointPathSpec | PolynomialPathSpec
+    max_isometric_force: float
+    optimal_fiber_length: float
+    tendon_slack_length: float
+    pennation_angle: float = 0.0
+    max_contraction_velocity: float = 10.0
+    pcsa: float | None = None
+    curve_family: str = "generic"
+
+
+@dataclass
+class ModelSpec:
+    """A whole model: coordinates, segments, muscles, wrap surfaces, markers.
+
+    ``passive_moments`` holds joint passive-moment objects (see
+    :mod:`carpus.dynamics.passive`), each naming its coordinate. ``gravity`` is the
+    world gravity vector (m/s^2); built-in models give it for their reference
+    posture and let the workflows override it.
+    """
+
+    name: str
+    coordinates: list[CoordinateSpec]
+    segments: list[SegmentSpec]
+    muscles: list[MuscleSpec] = field(default_factory=list)
+    wrap_cylinders: list[WrapCylinderSpec] = field(default_factory=list)
+    markers: list[MarkerSpec] = field(default_factory=list)
+    passive_moments: list[Any] = field(default_factory=list)
+    gravity: Vec3 = (0.0, -9.81, 0.0)
+    description: str = ""
+    citation: str = ""
