@@ -184,11 +184,11 @@ class PointPathSet(AbstractPathSet):
         axis = (rot @ self.cylinder_axis[..., None])[..., 0]
         side = (rot @ self.cylinder_side[..., None])[..., 0]
         cand = np.maximum(self.slot_cylinders, 0)
-        p = x[..., self.slot_row, self.slot_after, :][..., None, :]
-        q = x[..., self.slot_row, self.slot_after + 1, :][..., None, :]
+        start = x[..., self.slot_row, self.slot_after, :][..., None, :]
+        end = x[..., self.slot_row, self.slot_after + 1, :][..., None, :]
         res = wrap_cylinder(
-            p,
-            q,
+            start,
+            end,
             np.take(centre, cand, axis=-2),
             np.take(axis, cand, axis=-2),
             np.take(side, cand, axis=-2),

@@ -1,0 +1,15 @@
+"""File input and output: OpenSim/CSV time-series tables and atomic writes."""
+
+from carpus.io.atomic import atomic_path, atomic_write_bytes, atomic_write_text, ensure_writable_dir
+from carpus.io.tables import Table, read_table, table_from_arrays, write_table
+
+__all__ = [
+    "Table",
+    "read_table",
+    "write_table",
+    "table_from_arrays",
+    "atomic_path",
+    "atomic_write_text",
+    "atomic_write_bytes",
+    "ensure_writable_dir",
+]

@@ -1,0 +1,130 @@
+"""The Monsabert 2018 wrist against the paper's data and reported geometry."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import carpus
+from carpus.dynamics import passive_moments
+from carpus.geometry.sweep import sweep_coordinate
+
+MM = 1e-3
+
+
+@pytest.fixture(scope="module")
+def fe_sweep(monsabert):
+    return sweep_coordinate(monsabert, "flexion", np.deg2rad(np.arange(-50, 50.25, 0.25)))
+
+
+@pytest.fixture(scope="module")
+def rud_sweep(monsabert):
+    return sweep_coordinate(monsabert, "deviation", np.deg2rad(np.arange(-15, 15.25, 0.25)))
+
+
+def by_name(model, values):
+    return dict(zip(model.muscle_names, values, strict=True))
+
+
+def test_joint_centre_matches_the_spec_derivation(monsabert):
+    o_w = monsabert.marker_position[monsabert.marker("O_w")]
+    np.testing.assert_allclose(o_w, np.array([33.02, -3.10, -2.95]) * MM, atol=0.01 * MM)
+
+
+def test_strength_is_sigma_max_times_pcsa(monsabert):
+    f = by_name(monsabert, monsabert.max_isometric_force)
+    assert f["FCU"] == pytest.approx(255.5) and f["ECU"] == pytest.approx(311.5)
+    assert by_name(monsabert, monsabert.pcsa)["PL"] == pytest.approx(1.5e-4)
+    assert by_name(monsabert, monsabert.optimal_fiber_length)["ECRL"] == pytest.approx(0.086)
+
+
+def test_hand_inertia_uses_de_leva_proportions(monsabert):
+    hand = monsabert.segment("hand")
+    assert monsabert.segment_mass[hand] == pytest.approx(0.0061 * 115)
+    eig = np.sort(np.linalg.eigvalsh(monsabert.segment_inertia[hand]))
+    np.testing.assert_allclose(eig, [0.824e-3, 1.348e-3, 2.020e-3], rtol=2e-3)
+    com = monsabert.segment_com[hand]
+    np.testing.assert_allclose(com, np.array([38.1, -68.6, -18.5]) * MM, atol=0.1 * MM)
+
+
+def test_passive_moments_follow_table_1_per_radian_with_carpus_signs(monsabert):
+    q = np.deg2rad([[70.0, 0.0], [-70.0, 0.0], [0.0, 20.0], [0.0, -20.0], [0.0, 0.0]])
+    m = passive_moments(monsabert, q)
+    assert m[0, 0] == pytest.approx(-1.06, abs=0.01)  # spec 3.7: about -1.06 N m at 70 deg flexion
+    assert m[1, 0] > 0 and m[2, 1] < 0 and m[3, 1] > 0  # always resisting
+    np.testing.assert_array_equal(m[4], 0.0)
+    # Ulnar deviation of 20 deg uses Table 1's "ulnar" row (M_max 10, theta_max -40, k 0.2, zeta 10).
+    t = np.deg2rad(-20.0)
+    table = -0.2 * t + 10 / np.exp(10) * (np.exp(10 * t / np.deg2rad(-40)) - 1)
+    assert m[2, 1] == pytest.approx(-table)
+
+
+def test_gravity_is_palm_down_by_default(monsabert):
+    g = monsabert.gravity
+    assert np.linalg.norm(g) == pytest.approx(9.81)
+    assert g[2] > 9.7  # toward the palmar side (+Z)
+
+
+def test_wrap_switch_rule_is_available():
+    both = carpus.load_model("monsabert2018")
+    switch = carpus.load_model("monsabert2018", wrap_rule="switch")
+    q = np.deg2rad([[30.0, 0.0], [-30.0, 0.0]])
+    assert np.all(carpus.length(switch, q) <= carpus.length(both, q) + 1e-15)
+    with pytest.raises(carpus.SpecError, match="wrap_rule"):
+        carpus.load_model("monsabert2018", wrap_rule="sometimes")
+
+
+def test_length_has_no_jump_over_the_paper_task_except_the_known_fcu_step(monsabert):
+    q = np.column_stack([np.deg2rad(np.linspace(-70, 70, 5601)), np.zeros(5601)])
+    step = np.abs(np.diff(carpus.length(monsabert, q), axis=0))
+    others = [i for i, n in enumerate(monsabert.muscle_names) if n != "FCU"]
+    assert step[:, others].max() < 0.05 * MM  # per 0.025 deg
+    # FCU's insertion enters its 4-mm C_flex cylinder at 65.7 deg of flexion (a Table-7
+    # oddity, spec 3.12.3): the wrap then stops, as in OpenSim, and the length steps.
+    fcu = step[:, monsabert.muscle("FCU")]
+    jump = np.flatnonzero(fcu > 0.05 * MM)
+    assert len(jump) == 1 and 65.5 < np.rad2deg(q[jump[0], 0]) < 66.0
+
+
+# --- Validation against the paper (Monsabert 2018, Results; spec 4.3) -----------------
+# FE over 100 deg (-50..50), RUD over 30 deg (-15..15). See README "Validation".
+
+
+def test_fe_excursions_match_the_paper(monsabert, fe_sweep):
+    exc = by_name(monsabert, fe_sweep.total_excursion() / MM)
+    assert min(exc, key=exc.get) == "ECU"
+    assert exc["ECU"] == pytest.approx(6.4, rel=0.25)
+    assert exc["FCU"] == pytest.approx(33.2, rel=0.25)
+    assert max(exc.values()) == pytest.approx(33.2, rel=0.25)
+
+
+def test_fe_moment_arms_match_the_paper(monsabert, fe_sweep):
+    arms = np.abs(fe_sweep.moment_arms[:, :, 0]) / MM
+    lo, hi = by_name(monsabert, arms.min(axis=0)), by_name(monsabert, arms.max(axis=0))
+    assert min(lo, key=lo.get) == "ECU" and lo["ECU"] == pytest.approx(3.0, rel=0.25)
+    assert max(hi, key=hi.get) == "PL" and hi["PL"] == pytest.approx(29.5, rel=0.25)
+
+
+def test_rud_excursions_match_the_paper_where_defensible(monsabert, rud_sweep):
+    exc = by_name(monsabert, rud_sweep.total_excursion() / MM)
+    assert max(exc.values()) == pytest.approx(13.8, rel=0.25)
+    # FCR is the smallest, as in the paper, but 2.8 mm vs 4.9 mm: O_w lies 9.7 mm off the
+    # RUD axis (spec 3.12.3), so this value is documented, not held to 25 %.
+    assert min(exc, key=exc.get) == "FCR"
+
+
+def test_rud_moment_arms_match_the_paper(monsabert, rud_sweep):
+    peak = by_name(monsabert, np.abs(rud_sweep.moment_arms[:, :, 1]).max(axis=0) / MM)
+    assert min(peak, key=peak.get) == "FCR" and peak["FCR"] == pytest.approx(7.2, rel=0.25)
+    assert max(peak.values()) == pytest.approx(30.9, rel=0.25)
+    assert peak["APL"] == pytest.approx(30.9, rel=0.25)
+
+
+def test_geometry_agrees_with_the_independent_trial_implementation(monsabert, fe_sweep, rud_sweep):
+    """Spec 3.12.3 reports a separate numpy implementation of the same rules (mm)."""
+    fe = by_name(monsabert, fe_sweep.total_excursion() / MM)
+    rud = by_name(monsabert, rud_sweep.total_excursion() / MM)
+    arms = np.abs(fe_sweep.moment_arms[:, :, 0]) / MM
+    for got, want in [(fe["ECU"], 7.0), (fe["FCU"], 34.0), (fe["PL"], 36.5), (arms.min(), 2.6),
+                      (arms.max(), 28.2), (rud["FCR"], 2.8), (rud["ECU"], 16.0), (rud["ECRL"], 9.3)]:
+        assert got == pytest.approx(want, abs=0.15)

@@ -1,0 +1,71 @@
+"""compile(): validation errors name the item; the model is frozen and indexed."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+import carpus
+from carpus.spec import HingeSpec, WrapSpec
+
+from helpers import two_link_spec
+
+
+def test_compiled_arrays_are_read_only_and_names_map_to_indices(monsabert):
+    assert monsabert.muscle_names == ("FCU", "FCR", "PL", "ECU", "ECRL", "ECRB", "APL")
+    assert monsabert.coordinate_names == ("flexion", "deviation")
+    assert monsabert.muscle_index["ECU"] == 3 and monsabert.segment_index["hand"] == 1
+    with pytest.raises(ValueError):
+        monsabert.max_isometric_force[0] = 1.0
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        monsabert.name = "x"  # type: ignore[misc]
+    with pytest.raises(TypeError):
+        monsabert.muscle_index["new"] = 7  # type: ignore[index]
+
+
+def test_replace_gives_an_edited_copy(monsabert):
+    stronger = dataclasses.replace(monsabert, max_isometric_force=monsabert.max_isometric_force * 2)
+    assert stronger.max_isometric_force[0] == 2 * monsabert.max_isometric_force[0]
+    np.testing.assert_array_equal(carpus.length(stronger, np.zeros(2)), carpus.length(monsabert, np.zeros(2)))
+
+
+@pytest.mark.parametrize(
+    ("edit", "message"),
+    [
+        (lambda s: setattr(s.muscles[0].path.points[0], "segment", "femur"), r"muscle 'straight' point 0: unknown segment 'femur'"),
+        (lambda s: s.segments[1].hinges.__setitem__(0, HingeSpec("flexion", (0, 0, 0))), r"segment 'carpus' hinge axis \(flexion\) has zero length"),
+        (lambda s: setattr(s.muscles[1], "max_isometric_force", -5.0), r"muscle 'conditional' max_isometric_force must be finite and >= 0; got -5.0"),
+        (lambda s: setattr(s.muscles[1], "tendon_slack_length", -0.1), r"muscle 'conditional' tendon_slack_length"),
+        (lambda s: setattr(s.muscles[0].path, "points", s.muscles[0].path.points[:1]), r"muscle 'straight': a path needs at least 2 points; got 1"),
+        (lambda s: s.muscles[2].path.wraps.__setitem__(0, WrapSpec(0, ["nope"])), r"muscle 'wrapped': unknown wrap cylinder 'nope'"),
+        (lambda s: setattr(s.segments[1], "parent", "ghost"), r"segment 'carpus': unknown parent segment 'ghost'"),
+        (lambda s: setattr(s.segments[0], "parent", "hand"), r"segments form a loop"),
+        (lambda s: setattr(s.segments[1].hinges[0], "coordinate", "twist"), r"hinge uses unknown coordinate 'twist'"),
+        (lambda s: setattr(s.wrap_cylinders[0], "radius", 0.0), r"wrap cylinder 'carpal': radius must be > 0"),
+        (lambda s: setattr(s.muscles[3], "name", "straight"), r"duplicate muscle name 'straight'"),
+        (lambda s: setattr(s.segments[2], "mass", -1.0), r"segment 'hand': mass must be >= 0"),
+    ],
+)
+def test_validation_errors_name_the_item(edit, message):
+    spec = two_link_spec()
+    edit(spec)
+    with pytest.raises(carpus.SpecError, match=message):
+        carpus.compile(spec)
+
+
+def test_unknown_names_list_the_valid_ones(monsabert):
+    with pytest.raises(carpus.UnknownNameError, match=r"unknown model 'nosuch'; available: monsabert2018"):
+        carpus.load_model("nosuch")
+    with pytest.raises(carpus.UnknownNameError, match=r"available: deviation, flexion"):
+        monsabert.coordinate("pro_sup")
+    with pytest.raises(carpus.UnknownNameError, match=r"unknown muscle 'XYZ'"):
+        monsabert.muscle("XYZ")
+
+
+def test_state_is_frozen(monsabert):
+    state = carpus.default_state(monsabert)
+    assert state.q.shape == (2,) and not state.q.flags.writeable
+    with pytest.raises(carpus.SpecError):
+        carpus.State(q=np.zeros(2), qdot=np.zeros(3))
