@@ -121,10 +121,10 @@ def test_table_from_arrays_and_with_columns() -> None:
 @pytest.mark.parametrize(
     ("name", "text", "pieces"),
     [
-        ("walk.mot", GOOD_HEADER.format(n=3) + "0\t1\n1\t2\n", ["walk.mot", "nRows=3", "2 data rows"]),
-        ("walk.mot", GOOD_HEADER.format(n=2) + "0\t1\n1\tabc\n", ["walk.mot", "line 9", "'q'", "'abc'"]),
-        ("walk.mot", "walk\nendheader\ntime\tq\tr\n0\t\t1\n", ["walk.mot", "line 4", "'q'", "empty"]),
-        ("walk.mot", GOOD_HEADER.format(n=2) + "0\t1\n1\t2\t3\n", ["walk.mot", "line 9", "found 3"]),
+        ("walk.mot", GOOD_HEADER.format(n=3) + "0\t1\n1\t2\n", ["nRows=3", "2 data rows"]),
+        ("walk.mot", GOOD_HEADER.format(n=2) + "0\t1\n1\tabc\n", ["line 9", "'q'", "'abc'"]),
+        ("walk.mot", "walk\nendheader\ntime\tq\tr\n0\t\t1\n", ["line 4", "'q'", "empty"]),
+        ("walk.mot", GOOD_HEADER.format(n=2) + "0\t1\n1\t2\t3\n", ["line 9", "found 3"]),
         ("walk.mot", GOOD_HEADER.format(n=2).replace("nColumns=2", "nColumns=5") + "0\t1\n1\t2\n",
          ["walk.mot", "nColumns=5", "2 columns"]),
         ("walk.mot", "walk\nnRows=1\ntime\tq\n0\t1\n", ["walk.mot", "endheader"]),
@@ -143,7 +143,7 @@ def test_bad_input_names_file_and_field(
     path = _write(tmp_path, name, text)
     with pytest.raises(FileFormatError) as info:
         read_table(path)
-    for piece in pieces:
+    for piece in [name, *pieces]:
         assert piece in str(info.value)
 
 

@@ -1,6 +1,9 @@
-"""File input and output: OpenSim/CSV time-series tables and atomic writes."""
+"""File input and output: OpenSim/CSV time-series tables, result files, atomic writes.
+
+Nothing else in carpus writes files; the CLI calls these."""
 
 from carpus.io.atomic import atomic_path, atomic_write_bytes, atomic_write_text, ensure_writable_dir
+from carpus.io.outputs import save_figure, write_json, write_records_csv, write_sweep_csv
 from carpus.io.tables import Table, read_table, table_from_arrays, write_table
 
 __all__ = [
@@ -12,4 +15,8 @@ __all__ = [
     "atomic_write_text",
     "atomic_write_bytes",
     "ensure_writable_dir",
+    "save_figure",
+    "write_json",
+    "write_records_csv",
+    "write_sweep_csv",
 ]

@@ -1,0 +1,5 @@
+"""``python -m carpus`` runs the CLI."""
+
+from carpus.cli.main import run
+
+run()

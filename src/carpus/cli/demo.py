@@ -1,0 +1,101 @@
+"""``carpus demo``: the main job on built-in data, written to one folder.
+
+So far: the Monsabert 2018 wrist geometry (FE and RUD sweeps) checked against the
+paper. Later workflows (static optimisation, tremor, EMG) add their parts here.
+"""
+
+from __future__ import annotations
+
+import platform
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+import carpus
+from carpus.geometry.sweep import sweep_coordinate
+from carpus.io import ensure_writable_dir, save_figure, write_json, write_sweep_csv
+from carpus.plot import MomentArmDisplay
+
+__all__ = ["run_demo", "geometry_summary", "PAPER_GEOMETRY"]
+
+#: Monsabert 2018, Results: (muscle, value in mm) of the extremes it reports.
+PAPER_GEOMETRY = {
+    "fe_excursion_min": ("ECU", 6.4),
+    "fe_excursion_max": ("FCU", 33.2),
+    "fe_moment_arm_min": ("ECU", 3.0),
+    "fe_moment_arm_max": ("PL", 29.5),
+    "rud_excursion_min": ("FCR", 4.9),
+    "rud_excursion_max": ("ECRL", 13.8),
+    "rud_moment_arm_min": ("FCR", 7.2),
+    "rud_moment_arm_max": ("APL", 30.9),
+}
+
+
+def _extreme(names: tuple[str, ...], values: np.ndarray, pick: Any) -> tuple[str, float]:
+    i = int(pick(values))
+    return names[i], round(float(values[i]) * 1e3, 2)
+
+
+def geometry_summary(model: carpus.Model) -> dict[str, Any]:
+    """Paper-vs-carpus extremes over FE -50..50 deg and RUD -15..15 deg (mm).
+
+    Excursion = max - min length; FE moment arms: extremes of |r| over all angles;
+    RUD moment arms: the smallest and largest per-muscle peak |r|.
+    """
+    fe = sweep_coordinate(model, "flexion", np.deg2rad(np.arange(-50, 50.25, 0.25)))
+    rud = sweep_coordinate(model, "deviation", np.deg2rad(np.arange(-15, 15.25, 0.25)))
+    names = model.muscle_names
+    fe_arm = np.abs(fe.moment_arms[:, :, 0])
+    rud_peak = np.abs(rud.moment_arms[:, :, 1]).max(axis=0)
+    ours = {
+        "fe_excursion_min": _extreme(names, fe.total_excursion(), np.argmin),
+        "fe_excursion_max": _extreme(names, fe.total_excursion(), np.argmax),
+        "fe_moment_arm_min": _extreme(names, fe_arm.min(axis=0), np.argmin),
+        "fe_moment_arm_max": _extreme(names, fe_arm.max(axis=0), np.argmax),
+        "rud_excursion_min": _extreme(names, rud.total_excursion(), np.argmin),
+        "rud_excursion_max": _extreme(names, rud.total_excursion(), np.argmax),
+        "rud_moment_arm_min": _extreme(names, rud_peak, np.argmin),
+        "rud_moment_arm_max": _extreme(names, rud_peak, np.argmax),
+    }
+    return {
+        key: {
+            "paper_muscle": PAPER_GEOMETRY[key][0],
+            "paper_mm": PAPER_GEOMETRY[key][1],
+            "carpus_muscle": ours[key][0],
+            "carpus_mm": ours[key][1],
+            "difference_percent": round(100 * (ours[key][1] / PAPER_GEOMETRY[key][1] - 1), 1),
+        }
+        for key in PAPER_GEOMETRY
+    }
+
+
+def run_demo(output: Path) -> Iterator[str]:
+    """Write the demo results into ``output``; yields one progress line per file."""
+    ensure_writable_dir(output)
+    t0 = time.perf_counter()
+    model = carpus.load_model("monsabert2018")
+    summary: dict[str, Any] = {
+        "carpus_version": carpus.__version__,
+        "python": platform.python_version(),
+        "model": model.name,
+        "citation": model.citation,
+        "files": {},
+    }
+    sweeps = {
+        "flexion": sweep_coordinate(model, "flexion", np.deg2rad(np.arange(-70, 70.5, 1.0))),
+        "deviation": sweep_coordinate(model, "deviation", np.deg2rad(np.arange(-30, 40.5, 1.0))),
+    }
+    for coord, sweep in sweeps.items():
+        stem = output / f"monsabert2018_{coord}"
+        write_sweep_csv(sweep, stem.with_suffix(".csv"))
+        save_figure(MomentArmDisplay(sweep).plot(), stem.with_suffix(".png"))
+        summary["files"][f"{coord}_csv"] = stem.with_suffix(".csv").name
+        summary["files"][f"{coord}_png"] = stem.with_suffix(".png").name
+        yield f"wrote {stem.with_suffix('.png')} and .csv"
+    summary["geometry_vs_paper"] = geometry_summary(model)
+    summary["elapsed_s"] = round(time.perf_counter() - t0, 3)
+    write_json(summary, output / "summary.json")
+    yield f"wrote {output / 'summary.json'}"

@@ -1,0 +1,46 @@
+"""Moment-arm and excursion curves of a coordinate sweep."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from carpus.geometry.sweep import CoordinateSweep
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
+__all__ = ["MomentArmDisplay"]
+
+
+@dataclass(frozen=True, slots=True)
+class MomentArmDisplay:
+    """Excursion (mm) and moment arm (mm) against the swept angle (deg), per muscle."""
+
+    sweep: CoordinateSweep
+
+    def plot(self, axes: Any = None) -> Figure:
+        """Draw on two axes (excursion, moment arm), or on a new figure; returns the figure."""
+        import matplotlib.pyplot as plt
+
+        if axes is None:
+            fig, axes = plt.subplots(1, 2, figsize=(10, 4), constrained_layout=True)
+        else:
+            fig = axes[0].figure
+        s = self.sweep
+        angle = np.rad2deg(s.values)
+        j = s.coordinate_names.index(s.coordinate)
+        for i, name in enumerate(s.muscle_names):
+            axes[0].plot(angle, s.excursion[:, i] * 1e3, label=name)
+            axes[1].plot(angle, s.moment_arms[:, i, j] * 1e3, label=name)
+        axes[0].set_ylabel("excursion (mm)")
+        axes[1].set_ylabel(f"moment arm about {s.coordinate} (mm)")
+        for ax in axes:
+            ax.set_xlabel(f"{s.coordinate} (deg)")
+            ax.axhline(0.0, color="0.7", lw=0.8)
+            ax.grid(alpha=0.3)
+        axes[1].legend(fontsize="small", ncol=2)
+        fig.suptitle(f"{s.model_name}: {s.coordinate} sweep")
+        return fig

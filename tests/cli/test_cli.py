@@ -1,0 +1,83 @@
+"""The CLI returns 0 and writes what it says; user errors give one line and exit code 2."""
+
+from __future__ import annotations
+
+import csv
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import carpus
+from carpus.cli import main
+
+
+def test_models_lists_the_built_in_models(capsys):
+    assert main(["models"]) == 0
+    assert "monsabert2018" in capsys.readouterr().out
+
+
+def test_moment_arms_writes_csv_and_png(tmp_path, monsabert):
+    out = tmp_path / "sub" / "out.csv"
+    code = main(["moment-arms", "monsabert2018", "--coordinate", "flexion", "--range", "-70:70:5",
+                 "--set", "deviation=10", "-o", str(out)])
+    assert code == 0
+    with out.open() as fh:
+        rows = list(csv.DictReader(fh))
+    assert list(rows[0]) == ["muscle", "flexion_deg", "deviation_deg", "length_m",
+                             "moment_arm_flexion_m", "moment_arm_deviation_m"]
+    assert len(rows) == 7 * 29
+    assert out.with_suffix(".png").stat().st_size > 10_000
+    # Values agree with the library at the same pose (degrees only at the edge).
+    row = next(r for r in rows if r["muscle"] == "ECU" and float(r["flexion_deg"]) == 35.0)
+    q = np.deg2rad([35.0, 10.0])
+    i = monsabert.muscle("ECU")
+    assert float(row["length_m"]) == carpus.length(monsabert, q)[i]
+    assert float(row["moment_arm_deviation_m"]) == carpus.moment_arms(monsabert, q)[i, 1]
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["moment-arms", "nosuchmodel"], "unknown model 'nosuchmodel'; available: monsabert2018"),
+        (["moment-arms", "monsabert2018", "--range", "-70:70"], "invalid --range '-70:70'"),
+        (["moment-arms", "monsabert2018", "--range", "10:-10:5"], "invalid --range '10:-10:5'"),
+        (["moment-arms", "monsabert2018", "--range", "0:10:0"], "invalid --range '0:10:0'"),
+        (["moment-arms", "monsabert2018", "--coordinate", "pro_sup"], "unknown coordinate 'pro_sup'"),
+        (["moment-arms", "monsabert2018", "--set", "twist=3"], "unknown coordinate 'twist'"),
+        (["moment-arms", "monsabert2018", "--set", "deviation=abc"], "'abc' is not a number of degrees"),
+    ],
+)
+def test_bad_input_is_one_line_and_exit_code_2(args, message, tmp_path, capsys):
+    out = tmp_path / "out.csv"
+    assert main([*args, "-o", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert message in err and len(err.splitlines()) == 1 and "Traceback" not in err
+    assert list(tmp_path.iterdir()) == []  # no partial file
+
+
+def test_unwritable_output_folder(tmp_path, capsys):
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    assert main(["moment-arms", "monsabert2018", "-o", str(blocker / "out.csv")]) == 2
+    err = capsys.readouterr().err
+    assert "cannot write to folder" in err and str(blocker) in err and "Traceback" not in err
+
+
+def test_demo_writes_figures_and_summary(tmp_path):
+    assert main(["demo", "-o", str(tmp_path / "demo")]) == 0
+    summary = json.loads((tmp_path / "demo" / "summary.json").read_text())
+    for name in summary["files"].values():
+        assert (tmp_path / "demo" / name).stat().st_size > 0
+    fe = summary["geometry_vs_paper"]["fe_excursion_min"]
+    assert fe["carpus_muscle"] == fe["paper_muscle"] == "ECU"
+    assert not [p for p in (tmp_path / "demo").iterdir() if p.name.endswith(".tmp")]
+
+
+def test_console_script_runs_as_a_process(tmp_path):
+    proc = subprocess.run([sys.executable, "-m", "carpus", "moment-arms", "nosuchmodel"],
+                          capture_output=True, text=True, cwd=tmp_path)
+    assert proc.returncode == 2
+    assert proc.stderr.strip() == "carpus: error: unknown model 'nosuchmodel'; available: monsabert2018"
