@@ -23,14 +23,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from carpus.errors import SpecError
-from carpus.geometry.kinematics import (
-    Kinematics,
-    cross,
-    kinematics,
-    point_jacobians,
-    point_positions,
-)
-from carpus.geometry.wrapping import WrapResult, wrap_cylinder
+from carpus.geometry.kinematics import Kinematics, kinematics, point_positions
+from carpus.geometry._kernels import N_WRAP_OUT, point_paths
+from carpus.geometry.wrapping import WrapResult, unpack_wrap
 from carpus.spec import ModelSpec, PointPathSpec, PolynomialPathSpec
 
 if TYPE_CHECKING:
@@ -143,97 +138,70 @@ class PointPathSet(AbstractPathSet):
     cylinder_radius: FloatArray
     needs_kinematics: bool = True
 
-    @property
-    def _needs_fill(self) -> bool:
-        return bool(np.any(self.condition_coordinate >= 0) or not np.all(self.point_valid))
-
-    def _points(
-        self, q: FloatArray, kin: Kinematics
-    ) -> tuple[FloatArray, FloatArray]:
+    def _points(self, q: FloatArray, kin: Kinematics) -> FloatArray:
+        """World positions ``(..., n_m, n_p, 3)``; an inactive point sits on the one before."""
         x = point_positions(kin, self.point_segment, self.point_local)
-        jac = point_jacobians(kin, self.point_segment, x)
-        if self._needs_fill:
-            # An inactive point collapses onto the last active one before it.
-            cc = self.condition_coordinate
+        cc = self.condition_coordinate
+        if np.any(cc >= 0):
             qc = np.take(q, np.maximum(cc, 0), axis=-1)
             lo = self.condition_range[..., 0] - CONDITION_TOLERANCE
             hi = self.condition_range[..., 1] + CONDITION_TOLERANCE
             active = self.point_valid & ((cc < 0) | ((qc >= lo) & (qc <= hi)))
-            idx = np.where(active, np.arange(active.shape[-1]), 0)
-            idx = np.maximum.accumulate(idx, axis=-1)
+            idx = np.maximum.accumulate(np.where(active, np.arange(active.shape[-1]), 0), axis=-1)
             x = np.take_along_axis(x, idx[..., None], axis=-2)
-            jac = np.take_along_axis(jac, idx[..., None, None], axis=-3)
-        return x, jac
+        return x
 
-    def _candidate_allowed(self, q: FloatArray) -> NDArray[np.bool_]:
-        cc = self.slot_condition_coordinate
-        allowed = self.slot_cylinders >= 0
-        if np.any(cc >= 0):
-            qc = np.take(q, np.maximum(cc, 0), axis=-1)
-            lo = self.slot_condition_range[..., 0] - CONDITION_TOLERANCE
-            hi = self.slot_condition_range[..., 1] + CONDITION_TOLERANCE
-            allowed = allowed & ((cc < 0) | ((qc >= lo) & (qc <= hi)))
-        return allowed
+    def _run(self, q: FloatArray, kin: Kinematics) -> tuple[FloatArray, ...]:
+        """Call the compiled kernel on flattened poses; outputs keep ``q``'s leading shape."""
+        batch = q.shape[:-1]
+        n = int(np.prod(batch, dtype=np.int64))
+        n_m, n_s, n_dof = len(self.muscles), len(self.slot_row), q.shape[-1]
 
-    def _wraps(
-        self, q: FloatArray, kin: Kinematics, x: FloatArray
-    ) -> tuple[WrapResult, IntArray, FloatArray, FloatArray, FloatArray]:
-        seg = self.cylinder_segment
-        rot = np.take(kin.rotation, seg, axis=-3)
-        centre = point_positions(kin, seg, self.cylinder_point)
-        axis = (rot @ self.cylinder_axis[..., None])[..., 0]
-        side = (rot @ self.cylinder_side[..., None])[..., 0]
-        cand = np.maximum(self.slot_cylinders, 0)
-        start = x[..., self.slot_row, self.slot_after, :][..., None, :]
-        end = x[..., self.slot_row, self.slot_after + 1, :][..., None, :]
-        res = wrap_cylinder(
-            start,
-            end,
-            np.take(centre, cand, axis=-2),
-            np.take(axis, cand, axis=-2),
-            np.take(side, cand, axis=-2),
-            self.cylinder_radius[cand],
+        def flat(a: FloatArray, tail: int) -> FloatArray:
+            return np.ascontiguousarray(np.broadcast_to(a, batch + a.shape[a.ndim - tail:])
+                                        .reshape((n,) + a.shape[a.ndim - tail:]))
+
+        out_len = np.empty((n, n_m))
+        out_arm = np.empty((n, n_m, n_dof))
+        out_cyl = np.empty((n, n_s), np.int64)
+        out_slot = np.zeros((n, n_s, N_WRAP_OUT))
+        tol = CONDITION_TOLERANCE
+        point_paths(
+            flat(kin.rotation, 3), flat(kin.translation, 2), flat(kin.angular_jacobian, 3),
+            flat(kin.linear_jacobian, 3), flat(q, 1), self.point_segment, self.point_local,
+            self.n_points, self.condition_coordinate, self.condition_range[..., 0] - tol,
+            self.condition_range[..., 1] + tol, self.slot_row, self.slot_after,
+            self.slot_cylinders, self.slot_condition_coordinate,
+            self.slot_condition_range[..., 0] - tol, self.slot_condition_range[..., 1] + tol,
+            self.cylinder_segment, self.cylinder_point, self.cylinder_axis, self.cylinder_side,
+            self.cylinder_radius, out_len, out_arm, out_cyl, out_slot,
         )
-        score = np.where(res.active & self._candidate_allowed(q), res.length, -np.inf)
-        best = np.argmax(score, axis=-1)
-        chosen = np.take_along_axis(score, best[..., None], axis=-1)[..., 0]
-        active = np.isfinite(chosen)
+        return (out_len.reshape(batch + (n_m,)), out_arm.reshape(batch + (n_m, n_dof)),
+                out_cyl.reshape(batch + (n_s,)), out_slot.reshape(batch + (n_s, N_WRAP_OUT)))
 
-        def pick(a: FloatArray) -> FloatArray:
-            if a.ndim == best.ndim + 2:
-                return np.take_along_axis(a, best[..., None, None], axis=-2)[..., 0, :]
-            return np.take_along_axis(a, best[..., None], axis=-1)[..., 0]
-
-        picked = WrapResult(
-            active=active,
-            length=pick(res.length),
-            arc_length=np.where(active, pick(res.arc_length), 0.0),
-            tangent_in=pick(res.tangent_in),
-            tangent_out=pick(res.tangent_out),
-            direction_at_start=pick(res.direction_at_start),
-            direction_at_end=pick(res.direction_at_end),
-        )
-        cand_b = np.broadcast_to(cand, best.shape + cand.shape[-1:])
-        cyl = np.where(active, np.take_along_axis(cand_b, best[..., None], axis=-1)[..., 0], -1)
-        return picked, cyl, np.take(centre, cand, axis=-2), np.take(axis, cand, axis=-2), best
+    @property
+    def n_points(self) -> IntArray:
+        """Number of real (unpadded) points per path row, (n_m,)."""
+        return self.point_valid.sum(axis=-1).astype(np.int64)
 
     def wrap_state(self, model: Model, q: FloatArray) -> WrapState:
         """Contact state of every wrap slot at poses ``q`` (..., n_dof)."""
         q = model.check_q(q)
         kin = kinematics(model, q)
-        x, _ = self._points(q, kin)
-        res, cyl, centre, axis, best = self._wraps(q, kin, x)
+        _, _, cyl, slot = self._run(q, kin)
         idx = np.maximum(cyl, 0)
-        cyl_model = np.where(cyl >= 0, self.cylinder_model_index[idx], -1)
-        c = np.take_along_axis(centre, best[..., None, None], axis=-2)[..., 0, :]
-        a = np.take_along_axis(axis, best[..., None, None], axis=-2)[..., 0, :]
+        seg = self.cylinder_segment[idx]
+        rot = np.take_along_axis(kin.rotation, seg[..., None, None], axis=-3)
+        origin = np.take_along_axis(kin.translation, seg[..., None], axis=-2)
+        centre = (rot @ self.cylinder_point[idx][..., None])[..., 0] + origin
+        axis = (rot @ self.cylinder_axis[idx][..., None])[..., 0]
         return WrapState(
             muscle=self.muscles[self.slot_row],
             after=self.slot_after,
-            cylinder=cyl_model,
-            result=res,
-            centre=c,
-            axis=a,
+            cylinder=np.where(cyl >= 0, self.cylinder_model_index[idx], -1),
+            result=unpack_wrap(slot),
+            centre=centre,
+            axis=axis,
             radius=self.cylinder_radius[idx],
         )
 
@@ -242,17 +210,17 @@ class PointPathSet(AbstractPathSet):
         q = model.check_q(q)
         if q.ndim != 1:
             raise SpecError("polylines takes a single pose of shape (n_dof,)")
-        kin = kinematics(model, q)
-        x, _ = self._points(q, kin)
-        res, *_ = self._wraps(q, kin, x) if len(self.slot_row) else (None,)
+        x = self._points(q, kinematics(model, q))
+        res = self.wrap_state(model, q).result
         out = []
         for row in range(len(self.muscles)):
-            n = int(np.sum(self.point_valid[row]))
             pts: list[FloatArray] = []
-            for i in range(n):
+            for i in range(int(self.n_points[row])):
+                if pts and np.array_equal(pts[-1], x[row, i]):
+                    continue  # an inactive conditional point
                 pts.append(x[row, i])
                 for s in np.flatnonzero((self.slot_row == row) & (self.slot_after == i)):
-                    if res is not None and res.active[s]:
+                    if res.active[s]:
                         pts.extend([res.tangent_in[s], res.tangent_out[s]])
             out.append(np.array(pts))
         return out
@@ -260,48 +228,8 @@ class PointPathSet(AbstractPathSet):
     def evaluate(self, model: Model, q: FloatArray, kin: Kinematics | None) -> PathGeometry:
         """Exact lengths and moment arms of every path of the set."""
         assert kin is not None
-        x, jac = self._points(q, kin)
-        d = x[..., 1:, :] - x[..., :-1, :]
-        seg_len = np.linalg.norm(d, axis=-1)
-        u = np.divide(d, seg_len[..., None], out=np.zeros_like(d), where=seg_len[..., None] > 0)
-        djac = jac[..., 1:, :, :] - jac[..., :-1, :, :]
-        total = seg_len.sum(axis=-1)
-        arms = -np.einsum("...pi,...pij->...j", u, djac)
-        if len(self.slot_row):
-            res, cyl, *_ = self._wraps(q, kin, x)
-            rows, after = self.slot_row, self.slot_after
-            jp = jac[..., rows, after, :, :]
-            jq = jac[..., rows, after + 1, :, :]
-            cyl_seg = self.cylinder_segment[np.maximum(cyl, 0)]
-            p = x[..., rows, after, :]
-            q_end = x[..., rows, after + 1, :]
-            jcp = _body_jacobian(kin, cyl_seg, p)
-            jcq = _body_jacobian(kin, cyl_seg, q_end)
-            arm_w = np.einsum("...si,...sij->...sj", res.direction_at_start, jp - jcp) - np.einsum(
-                "...si,...sij->...sj", res.direction_at_end, jq - jcq
-            )
-            u_s = u[..., rows, after, :]
-            arm_s = -np.einsum("...si,...sij->...sj", u_s, jq - jp)
-            act = res.active
-            d_len = np.where(act, res.length - seg_len[..., rows, after], 0.0)
-            d_arm = np.where(act[..., None], arm_w - arm_s, 0.0)
-            scatter = np.zeros((len(rows), len(self.muscles)))
-            scatter[np.arange(len(rows)), rows] = 1.0
-            total = total + d_len @ scatter
-            arms = arms + np.einsum("...sj,sm->...mj", d_arm, scatter)
-        return PathGeometry(total, arms)
-
-
-def _body_jacobian(kin: Kinematics, segment: IntArray, world: FloatArray) -> FloatArray:
-    """Jacobian of material points of ``segment`` (per leading element) at ``world``.
-
-    ``segment`` may vary along the leading axes, unlike :func:`point_jacobians`.
-    """
-    if segment.ndim == 1:
-        return point_jacobians(kin, segment, world)
-    w = np.take_along_axis(kin.angular_jacobian, segment[..., None, None], axis=-3)
-    v = np.take_along_axis(kin.linear_jacobian, segment[..., None, None], axis=-3)
-    return cross(w, world[..., :, None], axis=-2) + v
+        lengths, arms, _, _ = self._run(q, kin)
+        return PathGeometry(lengths, arms)
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)

@@ -1,19 +1,22 @@
-"""Shortest path over a cylinder with a fixed side (vectorised).
+"""Shortest path over a cylinder with a fixed side (vectorised, compiled).
 
-The path from ``P`` to ``Q`` must pass the cylinder on the half-space named by a
-``side`` direction. Seen along the axis, the wrapped path is the one of the two
-arcs around the circle that crosses the side direction; its tangent points follow
-from the tangent lines through ``P`` and ``Q``. Unrolling the cylinder turns the
-helical arc into a straight line, so the axial coordinate varies linearly with the
-cross-sectional path length (Garner & Pandy 2000; Charlton & Johnson 2001, the
-"shortest path method" cited by Goislard de Monsabert et al. 2018).
+The path from ``P`` to ``Q`` must pass the cylinder on the half named by a
+``side`` direction. In the cross-section (axis ``e_z``, ``e_x`` = side projected
+normal to the axis, ``e_y = e_z × e_x``) the path travels counter-clockwise iff
+``P → Q`` runs along ``+e_y``, which keeps it on the ``+e_x`` half; the contact
+points follow from the tangent lines through ``P`` and ``Q``. Unrolling the
+cylinder turns the helical arc into a straight line, so the axial coordinate
+varies linearly with the cross-sectional path length (Garner & Pandy 2000;
+Charlton & Johnson 2001, the "shortest path method" cited by Goislard de
+Monsabert et al. 2018).
 
 The wrap is active when the arc angle ``Δψ = Δφ - acos(r/ρ_P) - acos(r/ρ_Q)`` is
-positive. This covers both a straight line that cuts the circle and one that has
-crossed to the wrong side ("far-side" wrapping, as OpenSim's quadrant-constrained
-cylinders do). At ``Δψ = 0`` the wrapped and the straight path coincide, so the
-length and its gradient are continuous when a wrap engages. No wrap is computed
-when an end point lies inside the cylinder.
+positive (``Δφ`` is the angle from P to Q in the travel sense). This covers both
+a straight line that cuts the circle and one that has crossed to the wrong side
+("far-side" wrapping, as OpenSim's quadrant-constrained cylinders do). At
+``Δψ = 0`` the wrapped and the straight path coincide, so the length and its
+gradient are continuous when a wrap engages. No wrap is computed when an end
+point lies inside the cylinder (as in OpenSim); the length can then step.
 
 Departures from the published model
 -----------------------------------
@@ -29,12 +32,11 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from carpus.geometry.kinematics import cross
+from carpus.geometry._kernels import N_WRAP_OUT, wrap_many
 
-__all__ = ["WrapResult", "wrap_cylinder"]
+__all__ = ["WrapResult", "wrap_cylinder", "unpack_wrap"]
 
 FloatArray = NDArray[np.float64]
-TWO_PI = 2.0 * np.pi
 
 
 @dataclass(frozen=True, slots=True)
@@ -66,15 +68,6 @@ class WrapResult:
     direction_at_end: FloatArray
 
 
-def _dot(a: FloatArray, b: FloatArray) -> FloatArray:
-    return np.sum(a * b, axis=-1)
-
-
-def _unit(v: FloatArray) -> FloatArray:
-    n = np.linalg.norm(v, axis=-1, keepdims=True)
-    return np.divide(v, n, out=np.zeros_like(v), where=n > 0)
-
-
 def wrap_cylinder(
     p: FloatArray,
     q: FloatArray,
@@ -101,58 +94,26 @@ def wrap_cylinder(
     -------
     WrapResult
     """
-    r = np.asarray(radius, dtype=np.float64)
-    ez = axis
-    ex = _unit(side - _dot(side, ez)[..., None] * ez)
-    ey = cross(ez, ex)
-    dp, dq = p - centre, q - centre
-    px, py, pz = _dot(dp, ex), _dot(dp, ey), _dot(dp, ez)
-    qx, qy, qz = _dot(dq, ex), _dot(dq, ey), _dot(dq, ez)
-    phi_p, phi_q = np.arctan2(py, px), np.arctan2(qy, qx)
-    # Counter-clockwise about +z puts the path on the +x (side) half of the circle
-    # iff P → Q runs along +y.
-    sense = np.where(qy - py >= 0.0, 1.0, -1.0)
-    rho_p, rho_q = np.hypot(px, py), np.hypot(qx, qy)
-    outside = (rho_p > r) & (rho_q > r)
-    safe_rho_p = np.where(outside, rho_p, 2.0 * r + 1.0)
-    safe_rho_q = np.where(outside, rho_q, 2.0 * r + 1.0)
-    acos_p = np.arccos(np.clip(r / safe_rho_p, -1.0, 1.0))
-    acos_q = np.arccos(np.clip(r / safe_rho_q, -1.0, 1.0))
-    dphi = np.mod(sense * (phi_q - phi_p), TWO_PI)
-    dpsi = dphi - acos_p - acos_q
-    active = outside & (dpsi > 0.0)
-    dpsi = np.where(active, dpsi, 0.0)
-    alpha = sense * phi_p + acos_p
-    beta = alpha + dpsi
-    s_p = np.sqrt(np.maximum(safe_rho_p**2 - r**2, 0.0))
-    s_q = np.sqrt(np.maximum(safe_rho_q**2 - r**2, 0.0))
-    arc2d = r * dpsi
-    l2 = s_p + arc2d + s_q
-    dz = qz - pz
-    length_w = np.hypot(l2, dz)
-    z1 = pz + dz * s_p / l2
-    z2 = pz + dz * (s_p + arc2d) / l2
+    arrays = np.broadcast_arrays(
+        *(np.asarray(v, dtype=np.float64) for v in (p, q, centre, axis, side)),
+        np.asarray(radius, dtype=np.float64)[..., None],
+    )
+    shape = arrays[0].shape[:-1]
+    flat = [np.array(a.reshape(-1, 3), order="C") for a in arrays[:5]]
+    radii = np.array(arrays[5][..., 0].reshape(-1), order="C")
+    out = np.empty((radii.shape[0], N_WRAP_OUT))
+    wrap_many(*flat, radii, out)
+    return unpack_wrap(out.reshape(shape + (N_WRAP_OUT,)))
 
-    def surface_point(angle: FloatArray, z: FloatArray) -> FloatArray:
-        x, y = r * np.cos(angle), sense * r * np.sin(angle)
-        return centre + x[..., None] * ex + y[..., None] * ey + z[..., None] * ez
 
-    def path_direction(angle: FloatArray) -> FloatArray:
-        # Unit tangent of the unrolled straight line at the contact angle.
-        tx, ty = -np.sin(angle), sense * np.cos(angle)
-        circ = tx[..., None] * ex + ty[..., None] * ey
-        return (circ * l2[..., None] + ez * dz[..., None]) / length_w[..., None]
-
-    straight = q - p
-    straight_len = np.linalg.norm(straight, axis=-1)
-    u = _unit(straight)
-    act = active[..., None]
+def unpack_wrap(out: FloatArray) -> WrapResult:
+    """The :class:`WrapResult` view of kernel output ``(..., 15)``."""
     return WrapResult(
-        active=active,
-        length=np.where(active, length_w, straight_len),
-        arc_length=np.where(active, arc2d * length_w / l2, 0.0),
-        tangent_in=np.where(act, surface_point(alpha, z1), p),
-        tangent_out=np.where(act, surface_point(beta, z2), p),
-        direction_at_start=np.where(act, path_direction(alpha), u),
-        direction_at_end=np.where(act, path_direction(beta), u),
+        active=out[..., 0] > 0.5,
+        length=out[..., 1],
+        arc_length=out[..., 2],
+        tangent_in=out[..., 3:6],
+        tangent_out=out[..., 6:9],
+        direction_at_start=out[..., 9:12],
+        direction_at_end=out[..., 12:15],
     )
