@@ -1,0 +1,30 @@
+"""Every script in examples/ runs and returns without error."""
+
+from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
+
+import pytest
+
+EXAMPLES = sorted((Path(__file__).resolve().parents[1] / "examples").glob("*.py"))
+
+
+@pytest.mark.parametrize("path", EXAMPLES, ids=[p.stem for p in EXAMPLES])
+def test_example_runs(path, capsys):
+    spec = importlib.util.spec_from_file_location(path.stem, path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    result = module.main()
+    assert capsys.readouterr().out.strip()
+    assert result is not None
+
+
+def test_monsabert_example_signs():
+    """Flexors have positive, extensors negative FE moment arms at neutral."""
+    spec = importlib.util.spec_from_file_location("ex", EXAMPLES[0])
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    arms = module.main()
+    assert all(arms[m] > 0 for m in ("FCU", "FCR", "PL", "APL"))
+    assert all(arms[m] < 0 for m in ("ECU", "ECRL", "ECRB"))
