@@ -54,9 +54,16 @@ class Model:
     segment_mass : (n_seg,) kg
     segment_com : (n_seg, 3) m, segment frame.
     segment_inertia : (n_seg, 3, 3) kg m^2 about the centre of mass, segment frame.
-    hinge_segment, hinge_coordinate : (n_hinge,) int; hinges of one segment are
-        contiguous, nearest-parent first.
-    hinge_ratio : (n_hinge,) rad of hinge rotation per rad of coordinate.
+    all_coordinate_names : the independent coordinates followed by the coupled
+        (dependent) ones; ``n_all`` of them.
+    coupler_dependent, coupler_independent : (n_coupler,) int, indices into the
+        all-coordinates list, in evaluation order; coupler_functions their functions.
+    hinge_segment : (n_hinge,) int; hinges of one segment are contiguous,
+        nearest-parent first.
+    hinge_coordinate : (n_hinge,) int into the all-coordinates list, -1 for none.
+    hinge_ratio : (n_hinge,) hinge amount per unit coordinate (without a function).
+    hinge_function : (n_hinge,) functions of the coordinate, or None (linear).
+    hinge_translation : (n_hinge,) bool, True for a sliding axis (m).
     hinge_axis : (n_hinge, 3) unit, parent frame at q = 0.
     hinge_point : (n_hinge, 3) m, parent frame at q = 0.
     max_isometric_force : (n_mus,) N
@@ -86,9 +93,15 @@ class Model:
     segment_mass: FloatArray
     segment_com: FloatArray
     segment_inertia: FloatArray
+    all_coordinate_names: tuple[str, ...]
+    coupler_dependent: IntArray
+    coupler_independent: IntArray
+    coupler_functions: tuple[Any, ...]
     hinge_segment: IntArray
     hinge_coordinate: IntArray
     hinge_ratio: FloatArray
+    hinge_function: tuple[Any, ...]
+    hinge_translation: NDArray[np.bool_]
     hinge_axis: FloatArray
     hinge_point: FloatArray
     muscle_names: tuple[str, ...]
@@ -220,6 +233,27 @@ def _segment_order(spec: ModelSpec) -> list[int]:
     return order
 
 
+def _coupler_order(spec: ModelSpec, names: tuple[str, ...]) -> list[str]:
+    """Dependent coordinates in an order where each one's independent is already known."""
+    deps: dict[str, str] = {}
+    for c in spec.couplers:
+        for role, n in (("dependent", c.dependent), ("independent", c.independent)):
+            if n not in names:
+                raise SpecError(f"coupler of {c.dependent!r}: unknown {role} coordinate {n!r}")
+        if c.dependent in deps:
+            raise SpecError(f"coordinate {c.dependent!r} is coupled twice")
+        if c.function is None:
+            raise SpecError(f"coupler of {c.dependent!r}: a function is required")
+        deps[c.dependent] = c.independent
+    order: list[str] = []
+    while len(order) < len(deps):
+        ready = [d for d, i in deps.items() if d not in order and (i not in deps or i in order)]
+        if not ready:
+            raise SpecError(f"coordinate couplers form a loop: {', '.join(sorted(deps))}")
+        order.extend(ready)
+    return order
+
+
 def _nonnegative(value: float, what: str) -> float:
     v = float(value)
     if not np.isfinite(v) or v < 0:
@@ -256,10 +290,19 @@ def compile(spec: ModelSpec) -> Model:  # noqa: A001 - the public verb of the de
     """
     from carpus.geometry.paths import compile_paths
 
-    coord_names = _unique([c.name for c in spec.coordinates], "coordinate")
+    all_names = _unique([c.name for c in spec.coordinates], "coordinate")
+    dependents = _coupler_order(spec, all_names)
+    coord_specs = [c for c in spec.coordinates if c.name not in dependents] + [
+        next(c for c in spec.coordinates if c.name == d) for d in dependents
+    ]
+    all_names = tuple(c.name for c in coord_specs)
+    all_index = _index(all_names)
+    n_ind = len(all_names) - len(dependents)
+    coord_names = all_names[:n_ind]
     coord_index = _index(coord_names)
+    by_dep = {c.dependent: c for c in spec.couplers}
     ranges = []
-    for c in spec.coordinates:
+    for c in coord_specs[:n_ind]:
         lo, hi = _vec(c.range, f"coordinate {c.name!r} range", (2,))
         if lo > hi:
             raise SpecError(f"coordinate {c.name!r}: range min {lo} > max {hi}")
@@ -271,22 +314,31 @@ def compile(spec: ModelSpec) -> Model:  # noqa: A001 - the public verb of the de
     seg_names = tuple(s.name for s in segs)
     seg_index = _index(seg_names)
 
-    hinge_rows: list[tuple[int, int, float, FloatArray, FloatArray]] = []
+    hinge_rows: list[tuple[Any, ...]] = []
     for si, s in enumerate(segs):
         if s.mass < 0 or not np.isfinite(s.mass):
             raise SpecError(f"segment {s.name!r}: mass must be >= 0; got {s.mass!r}")
         for h in s.hinges:
-            if h.coordinate not in coord_index:
+            if h.coordinate is not None and h.coordinate not in all_index:
                 raise SpecError(
                     f"segment {s.name!r}: hinge uses unknown coordinate {h.coordinate!r}"
                 )
+            if h.kind not in ("rotation", "translation"):
+                raise SpecError(
+                    f"segment {s.name!r}: hinge kind must be 'rotation' or 'translation'; "
+                    f"got {h.kind!r}"
+                )
+            if h.coordinate is None and h.function is None:
+                raise SpecError(f"segment {s.name!r}: a hinge without coordinate needs a function")
             hinge_rows.append(
                 (
                     si,
-                    coord_index[h.coordinate],
+                    -1 if h.coordinate is None else all_index[h.coordinate],
                     float(h.ratio),
                     _unit(h.axis, f"segment {s.name!r} hinge axis ({h.coordinate})"),
                     _vec(h.point, f"segment {s.name!r} hinge point ({h.coordinate})"),
+                    h.function,
+                    h.kind == "translation",
                 )
             )
 
@@ -324,7 +376,7 @@ def compile(spec: ModelSpec) -> Model:  # noqa: A001 - the public verb of the de
         if cname not in coord_index:
             raise SpecError(f"passive moment {type(p).__name__}: unknown coordinate {cname!r}")
 
-    paths = compile_paths(spec, coord_index, seg_index)
+    paths = compile_paths(spec, all_index, seg_index, coord_index)
 
     h = hinge_rows
     return Model(
@@ -334,9 +386,13 @@ def compile(spec: ModelSpec) -> Model:  # noqa: A001 - the public verb of the de
         coordinate_names=coord_names,
         coordinate_index=coord_index,
         coordinate_range=_frozen(ranges).reshape(len(coord_names), 2),
-        coordinate_default=_frozen([c.default for c in spec.coordinates]),
-        coordinate_locked=_frozen([c.locked for c in spec.coordinates], bool),
-        coordinate_description=tuple(c.description for c in spec.coordinates),
+        coordinate_default=_frozen([c.default for c in coord_specs[:n_ind]]),
+        coordinate_locked=_frozen([c.locked for c in coord_specs[:n_ind]], bool),
+        coordinate_description=tuple(c.description for c in coord_specs[:n_ind]),
+        all_coordinate_names=all_names,
+        coupler_dependent=_frozen([all_index[d] for d in dependents], np.int64),
+        coupler_independent=_frozen([all_index[by_dep[d].independent] for d in dependents], np.int64),
+        coupler_functions=tuple(by_dep[d].function for d in dependents),
         segment_names=seg_names,
         segment_index=seg_index,
         segment_parent=_frozen(
@@ -354,6 +410,8 @@ def compile(spec: ModelSpec) -> Model:  # noqa: A001 - the public verb of the de
         hinge_segment=_frozen([r[0] for r in h], np.int64),
         hinge_coordinate=_frozen([r[1] for r in h], np.int64),
         hinge_ratio=_frozen([r[2] for r in h]),
+        hinge_function=tuple(r[5] for r in h),
+        hinge_translation=_frozen([r[6] for r in h], bool),
         hinge_axis=_frozen([r[3] for r in h]).reshape(len(h), 3),
         hinge_point=_frozen([r[4] for r in h]).reshape(len(h), 3),
         muscle_names=muscle_names,

@@ -26,6 +26,7 @@ __all__ = [
     "Vec3",
     "CoordinateSpec",
     "HingeSpec",
+    "CouplerSpec",
     "SegmentSpec",
     "MarkerSpec",
     "PathCondition",
@@ -77,16 +78,34 @@ class CoordinateSpec:
 
 @dataclass
 class HingeSpec:
-    """A rotation of ``ratio * q[coordinate]`` about an axis through a point.
+    """One joint axis: a rotation about ``axis`` through ``point``, or a translation along it.
 
-    ``axis`` (unit-free, normalised at compile time) and ``point`` (m) are in the
-    parent segment's frame at the reference pose.
+    The amount is ``ratio * q[coordinate]``, or ``function(q[coordinate])`` when a
+    function (:mod:`carpus.geometry.functions`) is given; with ``coordinate=None``
+    the function is evaluated at 0 (a fixed offset). ``axis`` (normalised at
+    compile time) and ``point`` (m) are in the parent segment's frame at the
+    reference pose; ``kind`` is ``"rotation"`` (rad) or ``"translation"`` (m).
     """
 
-    coordinate: str
+    coordinate: str | None
     axis: Vec3
     point: Vec3 = ZERO3
     ratio: float = 1.0
+    function: Any = None
+    kind: str = "rotation"
+
+
+@dataclass
+class CouplerSpec:
+    """A dependent coordinate that follows an independent one: ``q_dep = function(q_ind)``.
+
+    As OpenSim's ``CoordinateCouplerConstraint``: the compiled model exposes only the
+    independent coordinates, and its moment arms include the coupled motion.
+    """
+
+    dependent: str
+    independent: str
+    function: Any
 
 
 @dataclass
@@ -274,6 +293,7 @@ class ModelSpec:
     wrap_cylinders: list[WrapCylinderSpec] = field(default_factory=list)
     markers: list[MarkerSpec] = field(default_factory=list)
     passive_moments: list[Any] = field(default_factory=list)
+    couplers: list[CouplerSpec] = field(default_factory=list)
     gravity: Vec3 = (0.0, -9.81, 0.0)
     description: str = ""
     citation: str = ""

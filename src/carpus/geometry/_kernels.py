@@ -115,13 +115,13 @@ def point_paths(rot, trans, wjac, vjac, q, pt_seg, pt_local, n_points, cond_coor
     """Lengths, moment arms and wrap states of padded point paths, pose by pose.
 
     Shapes: rot (N, n_seg, 3, 3), trans (N, n_seg, 3), wjac/vjac (N, n_seg, 3, n_dof),
-    q (N, n_dof); outputs out_len (N, n_m), out_arm (N, n_m, n_dof), out_slot_cyl
+    q (N, n_all) every coordinate (for the conditions); outputs out_len (N, n_m), out_arm (N, n_m, n_dof), out_slot_cyl
     (N, n_s) (-1 straight) and out_slot (N, n_s, 15) (the winning wrap). Poses are
     split into blocks that run in parallel; each pose is independent.
     """
     n_pose = rot.shape[0]
     n_p = pt_seg.shape[1]
-    n_dof = q.shape[1]
+    n_dof = wjac.shape[3]
     block = 256
     n_block = (n_pose + block - 1) // block
     for b in prange(n_block):
@@ -145,7 +145,7 @@ def _one_pose(n, rot, trans, wjac, vjac, q, pt_seg, pt_local, n_points, cond_coo
               cyl_point, cyl_axis, cyl_side, cyl_radius, out_len, out_arm, out_slot_cyl,
               out_slot, x, jac, jc_p, jc_q, buf, best, frame):
     n_m = pt_seg.shape[0]
-    n_dof = q.shape[1]
+    n_dof = wjac.shape[3]
     n_s, n_c = slot_cyl.shape
     if True:
         for m in range(n_m):

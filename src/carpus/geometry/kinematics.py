@@ -17,6 +17,7 @@ from carpus.model import Model
 __all__ = [
     "Kinematics",
     "kinematics",
+    "expand_coordinates",
     "segment_poses",
     "axis_rotation",
     "cross",
@@ -74,22 +75,72 @@ def axis_rotation(axis: FloatArray, angle: FloatArray) -> FloatArray:
     return np.eye(3) + s * k + (1.0 - c) * k2
 
 
+def expand_coordinates(model: Model, q: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """All coordinates, coupled ones included, and their Jacobian.
+
+    Parameters
+    ----------
+    q : (..., n_dof) rad or m, the independent coordinates.
+
+    Returns
+    -------
+    q_all : (..., n_all)
+        ``model.all_coordinate_names`` order: ``q`` then the dependent coordinates.
+    dq_all : (..., n_all, n_dof)
+        d q_all / d q.
+    """
+    q = model.check_q(q)
+    n_dof, n_all = model.n_dof, len(model.all_coordinate_names)
+    q_all = np.empty(q.shape[:-1] + (n_all,))
+    jac = np.zeros(q.shape[:-1] + (n_all, n_dof))
+    q_all[..., :n_dof] = q
+    jac[..., :n_dof, :] = np.eye(n_dof)
+    for dep, ind, fn in zip(model.coupler_dependent, model.coupler_independent,
+                            model.coupler_functions, strict=True):
+        x = q_all[..., ind]
+        q_all[..., dep] = fn.value(x)
+        jac[..., dep, :] = fn.derivative(x)[..., None] * jac[..., ind, :]
+    return q_all, jac
+
+
+def _hinge_amounts(model: Model, q_all: FloatArray, dq_all: FloatArray) -> tuple[list, list]:
+    """Per hinge: amount (...) and its gradient (..., n_dof) w.r.t. the independent q."""
+    values, grads = [], []
+    zero_grad = np.zeros(dq_all.shape[:-2] + (dq_all.shape[-1],))
+    for k in range(len(model.hinge_segment)):
+        c, fn, ratio = int(model.hinge_coordinate[k]), model.hinge_function[k], model.hinge_ratio[k]
+        if c < 0:
+            values.append(fn.value(np.zeros(q_all.shape[:-1])))
+            grads.append(zero_grad)
+            continue
+        x = q_all[..., c]
+        if fn is None:
+            values.append(ratio * x)
+            grads.append(ratio * dq_all[..., c, :])
+        else:
+            values.append(fn.value(x))
+            grads.append(fn.derivative(x)[..., None] * dq_all[..., c, :])
+    return values, grads
+
+
 def kinematics(model: Model, q: FloatArray) -> Kinematics:
     """Segment poses and spatial Jacobians.
 
     Parameters
     ----------
     model : Model
-    q : (..., n_dof) rad
+    q : (..., n_dof) rad (m for sliding coordinates)
 
     Returns
     -------
     Kinematics
-        Arrays with leading shape ``q.shape[:-1]``.
+        Arrays with leading shape ``q.shape[:-1]``; Jacobians are with respect to
+        the independent coordinates, coupled motion included.
     """
-    q = model.check_q(q)
-    batch = q.shape[:-1]
+    q_all, dq_all = expand_coordinates(model, q)
+    batch = q_all.shape[:-1]
     n_seg, n_dof = model.n_segments, model.n_dof
+    amounts, grads = _hinge_amounts(model, q_all, dq_all)
     rot = np.empty(batch + (n_seg, 3, 3))
     trans = np.empty(batch + (n_seg, 3))
     wj = np.zeros(batch + (n_seg, 3, n_dof))
@@ -106,12 +157,16 @@ def kinematics(model: Model, q: FloatArray) -> Kinematics:
             vj[..., s, :, :] = vj[..., parent, :, :]
         for k in np.flatnonzero(hinge_seg == s):
             axis, point = model.hinge_axis[k], model.hinge_point[k]
-            j, ratio = int(model.hinge_coordinate[k]), float(model.hinge_ratio[k])
+            amount, grad = amounts[k], grads[k]
             w = r_a @ axis
+            if model.hinge_translation[k]:
+                vj[..., s, :, :] += w[..., :, None] * grad[..., None, :]
+                t_a = t_a + w * amount[..., None]
+                continue
             c = r_a @ point + t_a
-            wj[..., s, :, j] += ratio * w
-            vj[..., s, :, j] -= ratio * cross(w, c)
-            r_k = axis_rotation(axis, ratio * q[..., j])
+            wj[..., s, :, :] += w[..., :, None] * grad[..., None, :]
+            vj[..., s, :, :] -= cross(w, c)[..., :, None] * grad[..., None, :]
+            r_k = axis_rotation(axis, amount)
             t_a = _mv(r_a, point - r_k @ point) + t_a
             r_a = r_a @ r_k
         rot[..., s, :, :] = r_a @ model.segment_rotation[s]

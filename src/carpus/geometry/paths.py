@@ -23,7 +23,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from carpus.errors import SpecError
-from carpus.geometry.kinematics import Kinematics, kinematics, point_positions
+from carpus.geometry.kinematics import Kinematics, expand_coordinates, kinematics, point_positions
 from carpus.geometry._kernels import N_WRAP_OUT, point_paths
 from carpus.geometry.wrapping import WrapResult, unpack_wrap
 from carpus.spec import ModelSpec, PointPathSpec, PolynomialPathSpec
@@ -138,12 +138,12 @@ class PointPathSet(AbstractPathSet):
     cylinder_radius: FloatArray
     needs_kinematics: bool = True
 
-    def _points(self, q: FloatArray, kin: Kinematics) -> FloatArray:
+    def _points(self, q_all: FloatArray, kin: Kinematics) -> FloatArray:
         """World positions ``(..., n_m, n_p, 3)``; an inactive point sits on the one before."""
         x = point_positions(kin, self.point_segment, self.point_local)
         cc = self.condition_coordinate
         if np.any(cc >= 0):
-            qc = np.take(q, np.maximum(cc, 0), axis=-1)
+            qc = np.take(q_all, np.maximum(cc, 0), axis=-1)
             lo = self.condition_range[..., 0] - CONDITION_TOLERANCE
             hi = self.condition_range[..., 1] + CONDITION_TOLERANCE
             active = self.point_valid & ((cc < 0) | ((qc >= lo) & (qc <= hi)))
@@ -151,11 +151,14 @@ class PointPathSet(AbstractPathSet):
             x = np.take_along_axis(x, idx[..., None], axis=-2)
         return x
 
-    def _run(self, q: FloatArray, kin: Kinematics) -> tuple[FloatArray, ...]:
-        """Call the compiled kernel on flattened poses; outputs keep ``q``'s leading shape."""
-        batch = q.shape[:-1]
+    def _run(self, q_all: FloatArray, kin: Kinematics) -> tuple[FloatArray, ...]:
+        """Call the compiled kernel on flattened poses; outputs keep the leading shape.
+
+        ``q_all`` (..., n_all) holds every coordinate (conditions may use coupled ones).
+        """
+        batch = q_all.shape[:-1]
         n = int(np.prod(batch, dtype=np.int64))
-        n_m, n_s, n_dof = len(self.muscles), len(self.slot_row), q.shape[-1]
+        n_m, n_s, n_dof = len(self.muscles), len(self.slot_row), kin.angular_jacobian.shape[-1]
 
         def flat(a: FloatArray, tail: int) -> FloatArray:
             return np.ascontiguousarray(np.broadcast_to(a, batch + a.shape[a.ndim - tail:])
@@ -168,7 +171,7 @@ class PointPathSet(AbstractPathSet):
         tol = CONDITION_TOLERANCE
         point_paths(
             flat(kin.rotation, 3), flat(kin.translation, 2), flat(kin.angular_jacobian, 3),
-            flat(kin.linear_jacobian, 3), flat(q, 1), self.point_segment, self.point_local,
+            flat(kin.linear_jacobian, 3), flat(q_all, 1), self.point_segment, self.point_local,
             self.n_points, self.condition_coordinate, self.condition_range[..., 0] - tol,
             self.condition_range[..., 1] + tol, self.slot_row, self.slot_after,
             self.slot_cylinders, self.slot_condition_coordinate,
@@ -188,7 +191,7 @@ class PointPathSet(AbstractPathSet):
         """Contact state of every wrap slot at poses ``q`` (..., n_dof)."""
         q = model.check_q(q)
         kin = kinematics(model, q)
-        _, _, cyl, slot = self._run(q, kin)
+        _, _, cyl, slot = self._run(expand_coordinates(model, q)[0], kin)
         idx = np.maximum(cyl, 0)
         seg = self.cylinder_segment[idx]
         rot = np.take_along_axis(kin.rotation, seg[..., None, None], axis=-3)
@@ -210,7 +213,7 @@ class PointPathSet(AbstractPathSet):
         q = model.check_q(q)
         if q.ndim != 1:
             raise SpecError("polylines takes a single pose of shape (n_dof,)")
-        x = self._points(q, kinematics(model, q))
+        x = self._points(expand_coordinates(model, q)[0], kinematics(model, q))
         res = self.wrap_state(model, q).result
         out = []
         for row in range(len(self.muscles)):
@@ -228,7 +231,7 @@ class PointPathSet(AbstractPathSet):
     def evaluate(self, model: Model, q: FloatArray, kin: Kinematics | None) -> PathGeometry:
         """Exact lengths and moment arms of every path of the set."""
         assert kin is not None
-        lengths, arms, _, _ = self._run(q, kin)
+        lengths, arms, _, _ = self._run(expand_coordinates(model, q)[0], kin)
         return PathGeometry(lengths, arms)
 
 
@@ -265,9 +268,16 @@ class PolynomialPathSet(AbstractPathSet):
 
 
 def compile_paths(
-    spec: ModelSpec, coord_index: Mapping[str, int], seg_index: Mapping[str, int]
+    spec: ModelSpec,
+    coord_index: Mapping[str, int],
+    seg_index: Mapping[str, int],
+    independent_index: Mapping[str, int] | None = None,
 ) -> tuple[AbstractPathSet, ...]:
-    """Group the muscles of ``spec`` into vectorised path sets (validated)."""
+    """Group the muscles of ``spec`` into vectorised path sets (validated).
+
+    ``coord_index`` maps every coordinate, coupled ones included (conditions may
+    use them); polynomial paths use ``independent_index``.
+    """
     point_rows = [(i, m) for i, m in enumerate(spec.muscles) if isinstance(m.path, PointPathSpec)]
     poly_rows = [
         (i, m) for i, m in enumerate(spec.muscles) if isinstance(m.path, PolynomialPathSpec)
@@ -276,7 +286,7 @@ def compile_paths(
     if point_rows:
         sets.append(_compile_point_paths(spec, point_rows, coord_index, seg_index))
     if poly_rows:
-        sets.append(_compile_polynomial_paths(poly_rows, coord_index))
+        sets.append(_compile_polynomial_paths(poly_rows, independent_index or coord_index))
     return tuple(sets)
 
 
