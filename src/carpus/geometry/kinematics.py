@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from carpus.geometry._kernels import chain_kinematics
 from carpus.model import Model
 
 __all__ = [
@@ -139,39 +140,25 @@ def kinematics(model: Model, q: FloatArray) -> Kinematics:
     """
     q_all, dq_all = expand_coordinates(model, q)
     batch = q_all.shape[:-1]
-    n_seg, n_dof = model.n_segments, model.n_dof
+    n = int(np.prod(batch, dtype=np.int64))
+    n_seg, n_dof, n_h = model.n_segments, model.n_dof, len(model.hinge_segment)
     amounts, grads = _hinge_amounts(model, q_all, dq_all)
-    rot = np.empty(batch + (n_seg, 3, 3))
-    trans = np.empty(batch + (n_seg, 3))
-    wj = np.zeros(batch + (n_seg, 3, n_dof))
-    vj = np.zeros(batch + (n_seg, 3, n_dof))
-    hinge_seg = model.hinge_segment
-    for s in range(n_seg):
-        parent = int(model.segment_parent[s])
-        if parent < 0:
-            r_a = np.broadcast_to(np.eye(3), batch + (3, 3))
-            t_a = np.zeros(batch + (3,))
-        else:
-            r_a, t_a = rot[..., parent, :, :], trans[..., parent, :]
-            wj[..., s, :, :] = wj[..., parent, :, :]
-            vj[..., s, :, :] = vj[..., parent, :, :]
-        for k in np.flatnonzero(hinge_seg == s):
-            axis, point = model.hinge_axis[k], model.hinge_point[k]
-            amount, grad = amounts[k], grads[k]
-            w = r_a @ axis
-            if model.hinge_translation[k]:
-                vj[..., s, :, :] += w[..., :, None] * grad[..., None, :]
-                t_a = t_a + w * amount[..., None]
-                continue
-            c = r_a @ point + t_a
-            wj[..., s, :, :] += w[..., :, None] * grad[..., None, :]
-            vj[..., s, :, :] -= cross(w, c)[..., :, None] * grad[..., None, :]
-            r_k = axis_rotation(axis, amount)
-            t_a = _mv(r_a, point - r_k @ point) + t_a
-            r_a = r_a @ r_k
-        rot[..., s, :, :] = r_a @ model.segment_rotation[s]
-        trans[..., s, :] = r_a @ model.segment_offset[s] + t_a
-    return Kinematics(rot, trans, wj, vj)
+    amount = np.empty((n, n_h))
+    grad = np.empty((n, n_h, n_dof))
+    for k in range(n_h):
+        amount[:, k] = np.broadcast_to(amounts[k], batch).reshape(n)
+        grad[:, k, :] = np.broadcast_to(grads[k], batch + (n_dof,)).reshape(n, n_dof)
+    first = np.searchsorted(model.hinge_segment, np.arange(n_seg)).astype(np.int64)
+    count = np.bincount(model.hinge_segment, minlength=n_seg).astype(np.int64)
+    rot = np.empty((n, n_seg, 3, 3))
+    trans = np.empty((n, n_seg, 3))
+    wj = np.empty((n, n_seg, 3, n_dof))
+    vj = np.empty((n, n_seg, 3, n_dof))
+    chain_kinematics(model.segment_parent, first, count, model.hinge_axis, model.hinge_point,
+                     model.hinge_translation, amount, grad, model.segment_rotation,
+                     model.segment_offset, rot, trans, wj, vj)
+    return Kinematics(rot.reshape(batch + (n_seg, 3, 3)), trans.reshape(batch + (n_seg, 3)),
+                      wj.reshape(batch + (n_seg, 3, n_dof)), vj.reshape(batch + (n_seg, 3, n_dof)))
 
 
 def segment_poses(model: Model, q: FloatArray) -> tuple[FloatArray, FloatArray]:

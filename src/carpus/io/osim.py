@@ -1,0 +1,413 @@
+"""Read OpenSim 4 ``.osim`` models into a :class:`~carpus.spec.ModelSpec`.
+
+Supported: bodies (mass, mass centre, inertia); ``CustomJoint`` (TransformAxis
+functions ``Constant``, ``LinearFunction``, ``SimmSpline``, ``NaturalCubicSpline``,
+``PiecewiseLinearFunction``, ``PolynomialFunction``, ``MultiplierFunction``),
+``PinJoint``, ``SliderJoint``, ``UniversalJoint``, ``GimbalJoint`` and ``WeldJoint``
+with their ``PhysicalOffsetFrame``\\ s; coordinates (range, default, locked,
+clamped); ``CoordinateCouplerConstraint``; ``PathPoint`` and ``ConditionalPathPoint``;
+muscles of the types in :data:`MUSCLE_TYPES`.
+
+Kinematics follow OpenSim: a joint places its child frame M in its parent frame F
+by ``X_FM = [R1(θ1) R2(θ2) R3(θ3), Σ t_k]`` (rotations in sequence about axes
+carried by the previous ones, translations along F's axes), and a body is at
+``X_GP X_PF X_FM X_BM⁻¹``. Offset-frame orientations are body-fixed X-Y-Z angles.
+
+Not yet represented, each reported with a :class:`OsimWarning` naming the element
+and its line (never dropped silently): wrap objects (``WrapCylinder``,
+``WrapEllipsoid``, ``WrapSphere``) and the path wraps that use them, non-muscle
+forces, and constraints other than coordinate couplers. ``MovingPathPoint``, a
+multi-coordinate TransformAxis and unknown joint types are errors naming the
+element and line.
+"""
+
+from __future__ import annotations
+
+import os
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from lxml import etree
+from numpy.typing import NDArray
+
+from carpus.errors import FileFormatError
+from carpus.geometry import functions as fn
+from carpus.spec import (
+    CoordinateSpec,
+    CouplerSpec,
+    HingeSpec,
+    ModelSpec,
+    MuscleSpec,
+    PathCondition,
+    PathPointSpec,
+    PointPathSpec,
+    SegmentSpec,
+)
+
+__all__ = ["read_osim", "OsimWarning", "MUSCLE_TYPES"]
+
+FloatArray = NDArray[np.float64]
+StrPath = str | os.PathLike[str]
+
+MUSCLE_TYPES = (
+    "Schutte1993Muscle_Deprecated",
+    "Thelen2003Muscle",
+    "Millard2012EquilibriumMuscle",
+    "Millard2012AccelerationMuscle",
+    "DeGrooteFregly2016Muscle",
+    "RigidTendonMuscle",
+)
+WRAP_TYPES = ("WrapCylinder", "WrapEllipsoid", "WrapSphere", "WrapTorus")
+SIMPLE_JOINTS = {
+    # name: list of (kind, axis in F) in OpenSim's order of coordinates
+    "PinJoint": [("rotation", (0.0, 0.0, 1.0))],
+    "SliderJoint": [("translation", (1.0, 0.0, 0.0))],
+    "UniversalJoint": [("rotation", (1.0, 0.0, 0.0)), ("rotation", (0.0, 1.0, 0.0))],
+    "GimbalJoint": [("rotation", (1.0, 0.0, 0.0)), ("rotation", (0.0, 1.0, 0.0)),
+                    ("rotation", (0.0, 0.0, 1.0))],
+    "WeldJoint": [],
+}
+
+
+class OsimWarning(UserWarning):
+    """Part of an ``.osim`` file that carpus read but cannot represent yet."""
+
+
+@dataclass(frozen=True, slots=True)
+class _Frame:
+    body: str
+    rotation: FloatArray  # frame-to-body
+    offset: FloatArray
+
+
+class _Reader:
+    def __init__(self, path: Path) -> None:
+        self.path = path
+        try:
+            parser = etree.XMLParser(remove_comments=True)
+            self.root = etree.parse(str(path), parser).getroot()
+        except OSError as exc:
+            raise FileFormatError(f"{path}: cannot read: {exc}") from None
+        except etree.XMLSyntaxError as exc:
+            raise FileFormatError(f"{path}: malformed XML at line {exc.lineno}: {exc.msg}") from None
+
+    # -- helpers ---------------------------------------------------------------------
+    def where(self, el: Any) -> str:
+        name = el.get("name")
+        label = f"<{el.tag}{' name=' + repr(name) if name else ''}>"
+        return f"{self.path}: line {el.sourceline}: {label}"
+
+    def fail(self, el: Any, message: str) -> FileFormatError:
+        return FileFormatError(f"{self.where(el)}: {message}")
+
+    def warn(self, el: Any, message: str) -> None:
+        warnings.warn(f"{self.where(el)}: {message}", OsimWarning, stacklevel=4)
+
+    def numbers(self, el: Any, tag: str, n: int | None = None, default: Any = None) -> FloatArray:
+        child = el.find(tag)
+        if child is None or child.text is None or not child.text.strip():
+            if default is not None:
+                return np.asarray(default, dtype=np.float64)
+            raise self.fail(el, f"missing <{tag}>")
+        try:
+            values = np.array([float(v) for v in child.text.split()])
+        except ValueError:
+            raise self.fail(child, f"<{tag}> must hold numbers; got {child.text.strip()!r}") from None
+        if n is not None and len(values) != n:
+            raise self.fail(child, f"<{tag}> must hold {n} numbers; got {len(values)}")
+        return values
+
+    def number(self, el: Any, tag: str, default: float | None = None) -> float:
+        return float(self.numbers(el, tag, 1, None if default is None else [default])[0])
+
+    def flag(self, el: Any, tag: str, default: bool = False) -> bool:
+        text = el.findtext(tag)
+        if text is None or not text.strip():
+            return default
+        t = text.strip().lower()
+        if t not in ("true", "false"):
+            raise self.fail(el.find(tag), f"<{tag}> must be true or false; got {text.strip()!r}")
+        return t == "true"
+
+    # -- functions -------------------------------------------------------------------
+    def function(self, el: Any) -> fn.AbstractFunction:
+        tag = el.tag
+        try:
+            if tag == "Constant":
+                return fn.Constant(c=self.number(el, "value"))
+            if tag == "LinearFunction":
+                c = self.numbers(el, "coefficients", 2)
+                return fn.Linear(slope=float(c[0]), intercept=float(c[1]))
+            if tag in ("SimmSpline", "NaturalCubicSpline", "PiecewiseLinearFunction"):
+                x, y = self.numbers(el, "x"), self.numbers(el, "y")
+                cls = {"SimmSpline": fn.SimmSpline, "NaturalCubicSpline": fn.NaturalCubicSpline,
+                       "PiecewiseLinearFunction": fn.PiecewiseLinear}[tag]
+                return cls(x=tuple(x), y=tuple(y))
+            if tag == "PolynomialFunction":
+                return fn.Polynomial(coefficients=tuple(self.numbers(el, "coefficients")))
+            if tag == "MultiplierFunction":
+                inner = [c for c in el if c.tag != "scale"]
+                inner = [c for c in inner if c.tag != "function"] + [
+                    g for c in inner if c.tag == "function" for g in c
+                ]
+                if len(inner) != 1:
+                    raise self.fail(el, "MultiplierFunction must wrap exactly one function")
+                return fn.Multiplier(function=self.function(inner[0]), scale=self.number(el, "scale", 1.0))
+        except FileFormatError:
+            raise
+        except Exception as exc:  # SpecError from the function's own checks
+            raise self.fail(el, str(exc)) from None
+        raise self.fail(el, f"unsupported function type {tag!r}")
+
+    def child_function(self, el: Any) -> fn.AbstractFunction:
+        """The function held by ``el``: a child named 'function' or in a <function> wrapper."""
+        for c in el:
+            if c.tag == "function":
+                inner = list(c)
+                if len(inner) != 1:
+                    raise self.fail(c, "<function> must hold exactly one function")
+                return self.function(inner[0])
+            if c.get("name") == "function" or c.tag in (
+                "Constant", "LinearFunction", "SimmSpline", "NaturalCubicSpline",
+                "PiecewiseLinearFunction", "PolynomialFunction", "MultiplierFunction",
+            ):
+                return self.function(c)
+        raise self.fail(el, "missing function")
+
+    # -- frames ----------------------------------------------------------------------
+    @staticmethod
+    def rotation(angles: FloatArray) -> FloatArray:
+        """Body-fixed X-Y-Z rotation matrix (OpenSim offset-frame orientation)."""
+        out = np.eye(3)
+        for axis, a in zip(np.eye(3), angles, strict=True):
+            from carpus.geometry.kinematics import axis_rotation
+
+            out = out @ axis_rotation(axis, np.float64(a))
+        return out
+
+    def body_of(self, el: Any, ref: str, local: dict[str, _Frame]) -> _Frame:
+        ref = ref.strip()
+        if ref in local:
+            return local[ref]
+        name = ref.rstrip("/").split("/")[-1]
+        if ref.startswith("/bodyset/") or ref in ("/ground", "ground") or ref in self.bodies:
+            if name == self.ground or name in self.bodies:
+                return _Frame(name, np.eye(3), np.zeros(3))
+        if name in local:
+            return local[name]
+        if name in self.frames:
+            return self.frames[name]
+        raise self.fail(el, f"unknown frame or body {ref!r}")
+
+    def offset_frame(self, el: Any, local: dict[str, _Frame]) -> _Frame:
+        parent = self.body_of(el, el.findtext("socket_parent") or "", local)
+        r = self.rotation(self.numbers(el, "orientation", 3, [0, 0, 0]))
+        p = self.numbers(el, "translation", 3, [0, 0, 0])
+        return _Frame(parent.body, parent.rotation @ r, parent.rotation @ p + parent.offset)
+
+    # -- model -----------------------------------------------------------------------
+    def read(self) -> ModelSpec:
+        root = self.root
+        if root.tag != "OpenSimDocument":
+            raise self.fail(root, "not an OpenSim document (root element must be <OpenSimDocument>)")
+        try:
+            version = int(root.get("Version", "0"))
+        except ValueError:
+            raise self.fail(root, f"Version must be an integer; got {root.get('Version')!r}") from None
+        if version < 40000:
+            raise self.fail(root, f"document Version={version}: OpenSim 3 files are not supported; "
+                                  "open and save the model in OpenSim 4 to upgrade it")
+        model = root.find("Model")
+        if model is None:
+            raise self.fail(root, "missing <Model>")
+        ground = model.find("Ground")
+        self.ground = ground.get("name", "ground") if ground is not None else "ground"
+        self.bodies: dict[str, Any] = {}
+        for body in model.iterfind("BodySet/objects/Body"):
+            self.bodies[body.get("name")] = body
+        self.frames: dict[str, _Frame] = {}
+        for body in [*self.bodies.values(), *([] if ground is None else [ground])]:
+            owner = {"..": _Frame(body.get("name", self.ground), np.eye(3), np.zeros(3))}
+            for comp in body.iterfind("components/PhysicalOffsetFrame"):
+                self.frames[comp.get("name")] = self.offset_frame(comp, owner)
+
+        coordinates: list[CoordinateSpec] = []
+        segments = {self.ground: SegmentSpec(self.ground, None)}
+        for joint in model.iterfind("JointSet/objects/*"):
+            segments_for_joint = self.joint(joint, coordinates)
+            if segments_for_joint.name in segments:
+                raise self.fail(joint, f"body {segments_for_joint.name!r} has two parent joints")
+            segments[segments_for_joint.name] = segments_for_joint
+        for name, body in self.bodies.items():
+            if name not in segments:
+                raise self.fail(body, "body is not connected to the model by any joint")
+            seg = segments[name]
+            seg.mass = self.number(body, "mass", 0.0)
+            if seg.mass < 0:
+                raise self.fail(body, f"<mass> must be >= 0; got {seg.mass}")
+            seg.com = tuple(self.numbers(body, "mass_center", 3, [0, 0, 0]))
+            i = self.numbers(body, "inertia", 6, [0] * 6)
+            seg.inertia = ((i[0], i[3], i[4]), (i[3], i[1], i[5]), (i[4], i[5], i[2]))
+
+        couplers = []
+        for con in model.iterfind("ConstraintSet/objects/*"):
+            if con.tag != "CoordinateCouplerConstraint":
+                self.warn(con, "constraint type not represented; ignored")
+                continue
+            if not self.flag(con, "isEnforced", True):
+                continue
+            ind = (con.findtext("independent_coordinate_names") or "").split()
+            dep = (con.findtext("dependent_coordinate_name") or "").strip()
+            if len(ind) != 1:
+                raise self.fail(con, f"only one independent coordinate is supported; got {ind}")
+            holder = con.find("coupled_coordinates_function")
+            if holder is None or len(holder) != 1:
+                raise self.fail(con, "missing <coupled_coordinates_function>")
+            f = self.function(holder[0])
+            scale = self.number(con, "scale_factor", 1.0)
+            couplers.append(CouplerSpec(dep, ind[0], f if scale == 1.0 else fn.Multiplier(function=f, scale=scale)))
+
+        muscles = []
+        for force in model.iterfind("ForceSet/objects/*"):
+            if force.tag in MUSCLE_TYPES:
+                muscles.append(self.muscle(force))
+            else:
+                self.warn(force, "force type not represented; ignored")
+        for wrap in model.iter(*WRAP_TYPES):
+            self.warn(wrap, "wrap object not represented yet; paths ignore it")
+
+        gravity = self.numbers(model, "gravity", 3, [0, -9.80665, 0])
+        return ModelSpec(
+            name=model.get("name", self.path.stem),
+            coordinates=coordinates,
+            segments=list(segments.values()),
+            muscles=muscles,
+            couplers=couplers,
+            gravity=tuple(gravity),
+            description=f"read from {self.path.name}",
+        )
+
+    def joint(self, joint: Any, coordinates: list[CoordinateSpec]) -> SegmentSpec:
+        local: dict[str, _Frame] = {}
+        for f in joint.iterfind("frames/PhysicalOffsetFrame"):
+            local[f.get("name")] = self.offset_frame(f, local)
+        parent = self.body_of(joint, joint.findtext("socket_parent_frame") or "", local)
+        child = self.body_of(joint, joint.findtext("socket_child_frame") or "", local)
+        names = []
+        for c in joint.iterfind("coordinates/Coordinate"):
+            names.append(c.get("name"))
+            rng = self.numbers(c, "range", 2, [-np.pi, np.pi])
+            coordinates.append(CoordinateSpec(
+                c.get("name"), (float(rng[0]), float(rng[1])), self.number(c, "default_value", 0.0),
+                locked=self.flag(c, "locked"),
+                description="clamped" if self.flag(c, "clamped") else "",
+            ))
+        axes: list[tuple[str, FloatArray, str | None, fn.AbstractFunction | None]] = []
+        if joint.tag == "CustomJoint":
+            st = joint.find("SpatialTransform")
+            if st is None:
+                raise self.fail(joint, "missing <SpatialTransform>")
+            by_name = {ta.get("name"): ta for ta in st.iterfind("TransformAxis")}
+            # OpenSim applies the translations (in F) after the rotations: X = [R1 R2 R3, t].
+            for kind, keys in (("translation", ("translation1", "translation2", "translation3")),
+                               ("rotation", ("rotation1", "rotation2", "rotation3"))):
+                for key in keys:
+                    ta = by_name.get(key)
+                    if ta is None:
+                        continue
+                    coords = (ta.findtext("coordinates") or "").split()
+                    if len(coords) > 1:
+                        raise self.fail(ta, f"TransformAxis driven by several coordinates {coords} is not supported")
+                    f = self.child_function(ta)
+                    if not coords and isinstance(f, fn.Constant) and f.c == 0.0:
+                        continue
+                    axes.append((kind, self.numbers(ta, "axis", 3), coords[0] if coords else None, f))
+        elif joint.tag in SIMPLE_JOINTS:
+            spec_axes = SIMPLE_JOINTS[joint.tag]
+            if len(names) != len(spec_axes):
+                raise self.fail(joint, f"{joint.tag} needs {len(spec_axes)} coordinates; got {len(names)}")
+            axes = [(k, np.asarray(a), n, None) for (k, a), n in zip(spec_axes, names, strict=True)]
+        else:
+            raise self.fail(joint, f"unsupported joint type {joint.tag!r}")
+        r_pf, p_pf = parent.rotation, parent.offset
+        hinges = [
+            HingeSpec(coord, tuple(r_pf @ axis), tuple(p_pf), function=f, kind=kind)
+            for kind, axis, coord, f in axes
+        ]
+        # Child body frame at zero joint amounts: X_PF X_BM^-1 (in the parent body frame).
+        r_post = r_pf @ child.rotation.T
+        p_post = p_pf - r_post @ child.offset
+        return SegmentSpec(
+            child.body,
+            parent.body,
+            hinges=hinges,
+            offset=tuple(p_post),
+            rotation=tuple(map(tuple, r_post)),
+        )
+
+    def muscle(self, el: Any) -> MuscleSpec:
+        path = el.find("GeometryPath")
+        if path is None:
+            raise self.fail(el, "missing <GeometryPath>")
+        points = []
+        for pt in path.iterfind("PathPointSet/objects/*"):
+            if pt.tag not in ("PathPoint", "ConditionalPathPoint"):
+                raise self.fail(pt, f"{pt.tag} is not supported yet")
+            frame = self.body_of(pt, pt.findtext("socket_parent_frame") or "", {})
+            loc = frame.rotation @ self.numbers(pt, "location", 3) + frame.offset
+            cond = None
+            if pt.tag == "ConditionalPathPoint":
+                coord = (pt.findtext("socket_coordinate") or "").strip().rstrip("/").split("/")[-1]
+                rng = self.numbers(pt, "range", 2)
+                cond = PathCondition(coord, (float(rng[0]), float(rng[1])))
+            points.append(PathPointSpec(frame.body, tuple(loc), pt.get("name", ""), cond))
+        for w in path.iterfind("PathWrapSet/objects/PathWrap"):
+            self.warn(w, f"path wrap over {w.findtext('wrap_object')!r} not represented yet; ignored")
+        try:
+            return MuscleSpec(
+                name=el.get("name"),
+                path=PointPathSpec(points),
+                max_isometric_force=self.number(el, "max_isometric_force"),
+                optimal_fiber_length=self._checked(el, "optimal_fiber_length"),
+                tendon_slack_length=self._checked(el, "tendon_slack_length"),
+                pennation_angle=self.number(el, "pennation_angle_at_optimal", 0.0),
+                max_contraction_velocity=self.number(el, "max_contraction_velocity", 10.0),
+                curve_family=el.tag,
+            )
+        except FileFormatError:
+            raise
+
+    def _checked(self, el: Any, tag: str) -> float:
+        v = self.number(el, tag)
+        if not v >= 0:
+            raise self.fail(el.find(tag), f"<{tag}> must be >= 0; got {v}")
+        return v
+
+
+def read_osim(path: StrPath) -> ModelSpec:
+    """Read an OpenSim 4 model file.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The ``.osim`` file.
+
+    Returns
+    -------
+    ModelSpec
+        Ground and bodies as segments (SI units, radians); coupled coordinates as
+        couplers, so the compiled model exposes the independent coordinates.
+
+    Raises
+    ------
+    FileFormatError
+        Naming the file, the line and the element, for malformed XML, an
+        unsupported element or an invalid value.
+    """
+    p = Path(path)
+    if p.suffix.lower() != ".osim":
+        raise FileFormatError(f"{p}: expected an .osim file")
+    return _Reader(p).read()
