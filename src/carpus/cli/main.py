@@ -24,9 +24,47 @@ console = Console(stderr=False)
 
 
 def _load(model: str):
+    """A built-in model or an .osim file; reader warnings go to stderr, one line each."""
+    import warnings
+
     from carpus.models import load_model
 
-    return load_model(model)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        m = load_model(model)
+    for w in caught:
+        print(f"carpus: warning: {w.message}", file=sys.stderr)
+    return m
+
+
+def _inspection(m) -> dict:
+    import numpy as np
+
+    return {
+        "name": m.name,
+        "description": m.description,
+        "segments": [
+            {"name": n, "parent": None if p < 0 else m.segment_names[p], "mass_kg": float(mass),
+             "com_m": [float(v) for v in com]}
+            for n, p, mass, com in zip(m.segment_names, m.segment_parent, m.segment_mass,
+                                       m.segment_com, strict=True)
+        ],
+        "coordinates": [
+            {"name": n, "range_deg": [float(v) for v in np.rad2deg(r)],
+             "default_deg": float(np.rad2deg(d)), "locked": bool(lk)}
+            for n, r, d, lk in zip(m.coordinate_names, m.coordinate_range, m.coordinate_default,
+                                   m.coordinate_locked, strict=True)
+        ],
+        "coupled_coordinates": list(m.all_coordinate_names[m.n_dof:]),
+        "muscles": [
+            {"name": n, "max_isometric_force_N": float(f), "optimal_fiber_length_m": float(lo),
+             "tendon_slack_length_m": float(lt), "pennation_deg": float(np.rad2deg(ph)),
+             "curve_family": fam}
+            for n, f, lo, lt, ph, fam in zip(m.muscle_names, m.max_isometric_force,
+                                             m.optimal_fiber_length, m.tendon_slack_length,
+                                             m.pennation_angle, m.curve_family, strict=True)
+        ],
+    }
 
 
 @app.command("models")
@@ -40,9 +78,41 @@ def models_command() -> None:
     console.print(table)
 
 
+@app.command("inspect")
+def inspect_command(
+    model: Annotated[str, typer.Argument(help="Built-in model name or path to an .osim file.")],
+    as_json: Annotated[bool, typer.Option("--json", help="Print JSON instead of tables.")] = False,
+) -> None:
+    """Bodies, coordinates and muscles of a model with their parameters."""
+    import json
+
+    info = _inspection(_load(model))
+    if as_json:
+        print(json.dumps(info, indent=2))
+        return
+    console.print(f"[bold]{info['name']}[/bold]: {info['description']}")
+    seg = RichTable("segment", "parent", "mass (kg)", title="segments")
+    for s_ in info["segments"]:
+        seg.add_row(s_["name"], str(s_["parent"]), f"{s_['mass_kg']:.4g}")
+    coords = RichTable("coordinate", "range (deg)", "default (deg)", "locked", title="coordinates")
+    for c in info["coordinates"]:
+        coords.add_row(c["name"], f"{c['range_deg'][0]:.1f} .. {c['range_deg'][1]:.1f}",
+                       f"{c['default_deg']:.1f}", "yes" if c["locked"] else "")
+    mus = RichTable("muscle", "F_max (N)", "l_opt (m)", "l_ts (m)", "pennation (deg)", "family",
+                    title="muscles")
+    for x in info["muscles"]:
+        mus.add_row(x["name"], f"{x['max_isometric_force_N']:.1f}", f"{x['optimal_fiber_length_m']:.4f}",
+                    f"{x['tendon_slack_length_m']:.4f}", f"{x['pennation_deg']:.1f}", x["curve_family"])
+    for t in (seg, coords, mus):
+        console.print(t)
+    if info["coupled_coordinates"]:
+        console.print("coupled (follow their independent coordinates): "
+                      + ", ".join(info["coupled_coordinates"]))
+
+
 @app.command("moment-arms")
 def moment_arms_command(
-    model: Annotated[str, typer.Argument(help="Built-in model name (see `carpus models`).")],
+    model: Annotated[str, typer.Argument(help="Built-in model name (see `carpus models`) or an .osim file.")],
     coordinate: Annotated[str | None, typer.Option("--coordinate", "-c", help="Swept coordinate; default: the first.")] = None,
     range_deg: Annotated[str, typer.Option("--range", help="START:STOP:STEP in degrees, STOP included.")] = "-70:70:5",
     set_: Annotated[list[str] | None, typer.Option("--set", help="Fix another coordinate, NAME=DEGREES (repeatable).")] = None,

@@ -192,6 +192,8 @@ class _Reader:
         ref = ref.strip()
         if ref in local:
             return local[ref]
+        if ref in self.frames:
+            return self.frames[ref]
         name = ref.rstrip("/").split("/")[-1]
         if ref.startswith("/bodyset/") or ref in ("/ground", "ground") or ref in self.bodies:
             if name == self.ground or name in self.bodies:
@@ -294,6 +296,7 @@ class _Reader:
         local: dict[str, _Frame] = {}
         for f in joint.iterfind("frames/PhysicalOffsetFrame"):
             local[f.get("name")] = self.offset_frame(f, local)
+            self.frames[f"/jointset/{joint.get('name')}/{f.get('name')}"] = local[f.get("name")]
         parent = self.body_of(joint, joint.findtext("socket_parent_frame") or "", local)
         child = self.body_of(joint, joint.findtext("socket_child_frame") or "", local)
         names = []

@@ -6,10 +6,11 @@ editable spec; ``available_models()`` lists the names with one-line descriptions
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable
 from typing import Any
 
-from carpus.errors import unknown
+from carpus.errors import CarpusError, unknown
 from carpus.model import Model, compile
 from carpus.spec import ModelSpec
 
@@ -36,7 +37,16 @@ def available_models() -> dict[str, str]:
 
 
 def model_spec(name: str, **options: Any) -> ModelSpec:
-    """The editable spec of built-in model ``name``; ``options`` go to its builder."""
+    """The editable spec of built-in model ``name``, or of an OpenSim ``.osim`` file.
+
+    ``options`` go to the built-in model's builder.
+    """
+    if str(name).lower().endswith(".osim") or os.sep in str(name):
+        from carpus.io.osim import read_osim
+
+        if options:
+            raise CarpusError(f"{name}: options {sorted(options)} apply to built-in models only")
+        return read_osim(name)
     try:
         builder, _ = _BUILDERS[name]
     except KeyError:
@@ -45,5 +55,5 @@ def model_spec(name: str, **options: Any) -> ModelSpec:
 
 
 def load_model(name: str, **options: Any) -> Model:
-    """Compile built-in model ``name``; unknown names list the available models."""
+    """Compile built-in model ``name`` (or an ``.osim`` path); unknown names list the models."""
     return compile(model_spec(name, **options))
