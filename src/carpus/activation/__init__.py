@@ -1,0 +1,71 @@
+"""Activation dynamics: first-order and De Groote laws, CEINMS EMG-to-activation, FES.
+
+* :mod:`carpus.activation.dynamics` — ``da/dt = f(a, u)`` laws and :func:`integrate_activation`.
+* :mod:`carpus.activation.ceinms` — CEINMS recursive filter, delay and nonlinearities (spec 2.2).
+* :mod:`carpus.activation.fes` — FES recruitment, force-frequency, calcium, fatigue and
+  stimulation protocols (spec 1.5, 1.6).
+"""
+
+from carpus.activation.ceinms import (
+    AbstractNonlinearity,
+    CEINMSActivation,
+    CEINMSResult,
+    ExcitationClippedWarning,
+    ExponentialNonlinearity,
+    LinearNonlinearity,
+    PiecewiseCoefficients,
+    PiecewiseNonlinearity,
+    recursive_filter,
+)
+from carpus.activation.dynamics import (
+    AbstractActivation,
+    ActivationTrajectory,
+    DeGrooteActivation,
+    FirstOrderActivation,
+    integrate_activation,
+)
+from carpus.activation.fes import (
+    AbstractPulseWidthTrain,
+    ConstantTrain,
+    FatigueModel,
+    FESActivation,
+    FESTrajectory,
+    ForceFrequencyCurve,
+    RecruitmentCurve,
+    SampledTrain,
+    SquareBurstTrain,
+    Stimulation,
+    StimulationProtocol,
+)
+from carpus.activation.parameters import ParameterRow, yao2012_parameters, yao2012_value
+
+__all__ = [
+    "AbstractActivation",
+    "FirstOrderActivation",
+    "DeGrooteActivation",
+    "ActivationTrajectory",
+    "integrate_activation",
+    "ExcitationClippedWarning",
+    "AbstractNonlinearity",
+    "LinearNonlinearity",
+    "ExponentialNonlinearity",
+    "PiecewiseNonlinearity",
+    "PiecewiseCoefficients",
+    "CEINMSActivation",
+    "CEINMSResult",
+    "recursive_filter",
+    "RecruitmentCurve",
+    "ForceFrequencyCurve",
+    "FatigueModel",
+    "FESActivation",
+    "FESTrajectory",
+    "AbstractPulseWidthTrain",
+    "ConstantTrain",
+    "SquareBurstTrain",
+    "SampledTrain",
+    "Stimulation",
+    "StimulationProtocol",
+    "ParameterRow",
+    "yao2012_parameters",
+    "yao2012_value",
+]
