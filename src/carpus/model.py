@@ -166,6 +166,15 @@ class Model:
         except KeyError:
             raise unknown("marker", name, self.marker_names) from None
 
+    def subtree(self, name: str) -> NDArray[np.bool_]:
+        """(n_seg,) True for segment ``name`` and every segment attached distal to it."""
+        root = self.segment(name)
+        inside = np.zeros(self.n_segments, bool)
+        for s in range(self.n_segments):  # parents precede children
+            p = int(self.segment_parent[s])
+            inside[s] = s == root or (p >= 0 and inside[p])
+        return inside
+
     def check_q(self, q: Any, what: str = "q") -> FloatArray:
         """Return ``q`` as a float array of shape ``(..., n_dof)`` or raise a clear error."""
         arr = np.asarray(q, dtype=np.float64)

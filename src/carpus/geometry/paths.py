@@ -23,7 +23,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from carpus.errors import SpecError
-from carpus.geometry.kinematics import Kinematics, expand_coordinates, kinematics, point_positions
+from carpus.geometry.kinematics import (
+    Kinematics,
+    cross,
+    expand_coordinates,
+    kinematics,
+    point_positions,
+)
 from carpus.geometry._kernels import N_WRAP_OUT, point_paths
 from carpus.geometry.wrapping import WrapResult, unpack_wrap
 from carpus.spec import ModelSpec, PointPathSpec, PolynomialPathSpec
@@ -44,6 +50,8 @@ __all__ = [
     "lengthening_speed",
     "wrap_states",
     "path_points",
+    "muscle_forces_on",
+    "muscle_wrenches_on",
     "CONDITION_TOLERANCE",
 ]
 
@@ -227,6 +235,59 @@ class PointPathSet(AbstractPathSet):
                         pts.extend([res.tangent_in[s], res.tangent_out[s]])
             out.append(np.array(pts))
         return out
+
+    def forces_on(self, model: Model, q: FloatArray, on: NDArray[np.bool_]) -> FloatArray:
+        """Net force and moment (about the world origin) per unit tension, (..., n_m, 6).
+
+        On the segments where ``on`` is True: a path segment with exactly one end on
+        them pulls that end toward the other end; segments with both ends there (or
+        neither) add nothing.
+        """
+        q = model.check_q(q)
+        q_all = expand_coordinates(model, q)[0]
+        kin = kinematics(model, q)
+        x = point_positions(kin, self.point_segment, self.point_local)
+        label = np.broadcast_to(on[self.point_segment], x.shape[:-1])
+        cc = self.condition_coordinate
+        if np.any(cc >= 0):
+            qc = np.take(q_all, np.maximum(cc, 0), axis=-1)
+            lo = self.condition_range[..., 0] - CONDITION_TOLERANCE
+            hi = self.condition_range[..., 1] + CONDITION_TOLERANCE
+            active = self.point_valid & ((cc < 0) | ((qc >= lo) & (qc <= hi)))
+            idx = np.maximum.accumulate(np.where(active, np.arange(active.shape[-1]), 0), axis=-1)
+            x = np.take_along_axis(x, idx[..., None], axis=-2)
+            label = np.take_along_axis(label, idx, axis=-1)
+        pts, labs = [x[..., :1, :]], [label[..., :1]]
+        if len(self.slot_row):
+            _, _, cyl, slot = self._run(q_all, kin)
+            res = unpack_wrap(slot)
+            cyl_on = on[self.cylinder_segment[np.maximum(cyl, 0)]]
+        for i in range(1, x.shape[-2]):
+            for s in np.flatnonzero(self.slot_after == i - 1):
+                row = self.slot_row[s]
+                t_in = np.where(res.active[..., s, None], res.tangent_in[..., s, :], x[..., row, i - 1, :])
+                t_out = np.where(res.active[..., s, None], res.tangent_out[..., s, :], x[..., row, i - 1, :])
+                lab = np.where(res.active[..., s], cyl_on[..., s], label[..., row, i - 1])
+                for t in (t_in, t_out):
+                    # Other rows repeat their previous point: a zero-length segment.
+                    new = pts[-1][..., -1:, :].copy()
+                    new[..., row, 0, :] = t
+                    new_lab = labs[-1][..., -1:].copy()
+                    new_lab[..., row, 0] = lab
+                    pts.append(new)
+                    labs.append(new_lab)
+            pts.append(x[..., i: i + 1, :])
+            labs.append(label[..., i: i + 1])
+        xs = np.concatenate(pts, axis=-2)
+        ls = np.concatenate(labs, axis=-1)
+        d = xs[..., 1:, :] - xs[..., :-1, :]
+        n = np.linalg.norm(d, axis=-1, keepdims=True)
+        u = np.divide(d, n, out=np.zeros_like(d), where=n > 0)
+        start_on, end_on = ls[..., :-1], ls[..., 1:]
+        at_start = np.where((start_on & ~end_on)[..., None], u, 0.0)
+        at_end = -np.where((end_on & ~start_on)[..., None], u, 0.0)
+        moment = cross(xs[..., :-1, :], at_start) + cross(xs[..., 1:, :], at_end)
+        return np.concatenate([(at_start + at_end).sum(axis=-2), moment.sum(axis=-2)], axis=-1)
 
     def evaluate(self, model: Model, q: FloatArray, kin: Kinematics | None) -> PathGeometry:
         """Exact lengths and moment arms of every path of the set."""
@@ -471,6 +532,30 @@ def lengthening_speed(model: Model, q: FloatArray, qdot: FloatArray) -> FloatArr
     """Muscle-tendon lengthening speeds ``(..., n_mus)`` (m/s); ``qdot`` (..., n_dof) rad/s."""
     qdot = model.check_q(qdot, "qdot")
     return -np.einsum("...mj,...j->...m", moment_arms(model, q), qdot)
+
+
+def muscle_wrenches_on(model: Model, q: FloatArray, segment: str) -> tuple[FloatArray, FloatArray]:
+    """Force and moment (about the world origin) on ``segment`` and its descendants.
+
+    Per newton of tension, shapes (..., n_mus, 3) each, world frame: each muscle's
+    line of action on that part of the body (Monsabert 2018 eq. 7: ``u_m`` from the
+    insertion toward its proximal neighbour, a via point or a wrap's last contact
+    point) and its moment ``Σ p × u`` at the points ``p`` where it pulls. The moment
+    about a point ``O`` is ``moment − O × force``. Surrogate (polynomial) paths
+    have no line of action and give zeros.
+    """
+    q = model.check_q(q)
+    on = model.subtree(segment)
+    out = np.zeros(q.shape[:-1] + (model.n_muscles, 6))
+    for s in model.paths:
+        if isinstance(s, PointPathSet):
+            out[..., s.muscles, :] = s.forces_on(model, q, on)
+    return out[..., :3], out[..., 3:]
+
+
+def muscle_forces_on(model: Model, q: FloatArray, segment: str) -> FloatArray:
+    """Lines of action (..., n_mus, 3) on ``segment``'s subtree; see :func:`muscle_wrenches_on`."""
+    return muscle_wrenches_on(model, q, segment)[0]
 
 
 def wrap_states(model: Model, q: FloatArray) -> list[WrapState]:

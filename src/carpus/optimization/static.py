@@ -1,0 +1,347 @@
+"""Static optimisation with joint-reaction-force direction limits (Monsabert 2018).
+
+Per frame, a convex QP (Goislard de Monsabert et al. 2018, eqs. 2-7; spec 3.8):
+
+    minimise   Σ_m w_m f_m²                      (w_m = 1/PCSA_m², the paper's stress²;
+                                                 or 1/F_max², OpenSim's Σ a²; or user weights)
+    subject to Σ_m r_mj f_m + τ_res,j = τ_ID,j − τ_passive,j      for every free coordinate j
+               0 ≤ f_m ≤ F_max,m                 (σ_max · PCSA for the built-in model)
+               JRF direction limits, linear in f (below)
+
+``τ_ID`` comes from :func:`carpus.dynamics.inverse.inverse_dynamics` and
+``r = -dL/dq`` are the model's exact moment arms, so each passive moment acts in its
+own coordinate's equation (spec 3.12.5). The joint reaction ``R`` is the force of the
+proximal segment on the distal subtree, ``R = m (a_c − g) − Σ_m f_m F_m`` with ``F_m``
+each muscle's line of action on the subtree (eq. 7 solved for R). With ``x, y, z``
+the axes of the reference frame (for monsabert2018: the radius frame, x palmar,
+y proximal, z ulnar), ``α = atan(R·x / R·y)`` and ``β = atan(R·z / R·y)``. Because
+``R·y < 0`` (the forearm pushes the hand distally; this compression is itself a
+constraint), ``α_min ≤ α ≤ α_max`` becomes the two linear rows
+``R·x − tan α_min R·y ≤ 0`` and ``tan α_max R·y − R·x ≤ 0``, and likewise for β.
+
+Departures from the published model
+-----------------------------------
+* The moment balance is written in generalised coordinates with ``r = -dL/dq``
+  (OpenSim's form), not with the paper's ``(P_ins − O_w) × u`` projected on the axes;
+  the two differ where O_w is off an axis (RUD, spec 3.12.3).
+* The α/β limits follow spec 3.12.6: the paper's labels (30° dorsal, 60° palmar,
+  85° radial, 30° ulnar) are read as limits on ``R`` of the forearm on the hand, the
+  only mapping found feasible at every frame that produces the FCU co-contraction.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from carpus.dynamics.inverse import inverse_dynamics
+from carpus.dynamics.motion import Motion
+from carpus.dynamics.passive import passive_moments
+from carpus.errors import CarpusError
+from carpus.geometry.kinematics import kinematics
+from carpus.geometry.paths import muscle_forces_on, muscle_wrenches_on, path_geometry
+from carpus.model import Model
+from carpus.optimization.qp import AbstractQPSolver, ProxsuiteSolver, QPBatch, QPStatus
+
+__all__ = [
+    "JointReactionLimits",
+    "StaticOptimizationProblem",
+    "StaticOptimizationResult",
+    "static_optimization",
+]
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class JointReactionLimits:
+    """Direction limits on the joint reaction force (Monsabert 2018 eqs. 5-6).
+
+    Attributes
+    ----------
+    segment : str
+        Root of the distal subtree the reaction acts on (e.g. ``"hand"``).
+    frame_segment : str
+        Segment whose frame carries the reference axes (e.g. ``"forearm"``).
+    axes : (3, 3)
+        Rows ``x`` (α numerator), ``y`` (the compression axis), ``z`` (β numerator),
+        in ``frame_segment``'s frame.
+    alpha, beta : (min, max) rad
+    """
+
+    segment: str
+    frame_segment: str
+    axes: tuple[tuple[float, float, float], ...]
+    alpha: tuple[float, float] = (np.deg2rad(-30.0), np.deg2rad(60.0))
+    beta: tuple[float, float] = (np.deg2rad(-85.0), np.deg2rad(30.0))
+
+    def __post_init__(self) -> None:
+        for name in ("alpha", "beta"):
+            lo, hi = getattr(self, name)
+            if not (-np.pi / 2 < lo < hi < np.pi / 2):
+                raise CarpusError(f"JointReactionLimits: {name} must satisfy -90° < min < max < 90°; "
+                                  f"got ({np.rad2deg(lo):.1f}°, {np.rad2deg(hi):.1f}°)")
+        a = np.asarray(self.axes, dtype=np.float64)
+        if a.shape != (3, 3) or not np.allclose(a @ a.T, np.eye(3), atol=1e-6):
+            raise CarpusError("JointReactionLimits: axes must be 3 orthonormal rows")
+
+    @classmethod
+    def monsabert2018(cls, **overrides: object) -> JointReactionLimits:
+        """The paper's limits: α 30° dorsal / 60° palmar, β 85° radial / 30° ulnar (spec 3.8, 3.12.6)."""
+        from carpus.models.monsabert2018 import _landmarks, radius_frame
+
+        axes = tuple(map(tuple, radius_frame(_landmarks())))
+        return cls(segment="hand", frame_segment="forearm", axes=axes, **overrides)  # type: ignore[arg-type]
+
+    def rows(self) -> FloatArray:
+        """(5, 3) vectors w with ``w · R ≤ 0`` in the frame's axes (compression last)."""
+        ta0, ta1 = np.tan(self.alpha)
+        tb0, tb1 = np.tan(self.beta)
+        x, y, z = np.eye(3)
+        return np.array([x - ta0 * y, ta1 * y - x, z - tb0 * y, tb1 * y - z, y])
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class StaticOptimizationProblem:
+    """What to solve; the solver is passed separately to :func:`static_optimization`.
+
+    Attributes
+    ----------
+    model : Model
+    motion : Motion
+    gravity : (3,) m/s^2 or None (model default; see ``gravity_vector`` for postures).
+    objective : "stress" (Σ (f/PCSA)², the paper's), "activation" (Σ (f/F_max)², OpenSim's
+        with exponent 2) or "weights" (Σ w f² with ``weights``).
+    weights : (n_mus,) or None
+    jrf : JointReactionLimits or None (no direction constraint).
+    reserve_weight : float or None
+        Adds one reserve actuator per coordinate with cost ``reserve_weight · τ²``
+        (per (N m)²); None means no reserves, so a frame may be infeasible.
+    coordinates : names of the coordinates to balance; default all unlocked ones.
+    max_forces : (n_frames, n_mus) N or None
+        Upper bounds per frame (e.g. scaled by force-length-velocity); default F_max.
+    geometry : Model or None
+        Model whose path geometry gives the JRF lines of action (default ``model``);
+        lets a moment-arm surrogate variant keep the geometric lines of action.
+    balance : "auto", "generalized" or "joint_centre"
+        "auto" (default): "joint_centre" when the model has the marker ``joint_centre``
+        (the built-in monsabert2018 has O_w), else "generalized".
+        "generalized": Σ r f = τ_ID − τ_passive with r = −dL/dq.
+        "joint_centre": the paper's eq. 3, moments about the marker ``joint_centre``
+        projected on each hinge axis, ``ê_j·(Σ (p_m − O) × u_m f_m) = ê_j·(I_O α) −
+        ê_j·((c − O) × m g) − M_p,j``, with the distal subtree ``distal_segment``
+        (inertia moved to O by Huygens-Steiner, no gyroscopic term, as printed).
+    """
+
+    model: Model
+    motion: Motion
+    gravity: FloatArray | None = None
+    objective: Literal["stress", "activation", "weights"] = "stress"
+    weights: FloatArray | None = None
+    jrf: JointReactionLimits | None = None
+    reserve_weight: float | None = None
+    coordinates: Sequence[str] | None = None
+    max_forces: FloatArray | None = None
+    geometry: Model | None = None
+    balance: Literal["auto", "generalized", "joint_centre"] = "auto"
+    joint_centre: str = "O_w"
+    distal_segment: str = "hand"
+
+    def cost_weights(self) -> FloatArray:
+        """w_m of the objective Σ w_m f_m²."""
+        m = self.model
+        if self.objective == "stress":
+            if np.any(~np.isfinite(m.pcsa)):
+                missing = [n for n, p in zip(m.muscle_names, m.pcsa, strict=True) if not np.isfinite(p)]
+                raise CarpusError(f"objective 'stress' needs a PCSA for every muscle; missing: {', '.join(missing)}")
+            return 1.0 / (m.pcsa * 1e4) ** 2  # PCSA in cm^2, as the paper's eq. 2
+        if self.objective == "activation":
+            return 1.0 / m.max_isometric_force**2
+        if self.objective == "weights":
+            w = np.asarray(self.weights, dtype=np.float64)
+            if w.shape != (m.n_muscles,) or np.any(~(w > 0)):
+                raise CarpusError(f"weights must be {m.n_muscles} positive numbers; got {self.weights!r}")
+            return w
+        raise CarpusError(f"unknown objective {self.objective!r}; available: stress, activation, weights")
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class StaticOptimizationResult:
+    """Per-frame solution (``n`` frames).
+
+    Attributes
+    ----------
+    t : (n,) s
+    forces : (n, n_mus) N, NaN on frames that are not solved.
+    activations : (n, n_mus) f / F_max.
+    reserves : (n, n_eq) N m, reserve torques (zeros without reserves).
+    jrf : (n, 3) N, force of the proximal segment on the distal subtree (world), NaN without JRF data.
+    jrf_angles : (n, 2) rad, (α, β) in the reference frame.
+    equality_residual : (n, n_eq) N m, ``R f + τ_res − (τ_ID − τ_passive)``.
+    inequality_violation : (n,) largest violation of bounds and JRF rows (≤ 0 is none).
+    status : (n,) QPStatus codes.
+    balance : the moment balance used ("generalized" or "joint_centre").
+    """
+
+    t: FloatArray
+    muscle_names: tuple[str, ...]
+    coordinate_names: tuple[str, ...]
+    forces: FloatArray
+    activations: FloatArray
+    reserves: FloatArray
+    jrf: FloatArray
+    jrf_angles: FloatArray
+    equality_residual: FloatArray
+    inequality_violation: FloatArray
+    status: NDArray[np.int64]
+    balance: str
+    required: FloatArray = field(repr=False)
+
+    @property
+    def solved(self) -> NDArray[np.bool_]:
+        """(n,) True where the QP was solved."""
+        return self.status == QPStatus.SOLVED
+
+    def summary(self, threshold: float = 0.1) -> dict[str, object]:
+        """Per muscle: peak force (N) and its time, fraction of frames with f > threshold (N)."""
+        ok = self.solved
+        out: dict[str, object] = {"frames": int(len(self.t)), "infeasible_frames": int((~ok).sum())}
+        muscles = {}
+        for i, name in enumerate(self.muscle_names):
+            f = np.where(ok, self.forces[:, i], -np.inf)
+            k = int(np.argmax(f))
+            muscles[name] = {
+                "peak_force_N": float(self.forces[k, i]) if ok.any() else None,
+                "peak_time_s": float(self.t[k]) if ok.any() else None,
+                "active_fraction": float(np.mean(self.forces[ok, i] > threshold)) if ok.any() else None,
+            }
+        out["muscles"] = muscles
+        return out
+
+
+def _free_coordinates(problem: StaticOptimizationProblem) -> list[int]:
+    m = problem.model
+    if problem.coordinates is None:
+        return [j for j in range(m.n_dof) if not m.coordinate_locked[j]]
+    return [m.coordinate(c) for c in problem.coordinates]
+
+
+def static_optimization(
+    problem: StaticOptimizationProblem, solver: AbstractQPSolver | None = None
+) -> StaticOptimizationResult:
+    """Solve every frame of ``problem`` (batched QPs; default solver proxsuite)."""
+    solver = solver or ProxsuiteSolver()
+    m, mo = problem.model, problem.motion
+    if mo.q.shape[1] != m.n_dof:
+        raise CarpusError(f"motion has {mo.q.shape[1]} coordinates; model {m.name!r} has {m.n_dof}")
+    dofs = _free_coordinates(problem)
+    n_f, n_m, n_e = len(mo.t), m.n_muscles, len(dofs)
+    gravity = np.asarray(m.gravity if problem.gravity is None else problem.gravity, dtype=np.float64)
+    inv = inverse_dynamics(m, mo.q, mo.qdot, mo.qddot, gravity)
+    passive = passive_moments(m, mo.q, mo.qdot)
+    balance = problem.balance
+    if balance == "auto":
+        balance = "joint_centre" if problem.joint_centre in m.marker_index else "generalized"
+    if balance == "generalized":
+        required = inv.generalized_forces - passive
+        arms = path_geometry(m, mo.q).moment_arms[:, :, dofs]  # (n, n_m, n_e)
+    elif balance == "joint_centre":
+        required, arms = _joint_centre_balance(problem, inv, gravity, passive, dofs)
+    else:
+        raise CarpusError(f"unknown balance {problem.balance!r}; available: generalized, joint_centre")
+    use_res = problem.reserve_weight is not None
+    n_x = n_m + (n_e if use_res else 0)
+    w = problem.cost_weights()
+    h_diag = np.concatenate([w, np.full(n_e if use_res else 0, float(problem.reserve_weight or 0.0))])
+    H = np.broadcast_to(np.diag(2.0 * h_diag), (n_f, n_x, n_x)).copy()
+    A = np.zeros((n_f, n_e, n_x))
+    A[:, :, :n_m] = np.swapaxes(arms, 1, 2)
+    if use_res:
+        A[:, :, n_m:] = np.eye(n_e)
+    b = required[:, dofs] if balance == "generalized" else required
+    upper = np.broadcast_to(m.max_isometric_force, (n_f, n_m)) if problem.max_forces is None else \
+        np.asarray(problem.max_forces, dtype=np.float64)
+    if upper.shape != (n_f, n_m):
+        raise CarpusError(f"max_forces must have shape {(n_f, n_m)}; got {upper.shape}")
+    lb = np.concatenate([np.zeros((n_f, n_m)), np.full((n_f, n_x - n_m), -np.inf)], axis=1)
+    ub = np.concatenate([upper, np.full((n_f, n_x - n_m), np.inf)], axis=1)
+
+    jrf_net = jrf_lines = frame_axes = None
+    if problem.jrf is not None:
+        geo = problem.geometry or m
+        lim = problem.jrf
+        sub = geo.subtree(lim.segment)
+        jrf_net = inv.net_force[:, sub].sum(axis=1)  # (n, 3): m (a - g) of the subtree
+        jrf_lines = muscle_forces_on(geo, mo.q, lim.segment)  # (n, n_m, 3)
+        rot = kinematics(geo, mo.q).rotation[:, geo.segment(lim.frame_segment)]
+        frame_axes = np.einsum("nij,kj->nki", rot, np.asarray(lim.axes))  # (n, 3, 3) rows in world
+        rows = np.einsum("rk,nkj->nrj", lim.rows(), frame_axes)  # (n, 5, 3) world
+        # w·R ≤ 0 with R = N − Σ f F  ⇒  −Σ f (w·F) ≤ −w·N
+        C = np.zeros((n_f, 5, n_x))
+        C[:, :, :n_m] = -np.einsum("nrj,nmj->nrm", rows, jrf_lines)
+        u = -np.einsum("nrj,nj->nr", rows, jrf_net)
+    else:
+        C = np.zeros((n_f, 0, n_x))
+        u = np.zeros((n_f, 0))
+    batch = QPBatch(H=H, g=np.zeros((n_f, n_x)), A=A, b=b, C=C, u=u, lb=lb, ub=ub)
+    res = solver.solve(batch)
+    ok = res.status == QPStatus.SOLVED
+    x = np.where(ok[:, None], res.x, np.nan)
+    forces = x[:, :n_m]
+    reserves = x[:, n_m:] if use_res else np.zeros((n_f, n_e))
+    eq_res = np.einsum("nem,nm->ne", A[:, :, :n_m], forces) + reserves - b
+    _, viol = batch.violations(np.nan_to_num(res.x))
+    if jrf_net is not None:
+        jrf = jrf_net - np.einsum("nm,nmj->nj", forces, jrf_lines)
+        comp = np.einsum("nkj,nj->nk", frame_axes, jrf)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            angles = np.arctan(comp[:, [0, 2]] / comp[:, [1]])
+    else:
+        jrf = np.full((n_f, 3), np.nan)
+        angles = np.full((n_f, 2), np.nan)
+    return StaticOptimizationResult(
+        t=mo.t,
+        muscle_names=m.muscle_names,
+        coordinate_names=tuple(m.coordinate_names[j] for j in dofs),
+        forces=forces,
+        activations=forces / m.max_isometric_force,
+        reserves=reserves,
+        jrf=jrf,
+        jrf_angles=angles,
+        equality_residual=eq_res,
+        inequality_violation=np.where(ok, viol, np.nan),
+        status=res.status,
+        balance=balance,
+        required=b,
+    )
+
+
+
+def _joint_centre_balance(problem: StaticOptimizationProblem, inv: object, gravity: FloatArray,
+                          passive: FloatArray, dofs: list[int]) -> tuple[FloatArray, FloatArray]:
+    """Monsabert 2018 eq. 3 rows: required (n, n_e) and moment arms (n, n_m, n_e)."""
+    m, mo = problem.model, problem.motion
+    kin = kinematics(m, mo.q)
+    sub = np.flatnonzero(m.subtree(problem.distal_segment))
+    distal = m.segment(problem.distal_segment)
+    k = m.marker(problem.joint_centre)
+    rot_k = kin.rotation[:, m.marker_segment[k]]
+    centre = np.einsum("nij,j->ni", rot_k, m.marker_position[k]) + kin.translation[:, m.marker_segment[k]]
+    axes = kin.angular_jacobian[:, distal][:, :, dofs]  # (n, 3, n_e): ê_j in world
+    d = inv.com[:, sub] - centre[:, None, :]  # type: ignore[attr-defined]
+    mass = m.segment_mass[sub][None, :, None, None]
+    steiner = mass * (np.einsum("nsi,nsi->ns", d, d)[..., None, None] * np.eye(3)
+                      - np.einsum("nsi,nsj->nsij", d, d))
+    inertia_o = (inv.inertia[:, sub] + steiner).sum(axis=1)  # type: ignore[attr-defined]
+    alpha = inv.angular_acceleration[:, distal]  # type: ignore[attr-defined]
+    gravity_moment = np.cross(d, m.segment_mass[sub][None, :, None] * gravity).sum(axis=1)
+    lhs = (inertia_o @ alpha[..., None])[..., 0] - gravity_moment
+    force, moment0 = muscle_wrenches_on(m, mo.q, problem.distal_segment)
+    moment_o = moment0 - np.cross(centre[:, None, :], force)
+    required = np.einsum("nie,ni->ne", axes, lhs) - passive[:, dofs]
+    arms = np.einsum("nie,nmi->nme", axes, moment_o)
+    return required, arms
