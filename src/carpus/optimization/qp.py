@@ -255,7 +255,7 @@ class OsqpSolver(AbstractQPSolver):
                          np.maximum(lo, -INF), np.minimum(hi, INF), verbose=False,
                          eps_abs=self.tolerance, eps_rel=self.tolerance, max_iter=self.max_iter,
                          polishing=True)
-            res = solver.solve()
+            res = solver.solve(raise_error=False)
             text = str(res.info.status).lower()
             iters[k] = res.info.iter
             if "solved" in text and "inaccurate" not in text:

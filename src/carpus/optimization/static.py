@@ -52,6 +52,8 @@ __all__ = [
     "StaticOptimizationProblem",
     "StaticOptimizationResult",
     "static_optimization",
+    "assemble",
+    "AssembledProblem",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -230,11 +232,25 @@ def _free_coordinates(problem: StaticOptimizationProblem) -> list[int]:
     return [m.coordinate(c) for c in problem.coordinates]
 
 
-def static_optimization(
-    problem: StaticOptimizationProblem, solver: AbstractQPSolver | None = None
-) -> StaticOptimizationResult:
-    """Solve every frame of ``problem`` (batched QPs; default solver proxsuite)."""
-    solver = solver or ProxsuiteSolver()
+@dataclass(frozen=True, slots=True, kw_only=True)
+class AssembledProblem:
+    """The per-frame QPs of a static optimisation and what is needed to read them back.
+
+    Variables are the muscle forces (N), then the reserve torques when enabled.
+    """
+
+    batch: QPBatch
+    dofs: list[int]
+    balance: str
+    n_muscles: int
+    with_reserves: bool
+    jrf_net: FloatArray | None
+    jrf_lines: FloatArray | None
+    frame_axes: FloatArray | None
+
+
+def assemble(problem: StaticOptimizationProblem) -> AssembledProblem:
+    """Build the QP of every frame: objective, moment balance, bounds and JRF rows."""
     m, mo = problem.model, problem.motion
     if mo.q.shape[1] != m.n_dof:
         raise CarpusError(f"motion has {mo.q.shape[1]} coordinates; model {m.name!r} has {m.n_dof}")
@@ -288,6 +304,22 @@ def static_optimization(
         C = np.zeros((n_f, 0, n_x))
         u = np.zeros((n_f, 0))
     batch = QPBatch(H=H, g=np.zeros((n_f, n_x)), A=A, b=b, C=C, u=u, lb=lb, ub=ub)
+    return AssembledProblem(batch=batch, dofs=dofs, balance=balance, n_muscles=n_m,
+                            with_reserves=use_res, jrf_net=jrf_net, jrf_lines=jrf_lines,
+                            frame_axes=frame_axes)
+
+
+def static_optimization(
+    problem: StaticOptimizationProblem, solver: AbstractQPSolver | None = None
+) -> StaticOptimizationResult:
+    """Solve every frame of ``problem`` (batched QPs; default solver proxsuite)."""
+    solver = solver or ProxsuiteSolver()
+    qp = assemble(problem)
+    m, mo, batch = problem.model, problem.motion, qp.batch
+    n_f, n_m, n_e = len(mo.t), qp.n_muscles, len(qp.dofs)
+    A, b = batch.A, batch.b
+    jrf_net, jrf_lines, frame_axes = qp.jrf_net, qp.jrf_lines, qp.frame_axes
+    use_res, dofs, balance = qp.with_reserves, qp.dofs, qp.balance
     res = solver.solve(batch)
     ok = res.status == QPStatus.SOLVED
     x = np.where(ok[:, None], res.x, np.nan)

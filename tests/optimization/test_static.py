@@ -1,0 +1,137 @@
+"""Static optimisation: optimality, an independent NLP solver, and the paper's pattern."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.optimize import minimize
+
+import carpus
+from carpus.dynamics.gravity import gravity_vector
+from carpus.dynamics.motion import Motion, sine_motion
+from carpus.optimization import JointReactionLimits, QPStatus, StaticOptimizationProblem, static_optimization
+from carpus.optimization.static import assemble
+
+
+@pytest.fixture(scope="module")
+def task(monsabert):
+    return sine_motion(monsabert)
+
+
+def solve(model, motion, posture="palm-down", jrf=True, **kw):
+    problem = StaticOptimizationProblem(
+        model=model, motion=motion, gravity=gravity_vector(model, posture),
+        jrf=JointReactionLimits.monsabert2018() if jrf else None, **kw)
+    return static_optimization(problem)
+
+
+@pytest.fixture(scope="module")
+def palm_down(monsabert, task):
+    return solve(monsabert, task)
+
+
+@pytest.fixture(scope="module")
+def palm_down_no_jrf(monsabert, task):
+    return solve(monsabert, task, jrf=False)
+
+
+def test_every_frame_solves_with_tiny_equality_residuals(palm_down):
+    assert np.all(palm_down.status == QPStatus.SOLVED)
+    assert np.abs(palm_down.equality_residual).max() <= 1e-8
+    assert np.nanmax(palm_down.inequality_violation) <= 1e-8
+    lo, hi = np.deg2rad([-30.0, 60.0])
+    assert np.all((palm_down.jrf_angles[:, 0] >= lo - 1e-6) & (palm_down.jrf_angles[:, 0] <= hi + 1e-6))
+
+
+def test_matches_scipy_slsqp_on_sample_frames(monsabert, task):
+    problem = StaticOptimizationProblem(model=monsabert, motion=task, jrf=JointReactionLimits.monsabert2018())
+    qp = assemble(problem).batch
+    ours = static_optimization(problem).forces
+    for k in (10, 25, 50, 70, 75, 80):
+        res = minimize(
+            lambda x, k=k: 0.5 * x @ qp.H[k] @ x, np.full(qp.g.shape[1], 5.0),
+            jac=lambda x, k=k: qp.H[k] @ x, method="SLSQP",
+            bounds=list(zip(qp.lb[k], qp.ub[k], strict=True)),
+            constraints=[{"type": "eq", "fun": lambda x, k=k: qp.A[k] @ x - qp.b[k], "jac": lambda x, k=k: qp.A[k]},
+                         {"type": "ineq", "fun": lambda x, k=k: qp.u[k] - qp.C[k] @ x, "jac": lambda x, k=k: -qp.C[k]}],
+            options={"ftol": 1e-14, "maxiter": 500})
+        assert res.success, res.message
+        np.testing.assert_allclose(ours[k], res.x, atol=1e-3 * max(1.0, np.abs(res.x).max()))
+
+
+def test_without_jrf_it_is_the_stress_squared_solution(monsabert, task, palm_down_no_jrf):
+    """KKT of min Σ w f² s.t. R f = b, f ≥ 0: on the free set f = W⁻¹Rᵀλ, elsewhere Rᵀλ ≤ 0."""
+    qp = assemble(StaticOptimizationProblem(model=monsabert, motion=task)).batch
+    w = qp.H[0].diagonal() / 2
+    for k in range(0, 101, 5):
+        f = palm_down_no_jrf.forces[k]
+        free = f > 1e-6
+        R = qp.A[k]
+        lam = np.linalg.lstsq((R[:, free] / w[free]) @ R[:, free].T, qp.b[k], rcond=None)[0]
+        np.testing.assert_allclose(f[free], (R[:, free].T @ lam) / w[free], rtol=1e-6, atol=1e-8)
+        assert np.all((R[:, ~free].T @ lam) <= 1e-6 * np.abs(lam).max() + 1e-12)
+
+
+def test_infeasible_frames_are_reported_and_reserves_keep_going(monsabert, task):
+    weak = np.full((len(task.t), monsabert.n_muscles), 1.0)  # 1 N cannot hold the hand
+    res = solve(monsabert, task, jrf=False, max_forces=weak)
+    assert np.any(res.status != QPStatus.SOLVED)
+    assert np.all(np.isnan(res.forces[res.status != QPStatus.SOLVED]))
+    rescued = solve(monsabert, task, jrf=False, max_forces=weak, reserve_weight=1e3)
+    assert np.all(rescued.status == QPStatus.SOLVED)
+    assert np.abs(rescued.reserves).max() > 0.1
+    assert np.abs(rescued.equality_residual).max() <= 1e-8
+
+
+def test_generalized_balance_uses_minus_dl_dq(monsabert, task):
+    res = solve(monsabert, task, jrf=False, balance="generalized")
+    assert res.balance == "generalized" and np.all(res.status == QPStatus.SOLVED)
+    arms = carpus.moment_arms(monsabert, task.q)
+    torque = np.einsum("nm,nmj->nj", res.forces, arms)
+    np.testing.assert_allclose(torque, res.required, atol=1e-8)
+
+
+# --- the paper's pattern (Monsabert 2018, Figs. 6-7; spec 3.12.7) -------------------
+
+
+def idx(model, *names):
+    return [model.muscle(n) for n in names]
+
+
+def test_palm_down_pattern_matches_the_paper(monsabert, palm_down, palm_down_no_jrf):
+    t, f = palm_down.t, palm_down.forces
+    ext = idx(monsabert, "ECU", "ECRL", "ECRB")
+    fcu = monsabert.muscle("FCU")
+    # Extensors carry the load most of the cycle and peak at 0.75 s (70 deg extension).
+    assert np.mean(f[:, ext].sum(axis=1) > 0.1) > 0.75
+    assert abs(t[np.argmax(f[:, monsabert.muscle("ECRL")])] - 0.75) <= 0.02
+    # Extensors are (nearly) inactive between 0.2 and 0.3 s: under 2 % of their peaks.
+    assert np.all(f[(t >= 0.2) & (t <= 0.3)][:, ext].max(axis=0) < 0.02 * f[:, ext].max(axis=0))
+    # FCU co-contracts around 0.75 s only because of the JRF limit.
+    assert abs(t[np.argmax(f[:, fcu])] - 0.75) <= 0.02
+    window = (t > 0.55) & (t < 0.95)
+    assert f[~window & (t > 0.4), fcu].max() < 1.0
+    assert palm_down_no_jrf.forces[75, fcu] < 1e-6
+    # Magnitudes: within a factor of 3 of the paper (spec 3.12.7 explains the knife edge).
+    assert 62.6 / 3 < f[75, fcu] < 62.6 * 3
+    assert 90.0 / 3 < f[:, monsabert.muscle("ECRL")].max() < 90.0 * 3
+
+
+def test_results_match_the_independent_trial_implementation(monsabert, task, palm_down):
+    """Spec 3.12.7 reports a separate implementation of the same rules (N, ±2 %)."""
+    thumb = solve(monsabert, task, "thumb-up")
+    for res, name, k, want in [(palm_down, "FCU", 75, 148), (palm_down, "ECRL", 75, 164),
+                               (palm_down, "FCR", 25, 6.4), (thumb, "FCU", 75, 153), (thumb, "ECRL", 75, 175)]:
+        assert res.forces[k, monsabert.muscle(name)] == pytest.approx(want, rel=0.02), name
+    assert np.all(thumb.status == QPStatus.SOLVED)
+
+
+def test_bad_motion_inputs(monsabert):
+    with pytest.raises(carpus.CarpusError, match="sampling rate must be > 0"):
+        sine_motion(monsabert, rate=0)
+    t = np.array([0.0, 0.02, 0.01])
+    q = np.zeros((3, 2))
+    with pytest.raises(carpus.CarpusError, match=r"time must increase; t\[1\]=0.02 >= t\[2\]=0.01"):
+        Motion(t=t, q=q, qdot=q, qddot=q)
+    with pytest.raises(carpus.CarpusError, match="NaN"):
+        Motion(t=np.array([0.0, 0.1, 0.2]), q=np.full((3, 2), np.nan), qdot=q, qddot=q)
