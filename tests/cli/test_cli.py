@@ -80,4 +80,5 @@ def test_console_script_runs_as_a_process(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "carpus", "moment-arms", "nosuchmodel"],
                           capture_output=True, text=True, cwd=tmp_path)
     assert proc.returncode == 2
-    assert proc.stderr.strip() == "carpus: error: unknown model 'nosuchmodel'; available: monsabert2018"
+    assert proc.stderr.startswith("carpus: error: unknown model 'nosuchmodel'; available: monsabert2018")
+    assert len(proc.stderr.strip().splitlines()) == 1

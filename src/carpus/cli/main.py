@@ -149,6 +149,21 @@ def demo_command(
         console.print(line)
 
 
+def _register_workflows() -> None:
+    from carpus.cli import static_opt
+
+    static_opt.register(app)
+    for module in ("tremor", "emg"):
+        try:
+            mod = __import__(f"carpus.cli.{module}", fromlist=["register"])
+        except ImportError:
+            continue
+        mod.register(app)
+
+
+_register_workflows()
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the CLI on ``argv`` and return the exit code (2 for any user error)."""
     try:

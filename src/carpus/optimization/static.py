@@ -43,7 +43,7 @@ from carpus.dynamics.motion import Motion
 from carpus.dynamics.passive import passive_moments
 from carpus.errors import CarpusError
 from carpus.geometry.kinematics import kinematics
-from carpus.geometry.paths import muscle_forces_on, muscle_wrenches_on, path_geometry
+from carpus.geometry.paths import PointPathSet, muscle_forces_on, muscle_wrenches_on, path_geometry
 from carpus.model import Model
 from carpus.optimization.qp import AbstractQPSolver, ProxsuiteSolver, QPBatch, QPStatus
 
@@ -322,7 +322,7 @@ def static_optimization(
     use_res, dofs, balance = qp.with_reserves, qp.dofs, qp.balance
     res = solver.solve(batch)
     ok = res.status == QPStatus.SOLVED
-    x = np.where(ok[:, None], res.x, np.nan)
+    x = np.where(ok[:, None], np.clip(res.x, batch.lb, batch.ub), np.nan)  # drop ±tol round-off
     forces = x[:, :n_m]
     reserves = x[:, n_m:] if use_res else np.zeros((n_f, n_e))
     eq_res = np.einsum("nem,nm->ne", A[:, :, :n_m], forces) + reserves - b
@@ -376,4 +376,8 @@ def _joint_centre_balance(problem: StaticOptimizationProblem, inv: object, gravi
     moment_o = moment0 - np.cross(centre[:, None, :], force)
     required = np.einsum("nie,ni->ne", axes, lhs) - passive[:, dofs]
     arms = np.einsum("nie,nmi->nme", axes, moment_o)
+    surrogate = np.setdiff1d(np.arange(m.n_muscles), np.concatenate(
+        [s.muscles for s in m.paths if isinstance(s, PointPathSet)] + [np.zeros(0, np.int64)]))
+    if len(surrogate):  # no line of action: use the surrogate's own moment arms
+        arms[:, surrogate] = path_geometry(m, mo.q).moment_arms[:, surrogate][:, :, dofs]
     return required, arms

@@ -1,0 +1,177 @@
+"""``carpus static-opt`` and ``carpus compare-datasets`` (Monsabert 2018 workflow)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated, Any
+
+import numpy as np
+import typer
+
+from carpus.errors import CarpusError
+
+__all__ = ["register", "run_static_opt", "run_comparison", "demo_part"]
+
+
+def _motion(model: Any, motion_file: Path | None, sine: float, rate: float):
+    from carpus.dynamics.motion import motion_from_table, sine_motion
+    from carpus.io import read_table
+
+    if motion_file is not None:
+        return motion_from_table(model, read_table(motion_file), str(motion_file))
+    if not np.isfinite(sine):
+        raise CarpusError(f"--sine must be a number of degrees; got {sine!r}")
+    return sine_motion(model, amplitude=np.deg2rad(sine), rate=rate)
+
+
+def _problem(model: Any, motion: Any, posture: str, jrf: bool, **kw: Any):
+    from carpus.dynamics.gravity import gravity_vector
+    from carpus.optimization import JointReactionLimits, StaticOptimizationProblem
+
+    limits = JointReactionLimits.monsabert2018() if jrf else None
+    return StaticOptimizationProblem(model=model, motion=motion, gravity=gravity_vector(model, posture),
+                                     jrf=limits, **kw)
+
+
+def _write_result(result: Any, motion: Any, model: Any, out: Path, stem: str = "") -> list[Path]:
+    from carpus.io import save_figure, table_from_arrays, write_json, write_table
+    from carpus.plot.static_opt import StaticOptimizationDisplay
+
+    forces = table_from_arrays(result.t, dict(zip(result.muscle_names, result.forces.T, strict=True)),
+                               name="static_optimization_forces")
+    jrf_cols = {"jrf_x_N": result.jrf[:, 0], "jrf_y_N": result.jrf[:, 1], "jrf_z_N": result.jrf[:, 2],
+                "alpha_deg": np.rad2deg(result.jrf_angles[:, 0]),
+                "beta_deg": np.rad2deg(result.jrf_angles[:, 1]),
+                "status": result.status.astype(float)}
+    jrf = table_from_arrays(result.t, jrf_cols, name="joint_reaction_force")
+    paths = [write_table(forces, out / f"{stem}forces.sto"), write_table(jrf, out / f"{stem}jrf.sto")]
+    summary = result.summary()
+    summary["balance"] = result.balance
+    summary["max_equality_residual_Nm"] = float(np.nanmax(np.abs(result.equality_residual), initial=0.0))
+    paths.append(write_json(summary, out / f"{stem}summary.json"))
+    angle = np.rad2deg(motion.q[:, model.coordinate("flexion")]) if "flexion" in model.coordinate_index \
+        else np.rad2deg(motion.q[:, 0])
+    paths.append(save_figure(StaticOptimizationDisplay(result, angle).plot(), out / f"{stem}forces.png"))
+    return paths
+
+
+def run_static_opt(model_name: str, posture: str, motion_file: Path | None, sine: float, rate: float,
+                   jrf: bool, solver: str, output: Path) -> list[Path]:
+    """Static optimisation to ``output``: forces.sto, jrf.sto, summary.json, forces.png."""
+    from carpus.cli.main import _load
+    from carpus.io import ensure_writable_dir
+    from carpus.optimization import solver_by_name, static_optimization
+
+    model = _load(model_name)
+    motion = _motion(model, motion_file, sine, rate)
+    qp = solver_by_name(solver)
+    problem = _problem(model, motion, posture, jrf)
+    ensure_writable_dir(output)
+    result = static_optimization(problem, qp)
+    return _write_result(result, motion, model, output)
+
+
+def _variant(base_spec: Any, base: Any, text: str):
+    from carpus.models import variants
+
+    kind, sep, value = text.partition("=")
+    if not sep:
+        raise CarpusError(f"invalid --variant {text!r}: expected pcsa=FILE or moment-arms=regression|FILE")
+    if kind == "pcsa":
+        if value == "literature":
+            raise CarpusError("--variant pcsa=literature: the literature PCSAs (Chao et al. 1989) are not "
+                              "in the paper's text; give a CSV with columns muscle,pcsa_cm2")
+        return f"pcsa={Path(value).name}", variants.with_pcsa(base, variants.read_pcsa_csv(value, base))
+    if kind == "moment-arms":
+        coefs = variants.lemay_crago_placeholder() if value == "regression" else \
+            variants.read_moment_arm_csv(value, base)
+        label = "moment-arms=regression (UNVERIFIED placeholder)" if value == "regression" else \
+            f"moment-arms={Path(value).name}"
+        return label, variants.with_moment_arm_polynomials(base_spec, coefs)
+    raise CarpusError(f"invalid --variant {text!r}: kind must be pcsa or moment-arms")
+
+
+def run_comparison(model_name: str, posture: str, variant_texts: list[str], rate: float,
+                   output: Path) -> list[Path]:
+    """Base model vs each variant: per-variant result files, comparison.json and figures."""
+    from carpus.io import ensure_writable_dir, save_figure, write_json, write_records_csv
+    from carpus.models import model_spec
+    from carpus.model import compile
+    from carpus.optimization import static_optimization
+    from carpus.optimization.compare import compare_forces
+    from carpus.plot.static_opt import StaticOptimizationDisplay
+
+    if not variant_texts:
+        raise CarpusError("give at least one --variant (pcsa=FILE, moment-arms=regression|FILE)")
+    spec = model_spec(model_name)
+    base = compile(spec)
+    variants = [_variant(spec, base, t) for t in variant_texts]
+    motion = _motion(base, None, 70.0, rate)
+    base_problem = _problem(base, motion, posture, True)
+    ensure_writable_dir(output)
+    base_res = static_optimization(base_problem)
+    paths = _write_result(base_res, motion, base, output, "base_")
+    report: dict[str, Any] = {"posture": posture, "base_infeasible_frames": int((~base_res.solved).sum()),
+                              "variants": {}}
+    for k, (label, model) in enumerate(variants):
+        res = static_optimization(_problem(model, motion, posture, True, geometry=base))
+        cmp = compare_forces(base_res, res)
+        stem = f"variant{k + 1}_"
+        paths += _write_result(res, motion, model, output, stem)
+        rows = cmp.table()
+        paths.append(write_records_csv(output / f"{stem}comparison.csv", list(rows[0]),
+                                       [list(r.values()) for r in rows]))
+        angle = np.rad2deg(motion.q[:, base.coordinate("flexion")])
+        paths.append(save_figure(StaticOptimizationDisplay(base_res, angle, others=((label, res),)).plot(),
+                                 output / f"{stem}comparison.png"))
+        muscle, t, diff, pct = cmp.largest
+        report["variants"][label] = {
+            "infeasible_frames": int((~res.solved).sum()),
+            "largest_difference": {"muscle": muscle, "time_s": t, "N": diff, "percent_of_base_peak": pct},
+            "muscles": rows,
+        }
+    paths.append(write_json(report, output / "comparison.json"))
+    return paths
+
+
+def register(app: typer.Typer) -> None:
+    """Add ``static-opt`` and ``compare-datasets`` to the CLI."""
+    from carpus.cli.main import console
+
+    @app.command("static-opt")
+    def static_opt_command(
+        model: Annotated[str, typer.Option("--model", help="Built-in model or .osim file.")] = "monsabert2018",
+        posture: Annotated[str, typer.Option("--posture", help="palm-down or thumb-up.")] = "palm-down",
+        motion: Annotated[Path | None, typer.Option("--motion", help="Coordinates file (.mot/.sto/.csv).")] = None,
+        sine: Annotated[float, typer.Option("--sine", help="Amplitude (deg) of the 1-s FE sine task.")] = 70.0,
+        rate: Annotated[float, typer.Option("--rate", help="Sampling rate of the sine task (Hz).")] = 100.0,
+        no_jrf: Annotated[bool, typer.Option("--no-jrf", help="Drop the joint-reaction direction limits.")] = False,
+        solver: Annotated[str, typer.Option("--solver", help="proxsuite, clarabel or osqp.")] = "proxsuite",
+        output: Annotated[Path, typer.Option("--output", "-o", help="Output folder.")] = Path("static-opt"),
+    ) -> None:
+        """Muscle forces by static optimisation with JRF direction limits (Monsabert 2018)."""
+        for p in run_static_opt(model, posture, motion, sine, rate, not no_jrf, solver, output):
+            console.print(f"wrote {p}")
+
+    @app.command("compare-datasets")
+    def compare_command(
+        variant: Annotated[list[str], typer.Option("--variant", help="pcsa=FILE or moment-arms=regression|FILE (repeatable).")],
+        model: Annotated[str, typer.Option("--model", help="Built-in model.")] = "monsabert2018",
+        posture: Annotated[str, typer.Option("--posture", help="palm-down or thumb-up.")] = "palm-down",
+        rate: Annotated[float, typer.Option("--rate", help="Sampling rate (Hz).")] = 100.0,
+        output: Annotated[Path, typer.Option("--output", "-o", help="Output folder.")] = Path("compare-datasets"),
+    ) -> None:
+        """Static optimisation with one data source swapped, and the force differences."""
+        for p in run_comparison(model, posture, variant, rate, output):
+            console.print(f"wrote {p}")
+
+
+def demo_part(output: Path):
+    """Both postures and the moment-arm regression comparison, into ``output/static_opt``."""
+    for posture in ("palm-down", "thumb-up"):
+        for p in run_static_opt("monsabert2018", posture, None, 70.0, 100.0, True, "proxsuite",
+                                output / "static_opt" / posture):
+            yield f"wrote {p}"
+    for p in run_comparison("monsabert2018", "palm-down", ["moment-arms=regression"], 100.0,
+                            output / "static_opt" / "compare_datasets"):
+        yield f"wrote {p}"

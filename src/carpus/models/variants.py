@@ -1,0 +1,208 @@
+"""Dataset variants: the same model with one data source swapped (Monsabert 2018, §2.5).
+
+* :func:`with_pcsa` replaces the PCSAs (and F_max = σ_max · PCSA), e.g. literature
+  values instead of the specimen's.
+* :func:`with_moment_arm_polynomials` replaces the path geometry of some muscles by
+  moment-arm regressions ``r_j(q_j) = Σ_k c_jk q_j^k`` (each moment arm depends on
+  its own coordinate only, as in Lemay & Crago 1996), integrated into a polynomial
+  length surrogate behind the same path interface.
+* :data:`LEMAY_CRAGO_FE_PLACEHOLDER` holds the FE polynomials of spec 3.10, found on
+  an anonymous page and **not verified** against Lemay & Crago 1996; FCU's FE and
+  every RUD polynomial are missing from it.
+
+Readers :func:`read_pcsa_csv` and :func:`read_moment_arm_csv` take user files and name
+the file, the row and the value on bad input.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import os
+from collections.abc import Mapping
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from carpus.errors import CarpusError, FileFormatError
+from carpus.geometry.paths import length, moment_arms
+from carpus.model import Model, compile
+from carpus.spec import ModelSpec, PolynomialPathSpec
+
+__all__ = [
+    "LEMAY_CRAGO_FE_PLACEHOLDER",
+    "with_pcsa",
+    "fit_moment_arm_polynomials",
+    "with_moment_arm_polynomials",
+    "read_pcsa_csv",
+    "read_moment_arm_csv",
+    "lemay_crago_placeholder",
+]
+
+FloatArray = NDArray[np.float64]
+StrPath = str | os.PathLike[str]
+
+#: Spec 3.10 placeholder (UNVERIFIED): FE moment arm in cm, angle in rad, + = flexion,
+#: coefficients of a^0 .. a^5.
+LEMAY_CRAGO_FE_PLACEHOLDER: dict[str, tuple[float, ...]] = {
+    "PL": (2.17, 0.91, -0.31, -0.26, 0.07, 0.04),
+    "ECRB": (-1.37, 0.18, 0.21, -0.11, -0.08, 0.04),
+    "FCR": (1.77, -0.081, -0.24, 0.05, 0.07, -0.02),
+    "APL": (0.7, 0.39, 0.008, -0.14, -0.03, -0.04),
+    "ECRL": (-1.02, 0.31, 0.12, -0.12, -0.03, 0.03),
+    "ECU": (-0.57, 0.28, 0.04, -0.14, -0.02, 0.03),
+}
+
+
+def with_pcsa(model: Model, pcsa: Mapping[str, float], sigma_max: float = 35.0e4) -> Model:
+    """A copy of ``model`` with the given PCSAs (m²) and F_max = ``sigma_max`` · PCSA (N/m²)."""
+    values = np.array(model.pcsa, dtype=np.float64)
+    forces = np.array(model.max_isometric_force, dtype=np.float64)
+    for name, p in pcsa.items():
+        i = model.muscle(name)
+        if not (np.isfinite(p) and p > 0):
+            raise CarpusError(f"PCSA of {name!r} must be > 0; got {p!r}")
+        values[i], forces[i] = p, sigma_max * p
+    values.setflags(write=False)
+    forces.setflags(write=False)
+    return dataclasses.replace(model, pcsa=values, max_isometric_force=forces)
+
+
+def fit_moment_arm_polynomials(
+    model: Model, degree: int = 5, n: int = 201
+) -> dict[str, dict[str, FloatArray]]:
+    """Least-squares fits ``{muscle: {coordinate: c_0..c_degree}}`` (m, rad) of the model's
+    moment arms, each over its coordinate's range with the others at their defaults."""
+    out: dict[str, dict[str, FloatArray]] = {m: {} for m in model.muscle_names}
+    for j, name in enumerate(model.coordinate_names):
+        lo, hi = model.coordinate_range[j]
+        x = np.linspace(lo, hi, n)
+        q = np.tile(model.coordinate_default, (n, 1))
+        q[:, j] = x
+        arms = moment_arms(model, q)[:, :, j]
+        for i, mus in enumerate(model.muscle_names):
+            out[mus][name] = np.polynomial.polynomial.polyfit(x, arms[:, i], degree)
+    return out
+
+
+def with_moment_arm_polynomials(
+    spec: ModelSpec,
+    coefficients: Mapping[str, Mapping[str, FloatArray]],
+    fill_from_geometry: bool = True,
+    degree: int = 5,
+) -> Model:
+    """Replace muscle paths by moment-arm regressions.
+
+    Parameters
+    ----------
+    spec : ModelSpec
+        The geometric model.
+    coefficients : {muscle: {coordinate: (c_0, ..., c_k)}}
+        Moment-arm polynomials in m per rad^k (``r = Σ c_k q^k``, OpenSim sign).
+    fill_from_geometry : bool
+        Coordinates a muscle has no regression for get a fit of its geometric moment
+        arm (:func:`fit_moment_arm_polynomials`), so every muscle keeps all its
+        moment arms; otherwise they are zero.
+
+    Returns
+    -------
+    Model
+        Every muscle with a polynomial path ``L(q) = L(0) − Σ_j Σ_k c_jk q_j^(k+1)/(k+1)``.
+    """
+    base = compile(spec)
+    unknown = [m for m in coefficients if m not in base.muscle_index]
+    if unknown:
+        raise CarpusError(f"moment-arm regressions for unknown muscles: {', '.join(unknown)}; "
+                          f"available: {', '.join(base.muscle_names)}")
+    fits = fit_moment_arm_polynomials(base, degree) if fill_from_geometry else {}
+    l0 = length(base, base.coordinate_default)
+    q0 = base.coordinate_default
+    new = dataclasses.replace(spec, muscles=[dataclasses.replace(m) for m in spec.muscles])
+    for i, mus in enumerate(new.muscles):
+        given = coefficients.get(mus.name, {})
+        for c in given:
+            base.coordinate(c)
+        exps: list[list[int]] = [[0] * base.n_dof]
+        coefs: list[float] = [float(l0[i])]
+        for j, cname in enumerate(base.coordinate_names):
+            c = np.asarray(given[cname] if cname in given else fits.get(mus.name, {}).get(cname, []),
+                           dtype=np.float64)
+            for k, ck in enumerate(c):
+                # ∫_{q0}^{q} c_k x^k dx = c_k (q^{k+1} − q0^{k+1}) / (k+1)
+                e = [0] * base.n_dof
+                e[j] = k + 1
+                exps.append(e)
+                coefs.append(-float(ck) / (k + 1))
+                coefs[0] += float(ck) * q0[j] ** (k + 1) / (k + 1)
+        mus.path = PolynomialPathSpec(list(base.coordinate_names), exps, coefs)
+    return compile(new)
+
+
+def _rows(path: Path) -> tuple[list[str], list[dict[str, str]]]:
+    try:
+        with path.open(newline="", encoding="utf-8") as fh:
+            reader = csv.DictReader(fh)
+            rows = list(reader)
+            return list(reader.fieldnames or []), rows
+    except OSError as exc:
+        raise FileFormatError(f"{path}: cannot read: {exc.strerror or exc}") from None
+
+
+def _number(path: Path, line: int, field: str, text: str) -> float:
+    try:
+        v = float(text)
+    except (TypeError, ValueError):
+        raise FileFormatError(f"{path}: line {line}: field {field!r}: {text!r} is not a number") from None
+    if not np.isfinite(v):
+        raise FileFormatError(f"{path}: line {line}: field {field!r}: {text!r} is not finite")
+    return v
+
+
+def read_pcsa_csv(path: StrPath, model: Model) -> dict[str, float]:
+    """PCSAs (m²) from a CSV with columns ``muscle, pcsa_cm2``."""
+    p = Path(path)
+    fields, rows = _rows(p)
+    if "muscle" not in fields or "pcsa_cm2" not in fields:
+        raise FileFormatError(f"{p}: expected columns 'muscle' and 'pcsa_cm2'; got {', '.join(fields)}")
+    out = {}
+    for k, r in enumerate(rows, start=2):
+        name = (r["muscle"] or "").strip()
+        if name not in model.muscle_index:
+            raise FileFormatError(f"{p}: line {k}: unknown muscle {name!r}; available: "
+                                  f"{', '.join(model.muscle_names)}")
+        v = _number(p, k, "pcsa_cm2", r["pcsa_cm2"])
+        if v <= 0:
+            raise FileFormatError(f"{p}: line {k}: field 'pcsa_cm2': {v} must be > 0")
+        out[name] = v * 1e-4
+    return out
+
+
+def read_moment_arm_csv(path: StrPath, model: Model) -> dict[str, dict[str, FloatArray]]:
+    """Regressions from a CSV with columns ``muscle, coordinate, c0, c1, ...``.
+
+    Moment arms in m, angles in rad, OpenSim sign (r = −dL/dq).
+    """
+    p = Path(path)
+    fields, rows = _rows(p)
+    cols = [f for f in fields if f.startswith("c") and f[1:].isdigit()]
+    if "muscle" not in fields or "coordinate" not in fields or not cols:
+        raise FileFormatError(f"{p}: expected columns 'muscle', 'coordinate', 'c0', 'c1', ...; "
+                              f"got {', '.join(fields)}")
+    cols.sort(key=lambda c: int(c[1:]))
+    out: dict[str, dict[str, FloatArray]] = {}
+    for k, r in enumerate(rows, start=2):
+        name, coord = (r["muscle"] or "").strip(), (r["coordinate"] or "").strip()
+        if name not in model.muscle_index:
+            raise FileFormatError(f"{p}: line {k}: unknown muscle {name!r}; available: "
+                                  f"{', '.join(model.muscle_names)}")
+        if coord not in model.coordinate_index:
+            raise FileFormatError(f"{p}: line {k}: unknown coordinate {coord!r}; available: "
+                                  f"{', '.join(model.coordinate_names)}")
+        out.setdefault(name, {})[coord] = np.array([_number(p, k, c, r[c] or "0") for c in cols])
+    return out
+
+
+def lemay_crago_placeholder() -> dict[str, dict[str, FloatArray]]:
+    """:data:`LEMAY_CRAGO_FE_PLACEHOLDER` in carpus units (m per rad^k) for ``flexion``."""
+    return {m: {"flexion": np.asarray(c) * 1e-2} for m, c in LEMAY_CRAGO_FE_PLACEHOLDER.items()}

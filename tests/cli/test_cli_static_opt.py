@@ -1,0 +1,74 @@
+"""carpus static-opt and compare-datasets write what they say; bad input exits 2."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from carpus.cli import main
+from carpus.io import read_table, table_from_arrays, write_table
+
+
+def test_static_opt_writes_forces_jrf_summary_and_figure(tmp_path):
+    out = tmp_path / "so"
+    assert main(["static-opt", "--posture", "palm-down", "-o", str(out)]) == 0
+    forces = read_table(out / "forces.sto")
+    assert forces.labels[0] == "time" and "FCU" in forces.labels and forces.data.shape[0] == 101
+    jrf = read_table(out / "jrf.sto")
+    assert {"alpha_deg", "beta_deg", "status"} <= set(jrf.labels)
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["infeasible_frames"] == 0
+    assert summary["muscles"]["FCU"]["peak_time_s"] == pytest.approx(0.75)
+    assert (out / "forces.png").stat().st_size > 10_000
+
+
+def test_static_opt_no_jrf_and_a_motion_file(tmp_path, monsabert):
+    t = np.linspace(0, 1, 51)
+    table = table_from_arrays(t, {"flexion": 40 * np.sin(2 * np.pi * t), "deviation": 0 * t}, in_degrees=True)
+    mot = write_table(table, tmp_path / "task.mot")
+    out = tmp_path / "so"
+    assert main(["static-opt", "--motion", str(mot), "--no-jrf", "-o", str(out)]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["frames"] == 51 and summary["infeasible_frames"] == 0
+    # At 40 deg, palm-down, gravity and inertia are held by the extensors alone.
+    assert summary["muscles"]["ECU"]["peak_force_N"] > 5 and summary["muscles"]["FCU"]["peak_force_N"] < 1e-6
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["static-opt", "--posture", "sideways"], "unknown posture 'sideways'"),
+        (["static-opt", "--rate", "0"], "sampling rate must be > 0"),
+        (["static-opt", "--solver", "cplex"], "unknown QP solver 'cplex'"),
+        (["compare-datasets", "--variant", "pcsa=literature"], "Chao et al. 1989"),
+        (["compare-datasets", "--variant", "bones=1"], "kind must be pcsa or moment-arms"),
+    ],
+)
+def test_bad_input(tmp_path, capsys, args, message):
+    out = tmp_path / "out"
+    assert main([*args, "-o", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err
+    assert not out.exists()
+
+
+def test_motion_file_missing_a_coordinate(tmp_path, capsys):
+    t = np.linspace(0, 1, 11)
+    mot = write_table(table_from_arrays(t, {"flexion": 0 * t}, in_degrees=True), tmp_path / "m.mot")
+    assert main(["static-opt", "--motion", str(mot), "-o", str(tmp_path / "o")]) == 2
+    assert "missing coordinate columns: deviation" in capsys.readouterr().err
+
+
+def test_compare_datasets_with_a_pcsa_file(tmp_path):
+    pcsa = tmp_path / "pcsa.csv"
+    pcsa.write_text("muscle,pcsa_cm2\nECU,3.7\n")
+    out = tmp_path / "cmp"
+    assert main(["compare-datasets", "--variant", f"pcsa={pcsa}", "-o", str(out)]) == 0
+    report = json.loads((out / "comparison.json").read_text())
+    (label, variant), = report["variants"].items()
+    assert label == "pcsa=pcsa.csv"
+    rows = {r["muscle"]: r for r in variant["muscles"]}
+    assert abs(variant["largest_difference"]["N"]) > 1.0
+    assert (out / "variant1_comparison.png").exists() and (out / "variant1_comparison.csv").exists()
