@@ -71,6 +71,7 @@ class Model:
     pennation_angle : (n_mus,) rad
     max_contraction_velocity : (n_mus,) optimal lengths per second
     pcsa : (n_mus,) m^2, NaN where unknown
+    min_activation, max_activation : (n_mus,) activation (control) limits.
     marker_segment : (n_mark,) int; marker_position : (n_mark, 3) m.
     paths : tuple of path sets, each answering for some of the muscles.
     gravity : (3,) m/s^2, world frame.
@@ -112,6 +113,8 @@ class Model:
     pennation_angle: FloatArray
     max_contraction_velocity: FloatArray
     pcsa: FloatArray
+    min_activation: FloatArray
+    max_activation: FloatArray
     curve_family: tuple[str, ...]
     wrap_cylinder_names: tuple[str, ...]
     wrap_cylinder_index: Mapping[str, int]
@@ -371,6 +374,11 @@ def compile(spec: ModelSpec) -> Model:  # noqa: A001 - the public verb of the de
             )
         if m.pcsa is not None:
             _positive(m.pcsa, f"muscle {m.name!r} pcsa")
+        if not 0.0 <= m.min_activation <= m.max_activation <= 1.0:
+            raise SpecError(
+                f"muscle {m.name!r}: need 0 <= min_activation <= max_activation <= 1; "
+                f"got {m.min_activation!r}, {m.max_activation!r}"
+            )
         if not isinstance(m.path, PointPathSpec | PolynomialPathSpec):
             raise SpecError(f"muscle {m.name!r}: path must be a PointPathSpec or PolynomialPathSpec")
 
@@ -431,6 +439,8 @@ def compile(spec: ModelSpec) -> Model:  # noqa: A001 - the public verb of the de
         pennation_angle=_frozen([m.pennation_angle for m in spec.muscles]),
         max_contraction_velocity=_frozen([m.max_contraction_velocity for m in spec.muscles]),
         pcsa=_frozen([np.nan if m.pcsa is None else m.pcsa for m in spec.muscles]),
+        min_activation=_frozen([m.min_activation for m in spec.muscles]),
+        max_activation=_frozen([m.max_activation for m in spec.muscles]),
         curve_family=tuple(m.curve_family for m in spec.muscles),
         wrap_cylinder_names=cyl_names,
         wrap_cylinder_index=_index(cyl_names),

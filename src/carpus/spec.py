@@ -263,6 +263,8 @@ class MuscleSpec:
         Physiological cross-sectional area (m^2) where known.
     curve_family : str
         Tag of the force-length-velocity curves this muscle was published with.
+    min_activation, max_activation : float
+        Activation (control) limits, OpenSim's ``min_control``/``max_control``.
     """
 
     name: str
@@ -274,6 +276,8 @@ class MuscleSpec:
     max_contraction_velocity: float = 10.0
     pcsa: float | None = None
     curve_family: str = "generic"
+    min_activation: float = 0.0
+    max_activation: float = 1.0
 
 
 @dataclass

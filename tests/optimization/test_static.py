@@ -48,15 +48,19 @@ def test_matches_scipy_slsqp_on_sample_frames(monsabert, task):
     qp = assemble(problem).batch
     ours = static_optimization(problem).forces
     for k in (10, 25, 50, 70, 75, 80):
-        res = minimize(
-            lambda x, k=k: 0.5 * x @ qp.H[k] @ x, np.full(qp.g.shape[1], 5.0),
-            jac=lambda x, k=k: qp.H[k] @ x, method="SLSQP",
-            bounds=list(zip(qp.lb[k], qp.ub[k], strict=True)),
-            constraints=[{"type": "eq", "fun": lambda x, k=k: qp.A[k] @ x - qp.b[k], "jac": lambda x, k=k: qp.A[k]},
-                         {"type": "ineq", "fun": lambda x, k=k: qp.u[k] - qp.C[k] @ x, "jac": lambda x, k=k: -qp.C[k]}],
-            options={"ftol": 1e-14, "maxiter": 500})
-        assert res.success, res.message
-        np.testing.assert_allclose(ours[k], res.x, atol=1e-3 * max(1.0, np.abs(res.x).max()))
+        best = None
+        for start in (np.full(qp.g.shape[1], 5.0), 0.1 * qp.ub[k], 0.3 * qp.ub[k]):  # SLSQP can stall
+            res = minimize(
+                lambda x, k=k: 0.5 * x @ qp.H[k] @ x, start,
+                jac=lambda x, k=k: qp.H[k] @ x, method="SLSQP",
+                bounds=list(zip(qp.lb[k], qp.ub[k], strict=True)),
+                constraints=[{"type": "eq", "fun": lambda x, k=k: qp.A[k] @ x - qp.b[k], "jac": lambda x, k=k: qp.A[k]},
+                             {"type": "ineq", "fun": lambda x, k=k: qp.u[k] - qp.C[k] @ x, "jac": lambda x, k=k: -qp.C[k]}],
+                options={"ftol": 1e-14, "maxiter": 500})
+            if res.success and (best is None or res.fun < best.fun):
+                best = res
+        assert best is not None, f"SLSQP failed from every start at frame {k}"
+        np.testing.assert_allclose(ours[k], best.x, atol=1e-3 * max(1.0, np.abs(best.x).max()))
 
 
 def test_without_jrf_it_is_the_stress_squared_solution(monsabert, task, palm_down_no_jrf):

@@ -107,22 +107,26 @@ def _body_point_jacobian(w, v, seg, x, y, z, out):
         out[2, j] = wx * y - wy * x + v[seg, 2, j]
 
 
-@njit(cache=True, parallel=True)
-def point_paths(rot, trans, wjac, vjac, q, pt_seg, pt_local, n_points, cond_coord, cond_lo,
+def _point_paths(rot, trans, wjac, vjac, q, pt_seg, pt_local, n_points, cond_coord, cond_lo,
                 cond_hi, slot_row, slot_after, slot_cyl, slot_cc, slot_lo, slot_hi, cyl_seg,
-                cyl_point, cyl_axis, cyl_side, cyl_radius, out_len, out_arm, out_slot_cyl,
-                out_slot):
+                cyl_point, cyl_axis, cyl_side, cyl_radius, seg_on, out_len, out_arm, out_slot_cyl,
+                out_slot, out_wrench):
     """Lengths, moment arms and wrap states of padded point paths, pose by pose.
 
     Shapes: rot (N, n_seg, 3, 3), trans (N, n_seg, 3), wjac/vjac (N, n_seg, 3, n_dof),
     q (N, n_all) every coordinate (for the conditions); outputs out_len (N, n_m), out_arm (N, n_m, n_dof), out_slot_cyl
-    (N, n_s) (-1 straight) and out_slot (N, n_s, 15) (the winning wrap). Poses are
-    split into blocks that run in parallel; each pose is independent.
+    (N, n_s) (-1 straight) and out_slot (N, n_s, 15) (the winning wrap). With any
+    ``seg_on`` (n_seg,) True, out_wrench (N, n_m, 6) gets each muscle's force and
+    moment about the origin, per unit tension, on those segments. Poses are split
+    into blocks that run in parallel; each pose is independent.
     """
     n_pose = rot.shape[0]
     n_p = pt_seg.shape[1]
     n_dof = wjac.shape[3]
     block = 256
+    want = False
+    for i in range(seg_on.shape[0]):
+        want = want or seg_on[i]
     n_block = (n_pose + block - 1) // block
     for b in prange(n_block):
         x = np.empty((n_p, 3))
@@ -132,18 +136,20 @@ def point_paths(rot, trans, wjac, vjac, q, pt_seg, pt_local, n_points, cond_coor
         buf = np.empty(N_WRAP_OUT)
         best = np.empty(N_WRAP_OUT)
         frame = np.empty(9)
+        eff = np.empty(n_p, np.int64)
         for n in range(b * block, min(n_pose, (b + 1) * block)):
             _one_pose(n, rot, trans, wjac, vjac, q, pt_seg, pt_local, n_points, cond_coord,
                       cond_lo, cond_hi, slot_row, slot_after, slot_cyl, slot_cc, slot_lo,
                       slot_hi, cyl_seg, cyl_point, cyl_axis, cyl_side, cyl_radius, out_len,
-                      out_arm, out_slot_cyl, out_slot, x, jac, jc_p, jc_q, buf, best, frame)
+                      out_arm, out_slot_cyl, out_slot, x, jac, jc_p, jc_q, buf, best, frame,
+                      want, seg_on, eff, out_wrench)
 
 
 @njit(cache=True)
 def _one_pose(n, rot, trans, wjac, vjac, q, pt_seg, pt_local, n_points, cond_coord, cond_lo,
               cond_hi, slot_row, slot_after, slot_cyl, slot_cc, slot_lo, slot_hi, cyl_seg,
               cyl_point, cyl_axis, cyl_side, cyl_radius, out_len, out_arm, out_slot_cyl,
-              out_slot, x, jac, jc_p, jc_q, buf, best, frame):
+              out_slot, x, jac, jc_p, jc_q, buf, best, frame, want, seg_on, eff, out_wrench):
     n_m = pt_seg.shape[0]
     n_dof = wjac.shape[3]
     n_s, n_c = slot_cyl.shape
@@ -154,8 +160,10 @@ def _one_pose(n, rot, trans, wjac, vjac, q, pt_seg, pt_local, n_points, cond_coo
                 if cc >= 0 and not (cond_lo[m, k] <= q[n, cc] <= cond_hi[m, k]):
                     x[k] = x[k - 1]
                     jac[k] = jac[k - 1]
+                    eff[k] = eff[k - 1]
                     continue
                 s = pt_seg[m, k]
+                eff[k] = s
                 lx, ly, lz = pt_local[m, k, 0], pt_local[m, k, 1], pt_local[m, k, 2]
                 for i in range(3):
                     x[k, i] = (rot[n, s, i, 0] * lx + rot[n, s, i, 1] * ly + rot[n, s, i, 2] * lz
@@ -226,10 +234,12 @@ def _one_pose(n, rot, trans, wjac, vjac, q, pt_seg, pt_local, n_points, cond_coo
                             plain -= (x[i1, i] - x[i0, i]) / seg_len * (jac[i1, i, j] - jac[i0, i, j])
                     out_arm[n, m, j] += wrapped - plain
             out_len[n, m] = total
+            if want:
+                _muscle_wrench(n, m, x, eff, n_points[m], slot_row, slot_after, cyl_seg, seg_on,
+                               out_slot_cyl, out_slot, out_wrench[n, m])
 
 
-@njit(cache=True, parallel=True)
-def chain_kinematics(parent, hinge_first, hinge_count, hinge_axis, hinge_point, hinge_translation,
+def _chain_kinematics(parent, hinge_first, hinge_count, hinge_axis, hinge_point, hinge_translation,
                      amount, grad, seg_rot, seg_off, rot, trans, wjac, vjac):
     """Compose each segment's hinges (product of exponentials), pose by pose.
 
@@ -322,3 +332,67 @@ def chain_kinematics(parent, hinge_first, hinge_count, hinge_axis, hinge_point, 
                 for j in range(3):
                     rot[n, s, i, j] = (ra[i, 0] * seg_rot[s, 0, j] + ra[i, 1] * seg_rot[s, 1, j]
                                        + ra[i, 2] * seg_rot[s, 2, j])
+
+
+@njit(cache=True)
+def _pull(px, py, pz, qx, qy, qz, p_on, q_on, w):
+    """Add the pull of a straight piece P→Q (unit tension) on whichever end is 'on'."""
+    if p_on == q_on:
+        return
+    dx, dy, dz = qx - px, qy - py, qz - pz
+    ln = math.sqrt(dx * dx + dy * dy + dz * dz)
+    if ln == 0.0:
+        return
+    ux, uy, uz = dx / ln, dy / ln, dz / ln
+    if not p_on:  # the force acts at Q, toward P
+        ux, uy, uz = -ux, -uy, -uz
+        px, py, pz = qx, qy, qz
+    w[0] += ux
+    w[1] += uy
+    w[2] += uz
+    w[3] += py * uz - pz * uy
+    w[4] += pz * ux - px * uz
+    w[5] += px * uy - py * ux
+
+
+@njit(cache=True)
+def _muscle_wrench(n, m, x, eff, n_pt, slot_row, slot_after, cyl_seg, seg_on, out_slot_cyl,
+                   out_slot, w):
+    """Force and moment (about the origin) of muscle ``m`` on the 'on' segments, one pose."""
+    for i in range(6):
+        w[i] = 0.0
+    for k in range(n_pt - 1):
+        a_on, b_on = seg_on[eff[k]], seg_on[eff[k + 1]]
+        wrapped = -1
+        for sl in range(slot_row.shape[0]):
+            if slot_row[sl] == m and slot_after[sl] == k and out_slot_cyl[n, sl] >= 0:
+                wrapped = sl
+        if wrapped < 0:
+            _pull(x[k, 0], x[k, 1], x[k, 2], x[k + 1, 0], x[k + 1, 1], x[k + 1, 2], a_on, b_on, w)
+            continue
+        c_on = seg_on[cyl_seg[out_slot_cyl[n, wrapped]]]
+        t = out_slot[n, wrapped]
+        _pull(x[k, 0], x[k, 1], x[k, 2], t[3], t[4], t[5], a_on, c_on, w)
+        _pull(t[6], t[7], t[8], x[k + 1, 0], x[k + 1, 1], x[k + 1, 2], c_on, b_on, w)
+
+
+# Each loop over poses exists once, compiled twice: serial for small batches (thread
+# start-up would dominate) and parallel over poses for large ones.
+PARALLEL_MIN_POSES = 2048
+_point_paths_serial = njit(cache=True)(_point_paths)
+_point_paths_parallel = njit(cache=True, parallel=True)(_point_paths)
+_chain_serial = njit(cache=True)(_chain_kinematics)
+_chain_parallel = njit(cache=True, parallel=True)(_chain_kinematics)
+
+
+def point_paths(rot, *args):
+    """Dispatch :func:`_point_paths` to the serial or parallel compiled version."""
+    fn = _point_paths_parallel if rot.shape[0] >= PARALLEL_MIN_POSES else _point_paths_serial
+    fn(rot, *args)
+
+
+def chain_kinematics(*args):
+    """Dispatch :func:`_chain_kinematics` to the serial or parallel compiled version."""
+    amount = args[6]
+    fn = _chain_parallel if amount.shape[0] >= PARALLEL_MIN_POSES else _chain_serial
+    fn(*args)

@@ -159,10 +159,12 @@ class PointPathSet(AbstractPathSet):
             x = np.take_along_axis(x, idx[..., None], axis=-2)
         return x
 
-    def _run(self, q_all: FloatArray, kin: Kinematics) -> tuple[FloatArray, ...]:
+    def _run(self, q_all: FloatArray, kin: Kinematics,
+             seg_on: NDArray[np.bool_] | None = None) -> tuple[FloatArray, ...]:
         """Call the compiled kernel on flattened poses; outputs keep the leading shape.
 
-        ``q_all`` (..., n_all) holds every coordinate (conditions may use coupled ones).
+        ``q_all`` (..., n_all) holds every coordinate (conditions may use coupled ones);
+        with ``seg_on`` (n_seg,) the last output is each muscle's wrench on those segments.
         """
         batch = q_all.shape[:-1]
         n = int(np.prod(batch, dtype=np.int64))
@@ -176,6 +178,9 @@ class PointPathSet(AbstractPathSet):
         out_arm = np.empty((n, n_m, n_dof))
         out_cyl = np.empty((n, n_s), np.int64)
         out_slot = np.zeros((n, n_s, N_WRAP_OUT))
+        n_seg = kin.rotation.shape[-3]
+        on = np.zeros(n_seg, np.bool_) if seg_on is None else np.ascontiguousarray(seg_on, np.bool_)
+        out_wrench = np.zeros((n if seg_on is not None else 1, n_m, 6))
         tol = CONDITION_TOLERANCE
         point_paths(
             flat(kin.rotation, 3), flat(kin.translation, 2), flat(kin.angular_jacobian, 3),
@@ -185,10 +190,12 @@ class PointPathSet(AbstractPathSet):
             self.slot_cylinders, self.slot_condition_coordinate,
             self.slot_condition_range[..., 0] - tol, self.slot_condition_range[..., 1] + tol,
             self.cylinder_segment, self.cylinder_point, self.cylinder_axis, self.cylinder_side,
-            self.cylinder_radius, out_len, out_arm, out_cyl, out_slot,
+            self.cylinder_radius, on, out_len, out_arm, out_cyl, out_slot, out_wrench,
         )
+        wrench = out_wrench.reshape(batch + (n_m, 6)) if seg_on is not None else out_wrench
         return (out_len.reshape(batch + (n_m,)), out_arm.reshape(batch + (n_m, n_dof)),
-                out_cyl.reshape(batch + (n_s,)), out_slot.reshape(batch + (n_s, N_WRAP_OUT)))
+                out_cyl.reshape(batch + (n_s,)), out_slot.reshape(batch + (n_s, N_WRAP_OUT)),
+                wrench)
 
     @property
     def n_points(self) -> IntArray:
@@ -199,7 +206,7 @@ class PointPathSet(AbstractPathSet):
         """Contact state of every wrap slot at poses ``q`` (..., n_dof)."""
         q = model.check_q(q)
         kin = kinematics(model, q)
-        _, _, cyl, slot = self._run(expand_coordinates(model, q)[0], kin)
+        _, _, cyl, slot, _ = self._run(expand_coordinates(model, q)[0], kin)
         idx = np.maximum(cyl, 0)
         seg = self.cylinder_segment[idx]
         rot = np.take_along_axis(kin.rotation, seg[..., None, None], axis=-3)
@@ -239,60 +246,17 @@ class PointPathSet(AbstractPathSet):
     def forces_on(self, model: Model, q: FloatArray, on: NDArray[np.bool_]) -> FloatArray:
         """Net force and moment (about the world origin) per unit tension, (..., n_m, 6).
 
-        On the segments where ``on`` is True: a path segment with exactly one end on
-        them pulls that end toward the other end; segments with both ends there (or
-        neither) add nothing.
+        On the segments where ``on`` is True: a path piece with exactly one end on
+        them pulls that end toward the other end; pieces with both ends there (or
+        neither) add nothing. A wrap's contact points belong to the cylinder's segment.
         """
         q = model.check_q(q)
-        q_all = expand_coordinates(model, q)[0]
-        kin = kinematics(model, q)
-        x = point_positions(kin, self.point_segment, self.point_local)
-        label = np.broadcast_to(on[self.point_segment], x.shape[:-1])
-        cc = self.condition_coordinate
-        if np.any(cc >= 0):
-            qc = np.take(q_all, np.maximum(cc, 0), axis=-1)
-            lo = self.condition_range[..., 0] - CONDITION_TOLERANCE
-            hi = self.condition_range[..., 1] + CONDITION_TOLERANCE
-            active = self.point_valid & ((cc < 0) | ((qc >= lo) & (qc <= hi)))
-            idx = np.maximum.accumulate(np.where(active, np.arange(active.shape[-1]), 0), axis=-1)
-            x = np.take_along_axis(x, idx[..., None], axis=-2)
-            label = np.take_along_axis(label, idx, axis=-1)
-        pts, labs = [x[..., :1, :]], [label[..., :1]]
-        if len(self.slot_row):
-            _, _, cyl, slot = self._run(q_all, kin)
-            res = unpack_wrap(slot)
-            cyl_on = on[self.cylinder_segment[np.maximum(cyl, 0)]]
-        for i in range(1, x.shape[-2]):
-            for s in np.flatnonzero(self.slot_after == i - 1):
-                row = self.slot_row[s]
-                t_in = np.where(res.active[..., s, None], res.tangent_in[..., s, :], x[..., row, i - 1, :])
-                t_out = np.where(res.active[..., s, None], res.tangent_out[..., s, :], x[..., row, i - 1, :])
-                lab = np.where(res.active[..., s], cyl_on[..., s], label[..., row, i - 1])
-                for t in (t_in, t_out):
-                    # Other rows repeat their previous point: a zero-length segment.
-                    new = pts[-1][..., -1:, :].copy()
-                    new[..., row, 0, :] = t
-                    new_lab = labs[-1][..., -1:].copy()
-                    new_lab[..., row, 0] = lab
-                    pts.append(new)
-                    labs.append(new_lab)
-            pts.append(x[..., i: i + 1, :])
-            labs.append(label[..., i: i + 1])
-        xs = np.concatenate(pts, axis=-2)
-        ls = np.concatenate(labs, axis=-1)
-        d = xs[..., 1:, :] - xs[..., :-1, :]
-        n = np.linalg.norm(d, axis=-1, keepdims=True)
-        u = np.divide(d, n, out=np.zeros_like(d), where=n > 0)
-        start_on, end_on = ls[..., :-1], ls[..., 1:]
-        at_start = np.where((start_on & ~end_on)[..., None], u, 0.0)
-        at_end = -np.where((end_on & ~start_on)[..., None], u, 0.0)
-        moment = cross(xs[..., :-1, :], at_start) + cross(xs[..., 1:, :], at_end)
-        return np.concatenate([(at_start + at_end).sum(axis=-2), moment.sum(axis=-2)], axis=-1)
+        return self._run(expand_coordinates(model, q)[0], kinematics(model, q), on)[4]
 
     def evaluate(self, model: Model, q: FloatArray, kin: Kinematics | None) -> PathGeometry:
         """Exact lengths and moment arms of every path of the set."""
         assert kin is not None
-        lengths, arms, _, _ = self._run(expand_coordinates(model, q)[0], kin)
+        lengths, arms, _, _, _ = self._run(expand_coordinates(model, q)[0], kin)
         return PathGeometry(lengths, arms)
 
 

@@ -379,6 +379,8 @@ class _Reader:
                 pennation_angle=self.number(el, "pennation_angle_at_optimal", 0.0),
                 max_contraction_velocity=self.number(el, "max_contraction_velocity", 10.0),
                 curve_family=el.tag,
+                min_activation=min(max(self.number(el, "min_control", 0.0), 0.0), 1.0),
+                max_activation=min(max(self.number(el, "max_control", 1.0), 0.0), 1.0),
             )
         except FileFormatError:
             raise

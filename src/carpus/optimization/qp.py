@@ -132,6 +132,7 @@ class ProxsuiteSolver(AbstractQPSolver):
     max_iter: int = 2_000
     threads: int = 2
     infeasibility_tolerance: float = 1e-12  # proxsuite's default flags feasible frames here
+    precondition: bool = False  # Ruiz equilibration costs 4x the solve on these small QPs
 
     def _solve(self, batch: QPBatch) -> QPBatchResult:
         import proxsuite
@@ -139,19 +140,24 @@ class ProxsuiteSolver(AbstractQPSolver):
         dense = proxsuite.proxqp.dense
         n_prob, n, m_eq, m_in = batch.size
         qps = dense.BatchQP()
-        eye = np.eye(n)
-        lower = np.concatenate([np.full(m_in, -INF), np.zeros(n)])
+        # Bounds become rows of C (the batch API has no box mode); arrays built once.
+        c_all = np.ascontiguousarray(np.concatenate(
+            [batch.C, np.broadcast_to(np.eye(n), (n_prob, n, n))], axis=1))
+        lower = np.ascontiguousarray(np.concatenate(
+            [np.full((n_prob, m_in), -INF), _finite(batch.lb)], axis=1))
+        upper = np.ascontiguousarray(np.concatenate([_finite(batch.u), _finite(batch.ub)], axis=1))
+        H, g = np.ascontiguousarray(batch.H), np.ascontiguousarray(batch.g)
+        A, b = np.ascontiguousarray(batch.A), np.ascontiguousarray(batch.b)
         for k in range(n_prob):
-            # Bounds become rows of C (the batch API has no box mode).
             qp = qps.init_qp_in_place(n, m_eq, m_in + n)
-            qp.settings.eps_abs = self.tolerance
-            qp.settings.eps_rel = 0.0
-            qp.settings.max_iter = self.max_iter
-            qp.settings.eps_primal_inf = self.infeasibility_tolerance
-            qp.settings.eps_dual_inf = self.infeasibility_tolerance
-            lower[m_in:] = _finite(batch.lb[k])
-            qp.init(batch.H[k], batch.g[k], batch.A[k], batch.b[k], np.vstack([batch.C[k], eye]),
-                    lower, np.concatenate([_finite(batch.u[k]), _finite(batch.ub[k])]))
+            settings = qp.settings
+            settings.eps_abs = self.tolerance
+            settings.eps_rel = 0.0
+            settings.max_iter = self.max_iter
+            settings.eps_primal_inf = self.infeasibility_tolerance
+            settings.eps_dual_inf = self.infeasibility_tolerance
+            qp.init(H[k], g[k], A[k], b[k], c_all[k], lower[k], upper[k],
+                    compute_preconditioner=self.precondition)
         dense.solve_in_parallel(qps, num_threads=self.threads)
         x = np.empty((n_prob, n))
         y = np.empty((n_prob, m_eq))

@@ -125,7 +125,9 @@ class StaticOptimizationProblem:
         (per (N m)²); None means no reserves, so a frame may be infeasible.
     coordinates : names of the coordinates to balance; default all unlocked ones.
     max_forces : (n_frames, n_mus) N or None
-        Upper bounds per frame (e.g. scaled by force-length-velocity); default F_max.
+        Upper bounds per frame (e.g. scaled by force-length-velocity); default
+        ``max_activation · F_max``. Lower bounds are ``min_activation · F_max`` (OpenSim's
+        ``min_control``; 0 for the built-in models).
     geometry : Model or None
         Model whose path geometry gives the JRF lines of action (default ``model``);
         lets a moment-arm surrogate variant keep the geometric lines of action.
@@ -279,11 +281,12 @@ def assemble(problem: StaticOptimizationProblem) -> AssembledProblem:
     if use_res:
         A[:, :, n_m:] = np.eye(n_e)
     b = required[:, dofs] if balance == "generalized" else required
-    upper = np.broadcast_to(m.max_isometric_force, (n_f, n_m)) if problem.max_forces is None else \
-        np.asarray(problem.max_forces, dtype=np.float64)
+    upper = np.broadcast_to(m.max_activation * m.max_isometric_force, (n_f, n_m)) \
+        if problem.max_forces is None else np.asarray(problem.max_forces, dtype=np.float64)
     if upper.shape != (n_f, n_m):
         raise CarpusError(f"max_forces must have shape {(n_f, n_m)}; got {upper.shape}")
-    lb = np.concatenate([np.zeros((n_f, n_m)), np.full((n_f, n_x - n_m), -np.inf)], axis=1)
+    lower = np.broadcast_to(m.min_activation * m.max_isometric_force, (n_f, n_m))
+    lb = np.concatenate([np.minimum(lower, upper), np.full((n_f, n_x - n_m), -np.inf)], axis=1)
     ub = np.concatenate([upper, np.full((n_f, n_x - n_m), np.inf)], axis=1)
 
     jrf_net = jrf_lines = frame_axes = None
