@@ -139,3 +139,25 @@ def test_bad_motion_inputs(monsabert):
         Motion(t=t, q=q, qdot=q, qddot=q)
     with pytest.raises(carpus.CarpusError, match="NaN"):
         Motion(t=np.array([0.0, 0.1, 0.2]), q=np.full((3, 2), np.nan), qdot=q, qddot=q)
+
+
+def test_muscle_physiology_bounds_and_passive_forces(monsabert, task):
+    from carpus.dynamics.inverse import inverse_dynamics
+    from carpus.dynamics.passive import passive_moments
+    from carpus.geometry.paths import lengthening_speed
+    from carpus.muscles import MuscleTendonParameters, rigid_tendon
+
+    res = solve(monsabert, task, jrf=False, balance="generalized", physiology="degroote2016",
+                reserve_weight=1e3)
+    assert np.all(res.solved)
+    params = MuscleTendonParameters.from_model(monsabert, curves="degroote2016")
+    l_mt, v_mt = carpus.length(monsabert, task.q), lengthening_speed(monsabert, task.q, task.qdot)
+    full = rigid_tendon(params, l_mt, v_mt, np.ones_like(l_mt)).tendon_force
+    rest = rigid_tendon(params, l_mt, v_mt, np.zeros_like(l_mt)).tendon_force
+    assert np.all(res.forces >= rest - 1e-6) and np.all(res.forces <= full + 1e-6)
+    # Total tendon forces (passive included) and reserves balance the dynamics.
+    tau = np.einsum("nm,nmj->nj", res.forces, carpus.moment_arms(monsabert, task.q)) + res.reserves
+    g = carpus.dynamics.gravity.gravity_vector(monsabert, "palm-down")
+    need = inverse_dynamics(monsabert, task.q, task.qdot, task.qddot, g).generalized_forces \
+        - passive_moments(monsabert, task.q, task.qdot)
+    np.testing.assert_allclose(tau, need, atol=1e-7)

@@ -131,6 +131,11 @@ class StaticOptimizationProblem:
     geometry : Model or None
         Model whose path geometry gives the JRF lines of action (default ``model``);
         lets a moment-arm surrogate variant keep the geometric lines of action.
+    physiology : CurveSet, curve-family tag or None
+        OpenSim's "use muscle physiology" with a rigid tendon: each muscle's force is
+        its passive tendon force at the frame's length and speed plus an active part
+        bounded by ``[min, max]_activation × (F(a=1) − F(a=0))`` from these curves
+        (:func:`carpus.muscles.rigid_tendon`). None: ``0 ≤ f ≤ F_max`` (the paper's).
     balance : "auto", "generalized" or "joint_centre"
         "auto" (default): "joint_centre" when the model has the marker ``joint_centre``
         (the built-in monsabert2018 has O_w), else "generalized".
@@ -154,6 +159,7 @@ class StaticOptimizationProblem:
     balance: Literal["auto", "generalized", "joint_centre"] = "auto"
     joint_centre: str = "O_w"
     distal_segment: str = "hand"
+    physiology: object | None = None
 
     def cost_weights(self) -> FloatArray:
         """w_m of the objective Σ w_m f_m²."""
@@ -249,6 +255,7 @@ class AssembledProblem:
     jrf_net: FloatArray | None
     jrf_lines: FloatArray | None
     frame_axes: FloatArray | None
+    passive: FloatArray
 
 
 def assemble(problem: StaticOptimizationProblem) -> AssembledProblem:
@@ -281,12 +288,19 @@ def assemble(problem: StaticOptimizationProblem) -> AssembledProblem:
     if use_res:
         A[:, :, n_m:] = np.eye(n_e)
     b = required[:, dofs] if balance == "generalized" else required
+
     upper = np.broadcast_to(m.max_activation * m.max_isometric_force, (n_f, n_m)) \
         if problem.max_forces is None else np.asarray(problem.max_forces, dtype=np.float64)
     if upper.shape != (n_f, n_m):
         raise CarpusError(f"max_forces must have shape {(n_f, n_m)}; got {upper.shape}")
     lower = np.broadcast_to(m.min_activation * m.max_isometric_force, (n_f, n_m))
+    passive_force = np.zeros((n_f, n_m))
+    if problem.physiology is not None:
+        capacity, passive_force = _physiology(problem)
+        upper = np.minimum(upper, m.max_activation * capacity)
+        lower = m.min_activation * capacity
     lb = np.concatenate([np.minimum(lower, upper), np.full((n_f, n_x - n_m), -np.inf)], axis=1)
+    b = b - np.einsum("nme,nm->ne", arms, passive_force)  # passive tendon forces are not free
     ub = np.concatenate([upper, np.full((n_f, n_x - n_m), np.inf)], axis=1)
 
     jrf_net = jrf_lines = frame_axes = None
@@ -302,14 +316,14 @@ def assemble(problem: StaticOptimizationProblem) -> AssembledProblem:
         # w·R ≤ 0 with R = N − Σ f F  ⇒  −Σ f (w·F) ≤ −w·N
         C = np.zeros((n_f, 5, n_x))
         C[:, :, :n_m] = -np.einsum("nrj,nmj->nrm", rows, jrf_lines)
-        u = -np.einsum("nrj,nj->nr", rows, jrf_net)
+        u = -np.einsum("nrj,nj->nr", rows, jrf_net) - np.einsum("nrm,nm->nr", C[:, :, :n_m], passive_force)
     else:
         C = np.zeros((n_f, 0, n_x))
         u = np.zeros((n_f, 0))
     batch = QPBatch(H=H, g=np.zeros((n_f, n_x)), A=A, b=b, C=C, u=u, lb=lb, ub=ub)
     return AssembledProblem(batch=batch, dofs=dofs, balance=balance, n_muscles=n_m,
                             with_reserves=use_res, jrf_net=jrf_net, jrf_lines=jrf_lines,
-                            frame_axes=frame_axes)
+                            frame_axes=frame_axes, passive=passive_force)
 
 
 def static_optimization(
@@ -326,9 +340,9 @@ def static_optimization(
     res = solver.solve(batch)
     ok = res.status == QPStatus.SOLVED
     x = np.where(ok[:, None], np.clip(res.x, batch.lb, batch.ub), np.nan)  # drop ±tol round-off
-    forces = x[:, :n_m]
+    forces = x[:, :n_m] + qp.passive  # total tendon force
     reserves = x[:, n_m:] if use_res else np.zeros((n_f, n_e))
-    eq_res = np.einsum("nem,nm->ne", A[:, :, :n_m], forces) + reserves - b
+    eq_res = np.einsum("nem,nm->ne", A[:, :, :n_m], forces - qp.passive) + reserves - b
     _, viol = batch.violations(np.nan_to_num(res.x))
     if jrf_net is not None:
         jrf = jrf_net - np.einsum("nm,nmj->nj", forces, jrf_lines)
@@ -384,3 +398,17 @@ def _joint_centre_balance(problem: StaticOptimizationProblem, inv: object, gravi
     if len(surrogate):  # no line of action: use the surrogate's own moment arms
         arms[:, surrogate] = path_geometry(m, mo.q).moment_arms[:, surrogate][:, :, dofs]
     return required, arms
+
+
+def _physiology(problem: StaticOptimizationProblem) -> tuple[FloatArray, FloatArray]:
+    """Active capacity and passive force (n, n_mus) of rigid-tendon muscles along the motion."""
+    from carpus.geometry.paths import lengthening_speed
+    from carpus.muscles import MuscleTendonParameters, rigid_tendon
+
+    m, mo = problem.model, problem.motion
+    params = MuscleTendonParameters.from_model(m, curves=problem.physiology)  # type: ignore[arg-type]
+    l_mt = path_geometry(m, mo.q).length
+    v_mt = lengthening_speed(m, mo.q, mo.qdot)
+    full = rigid_tendon(params, l_mt, v_mt, np.ones_like(l_mt)).tendon_force
+    rest = rigid_tendon(params, l_mt, v_mt, np.zeros_like(l_mt)).tendon_force
+    return np.maximum(full - rest, 0.0), rest
