@@ -1,7 +1,8 @@
 """``carpus demo``: the main job on built-in data, written to one folder.
 
-So far: the Monsabert 2018 wrist geometry (FE and RUD sweeps) checked against the
-paper. Later workflows (static optimisation, tremor, EMG) add their parts here.
+The Monsabert 2018 wrist geometry (FE and RUD sweeps) checked against the paper,
+then every workflow's own demo part: static optimisation (both postures and a dataset
+comparison), the Yao 2012 tremor simulation and the EMG-driven pipeline.
 """
 
 from __future__ import annotations
@@ -96,6 +97,22 @@ def run_demo(output: Path) -> Iterator[str]:
         summary["files"][f"{coord}_png"] = stem.with_suffix(".png").name
         yield f"wrote {stem.with_suffix('.png')} and .csv"
     summary["geometry_vs_paper"] = geometry_summary(model)
+    for name, part in _workflow_parts():
+        for line in part(output):
+            yield line
+        summary["files"][name] = name if name != "static_opt" else "static_opt/"
     summary["elapsed_s"] = round(time.perf_counter() - t0, 3)
     write_json(summary, output / "summary.json")
     yield f"wrote {output / 'summary.json'}"
+
+
+def _workflow_parts():
+    """(name, demo_part) of every workflow whose CLI module is installed."""
+    parts = []
+    for name in ("static_opt", "tremor", "emg"):
+        try:
+            module = __import__(f"carpus.cli.{name}", fromlist=["demo_part"])
+        except ImportError:
+            continue
+        parts.append((name, module.demo_part))
+    return parts
