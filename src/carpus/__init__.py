@@ -23,6 +23,17 @@ from carpus.model import Model, compile
 from carpus.models import available_models, load_model, model_spec
 from carpus.state import State, default_state
 
+from carpus import activation, dynamics, io, muscles, optimization  # noqa: E402  (subpackages)
+from carpus.dynamics import gravity_moments, gravity_vector, passive_moments  # noqa: E402
+from carpus.dynamics.inverse import inverse_dynamics  # noqa: E402
+from carpus.dynamics.motion import Motion, motion_from_table, sine_motion  # noqa: E402
+from carpus.io.osim import read_osim  # noqa: E402
+from carpus.optimization import (  # noqa: E402
+    JointReactionLimits,
+    StaticOptimizationProblem,
+    static_optimization,
+)
+
 __version__ = "0.1.0"
 
 __all__ = [
@@ -46,4 +57,20 @@ __all__ = [
     "path_geometry",
     "path_points",
     "wrap_states",
+    "activation",
+    "dynamics",
+    "io",
+    "muscles",
+    "optimization",
+    "gravity_moments",
+    "gravity_vector",
+    "passive_moments",
+    "inverse_dynamics",
+    "Motion",
+    "motion_from_table",
+    "sine_motion",
+    "read_osim",
+    "JointReactionLimits",
+    "StaticOptimizationProblem",
+    "static_optimization",
 ]

@@ -28,6 +28,10 @@ _BUILDERS: dict[str, tuple[Callable[..., ModelSpec], str]] = {
         _monsabert,
         "Goislard de Monsabert et al. 2018 cadaver wrist: 2 DoF, 7 muscles, wrapping cylinders",
     ),
+    "yao2012": (
+        lambda **options: __import__("carpus.models.yao2012", fromlist=["yao2012_spec"]).yao2012_spec(**options),
+        "Yao et al. 2012 FES tremor wrist: 3 uncoupled DoF, 4 muscles, constant moment arms",
+    ),
 }
 
 

@@ -1,0 +1,243 @@
+"""``carpus tremor``: the Yao 2012 FES tremor simulation from the command line.
+
+``register(app)`` adds the command to a typer app; ``demo_part(output)`` runs the
+default protocol for ``carpus demo``. Pulse widths are in microseconds and angles
+in degrees here only; the library works in seconds and radians.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Iterator, Sequence
+from pathlib import Path
+from typing import Annotated, Any
+
+import numpy as np
+import typer
+
+from carpus.errors import CarpusError
+
+__all__ = ["register", "demo_part", "run_tremor", "parse_pw", "parse_overrides", "PAPER_FIGURES"]
+
+#: Ranges read off Yao 2012 (axis limits of the figures; spec 4.1).
+PAPER_FIGURES = {
+    "fig3_simulated_angle_axis_deg": [-20.0, 50.0],
+    "fig4_simulated_acceleration_axis_deg_s2": [-300.0, 400.0],
+    "fig6_measured_angle_axis_deg": [-10.0, 30.0],
+    "fig7_measured_acceleration_axis_g": [0.01, 0.09],
+}
+_MODELS = ("yao2012",)
+_MOMENT_ARMS = ("constant", "monsabert2018")
+_LONG_RUN_S = 10.0
+
+
+def parse_pw(text: str, muscles: Sequence[str]) -> dict[str, float]:
+    """``"ECRB=300,FCU=400"`` (us) → ``{"ECRB": 3e-4, "FCU": 4e-4}`` (s), checked."""
+    out: dict[str, float] = {}
+    for item in (s.strip() for s in text.split(",")):
+        if not item:
+            continue
+        name, sep, value = item.partition("=")
+        name = name.strip()
+        if not sep:
+            raise CarpusError(f"invalid --pw {item!r}: expected MUSCLE=MICROSECONDS, e.g. ECRB=300")
+        if name not in muscles:
+            raise CarpusError(f"invalid --pw {item!r}: unknown muscle {name!r}; available: "
+                              f"{', '.join(muscles)}")
+        try:
+            us = float(value)
+        except ValueError:
+            raise CarpusError(f"invalid --pw {item!r}: {value!r} is not a number of us") from None
+        if not (math.isfinite(us) and 0.0 <= us <= 1000.0):
+            raise CarpusError(f"invalid --pw {item!r}: pulse width must be in [0, 1000] us")
+        if name in out:
+            raise CarpusError(f"invalid --pw: muscle {name!r} given twice")
+        out[name] = us * 1e-6
+    if not out:
+        raise CarpusError("invalid --pw: give at least one MUSCLE=MICROSECONDS")
+    return out
+
+
+def parse_overrides(items: Sequence[str]) -> dict[str, float]:
+    """``["B_FE=1", ...]`` → ``{"B_FE": 1.0}``; names are Yao2012Parameters fields (SI)."""
+    from carpus.models.yao2012 import parameter_names
+
+    names = parameter_names()
+    out: dict[str, float] = {}
+    for item in items:
+        name, sep, value = item.partition("=")
+        name = name.strip()
+        if not sep:
+            raise CarpusError(f"invalid --set {item!r}: expected NAME=VALUE, e.g. B_FE=1.0")
+        if name not in names:
+            raise CarpusError(f"invalid --set {item!r}: unknown parameter {name!r}; valid names: "
+                              f"{', '.join(names)}")
+        try:
+            out[name] = float(value)
+        except ValueError:
+            raise CarpusError(f"invalid --set {item!r}: {value!r} is not a number") from None
+    return out
+
+
+def _protocol(pw: dict[str, float], muscles: Sequence[str], *, burst_frequency: float,
+              pulse_frequency: float, duration: float, pw_file: Path | None) -> Any:
+    from carpus.activation import SampledTrain, SquareBurstTrain, StimulationProtocol
+
+    trains: dict[str, Any] = {}
+    for name, width in pw.items():
+        # Extensors burst in the first half of each period, flexors in the second
+        # (Yao: ECRB and FCU in anti-phase; spec 1.6 [DEFAULT]).
+        phase = 0.0 if name.startswith("E") else math.pi
+        trains[name] = SquareBurstTrain(pulse_width=width, burst_frequency=burst_frequency,
+                                        duty_cycle=0.5, phase=phase)
+    if pw_file is not None:
+        from carpus.io import read_table
+
+        table = read_table(pw_file)
+        if "time" not in table.labels:
+            raise CarpusError(f"--pw-file {pw_file}: needs a 'time' column")
+        t = table.data[:, table.labels.index("time")]
+        for j, label in enumerate(table.labels):
+            if label == "time":
+                continue
+            if label not in muscles:
+                raise CarpusError(f"--pw-file {pw_file}: unknown muscle column {label!r}; "
+                                  f"available: {', '.join(muscles)}")
+            us = table.data[:, j]
+            if np.any(~np.isfinite(us) | (us < 0) | (us > 1000)):
+                raise CarpusError(f"--pw-file {pw_file}: column {label!r} must be in [0, 1000] us")
+            trains[label] = SampledTrain(times=tuple(t), pulse_widths=tuple(us * 1e-6))
+    names = tuple(m for m in muscles if m in trains)
+    return StimulationProtocol(muscle_names=names, trains=tuple(trains[m] for m in names),
+                               frequency=(pulse_frequency,) * len(names), duration=duration)
+
+
+def run_tremor(
+    output: Path,
+    *,
+    model: str = "yao2012",
+    moment_arms: str = "constant",
+    duration: float = 5.0,
+    burst_frequency: float = 5.0,
+    pulse_frequency: float = 20.0,
+    pw: str = "ECRB=300,FCU=400",
+    pw_file: Path | None = None,
+    overrides: Sequence[str] = (),
+    rtol: float = 1e-6,
+    atol: float = 1e-6,
+    progress: bool = False,
+) -> Iterator[Path]:
+    """Validate, simulate, then write ``tremor.sto``, ``summary.json``, ``angles.png``,
+    ``acceleration.png`` into ``output``; yields each path once written.
+
+    Nothing is written before the simulation has succeeded.
+    """
+    from carpus.dynamics.simulate import simulate
+    from carpus.dynamics.tremor import tremor_metrics
+    from carpus.io import ensure_writable_dir, save_figure, table_from_arrays, write_json, write_table
+    from carpus.models.yao2012 import MUSCLES, Yao2012Parameters, with_overrides
+    from carpus.plot.tremor import TremorDisplay
+
+    if model not in _MODELS:
+        raise CarpusError(f"--model {model!r}: the tremor simulation needs one of "
+                          f"{', '.join(_MODELS)}")
+    if moment_arms not in _MOMENT_ARMS:
+        raise CarpusError(f"--moment-arms {moment_arms!r}: use one of {', '.join(_MOMENT_ARMS)}")
+    for name, v in (("--duration", duration), ("--burst-frequency", burst_frequency)):
+        if not (math.isfinite(v) and v > 0):
+            raise CarpusError(f"{name} must be a positive number; got {v:g}")
+    if not (math.isfinite(pulse_frequency) and pulse_frequency >= 0):
+        raise CarpusError(f"--pulse-frequency must be >= 0 Hz; got {pulse_frequency:g}")
+    if duration > 3600:
+        raise CarpusError(f"--duration {duration:g} s is too long (limit 3600 s)")
+    params = with_overrides(Yao2012Parameters(), parse_overrides(list(overrides)))
+    prot = _protocol(parse_pw(pw, MUSCLES), MUSCLES, burst_frequency=burst_frequency,
+                     pulse_frequency=pulse_frequency, duration=duration, pw_file=pw_file)
+    t0 = time.perf_counter()
+    if progress and duration > _LONG_RUN_S:
+        from rich.progress import Progress
+
+        with Progress(transient=True) as bar:
+            task = bar.add_task("simulating", total=None)
+            traj = simulate(params, prot, (0.0, duration), rtol=rtol, atol=atol,
+                            moment_arms=moment_arms,  # type: ignore[arg-type]
+                            progress=lambda d, n: bar.update(task, completed=d, total=n))
+    else:
+        traj = simulate(params, prot, (0.0, duration), rtol=rtol, atol=atol,
+                        moment_arms=moment_arms)  # type: ignore[arg-type]
+    wall = time.perf_counter() - t0
+    metrics = tremor_metrics(traj, start=min(0.5, 0.2 * duration), hand_point=params.d,
+                             gravity=params.g if params.g > 0 else 9.81)
+
+    cols: dict[str, Any] = {}
+    for j, c in enumerate(traj.coordinate_names):
+        cols[c] = np.rad2deg(traj.angles[:, j])
+    for j, c in enumerate(traj.coordinate_names):
+        cols[f"{c}_speed"] = np.rad2deg(traj.velocities[:, j])
+    for j, c in enumerate(traj.coordinate_names):
+        cols[f"{c}_acceleration"] = np.rad2deg(traj.accelerations[:, j])
+    for i, m in enumerate(traj.muscle_names):
+        cols[f"{m}_activation"] = traj.activations[:, i]
+        cols[f"{m}_fitness"] = traj.fatigue[:, i]
+        cols[f"{m}_force"] = traj.forces[:, i]
+        cols[f"{m}_pulse_width_us"] = np.round(traj.pulse_width[:, i] * 1e6, 9)
+    table = table_from_arrays(traj.time, cols, name="tremor", in_degrees=True)
+    deg = np.rad2deg(traj.angles)
+    summary: dict[str, Any] = metrics.summary()
+    for j, c in enumerate(traj.coordinate_names):
+        summary[c]["range_deg"] = [float(deg[:, j].min()), float(deg[:, j].max())]
+        summary[c]["max_abs_acc_deg_s2"] = float(np.abs(np.rad2deg(traj.accelerations[:, j])).max())
+    summary["settings"] = {
+        "model": model, "moment_arms": moment_arms, "duration_s": duration,
+        "burst_frequency_hz": burst_frequency, "pulse_frequency_hz": pulse_frequency,
+        "pulse_width_us": {m: round(w * 1e6, 9) for m, w in parse_pw(pw, MUSCLES).items()},
+        "pw_file": None if pw_file is None else str(pw_file),
+        "overrides": parse_overrides(list(overrides)), "rtol": rtol, "atol": atol,
+        "analysis": {"band_hz": list(metrics.band), "start_s": metrics.start,
+                     "hand_point_m": metrics.hand_point},
+    }
+    summary["run"] = {"steps": int(traj.n_steps), "rejected_steps": int(traj.n_rejected),
+                      "rhs_evaluations": int(traj.n_rhs), "wall_time_s": wall,
+                      "real_time_factor": duration / wall if wall > 0 else None}
+    summary["paper"] = PAPER_FIGURES
+    ensure_writable_dir(output)
+    yield write_table(table, output / "tremor.sto")
+    yield write_json(summary, output / "summary.json")
+    display = TremorDisplay(traj)
+    yield save_figure(display.plot_angles(), output / "angles.png")
+    yield save_figure(display.plot_acceleration(), output / "acceleration.png")
+
+
+def register(app: typer.Typer) -> None:
+    """Add the ``tremor`` command to ``app``."""
+
+    @app.command("tremor")
+    def tremor_command(
+        output: Annotated[Path, typer.Option("--output", "-o", help="Folder for tremor.sto, summary.json, angles.png, acceleration.png.")],
+        model: Annotated[str, typer.Option("--model", help="Tremor model (yao2012).")] = "yao2012",
+        moment_arms: Annotated[str, typer.Option("--moment-arms", help="constant (Yao) or monsabert2018 (posture-dependent FE/RUD).")] = "constant",
+        duration: Annotated[float, typer.Option("--duration", help="Simulated time (s).")] = 5.0,
+        burst_frequency: Annotated[float, typer.Option("--burst-frequency", help="Tremor burst frequency (Hz).")] = 5.0,
+        pulse_frequency: Annotated[float, typer.Option("--pulse-frequency", help="FES pulse frequency (Hz).")] = 20.0,
+        pw: Annotated[str, typer.Option("--pw", help="Burst pulse widths, MUSCLE=US,... (extensors and flexors in anti-phase).")] = "ECRB=300,FCU=400",
+        pw_file: Annotated[Path | None, typer.Option("--pw-file", help="Table (.sto/.csv) of time (s) and PW (us) per muscle column; replaces bursts for those muscles.")] = None,
+        set_: Annotated[list[str] | None, typer.Option("--set", help="Override a model parameter, NAME=VALUE in SI units (repeatable).")] = None,
+        rtol: Annotated[float, typer.Option("--rtol", help="Relative tolerance.")] = 1e-6,
+        atol: Annotated[float, typer.Option("--atol", help="Absolute tolerance.")] = 1e-6,
+    ) -> None:
+        """FES-driven 3-DoF wrist tremor (Yao 2012): simulate and analyse."""
+        from rich.console import Console
+
+        console = Console()
+        written = list(run_tremor(output, model=model, moment_arms=moment_arms, duration=duration,
+                                  burst_frequency=burst_frequency, pulse_frequency=pulse_frequency,
+                                  pw=pw, pw_file=pw_file, overrides=set_ or [], rtol=rtol,
+                                  atol=atol, progress=True))
+        console.print("wrote " + ", ".join(str(p) for p in written))
+
+
+def demo_part(output: Path) -> Iterator[str]:
+    """Run the paper's default protocol into ``output / "tremor"``; one line per file."""
+    for path in run_tremor(Path(output) / "tremor"):
+        yield f"tremor: wrote {path}"
