@@ -27,6 +27,7 @@ from carpus import activation, dynamics, io, muscles, optimization  # noqa: E402
 from carpus.dynamics import gravity_moments, gravity_vector, passive_moments  # noqa: E402
 from carpus.dynamics.inverse import inverse_dynamics  # noqa: E402
 from carpus.dynamics.motion import Motion, motion_from_table, sine_motion  # noqa: E402
+from carpus.dynamics.simulate import simulate  # noqa: E402
 from carpus.io.osim import read_osim  # noqa: E402
 from carpus.optimization import (  # noqa: E402
     JointReactionLimits,
@@ -70,6 +71,7 @@ __all__ = [
     "motion_from_table",
     "sine_motion",
     "read_osim",
+    "simulate",
     "JointReactionLimits",
     "StaticOptimizationProblem",
     "static_optimization",
