@@ -1,0 +1,214 @@
+"""``carpus emg``: synthetic participant, calibration and open-loop prediction.
+
+``register(app)`` adds the sub-app; ``demo_part(output)`` runs synth → calibrate →
+predict for ``carpus demo``. User errors raise :class:`carpus.errors.CarpusError`.
+"""
+
+from __future__ import annotations
+
+import time
+import warnings
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+from carpus.errors import CarpusError
+
+__all__ = ["register", "emg_app", "demo_part", "synth", "calibrate", "predict"]
+
+emg_app = typer.Typer(no_args_is_help=True, add_completion=False, pretty_exceptions_enable=False,
+                      help="EMG-driven torque estimation (CEINMS pipeline, 6 MTUs, wrist FE).")
+
+
+def register(app: typer.Typer) -> None:
+    """Add the ``emg`` sub-app to ``app``."""
+    app.add_typer(emg_app, name="emg")
+
+
+def _parse_trials(text: str) -> list[str]:
+    items = [t.strip() for t in text.split(",") if t.strip()]
+    if not items:
+        raise CarpusError(f"invalid --trials {text!r}: expected e.g. 4,5")
+    return items
+
+
+def synth(output: Path, *, n_trials: int = 6, n_cycles: int = 4, seed: int = 7) -> list[Path]:
+    """Generate and write a synthetic participant; returns the files written."""
+    from carpus.emg.synthetic import SyntheticSettings, synthetic_subject, write_subject
+    from carpus.io import ensure_writable_dir
+
+    if n_trials < 2 or n_cycles < 2:
+        raise CarpusError("--n-trials and --cycles must be at least 2")
+    ensure_writable_dir(output)
+    sub = synthetic_subject(SyntheticSettings(n_trials=n_trials, n_cycles=n_cycles, seed=seed))
+    return write_subject(sub, output)
+
+
+def _resolve(subject, names: list[str]) -> list:
+    return [subject.trial(n) for n in names]
+
+
+def calibrate(folder: Path, trials: list[str], output: Path, *, optimizer: str = "fast",
+              tendon: str = "elastic", max_evaluations: int | None = None,
+              progress: Any = None) -> Any:
+    """Calibrate on ``trials`` of the participant in ``folder``; writes ``output`` (JSON)."""
+    from carpus.emg.calibration import FAST_ANNEALING, EMGDrivenModel
+    from carpus.emg.forward import default_parameters
+    from carpus.emg.subject import load_subject
+    from carpus.io import ensure_writable_dir
+
+    if optimizer not in ("fast", "annealing"):
+        raise CarpusError(f"invalid --optimizer {optimizer!r}: choose fast or annealing")
+    if tendon not in ("elastic", "rigid"):
+        raise CarpusError(f"invalid --tendon {tendon!r}: choose elastic or rigid")
+    if output.suffix.lower() != ".json":
+        raise CarpusError(f"-o {output}: expected a .json file name")
+    ensure_writable_dir(output.parent if str(output.parent) else Path("."))
+    subject = load_subject(folder)
+    cal = _resolve(subject, trials)
+    kwargs: dict[str, Any] = {}
+    if optimizer == "annealing":
+        settings = FAST_ANNEALING
+        if max_evaluations is not None:
+            import dataclasses
+
+            settings = dataclasses.replace(settings, max_evaluations=max_evaluations)
+        kwargs["annealing"] = settings
+    elif max_evaluations is not None:
+        kwargs["max_evaluations"] = max_evaluations
+    model = EMGDrivenModel(parameters=default_parameters(), mapping=subject.mapping,
+                           optimizer=optimizer, tendon=tendon, progress=progress, **kwargs)
+    model.fit(cal)
+    model.save(output)
+    return model
+
+
+def predict(folder: Path, params: Path, output: Path, *, tendon: str = "elastic",
+            figures: bool = True) -> list[Path]:
+    """Open-loop prediction on every trial; per-trial .sto, summary.json and figures."""
+    from carpus.emg.calibration import EMGDrivenModel
+    from carpus.emg.evaluation import evaluate_trial, participant_summary
+    from carpus.emg.subject import load_subject
+    from carpus.io import ensure_writable_dir, save_figure, table_from_arrays, write_json, write_table
+    from carpus.plot.emg import CycleTorqueDisplay, PipelineDisplay, StiffnessDisplay
+
+    if tendon not in ("elastic", "rigid"):
+        raise CarpusError(f"invalid --tendon {tendon!r}: choose elastic or rigid")
+    model = EMGDrivenModel.load(params, tendon=tendon)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        subject = load_subject(folder)
+    notes = [str(w.message) for w in caught]
+    results = []
+    excluded = {}
+    for tr in subject.trials:
+        if tr.flat_groups:
+            excluded[tr.name] = f"no activity in {', '.join(tr.flat_groups)}"
+            continue
+        res = model.predict(tr)
+        ev = evaluate_trial(tr.time, tr.torque, res.torque, name=tr.name)
+        results.append((tr, res, ev))
+    if not results:
+        raise CarpusError(f"{folder}: no trial could be predicted ({excluded})")
+    # everything computed: now write
+    ensure_writable_dir(output)
+    written: list[Path] = []
+    for tr, res, ev in results:
+        cols: dict[str, Any] = {"torque_measured": tr.torque, "torque_estimated": res.torque}
+        for i, m in enumerate(res.muscles):
+            cols[f"{m}_excitation"] = res.excitation[:, i]
+            cols[f"{m}_activation"] = res.activation[:, i]
+            cols[f"{m}_force"] = res.force[:, i]
+            cols[f"{m}_fiber_length"] = res.fiber_length[:, i]
+            cols[f"{m}_fiber_velocity"] = res.fiber_velocity[:, i]
+            if res.mtu_stiffness is not None:
+                cols[f"{m}_mtu_stiffness"] = res.mtu_stiffness[:, i]
+        if res.joint_stiffness is not None:
+            cols["joint_stiffness"] = res.joint_stiffness
+        written.append(write_table(table_from_arrays(tr.time, cols, name=f"{tr.name}_estimation",
+                                                     in_degrees=False),
+                                   output / f"{tr.name}_estimation.sto"))
+        if figures:
+            written.append(save_figure(CycleTorqueDisplay(ev).plot(), output / f"{tr.name}_cycles.png"))
+            written.append(save_figure(PipelineDisplay(res, tr.torque, tr.name).plot(),
+                                       output / f"{tr.name}_pipeline.png"))
+            written.append(save_figure(StiffnessDisplay(res).plot(),
+                                       output / f"{tr.name}_stiffness.png"))
+    summary = {
+        "participant": subject.name, "parameters": str(params), "tendon": tendon,
+        "trials": [dict(ev.to_dict(), joint_stiffness_mean_Nm_per_rad=(
+            None if res.joint_stiffness is None else float(res.joint_stiffness.mean())))
+            for _, res, ev in results],
+        "participant_average": participant_summary([ev for _, _, ev in results]),
+        "excluded": excluded, "warnings": notes,
+    }
+    written.append(write_json(summary, output / "summary.json"))
+    return written
+
+
+@emg_app.command("synth")
+def synth_command(
+    output: Annotated[Path, typer.Option("--output", "-o", help="Folder for the participant files.")],
+    n_trials: Annotated[int, typer.Option("--n-trials", help="Number of trials.")] = 6,
+    cycles: Annotated[int, typer.Option("--cycles", help="FE cycles per trial.")] = 4,
+    seed: Annotated[int, typer.Option("--seed", help="Random seed.")] = 7,
+) -> None:
+    """Write a synthetic participant (discharges, torque, angle, MuscleAnalysis, truth)."""
+    files = synth(output, n_trials=n_trials, n_cycles=cycles, seed=seed)
+    typer.echo(f"wrote {len(files)} files to {output}")
+
+
+@emg_app.command("calibrate")
+def calibrate_command(
+    folder: Annotated[Path, typer.Argument(help="Participant folder (see `carpus emg synth`).")],
+    trials: Annotated[str, typer.Option("--trials", help="Calibration trials, e.g. 4,5.")],
+    output: Annotated[Path, typer.Option("--output", "-o", help="Parameters file (.json).")] = Path("params.json"),
+    optimizer: Annotated[str, typer.Option("--optimizer", help="fast or annealing.")] = "fast",
+    tendon: Annotated[str, typer.Option("--tendon", help="elastic (EET) or rigid.")] = "elastic",
+    max_evaluations: Annotated[int | None, typer.Option("--max-evaluations", help="Budget (annealing: evaluations; fast: iterations per start).")] = None,
+) -> None:
+    """Calibrate the six-MTU model on the given trials (rich progress bar)."""
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+    names = _parse_trials(trials)
+    with Progress(TextColumn("[bold]calibrating ({task.fields[opt]})"), BarColumn(),
+                  TextColumn("objective {task.fields[best]}"), TimeElapsedColumn(),
+                  transient=True) as bar:
+        task = bar.add_task("cal", total=None, opt=optimizer, best="-")
+
+        def progress(done: int, total: int, best: float) -> None:
+            bar.update(task, completed=done, total=total, best=f"{best:.5g}")
+
+        t0 = time.perf_counter()
+        model = calibrate(folder, names, output, optimizer=optimizer, tendon=tendon,
+                          max_evaluations=max_evaluations, progress=progress)
+    typer.echo(f"wrote {output} (objective {model.objective_:.5g} from "
+               f"{model.initial_objective_:.5g}, {model.n_evaluations_} runs, "
+               f"{time.perf_counter() - t0:.1f} s)")
+
+
+@emg_app.command("predict")
+def predict_command(
+    folder: Annotated[Path, typer.Argument(help="Participant folder.")],
+    params: Annotated[Path, typer.Option("--params", help="Calibrated parameters (.json).")],
+    output: Annotated[Path, typer.Option("--output", "-o", help="Output folder.")] = Path("emg-predict"),
+    tendon: Annotated[str, typer.Option("--tendon", help="elastic (EET) or rigid.")] = "elastic",
+) -> None:
+    """Run the calibrated model open-loop on every trial; write .sto, summary.json, figures."""
+    files = predict(folder, params, output, tendon=tendon)
+    typer.echo(f"wrote {len(files)} files to {output}")
+
+
+def demo_part(output: Path) -> Iterator[str]:
+    """synth → calibrate (fast) → predict into ``output / "emg"``; one line per written file."""
+    root = Path(output) / "emg"
+    data = root / "synthetic_subject"
+    for p in synth(data, n_trials=4, n_cycles=3):
+        yield f"wrote {p}"
+    params = root / "params.json"
+    calibrate(data, ["3", "4"], params)
+    yield f"wrote {params}"
+    for p in predict(data, params, root / "prediction"):
+        yield f"wrote {p}"

@@ -1,0 +1,83 @@
+"""EMG-driven wrist torque estimation with subject-specific calibration (spec section 2).
+
+Neural input (:mod:`~carpus.emg.neural`) → filtering / normalisation / resampling
+(:mod:`~carpus.emg.processing`) → group-to-MTU mapping (:mod:`~carpus.emg.mapping`) →
+CEINMS activation → Hill MTU → torque (:mod:`~carpus.emg.forward`), calibrated by
+:class:`~carpus.emg.calibration.EMGDrivenModel`, judged by
+:mod:`~carpus.emg.evaluation`; :mod:`~carpus.emg.synthetic` makes a participant with
+known ground truth and :mod:`~carpus.emg.subject` reads a participant folder.
+"""
+
+from carpus.emg.calibration import (
+    DEFAULT_FREE,
+    FAST_ANNEALING,
+    AnnealingSettings,
+    Bounds,
+    EMGDrivenModel,
+)
+from carpus.emg.evaluation import (
+    TrialEvaluation,
+    cycle_average,
+    evaluate_trial,
+    extract_cycles,
+    participant_summary,
+    pearson_r,
+    rmse,
+    time_normalise,
+)
+from carpus.emg.forward import (
+    ForwardResult,
+    SubjectParameters,
+    Trial,
+    default_parameters,
+    forward,
+    load_parameters,
+    save_parameters,
+)
+from carpus.emg.mapping import MTU_NAMES, STRENGTH_GROUPS, TABLE_I, GroupMapping
+from carpus.emg.mtu_kinematics import (
+    MONSABERT_SUBSTITUTES,
+    MTUKinematics,
+    kinematics_from_model,
+    read_muscle_analysis,
+    write_muscle_analysis,
+)
+from carpus.emg.neural import (
+    MotorUnitDischarges,
+    cumulative_spike_train,
+    read_discharges,
+    write_discharges,
+)
+from carpus.emg.processing import (
+    FlatExcitationWarning,
+    ProcessingSettings,
+    SamplingRateWarning,
+    envelope,
+    lowpass,
+    normalisation_factors,
+    resample,
+)
+from carpus.emg.subject import Subject, load_subject
+from carpus.emg.synthetic import (
+    SyntheticSettings,
+    SyntheticSubject,
+    ground_truth,
+    synthetic_subject,
+    write_subject,
+)
+
+__all__ = [
+    "DEFAULT_FREE", "FAST_ANNEALING", "AnnealingSettings", "Bounds", "EMGDrivenModel",
+    "TrialEvaluation", "cycle_average", "evaluate_trial", "extract_cycles",
+    "participant_summary", "pearson_r", "rmse", "time_normalise",
+    "ForwardResult", "SubjectParameters", "Trial", "default_parameters", "forward",
+    "load_parameters", "save_parameters",
+    "MTU_NAMES", "STRENGTH_GROUPS", "TABLE_I", "GroupMapping",
+    "MONSABERT_SUBSTITUTES", "MTUKinematics", "kinematics_from_model", "read_muscle_analysis",
+    "write_muscle_analysis",
+    "MotorUnitDischarges", "cumulative_spike_train", "read_discharges", "write_discharges",
+    "FlatExcitationWarning", "ProcessingSettings", "SamplingRateWarning", "envelope", "lowpass",
+    "normalisation_factors", "resample",
+    "Subject", "load_subject",
+    "SyntheticSettings", "SyntheticSubject", "ground_truth", "synthetic_subject", "write_subject",
+]

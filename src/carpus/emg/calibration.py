@@ -1,0 +1,561 @@
+"""Subject-specific calibration as an estimator: :class:`EMGDrivenModel` (spec 2.6).
+
+Free parameters (names as in ``free``) and bounds of spec 2.6 /
+``ceinms_calibration_defaults.csv``:
+
+=====================  =========  =================================
+``c1``, ``c2``         per MTU    absolute [-0.95, -0.05]
+``shape`` (A)          per MTU    absolute [-2.999, -0.001]
+``tendon_slack_length``  per MTU  relative [0.85, 1.15] × initial
+``optimal_fiber_length`` per MTU  relative [0.85, 1.15] × initial [DEFAULT]
+``strength``           per group  absolute [0.5, 2.5] (flexors, extensors)
+``delay``              shared     absolute [0, 0.1] s [DEFAULT], off by default
+=====================  =========  =================================
+
+Objective (CEINMS ``MinTorqueError``)::
+
+    f = Σ_trials [ Σ_k (τ_exp - τ_est)^2 / Var(τ_exp) + P_trial ] / N_frames
+
+Optimisers: ``"fast"`` (default) — projected Levenberg–Marquardt on the scaled
+box (normal equations, so no large SVD) with a structured forward-difference
+Jacobian (MTUs are independent, so one extra run per parameter *type* gives the
+columns of all six MTUs; strength columns are exact, since the EET fibre length does
+not depend on s) and multi-start; ``"annealing"`` — the Corana et al. 1987 simulated
+annealing of CEINMS ``SimulatedAnnealing.cpp`` with its settings and seed.
+"""
+
+from __future__ import annotations
+
+import math
+import time as _time
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from carpus.errors import CarpusError
+from carpus.emg.evaluation import TrialEvaluation, evaluate_trial
+from carpus.emg.forward import (
+    ForwardResult,
+    SubjectParameters,
+    Trial,
+    activations,
+    forward,
+    load_parameters,
+    muscle_forces,
+    penalties,
+    save_parameters,
+)
+from carpus.emg.mapping import STRENGTH_GROUPS, GroupMapping
+
+__all__ = ["EMGDrivenModel", "AnnealingSettings", "Bounds", "FAST_ANNEALING", "DEFAULT_FREE",
+           "PER_MTU"]
+
+FloatArray = NDArray[np.float64]
+PER_MTU = ("c1", "c2", "shape", "tendon_slack_length", "optimal_fiber_length")
+DEFAULT_FREE = ("c1", "c2", "shape", "tendon_slack_length", "optimal_fiber_length", "strength")
+_ALL = PER_MTU + ("strength", "delay")
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class Bounds:
+    """Calibration bounds (spec 2.6); ``relative`` ones multiply the initial value."""
+
+    c1: tuple[float, float] = (-0.95, -0.05)
+    c2: tuple[float, float] = (-0.95, -0.05)
+    shape: tuple[float, float] = (-2.999, -0.001)
+    tendon_slack_length: tuple[float, float] = (0.85, 1.15)
+    optimal_fiber_length: tuple[float, float] = (0.85, 1.15)
+    strength: tuple[float, float] = (0.5, 2.5)
+    delay: tuple[float, float] = (0.0, 0.1)
+    relative: tuple[str, ...] = ("tendon_slack_length", "optimal_fiber_length")
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class AnnealingSettings:
+    """Corana simulated-annealing settings (defaults: CEINMS manual calibration example).
+
+    n_epsilon, temperature_reduction r_T, initial_temperature T0, n_s, n_t, epsilon,
+    max_evaluations, seed (CEINMS seeds its generator with 1; numpy's PCG64 here).
+    """
+
+    n_epsilon: int = 4
+    temperature_reduction: float = 0.1
+    initial_temperature: float = 200000.0
+    n_s: int = 30
+    n_t: int = 20
+    epsilon: float = 1e-5
+    max_evaluations: int = 200000
+    seed: int = 1
+
+
+#: The faster set of the CEINMS execution example (4, 0.3, 20, 15, 5, 1e-3).
+FAST_ANNEALING = AnnealingSettings(n_epsilon=4, temperature_reduction=0.3, initial_temperature=20.0,
+                                   n_s=15, n_t=5, epsilon=1e-3)
+
+
+class _Problem:
+    """Concatenated calibration trials and a parameter vector in [0, 1]^p (scaled bounds)."""
+
+    def __init__(self, base: SubjectParameters, trials: Sequence[Trial], mapping: GroupMapping,
+                 free: Sequence[str], bounds: Bounds, tendon: str,
+                 strength_groups: Mapping[str, tuple[str, ...]]) -> None:
+        self.base = base
+        self.tendon = tendon
+        names = base.names
+        n = len(names)
+        self.n = n
+        self.trials = []
+        for tr in trials:
+            if tr.torque is None:
+                raise CarpusError(f"trial {tr.name}: calibration needs the measured torque")
+            if tr.flat_groups:
+                raise CarpusError(f"trial {tr.name}: group(s) {', '.join(tr.flat_groups)} have no "
+                                  "activity; exclude the trial from calibration")
+            var = float(np.var(tr.torque))
+            if not var > 0:
+                raise CarpusError(f"trial {tr.name}: the measured torque is constant")
+            self.trials.append(dict(e=tr.muscle_excitation(mapping, names), fs=tr.sample_rate,
+                                    n=tr.time.size))
+        self.length = np.concatenate([tr.kinematics.select(names).length for tr in trials])
+        self.velocity = np.concatenate([tr.kinematics.select(names).velocity for tr in trials])
+        self.arm = np.concatenate([tr.kinematics.select(names).moment_arm for tr in trials])
+        self.torque = np.concatenate([tr.torque for tr in trials])
+        self.weight = np.concatenate([np.full(tr.time.size, 1.0 / math.sqrt(np.var(tr.torque)
+                                                                           * tr.time.size))
+                                      for tr in trials])
+        self.slices = np.cumsum([0] + [tr.time.size for tr in trials])
+        # strength groups
+        self.sgroups = {}
+        for g, ms in strength_groups.items():
+            idx = []
+            for m in ms:
+                if m not in names:
+                    raise CarpusError(f"strength group {g!r}: unknown muscle {m!r}")
+                idx.append(names.index(m))
+            self.sgroups[g] = idx
+        # free parameters
+        for f in free:
+            if f not in _ALL:
+                raise CarpusError(f"unknown free parameter {f!r}; choose from {', '.join(_ALL)}")
+        self.free = tuple(f for f in _ALL if f in free)
+        labels, lo, hi, kind, index = [], [], [], [], []
+        init = {"c1": base.c1, "c2": base.c2, "shape": base.shape,
+                "tendon_slack_length": base.muscles.tendon_slack_length,
+                "optimal_fiber_length": base.muscles.optimal_fiber_length}
+        for f in self.free:
+            b = getattr(bounds, f)
+            if f in PER_MTU:
+                for i, m in enumerate(names):
+                    scale = init[f][i] if f in bounds.relative else 1.0
+                    labels.append(f"{f}[{m}]")
+                    lo.append(b[0] * scale)
+                    hi.append(b[1] * scale)
+                    kind.append(f)
+                    index.append(i)
+            elif f == "strength":
+                for g in self.sgroups:
+                    labels.append(f"strength[{g}]")
+                    lo.append(b[0])
+                    hi.append(b[1])
+                    kind.append(f)
+                    index.append(g)
+            else:
+                labels.append("delay")
+                lo.append(b[0])
+                hi.append(b[1])
+                kind.append(f)
+                index.append(None)
+        self.labels, self.kind, self.index = labels, kind, index
+        self.lo, self.hi = np.array(lo), np.array(hi)
+        self.evaluations = 0
+
+    # -- parameter vector <-> arrays
+    def x_from(self, p: SubjectParameters) -> FloatArray:
+        vals = []
+        for k, i in zip(self.kind, self.index, strict=True):
+            if k in ("c1", "c2", "shape"):
+                vals.append(getattr(p, k)[i])
+            elif k in ("tendon_slack_length", "optimal_fiber_length"):
+                vals.append(getattr(p.muscles, k)[i])
+            elif k == "strength":
+                vals.append(float(np.mean(p.muscles.strength[self.sgroups[i]])))
+            else:
+                vals.append(p.delay)
+        x = np.array(vals, dtype=np.float64)
+        return np.clip((x - self.lo) / (self.hi - self.lo), 0.0, 1.0)
+
+    def arrays(self, z: FloatArray) -> dict[str, Any]:
+        x = self.lo + np.asarray(z) * (self.hi - self.lo)
+        b = self.base
+        out = {"c1": np.array(b.c1), "c2": np.array(b.c2), "shape": np.array(b.shape),
+               "tendon_slack_length": np.array(b.muscles.tendon_slack_length),
+               "optimal_fiber_length": np.array(b.muscles.optimal_fiber_length),
+               "strength": np.array(b.muscles.strength), "delay": float(b.delay)}
+        for v, k, i in zip(x, self.kind, self.index, strict=True):
+            if k == "strength":
+                out["strength"][self.sgroups[i]] = v
+            elif k == "delay":
+                out["delay"] = float(v)
+            else:
+                out[k][i] = v
+        return out
+
+    def params(self, z: FloatArray) -> SubjectParameters:
+        a = self.arrays(z)
+        return self.base.replace(c1=a["c1"], c2=a["c2"], shape=np.clip(a["shape"], -2.9999, -1e-4),
+                                 delay=a["delay"], strength=a["strength"],
+                                 tendon_slack_length=a["tendon_slack_length"],
+                                 optimal_fiber_length=a["optimal_fiber_length"])
+
+    # -- forward pieces
+    def unit_forces(self, a: Mapping[str, Any], idx: Sequence[int]) -> tuple[FloatArray, FloatArray]:
+        """Unit-strength MTU forces (n_tot, len(idx)) and penalty sums per trial (n_trials, len(idx))."""
+        self.evaluations += 1
+        idx = list(idx)
+        p = self.base.replace(c1=a["c1"], c2=a["c2"], shape=np.clip(a["shape"], -2.9999, -1e-4),
+                              delay=a["delay"], strength=1.0,
+                              tendon_slack_length=a["tendon_slack_length"],
+                              optimal_fiber_length=a["optimal_fiber_length"])
+        act = np.concatenate([activations(p, tr["e"][:, idx], tr["fs"], idx)[1]
+                              for tr in self.trials])
+        mtp = p.muscles
+        if len(idx) < self.n:
+            import dataclasses
+
+            m = p.muscles
+            mtp = dataclasses.replace(
+                m, **{k: np.asarray(getattr(m, k))[idx] for k in (
+                    "max_isometric_force", "optimal_fiber_length", "tendon_slack_length",
+                    "pennation_angle", "max_contraction_velocity", "strength", "gamma", "damping")},
+                curves=tuple(m.curves[i] for i in idx), names=tuple(m.names[i] for i in idx))
+        st = muscle_forces(mtp, self.length[:, idx], self.velocity[:, idx], act, self.tendon)
+        pen = penalties(np.asarray(st.normalized_fiber_length), np.asarray(st.converged))
+        s = self.slices
+        psum = np.stack([pen[s[t]:s[t + 1]].sum(axis=0) / (s[t + 1] - s[t])
+                         for t in range(len(self.trials))])
+        return np.asarray(st.tendon_force), psum
+
+    def strength_vector(self, a: Mapping[str, Any]) -> FloatArray:
+        return np.asarray(a["strength"], dtype=np.float64)
+
+    def residuals_from(self, f1: FloatArray, psum: FloatArray, strength: FloatArray) -> FloatArray:
+        tau = (self.arm * f1) @ strength
+        return np.concatenate([self.weight * (self.torque - tau), np.sqrt(psum.ravel())])
+
+    def objective_from(self, f1, psum, strength) -> float:
+        r = self.residuals_from(f1, psum, strength)
+        return float(r @ r)
+
+    def residuals(self, z: FloatArray) -> FloatArray:
+        a = self.arrays(z)
+        f1, psum = self.unit_forces(a, range(self.n))
+        return self.residuals_from(f1, psum, a["strength"])
+
+    def objective(self, z: FloatArray) -> float:
+        r = self.residuals(z)
+        return float(r @ r)
+
+    def jacobian(self, z: FloatArray, step: float = 1e-5) -> FloatArray:
+        """Structured forward-difference Jacobian of :meth:`residuals` in scaled coordinates."""
+        z = np.asarray(z, dtype=np.float64)
+        a0 = self.arrays(z)
+        f0, p0 = self.unit_forces(a0, range(self.n))
+        s0 = a0["strength"]
+        r0 = self.residuals_from(f0, p0, s0)
+        n_t = self.torque.size
+        n_tr = len(self.trials)
+        J = np.zeros((r0.size, z.size))
+        kinds = np.array(self.kind)
+        for k in ("c1", "c2", "shape", "tendon_slack_length", "optimal_fiber_length", "delay"):
+            cols = np.flatnonzero(kinds == k)
+            if cols.size == 0:
+                continue
+            h = np.where(z[cols] + step <= 1.0, step, -step)
+            zz = z.copy()
+            zz[cols] += h
+            a1 = self.arrays(zz)
+            f1, p1 = self.unit_forces(a1, range(self.n))
+            if k == "delay":
+                J[:, cols[0]] = (self.residuals_from(f1, p1, s0) - r0) / h[0]
+                continue
+            for c, hc in zip(cols, h, strict=True):
+                i = self.index[c]
+                J[:n_t, c] = -self.weight * self.arm[:, i] * s0[i] * (f1[:, i] - f0[:, i]) / hc
+                sq0 = np.sqrt(p0[:, i])
+                sq1 = np.sqrt(p1[:, i])
+                rows = n_t + np.arange(n_tr) * self.n + i
+                J[rows, c] = (sq1 - sq0) / hc
+        for c in np.flatnonzero(kinds == "strength"):
+            idx = self.sgroups[self.index[c]]
+            J[:n_t, c] = -self.weight * (self.arm[:, idx] * f0[:, idx]).sum(axis=1) * (
+                self.hi[c] - self.lo[c])
+        return J
+
+
+def _projected_lm(problem: _Problem, z0: FloatArray, max_iterations: int, *,
+                  ftol: float = 1e-10, xtol: float = 1e-8) -> tuple[FloatArray, float]:
+    """Levenberg–Marquardt on the box [0, 1]^p with projection and an active set.
+
+    Steps solve ``(JᵀJ + λ diag(JᵀJ)) δ = -Jᵀr`` on the free variables (those not at a
+    bound with the gradient pointing outwards), are projected on the box and accepted
+    if the objective decreases (λ /= 3), else λ *= 4. Stops on a relative objective
+    change below ``ftol``, a step below ``xtol`` or ``max_iterations`` iterations.
+    """
+    z = np.clip(np.asarray(z0, dtype=np.float64), 0.0, 1.0)
+    r = problem.residuals(z)
+    cost = float(r @ r)
+    J = problem.jacobian(z)
+    lam = 1e-3
+    stalls = 0
+    for _ in range(max_iterations):
+        g = J.T @ r
+        H = J.T @ J
+        free = ~(((z <= 0.0) & (g > 0)) | ((z >= 1.0) & (g < 0)))
+        if not free.any():
+            break
+        Hf = H[np.ix_(free, free)]
+        d = np.diag(Hf).copy()
+        d = np.maximum(d, 1e-4 * max(float(d.max()), 1e-12))
+        try:
+            step_f = np.linalg.solve(Hf + lam * np.diag(d), -g[free])
+        except np.linalg.LinAlgError:
+            lam *= 4.0
+            continue
+        step = np.zeros_like(z)
+        step[free] = step_f
+        zn = np.clip(z + step, 0.0, 1.0)
+        rn = problem.residuals(zn)
+        cn = float(rn @ rn)
+        if cn < cost:
+            small = (cost - cn) <= ftol * cost or np.max(np.abs(zn - z)) <= xtol
+            stalls = stalls + 1 if small else 0
+            done = stalls >= 3
+            z, r, cost = zn, rn, cn
+            lam = max(lam / 10.0, 1e-9)
+            if done:
+                break
+            J = problem.jacobian(z)
+        else:
+            lam *= 4.0
+            if lam > 1e10:
+                break
+    return z, cost
+
+
+def _annealing(problem: _Problem, z0: FloatArray, s: AnnealingSettings,
+               progress: Callable[[int, int, float], None] | None) -> tuple[FloatArray, float, int]:
+    """Corana et al. 1987 simulated annealing as in CEINMS ``SimulatedAnnealing.cpp``."""
+    rng = np.random.default_rng(s.seed)
+    n_p = z0.size
+    z = z0.copy()
+    a = problem.arrays(z)
+    f1, psum = problem.unit_forces(a, range(problem.n))
+    strength = a["strength"].copy()
+    f = problem.objective_from(f1, psum, strength)
+    zopt, fopt = z.copy(), f
+    v = np.full(n_p, 0.5)  # (ub - lb) / 2 in scaled coordinates
+    temp = s.initial_temperature
+    fstar = [f] * s.n_epsilon
+    nfev = 1
+    kinds = problem.kind
+    while True:
+        for _m in range(s.n_t):
+            nacp = np.zeros(n_p)
+            for _j in range(s.n_s):
+                for h in range(n_p):
+                    zt = z.copy()
+                    zt[h] = z[h] + (2.0 * rng.random() - 1.0) * v[h]
+                    if zt[h] < 0.0 or zt[h] > 1.0:
+                        zt[h] = rng.random()
+                    at = problem.arrays(zt)
+                    k = kinds[h]
+                    f1t, pt = f1, psum
+                    if k == "delay":
+                        f1t, pt = problem.unit_forces(at, range(problem.n))
+                    elif k != "strength":
+                        i = problem.index[h]
+                        fi, pi = problem.unit_forces(at, [i])
+                        f1t = f1.copy()
+                        f1t[:, i] = fi[:, 0]
+                        pt = psum.copy()
+                        pt[:, i] = pi[:, 0]
+                    ft = problem.objective_from(f1t, pt, at["strength"])
+                    nfev += 1
+                    if ft <= f or rng.random() < math.exp(max((f - ft) / temp, -700.0)):
+                        z, f, f1, psum = zt, ft, f1t, pt
+                        nacp[h] += 1
+                        if ft < fopt:
+                            zopt, fopt = zt.copy(), ft
+                    if nfev >= s.max_evaluations:
+                        return zopt, fopt, nfev
+            ratio = nacp / s.n_s
+            up = ratio > 0.6
+            down = ratio < 0.4
+            v[up] *= 1.0 + 2.0 * (ratio[up] - 0.6) / 0.4
+            v[down] /= 1.0 + 2.0 * (0.4 - ratio[down]) / 0.4
+            v = np.minimum(v, 1.0)
+        if progress is not None:
+            progress(nfev, s.max_evaluations, fopt)
+        fstar = fstar[1:] + [f]
+        if abs(f - fopt) <= s.epsilon and all(abs(x - f) <= s.epsilon for x in fstar):
+            return zopt, fopt, nfev
+        temp *= s.temperature_reduction
+        z = zopt.copy()
+        f = fopt
+        a = problem.arrays(z)
+        f1, psum = problem.unit_forces(a, range(problem.n))
+
+
+@dataclass(slots=True, kw_only=True)
+class EMGDrivenModel:
+    """EMG-driven wrist model with subject-specific calibration (scikit-learn style).
+
+    Parameters
+    ----------
+    parameters : initial :class:`SubjectParameters` (e.g. :func:`default_parameters`).
+    mapping : groups → MTUs (default Table I).
+    free : calibrated parameter kinds, default ``DEFAULT_FREE`` (spec 2.6; add
+        ``"delay"`` to calibrate the EMD).
+    bounds : :class:`Bounds`.
+    optimizer : "fast" (default) or "annealing".
+    tendon : "elastic" (EET, default) or "rigid".
+    n_starts : fast: number of starts (the initial guess, then seeded uniform draws).
+    max_evaluations : fast: Levenberg–Marquardt iterations per start.
+    annealing : :class:`AnnealingSettings` (default: CEINMS manual values).
+    strength_groups : sharing of the strength coefficient.
+    seed : seed of the fast multi-start draws.
+    progress : optional callback ``(done, total, best_objective)``.
+
+    Attributes (after :meth:`fit`)
+    ------------------------------
+    parameters_ : calibrated :class:`SubjectParameters`.
+    objective_ : final objective; initial_objective_ : objective at the initial guess.
+    n_evaluations_ : forward runs (one full or single-MTU run each).
+    labels_ : names of the free parameters; x_ : their values (SI).
+    identifiability_ : per-parameter local standard error as a fraction of the bound
+        range (from the Jacobian at the optimum); > 0.1 means not identifiable.
+    fit_time_ : s.
+    """
+
+    parameters: SubjectParameters
+    mapping: GroupMapping = field(default_factory=GroupMapping)
+    free: Sequence[str] = DEFAULT_FREE
+    bounds: Bounds = field(default_factory=Bounds)
+    optimizer: Literal["fast", "annealing"] = "fast"
+    tendon: Literal["elastic", "rigid"] = "elastic"
+    n_starts: int = 2
+    max_evaluations: int = 100
+    annealing: AnnealingSettings = field(default_factory=AnnealingSettings)
+    strength_groups: Mapping[str, tuple[str, ...]] = field(
+        default_factory=lambda: dict(STRENGTH_GROUPS))
+    seed: int = 0
+    progress: Callable[[int, int, float], None] | None = None
+    parameters_: SubjectParameters | None = None
+    objective_: float = math.nan
+    initial_objective_: float = math.nan
+    n_evaluations_: int = 0
+    labels_: tuple[str, ...] = ()
+    x_: FloatArray | None = None
+    identifiability_: dict[str, float] = field(default_factory=dict)
+    fit_time_: float = math.nan
+
+    def _problem(self, trials: Sequence[Trial]) -> _Problem:
+        if self.optimizer not in ("fast", "annealing"):
+            raise CarpusError(f"optimizer must be 'fast' or 'annealing'; got {self.optimizer!r}")
+        if not trials:
+            raise CarpusError("calibration needs at least one trial")
+        return _Problem(self.parameters, list(trials), self.mapping, self.free, self.bounds,
+                        self.tendon, self.strength_groups)
+
+    def objective(self, trials: Sequence[Trial], parameters: SubjectParameters | None = None
+                  ) -> float:
+        """The CEINMS objective of ``parameters`` (default: fitted, else initial) on ``trials``."""
+        pb = self._problem(trials)
+        p = parameters or self.parameters_ or self.parameters
+        pb.base = p
+        return pb.objective(pb.x_from(p)) if pb.kind else pb.objective(np.zeros(0))
+
+    def fit(self, trials: Sequence[Trial]) -> EMGDrivenModel:
+        """Calibrate on ``trials`` (with measured torque); returns ``self``."""
+        t0 = _time.perf_counter()
+        pb = self._problem(trials)
+        z0 = pb.x_from(self.parameters)
+        self.initial_objective_ = pb.objective(z0)
+        if not pb.kind:
+            raise CarpusError("no free parameters to calibrate")
+        if self.optimizer == "annealing":
+            z, f, _ = _annealing(pb, z0, self.annealing, self.progress)
+        else:
+            rng = np.random.default_rng(self.seed)
+            starts = [z0] + [rng.uniform(0.1, 0.9, z0.size) for _ in range(max(self.n_starts, 1) - 1)]
+            best = (z0, self.initial_objective_)
+            for k, zs in enumerate(starts):
+                zk, fk = _projected_lm(pb, zs, self.max_evaluations)
+                if fk < best[1]:
+                    best = (zk, fk)
+                if self.progress is not None:
+                    self.progress(k + 1, len(starts), best[1])
+            z, f = best
+        self.parameters_ = pb.params(z)
+        self.objective_ = float(f)
+        self.labels_ = tuple(pb.labels)
+        self.x_ = pb.lo + z * (pb.hi - pb.lo)
+        J = pb.jacobian(z)
+        r = pb.residuals(z)
+        dof = max(r.size - z.size, 1)
+        s2 = float(r @ r) / dof
+        cov = s2 * np.linalg.pinv(J.T @ J, rcond=1e-12, hermitian=True)
+        se = np.sqrt(np.clip(np.diag(cov), 0.0, None))
+        self.identifiability_ = {lab: float(v) for lab, v in zip(pb.labels, se, strict=True)}
+        self.n_evaluations_ = pb.evaluations
+        self.fit_time_ = _time.perf_counter() - t0
+        return self
+
+    def _fitted(self) -> SubjectParameters:
+        if self.parameters_ is None:
+            raise CarpusError("EMGDrivenModel is not fitted; call fit(trials) first")
+        return self.parameters_
+
+    def predict(self, trial: Trial, *, stiffness: bool = True) -> ForwardResult:
+        """Open-loop run of the calibrated model on ``trial``."""
+        return forward(self._fitted(), trial, mapping=self.mapping, tendon=self.tendon,
+                       stiffness=stiffness)
+
+    def evaluate(self, trial: Trial) -> TrialEvaluation:
+        """Cycle-average R and RMSE of the prediction on ``trial`` (spec 2.9)."""
+        if trial.torque is None:
+            raise CarpusError(f"trial {trial.name}: no measured torque to score against")
+        res = self.predict(trial, stiffness=False)
+        return evaluate_trial(trial.time, trial.torque, res.torque, name=trial.name)
+
+    def score(self, trial: Trial) -> float:
+        """Pearson R between the cycle-averaged measured and predicted torque."""
+        return self.evaluate(trial).r
+
+    def not_identifiable(self, threshold: float = 0.1) -> tuple[str, ...]:
+        """Free parameters whose local standard error exceeds ``threshold`` of their range."""
+        return tuple(k for k, v in self.identifiability_.items() if v > threshold)
+
+    def save(self, path: str | Path) -> Path:
+        """Write the calibrated parameters (JSON) with the calibration record."""
+        p = self._fitted()
+        extra = {"calibration": {
+            "optimizer": self.optimizer, "tendon": self.tendon, "free": list(self.free),
+            "objective": self.objective_, "initial_objective": self.initial_objective_,
+            "n_evaluations": self.n_evaluations_, "fit_time_s": self.fit_time_,
+            "mapping": self.mapping.to_dict(),
+            "identifiability_se_fraction": self.identifiability_,
+            "not_identifiable": list(self.not_identifiable())}}
+        return save_parameters(p, path, extra)
+
+    @classmethod
+    def load(cls, path: str | Path, **kwargs: Any) -> EMGDrivenModel:
+        """A fitted model from a file written by :meth:`save`."""
+        p = load_parameters(path)
+        m = cls(parameters=p, **kwargs)
+        m.parameters_ = p
+        return m

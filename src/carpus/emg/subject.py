@@ -1,0 +1,214 @@
+"""A participant's lab files → processed :class:`~carpus.emg.forward.Trial` objects.
+
+Folder layout (what :func:`carpus.emg.synthetic.write_subject` writes, and what a lab
+exports)::
+
+    subject.json                         participant, rates, groups, trials, kinematics source
+    <trial>_discharges.csv               motor-unit discharge times (group,unit,time_s)
+      or <trial>_excitation.sto          an already normalised excitation per group (CEINMS-style)
+    <trial>_torque.sto                   measured joint torque, column "torque" (N m, + flexion)
+    <trial>_angle.mot                    joint angle, column "<coordinate>" (degrees if inDegrees=yes)
+    <trial>_MuscleAnalysis_Length.sto    optional OpenSim MuscleAnalysis outputs; without them
+    <trial>_MuscleAnalysis_MomentArm_<coordinate>.sto   the carpus model named in subject.json is used
+
+Signals are put on the model grid (``model_rate_hz``, default 100 Hz) spanning the
+torque record. Signals at another rate are resampled with a
+:class:`~carpus.emg.processing.SamplingRateWarning`; signals that do not cover the
+torque span are refused (unequal length); non-uniform sampling is refused.
+"""
+
+from __future__ import annotations
+
+import json
+import warnings
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from carpus.errors import CarpusError, FileFormatError
+from carpus.io import read_table
+from carpus.emg.forward import Trial, default_parameters
+from carpus.emg.mapping import GroupMapping
+from carpus.emg.mtu_kinematics import kinematics_from_model, read_muscle_analysis
+from carpus.emg.neural import read_discharges
+from carpus.emg.processing import (
+    FlatExcitationWarning,
+    ProcessingSettings,
+    envelope,
+    normalisation_factors,
+    resample,
+    sample_rate_of,
+)
+
+__all__ = ["Subject", "load_subject", "reference_lengths"]
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class Subject:
+    """A participant's processed trials.
+
+    Attributes
+    ----------
+    name : participant.   trials : tuple of :class:`Trial` (file order).
+    mapping : groups → MTUs.   normalisation : (n_groups,) per-group maxima (CST counts
+        per sample after filtering).   info : the parsed ``subject.json``.
+    """
+
+    name: str
+    trials: tuple[Trial, ...]
+    mapping: GroupMapping
+    normalisation: np.ndarray
+    info: dict
+
+    def trial(self, name: str) -> Trial:
+        """The trial called ``name`` (also accepts its number, e.g. "4" for "trial4")."""
+        for t in self.trials:
+            if t.name == name or t.name == f"trial{name}":
+                return t
+        raise CarpusError(f"unknown trial {name!r}; available: "
+                          f"{', '.join(t.name for t in self.trials)}")
+
+
+def reference_lengths() -> dict[str, float]:
+    """``l_ts + l_opt cos φ0`` of the default MTUs (neutral-posture l_MT for the geometry shift)."""
+    p = default_parameters().muscles
+    return {n: float(p.tendon_slack_length[i] + p.optimal_fiber_length[i]
+                     * np.cos(p.pennation_angle[i])) for i, n in enumerate(p.names)}
+
+
+def _info(folder: Path) -> dict[str, Any]:
+    path = folder / "subject.json"
+    if not folder.is_dir():
+        raise CarpusError(f"{folder}: not a folder")
+    try:
+        info = json.loads(path.read_text(encoding="utf-8"))
+    except OSError:
+        raise CarpusError(f"{folder}: no subject.json (write one with `carpus emg synth`)") from None
+    except json.JSONDecodeError as exc:
+        raise FileFormatError(f"{path}: not valid JSON ({exc.msg})") from None
+    for key in ("trials", "groups"):
+        if key not in info:
+            raise FileFormatError(f"{path}: missing {key!r}")
+    return info
+
+
+def load_subject(folder: str | Path, trials: Sequence[str] | None = None, *,
+                 settings: ProcessingSettings | None = None) -> Subject:
+    """Read and process a participant folder (see the module docstring).
+
+    Normalisation uses the maximum over *all* trials of the participant (paper),
+    even when only ``trials`` are returned.
+    """
+    folder = Path(folder)
+    info = _info(folder)
+    s = settings or ProcessingSettings(rate=float(info.get("model_rate_hz", 100.0)))
+    mapping = GroupMapping(groups=info["groups"])
+    groups = mapping.group_names
+    coord = str(info.get("coordinate", "flexion"))
+    entries = [t if isinstance(t, dict) else {"name": str(t)} for t in info["trials"]]
+    names = [e["name"] for e in entries]
+    if trials is not None:
+        for t in trials:
+            if t not in names and f"trial{t}" not in names:
+                raise CarpusError(f"unknown trial {t!r}; available: {', '.join(names)}")
+    env: dict[str, np.ndarray] = {}
+    grid: dict[str, np.ndarray] = {}
+    raw: dict[str, dict[str, Any]] = {}
+    fs_emg = float(info.get("emg_rate_hz", 2048.0))
+    for e in entries:
+        name = e["name"]
+        tq = read_table(folder / f"{name}_torque.sto")
+        if "torque" not in tq.labels:
+            raise FileFormatError(f"{folder / (name + '_torque.sto')}: no column 'torque'")
+        t_tq = tq.time
+        sample_rate_of(t_tq, f"{name} torque")
+        n = int(np.floor((t_tq[-1] - t_tq[0]) * s.rate + 1e-6)) + 1
+        t = t_tq[0] + np.arange(n) / s.rate
+        grid[name] = t
+        torque = resample(t_tq, tq.column("torque") * float(info.get("torque_sign", 1.0)), t,
+                          what=f"{name} torque", warn_rate=s.rate)
+        dis_path = folder / f"{name}_discharges.csv"
+        exc_path = folder / f"{name}_excitation.sto"
+        if dis_path.exists():
+            d = read_discharges(dis_path)
+            n_emg = int(e.get("emg_samples", int(round((t[-1] - t[0] + 1.0 / s.rate) * fs_emg))))
+            t0 = float(e.get("emg_t0", t[0]))
+            t_emg = t0 + np.arange(n_emg) / fs_emg
+            cst = np.stack([d.cst(g, fs_emg, n_emg, t0=t0) if g in d.groups else np.zeros(n_emg)
+                            for g in groups], axis=1)  # a group without discharges is flat
+            y = envelope(cst, fs_emg, s)
+            env[name] = resample(t_emg, y, t, what=f"{name} EMG")
+            raw[name] = {"normalise": True}
+        elif exc_path.exists():
+            ex = read_table(exc_path)
+            miss = [g for g in groups if g not in ex.labels]
+            if miss:
+                raise FileFormatError(f"{exc_path}: no column(s) {', '.join(miss)}")
+            vals = np.stack([ex.column(g) for g in groups], axis=1)
+            env[name] = resample(ex.time, vals, t, what=f"{name} excitation", warn_rate=s.rate)
+            raw[name] = {"normalise": False}
+        else:
+            raise CarpusError(f"{folder}: trial {name} has neither {dis_path.name} nor "
+                              f"{exc_path.name}")
+        ang = read_table(folder / f"{name}_angle.mot")
+        if coord not in ang.labels:
+            raise FileFormatError(f"{folder / (name + '_angle.mot')}: no column {coord!r}")
+        a = ang.column(coord)
+        a = np.deg2rad(a) if ang.in_degrees else a
+        raw[name]["angle"] = resample(ang.time, a, t, what=f"{name} angle", warn_rate=s.rate)
+        raw[name]["torque"] = torque
+        ma_len = folder / f"{name}_MuscleAnalysis_Length.sto"
+        ma_arm = folder / f"{name}_MuscleAnalysis_MomentArm_{coord}.sto"
+        raw[name]["ma"] = (ma_len, ma_arm) if ma_len.exists() and ma_arm.exists() else None
+    to_norm = {k: v for k, v in env.items() if raw[k]["normalise"]}
+    peak = normalisation_factors(to_norm, groups) if to_norm else np.ones(len(groups))
+    model = None
+    out = []
+    for name in names:
+        if trials is not None and name not in trials and name.removeprefix("trial") not in trials:
+            continue
+        t = grid[name]
+        e = env[name] / peak if raw[name]["normalise"] else env[name]
+        flat = tuple(g for g, m in zip(groups, e.max(axis=0), strict=True) if not m > 0)
+        if flat:
+            warnings.warn(f"trial {name}: no activity in group(s) {', '.join(flat)} (flat "
+                          "cumulative spike train); exclude this trial", FlatExcitationWarning,
+                          stacklevel=2)
+        if raw[name]["ma"] is not None:
+            ma_len, ma_arm = raw[name]["ma"]
+            kin0 = read_muscle_analysis(ma_len, ma_arm)
+            sample_rate_of(kin0.time, f"{name} MuscleAnalysis")
+            if abs(1.0 / np.mean(np.diff(kin0.time)) - s.rate) > 1e-3 * s.rate or \
+                    kin0.time.size != t.size or not np.allclose(kin0.time, t, atol=1e-6):
+                L = resample(kin0.time, kin0.length, t, what=f"{name} MuscleAnalysis",
+                             warn_rate=s.rate)
+                R = resample(kin0.time, kin0.moment_arm, t, what=f"{name} MuscleAnalysis")
+                from carpus.emg.mtu_kinematics import MTUKinematics
+
+                kin0 = MTUKinematics(time=t, muscles=kin0.muscles, length=L,
+                                     velocity=np.gradient(L, t, axis=0), moment_arm=R)
+            ang = raw[name]["angle"]
+            D = None
+            if np.ptp(ang) > 1e-3:
+                D = np.stack([np.polyval(np.polyder(np.polyfit(ang, kin0.moment_arm[:, i], 3)), ang)
+                              for i in range(len(kin0.muscles))], axis=1)
+            from carpus.emg.mtu_kinematics import MTUKinematics
+
+            kin = MTUKinematics(time=t, muscles=kin0.muscles, length=kin0.length,
+                                velocity=kin0.velocity, moment_arm=kin0.moment_arm,
+                                moment_arm_derivative=D, angle=ang)
+        else:
+            if model is None:
+                import carpus
+
+                model = carpus.load_model(str(info.get("model", "monsabert2018")))
+            kin = kinematics_from_model(model, t, raw[name]["angle"], coordinate=coord,
+                                        fixed=info.get("posture_rad"),
+                                        reference_length=reference_lengths())
+        out.append(Trial(name=name, time=t, groups=groups, excitation=np.clip(e, 0.0, 1.0),
+                         kinematics=kin, torque=raw[name]["torque"], flat_groups=flat))
+    return Subject(name=str(info.get("participant", folder.name)), trials=tuple(out),
+                   mapping=mapping, normalisation=peak, info=info)

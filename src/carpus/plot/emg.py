@@ -1,0 +1,108 @@
+"""Figures of the EMG-driven pipeline: transformations, cycle-average torque, stiffness."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
+    from carpus.emg.evaluation import TrialEvaluation
+    from carpus.emg.forward import ForwardResult
+
+__all__ = ["PipelineDisplay", "CycleTorqueDisplay", "StiffnessDisplay"]
+
+
+@dataclass(frozen=True, slots=True)
+class PipelineDisplay:
+    """Excitation → activation → force → torque over time (paper Figs. 5–7)."""
+
+    result: ForwardResult
+    measured: Any = None
+    title: str = ""
+
+    def plot(self, axes: Any = None) -> Figure:
+        """Four stacked axes (or the given ones); returns the figure."""
+        import matplotlib.pyplot as plt
+
+        if axes is None:
+            fig, axes = plt.subplots(4, 1, figsize=(8, 9), sharex=True, constrained_layout=True)
+        else:
+            fig = axes[0].figure
+        r = self.result
+        for i, m in enumerate(r.muscles):
+            axes[0].plot(r.time, r.excitation[:, i], label=m)
+            axes[1].plot(r.time, r.activation[:, i], label=m)
+            axes[2].plot(r.time, r.force[:, i], label=m)
+        axes[3].plot(r.time, r.torque, label="estimated", color="m")
+        if self.measured is not None:
+            axes[3].plot(r.time, self.measured, label="measured", color="b", lw=0.8)
+        for ax, lab in zip(axes, ("excitation", "activation", "MTU force (N)", "torque (N m)"),
+                           strict=True):
+            ax.set_ylabel(lab)
+            ax.grid(alpha=0.3)
+        axes[0].legend(fontsize="small", ncol=3)
+        axes[3].legend(fontsize="small")
+        axes[3].set_xlabel("time (s)")
+        fig.suptitle(self.title)
+        return fig
+
+
+@dataclass(frozen=True, slots=True)
+class CycleTorqueDisplay:
+    """Cycle-average measured and estimated torque ± SD (paper Figs. 8–9)."""
+
+    evaluation: TrialEvaluation
+
+    def plot(self, ax: Any = None) -> Figure:
+        """One axis; returns the figure."""
+        import matplotlib.pyplot as plt
+
+        if ax is None:
+            fig, ax = plt.subplots(figsize=(6, 4), constrained_layout=True)
+        else:
+            fig = ax.figure
+        e = self.evaluation
+        x = np.linspace(0, 100, e.measured_mean.size)
+        for mean, sd, col, lab in ((e.measured_mean, e.measured_sd, "b", "measured"),
+                                   (e.estimated_mean, e.estimated_sd, "m", "estimated")):
+            ax.plot(x, mean, color=col, label=lab)
+            ax.fill_between(x, mean - sd, mean + sd, color=col, alpha=0.2)
+        ax.set_xlabel("cycle (%)")
+        ax.set_ylabel("flexion torque (N m)")
+        ax.set_title(f"{e.name}: R {e.r:.3f}, RMSE {e.rmse:.3f} N m, {e.n_cycles} cycles")
+        ax.legend()
+        ax.grid(alpha=0.3)
+        return fig
+
+
+@dataclass(frozen=True, slots=True)
+class StiffnessDisplay:
+    """Joint stiffness (N m/rad) against time and MTU stiffness (N/m)."""
+
+    result: ForwardResult
+
+    def plot(self, axes: Any = None) -> Figure:
+        """Two axes; returns the figure."""
+        import matplotlib.pyplot as plt
+
+        if axes is None:
+            fig, axes = plt.subplots(2, 1, figsize=(8, 5), sharex=True, constrained_layout=True)
+        else:
+            fig = axes[0].figure
+        r = self.result
+        if r.joint_stiffness is not None:
+            axes[0].plot(r.time, r.joint_stiffness, color="k")
+        axes[0].set_ylabel("joint stiffness (N m/rad)")
+        if r.mtu_stiffness is not None:
+            for i, m in enumerate(r.muscles):
+                axes[1].plot(r.time, r.mtu_stiffness[:, i], label=m)
+        axes[1].set_ylabel("MTU stiffness (N/m)")
+        axes[1].set_xlabel("time (s)")
+        axes[1].legend(fontsize="small", ncol=3)
+        for ax in axes:
+            ax.grid(alpha=0.3)
+        return fig

@@ -1,0 +1,77 @@
+"""Participant folders: synth → files → load reproduces the trials; bad inputs."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from emg_helpers import small_subject
+
+from carpus.emg import (
+    EMGDrivenModel,
+    FlatExcitationWarning,
+    SamplingRateWarning,
+    load_subject,
+    write_subject,
+)
+from carpus.errors import CarpusError
+from carpus.io import read_table, table_from_arrays, write_table
+
+
+@pytest.fixture()
+def folder(tmp_path):
+    write_subject(small_subject(), tmp_path / "s")
+    return tmp_path / "s"
+
+
+def test_round_trip_through_lab_files(folder):
+    sub = small_subject()
+    loaded = load_subject(folder)
+    assert [t.name for t in loaded.trials] == ["trial1", "trial2", "trial3", "trial4"]
+    for a, b in zip(sub.trials, loaded.trials, strict=True):
+        np.testing.assert_allclose(b.excitation, a.excitation, atol=1e-12)
+        np.testing.assert_allclose(b.torque, a.torque, atol=1e-12)
+        np.testing.assert_allclose(b.kinematics.length, a.kinematics.length, atol=1e-12)
+    assert max(t.excitation.max() for t in loaded.trials) == pytest.approx(1.0)
+
+
+def test_unequal_length_is_refused(folder):
+    ang = read_table(folder / "trial2_angle.mot")
+    short = table_from_arrays(ang.time[:-50], {"flexion": ang.column("flexion")[:-50]},
+                              in_degrees=True)
+    write_table(short, folder / "trial2_angle.mot")
+    with pytest.raises(CarpusError, match="trial2 angle.*unequal length"):
+        load_subject(folder)
+
+
+def test_rate_mismatch_is_resampled_with_a_warning(folder):
+    tq = read_table(folder / "trial1_torque.sto")
+    t = np.arange(0, tq.time[-1] + 1e-9, 0.002)
+    write_table(table_from_arrays(t, {"torque": np.interp(t, tq.time, tq.column("torque"))}),
+                folder / "trial1_torque.sto")
+    with pytest.warns(SamplingRateWarning, match="500 Hz, resampled to 100 Hz"):
+        sub = load_subject(folder)
+    np.testing.assert_allclose(sub.trials[0].torque, tq.column("torque"), atol=1e-9)
+
+
+def test_flat_group_is_reported_and_refused_for_calibration(folder):
+    path = folder / "trial3_discharges.csv"
+    lines = [l for l in path.read_text().splitlines() if not l.startswith("CST_EXT")]
+    path.write_text("\n".join(lines) + "\n")
+    with pytest.warns(FlatExcitationWarning, match="trial3: no activity in group.*CST_EXT"):
+        sub = load_subject(folder)
+    assert sub.trial("3").flat_groups == ("CST_EXT",)
+    with pytest.raises(CarpusError, match="trial3: group.*CST_EXT have no activity"):
+        EMGDrivenModel(parameters=small_subject().truth).fit([sub.trial("3")])
+
+
+def test_spike_outside_trial_and_missing_folder(folder, tmp_path):
+    path = folder / "trial1_discharges.csv"
+    path.write_text(path.read_text() + "CST_FLE,0,999.0\n")
+    with pytest.raises(CarpusError, match="outside the trial"):
+        load_subject(folder)
+    with pytest.raises(CarpusError, match="no subject.json"):
+        load_subject(tmp_path)
+    info = json.loads((folder / "subject.json").read_text())
+    assert info["groups"]["CST_FLE"] == ["FCR", "FCU", "FDSR"]
