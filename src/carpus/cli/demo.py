@@ -109,7 +109,7 @@ def run_demo(output: Path) -> Iterator[str]:
 def _workflow_parts():
     """(name, demo_part) of every workflow whose CLI module is installed."""
     parts = []
-    for name in ("static_opt", "tremor", "emg"):
+    for name in ("static_opt", "tremor", "emg", "hdemg"):
         try:
             module = __import__(f"carpus.cli.{name}", fromlist=["demo_part"])
         except ImportError:
