@@ -129,6 +129,12 @@ class PiecewiseLinear(AbstractFunction):
         return self._segments(x)[3]
 
 
+def _line(x: FloatArray, y: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Cubic-piece coefficients (b, c, d) of the straight line through two points."""
+    s = (y[1] - y[0]) / (x[1] - x[0])
+    return np.full(len(x), s), np.zeros(len(x)), np.zeros(len(x))
+
+
 @dataclass(frozen=True, slots=True, kw_only=True)
 class _CubicPieces(AbstractFunction):
     """Piecewise cubic ``y_i + b_i t + c_i t^2 + d_i t^3`` with linear extrapolation."""
@@ -176,8 +182,7 @@ class SimmSpline(_CubicPieces):
     def _coefficients(x: FloatArray, y: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
         n = len(x)
         if n < 3:
-            s = (y[1] - y[0]) / (x[1] - x[0])
-            return np.full(n, s), np.zeros(n), np.zeros(n)
+            return _line(x, y)
         h = np.diff(x)
         slope = np.diff(y) / h
         diag = np.empty(n)
@@ -218,8 +223,7 @@ class NaturalCubicSpline(_CubicPieces):
 
         n = len(x)
         if n < 3:
-            s = (y[1] - y[0]) / (x[1] - x[0])
-            return np.full(n, s), np.zeros(n), np.zeros(n)
+            return _line(x, y)
         cs = CubicSpline(x, y, bc_type="natural")
         d3, d2, d1, _ = cs.c  # highest power first, per interval
         b = np.append(d1, cs(x[-1], 1))

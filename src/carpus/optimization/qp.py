@@ -179,13 +179,21 @@ class ProxsuiteSolver(AbstractQPSolver):
         return QPBatchResult(x=x, y=y, z=z, z_box=zb, status=status, iterations=iters)
 
 
-def _stack_rows(batch: QPBatch, k: int) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, int]:
-    """Rows [A; C; I] with bounds, finite bounds only; returns (M, lo, hi, box_index, m_eq)."""
+def _empty_outputs(batch: QPBatch) -> tuple[FloatArray, ...]:
+    """x (NaN), y, z, z_box, status (FAILED) and iterations, to be filled per problem."""
+    n_prob, n, m_eq, m_in = batch.size
+    return (np.full((n_prob, n), np.nan), np.zeros((n_prob, m_eq)), np.zeros((n_prob, m_in)),
+            np.zeros((n_prob, n)), np.full(n_prob, QPStatus.FAILED, np.int64),
+            np.zeros(n_prob, np.int64))
+
+
+def _stack_rows(batch: QPBatch, k: int) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Rows [A; C; I] of problem ``k`` with their lower and upper bounds."""
     n = batch.g.shape[1]
     rows = np.vstack([batch.A[k], batch.C[k], np.eye(n)])
     lo = np.concatenate([batch.b[k], np.full(batch.C.shape[1], -np.inf), batch.lb[k]])
     hi = np.concatenate([batch.b[k], batch.u[k], batch.ub[k]])
-    return rows, lo, hi, np.arange(n), batch.A.shape[1]
+    return rows, lo, hi
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -200,12 +208,7 @@ class ClarabelSolver(AbstractQPSolver):
         from scipy import sparse
 
         n_prob, n, m_eq, m_in = batch.size
-        x = np.full((n_prob, n), np.nan)
-        y = np.zeros((n_prob, m_eq))
-        z = np.zeros((n_prob, m_in))
-        zb = np.zeros((n_prob, n))
-        status = np.full(n_prob, QPStatus.FAILED, np.int64)
-        iters = np.zeros(n_prob, np.int64)
+        x, y, z, zb, status, iters = _empty_outputs(batch)
         settings = clarabel.DefaultSettings()
         settings.verbose = False
         settings.tol_gap_abs = settings.tol_feas = self.tolerance
@@ -248,14 +251,9 @@ class OsqpSolver(AbstractQPSolver):
         from scipy import sparse
 
         n_prob, n, m_eq, m_in = batch.size
-        x = np.full((n_prob, n), np.nan)
-        y = np.zeros((n_prob, m_eq))
-        z = np.zeros((n_prob, m_in))
-        zb = np.zeros((n_prob, n))
-        status = np.full(n_prob, QPStatus.FAILED, np.int64)
-        iters = np.zeros(n_prob, np.int64)
+        x, y, z, zb, status, iters = _empty_outputs(batch)
         for k in range(n_prob):
-            rows, lo, hi, _, _ = _stack_rows(batch, k)
+            rows, lo, hi = _stack_rows(batch, k)
             solver = osqp.OSQP()
             solver.setup(sparse.csc_matrix(np.triu(batch.H[k])), batch.g[k], sparse.csc_matrix(rows),
                          np.maximum(lo, -INF), np.minimum(hi, INF), verbose=False,
