@@ -6,7 +6,7 @@ import numpy as np
 
 from carpus.muscles import MuscleTendonParameters, curve_set
 
-FAMILIES = ("yao2012", "ceinms", "thelen2003", "degroote2016")
+FAMILIES = ("yao2012", "ceinms", "thelen2003", "degroote2016", "millard2012")
 
 
 def wrist_params(family: str = "thelen2003", **kw) -> MuscleTendonParameters:

@@ -26,10 +26,11 @@ from carpus.muscles import (
     ceinms_curves,
     curve_set,
     degroote2016_curves,
+    millard2012_curves,
 )
 
 ALL_SETS = [curve_set(f) for f in CURVE_FAMILIES] + [
-    ceinms_curves("ceinms2"), degroote2016_curves("opensim")]
+    ceinms_curves("ceinms2"), degroote2016_curves("opensim"), millard2012_curves("damped")]
 DOMAINS = {"active_force_length": (0.3, 1.8), "passive_force_length": (0.5, 1.8),
            "force_velocity": (-0.99, 0.99), "tendon_force_strain": (-0.02, 0.08)}
 
@@ -156,12 +157,14 @@ def test_spline_extrapolates_linearly():
 
 
 def test_curve_set_unknown_family_lists_valid():
-    with pytest.raises(UnknownNameError, match="degroote2016.*thelen2003|ceinms"):
-        curve_set("millard2012")
+    with pytest.raises(UnknownNameError, match="degroote2016.*millard2012.*thelen2003|ceinms"):
+        curve_set("hawkins1990")
     with pytest.raises(UnknownNameError, match="ceinms_manual"):
         ceinms_curves("nope")
     with pytest.raises(UnknownNameError, match="opensim"):
         degroote2016_curves("nope")
+    with pytest.raises(UnknownNameError, match="classic, damped"):
+        millard2012_curves("nope")
 
 
 @pytest.mark.parametrize(("factory", "kwargs", "message"), [
@@ -194,5 +197,6 @@ def test_no_overflow_for_extreme_arguments():
 
 def test_kernel_kinds_are_distinct():
     kinds = {C.K.GAUSSIAN, C.K.ARCTAN, C.K.EXP_PASSIVE, C.K.THELEN_TENDON, C.K.THELEN_FV,
-             C.K.DEGROOTE_ACTIVE, C.K.DEGROOTE_TENDON, C.K.DEGROOTE_FV, C.K.SPLINE, C.K.CONSTANT}
-    assert len(kinds) == 10
+             C.K.DEGROOTE_ACTIVE, C.K.DEGROOTE_TENDON, C.K.DEGROOTE_FV, C.K.SPLINE, C.K.CONSTANT,
+             C.K.BEZIER}
+    assert len(kinds) == 11

@@ -80,7 +80,7 @@ def test_rigid_flags_impossible_geometry():
     assert not st.converged[0].any() and st.converged[1].all()
 
 
-@pytest.mark.parametrize("family", ["thelen2003", "degroote2016"])
+@pytest.mark.parametrize("family", ["thelen2003", "degroote2016", "millard2012"])
 def test_elastic_tends_to_rigid_as_tendon_stiffens(family):
     base = wrist_params(family)
     lmt = mtu_grid(base, 7, 0.8, 1.2)

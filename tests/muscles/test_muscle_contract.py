@@ -20,13 +20,16 @@ from carpus.muscles import (
     ceinms_curves,
     curve_set,
     degroote2016_curves,
+    millard2012_curves,
 )
 from carpus.muscles import curves as C
 
 SETS = [curve_set(f) for f in FAMILIES] + [ceinms_curves("ceinms2"),
-                                            degroote2016_curves("opensim")]
+                                            degroote2016_curves("opensim"),
+                                            millard2012_curves("damped")]
 CURVES = [getattr(cs, f) for cs in SETS for f in
           ("active_force_length", "passive_force_length", "force_velocity", "tendon_force_strain")]
+CURVES.append(C.MillardForceVelocityInverse())  # a curve outside every CurveSet
 CURVE_CLASSES = sorted({type(c) for c in CURVES}, key=lambda t: t.__name__)
 MODELS = [RigidTendonModel(), EquilibriumTendonModel(), EquilibriumTendonModel(velocity="zero")]
 

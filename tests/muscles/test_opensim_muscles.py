@@ -17,6 +17,7 @@ from carpus.muscles import (
     MuscleTendonParameters,
     degroote2016_curves,
     equilibrium_elastic_tendon,
+    millard2012_curves,
     thelen2003_curves,
 )
 
@@ -44,9 +45,16 @@ def _opensim_muscle(kind: str):
         mus.set_pennation_angle_at_optimal(PHI0)
         mus.set_ignore_tendon_compliance(False)
         mus.set_tendon_strain_at_one_norm_force(math.log(6.0) / KT)
-    else:
+    elif kind == "millard2012":
+        # the classic Hill formulation (no fibre damping)
         mus = osim.Millard2012EquilibriumMuscle("m", F_MAX, L_OPT, L_TS, PHI0)
         mus.set_fiber_damping(0.0)
+    elif kind == "millard2012_damped":
+        # OpenSim's default: fibre damping 0.1 (no force at zero fibre velocity)
+        mus = osim.Millard2012EquilibriumMuscle("m", F_MAX, L_OPT, L_TS, PHI0)
+        assert mus.get_fiber_damping() == pytest.approx(0.1)
+    else:
+        raise ValueError(kind)
     return mus
 
 
@@ -100,16 +108,25 @@ def _relative_error(ours: np.ndarray, ref: np.ndarray) -> float:
 @pytest.mark.parametrize(("kind", "curves"), [
     ("thelen2003", thelen2003_curves()),
     ("degroote2016", degroote2016_curves("opensim")),
+    ("millard2012", millard2012_curves()),
+    ("millard2012_damped", millard2012_curves("damped")),
 ])
 def test_matches_opensim(kind, curves):
     err = _relative_error(_carpus_grid(curves), _opensim_grid(kind))
     assert err <= 1e-3, f"{kind}: max relative error {err:.2e}"
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "carpus has no Millard 2012 (quintic Bezier) curve family yet; the closest set "
-    "(Thelen 2003 curves) differs from OpenSim's Millard2012EquilibriumMuscle by 0.32 "
-    "relative (max over the grid)"))
-def test_millard2012_not_matched():
-    err = _relative_error(_carpus_grid(thelen2003_curves()), _opensim_grid("millard2012"))
-    assert err <= 1e-3, f"millard2012 vs Thelen curves: max relative error {err:.2e}"
+def test_millard2012_curve_set_is_the_muscles_own():
+    """The curves OpenSim's muscle uses after finalising equal carpus's set, per variant."""
+    v = np.linspace(-1.2, 1.2, 97)
+    lce = np.linspace(0.2, 2.0, 97)
+    for damping, variant in ((0.0, "classic"), (0.1, "damped")):
+        mus = osim.Millard2012EquilibriumMuscle("m", F_MAX, L_OPT, L_TS, PHI0)
+        mus.set_fiber_damping(damping)
+        mus.finalizeFromProperties()
+        cs = millard2012_curves(variant)
+        fv, fal = mus.getForceVelocityCurve(), mus.getActiveForceLengthCurve()
+        np.testing.assert_allclose(cs.force_velocity.value(v),
+                                   [fv.calcValue(float(x)) for x in v], atol=1e-12)
+        np.testing.assert_allclose(cs.active_force_length.value(lce),
+                                   [fal.calcValue(float(x)) for x in lce], atol=1e-12)

@@ -25,11 +25,69 @@ DEGROOTE_TENDON = 6  # p = [c1, c2, c3, kT]
 DEGROOTE_FV = 7  # p = [d1, d2, d3, d4]
 SPLINE = 8  # p = [n, zero_below, x_0 .. x_{n-1}, c (n-1 intervals x 4 powers, highest first)]
 CONSTANT = 9  # p = [c]
+BEZIER = 10  # p = [n, x_lo, x_hi, y_lo, y_hi, dydx_lo, dydx_hi, n segments x BEZIER_STRIDE]
+# one segment: [x_start, x_end, ax0 .. ax5, ay0 .. ay5], power-basis coefficients in u
+BEZIER_HEAD = 7
+BEZIER_STRIDE = 14
 
 EXP_CLIP = 700.0  # largest exponent evaluated; keeps exp() finite
 
 # indices of the four curves of a muscle
 ACTIVE, PASSIVE, VELOCITY, TENDON = 0, 1, 2, 3
+
+
+@njit(cache=True)
+def _poly5(p, j, u):
+    """Value and derivative in u of the quintic with power coefficients p[j:j+6]."""
+    v = ((((p[j + 5] * u + p[j + 4]) * u + p[j + 3]) * u + p[j + 2]) * u + p[j + 1]) * u + p[j]
+    d = (((5.0 * p[j + 5] * u + 4.0 * p[j + 4]) * u + 3.0 * p[j + 3]) * u
+         + 2.0 * p[j + 2]) * u + p[j + 1]
+    return v, d
+
+
+@njit(cache=True)
+def bezier_eval(p, x):
+    """Segmented quintic Bezier curve (Millard 2012) at scalar ``x``: value, dy/dx.
+
+    Linear outside ``[x_lo, x_hi]``; inside, the segment holding ``x`` is found,
+    ``x(u) = x`` is solved for the Bezier parameter ``u`` in [0, 1] by Newton's
+    method safeguarded by bisection (``x(u)`` is increasing), and
+    ``dy/dx = (dy/du) / (dx/du)``.
+    """
+    n = int(p[0])
+    if x <= p[1]:
+        return p[3] + p[5] * (x - p[1]), p[5]
+    if x >= p[2]:
+        return p[4] + p[6] * (x - p[2]), p[6]
+    j = BEZIER_HEAD
+    for _ in range(n - 1):
+        if x <= p[j + 1]:
+            break
+        j += BEZIER_STRIDE
+    xs = p[j]
+    xe = p[j + 1]
+    u = min(max((x - xs) / (xe - xs), 0.0), 1.0)
+    lo = 0.0
+    hi = 1.0
+    for _ in range(100):
+        xu, dxu = _poly5(p, j + 2, u)
+        r = xu - x
+        if r == 0.0:
+            break
+        if r > 0.0:
+            hi = u
+        else:
+            lo = u
+        un = u - r / dxu if dxu > 0.0 else math.nan
+        if not (un > lo and un < hi):
+            un = 0.5 * (lo + hi)
+        if abs(un - u) <= 2.220446049250313e-16:
+            u = un
+            break
+        u = un
+    _, dxu = _poly5(p, j + 2, u)
+    yu, dyu = _poly5(p, j + 8, u)
+    return yu, dyu / dxu
 
 
 @njit(cache=True)
@@ -124,6 +182,8 @@ def curve_eval(kind, p, x):  # noqa: C901 - one dispatch table
         return y, s
     if kind == CONSTANT:
         return p[0], 0.0
+    if kind == BEZIER:
+        return bezier_eval(p, x)
     return math.nan, math.nan
 
 

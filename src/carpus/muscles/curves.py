@@ -21,7 +21,13 @@ The families (spec ``EQUATIONS.md`` sections 1.3, 2.3, 2.4):
   :class:`ThelenTendonForceStrain`;
 * De Groote et al. 2016 (Ann Biomed Eng 44:2922-2936, supplementary material):
   :class:`DeGrooteActiveForceLength`, :class:`DeGrootePassiveForceLength`,
-  :class:`DeGrooteForceVelocity`, :class:`DeGrooteTendonForceStrain`.
+  :class:`DeGrooteForceVelocity`, :class:`DeGrooteTendonForceStrain`;
+* Millard et al. 2013 (J Biomech Eng 135:021005; OpenSim's
+  ``Millard2012EquilibriumMuscle``): segmented quintic Bezier curves
+  :class:`MillardActiveForceLength`, :class:`MillardPassiveForceLength`,
+  :class:`MillardForceVelocity` (and :class:`MillardForceVelocityInverse`),
+  :class:`MillardTendonForceStrain`, built as OpenSim 4's
+  ``SmoothSegmentedFunctionFactory`` builds them.
 
 A :class:`CurveSet` groups the four curves of one muscle; :func:`curve_set` returns
 the set for a family tag.
@@ -62,6 +68,11 @@ __all__ = [
     "DeGrootePassiveForceLength",
     "DeGrooteForceVelocity",
     "DeGrooteTendonForceStrain",
+    "MillardActiveForceLength",
+    "MillardPassiveForceLength",
+    "MillardForceVelocity",
+    "MillardForceVelocityInverse",
+    "MillardTendonForceStrain",
     "CurveSet",
     "CURVE_FAMILIES",
     "curve_set",
@@ -69,6 +80,7 @@ __all__ = [
     "ceinms_curves",
     "thelen2003_curves",
     "degroote2016_curves",
+    "millard2012_curves",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -515,6 +527,539 @@ class DeGrooteTendonForceStrain(AbstractCurve):
 
 
 # ----------------------------------------------------------------------------------------
+# Millard 2012 (segmented quintic Bezier curves)
+# ----------------------------------------------------------------------------------------
+_ROOT_EPS = math.sqrt(np.finfo(np.float64).eps)
+# Bernstein -> power basis: a = _BERNSTEIN_TO_POWER @ P for control points P0..P5
+_BERNSTEIN_TO_POWER = np.array([
+    [1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    [-5.0, 5.0, 0.0, 0.0, 0.0, 0.0],
+    [10.0, -20.0, 10.0, 0.0, 0.0, 0.0],
+    [-10.0, 30.0, -30.0, 10.0, 0.0, 0.0],
+    [5.0, -20.0, 30.0, -20.0, 5.0, 0.0],
+    [-1.0, 5.0, -10.0, 10.0, -5.0, 1.0],
+])
+
+
+def _scale_curviness(curviness: float) -> float:
+    """OpenSim's ``SmoothSegmentedFunctionFactory::scaleCurviness``: 0.1 + 0.8 c."""
+    return 0.1 + 0.8 * curviness
+
+
+def _corner(owner: object, x0: float, y0: float, dydx0: float, x1: float, y1: float,
+            dydx1: float, c: float) -> FloatArray:
+    """Control points (2, 6) of a quintic Bezier "corner" from (x0, y0) to (x1, y1).
+
+    The corner follows ``calcQuinticBezierCornerControlPoints`` of OpenSim's
+    ``SegmentedQuinticBezierToolkit`` (Millard et al. 2013, appendix): the two
+    tangent lines meet at (xC, yC); the inner control points sit, doubled, at the
+    fraction ``c`` (scaled curviness) of the way from each end towards it.
+    """
+    if abs(dydx0 - dydx1) > _ROOT_EPS:
+        xc = (y1 - y0 - x1 * dydx1 + x0 * dydx0) / (dydx0 - dydx1)
+    else:
+        xc = 0.5 * (x1 + x0)
+    yc = (xc - x1) * dydx1 + y1
+    a = (xc - x0) ** 2 + (yc - y0) ** 2
+    b = (xc - x1) ** 2 + (yc - y1) ** 2
+    d = (x1 - x0) ** 2 + (y1 - y0) ** 2
+    if not (d > a and d > b):
+        raise SpecError(
+            f"{type(owner).__name__}: the parameters give no C-shaped Bezier corner from "
+            f"({x0:.6g}, {y0:.6g}) with slope {dydx0:.6g} to ({x1:.6g}, {y1:.6g}) with "
+            f"slope {dydx1:.6g}")
+    x0m, y0m = x0 + c * (xc - x0), y0 + c * (yc - y0)
+    x1m, y1m = x1 + c * (xc - x1), y1 + c * (yc - y1)
+    return np.array([[x0, x0m, x0m, x1m, x1m, x1], [y0, y0m, y0m, y1m, y1m, y1]])
+
+
+def _pack_bezier(points: FloatArray, dydx_lo: float, dydx_hi: float,
+                 *, swap: bool = False, shift: float = 0.0) -> FloatArray:
+    """Kernel parameters of a segmented quintic Bezier curve (``K.BEZIER``).
+
+    ``points`` (n_seg, 2, 6) control points; ``swap`` exchanges x and y (the
+    inverse curve); ``shift`` is subtracted from x (normalised tendon length ->
+    strain). Outside the first and last control point the curve is continued
+    linearly with the slopes ``dydx_lo`` and ``dydx_hi``, as OpenSim's
+    ``SmoothSegmentedFunction``.
+    """
+    pts = points[:, ::-1, :] if swap else points
+    xs = pts[:, 0, :] - shift
+    ys = pts[:, 1, :]
+    n = pts.shape[0]
+    head = [float(n), xs[0, 0], xs[-1, -1], ys[0, 0], ys[-1, -1], dydx_lo, dydx_hi]
+    segs = np.concatenate([xs[:, :1], xs[:, -1:], xs @ _BERNSTEIN_TO_POWER.T,
+                           ys @ _BERNSTEIN_TO_POWER.T], axis=1)
+    assert segs.shape[1] == K.BEZIER_STRIDE
+    packed = np.concatenate([head, segs.reshape(-1)])
+    packed.setflags(write=False)
+    return packed
+
+
+def _in_unit(owner: object, name: str, value: float) -> None:
+    if not (math.isfinite(value) and 0.0 <= value <= 1.0):
+        raise SpecError(f"{type(owner).__name__}: {name} must be in [0, 1]; got {value}")
+
+
+def _set_bezier(obj: object, points: FloatArray, packed: FloatArray) -> None:
+    points.setflags(write=False)
+    object.__setattr__(obj, "_points", points)
+    object.__setattr__(obj, "_packed", packed)
+
+
+class _BezierMixin:
+    """Shared accessors of the Millard curves (``_points``, ``_packed`` fields)."""
+
+    __slots__ = ()
+
+    @property
+    def control_points(self) -> FloatArray:
+        """(n_seg, 2, 6) control points (x row, y row) in OpenSim's own abscissa.
+
+        Normalised fibre length, normalised velocity, or normalised tendon length
+        ``1 + ε`` for the tendon curve; read-only.
+        """
+        return self._points  # type: ignore[attr-defined]
+
+    @property
+    def kernel(self) -> tuple[int, FloatArray]:
+        return K.BEZIER, self._packed  # type: ignore[attr-defined]
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class MillardActiveForceLength(_BezierMixin, AbstractCurve):
+    """Millard 2012 active force-length curve: five quintic Bezier corners.
+
+    OpenSim 4's ``ActiveForceLengthCurve`` (built by
+    ``SmoothSegmentedFunctionFactory::createFiberActiveForceLengthCurve`` with the
+    optimum at ``l~ = 1`` and curviness 1); Millard, Uchida, Seth, Delp 2013,
+    J Biomech Eng 135:021005. Argument ``l~ = l_m / l_opt``.
+
+    The curve rises from ``minimum_value`` at ``min_norm_active_fiber_length``
+    (the steep ascending limb ends at ``transition_norm_fiber_length``), follows
+    the shallow ascending limb of slope ``shallow_ascending_slope``, has its
+    maximum 1 with zero slope at 1, and descends to ``minimum_value`` at
+    ``max_norm_active_fiber_length``; outside that range it is constant
+    ``minimum_value``. C2 throughout. The defaults are OpenSim's (Gordon, Huxley,
+    Julian 1966 sarcomere data; ``0.4441 = 0.47 - 0.0259``).
+
+    Attributes
+    ----------
+    min_norm_active_fiber_length : l~ where the steep ascending limb starts (1).
+    transition_norm_fiber_length : l~ of the steep-to-shallow transition (1).
+    max_norm_active_fiber_length : l~ where the descending limb ends (1).
+    shallow_ascending_slope : slope of the shallow ascending limb (1).
+    minimum_value : value outside the active range (1), in [0, 1).
+    curviness : corner bend in [0, 1]; OpenSim fixes it at 1.
+
+    Departures from the published model
+    -----------------------------------
+    ``curviness`` is exposed (OpenSim hard-codes 1.0); with the default the curve
+    is OpenSim's. The Bezier parameter is found by a safeguarded Newton iteration
+    to machine precision, where OpenSim seeds Newton from a spline fit; both give
+    the curve to rounding error.
+    """
+
+    min_norm_active_fiber_length: float = 0.4441
+    transition_norm_fiber_length: float = 0.73
+    max_norm_active_fiber_length: float = 1.8123
+    shallow_ascending_slope: float = 0.8616
+    minimum_value: float = 0.1
+    curviness: float = 1.0
+    _points: FloatArray = field(init=False, repr=False, compare=False)
+    _packed: FloatArray = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        name = type(self).__name__
+        x0 = self.min_norm_active_fiber_length
+        x1 = self.transition_norm_fiber_length
+        x2 = 1.0
+        x3 = self.max_norm_active_fiber_length
+        for fname in ("min_norm_active_fiber_length", "transition_norm_fiber_length",
+                      "max_norm_active_fiber_length", "shallow_ascending_slope"):
+            _finite(self, fname, getattr(self, fname))
+        if not (x0 >= 0 and x1 > x0 + _ROOT_EPS and x2 > x1 + _ROOT_EPS
+                and x3 > x2 + _ROOT_EPS):
+            raise SpecError(
+                f"{name}: need 0 <= min_norm_active_fiber_length < "
+                f"transition_norm_fiber_length < 1 < max_norm_active_fiber_length; got "
+                f"{x0}, {x1}, {x3}")
+        ylow = self.minimum_value
+        if not (math.isfinite(ylow) and 0.0 <= ylow < 1.0):
+            raise SpecError(f"{name}: minimum_value must be in [0, 1); got {ylow}")
+        dydx = self.shallow_ascending_slope
+        upper = (1.0 - ylow) / (x2 - x1)
+        if not (0.0 <= dydx < upper):
+            raise SpecError(
+                f"{name}: shallow_ascending_slope must be in [0, {upper:.6g}); got {dydx}")
+        _in_unit(self, "curviness", self.curviness)
+        c = _scale_curviness(self.curviness)
+        # createFiberActiveForceLengthCurve (OpenSim 4)
+        x_delta = 0.05 * x2
+        xs = x2 - x_delta
+        y0, dydx0 = 0.0, 0.0
+        y1 = 1.0 - dydx * (xs - x1)
+        dydx01 = 1.25 * (y1 - y0) / (x1 - x0)
+        x01 = x0 + 0.5 * (x1 - x0)
+        y01 = y0 + 0.5 * (y1 - y0)
+        x1s = x1 + 0.5 * (xs - x1)
+        y1s = y1 + 0.5 * (1.0 - y1)
+        y2, dydx2 = 1.0, 0.0
+        y3 = 0.0
+        x23 = (x2 + x_delta) + 0.5 * (x3 - (x2 + x_delta))
+        y23 = y2 + 0.5 * (y3 - y2)
+        dydx23 = (y3 - y2) / ((x3 - x_delta) - (x2 + x_delta))
+        pts = np.stack([
+            _corner(self, x0, ylow, dydx0, x01, y01, dydx01, c),
+            _corner(self, x01, y01, dydx01, x1s, y1s, dydx, c),
+            _corner(self, x1s, y1s, dydx, x2, y2, dydx2, c),
+            _corner(self, x2, y2, dydx2, x23, y23, dydx23, c),
+            _corner(self, x23, y23, dydx23, x3, ylow, 0.0, c),
+        ])
+        _set_bezier(self, pts, _pack_bezier(pts, 0.0, 0.0))
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class MillardPassiveForceLength(_BezierMixin, AbstractCurve):
+    """Millard 2012 passive (fibre) force-length curve: two quintic Bezier corners.
+
+    OpenSim 4's ``FiberForceLengthCurve`` (``createFiberForceLengthCurve``),
+    Millard et al. 2013. Argument ``l~ = l_m / l_opt``. Zero up to
+    ``1 + strain_at_zero_force``, then a toe of slope ``stiffness_at_low_force``
+    and a stiffening bend reaching 1 with slope ``stiffness_at_one_norm_force``
+    at ``1 + strain_at_one_norm_force``; linear beyond.
+
+    Attributes
+    ----------
+    strain_at_zero_force : fibre strain where the force starts (1), default 0.
+    strain_at_one_norm_force : fibre strain at unit force (1), default 0.7.
+    stiffness_at_low_force : slope at the end of the toe (1); None -> 0.2.
+    stiffness_at_one_norm_force : slope at unit force (1); None ->
+        ``2 / (strain_at_one_norm_force - strain_at_zero_force)``.
+    curviness : in [0, 1]; None -> 0.75.
+
+    The None defaults are those OpenSim computes when the optional properties are
+    empty (:attr:`stiffness_at_low_force_in_use` etc. give the values used).
+
+    Departures from the published model
+    -----------------------------------
+    OpenSim requires the three optional properties to be set all together or not
+    at all; here each None takes its own default independently.
+    """
+
+    strain_at_zero_force: float = 0.0
+    strain_at_one_norm_force: float = 0.7
+    stiffness_at_low_force: float | None = None
+    stiffness_at_one_norm_force: float | None = None
+    curviness: float | None = None
+    _points: FloatArray = field(init=False, repr=False, compare=False)
+    _packed: FloatArray = field(init=False, repr=False, compare=False)
+
+    @property
+    def stiffness_at_low_force_in_use(self) -> float:
+        """k_low (1): :attr:`stiffness_at_low_force` or OpenSim's default 0.2."""
+        k = self.stiffness_at_low_force
+        return 0.2 if k is None else float(k)
+
+    @property
+    def stiffness_at_one_norm_force_in_use(self) -> float:
+        """k_iso (1): :attr:`stiffness_at_one_norm_force` or OpenSim's ``2 / (e1 - e0)``."""
+        k = self.stiffness_at_one_norm_force
+        if k is None:
+            return 2.0 / (self.strain_at_one_norm_force - self.strain_at_zero_force)
+        return float(k)
+
+    @property
+    def curviness_in_use(self) -> float:
+        """Curviness: :attr:`curviness` or OpenSim's default 0.75."""
+        return 0.75 if self.curviness is None else float(self.curviness)
+
+    def __post_init__(self) -> None:
+        name = type(self).__name__
+        e0, e1 = self.strain_at_zero_force, self.strain_at_one_norm_force
+        _finite(self, "strain_at_zero_force", e0)
+        _finite(self, "strain_at_one_norm_force", e1)
+        if not e1 > e0:
+            raise SpecError(f"{name}: strain_at_one_norm_force must exceed "
+                            f"strain_at_zero_force ({e0}); got {e1}")
+        k_low = self.stiffness_at_low_force_in_use
+        k_iso = self.stiffness_at_one_norm_force_in_use
+        if not (math.isfinite(k_iso) and k_iso > 1.0 / (e1 - e0)):
+            raise SpecError(f"{name}: stiffness_at_one_norm_force must be > "
+                            f"1/(e1 - e0) = {1.0 / (e1 - e0):.6g}; got {k_iso}")
+        if not (math.isfinite(k_low) and 0.0 < k_low < 1.0 / (e1 - e0)):
+            raise SpecError(f"{name}: stiffness_at_low_force must be in "
+                            f"(0, {1.0 / (e1 - e0):.6g}); got {k_low}")
+        _in_unit(self, "curviness", self.curviness_in_use)
+        c = _scale_curviness(self.curviness_in_use)
+        x_zero, y_zero = 1.0 + e0, 0.0
+        x_iso, y_iso = 1.0 + e1, 1.0
+        delta = min(0.1 / k_iso, 0.1 * (x_iso - x_zero))
+        x_low = x_zero + delta
+        x_foot = x_zero + 0.5 * (x_low - x_zero)
+        y_low = k_low * (x_low - x_foot)
+        pts = np.stack([
+            _corner(self, x_zero, y_zero, 0.0, x_low, y_low, k_low, c),
+            _corner(self, x_low, y_low, k_low, x_iso, y_iso, k_iso, c),
+        ])
+        _set_bezier(self, pts, _pack_bezier(pts, 0.0, k_iso))
+
+
+def _fv_points(owner: object, fmax_e: float, dydx_c: float, dydx_near_c: float,
+               dydx_iso: float, dydx_e: float, dydx_near_e: float, conc_curviness: float,
+               ecc_curviness: float) -> FloatArray:
+    """Control points (4, 2, 6) of ``createFiberForceVelocityCurve`` (OpenSim 4)."""
+    c_c = _scale_curviness(conc_curviness)
+    c_e = _scale_curviness(ecc_curviness)
+    x_c, y_c = -1.0, 0.0
+    x_near_c = -0.9
+    y_near_c = y_c + 0.5 * dydx_near_c * (x_near_c - x_c) + 0.5 * dydx_c * (x_near_c - x_c)
+    x_iso, y_iso = 0.0, 1.0
+    x_e, y_e = 1.0, fmax_e
+    x_near_e = 0.9
+    y_near_e = y_e + 0.5 * dydx_near_e * (x_near_e - x_e) + 0.5 * dydx_e * (x_near_e - x_e)
+    return np.stack([
+        _corner(owner, x_c, y_c, dydx_c, x_near_c, y_near_c, dydx_near_c, c_c),
+        _corner(owner, x_near_c, y_near_c, dydx_near_c, x_iso, y_iso, dydx_iso, c_c),
+        _corner(owner, x_iso, y_iso, dydx_iso, x_near_e, y_near_e, dydx_near_e, c_e),
+        _corner(owner, x_near_e, y_near_e, dydx_near_e, x_e, y_e, dydx_e, c_e),
+    ])
+
+
+def _fv_validate(obj: object, *, strict_ends: bool) -> None:
+    """OpenSim's argument checks of the (inverse) force-velocity factory."""
+    name = type(obj).__name__
+    fields = ("concentric_slope_at_vmax", "concentric_slope_near_vmax", "isometric_slope",
+              "eccentric_slope_at_vmax", "eccentric_slope_near_vmax",
+              "max_eccentric_velocity_force_multiplier")
+    for f in fields:
+        _finite(obj, f, getattr(obj, f))
+    fmax_e = obj.max_eccentric_velocity_force_multiplier  # type: ignore[attr-defined]
+    dc = obj.concentric_slope_at_vmax  # type: ignore[attr-defined]
+    dnc = obj.concentric_slope_near_vmax  # type: ignore[attr-defined]
+    de = obj.eccentric_slope_at_vmax  # type: ignore[attr-defined]
+    dne = obj.eccentric_slope_near_vmax  # type: ignore[attr-defined]
+    if not fmax_e > 1.0:
+        raise SpecError(f"{name}: max_eccentric_velocity_force_multiplier must be > 1; "
+                        f"got {fmax_e}")
+    low = "(0, 1)" if strict_ends else "[0, 1)"
+    if not ((dc > 0.0 if strict_ends else dc >= 0.0) and dc < 1.0):
+        raise SpecError(f"{name}: concentric_slope_at_vmax must be in {low}; got {dc}")
+    if not (dnc > dc and dnc <= 1.0):
+        raise SpecError(f"{name}: concentric_slope_near_vmax must be in "
+                        f"(concentric_slope_at_vmax, 1]; got {dnc}")
+    if not obj.isometric_slope > 1.0:  # type: ignore[attr-defined]
+        raise SpecError(f"{name}: isometric_slope must be > 1; "
+                        f"got {obj.isometric_slope}")  # type: ignore[attr-defined]
+    if not ((de > 0.0 if strict_ends else de >= 0.0) and de < fmax_e - 1.0):
+        lo = "(0" if strict_ends else "[0"
+        raise SpecError(f"{name}: eccentric_slope_at_vmax must be in {lo}, {fmax_e - 1.0:.6g});"
+                        f" got {de}")
+    if not (dne >= de and dne < fmax_e - 1.0):
+        raise SpecError(f"{name}: eccentric_slope_near_vmax must be in "
+                        f"[eccentric_slope_at_vmax, {fmax_e - 1.0:.6g}); got {dne}")
+    _in_unit(obj, "concentric_curviness", obj.concentric_curviness)  # type: ignore[attr-defined]
+    _in_unit(obj, "eccentric_curviness", obj.eccentric_curviness)  # type: ignore[attr-defined]
+
+
+def _fv_args(obj: object) -> tuple[float, ...]:
+    return tuple(float(getattr(obj, f)) for f in (
+        "max_eccentric_velocity_force_multiplier", "concentric_slope_at_vmax",
+        "concentric_slope_near_vmax", "isometric_slope", "eccentric_slope_at_vmax",
+        "eccentric_slope_near_vmax", "concentric_curviness", "eccentric_curviness"))
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class MillardForceVelocity(_BezierMixin, AbstractCurve):
+    """Millard 2012 force-velocity curve: four quintic Bezier corners.
+
+    OpenSim 4's ``ForceVelocityCurve`` (``createFiberForceVelocityCurve``),
+    Millard et al. 2013. Argument ``v~ = v_m / (v_max l_opt)``. Passes through
+    (-1, 0) with slope ``concentric_slope_at_vmax``, (-0.9, ·) with slope
+    ``concentric_slope_near_vmax``, (0, 1) with slope ``isometric_slope``,
+    (0.9, ·) with slope ``eccentric_slope_near_vmax`` and
+    (1, ``max_eccentric_velocity_force_multiplier``) with slope
+    ``eccentric_slope_at_vmax``; linear beyond ±1. Defaults are OpenSim 4.6's
+    (slopes at ±v_max 0: the curve is flat, 0 and 1.4, beyond ±1).
+
+    Attributes
+    ----------
+    concentric_slope_at_vmax : in [0, 1), default 0.
+    concentric_slope_near_vmax : in (concentric_slope_at_vmax, 1], default 0.25.
+    isometric_slope : > 1, default 5.
+    eccentric_slope_at_vmax : in [0, F_e - 1), default 0.
+    eccentric_slope_near_vmax : in [eccentric_slope_at_vmax, F_e - 1), default 0.15.
+    max_eccentric_velocity_force_multiplier : F_e > 1, default 1.4.
+    concentric_curviness, eccentric_curviness : in [0, 1], defaults 0.6, 0.9.
+
+    :meth:`inverse` gives the matching :class:`MillardForceVelocityInverse`.
+
+    Departures from the published model
+    -----------------------------------
+    None in the curve; the solver clips ``v~`` to [-1, 1] (spec 2.3).
+    """
+
+    concentric_slope_at_vmax: float = 0.0
+    concentric_slope_near_vmax: float = 0.25
+    isometric_slope: float = 5.0
+    eccentric_slope_at_vmax: float = 0.0
+    eccentric_slope_near_vmax: float = 0.15
+    max_eccentric_velocity_force_multiplier: float = 1.4
+    concentric_curviness: float = 0.6
+    eccentric_curviness: float = 0.9
+    _points: FloatArray = field(init=False, repr=False, compare=False)
+    _packed: FloatArray = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        _fv_validate(self, strict_ends=False)
+        pts = _fv_points(self, *_fv_args(self))
+        _set_bezier(self, pts, _pack_bezier(pts, self.concentric_slope_at_vmax,
+                                            self.eccentric_slope_at_vmax))
+
+    def inverse(self) -> MillardForceVelocityInverse:
+        """The inverse curve with the same parameters (needs slopes at ±v_max > 0)."""
+        return MillardForceVelocityInverse(
+            concentric_slope_at_vmax=self.concentric_slope_at_vmax,
+            concentric_slope_near_vmax=self.concentric_slope_near_vmax,
+            isometric_slope=self.isometric_slope,
+            eccentric_slope_at_vmax=self.eccentric_slope_at_vmax,
+            eccentric_slope_near_vmax=self.eccentric_slope_near_vmax,
+            max_eccentric_velocity_force_multiplier=self.max_eccentric_velocity_force_multiplier,
+            concentric_curviness=self.concentric_curviness,
+            eccentric_curviness=self.eccentric_curviness)
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class MillardForceVelocityInverse(_BezierMixin, AbstractCurve):
+    """Inverse of the Millard 2012 force-velocity curve: ``v~ = f_V^-1(f)``.
+
+    OpenSim 4's ``ForceVelocityInverseCurve`` (``createFiberForceVelocityInverseCurve``):
+    the control points of :class:`MillardForceVelocity` with x and y exchanged,
+    continued linearly with slopes ``1 / concentric_slope_at_vmax`` below f = 0 and
+    ``1 / eccentric_slope_at_vmax`` above f = F_e. The argument is the
+    force-velocity multiplier (1), the value the normalised velocity (1). The
+    slopes at ±v_max must be > 0; the defaults are OpenSim's (0.1 each, where
+    the forward curve of OpenSim 4.6 uses 0). Not part of a :class:`CurveSet`;
+    the solver inverts any force-velocity curve numerically.
+
+    Attributes
+    ----------
+    The same as :class:`MillardForceVelocity`.
+    """
+
+    concentric_slope_at_vmax: float = 0.1
+    concentric_slope_near_vmax: float = 0.25
+    isometric_slope: float = 5.0
+    eccentric_slope_at_vmax: float = 0.1
+    eccentric_slope_near_vmax: float = 0.15
+    max_eccentric_velocity_force_multiplier: float = 1.4
+    concentric_curviness: float = 0.6
+    eccentric_curviness: float = 0.9
+    _points: FloatArray = field(init=False, repr=False, compare=False)
+    _packed: FloatArray = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        _fv_validate(self, strict_ends=True)
+        if not self.concentric_slope_near_vmax < 1.0:
+            raise SpecError(f"{type(self).__name__}: concentric_slope_near_vmax must be < 1; "
+                            f"got {self.concentric_slope_near_vmax}")
+        pts = _fv_points(self, *_fv_args(self))
+        _set_bezier(self, pts, _pack_bezier(pts, 1.0 / self.concentric_slope_at_vmax,
+                                            1.0 / self.eccentric_slope_at_vmax, swap=True))
+
+    @property
+    def control_points(self) -> FloatArray:
+        """(4, 2, 6) control points, x row = force multiplier, y row = velocity."""
+        return self._points[:, ::-1, :]
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class MillardTendonForceStrain(_BezierMixin, AbstractCurve):
+    """Millard 2012 tendon force-strain curve: two quintic Bezier corners, then linear.
+
+    OpenSim 4's ``TendonForceLengthCurve`` (``createTendonForceLengthCurve``),
+    Millard et al. 2013, written in strain ``ε = l~_T - 1`` (OpenSim's argument is
+    the normalised tendon length ``l~_T = l_t / l_ts``). Zero for ``ε ≤ 0``, a
+    toe region up to the force ``norm_force_at_toe_end``, then the line of slope
+    ``stiffness_at_one_norm_force`` through (``strain_at_one_norm_force``, 1).
+
+    Attributes
+    ----------
+    strain_at_one_norm_force : ε at unit force (1), default 0.049 (Maganaris 2002).
+    stiffness_at_one_norm_force : slope of the linear region (1); None ->
+        ``1.375 / strain_at_one_norm_force``.
+    norm_force_at_toe_end : force where the toe ends (1), in (0, 1); None -> 2/3.
+    curviness : in [0, 1]; None -> 0.5.
+
+    The None defaults are OpenSim's for empty optional properties.
+
+    Departures from the published model
+    -----------------------------------
+    OpenSim requires the three optional properties all set or all empty; here
+    each None takes its own default. The argument is strain, not ``1 + ε``.
+    """
+
+    strain_at_one_norm_force: float = 0.049
+    stiffness_at_one_norm_force: float | None = None
+    norm_force_at_toe_end: float | None = None
+    curviness: float | None = None
+    _points: FloatArray = field(init=False, repr=False, compare=False)
+    _packed: FloatArray = field(init=False, repr=False, compare=False)
+
+    @property
+    def stiffness_at_one_norm_force_in_use(self) -> float:
+        """k_iso (1): :attr:`stiffness_at_one_norm_force` or ``1.375 / ε_iso``."""
+        k = self.stiffness_at_one_norm_force
+        return 1.375 / self.strain_at_one_norm_force if k is None else float(k)
+
+    @property
+    def norm_force_at_toe_end_in_use(self) -> float:
+        """F_toe (1): :attr:`norm_force_at_toe_end` or 2/3."""
+        f = self.norm_force_at_toe_end
+        return 2.0 / 3.0 if f is None else float(f)
+
+    @property
+    def curviness_in_use(self) -> float:
+        """Curviness: :attr:`curviness` or 0.5."""
+        return 0.5 if self.curviness is None else float(self.curviness)
+
+    @property
+    def toe_strain(self) -> float:
+        """ε where the toe ends and the linear region starts (1)."""
+        return (self.norm_force_at_toe_end_in_use - 1.0) / \
+            self.stiffness_at_one_norm_force_in_use + self.strain_at_one_norm_force
+
+    def __post_init__(self) -> None:
+        name = type(self).__name__
+        e_iso = self.strain_at_one_norm_force
+        _positive(self, "strain_at_one_norm_force", e_iso)
+        f_toe = self.norm_force_at_toe_end_in_use
+        if not (math.isfinite(f_toe) and 0.0 < f_toe < 1.0):
+            raise SpecError(f"{name}: norm_force_at_toe_end must be in (0, 1); got {f_toe}")
+        k_iso = self.stiffness_at_one_norm_force_in_use
+        if not (math.isfinite(k_iso) and k_iso > 1.0 / e_iso):
+            raise SpecError(f"{name}: stiffness_at_one_norm_force must be > "
+                            f"1/strain_at_one_norm_force = {1.0 / e_iso:.6g}; got {k_iso}")
+        _in_unit(self, "curviness", self.curviness_in_use)
+        c = _scale_curviness(self.curviness_in_use)
+        x0, y0 = 1.0, 0.0
+        x_iso, y_iso = 1.0 + e_iso, 1.0
+        y_toe = f_toe
+        x_toe = (y_toe - 1.0) / k_iso + x_iso
+        x_foot = 1.0 + (x_toe - 1.0) / 10.0
+        y_toe_mid = 0.5 * y_toe
+        x_toe_mid = (y_toe_mid - y_iso) / k_iso + x_iso
+        dydx_toe_mid = y_toe_mid / (x_toe_mid - x_foot)
+        x_toe_ctrl = x_foot + 0.5 * (x_toe_mid - x_foot)
+        y_toe_ctrl = dydx_toe_mid * (x_toe_ctrl - x_foot)
+        pts = np.stack([
+            _corner(self, x0, y0, 0.0, x_toe_ctrl, y_toe_ctrl, dydx_toe_mid, c),
+            _corner(self, x_toe_ctrl, y_toe_ctrl, dydx_toe_mid, x_toe, y_toe, k_iso, c),
+        ])
+        _set_bezier(self, pts, _pack_bezier(pts, 0.0, k_iso, shift=1.0))
+
+
+# ----------------------------------------------------------------------------------------
 # Sets
 # ----------------------------------------------------------------------------------------
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -644,11 +1189,63 @@ def degroote2016_curves(variant: str = "paper") -> CurveSet:
     raise unknown("De Groote 2016 variant", variant, ("paper", "opensim"))
 
 
+def millard2012_curves(variant: str = "classic", *,
+                       tendon_strain_at_one: float = 0.049) -> CurveSet:
+    """Millard 2012 curves as OpenSim 4's ``Millard2012EquilibriumMuscle`` uses them.
+
+    OpenSim adjusts two curves to the muscle's formulation when the model is
+    finalised (``Millard2012EquilibriumMuscle::extendFinalizeFromProperties``):
+
+    * "classic" (default; ``fiber_damping`` = 0, elastic tendon, carpus's default
+      ``damping`` = 0): the active force-length minimum is at least 0.1 and the
+      force-velocity slopes at ±v_max are raised to half the slopes near v_max
+      (0.125 concentric, 0.075 eccentric), so the classic Hill state equation
+      stays invertible;
+    * "damped" (OpenSim's default ``fiber_damping`` = 0.1; use with
+      ``MuscleTendonParameters(damping=0.1)``): active force-length minimum 0
+      and force-velocity slopes at ±v_max 0.
+
+    Parameters
+    ----------
+    variant : "classic" or "damped".
+    tendon_strain_at_one : tendon strain at unit force (1), OpenSim's
+        ``strain_at_one_norm_force``, default 0.049.
+
+    Departures from the published model
+    -----------------------------------
+    OpenSim clamps the fibre length at its minimum
+    ``max(min_norm_active_fiber_length l_opt, h / sin(φ_max))``; carpus's
+    equilibrium does not clamp (its bracket starts at ``lower_bound l_opt``).
+    Fibre damping is a muscle parameter in carpus (``damping``), not part of the
+    curves; at zero fibre velocity it has no effect.
+    """
+    if variant == "classic":
+        fal = MillardActiveForceLength(minimum_value=0.1)
+        base = MillardForceVelocity()
+        fv = MillardForceVelocity(
+            concentric_slope_at_vmax=max(base.concentric_slope_at_vmax,
+                                         0.5 * base.concentric_slope_near_vmax),
+            eccentric_slope_at_vmax=max(base.eccentric_slope_at_vmax,
+                                        0.5 * base.eccentric_slope_near_vmax))
+    elif variant == "damped":
+        fal = MillardActiveForceLength(minimum_value=0.0)
+        fv = MillardForceVelocity(concentric_slope_at_vmax=0.0, eccentric_slope_at_vmax=0.0)
+    else:
+        raise unknown("Millard 2012 variant", variant, ("classic", "damped"))
+    return CurveSet(active_force_length=fal,
+                    passive_force_length=MillardPassiveForceLength(),
+                    force_velocity=fv,
+                    tendon_force_strain=MillardTendonForceStrain(
+                        strain_at_one_norm_force=tendon_strain_at_one),
+                    family="millard2012")
+
+
 CURVE_FAMILIES: Mapping[str, Callable[[], CurveSet]] = MappingProxyType({
     "yao2012": yao2012_curves,
     "ceinms": ceinms_curves,
     "thelen2003": thelen2003_curves,
     "degroote2016": degroote2016_curves,
+    "millard2012": millard2012_curves,
 })
 """Family tag → factory of its default :class:`CurveSet` (read-only)."""
 
@@ -656,7 +1253,8 @@ CURVE_FAMILIES: Mapping[str, Callable[[], CurveSet]] = MappingProxyType({
 def curve_set(family: str) -> CurveSet:
     """The default :class:`CurveSet` of a family tag.
 
-    ``family`` is one of "yao2012", "ceinms", "thelen2003", "degroote2016"; an
+    ``family`` is one of "yao2012", "ceinms", "thelen2003", "degroote2016",
+    "millard2012"; an
     unknown tag raises :class:`carpus.UnknownNameError` listing them.
     """
     try:

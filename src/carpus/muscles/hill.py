@@ -1,7 +1,8 @@
 """Hill-type muscle-tendon units: rigid tendon, equilibrium elastic tendon, ODE form.
 
 The force law (spec 2.3, CEINMS "Lloyd2003" muscle, which contains the Yao,
-Thelen and De Groote laws as special cases)::
+Thelen, De Groote and Millard 2012 laws as special cases; for Millard, ``d_m`` is
+the fibre damping β of OpenSim's ``Millard2012EquilibriumMuscle``)::
 
     F_fibre = s F_max [ a f_A(l~_a) f_V(v~) + f_P(l~) + d_m v~ ]      (along the fibre)
     F_tendon = s F_max f_T(ε),   ε = (l_t - l_ts) / l_ts
@@ -291,7 +292,8 @@ def fiber_length_derivative(params: MuscleTendonParameters, fiber_length: FloatA
     ``a f_A(l~_a) f_V(v~) + d_m v~ = f_T(ε)/cos φ - f_P(l~)`` for ``v~`` in
     [-1, 1] by safeguarded Newton, then ``dl_m/dt = v~ v_max l_opt``. The
     inversion is numerical, so it works for every force-velocity curve (Thelen,
-    De Groote, arctan, spline), not only those with a closed-form inverse.
+    De Groote, arctan, spline, Millard's Bezier), not only those with a
+    closed-form inverse.
 
     Parameters
     ----------
