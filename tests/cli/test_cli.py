@@ -82,3 +82,22 @@ def test_console_script_runs_as_a_process(tmp_path):
     assert proc.returncode == 2
     assert proc.stderr.startswith("carpus: error: unknown model 'nosuchmodel'; available: monsabert2018")
     assert len(proc.stderr.strip().splitlines()) == 1
+
+
+def test_curves_writes_samples_and_figure(tmp_path):
+    from carpus.muscles import curve_set
+
+    out = tmp_path / "curves.csv"
+    assert main(["curves", "thelen2003", "millard2012", "-o", str(out)]) == 0
+    with out.open() as fh:
+        rows = list(csv.DictReader(fh))
+    assert {r["family"] for r in rows} == {"thelen2003", "millard2012"}
+    row = [r for r in rows if r["family"] == "thelen2003"][100]
+    x = float(row["normalized_fiber_length"])
+    assert float(row["active_force_length"]) == curve_set("thelen2003").active_force_length.value(x)
+    assert out.with_suffix(".png").stat().st_size > 10_000
+
+
+def test_curves_unknown_family(tmp_path, capsys):
+    assert main(["curves", "hill1938", "-o", str(tmp_path / "c.csv")]) == 2
+    assert "unknown curve family 'hill1938'" in capsys.readouterr().err

@@ -110,6 +110,32 @@ def inspect_command(
                       + ", ".join(info["coupled_coordinates"]))
 
 
+@app.command("curves")
+def curves_command(
+    families: Annotated[list[str] | None, typer.Argument(help="Curve families (default: all).")] = None,
+    output: Annotated[Path, typer.Option("--output", "-o", help="CSV of the sampled curves; a PNG goes next to it.")] = Path("curves.csv"),
+) -> None:
+    """Sample and plot the normalised muscle curves of the built-in families."""
+    from carpus.io import ensure_writable_dir, save_figure, write_records_csv
+    from carpus.muscles import CURVE_FAMILIES, curve_set
+    from carpus.plot.curves import CurveDisplay, curve_samples
+
+    names = families or list(CURVE_FAMILIES)
+    sets = tuple(curve_set(n) for n in names)
+    if output.suffix.lower() != ".csv":
+        raise CarpusError(f"--output {output}: expected a .csv file name")
+    ensure_writable_dir(output.parent if str(output.parent) else Path("."))
+    rows = []
+    for cs in sets:
+        s = curve_samples(cs)
+        for k in range(len(s["normalized_fiber_length"])):
+            rows.append([cs.family, *(float(v[k]) for v in s.values())])
+    header = ["family", *curve_samples(sets[0]).keys()]
+    write_records_csv(output, header, rows)
+    png = save_figure(CurveDisplay(sets).plot(), output.with_suffix(".png"))
+    console.print(f"wrote {output} and {png}")
+
+
 @app.command("moment-arms")
 def moment_arms_command(
     model: Annotated[str, typer.Argument(help="Built-in model name (see `carpus models`) or an .osim file.")],
