@@ -161,3 +161,21 @@ def test_muscle_physiology_bounds_and_passive_forces(monsabert, task):
     need = inverse_dynamics(monsabert, task.q, task.qdot, task.qddot, g).generalized_forces \
         - passive_moments(monsabert, task.q, task.qdot)
     np.testing.assert_allclose(tau, need, atol=1e-7)
+
+
+@pytest.mark.parametrize("balance", ["joint_centre", "generalized"])
+def test_an_external_load_at_the_centre_of_mass_acts_like_extra_gravity(monsabert, task, balance):
+    from carpus.dynamics.inverse import ExternalLoad
+
+    hand = monsabert.segment("hand")
+    delta = np.array([0.0, 0.5, 1.5])  # m/s^2
+    g = gravity_vector(monsabert, "palm-down")
+    load = ExternalLoad(segment="hand", point=tuple(monsabert.segment_com[hand]),
+                        force=monsabert.segment_mass[hand] * delta)
+    common = dict(model=monsabert, motion=task, jrf=JointReactionLimits.monsabert2018(), balance=balance,
+                  reserve_weight=1e4)
+    with_load = static_optimization(StaticOptimizationProblem(gravity=g, loads=(load,), **common))
+    heavier = static_optimization(StaticOptimizationProblem(gravity=g + delta, **common))
+    assert np.all(with_load.solved) and np.all(heavier.solved)
+    np.testing.assert_allclose(with_load.forces, heavier.forces, atol=1e-6)
+    np.testing.assert_allclose(with_load.jrf, heavier.jrf, atol=1e-6)

@@ -22,9 +22,27 @@ from numpy.typing import NDArray
 from carpus.geometry.kinematics import cross, kinematics, point_jacobians, point_positions
 from carpus.model import Model
 
-__all__ = ["InverseDynamics", "inverse_dynamics"]
+__all__ = ["ExternalLoad", "InverseDynamics", "inverse_dynamics"]
 
 FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class ExternalLoad:
+    """A force and a moment applied to a segment at a point fixed on it.
+
+    Attributes
+    ----------
+    segment : str
+    point : (3,) m, in the segment's frame.
+    force : (..., 3) N, world frame (broadcast over frames).
+    moment : (..., 3) N m, world frame (a free moment; default zero).
+    """
+
+    segment: str
+    point: tuple[float, float, float]
+    force: FloatArray
+    moment: FloatArray | None = None
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -41,6 +59,9 @@ class InverseDynamics:
     com : (..., n_seg, 3) m; angular_velocity, angular_acceleration : (..., n_seg, 3)
         rad/s, rad/s^2; inertia : (..., n_seg, 3, 3) kg m^2 about the centre of mass,
         all in the world frame.
+    external_force, external_moment : (..., n_seg, 3)
+        Sum of the external loads on each segment (N) and their moment about the world
+        origin (N m).
     """
 
     generalized_forces: FloatArray
@@ -50,6 +71,8 @@ class InverseDynamics:
     angular_velocity: FloatArray
     angular_acceleration: FloatArray
     inertia: FloatArray
+    external_force: FloatArray
+    external_moment: FloatArray
 
 
 def _com_jacobians(model: Model, q: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
@@ -65,6 +88,7 @@ def inverse_dynamics(
     qdot: FloatArray,
     qddot: FloatArray,
     gravity: FloatArray | None = None,
+    loads: tuple[ExternalLoad, ...] = (),
     h: float = 1e-6,
 ) -> InverseDynamics:
     """Generalised forces for a motion.
@@ -77,6 +101,9 @@ def inverse_dynamics(
     gravity : (3,) m/s^2, optional
         World gravity; default ``model.gravity`` (see
         :func:`carpus.dynamics.gravity.gravity_vector` for postures).
+    loads : ExternalLoad records
+        Known external forces and moments (Monsabert 2018's ``M_e`` beyond gravity);
+        they are subtracted from what the actuators must supply.
     h : float
         Step (in units of ``q̇`` × s) of the central difference that gives ``J̇ q̇``.
     """
@@ -98,5 +125,22 @@ def inverse_dynamics(
     i_omega = (inertia_world @ omega[..., None])[..., 0]
     moment = (inertia_world @ alpha[..., None])[..., 0] + cross(omega, i_omega)
     tau = np.einsum("...sij,...si->...j", jc, net) + np.einsum("...sij,...si->...j", jw, moment)
+    ext_f = np.zeros(net.shape)
+    ext_m = np.zeros(net.shape)
+    if loads:
+        kin = kinematics(model, q)
+        for load in loads:
+            s = model.segment(load.segment)
+            idx = np.array([s])
+            p = point_positions(kin, idx, np.asarray(load.point, dtype=np.float64)[None])[..., 0, :]
+            jp = point_jacobians(kin, idx, p[..., None, :])[..., 0, :, :]
+            f = np.broadcast_to(np.asarray(load.force, dtype=np.float64), p.shape)
+            mom = np.zeros(p.shape) if load.moment is None else \
+                np.broadcast_to(np.asarray(load.moment, dtype=np.float64), p.shape)
+            tau = tau - np.einsum("...ij,...i->...j", jp, f) \
+                - np.einsum("...ij,...i->...j", kin.angular_jacobian[..., s, :, :], mom)
+            ext_f[..., s, :] += f
+            ext_m[..., s, :] += cross(p, f) + mom
     return InverseDynamics(generalized_forces=tau, com_acceleration=a_c, net_force=net, com=com,
-                           angular_velocity=omega, angular_acceleration=alpha, inertia=inertia_world)
+                           angular_velocity=omega, angular_acceleration=alpha, inertia=inertia_world,
+                           external_force=ext_f, external_moment=ext_m)

@@ -131,6 +131,8 @@ class StaticOptimizationProblem:
     geometry : Model or None
         Model whose path geometry gives the JRF lines of action (default ``model``);
         lets a moment-arm surrogate variant keep the geometric lines of action.
+    loads : :class:`carpus.dynamics.inverse.ExternalLoad` records
+        External loads on the hand beyond gravity (forces in N, world frame, per frame).
     physiology : CurveSet, curve-family tag or None
         OpenSim's "use muscle physiology" with a rigid tendon: each muscle's force is
         its passive tendon force at the frame's length and speed plus an active part
@@ -160,6 +162,7 @@ class StaticOptimizationProblem:
     joint_centre: str = "O_w"
     distal_segment: str = "hand"
     physiology: object | None = None
+    loads: tuple[object, ...] = ()
 
     def cost_weights(self) -> FloatArray:
         """w_m of the objective Σ w_m f_m²."""
@@ -266,7 +269,7 @@ def assemble(problem: StaticOptimizationProblem) -> AssembledProblem:
     dofs = _free_coordinates(problem)
     n_f, n_m, n_e = len(mo.t), m.n_muscles, len(dofs)
     gravity = np.asarray(m.gravity if problem.gravity is None else problem.gravity, dtype=np.float64)
-    inv = inverse_dynamics(m, mo.q, mo.qdot, mo.qddot, gravity)
+    inv = inverse_dynamics(m, mo.q, mo.qdot, mo.qddot, gravity, loads=tuple(problem.loads))
     passive = passive_moments(m, mo.q, mo.qdot)
     balance = problem.balance
     if balance == "auto":
@@ -308,7 +311,8 @@ def assemble(problem: StaticOptimizationProblem) -> AssembledProblem:
         geo = problem.geometry or m
         lim = problem.jrf
         sub = geo.subtree(lim.segment)
-        jrf_net = inv.net_force[:, sub].sum(axis=1)  # (n, 3): m (a - g) of the subtree
+        # (n, 3): m (a - g) minus the external loads, over the subtree
+        jrf_net = (inv.net_force[:, sub] - inv.external_force[:, sub]).sum(axis=1)
         jrf_lines = muscle_forces_on(geo, mo.q, lim.segment)  # (n, n_m, 3)
         rot = kinematics(geo, mo.q).rotation[:, geo.segment(lim.frame_segment)]
         frame_axes = np.einsum("nij,kj->nki", rot, np.asarray(lim.axes))  # (n, 3, 3) rows in world
@@ -388,7 +392,8 @@ def _joint_centre_balance(problem: StaticOptimizationProblem, inv: object, gravi
     inertia_o = (inv.inertia[:, sub] + steiner).sum(axis=1)  # type: ignore[attr-defined]
     alpha = inv.angular_acceleration[:, distal]  # type: ignore[attr-defined]
     gravity_moment = np.cross(d, m.segment_mass[sub][None, :, None] * gravity).sum(axis=1)
-    lhs = (inertia_o @ alpha[..., None])[..., 0] - gravity_moment
+    ext = inv.external_moment[:, sub] - np.cross(centre[:, None, :], inv.external_force[:, sub])  # type: ignore[attr-defined]
+    lhs = (inertia_o @ alpha[..., None])[..., 0] - gravity_moment - ext.sum(axis=1)
     force, moment0 = muscle_wrenches_on(m, mo.q, problem.distal_segment)
     moment_o = moment0 - np.cross(centre[:, None, :], force)
     required = np.einsum("nie,ni->ne", axes, lhs) - passive[:, dofs]
