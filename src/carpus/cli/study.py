@@ -1,0 +1,140 @@
+"""``carpus study run|status|report``: sensitivity and population studies.
+
+``run`` executes (or resumes) a TOML study into a folder, locally on a process pool
+(``--workers N``) or on Dask (``--scheduler tcp://host:port`` or ``--dask-local``),
+with a progress bar and, on Dask, the dashboard link; ``status`` prints the
+progress of a folder; ``report`` writes ``report/report.json``, ``histograms.png``
+and one ``tornado_<output>.png`` per output.
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+__all__ = ["register", "study_app", "run_command", "status_command", "report_command", "write_report"]
+
+study_app = typer.Typer(no_args_is_help=True, pretty_exceptions_enable=False,
+                        help="Sensitivity and population studies (TOML definition, Parquet results).")
+
+
+def _console() -> Any:
+    from rich.console import Console
+
+    return Console(soft_wrap=True)
+
+
+@study_app.command("run")
+def run_command(
+    definition: Annotated[Path, typer.Argument(help="Study definition (.toml).")],
+    output: Annotated[Path, typer.Option("--output", "-o", help="Study folder (created; resumed if it holds this study).")],
+    workers: Annotated[int | None, typer.Option("--workers", help="Local processes or --dask-local workers (default: CPUs; 1 = this process).")] = None,
+    scheduler: Annotated[str | None, typer.Option("--scheduler", help="Dask scheduler address, e.g. tcp://host:8786.")] = None,
+    dask_local: Annotated[bool, typer.Option("--dask-local", help="Run on a Dask LocalCluster started for this run.")] = False,
+    timeout: Annotated[float, typer.Option("--timeout", help="Seconds to wait for the Dask scheduler.")] = 10.0,
+) -> None:
+    """Run or resume a study; every finished chunk is written at once."""
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+
+    from carpus.study.definition import read_study
+    from carpus.study.runner import run_study
+
+    study = read_study(definition)
+    console = _console()
+    text = definition.read_text(encoding="utf-8")
+    with Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
+                  TextColumn("chunks"), TimeRemainingColumn(), console=console,
+                  transient=False) as bar:
+        task = bar.add_task(study.name, total=study.n_chunks)
+
+        def progress(done: int, total: int) -> None:
+            bar.update(task, completed=done, total=total)
+
+        def started(backend: str, dashboard: str | None) -> None:
+            bar.console.print(f"backend: {backend}")
+            if dashboard:
+                bar.console.print(f"Dask dashboard: {dashboard}")
+
+        summary = run_study(study, output, workers=workers, scheduler=scheduler,
+                            dask_local=dask_local, timeout=timeout, progress=progress,
+                            on_start=started, source_text=text)
+    if summary.chunks_computed == 0:
+        console.print(f"{output}: study already complete ({summary.chunks_total} chunks); nothing to do")
+    else:
+        console.print(f"{output}: {summary.chunks_computed} chunks ({summary.samples_computed} samples) in "
+                      f"{summary.elapsed:.2f} s, {summary.samples_per_second:.1f} samples/s; "
+                      f"{summary.chunks_skipped} chunks were already done")
+
+
+@study_app.command("status")
+def status_command(
+    folder: Annotated[Path, typer.Argument(help="Study folder.")],
+) -> None:
+    """Progress of a study folder."""
+    from carpus.study.store import StudyStore
+
+    s = StudyStore.open(folder).status()
+    state = "complete" if s["complete"] else "incomplete (run again to resume)"
+    _console().print(
+        f"{s['name']} ({s['workflow']}, fingerprint {s['fingerprint'][:12]}): {state}\n"
+        f"chunks {s['chunks_done']}/{s['chunks']}, samples {s['samples_done']}/{s['samples']}, "
+        f"flagged (status != 0) {s['samples_flagged']}")
+
+
+def _safe(name: str) -> str:
+    return re.sub(r"[^A-Za-z0-9_.-]+", "_", name)
+
+
+def write_report(folder: Path) -> list[Path]:
+    """Analyse a study folder into ``folder/report``; returns the files written."""
+    from carpus.io import ensure_writable_dir, save_figure, write_json
+    from carpus.plot.study import StudyDisplay
+    from carpus.study.analysis import analyse
+    from carpus.study.store import StudyStore
+
+    report = analyse(StudyStore.open(folder))
+    out = ensure_writable_dir(folder / "report")
+    display = StudyDisplay(report)
+    paths = [write_json(report.to_json(), out / "report.json"),
+             save_figure(display.plot_histograms(), out / "histograms.png")]
+    for name in report.outputs:
+        paths.append(save_figure(display.plot_tornado(name), out / f"tornado_{_safe(name)}.png"))
+    return paths
+
+
+@study_app.command("report")
+def report_command(
+    folder: Annotated[Path, typer.Argument(help="Study folder.")],
+) -> None:
+    """Quantiles, sensitivity indices, histograms and tornado plots of a study."""
+    from rich.table import Table
+
+    from carpus.study.analysis import analyse
+    from carpus.study.store import StudyStore
+
+    paths = write_report(folder)
+    report = analyse(StudyStore.open(folder))
+    console = _console()
+    table = Table("output", "q5", "median", "q95", "most influential", title=f"{report.name} "
+                  f"({report.n_samples} samples, {report.sensitivity_method})")
+    for o in report.outputs:
+        st = report.statistics[o]
+        s = report.sensitivity[o]
+        key = "total" if "total" in s else "prcc"
+        vals = [abs(v) if v == v else -1.0 for v in s[key]]
+        k = max(range(len(vals)), key=vals.__getitem__)
+        table.add_row(o, f"{st['q5']:.4g}", f"{st['q50']:.4g}", f"{st['q95']:.4g}",
+                      f"{report.parameters[k]} ({key} {s[key][k]:.2f})")
+    console.print(table)
+    if not report.complete:
+        console.print("the study is incomplete: the report covers the completed chunks only")
+    for p in paths:
+        console.print(f"wrote {p}")
+
+
+def register(app: typer.Typer) -> None:
+    """Add the ``study`` sub-app (run, status, report) to ``app``."""
+    app.add_typer(study_app, name="study")

@@ -1,0 +1,15 @@
+"""Sensitivity and population studies: sample, run in chunks (locally or on Dask), analyse.
+
+See ``docs/study.md``. A TOML definition (:func:`read_study`) names the workflow, the
+parameters with their distributions and the design; :func:`run_study` runs or resumes
+it into a folder (:class:`StudyStore`, Parquet chunk files); :func:`analyse` gives
+quantiles and Sobol' or correlation sensitivity indices.
+"""
+
+from carpus.study.analysis import StudyReport, analyse
+from carpus.study.definition import Distribution, Parameter, StudyDefinition, parse_study, read_study
+from carpus.study.runner import RunSummary, run_study
+from carpus.study.store import StudyStore
+
+__all__ = ["Distribution", "Parameter", "StudyDefinition", "parse_study", "read_study",
+           "RunSummary", "run_study", "StudyStore", "StudyReport", "analyse"]
