@@ -29,6 +29,8 @@ from carpus.dynamics.inverse import inverse_dynamics  # noqa: E402
 from carpus.dynamics.motion import Motion, motion_from_table, sine_motion  # noqa: E402
 from carpus.dynamics.simulate import simulate  # noqa: E402
 from carpus.io.osim import read_osim  # noqa: E402
+from carpus.io.osim_write import write_osim  # noqa: E402
+from carpus.models.scaling import scale  # noqa: E402
 from carpus.optimization import (  # noqa: E402
     JointReactionLimits,
     StaticOptimizationProblem,
@@ -71,6 +73,8 @@ __all__ = [
     "motion_from_table",
     "sine_motion",
     "read_osim",
+    "write_osim",
+    "scale",
     "simulate",
     "JointReactionLimits",
     "StaticOptimizationProblem",
