@@ -1,0 +1,282 @@
+"""``carpus hdemg``: synthetic HD-EMG, motor-unit decomposition and scoring.
+
+``register(app)`` adds the sub-app; ``demo_part(output)`` runs synth → decompose →
+CST → EMG-driven torque for ``carpus demo``. User errors raise
+:class:`carpus.errors.CarpusError`; library warnings are collected into the
+output's ``decomposition.json`` and echoed on stderr.
+"""
+
+from __future__ import annotations
+
+import sys
+import warnings
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Annotated, Any
+
+import numpy as np
+import typer
+
+from carpus.errors import CarpusError
+
+__all__ = ["register", "hdemg_app", "demo_part", "synth", "decompose_file", "score"]
+
+hdemg_app = typer.Typer(no_args_is_help=True, add_completion=False,
+                        pretty_exceptions_enable=False,
+                        help="HD-EMG: synthetic grids, motor-unit decomposition, accuracy.")
+
+#: Most MUAP figures written per grid (the best units by SIL).
+MAX_MUAP_FIGURES = 6
+
+
+def register(app: typer.Typer) -> None:
+    """Add the ``hdemg`` sub-app to ``app``."""
+    app.add_typer(hdemg_app, name="hdemg")
+
+
+def synth(output: Path, *, snr: float = 20.0, duration: float = 30.0, n_units: int = 60,
+          seed: int = 0, groups: tuple[str, ...] = ("CST_FLE", "CST_EXT")) -> list[Path]:
+    """Generate and write a synthetic recording: ``hdemg.npy`` + ``hdemg.json``,
+    ``truth_discharges.csv``, ``truth.json``; returns the files written."""
+    from carpus.emg.hdemg.formats import write_hdemg
+    from carpus.emg.hdemg.generator import GeneratorSettings, generate
+    from carpus.emg.neural import write_discharges
+    from carpus.io import ensure_writable_dir, write_json
+
+    if not duration > 0:
+        raise CarpusError(f"--duration must be > 0 s; got {duration}")
+    settings = GeneratorSettings(duration=duration, snr_db=snr, n_units=n_units, seed=seed,
+                                 groups=groups)
+    syn = generate(settings)
+    ensure_writable_dir(output)
+    files = write_hdemg(syn.recording, output / "hdemg.npy")
+    files.append(write_discharges(syn.discharges, output / "truth_discharges.csv"))
+    files.append(write_json({
+        "format": "carpus.hdemg.truth/1", "sample_rate_hz": settings.sample_rate,
+        "snr_db": snr, "duration_s": duration, "n_units": n_units, "seed": seed,
+        "noise_sd_V": dict(syn.noise_sd),
+        "active_units": {g: list(syn.active_units(g)) for g in groups},
+        "geometry": {g: geo.to_dict() for g, geo in syn.geometry.items()},
+    }, output / "truth.json"))
+    return files
+
+
+def decompose_file(path: Path, output: Path, *, iterations: int = 200, extension: int = 16,
+                   sil: float = 0.9, figures: bool = True,
+                   progress: Callable[[int, int, int], None] | None = None
+                   ) -> tuple[Any, list[Path], list[str]]:
+    """Decompose ``path`` and write the results into ``output``.
+
+    Writes ``discharges.csv`` (group,unit,time_s), ``discharges.json``, ``cst.sto``
+    (one column per grid, counts per sample), ``quality.csv`` (SIL, PNR, rate, CoV per
+    unit), ``decomposition.json``, ``raster.png`` and ``muap_<grid>_<k>.png``.
+    Returns (decomposition, files, warning messages).
+    """
+    from carpus.emg.hdemg.decompose import DecompositionSettings, decompose
+    from carpus.emg.hdemg.formats import read_hdemg
+    from carpus.emg.neural import write_discharges
+    from carpus.io import (
+        ensure_writable_dir,
+        save_figure,
+        table_from_arrays,
+        write_json,
+        write_records_csv,
+        write_table,
+    )
+    from carpus.plot.hdemg import MUAPDisplay, RasterDisplay
+
+    rec = read_hdemg(path)
+    settings = DecompositionSettings(iterations=iterations, extension=extension,
+                                     sil_threshold=sil)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        dec = decompose(rec, settings, progress=progress)
+    notes = [str(w.message) for w in caught]
+    ensure_writable_dir(output)
+    files = [write_discharges(dec.discharges(), output / "discharges.csv")]
+    per_grid: dict[str, int] = {}
+    records = []
+    for u in dec.units:
+        k = per_grid.get(u.grid, 0)
+        per_grid[u.grid] = k + 1
+        records.append((u, k))
+    files.append(write_json({"sample_rate_hz": dec.sample_rate, "units": [
+        dict(u.summary(), unit=k, times_s=u.times.tolist()) for u, k in records]},
+        output / "discharges.json"))
+    cols = {g: dec.cst(g) for g in dec.grids}
+    files.append(write_table(table_from_arrays(rec.time(), cols, name="cumulative_spike_trains",
+                                               in_degrees=False), output / "cst.sto"))
+    files.append(write_records_csv(
+        output / "quality.csv",
+        ["grid", "unit", "n_discharges", "sil", "pnr_db", "rate_hz", "cov_isi"],
+        [(u.grid, k, u.n_discharges, u.sil, u.pnr, u.rate, u.cov) for u, k in records]))
+    files.append(write_json({
+        "input": str(path), "sample_rate_hz": dec.sample_rate, "n_samples": dec.n_samples,
+        "grids": list(dec.grids), "n_units": {g: len(dec.grid_units(g)) for g in dec.grids},
+        "excluded_channels": {g: list(v) for g, v in dec.excluded_channels.items()},
+        "elapsed_s": dict(dec.elapsed), "candidates": dict(dec.candidates),
+        "settings": {"extension": extension, "iterations": iterations, "sil_threshold": sil,
+                     "contrast": str(settings.contrast), "batch": settings.batch,
+                     "bandpass_hz": list(settings.bandpass or ())},
+        "definitions": {"sil": "Negro 2016: (D_b - D_w)/max(D_w, D_b) on |s| peak amplitudes",
+                        "pnr_db": "Holobar 2014: 10 log10(mean s^2 at spikes / elsewhere)"},
+        "warnings": notes,
+    }, output / "decomposition.json"))
+    if figures:
+        files.append(save_figure(RasterDisplay(dec).plot(), output / "raster.png"))
+        for u, k in records:
+            if k < MAX_MUAP_FIGURES:
+                files.append(save_figure(MUAPDisplay(u, rec.layout(u.grid), dec.sample_rate)
+                                         .plot(), output / f"muap_{u.grid}_{k}.png"))
+    return dec, files, notes
+
+
+def _truth_file(truth: Path) -> Path:
+    if truth.is_dir():
+        truth = truth / "truth_discharges.csv"
+    if not truth.is_file():
+        raise CarpusError(f"--truth {truth}: no such file (a discharge CSV or a synth folder)")
+    return truth
+
+
+def score(folder: Path, truth: Path) -> tuple[list[dict], Path]:
+    """RoA, sensitivity and precision per decomposed unit; writes ``score.csv``."""
+    import json
+
+    from carpus.emg.hdemg.accuracy import match_units
+    from carpus.emg.neural import read_discharges
+    from carpus.io import write_records_csv
+
+    info_path = folder / "decomposition.json"
+    dis_path = folder / "discharges.csv"
+    if not info_path.is_file() or not dis_path.is_file():
+        raise CarpusError(f"{folder}: not a decomposition folder (need decomposition.json "
+                          "and discharges.csv from `carpus hdemg decompose`)")
+    fs = float(json.loads(info_path.read_text(encoding="utf-8"))["sample_rate_hz"])
+    found = read_discharges(dis_path)
+    true = read_discharges(_truth_file(truth))
+    rows: list[dict] = []
+    for g in found.groups:
+        if g not in true.units:
+            raise CarpusError(f"group {g!r} is not in the truth (groups: {', '.join(true.groups)})")
+        m = match_units(true.units[g], found.units[g], fs)
+        for k, (j, a) in enumerate(zip(m.true_index, m.agreements, strict=True)):
+            rows.append({"grid": g, "unit": k, "true_unit": int(j),
+                         "roa": a.roa if a and j >= 0 else 0.0,
+                         "sensitivity": a.sensitivity if a and j >= 0 else 0.0,
+                         "precision": a.precision if a and j >= 0 else 0.0,
+                         "lag_ms": a.lag * 1e3 if a and j >= 0 else float("nan")})
+    header = ["grid", "unit", "true_unit", "roa", "sensitivity", "precision", "lag_ms"]
+    path = write_records_csv(folder / "score.csv", header,
+                             [[r[h] for h in header] for r in rows])
+    return rows, path
+
+
+@hdemg_app.command("synth")
+def synth_command(
+    output: Annotated[Path, typer.Option("--output", "-o", help="Folder for the recording.")],
+    snr: Annotated[float, typer.Option("--snr", help="Signal-to-noise ratio per grid (dB).")] = 20.0,
+    duration: Annotated[float, typer.Option("--duration", help="Duration (s).")] = 30.0,
+    units: Annotated[int, typer.Option("--units", help="Motor units per pool.")] = 60,
+    seed: Annotated[int, typer.Option("--seed", help="Random seed.")] = 0,
+) -> None:
+    """Write a synthetic two-grid (2 × 64 channels, 2048 Hz) recording with its truth."""
+    files = synth(output, snr=snr, duration=duration, n_units=units, seed=seed)
+    typer.echo(f"wrote {len(files)} files to {output}")
+
+
+@hdemg_app.command("decompose")
+def decompose_command(
+    file: Annotated[Path, typer.Argument(help="Recording: .otb+, or .npy/.csv/.mat with a .json sidecar.")],
+    output: Annotated[Path, typer.Option("--output", "-o", help="Output folder.")],
+    iterations: Annotated[int, typer.Option("--iterations", help="Candidate sources per grid.")] = 200,
+    extension: Annotated[int, typer.Option("--extension", help="Extension factor R.")] = 16,
+    sil: Annotated[float, typer.Option("--sil", help="Accept units with SIL >= this.")] = 0.9,
+) -> None:
+    """Decompose into motor units; write discharges, CSTs (.sto), quality table and figures."""
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+    with Progress(TextColumn("[bold]decomposing"), BarColumn(),
+                  TextColumn("{task.completed}/{task.total} candidates, {task.fields[found]} "
+                             "accepted"), TimeElapsedColumn(), transient=True) as bar:
+        task = bar.add_task("dec", total=None, found=0)
+
+        def progress(done: int, total: int, found: int) -> None:
+            bar.update(task, completed=done, total=total, found=found)
+
+        dec, files, notes = decompose_file(file, output, iterations=iterations,
+                                           extension=extension, sil=sil, progress=progress)
+    for n in notes:
+        print(f"carpus: warning: {n}", file=sys.stderr)
+    counts = ", ".join(f"{g}: {len(dec.grid_units(g))}" for g in dec.grids)
+    typer.echo(f"{dec.n_units} motor units ({counts}); wrote {len(files)} files to {output}"
+               + ("" if dec.n_units else " (no motor unit found: empty result)"))
+
+
+@hdemg_app.command("score")
+def score_command(
+    folder: Annotated[Path, typer.Argument(help="Output folder of `carpus hdemg decompose`.")],
+    truth: Annotated[Path, typer.Option("--truth", help="True discharges CSV or a synth folder.")],
+) -> None:
+    """Rate of agreement (±0.5 ms after a lag search) of every unit with the truth."""
+    from rich.console import Console
+    from rich.table import Table as RichTable
+
+    rows, path = score(folder, truth)
+    table = RichTable("grid", "unit", "true unit", "RoA", "sensitivity", "precision", "lag (ms)",
+                      title="rate of agreement per motor unit")
+    for r in rows:
+        table.add_row(r["grid"], str(r["unit"]), str(r["true_unit"]) if r["true_unit"] >= 0
+                      else "-", f"{r['roa']:.3f}", f"{r['sensitivity']:.3f}",
+                      f"{r['precision']:.3f}", f"{r['lag_ms']:.1f}")
+    Console().print(table)
+    matched = [r for r in rows if r["true_unit"] >= 0]
+    mean = float(np.mean([r["roa"] for r in matched])) if matched else 0.0
+    typer.echo(f"{len(matched)}/{len(rows)} units matched, mean RoA {mean:.3f}; wrote {path}")
+
+
+def _torque(dec: Any, truth: Any, n_samples: int, fs: float, output: Path) -> list[Path]:
+    """EMG-driven torque from the decomposed and the true CSTs (isometric-to-sinusoid FE)."""
+    import carpus
+    from carpus.emg.forward import Trial, forward
+    from carpus.emg.mtu_kinematics import kinematics_from_model
+    from carpus.emg.processing import envelope, resample
+    from carpus.emg.subject import reference_lengths
+    from carpus.emg.synthetic import ground_truth
+    from carpus.io import table_from_arrays, write_table
+
+    groups = ("CST_FLE", "CST_EXT")
+    t_emg = np.arange(n_samples) / fs
+    t = np.arange(int(np.floor(n_samples / fs * 100 - 1e-9))) / 100.0
+    model = carpus.load_model("monsabert2018")
+    theta = np.deg2rad(30.0) * np.sin(2 * np.pi * 0.25 * t)
+    kin = kinematics_from_model(model, t, theta, reference_length=reference_lengths())
+    cols: dict[str, np.ndarray] = {}
+    for label, source in (("decomposed", dec), ("true", truth)):
+        cst = np.stack([source.cst(g, fs, n_samples) for g in groups], axis=1)
+        env = resample(t_emg, envelope(cst, fs), t)
+        peak = env.max(axis=0)
+        exc = np.clip(env / np.where(peak > 0, peak, 1.0), 0.0, 1.0)
+        tr = Trial(name=label, time=t, groups=groups, excitation=exc, kinematics=kin)
+        cols[f"torque_{label}"] = forward(ground_truth(), tr, stiffness=False).torque
+    return [write_table(table_from_arrays(t, cols, name="hdemg_torque", in_degrees=False),
+                        output / "torque.sto")]
+
+
+def demo_part(output: Path) -> Iterator[str]:
+    """synth (8 s, 2 grids) → decompose → CST → EMG-driven torque into ``output / "hdemg"``."""
+    from carpus.emg.neural import read_discharges
+
+    root = Path(output) / "hdemg"
+    data = root / "synthetic"
+    for p in synth(data, duration=8.0, n_units=40):
+        yield f"wrote {p}"
+    dec, files, _ = decompose_file(data / "hdemg.npy", root / "decomposition", iterations=64)
+    for p in files:
+        yield f"wrote {p}"
+    rows, path = score(root / "decomposition", data)
+    yield f"wrote {path} ({sum(r['true_unit'] >= 0 for r in rows)}/{len(rows)} units matched)"
+    if all(dec.grid_units(g) for g in ("CST_FLE", "CST_EXT")):
+        truth = read_discharges(data / "truth_discharges.csv")
+        for p in _torque(dec.discharges(), truth, dec.n_samples, dec.sample_rate, root):
+            yield f"wrote {p}"

@@ -1,0 +1,83 @@
+"""Figures of an HD-EMG decomposition: discharge raster and MUAP grids."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
+    from carpus.emg.hdemg.decompose import Decomposition, MotorUnit
+    from carpus.emg.hdemg.layout import GridLayout
+
+__all__ = ["RasterDisplay", "MUAPDisplay"]
+
+
+@dataclass(frozen=True, slots=True)
+class RasterDisplay:
+    """Discharge raster of every unit (one row per unit, grids stacked), with SIL."""
+
+    decomposition: Decomposition
+    title: str = ""
+
+    def plot(self, ax: Any = None) -> Figure:
+        """One axis; returns the figure."""
+        import matplotlib.pyplot as plt
+
+        d = self.decomposition
+        if ax is None:
+            fig, ax = plt.subplots(figsize=(9, 1.5 + 0.25 * max(d.n_units, 4)),
+                                   constrained_layout=True)
+        else:
+            fig = ax.figure
+        colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+        for i, u in enumerate(d.units):
+            c = colors[d.grids.index(u.grid) % len(colors)]
+            ax.vlines(u.times, i + 0.6, i + 1.4, color=c, lw=0.6)
+        labels, seen = [], dict.fromkeys(d.grids, 0)
+        for u in d.units:
+            labels.append(f"{u.grid} {seen[u.grid]} (SIL {u.sil:.2f})")
+            seen[u.grid] += 1
+        if d.n_units <= 40:
+            ax.set_yticks(np.arange(1, d.n_units + 1), labels)
+        ax.set_xlim(d.t0, d.t0 + d.n_samples / d.sample_rate)
+        ax.set_ylim(0.4, max(d.n_units, 1) + 0.6)
+        ax.set_xlabel("time (s)")
+        ax.set_title(self.title or f"{d.n_units} motor units"
+                     + ("" if d.n_units else " (none found)"))
+        return fig
+
+
+@dataclass(frozen=True, slots=True)
+class MUAPDisplay:
+    """Spike-triggered MUAP of one unit drawn at each electrode's grid position."""
+
+    unit: MotorUnit
+    layout: GridLayout
+    sample_rate: float
+
+    def plot(self, ax: Any = None) -> Figure:
+        """One axis; returns the figure."""
+        import matplotlib.pyplot as plt
+
+        if ax is None:
+            fig, ax = plt.subplots(figsize=(4, 8), constrained_layout=True)
+        else:
+            fig = ax.figure
+        h = self.unit.muap
+        peak = float(np.max(np.abs(h))) or 1.0
+        L = h.shape[0]
+        x = np.linspace(-0.4, 0.4, L)
+        for ch, (r, c) in enumerate(self.layout.electrodes):
+            ax.plot(c + x, r - 0.45 * h[:, ch] / peak, color="k", lw=0.6)
+        ax.invert_yaxis()
+        ax.set_xticks(range(self.layout.n_cols))
+        ax.set_yticks(range(self.layout.n_rows))
+        ax.set_xlabel("column")
+        ax.set_ylabel("row (along the fibres)")
+        ax.set_title(f"{self.unit.grid}: MUAP, peak {peak * 1e6:.1f} µV, "
+                     f"{L / self.sample_rate * 1e3:.0f} ms windows")
+        return fig
