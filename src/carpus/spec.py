@@ -33,6 +33,10 @@ __all__ = [
     "PathPointSpec",
     "WrapCylinderSpec",
     "WrapSpec",
+    "OsimWrapCylinderSpec",
+    "OsimWrapEllipsoidSpec",
+    "OsimWrapSphereSpec",
+    "OsimPathWrapSpec",
     "PointPathSpec",
     "PolynomialPathSpec",
     "MuscleSpec",
@@ -218,11 +222,96 @@ class WrapSpec:
 
 
 @dataclass
+class OsimWrapCylinderSpec:
+    """An OpenSim ``WrapCylinder``, wrapped with OpenSim's own (heuristic) rules.
+
+    Not carpus's exact cylinder (:class:`WrapCylinderSpec`): paths that use it are
+    computed as OpenSim computes them, so that lengths and moment arms agree with
+    OpenSim's. See ``docs/osim_wraps.md``.
+
+    Attributes
+    ----------
+    name : str
+        Unique name among the OpenSim wrap objects.
+    segment : str
+        Segment the object is fixed to.
+    rotation : 3x3 tuple
+        Rows of the rotation from the wrap frame to the segment frame; the
+        cylinder axis is the wrap frame's z.
+    translation : Vec3
+        Wrap-frame origin (the cylinder's centre) in the segment frame (m).
+    radius, length : float
+        m; wrapping is dropped when both tangent points lie beyond ``±length/2``.
+    quadrant : str
+        ``"all"`` or one of ``"x" "+x" "-x" "y" "+y" "-y" "z" "+z" "-z"`` (wrap frame).
+    active : bool
+        OpenSim's ``active``; an inactive object never wraps.
+    """
+
+    name: str
+    segment: str
+    radius: float
+    length: float
+    rotation: tuple[Vec3, Vec3, Vec3] = field(default_factory=_identity)
+    translation: Vec3 = ZERO3
+    quadrant: str = "all"
+    active: bool = True
+
+
+@dataclass
+class OsimWrapEllipsoidSpec:
+    """An OpenSim ``WrapEllipsoid`` (semi-axes ``dimensions`` along the wrap frame's x, y, z, m).
+
+    Other attributes as :class:`OsimWrapCylinderSpec`.
+    """
+
+    name: str
+    segment: str
+    dimensions: Vec3
+    rotation: tuple[Vec3, Vec3, Vec3] = field(default_factory=_identity)
+    translation: Vec3 = ZERO3
+    quadrant: str = "all"
+    active: bool = True
+
+
+@dataclass
+class OsimWrapSphereSpec:
+    """An OpenSim ``WrapSphere`` of ``radius`` (m). Other attributes as :class:`OsimWrapCylinderSpec`."""
+
+    name: str
+    segment: str
+    radius: float
+    rotation: tuple[Vec3, Vec3, Vec3] = field(default_factory=_identity)
+    translation: Vec3 = ZERO3
+    quadrant: str = "all"
+    active: bool = True
+
+
+@dataclass
+class OsimPathWrapSpec:
+    """An OpenSim ``PathWrap``: the path wraps over OpenSim wrap object ``object``.
+
+    ``range`` holds OpenSim's 1-based first and last path points to consider
+    (values below 1 mean the first / last point); ``method`` is OpenSim's
+    ``hybrid``, ``midpoint`` or ``axial`` (used by ellipsoids only).
+    """
+
+    object: str
+    range: tuple[int, int] = (-1, -1)
+    method: str = "hybrid"
+
+
+@dataclass
 class PointPathSpec:
-    """A muscle path made of via points and wraps."""
+    """A muscle path made of via points and wraps.
+
+    ``osim_wraps`` (OpenSim path wraps, applied in order with OpenSim's rules) and
+    ``wraps`` (carpus's exact cylinders) cannot be combined in one path.
+    """
 
     points: list[PathPointSpec]
     wraps: list[WrapSpec] = field(default_factory=list)
+    osim_wraps: list[OsimPathWrapSpec] = field(default_factory=list)
 
 
 @dataclass
@@ -284,6 +373,10 @@ class MuscleSpec:
 class ModelSpec:
     """A whole model: coordinates, segments, muscles, wrap surfaces, markers.
 
+    ``osim_wrap_objects`` holds OpenSim wrap objects (:class:`OsimWrapCylinderSpec`,
+    :class:`OsimWrapEllipsoidSpec`, :class:`OsimWrapSphereSpec`) used by paths'
+    ``osim_wraps``.
+
     ``passive_moments`` holds joint passive-moment objects (see
     :mod:`carpus.dynamics.passive`), each naming its coordinate. ``gravity`` is the
     world gravity vector (m/s^2); built-in models give it for their reference
@@ -298,6 +391,7 @@ class ModelSpec:
     markers: list[MarkerSpec] = field(default_factory=list)
     passive_moments: list[Any] = field(default_factory=list)
     couplers: list[CouplerSpec] = field(default_factory=list)
+    osim_wrap_objects: list[Any] = field(default_factory=list)
     gravity: Vec3 = (0.0, -9.81, 0.0)
     description: str = ""
     citation: str = ""

@@ -2,7 +2,8 @@
 
 A path set answers for a group of muscles. :class:`PointPathSet` holds via-point
 paths with conditional points and cylinder wraps; :class:`PolynomialPathSet` holds
-surrogate paths whose length is a polynomial in ``q``. The model-level functions
+surrogate paths whose length is a polynomial in ``q``; paths with OpenSim path
+wraps go to :class:`carpus.geometry.osim_wrap.OsimWrappedPathSet`. The model-level functions
 :func:`length`, :func:`moment_arms` and :func:`lengthening_speed` gather all sets.
 
 Moment arms follow OpenSim's sign, ``r = -dL/dq``, and are exact: for a point path
@@ -303,13 +304,20 @@ def compile_paths(
     ``coord_index`` maps every coordinate, coupled ones included (conditions may
     use them); polynomial paths use ``independent_index``.
     """
-    point_rows = [(i, m) for i, m in enumerate(spec.muscles) if isinstance(m.path, PointPathSpec)]
+    point_rows = [(i, m) for i, m in enumerate(spec.muscles)
+                  if isinstance(m.path, PointPathSpec) and not m.path.osim_wraps]
+    osim_rows = [(i, m) for i, m in enumerate(spec.muscles)
+                 if isinstance(m.path, PointPathSpec) and m.path.osim_wraps]
     poly_rows = [
         (i, m) for i, m in enumerate(spec.muscles) if isinstance(m.path, PolynomialPathSpec)
     ]
     sets: list[AbstractPathSet] = []
     if point_rows:
         sets.append(_compile_point_paths(spec, point_rows, coord_index, seg_index))
+    if osim_rows:
+        from carpus.geometry.osim_wrap import compile_osim_wrapped_paths
+
+        sets.append(compile_osim_wrapped_paths(spec, osim_rows, coord_index, seg_index))
     if poly_rows:
         sets.append(_compile_polynomial_paths(poly_rows, independent_index or coord_index))
     return tuple(sets)

@@ -6,7 +6,9 @@ functions ``Constant``, ``LinearFunction``, ``SimmSpline``, ``NaturalCubicSpline
 ``PinJoint``, ``SliderJoint``, ``UniversalJoint``, ``GimbalJoint`` and ``WeldJoint``
 with their ``PhysicalOffsetFrame``\\ s; coordinates (range, default, locked,
 clamped); ``CoordinateCouplerConstraint``; ``PathPoint`` and ``ConditionalPathPoint``;
-muscles of the types in :data:`MUSCLE_TYPES`.
+muscles of the types in :data:`MUSCLE_TYPES`; wrap objects ``WrapCylinder`` and
+``WrapSphere`` and the ``PathWrap``\\ s that use them, computed
+with OpenSim's own wrapping rules (:mod:`carpus.geometry.osim_wrap`).
 
 Kinematics follow OpenSim: a joint places its child frame M in its parent frame F
 by ``X_FM = [R1(θ1) R2(θ2) R3(θ3), Σ t_k]`` (rotations in sequence about axes
@@ -14,9 +16,8 @@ carried by the previous ones, translations along F's axes), and a body is at
 ``X_GP X_PF X_FM X_BM⁻¹``. Offset-frame orientations are body-fixed X-Y-Z angles.
 
 Not yet represented, each reported with a :class:`OsimWarning` naming the element
-and its line (never dropped silently): wrap objects (``WrapCylinder``,
-``WrapEllipsoid``, ``WrapSphere``) and the path wraps that use them, non-muscle
-forces, and constraints other than coordinate couplers. ``MovingPathPoint``, a
+and its line (never dropped silently): ``WrapEllipsoid`` and ``WrapTorus`` and
+the path wraps that use them, non-muscle forces, and constraints other than coordinate couplers. ``MovingPathPoint``, a
 multi-coordinate TransformAxis and unknown joint types are errors naming the
 element and line.
 """
@@ -41,6 +42,10 @@ from carpus.spec import (
     HingeSpec,
     ModelSpec,
     MuscleSpec,
+    OsimPathWrapSpec,
+    OsimWrapCylinderSpec,
+    OsimWrapEllipsoidSpec,
+    OsimWrapSphereSpec,
     PathCondition,
     PathPointSpec,
     PointPathSpec,
@@ -70,6 +75,10 @@ SIMPLE_JOINTS = {
                     ("rotation", (0.0, 0.0, 1.0))],
     "WeldJoint": [],
 }
+
+
+_QUADRANT_NAMES = {"all", "ALL", "All", "x", "+x", "X", "+X", "-x", "-X", "y", "+y", "Y", "+Y",
+                   "-y", "-Y", "z", "+z", "Z", "+Z", "-z", "-Z"}
 
 
 class OsimWarning(UserWarning):
@@ -278,8 +287,16 @@ class _Reader:
                 muscles.append(self.muscle(force))
             else:
                 self.warn(force, "force type not represented; ignored")
-        for wrap in model.iter(*WRAP_TYPES):
-            self.warn(wrap, "wrap object not represented yet; paths ignore it")
+        wrap_objects = self.wrap_objects(model)
+        known = {w.name for w in wrap_objects}
+        for m in muscles:
+            kept = []
+            for w, el in m.path.osim_wraps:
+                if w.object in known:
+                    kept.append(w)
+                else:
+                    self.warn(el, f"path wrap over {w.object!r}: wrap object not represented; ignored")
+            m.path.osim_wraps = kept
 
         gravity = self.numbers(model, "gravity", 3, [0, -9.80665, 0])
         return ModelSpec(
@@ -288,6 +305,7 @@ class _Reader:
             segments=list(segments.values()),
             muscles=muscles,
             couplers=couplers,
+            osim_wrap_objects=wrap_objects,
             gravity=tuple(gravity),
             description=f"read from {self.path.name}",
         )
@@ -367,12 +385,20 @@ class _Reader:
                 rng = self.numbers(pt, "range", 2)
                 cond = PathCondition(coord, (float(rng[0]), float(rng[1])))
             points.append(PathPointSpec(frame.body, tuple(loc), pt.get("name", ""), cond))
+        wraps = []
         for w in path.iterfind("PathWrapSet/objects/PathWrap"):
-            self.warn(w, f"path wrap over {w.findtext('wrap_object')!r} not represented yet; ignored")
+            obj = (w.findtext("wrap_object") or "").strip()
+            rng = self.numbers(w, "range", 2, [-1, -1])
+            if np.any(rng != np.round(rng)):
+                raise self.fail(w.find("range"), f"<range> must hold two integers; got {rng.tolist()}")
+            method = (w.findtext("method") or "hybrid").strip()
+            if method not in ("hybrid", "midpoint", "axial"):
+                raise self.fail(w, f"unknown wrap method {method!r} (hybrid, midpoint or axial)")
+            wraps.append((OsimPathWrapSpec(obj, (int(rng[0]), int(rng[1])), method), w))
         try:
             return MuscleSpec(
                 name=el.get("name"),
-                path=PointPathSpec(points),
+                path=PointPathSpec(points, osim_wraps=wraps),  # type: ignore[arg-type]
                 max_isometric_force=self.number(el, "max_isometric_force"),
                 optimal_fiber_length=self._checked(el, "optimal_fiber_length"),
                 tendon_slack_length=self._checked(el, "tendon_slack_length"),
@@ -384,6 +410,48 @@ class _Reader:
             )
         except FileFormatError:
             raise
+
+    def wrap_objects(self, model: Any) -> list[Any]:
+        """OpenSim wrap objects of every frame, in the frames' segment coordinates."""
+        out: list[Any] = []
+        for el in model.iter(*WRAP_TYPES):
+            owner = el.getparent().getparent().getparent()
+            name = owner.get("name", self.ground if owner.tag == "Ground" else "")
+            if owner.tag in ("Body", "Ground"):
+                frame = _Frame(name, np.eye(3), np.zeros(3))
+            elif name in self.frames:
+                frame = self.frames[name]
+            else:
+                self.warn(el, f"wrap object on an unknown frame {name!r}; ignored")
+                continue
+            if el.tag in ("WrapTorus", "WrapEllipsoid"):
+                self.warn(el, f"{el.tag} is not represented yet; paths ignore it")
+                continue
+            r = frame.rotation @ self.rotation(self.numbers(el, "xyz_body_rotation", 3, [0, 0, 0]))
+            t = frame.rotation @ self.numbers(el, "translation", 3, [0, 0, 0]) + frame.offset
+            quadrant = (el.findtext("quadrant") or "all").strip()
+            if quadrant == "Unassigned":
+                quadrant = "all"
+            if quadrant not in _QUADRANT_NAMES:
+                raise self.fail(el, f"unknown quadrant {quadrant!r}")
+            common = dict(rotation=tuple(map(tuple, r)), translation=tuple(t), quadrant=quadrant,
+                          active=self.flag(el, "active", True))
+            if el.tag == "WrapCylinder":
+                radius, length = self.number(el, "radius", 1.0), self.number(el, "length", 1.0)
+                if not (radius > 0 and length >= 0):
+                    raise self.fail(el, f"radius must be > 0 and length >= 0; got {radius}, {length}")
+                out.append(OsimWrapCylinderSpec(el.get("name"), frame.body, radius, length, **common))
+            elif el.tag == "WrapSphere":
+                radius = self.number(el, "radius", 1.0)
+                if not radius > 0:
+                    raise self.fail(el, f"radius must be > 0; got {radius}")
+                out.append(OsimWrapSphereSpec(el.get("name"), frame.body, radius, **common))
+            else:
+                dims = self.numbers(el, "dimensions", 3, [1, 1, 1])
+                if not np.all(dims > 0):
+                    raise self.fail(el, f"dimensions must be > 0; got {dims.tolist()}")
+                out.append(OsimWrapEllipsoidSpec(el.get("name"), frame.body, tuple(dims), **common))
+        return out
 
     def _checked(self, el: Any, tag: str) -> float:
         v = self.number(el, tag)

@@ -1,0 +1,699 @@
+"""Muscle paths over OpenSim wrap objects, computed by OpenSim's own rules.
+
+OpenSim's ``WrapCylinder`` and ``WrapSphere`` (``WrapEllipsoid``: not yet) are not exact
+geodesic wraps: each decides whether and where a path segment touches it by a
+set of heuristics (quadrant sign tests, tangent candidates slid to a plane
+through an "apex", a tangency iteration to 0.1 degree, a finite display length,
+...), and a path with several wraps re-applies them in turn until its length
+settles to 0.5 mm. To give the lengths and moment arms OpenSim gives, this
+module re-implements those rules (from their published description and
+behaviour, not their code) and applies them exactly as OpenSim's
+``GeometryPath`` does. ``docs/osim_wraps.md`` lists the rules.
+
+Moment arms are OpenSim's: ``computeMomentArm`` turns a unit tension into
+generalised forces, treating the two contact points of each wrap as points
+fixed on the wrap object's body. The same sum is formed here from the segment
+Jacobians, so the moment arms match OpenSim's, not ``-dL/dq`` (the two differ
+where OpenSim's wrap is not a geodesic). :meth:`OsimWrappedPathSet.length_gradient`
+gives ``-dL/dq`` by central differences for comparison.
+
+The kernels are plain Python over one pose and one muscle at a time: correct
+first, not fast (about 4,000 muscle-poses per second, lengths and moment arms).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numpy.typing import NDArray
+
+from carpus.geometry.kinematics import Kinematics, expand_coordinates, kinematics
+from carpus.geometry.paths import CONDITION_TOLERANCE, AbstractPathSet, PathGeometry
+
+if TYPE_CHECKING:
+    from carpus.model import Model
+
+__all__ = ["OsimWrappedPathSet", "CYLINDER", "SPHERE", "ELLIPSOID", "QUADRANTS"]
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+CYLINDER, SPHERE, ELLIPSOID = 0, 1, 2
+# result codes, in OpenSim's order
+NO_WRAP, INSIDE_RADIUS, WRAPPED, MANDATORY_WRAP = 0, 1, 2, 3
+QUADRANTS = {
+    "all": (0, 0), "ALL": (0, 0), "All": (0, 0),
+    "x": (0, 1), "+x": (0, 1), "X": (0, 1), "+X": (0, 1), "-x": (0, -1), "-X": (0, -1),
+    "y": (1, 1), "+y": (1, 1), "Y": (1, 1), "+Y": (1, 1), "-y": (1, -1), "-Y": (1, -1),
+    "z": (2, 1), "+z": (2, 1), "Z": (2, 1), "+Z": (2, 1), "-z": (2, -1), "-Z": (2, -1),
+}
+TANGENCY = 0.1 * math.pi / 180.0  # rad, cylinder tangency tolerance when iterating
+MAX_TANGENCY_ITERATIONS = 100
+SURFACE_STEP = 0.002  # m, length of the wrap polyline pieces (sets the tangency probe)
+PATH_TOLERANCE = 0.0005  # m, multi-wrap paths are re-wrapped until the length settles
+MAX_PATH_ITERATIONS = 8
+MOMENT_ARM_STEP = 1e-6  # rad, central-difference step of length_gradient
+
+
+# --- small vector helpers (plain floats are much faster than tiny numpy arrays) ----------
+def _sub(a, b):
+    return (a[0] - b[0], a[1] - b[1], a[2] - b[2])
+
+
+def _add(a, b):
+    return (a[0] + b[0], a[1] + b[1], a[2] + b[2])
+
+
+def _mul(a, s):
+    return (a[0] * s, a[1] * s, a[2] * s)
+
+
+def _axpy(a, s, b):
+    """a + s * b."""
+    return (a[0] + s * b[0], a[1] + s * b[1], a[2] + s * b[2])
+
+
+def _dot(a, b):
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+def _cross(a, b):
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+
+
+def _norm(a):
+    return math.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
+
+
+def _unit(a):
+    n = _norm(a)
+    return (a[0] / n, a[1] / n, a[2] / n) if n > 0.0 else (0.0, 0.0, 0.0)
+
+
+def _dist2(a, b):
+    d = _sub(a, b)
+    return _dot(d, d)
+
+
+def _acos(c):
+    return math.acos(max(-1.0, min(1.0, c)))
+
+
+def _sign(x):
+    return 1 if x >= 0.0 else -1
+
+
+def _closest_on_z(p):
+    return (0.0, 0.0, p[2])
+
+
+def _line_line(p1, p2, p3, p4):
+    """Closest points of lines p1p2 and p3p4: (point on 1, s along p1p2 in [0,1] units, point on 2).
+
+    None when the lines are parallel.
+    """
+    d1 = _sub(p2, p1)
+    m1 = _norm(d1)
+    d2 = _sub(p4, p3)
+    m2 = _norm(d2)
+    if m1 == 0.0 or m2 == 0.0:
+        return None
+    d1 = _mul(d1, 1.0 / m1)
+    d2 = _mul(d2, 1.0 / m2)
+    c = _cross(d1, d2)
+    den = _dot(c, c)
+    if abs(den) <= 1e-13:
+        return None
+    w = _sub(p3, p1)
+    t = _dot(_cross(w, d1), c) / den  # along d2 from p3
+    s = _dot(_cross(w, d2), c) / den  # along d1 from p1
+    return _axpy(p1, s, d1), s / m1, _axpy(p3, t, d2)
+
+
+# --- cylinder ----------------------------------------------------------------------------
+def _spiral_length(r1, r2, radius, long_wrap):
+    a1, a2 = _closest_on_z(r1), _closest_on_z(r2)
+    axial = abs(r2[2] - r1[2])
+    uu = _mul(_sub(r1, a1), 1.0 / radius)
+    vv = _mul(_sub(r2, a2), 1.0 / radius)
+    theta = _acos(_dot(uu, vv) / (_norm(uu) * _norm(vv)))
+    if long_wrap:
+        theta = 2.0 * math.pi - theta
+    return math.hypot(radius * theta, axial), theta, uu, vv
+
+
+def _spiral_point(r1, r2, radius, uu, vv, theta, sense, t):
+    """Point at fraction t of the helix from r1 to r2 (uu, vv: unit radial directions)."""
+    ax = _unit(_cross(uu, vv))
+    ang = sense * t * theta
+    c, s = math.cos(ang), math.sin(ang)
+    # uu rotated by ang about ax (Rodrigues; uu is perpendicular to ax)
+    w = _cross(ax, uu)
+    k = _dot(ax, uu) * (1.0 - c)
+    rad = (uu[0] * c + w[0] * s + ax[0] * k, uu[1] * c + w[1] * s + ax[1] * k,
+           uu[2] * c + w[2] * s + ax[2] * k)
+    z = r1[2] + t * (r2[2] - r1[2])
+    return (radius * rad[0], radius * rad[1], z)
+
+
+def _slide_to_tangency(p, r, w):
+    """Slide contact point r along the axis (z) so that p→r meets the helix r→w tangentially.
+
+    Returns the new r, or None when p→r and r→w already make the same angle with the
+    axis to within :data:`TANGENCY`.
+    """
+    zhat = (0.0, 0.0, 1.0)
+    alpha = _acos(_dot(_unit(_sub(r, p)), zhat))
+    omega = _acos(_dot(_unit(_sub(w, r)), zhat))
+    if abs(alpha - omega) <= TANGENCY:
+        return None
+    pa = (r[0], r[1], p[2])
+    wa = (r[0], r[1], w[2])
+    hit = _line_line(p, w, pa, wa)
+    if hit is None:
+        return None
+    q = hit[2]
+    return (r[0] + 1.5 * (q[0] - r[0]), r[1] + 1.5 * (q[1] - r[1]), r[2] + 1.5 * (q[2] - r[2]))
+
+
+def _plane_hit_z(r, n, d):
+    """Intersection of the axis-parallel segment r ± 10 z with plane n·x + d = 0, or None."""
+    a = (r[0], r[1], r[2] - 10.0)
+    dot = 20.0 * n[2]
+    if abs(dot) < 1e-5:
+        return None
+    t = (-d - _dot(n, a)) / dot
+    if t < -1e-5 or t > 1.0 + 1e-5:
+        return None
+    return (a[0], a[1], a[2] + 20.0 * t)
+
+
+def wrap_cylinder(p1, p2, radius, length, axis, sign, single):
+    """OpenSim-rule wrap of segment p1→p2 (cylinder frame: axis z, centre 0).
+
+    Returns (code, r1, r2, surface length); r1, r2 are None without a wrap.
+    """
+    r2sq = radius * radius
+    if p1[0] ** 2 + p1[1] ** 2 < r2sq or p2[0] ** 2 + p2[1] ** 2 < r2sq:
+        return INSIDE_RADIUS, None, None, 0.0
+    hit = _line_line(p1, p2, (0.0, 0.0, -0.5 * length), (0.0, 0.0, 0.5 * length))
+    if hit is None:
+        return NO_WRAP, None, None, 0.0
+    near12, t12, near00 = hit
+    crosses = _dist2(near12, near00) < r2sq and 0.0 < t12 < 1.0
+    code = WRAPPED
+    if sign == 0:
+        if not crosses:
+            return NO_WRAP, None, None, 0.0
+        code = MANDATORY_WRAP
+    p11, p22 = _closest_on_z(p1), _closest_on_z(p2)
+    cands = []
+    dists = []
+    for p, pa in ((p1, p11), (p2, p22)):
+        v = _sub(p, pa)
+        dist = _norm(v)
+        v = _mul(v, 1.0 / dist) if dist > 0 else (0.0, 0.0, 0.0)
+        h = radius * (radius / dist)
+        base = _axpy(pa, h, v)
+        side = math.sqrt(max(r2sq - h * h, 0.0))
+        u = (-v[1], v[0], 0.0)  # z × v
+        cands.append((_axpy(base, side, u), _axpy(base, -side, u)))
+        dists.append(dist)
+    (r1a, r1b), (r2a, r2b) = cands
+    far_side = long_wrap = False
+    if sign != 0:
+        s1, s2 = _sign(p1[axis]), _sign(p2[axis])
+        if s1 == sign or s2 == sign:
+            if crosses:
+                code = MANDATORY_WRAP
+            elif s1 != s2 and _sign(near12[axis]) != sign:
+                code = WRAPPED
+            else:
+                return NO_WRAP, None, None, 0.0
+        r1am, r1bm, r2am, r2bm = (_sub(r1a, p11), _sub(r1b, p11), _sub(r2a, p22), _sub(r2b, p22))
+        alpha = _acos(_dot(r1am, r2bm) / (_norm(r1am) * _norm(r2bm)))
+        beta = _acos(_dot(r1bm, r2am) / (_norm(r1bm) * _norm(r2am)))
+        on1a, on1b = _sign(r1a[axis]) == sign, _sign(r1b[axis]) == sign
+        on2a, on2b = _sign(r2a[axis]) == sign, _sign(r2b[axis]) == sign
+        if (on1a and on1b and on2a) or (not on1a and on1b) or (not on1a and not on1b and on2a):
+            r1, r2, far_side = r1b, r2a, alpha <= beta
+        elif (on1a and on1b) or (on1a and not on1b) or on2b:
+            r1, r2, far_side = r1a, r2b, alpha > beta
+        elif alpha > beta:
+            r1, r2, far_side = r1a, r2b, True
+        else:
+            r1, r2, far_side = r1b, r2a, True
+        sum_musc = _add(_sub(r1, p1), _sub(r2, p2))
+        sum_r = _add(_sub(r1, p11), _sub(r2, p22))
+        long_wrap = _dot(sum_r, sum_musc) < 0.0
+    else:
+        u1a, u1b = _unit(_sub(r1a, p11)), _unit(_sub(r1b, p11))
+        u2a, u2b = _unit(_sub(r2a, p22)), _unit(_sub(r2b, p22))
+        d1, d2, d3, d4 = _dot(u1a, u2a), _dot(u1a, u2b), _dot(u1b, u2a), _dot(u1b, u2b)
+        if d1 > d2 and d1 > d3 and d1 > d4:
+            r1, r2 = r1a, r2a
+        elif d2 > d3 and d2 > d4:
+            r1, r2 = r1a, r2b
+        elif d3 > d4:
+            r1, r2 = r1b, r2a
+        else:
+            r1, r2 = r1b, r2b
+    # apex: on the cylinder, in the plane of the axis through a point of p1p2
+    t = dists[0] / (dists[0] + dists[1])
+    mpt = _axpy(p1, t, _sub(p2, p1))
+    axispt = _closest_on_z(mpt)
+    n = _unit(_cross(_unit(_sub(p1, axispt)), _unit(_sub(p2, axispt))))
+    vert = _unit((-n[1], n[0], 0.0))  # z × n
+    apex1 = _axpy(axispt, radius, vert)
+    apex2 = _axpy(axispt, -radius, vert)
+    near_first = _dist2(mpt, apex1) < _dist2(mpt, apex2)
+    apex = (apex2 if near_first else apex1) if far_side else (apex1 if near_first else apex2)
+    # slide r1, r2 along the axis onto the plane through p1, p2 and the apex
+    n = _unit(_cross(_unit(_sub(p1, apex)), _unit(_sub(p2, apex))))
+    d = -_dot(p1, n)
+    r1p = _plane_hit_z(r1, n, d)
+    if r1p is not None and (r1p[2] - p22[2]) ** 2 < (p11[2] - p22[2]) ** 2:
+        r1 = r1p
+    r2p = _plane_hit_z(r2, n, d)
+    if r2p is not None and (r2p[2] - p11[2]) ** 2 < (p22[2] - p11[2]) ** 2:
+        r2 = r2p
+    half = 0.5 * length
+    if (r1[2] < -half or r1[2] > half) and (r2[2] < -half or r2[2] > half):
+        return NO_WRAP, None, None, 0.0
+    sense = -1.0 if long_wrap else 1.0
+    for _ in range(MAX_TANGENCY_ITERATIONS + 1):
+        wl, theta, uu, vv = _spiral_length(r1, r2, radius, long_wrap)
+        if single:
+            break
+        n_seg = max(int(wl / SURFACE_STEP), 1)
+        if n_seg < 2:
+            break
+        tt = 1.0 / n_seg
+        w1 = _spiral_point(r1, r2, radius, uu, vv, theta, sense, tt)
+        w2 = _spiral_point(r1, r2, radius, uu, vv, theta, sense, 1.0 - tt)
+        new1 = _slide_to_tangency(p1, r1, w1)
+        new2 = _slide_to_tangency(p2, r2, w2)
+        if new1 is None and new2 is None:
+            break
+        r1 = new1 if new1 is not None else r1
+        r2 = new2 if new2 is not None else r2
+    return code, r1, r2, wl
+
+
+# --- sphere ------------------------------------------------------------------------------
+def wrap_sphere(p1, p2, radius, axis, sign):
+    """OpenSim-rule wrap of segment p1→p2 over a sphere of ``radius`` at the origin."""
+    m1, m2 = _norm(p1), _norm(p2)
+    if m1 < radius or m2 < radius:
+        return INSIDE_RADIUS, None, None, 0.0
+    ri = _sub(p1, p2)
+    mp = _mul(p2, -1.0)
+    a = _dot(ri, ri)
+    b = -2.0 * _dot(mp, ri)
+    c = _dot(mp, mp) - radius * radius
+    disc = b * b - 4.0 * a * c
+    if disc < 0.0:
+        return NO_WRAP, None, None, 0.0
+    l1 = (-b + math.sqrt(disc)) / (2.0 * a)
+    l2 = (-b - math.sqrt(disc)) / (2.0 * a)
+    if not (0.0 < l1 < 1.0) or not (0.0 < l2 < 1.0) or l1 < l2:
+        return NO_WRAP, None, None, 0.0
+    u12 = _unit(ri)
+    hp2 = _cross(u12, _unit(p2))
+    if _norm(hp2) < 1e-5:
+        # OpenSim reuses the previous pose's contact points here; carpus has no history.
+        return NO_WRAP, None, None, 0.0
+    n = _unit(hp2)
+    cands = []
+    for p, mag in ((p1, m1), (p2, m2)):
+        y = _unit(_mul(p, -1.0))
+        z = _cross(n, y)
+        ang = math.asin(radius / mag)
+        reach = mag * math.cos(ang)
+        ca, sa = math.cos(ang), math.sin(ang)
+        cands.append((_axpy(p, reach, _axpy(_mul(y, ca), -sa, z)),
+                      _axpy(p, reach, _axpy(_mul(y, ca), sa, z))))
+    (r1a, r1b), (r2a, r2b) = cands
+    u1a, u1b, u2a, u2b = _unit(r1a), _unit(r1b), _unit(r2a), _unit(r2b)
+    j1, j2, j3, j4 = _dot(u1a, u2a), _dot(u1a, u2b), _dot(u1b, u2a), _dot(u1b, u2b)
+    if j1 > j2 and j1 > j3 and j1 > j4:
+        r1, r2, o1, o2 = r1a, r2a, r1b, r2b
+    elif j2 > j3 and j2 > j4:
+        r1, r2, o1, o2 = r1a, r2b, r1b, r2a
+    elif j3 > j4:
+        r1, r2, o1, o2 = r1b, r2a, r1a, r2b
+    else:
+        r1, r2, o1, o2 = r1b, r2b, r1a, r2a
+    code = WRAPPED
+    far_side = False
+    if sign != 0:
+        s1, s2 = _sign(p1[axis]), _sign(p2[axis])
+        if s1 == sign or s2 == sign:
+            # closest point of line p1p2 to the centre
+            d = u12
+            tproj = _dot(_mul(p1, -1.0), d)  # along p2→p1 direction from p1
+            mm = _axpy(p1, tproj, d)
+            tt = -tproj  # sic: OpenSim compares this distance (m), not a fraction, with (0, 1)
+            if _dot(mm, mm) < radius * radius and 0.0 < tt < 1.0:
+                code = MANDATORY_WRAP
+            elif s1 != s2 and _sign(mm[axis]) != sign:
+                code = WRAPPED
+            else:
+                return NO_WRAP, None, None, 0.0
+        if s1 != sign or s2 != sign:
+            wax = tuple(float(sign) if i == axis else 0.0 for i in range(3))
+            sm = _unit(_add(_mul(p1, -1.0), _mul(p2, -1.0)))
+            if _dot(u1a, sm) > _dot(u1b, sm):
+                r1, o1 = r1a, r1b
+            else:
+                r1, o1 = r1b, r1a
+            if _dot(u2a, sm) > _dot(u2b, sm):
+                r2, o2 = r2a, r2b
+            else:
+                r2, o2 = r2b, r2a
+            sm = _unit(_add(_sub(r1, p1), _sub(r2, p2)))
+            if _dot(sm, wax) < 0.0:
+                r1, r2 = o1, o2
+            sm = _add(_sub(r1, p1), _sub(r2, p2))
+            sr = _add(r1, r2)
+            far_side = _dot(sr, sm) < 0.0
+    angle = _acos(_dot(_unit(r1), _unit(r2)))
+    if far_side:
+        angle = -(2.0 * math.pi - angle)  # sic: OpenSim's far-side sphere length is negative
+    return code, r1, r2, radius * angle
+
+
+# --- path --------------------------------------------------------------------------------
+@dataclass(frozen=True, slots=True, kw_only=True)
+class OsimWrappedPathSet(AbstractPathSet):
+    """Via-point paths with OpenSim path wraps, evaluated with OpenSim's rules.
+
+    Attributes
+    ----------
+    muscles : (n_m,) model muscle indices.
+    points : per muscle, a tuple of (segment, local position (3,), condition
+        coordinate or -1, condition range (lo, hi) rad).
+    wraps : per muscle, a tuple of (object index, first point, last point), the
+        points 0-based indices into the muscle's points (OpenSim's range resolved).
+    object_kind : (n_o,) int, :data:`CYLINDER` or :data:`SPHERE`.
+    object_segment : (n_o,) int.
+    object_rotation : (n_o, 3, 3) wrap frame to segment frame.
+    object_translation : (n_o, 3) m, wrap-frame origin in the segment frame.
+    object_size : (n_o, 3) m: cylinder (radius, length, 0), sphere (radius, 0, 0).
+    object_axis, object_sign : (n_o,) int, the quadrant (sign 0: all quadrants).
+    object_active : (n_o,) bool.
+    methods : per muscle, each path wrap's method (``hybrid``, ``midpoint``, ``axial``).
+    """
+
+    muscles: IntArray
+    points: tuple
+    wraps: tuple
+    methods: tuple
+    object_kind: IntArray
+    object_segment: IntArray
+    object_rotation: FloatArray
+    object_translation: FloatArray
+    object_size: FloatArray
+    object_axis: IntArray
+    object_sign: IntArray
+    object_active: NDArray[np.bool_]
+    needs_kinematics: bool = True
+
+    # one muscle at one pose -------------------------------------------------------------
+    def _wrap_frame(self, o, rot, trans):
+        seg = int(self.object_segment[o])
+        r = rot[seg] @ self.object_rotation[o]
+        c = rot[seg] @ self.object_translation[o] + trans[seg]
+        return r, c
+
+    def _path(self, row, q_all, rot, trans):
+        """Current path: list of (world point, segment, object or -1, wrap length)."""
+        pts = self.points[row]
+        world = [rot[s] @ loc + trans[s] for s, loc, _, _ in pts]
+        active = [cc < 0 or (rng[0] - CONDITION_TOLERANCE <= q_all[cc] <= rng[1] + CONDITION_TOLERANCE)
+                  for _, _, cc, rng in pts]
+        # path entries: ("p", index) or ("w", wrap slot, 0|1)
+        path: list = [("p", i) for i in range(len(pts)) if active[i]]
+        wraps = self.wraps[row]
+        contact: dict[int, tuple] = {}  # slot -> (r1 world, r2 world, length)
+        frames = [self._wrap_frame(o, rot, trans) for o, _, _ in wraps]
+
+        def where(e):
+            if e[0] == "p":
+                return tuple(world[e[1]])
+            return contact[e[1]][e[2]]
+
+        def obj(e):
+            return -1 if e[0] == "p" else wraps[e[1]][0]
+
+        def total():
+            length = 0.0
+            for a, b in zip(path[:-1], path[1:], strict=True):
+                if a[0] == "w" and b[0] == "w" and obj(a) == obj(b):
+                    length += contact[b[1]][2]
+                else:
+                    length += _norm(_sub(where(a), where(b)))
+            return length
+
+        n_w = len(wraps)
+        order = list(range(n_w))
+        last = math.inf
+        for kk in range(1 if n_w < 2 else MAX_PATH_ITERATIONS):
+            result = [NO_WRAP] * n_w
+            for i in range(n_w):
+                slot = order[i]
+                o, lo, hi = wraps[slot]
+                path[:] = [e for e in path if not (e[0] == "w" and e[1] == slot)]
+                contact.pop(slot, None)
+                if not self.object_active[o]:
+                    continue
+                fwd = [j for j in range(lo, hi + 1) if active[j]]
+                if not fwd:
+                    return path, where, total
+                start = path.index(("p", fwd[0]))
+                end = path.index(("p", fwd[-1]))
+                r, c = frames[slot]
+                best = None
+                best_change = math.inf
+                for k in range(start, end):
+                    a, b = path[k], path[k + 1]
+                    if a[0] == "w" and b[0] == "w" and obj(a) == obj(b):
+                        continue
+                    xa, xb = where(a), where(b)
+                    pa = tuple(r.T @ (np.asarray(xa) - c))
+                    pb = tuple(r.T @ (np.asarray(xb) - c))
+                    code, r1, r2, wl = self._wrap_line(o, pa, pb, n_w == 1, self.methods[row][slot])
+                    result[i] = code
+                    if code == MANDATORY_WRAP or code == WRAPPED:
+                        w1 = tuple(r @ np.asarray(r1) + c)
+                        w2 = tuple(r @ np.asarray(r2) + c)
+                        if code == MANDATORY_WRAP:
+                            best = (k, w1, w2, wl)
+                            break
+                        change = (_norm(_sub(xa, w1)) + wl + _norm(_sub(xb, w2))
+                                  - _norm(_sub(xa, xb)))
+                        if change < best_change:
+                            best, best_change = (k, w1, w2, wl), change
+                if best is not None:
+                    k, w1, w2, wl = best
+                    contact[slot] = (w1, w2, wl)
+                    path[k + 1:k + 1] = [("w", slot, 0), ("w", slot, 1)]
+            length = total()
+            if abs(length - last) < PATH_TOLERANCE:
+                break
+            last = length
+            if kk == 0 and n_w > 1 and result[0] == NO_WRAP and result[1] == INSIDE_RADIUS:
+                order[0], order[1] = 1, 0
+                path[:] = [e for e in path if not (e[0] == "w" and e[1] == 0)]
+                contact.pop(0, None)
+        return path, where, total
+
+    def _wrap_line(self, o, p1, p2, single, method):
+        kind = self.object_kind[o]
+        size = self.object_size[o]
+        axis, sign = int(self.object_axis[o]), int(self.object_sign[o])
+        if kind == CYLINDER:
+            return wrap_cylinder(p1, p2, float(size[0]), float(size[1]), axis, sign, single)
+        return wrap_sphere(p1, p2, float(size[0]), axis, sign)
+
+    def _one(self, row, q_all, rot, trans, wj, vj, with_arms):
+        path, where, total = self._path(row, q_all, rot, trans)
+        length = total()
+        if not with_arms:
+            return length, None
+        n_dof = wj.shape[-1]
+        arm = np.zeros(n_dof)
+        pts = self.points[row]
+        wraps = self.wraps[row]
+
+        def seg(e):
+            return pts[e[1]][0] if e[0] == "p" else int(self.object_segment[wraps[e[1]][0]])
+
+        for a, b in zip(path[:-1], path[1:], strict=True):
+            sa, sb = seg(a), seg(b)
+            if sa == sb:
+                continue  # rigid: no length change (OpenSim skips these pieces too)
+            xa, xb = np.asarray(where(a)), np.asarray(where(b))
+            d = xb - xa
+            n = np.linalg.norm(d)
+            if n < 1e-300:
+                arm[:] = np.nan
+                continue
+            u = d / n
+            ja = np.cross(wj[sa].T, xa).T + vj[sa]
+            jb = np.cross(wj[sb].T, xb).T + vj[sb]
+            arm -= u @ (jb - ja)
+        return length, arm
+
+    def _run(self, model: Model, q: FloatArray, kin: Kinematics, with_arms: bool):
+        q_all = expand_coordinates(model, q)[0]
+        batch = q.shape[:-1]
+        n = int(np.prod(batch, dtype=np.int64))
+        n_dof = kin.angular_jacobian.shape[-1]
+        n_seg = kin.rotation.shape[-3]
+        rot = np.broadcast_to(kin.rotation, batch + (n_seg, 3, 3)).reshape(n, n_seg, 3, 3)
+        tr = np.broadcast_to(kin.translation, batch + (n_seg, 3)).reshape(n, n_seg, 3)
+        wj = np.broadcast_to(kin.angular_jacobian, batch + (n_seg, 3, n_dof)).reshape(n, n_seg, 3, n_dof)
+        vj = np.broadcast_to(kin.linear_jacobian, batch + (n_seg, 3, n_dof)).reshape(n, n_seg, 3, n_dof)
+        qa = np.broadcast_to(q_all, batch + q_all.shape[-1:]).reshape(n, -1)
+        lengths = np.empty((n, len(self.muscles)))
+        arms = np.zeros((n, len(self.muscles), n_dof))
+        for k in range(n):
+            for row in range(len(self.muscles)):
+                ln, ar = self._one(row, qa[k], rot[k], tr[k], wj[k], vj[k], with_arms)
+                lengths[k, row] = ln
+                if with_arms:
+                    arms[k, row] = ar
+        return lengths.reshape(batch + (len(self.muscles),)), arms.reshape(
+            batch + (len(self.muscles), n_dof))
+
+    def evaluate(self, model: Model, q: FloatArray, kin: Kinematics | None) -> PathGeometry:
+        """OpenSim's lengths and moment arms (``computeMomentArm``) of every path of the set."""
+        if kin is None:
+            kin = kinematics(model, q)
+        lengths, arms = self._run(model, q, kin, True)
+        return PathGeometry(lengths, arms)
+
+    def length_gradient(self, model: Model, q: FloatArray, step: float = MOMENT_ARM_STEP) -> FloatArray:
+        """``-dL/dq`` by central differences of the lengths, (..., n_m, n_dof) m/rad.
+
+        OpenSim's wrap rules make the length only piecewise smooth; where a rule
+        switches inside ``±step`` this is not a derivative.
+        """
+        q = model.check_q(q)
+        out = []
+        for j in range(q.shape[-1]):
+            dq = np.zeros(q.shape[-1])
+            dq[j] = step
+            lp = self._run(model, q + dq, kinematics(model, q + dq), False)[0]
+            lm = self._run(model, q - dq, kinematics(model, q - dq), False)[0]
+            out.append(-(lp - lm) / (2 * step))
+        return np.stack(out, axis=-1)
+
+    def polylines(self, model: Model, q: FloatArray) -> list[FloatArray]:
+        """Path points, contact points included, of each muscle at one pose ``q`` (n_dof,)."""
+        q = model.check_q(q)
+        kin = kinematics(model, q)
+        q_all = expand_coordinates(model, q)[0]
+        out = []
+        for row in range(len(self.muscles)):
+            path, where, _ = self._path(row, q_all, kin.rotation, kin.translation)
+            out.append(np.array([where(e) for e in path]))
+        return out
+
+
+def compile_osim_wrapped_paths(spec, rows, coord_index, seg_index) -> OsimWrappedPathSet:
+    """Validate and pack the muscles ``rows`` [(model index, MuscleSpec)] with OpenSim path wraps."""
+    from carpus.errors import SpecError
+    from carpus.model import _vec
+    from carpus.spec import OsimWrapCylinderSpec, OsimWrapEllipsoidSpec, OsimWrapSphereSpec
+
+    objects = {}
+    for w in spec.osim_wrap_objects:
+        if w.name in objects:
+            raise SpecError(f"OpenSim wrap object {w.name!r} is defined twice")
+        objects[w.name] = w
+    used: list[str] = []
+    points, wraps = [], []
+    for _, m in rows:
+        p = m.path
+        if p.wraps:
+            raise SpecError(f"muscle {m.name!r}: carpus wraps and OpenSim path wraps cannot be mixed")
+        if len(p.points) < 2:
+            raise SpecError(f"muscle {m.name!r}: a path needs at least 2 points; got {len(p.points)}")
+        row = []
+        for k, pt in enumerate(p.points):
+            label = f"muscle {m.name!r} point {k}" + (f" ({pt.name})" if pt.name else "")
+            if pt.segment not in seg_index:
+                raise SpecError(f"{label}: unknown segment {pt.segment!r}")
+            cc, rng = -1, (0.0, 0.0)
+            if pt.condition is not None:
+                if pt.condition.coordinate not in coord_index:
+                    raise SpecError(f"{label}: condition uses unknown coordinate "
+                                    f"{pt.condition.coordinate!r}")
+                cc = coord_index[pt.condition.coordinate]
+                rng = tuple(map(float, _vec(pt.condition.range, f"{label} condition range", (2,))))
+            row.append((seg_index[pt.segment], _vec(pt.position, f"{label} position"), cc, rng))
+        points.append(tuple(row))
+        wrow = []
+        n = len(p.points)
+        for w in p.osim_wraps:
+            if w.object not in objects:
+                raise SpecError(f"muscle {m.name!r}: unknown OpenSim wrap object {w.object!r}")
+            if w.method not in ("hybrid", "midpoint", "axial"):
+                raise SpecError(f"muscle {m.name!r}: wrap method must be hybrid, midpoint or axial; "
+                                f"got {w.method!r}")
+            lo = 0 if w.range[0] < 1 else int(w.range[0]) - 1
+            hi = n - 1 if w.range[1] < 1 else int(w.range[1]) - 1
+            if not 0 <= lo <= hi < n:
+                raise SpecError(f"muscle {m.name!r}: path wrap range {tuple(w.range)} is outside "
+                                f"points 1..{n}")
+            if w.object not in used:
+                used.append(w.object)
+            wrow.append((used.index(w.object), lo, hi))
+        wraps.append(tuple(wrow))
+    kinds, segs, rots, trans, sizes, axes, signs, act = [], [], [], [], [], [], [], []
+    for name in used:
+        w = objects[name]
+        if w.segment not in seg_index:
+            raise SpecError(f"OpenSim wrap object {name!r}: unknown segment {w.segment!r}")
+        if w.quadrant not in QUADRANTS:
+            raise SpecError(f"OpenSim wrap object {name!r}: unknown quadrant {w.quadrant!r}")
+        if isinstance(w, OsimWrapCylinderSpec):
+            kinds.append(CYLINDER)
+            size = (w.radius, w.length, 0.0)
+        elif isinstance(w, OsimWrapSphereSpec):
+            kinds.append(SPHERE)
+            size = (w.radius, 0.0, 0.0)
+        elif isinstance(w, OsimWrapEllipsoidSpec):
+            raise SpecError(f"OpenSim wrap object {name!r}: WrapEllipsoid is not supported yet")
+        else:
+            raise SpecError(f"OpenSim wrap object {name!r}: unsupported type {type(w).__name__}")
+        if not all(np.isfinite(v) and v >= 0 for v in size) or size[0] <= 0:
+            raise SpecError(f"OpenSim wrap object {name!r}: dimensions must be > 0; got {size}")
+        segs.append(seg_index[w.segment])
+        rots.append(_vec(w.rotation, f"OpenSim wrap object {name!r} rotation", (3, 3)))
+        trans.append(_vec(w.translation, f"OpenSim wrap object {name!r} translation"))
+        sizes.append(size)
+        axes.append(QUADRANTS[w.quadrant][0])
+        signs.append(QUADRANTS[w.quadrant][1])
+        act.append(bool(w.active))
+    # the ellipsoid needs each path wrap's method: keep it per wrap slot
+    methods = tuple(tuple(w.method for w in m.path.osim_wraps) for _, m in rows)
+    return OsimWrappedPathSet(
+        muscles=np.array([i for i, _ in rows], np.int64),
+        points=tuple(points),
+        wraps=tuple(wraps),
+        methods=methods,
+        object_kind=np.array(kinds, np.int64),
+        object_segment=np.array(segs, np.int64),
+        object_rotation=np.array(rots, float).reshape(-1, 3, 3),
+        object_translation=np.array(trans, float).reshape(-1, 3),
+        object_size=np.array(sizes, float).reshape(-1, 3),
+        object_axis=np.array(axes, np.int64),
+        object_sign=np.array(signs, np.int64),
+        object_active=np.array(act, bool),
+    )

@@ -1,0 +1,161 @@
+"""OpenSim wrap objects read from .osim files, computed with OpenSim's own rules."""
+
+from __future__ import annotations
+
+import math
+import re
+import warnings
+
+import numpy as np
+import pytest
+
+import carpus
+from carpus.geometry.osim_wrap import (
+    INSIDE_RADIUS,
+    MANDATORY_WRAP,
+    NO_WRAP,
+    WRAPPED,
+    OsimWrappedPathSet,
+    wrap_cylinder,
+    wrap_sphere,
+)
+from carpus.io.osim import OsimWarning
+
+COORDS = ("r_shoulder_elev", "r_elbow_flex")
+
+
+# --- the wrap rules alone (no OpenSim needed) -------------------------------------------
+def test_unconstrained_cylinder_symmetric_wrap_is_exact():
+    r, d = 0.02, 0.05
+    p1, p2 = (-d, 0.03, 0.0), (d, 0.03, 0.0)  # segment passes 0.03 - ... inside? no: y=0.03 > r
+    assert wrap_cylinder(p1, p2, r, 0.1, 0, 0, True)[0] == NO_WRAP
+    p1, p2 = (-d, 0.01, 0.0), (d, 0.01, 0.0)
+    code, r1, r2, length = wrap_cylinder(p1, p2, r, 0.1, 0, 0, True)
+    assert code == MANDATORY_WRAP
+    for p, c in ((p1, r1), (p2, r2)):
+        assert math.isclose(math.hypot(c[0], c[1]), r, rel_tol=1e-12)
+        # tangency: p - c is perpendicular to the radius at c
+        assert abs((p[0] - c[0]) * c[0] + (p[1] - c[1]) * c[1]) < 1e-12
+    theta = math.acos((r1[0] * r2[0] + r1[1] * r2[1]) / r**2)
+    assert math.isclose(length, r * theta, rel_tol=1e-12)
+    assert r1[1] > 0 and r2[1] > 0  # the short way round, on the segment's side
+
+
+def test_cylinder_rules_inside_finite_length_and_quadrant():
+    r = 0.02
+    assert wrap_cylinder((0.01, 0.0, 0.0), (0.05, 0.0, 0.0), r, 0.1, 0, 0, True)[0] == INSIDE_RADIUS
+    # crossing the axis line beyond the finite length: no wrap when unconstrained
+    assert wrap_cylinder((-0.05, 0.0, 0.2), (0.05, 0.0, 0.2), r, 0.1, 0, 0, True)[0] == NO_WRAP
+    # a +y quadrant forces the path round the +y side even from below the axis
+    code, r1, r2, _ = wrap_cylinder((-0.05, -0.005, 0.0), (0.05, -0.005, 0.0), r, 0.1, 1, 1, True)
+    assert code == WRAPPED and r1[1] > 0 and r2[1] > 0  # neither end on the +y side
+    code, r1, r2, _ = wrap_cylinder((-0.05, -0.005, 0.0), (0.05, -0.005, 0.0), r, 0.1, 0, 0, True)
+    assert r1[1] < 0 and r2[1] < 0
+
+
+def test_cylinder_tangency_iteration_for_helical_wraps():
+    r = 0.02
+    p1, p2 = (-0.05, 0.005, -0.03), (0.05, 0.005, 0.03)
+    single = wrap_cylinder(p1, p2, r, 0.2, 0, 0, True)
+    multi = wrap_cylinder(p1, p2, r, 0.2, 0, 0, False)
+    assert single[0] == multi[0] == MANDATORY_WRAP
+    total = [math.dist(p1, w[1]) + w[3] + math.dist(w[2], p2) for w in (single, multi)]
+    assert total[1] <= total[0] + 1e-12  # the iteration only tightens the path
+    assert abs(total[1] - total[0]) < 1e-3
+
+
+def test_sphere_symmetric_wrap_is_exact():
+    r, d = 0.02, 0.05
+    code, r1, r2, length = wrap_sphere((-d, 0.01, 0.0), (d, 0.01, 0.0), r, 0, 0)
+    assert code == WRAPPED
+    assert math.isclose(math.hypot(*r1), r, rel_tol=1e-12) and r1[1] > 0
+    theta = math.acos(np.dot(r1, r2) / r**2)
+    assert math.isclose(length, r * theta, rel_tol=1e-12)
+    m = math.hypot(d, 0.01)
+    assert math.isclose(theta, 2 * (math.atan2(d, 0.01) - math.acos(r / m)), rel_tol=1e-9)
+    assert wrap_sphere((-d, 0.03, 0.0), (d, 0.03, 0.0), r, 0, 0)[0] == NO_WRAP
+    assert wrap_sphere((0.0, 0.01, 0.0), (d, 0.0, 0.0), r, 0, 0)[0] == INSIDE_RADIUS
+
+
+# --- arm26 against OpenSim -------------------------------------------------------------
+def load(path):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", OsimWarning)
+        return carpus.load_model(str(path))
+
+
+def grid(model, n=13):
+    lo, hi = model.coordinate_range[:, 0], model.coordinate_range[:, 1]
+    a, b = np.meshgrid(np.linspace(lo[0], hi[0], n), np.linspace(lo[1], hi[1], n), indexing="ij")
+    return np.stack([a.ravel(), b.ravel()], axis=-1)
+
+
+def opensim_paths(path, poses, muscles):
+    osim = pytest.importorskip("opensim")
+    om = osim.Model(str(path))
+    state = om.initSystem()
+    cs, ms = om.getCoordinateSet(), om.getMuscles()
+    lengths = np.empty((len(poses), len(muscles)))
+    arms = np.empty((len(poses), len(muscles), 2))
+    for k, q in enumerate(poses):
+        for c, v in zip(COORDS, q, strict=True):
+            cs.get(c).setValue(state, float(v), False)
+        om.assemble(state)
+        om.realizePosition(state)
+        for i, name in enumerate(muscles):
+            mus = ms.get(name)
+            lengths[k, i] = mus.getLength(state)
+            arms[k, i] = [mus.computeMomentArm(state, cs.get(c)) for c in COORDS]
+    return lengths, arms
+
+
+def test_arm26_single_cylinder_muscles_match_opensim(opensim_dir, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    path = opensim_dir / "arm26.osim"
+    model = load(path)
+    names = ["TRIlat", "TRImed", "BRA", "BICshort"]
+    cols = [model.muscle(n) for n in names]
+    assert all(isinstance(s, OsimWrappedPathSet) for s in model.paths
+               if set(cols[:3]) & set(s.muscles.tolist()))
+    poses = grid(model)
+    lengths, arms = opensim_paths(path, poses, names)
+    g = carpus.path_geometry(model, poses)
+    assert np.max(np.abs(g.length[:, cols] - lengths)) <= 1e-10
+    assert np.max(np.abs(g.moment_arms[:, cols] - arms)) <= 1e-10
+    # the wrap is really in use: contact points appear over part of the grid only
+    wrapped = [s for s in model.paths if isinstance(s, OsimWrappedPathSet)][0]
+    n_contacts = [max(len(p) for p in wrapped.polylines(model, q)) for q in poses[::6]]
+    assert max(n_contacts) > min(n_contacts)
+
+
+def test_arm26_two_cylinder_triceps_long_matches_opensim(opensim_dir, tmp_path, monkeypatch):
+    """TRIlong over TRI (all quadrants) and TRIlongglen (quadrant x), without its ellipsoid."""
+    monkeypatch.chdir(tmp_path)
+    text = (opensim_dir / "arm26.osim").read_text()
+    text = re.sub(r'<PathWrap name="TRIlong-wrap-ellipsoid">.*?</PathWrap>', "", text, flags=re.S)
+    path = tmp_path / "arm26_cylinders.osim"
+    path.write_text(text)
+    model = load(path)
+    poses = grid(model, 25)
+    lengths, arms = opensim_paths(path, poses, ["TRIlong"])
+    g = carpus.path_geometry(model, poses)
+    i = model.muscle("TRIlong")
+    assert np.max(np.abs(g.length[:, i] - lengths[:, 0])) <= 1e-7
+    # contact points agree to ~4e-5 m where the TRI tangency iteration runs, so the
+    # moment arms (OpenSim's computeMomentArm) agree to a few micrometres there
+    assert np.max(np.abs(g.moment_arms[:, i] - arms[:, 0])) <= 1e-5
+    s = [p for p in model.paths if isinstance(p, OsimWrappedPathSet)][0]
+    fd = s.length_gradient(model, poses[::7])[:, list(s.muscles).index(i)]
+    assert np.all(np.isfinite(fd))
+
+
+def test_arm26_warns_only_for_what_it_cannot_represent(opensim_dir):
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        model = carpus.load_model(str(opensim_dir / "arm26.osim"))
+    messages = [str(w.message) for w in caught if issubclass(w.category, OsimWarning)]
+    assert not any("WrapCylinder" in m or "over 'TRI'" in m or "TRIlongglen" in m for m in messages)
+    assert any(re.search(r"line \d+: <WrapEllipsoid name='TRIlonghh'>: WrapEllipsoid is not "
+                         r"represented", m) for m in messages)
+    assert any("path wrap over 'BIClonghh'" in m for m in messages)
+    assert model.n_muscles == 6
