@@ -379,10 +379,22 @@ def _muscle_wrench(n, m, x, eff, n_pt, slot_row, slot_after, cyl_seg, seg_on, ou
 # Each loop over poses exists once, compiled twice: serial for small batches (thread
 # start-up would dominate) and parallel over poses for large ones.
 PARALLEL_MIN_POSES = 2048
-_point_paths_serial = njit(cache=True)(_point_paths)
-_point_paths_parallel = njit(cache=True, parallel=True)(_point_paths)
-_chain_serial = njit(cache=True)(_chain_kinematics)
-_chain_parallel = njit(cache=True, parallel=True)(_chain_kinematics)
+
+
+def _renamed(fn, suffix):
+    """A copy of ``fn`` under another qualified name, so numba caches its variants apart."""
+    import types
+
+    copy = types.FunctionType(fn.__code__, fn.__globals__, fn.__name__ + suffix, fn.__defaults__,
+                              fn.__closure__)
+    copy.__qualname__ = fn.__qualname__ + suffix
+    return copy
+
+
+_point_paths_serial = njit(cache=True)(_renamed(_point_paths, "_serial"))
+_point_paths_parallel = njit(cache=True, parallel=True)(_renamed(_point_paths, "_parallel"))
+_chain_serial = njit(cache=True)(_renamed(_chain_kinematics, "_serial"))
+_chain_parallel = njit(cache=True, parallel=True)(_renamed(_chain_kinematics, "_parallel"))
 
 
 def point_paths(rot, *args):
