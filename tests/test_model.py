@@ -36,7 +36,7 @@ def test_replace_gives_an_edited_copy(monsabert):
     [
         (lambda s: setattr(s.muscles[0].path.points[0], "segment", "femur"), r"muscle 'straight' point 0: unknown segment 'femur'"),
         (lambda s: s.segments[1].hinges.__setitem__(0, HingeSpec("flexion", (0, 0, 0))), r"segment 'carpus' hinge axis \(flexion\) has zero length"),
-        (lambda s: setattr(s.muscles[1], "max_isometric_force", -5.0), r"muscle 'conditional' max_isometric_force must be finite and >= 0; got -5.0"),
+        (lambda s: setattr(s.muscles[1], "max_isometric_force", -5.0), r"muscle 'conditional' max_isometric_force must be finite and > 0; got -5.0"),
         (lambda s: setattr(s.muscles[1], "tendon_slack_length", -0.1), r"muscle 'conditional' tendon_slack_length"),
         (lambda s: setattr(s.muscles[0].path, "points", s.muscles[0].path.points[:1]), r"muscle 'straight': a path needs at least 2 points; got 1"),
         (lambda s: s.muscles[2].path.wraps.__setitem__(0, WrapSpec(0, ["nope"])), r"muscle 'wrapped': unknown wrap cylinder 'nope'"),

@@ -179,12 +179,21 @@ class Model:
         return inside
 
     def check_q(self, q: Any, what: str = "q") -> FloatArray:
-        """Return ``q`` as a float array of shape ``(..., n_dof)`` or raise a clear error."""
-        arr = np.asarray(q, dtype=np.float64)
+        """Return ``q`` as a finite float array of shape ``(..., n_dof)`` or raise a clear error."""
+        try:
+            arr = np.asarray(q, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise SpecError(f"{what} must be numeric; got {type(q).__name__} {q!r:.80}") from None
         if arr.ndim == 0 or arr.shape[-1] != self.n_dof:
             raise SpecError(
                 f"{what} must have shape (..., {self.n_dof}) for model {self.name!r} "
                 f"(coordinates {', '.join(self.coordinate_names)}); got shape {arr.shape}"
+            )
+        if not np.all(np.isfinite(arr)):
+            bad = np.argwhere(~np.isfinite(arr))[0]
+            raise SpecError(
+                f"{what}[{', '.join(map(str, bad))}] ({self.coordinate_names[bad[-1]]}) is not "
+                f"finite: {float(arr[tuple(bad)])!r}"
             )
         return arr
 
@@ -363,7 +372,7 @@ def compile(spec: ModelSpec) -> Model:  # noqa: A001 - the public verb of the de
 
     muscle_names = _unique([m.name for m in spec.muscles], "muscle")
     for m in spec.muscles:
-        _nonnegative(m.max_isometric_force, f"muscle {m.name!r} max_isometric_force")
+        _positive(m.max_isometric_force, f"muscle {m.name!r} max_isometric_force")
         _positive(m.optimal_fiber_length, f"muscle {m.name!r} optimal_fiber_length")
         _nonnegative(m.tendon_slack_length, f"muscle {m.name!r} tendon_slack_length")
         _positive(m.max_contraction_velocity, f"muscle {m.name!r} max_contraction_velocity")

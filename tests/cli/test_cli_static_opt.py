@@ -42,6 +42,7 @@ def test_static_opt_no_jrf_and_a_motion_file(tmp_path, monsabert):
         (["static-opt", "--posture", "sideways"], "unknown posture 'sideways'"),
         (["static-opt", "--rate", "0"], "sampling rate must be > 0"),
         (["static-opt", "--solver", "cplex"], "unknown QP solver 'cplex'"),
+        (["static-opt", "--model", "yao2012"], "needs a PCSA for every muscle"),
         (["compare-datasets", "--variant", "pcsa=literature"], "Chao et al. 1989"),
         (["compare-datasets", "--variant", "bones=1"], "kind must be pcsa or moment-arms"),
     ],

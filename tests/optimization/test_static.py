@@ -155,6 +155,9 @@ def test_muscle_physiology_bounds_and_passive_forces(monsabert, task):
     full = rigid_tendon(params, l_mt, v_mt, np.ones_like(l_mt)).tendon_force
     rest = rigid_tendon(params, l_mt, v_mt, np.zeros_like(l_mt)).tendon_force
     assert np.all(res.forces >= rest - 1e-6) and np.all(res.forces <= full + 1e-6)
+    active = np.where(full - rest > 0, (res.forces - rest) / np.where(full > rest, full - rest, 1), 0)
+    np.testing.assert_allclose(res.activations, active, atol=1e-9)
+    assert res.activations.min() >= -1e-9 and res.activations.max() <= 1 + 1e-9
     # Total tendon forces (passive included) and reserves balance the dynamics.
     tau = np.einsum("nm,nmj->nj", res.forces, carpus.moment_arms(monsabert, task.q)) + res.reserves
     g = carpus.dynamics.gravity.gravity_vector(monsabert, "palm-down")

@@ -66,6 +66,7 @@ def run_static_opt(model_name: str, posture: str, motion_file: Path | None, sine
     motion = _motion(model, motion_file, sine, rate)
     qp = solver_by_name(solver)
     problem = _problem(model, motion, posture, jrf)
+    problem.cost_weights()  # validate before creating the folder
     ensure_writable_dir(output)
     result = static_optimization(problem, qp)
     return _write_result(result, motion, model, output)
@@ -108,6 +109,7 @@ def run_comparison(model_name: str, posture: str, variant_texts: list[str], rate
     variants = [_variant(spec, base, t) for t in variant_texts]
     motion = _motion(base, None, 70.0, rate)
     base_problem = _problem(base, motion, posture, True)
+    base_problem.cost_weights()
     ensure_writable_dir(output)
     base_res = static_optimization(base_problem)
     paths = _write_result(base_res, motion, base, output, "base_")

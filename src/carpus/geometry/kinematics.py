@@ -61,11 +61,6 @@ def cross(a: FloatArray, b: FloatArray, axis: int = -1) -> FloatArray:
     return np.moveaxis(out, 0, axis)
 
 
-def _mv(m: FloatArray, v: FloatArray) -> FloatArray:
-    """Matrix ``(..., 3, 3)`` times vector ``(..., 3)`` with broadcasting."""
-    return (m @ v[..., None])[..., 0]
-
-
 def axis_rotation(axis: FloatArray, angle: FloatArray) -> FloatArray:
     """Rotation matrices about a fixed unit ``axis`` (3,) by ``angle`` (...) rad → (..., 3, 3)."""
     x, y, z = axis

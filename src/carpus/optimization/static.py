@@ -190,7 +190,8 @@ class StaticOptimizationResult:
     ----------
     t : (n,) s
     forces : (n, n_mus) N, NaN on frames that are not solved.
-    activations : (n, n_mus) f / F_max.
+    activations : (n, n_mus) f / F_max; with muscle physiology, the active part over
+        the active capacity, (f − f_passive) / (F(a=1) − F(a=0)).
     reserves : (n, n_eq) N m, reserve torques (zeros without reserves).
     jrf : (n, 3) N, force of the proximal segment on the distal subtree (world), NaN without JRF data.
     jrf_angles : (n, 2) rad, (α, β) in the reference frame.
@@ -361,7 +362,7 @@ def static_optimization(
         muscle_names=m.muscle_names,
         coordinate_names=tuple(m.coordinate_names[j] for j in dofs),
         forces=forces,
-        activations=forces / m.max_isometric_force,
+        activations=_activations(qp, forces, problem),
         reserves=reserves,
         jrf=jrf,
         jrf_angles=angles,
@@ -417,3 +418,12 @@ def _physiology(problem: StaticOptimizationProblem) -> tuple[FloatArray, FloatAr
     full = rigid_tendon(params, l_mt, v_mt, np.ones_like(l_mt)).tendon_force
     rest = rigid_tendon(params, l_mt, v_mt, np.zeros_like(l_mt)).tendon_force
     return np.maximum(full - rest, 0.0), rest
+
+
+def _activations(qp: AssembledProblem, forces: FloatArray, problem: StaticOptimizationProblem) -> FloatArray:
+    """f / F_max, or (f − f_passive) / active capacity with muscle physiology."""
+    if problem.physiology is None:
+        return forces / problem.model.max_isometric_force
+    capacity, _ = _physiology(problem)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(capacity > 0, (forces - qp.passive) / np.where(capacity > 0, capacity, 1.0), 0.0)
