@@ -100,7 +100,14 @@ def run_demo(output: Path) -> Iterator[str]:
     for name, part in _workflow_parts():
         for line in part(output):
             yield line
-        summary["files"][name] = name if name != "static_opt" else "static_opt/"
+        summary["files"][name] = f"{name}/"
+    # Each workflow's own summary, so one file shows every headline result.
+    import json
+
+    summary["workflows"] = {
+        str(p.relative_to(output).parent): json.loads(p.read_text())
+        for p in sorted(output.glob("*/**/summary.json"))
+    }
     summary["elapsed_s"] = round(time.perf_counter() - t0, 3)
     write_json(summary, output / "summary.json")
     yield f"wrote {output / 'summary.json'}"
