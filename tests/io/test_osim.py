@@ -168,7 +168,6 @@ def test_arm26_reads_and_reports_what_it_cannot_represent(opensim_dir):
         warnings.simplefilter("always")
         model = carpus.load_model(str(opensim_dir / "arm26.osim"))
     messages = [str(w.message) for w in caught if issubclass(w.category, OsimWarning)]
-    assert any(re.search(r"arm26.osim: line \d+: <WrapEllipsoid name='TRIlonghh'>", m) for m in messages)
-    assert any("path wrap over 'BIClonghh'" in m for m in messages)
+    assert not any("WrapEllipsoid" in m or "path wrap over" in m for m in messages)
     assert model.coordinate_names == ("r_shoulder_elev", "r_elbow_flex")
     assert model.n_muscles == 6

@@ -17,6 +17,7 @@ from carpus.geometry.osim_wrap import (
     WRAPPED,
     OsimWrappedPathSet,
     wrap_cylinder,
+    wrap_ellipsoid,
     wrap_sphere,
 )
 from carpus.io.osim import OsimWarning
@@ -75,6 +76,77 @@ def test_sphere_symmetric_wrap_is_exact():
     assert math.isclose(theta, 2 * (math.atan2(d, 0.01) - math.acos(r / m)), rel_tol=1e-9)
     assert wrap_sphere((-d, 0.03, 0.0), (d, 0.03, 0.0), r, 0, 0)[0] == NO_WRAP
     assert wrap_sphere((0.0, 0.01, 0.0), (d, 0.0, 0.0), r, 0, 0)[0] == INSIDE_RADIUS
+
+
+def test_ellipsoid_rules_inside_miss_and_round_case():
+    r = 0.02
+    dims = (r, r, r)
+    assert wrap_ellipsoid((0.005, 0.0, 0.0), (0.05, 0.0, 0.0), dims, 0, 0)[0] == INSIDE_RADIUS
+    assert wrap_ellipsoid((-0.05, 0.03, 0.0), (0.05, 0.03, 0.0), dims, 0, 0)[0] == NO_WRAP
+    p1, p2 = (-0.05, 0.01, 0.002), (0.05, 0.01, 0.002)
+    for method in ("hybrid", "midpoint", "axial"):
+        code, r1, r2, length = wrap_ellipsoid(p1, p2, dims, 0, 0, method)
+        assert code == MANDATORY_WRAP  # an ellipsoid wrap is always mandatory, as in OpenSim
+        for p, c in ((p1, r1), (p2, r2)):
+            assert math.isclose(math.hypot(*c), r, rel_tol=1e-3)
+            assert abs(np.dot(np.subtract(p, c), c)) < 1e-3 * r * math.dist(p, c)  # tangent
+        theta = math.acos(np.dot(r1, r2) / (np.linalg.norm(r1) * np.linalg.norm(r2)))
+        assert length == pytest.approx(r * theta, rel=1e-3)  # a ~1 mm polyline on the arc
+    # a +y quadrant sends the path round the +y side even from below the centre
+    code, r1, r2, _ = wrap_ellipsoid((-0.05, -0.005, 0.0), (0.05, -0.005, 0.0), (0.03, r, r), 1, 1)
+    assert code == MANDATORY_WRAP and r1[1] > 0 and r2[1] > 0
+
+
+def _opensim_ground_paths(osim, pairs, wrap, extra=None):
+    """OpenSim's lengths of straight ground-fixed paths ``pairs`` over ``wrap`` (on ground)."""
+    m = osim.Model()
+    g = m.getGround()
+    g.addWrapObject(wrap)
+    if extra is not None:
+        g.addWrapObject(extra)
+    for k, (a, b) in enumerate(pairs):
+        pa = osim.PathActuator()
+        pa.setName(f"m{k}")
+        pa.addNewPathPoint("a", g, osim.Vec3(*a))
+        pa.addNewPathPoint("b", g, osim.Vec3(*b))
+        pa.updGeometryPath().addPathWrap(wrap)
+        m.addForce(pa)
+    state = m.initSystem()
+    m.realizePosition(state)
+    return np.array([osim.PathActuator.safeDownCast(m.getForceSet().get(f"m{k}"))
+                     .getGeometryPath().getLength(state) for k in range(len(pairs))])
+
+
+@pytest.mark.parametrize("quadrant", ["all", "z", "-y"])
+def test_ellipsoid_matches_opensim_on_random_segments(tmp_path, monkeypatch, quadrant):
+    osim = pytest.importorskip("opensim")
+    monkeypatch.chdir(tmp_path)
+    from carpus.geometry.osim_wrap import QUADRANTS
+
+    dims = (0.035, 0.02, 0.025)
+    rng = np.random.default_rng(3)
+    pairs = [(tuple(rng.normal(0, 0.04, 3)), tuple(rng.normal(0, 0.04, 3))) for _ in range(400)]
+    e = osim.WrapEllipsoid()
+    e.setName("E")
+    e.set_dimensions(osim.Vec3(*dims))
+    e.set_quadrant(quadrant)
+    expected = _opensim_ground_paths(osim, pairs, e)
+    axis, sign = QUADRANTS[quadrant]
+    got, n_wrapped = [], 0
+    for a, b in pairs:
+        code, r1, r2, wl = wrap_ellipsoid(a, b, dims, axis, sign)
+        if r1 is None:
+            got.append(math.dist(a, b))
+        else:
+            n_wrapped += 1
+            got.append(math.dist(a, r1) + wl + math.dist(r2, b))
+    assert n_wrapped > 40
+    got = np.array(got)
+    # where OpenSim's surface polyline fails (acos / sqrt of a rounded-out value) its
+    # length is NaN; carpus gives NaN at the same segments
+    assert np.array_equal(np.isnan(got), np.isnan(expected))
+    ok = ~np.isnan(expected)
+    assert np.max(np.abs(got[ok] - expected[ok])) <= 1e-12
 
 
 # --- arm26 against OpenSim -------------------------------------------------------------
@@ -149,13 +221,34 @@ def test_arm26_two_cylinder_triceps_long_matches_opensim(opensim_dir, tmp_path, 
     assert np.all(np.isfinite(fd))
 
 
+def test_arm26_ellipsoid_muscles_match_opensim(opensim_dir, tmp_path, monkeypatch):
+    """BIClong (BIClonghh, range 2 3, quadrant -y) and TRIlong (TRI, TRIlonghh, TRIlongglen)."""
+    monkeypatch.chdir(tmp_path)
+    path = opensim_dir / "arm26.osim"
+    model = load(path)
+    poses = grid(model)
+    names = ["BIClong", "TRIlong"]
+    lengths, arms = opensim_paths(path, poses, names)
+    g = carpus.path_geometry(model, poses)
+    i, j = model.muscle("BIClong"), model.muscle("TRIlong")
+    assert np.max(np.abs(g.length[:, i] - lengths[:, 0])) <= 1e-12
+    assert np.max(np.abs(g.moment_arms[:, i] - arms[:, 0])) <= 1e-12
+    # TRIlong: exact where the glenoid cylinder does not run its tangency slide; the
+    # slide's known small gap (see docs/osim_wraps.md) is carried through the repeated
+    # passes, worst (8e-5 m) where the glenoid cylinder turns mandatory (shoulder ~1.9-2.1)
+    dl = np.abs(g.length[:, j] - lengths[:, 1])
+    da = np.abs(g.moment_arms[:, j] - arms[:, 1]).max(-1)
+    assert np.max(dl) <= 1e-4 and np.max(da) <= 1e-4
+    assert np.median(dl) <= 1e-12
+    assert np.mean(dl <= 1e-7) > 0.55
+
+
 def test_arm26_warns_only_for_what_it_cannot_represent(opensim_dir):
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         model = carpus.load_model(str(opensim_dir / "arm26.osim"))
     messages = [str(w.message) for w in caught if issubclass(w.category, OsimWarning)]
-    assert not any("WrapCylinder" in m or "over 'TRI'" in m or "TRIlongglen" in m for m in messages)
-    assert any(re.search(r"line \d+: <WrapEllipsoid name='TRIlonghh'>: WrapEllipsoid is not "
-                         r"represented", m) for m in messages)
-    assert any("path wrap over 'BIClonghh'" in m for m in messages)
+    assert not any("Wrap" in m or "path wrap over" in m for m in messages)
     assert model.n_muscles == 6
+    s = [p for p in model.paths if isinstance(p, OsimWrappedPathSet)][0]
+    assert {model.muscle(n) for n in ("TRIlong", "BIClong")} <= set(s.muscles.tolist())

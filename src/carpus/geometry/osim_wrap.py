@@ -1,6 +1,6 @@
 """Muscle paths over OpenSim wrap objects, computed by OpenSim's own rules.
 
-OpenSim's ``WrapCylinder`` and ``WrapSphere`` (``WrapEllipsoid``: not yet) are not exact
+OpenSim's ``WrapCylinder``, ``WrapEllipsoid`` and ``WrapSphere`` are not exact
 geodesic wraps: each decides whether and where a path segment touches it by a
 set of heuristics (quadrant sign tests, tangent candidates slid to a plane
 through an "apex", a tangency iteration to 0.1 degree, a finite display length,
@@ -386,6 +386,402 @@ def wrap_sphere(p1, p2, radius, axis, sign):
     return code, r1, r2, radius * angle
 
 
+# --- ellipsoid ---------------------------------------------------------------------------
+# OpenSim's WrapEllipsoid works in coordinates scaled by 3 / (sum of the semi-axes), finds
+# a "wrapping plane" through both ends and a surface point c1, moves each contact point
+# within that plane to tangency with a damped Gauss-Newton search, and measures the wrap
+# as a polyline of about 1 mm pieces traced on the ellipsoid in that plane.
+ELLIPSOID_INSIDE = 1e-4  # ends with (x/a)^2 + ... - 1 below -this are inside
+ELLIPSOID_COLLINEAR = 1e-4
+ELLIPSOID_TANGENCY_SSQ = 1e-8  # squared residual at which the tangency search stops
+ELLIPSOID_MAX_STEPS = 50
+ELLIPSOID_MAX_LINE_STEPS = 1000
+BLEND_LOW, BLEND_HIGH = 0.7073, 0.9  # |cos| of the chord with its nearest axis: fan / axial
+FAN_SAMPLES = 300
+AXIAL_EDGE_BLEND = 0.3
+ELLIPSOID_PIECE = 0.001  # m, target length of the surface polyline pieces
+ELLIPSOID_MAX_PIECES = 499
+NEAR_ZERO = 2e-13  # OpenSim's ROUNDOFF_ERROR, used to detect points on a coordinate plane
+
+
+def _normalized(v):
+    """v / |v| as OpenSim forms it (multiplying by the reciprocal); zero stays zero."""
+    n = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+    if n == 0.0:
+        return (0.0, 0.0, 0.0)
+    k = 1.0 / n
+    return (k * v[0], k * v[1], k * v[2])
+
+
+def _ellipse_nearest(a, b, u, v):
+    """Nearest point (x, y) of the ellipse (x/a)^2 + (y/b)^2 = 1 to (u, v) (Eberly's root)."""
+    on_x0 = abs(u) <= NEAR_ZERO
+    on_y0 = abs(v) <= NEAR_ZERO
+    if on_x0 and on_y0:
+        if a < b:
+            return (-a if u < 0.0 else a), v
+        return u, (-b if v < 0.0 else b)
+    a2, b2 = a * a, b * b
+    if on_x0:
+        if a >= b or abs(v) >= b - a2 / b:
+            return u, (b if v >= 0 else -b)
+        y = b2 * v / (b2 - a2)
+        k = y / b
+        return a * math.sqrt(abs(1.0 - k * k)), y
+    if on_y0:
+        if b >= a or abs(u) >= a - b2 / a:
+            return (a if u >= 0 else -a), v
+        x = a2 * u / (a2 - b2)
+        k = x / a
+        return x, b * math.sqrt(abs(1.0 - k * k))
+    au2, bv2 = a2 * (u * u), b2 * (v * v)
+    if (u / a) * (u / a) + (v / b) * (v / b) < 1.0:
+        t = 0.0
+    else:
+        t = max(a, b) * math.sqrt(u * u + v * v)
+    for _ in range(64):
+        pp, qq = t + a2, t + b2
+        pp2, qq2 = pp * pp, qq * qq
+        f = pp2 * qq2 - au2 * qq2 - bv2 * pp2
+        if abs(f) < 1e-9:
+            break
+        t -= f / (2.0 * (pp * qq * (pp + qq) - au2 * qq - bv2 * pp))
+    return a2 * u / pp, b2 * v / qq
+
+
+def _ellipsoid_nearest(dims, p, plane=-1, fallback=None):
+    """Nearest point of the ellipsoid with semi-axes ``dims`` to ``p``.
+
+    ``plane`` (0, 1, 2) solves the 2-D problem in the section through p normal to that
+    axis; -1 does so only when p lies on a coordinate plane (the one whose section has
+    the smallest semi-axes sum, as OpenSim picks it with ``sizes``). Where the 3-D root
+    search does not converge, OpenSim leaves its output untouched: ``fallback`` is returned.
+    """
+    a, b, c = dims
+    if plane < 0:
+        best = math.inf
+        for i in range(3):
+            if abs(p[i]) <= NEAR_ZERO:
+                s = 0.0
+                for j in range(3):
+                    if j != i:
+                        s += dims[j]
+                if best > s:
+                    plane, best = i, s
+    if plane == 0:
+        y, z = _ellipse_nearest(b, c, p[1], p[2])
+        return (p[0], y, z)
+    if plane == 1:
+        z, x = _ellipse_nearest(c, a, p[2], p[0])
+        return (x, p[1], z)
+    if plane == 2:
+        x, y = _ellipse_nearest(a, b, p[0], p[1])
+        return (x, y, p[2])
+    u, v, w = p
+    a2, b2, c2 = a * a, b * b, c * c
+    au2, bv2, cw2 = a2 * (u * u), b2 * (v * v), c2 * (w * w)
+    if (u / a) * (u / a) + (v / b) * (v / b) + (w / c) * (w / c) < 1.0:
+        t = 0.0
+    else:
+        t = max(a, b, c) * math.sqrt(u * u + v * v + w * w)
+    for _ in range(64):
+        pp, qq, rr = t + a2, t + b2, t + c2
+        pp2, qq2, rr2 = pp * pp, qq * qq, rr * rr
+        f = pp2 * qq2 * rr2 - au2 * qq2 * rr2 - bv2 * pp2 * rr2 - cw2 * pp2 * qq2
+        if abs(f) < 1e-9:
+            return (a2 * u / pp, b2 * v / qq, c2 * w / rr)
+        pq, pr, qr = pp * qq, pp * rr, qq * rr
+        fp = 2.0 * (pp * qq * rr * (qr + pr + pq) - au2 * qr * (qq + rr) - bv2 * pr * (pp + rr)
+                    - cw2 * pq * (pp + qq))
+        t -= f / fp
+    return fallback
+
+
+def _solve4(m, scale, v):
+    """``scale * inv(m) @ v / 16`` with ``inv`` by Gauss-Jordan elimination in row order.
+
+    Rows are swapped only for a zero pivot (OpenSim's ``Mtx::Invert`` does the same, so
+    the rounding follows it). None when ``m`` is singular.
+    """
+    n = 4
+    a = [row[:] for row in m]
+    inv = [[1.0 if i == j else 0.0 for j in range(n)] for i in range(n)]
+    for r in range(n - 1):
+        if a[r][r] == 0.0:
+            swap = next((i for i in range(r + 1, n) if a[i][r] != 0.0), None)
+            if swap is None:
+                return None
+            a[r], a[swap] = a[swap], a[r]
+            inv[r], inv[swap] = inv[swap], inv[r]
+        for i in range(r + 1, n):
+            if a[i][r] == 0.0:
+                continue
+            k = a[i][r] / a[r][r]
+            a[i][r] = 0.0
+            for j in range(r + 1, n):
+                a[i][j] -= a[r][j] * k
+            for j in range(n):
+                inv[i][j] -= inv[r][j] * k
+    for r in range(n - 1, -1, -1):
+        if a[r][r] == 0.0:
+            return None
+        k = 1.0 / a[r][r]
+        inv[r] = [x * k for x in inv[r]]
+        for i in range(r - 1, -1, -1):
+            k2 = a[i][r]
+            if k2 != 0.0:
+                inv[i] = [x - y * k2 for x, y in zip(inv[i], inv[r], strict=True)]
+    out = []
+    for i in range(n):
+        acc = 0.0
+        for j in range(n):
+            acc += scale * inv[i][j] * v[j] / 16.0
+        out.append(acc)
+    return out
+
+
+def _tangency_residual(r, d, p, a, a2, vs, vs4):
+    """Residuals of: r in the plane, r on the ellipsoid, tangent plane at r through p."""
+    n = (2.0 * r[0] / a2[0], 2.0 * r[1] / a2[1], 2.0 * r[2] / a2[2])
+    x, y, z = r[0] / a[0], r[1] / a[1], r[2] / a[2]
+    e = (vs[0] * r[0] + vs[1] * r[1] + vs[2] * r[2] + vs4,
+         -1.0 + x * x + y * y + z * z,
+         n[0] * r[0] + n[1] * r[1] + n[2] * r[2] + d,
+         n[0] * p[0] + n[1] * p[1] + n[2] * p[2] + d)
+    return e, e[0] * e[0] + e[1] * e[1] + e[2] * e[2] + e[3] * e[3]
+
+
+def _ellipsoid_tangent(pe, r, p, a, vs, vs4):
+    """Move r (on the ellipsoid, in plane vs·x + vs4 = 0) until p→r is tangent there.
+
+    OpenSim's search: unknowns r and the tangent plane's offset d; Levenberg-style
+    damping (alpha x4 while the residual does not drop, /8 after), then a step-doubling
+    line search; each step damped by 1 - cos^100 of the angle between p→r and p→centre.
+    """
+    if abs(pe) < ELLIPSOID_INSIDE:
+        return p
+    a2 = (a[0] * a[0], a[1] * a[1], a[2] * a[2])
+    r = list(r)
+    d = -(2.0 * r[0] / a2[0] * r[0] + 2.0 * r[1] / a2[1] * r[1] + 2.0 * r[2] / a2[2] * r[2])
+    e, ssq = _tangency_residual(r, d, p, a, a2, vs, vs4)
+    ssq_old = ssq
+    alpha = 0.01
+    pc = _normalized(p)
+    jp = (2.0 * p[0] / a2[0], 2.0 * p[1] / a2[1], 2.0 * p[2] / a2[2])
+    for _ in range(ELLIPSOID_MAX_STEPS):
+        if not ssq > ELLIPSOID_TANGENCY_SSQ:
+            break
+        # rows: unknowns (r0, r1, r2, d); columns: residuals
+        jac = [[vs[i], 2.0 * r[i] / a2[i], 2.0 * (2.0 * r[i]) / a2[i], jp[i]] for i in range(3)]
+        jac.append([0.0, 0.0, 1.0, 1.0])
+        pr = _normalized((p[0] - r[0], p[1] - r[1], p[2] - r[2]))
+        cos_pc = pr[0] * pc[0] + pr[1] * pc[1] + pr[2] * pc[2]
+        damp = 1.0 - cos_pc ** 100 if cos_pc > 0.1 else 1.0
+        g = [-(jac[i][0] * e[0]) - jac[i][1] * e[1] - jac[i][2] * e[2] - jac[i][3] * e[3]
+             for i in range(4)]
+        h = [[jac[i][0] * jac[j][0] + jac[i][1] * jac[j][1] + jac[i][2] * jac[j][2]
+              + jac[i][3] * jac[j][3] for j in range(4)] for i in range(4)]
+        diag = [h[i][i] for i in range(4)]
+        step = [0.0, 0.0, 0.0, 0.0]
+        k = 0
+        while ssq >= ssq_old and k < ELLIPSOID_MAX_LINE_STEPS:
+            for i in range(4):
+                h[i][i] = diag[i] * (1.0 + alpha)
+            sol = _solve4(h, damp, g)
+            if sol is not None:
+                step = sol
+            r = [r[0] + step[0], r[1] + step[1], r[2] + step[2]]
+            d += step[3]
+            ssq_old = ssq
+            e, ssq = _tangency_residual(r, d, p, a, a2, vs, vs4)
+            alpha *= 4.0
+            k += 1
+        alpha /= 8.0
+        scale = 0.5
+        k = 0
+        while ssq <= ssq_old and k < ELLIPSOID_MAX_LINE_STEPS:
+            scale *= 2.0
+            r = [r[0] + step[0] * scale, r[1] + step[1] * scale, r[2] + step[2] * scale]
+            d += step[3] * scale
+            ssq_old = ssq
+            e, ssq = _tangency_residual(r, d, p, a, a2, vs, vs4)
+            k += 1
+        r = [r[0] - step[0] * scale, r[1] - step[1] * scale, r[2] - step[2] * scale]
+        d -= step[3] * scale
+        e, ssq = _tangency_residual(r, d, p, a, a2, vs, vs4)
+        ssq_old = ssq
+    return tuple(r)
+
+
+def _ellipsoid_surface(r1, r2, a, vs, vs4, far_side, factor):
+    """Polyline from r1 to r2 over the ellipsoid in the plane vs·x + vs4 = 0, and its length.
+
+    Points are rays from a0 (where the plane meets the axis most normal to it) at even
+    angle steps, each pushed out to the surface.
+    """
+    chord = _norm(_sub(r1, r2)) / factor  # m
+    if chord < ELLIPSOID_PIECE:
+        return [r1, r2], chord * factor
+    n_pieces = min(int(chord / ELLIPSOID_PIECE), ELLIPSOID_MAX_PIECES)
+    k = 0
+    for i in (1, 2):
+        if abs(vs[i]) > abs(vs[k]):
+            k = i
+    a0 = [0.0, 0.0, 0.0]
+    a0[k] = -vs4 / vs[k]
+    u1 = _normalized(_sub(r1, a0))
+    u2 = _normalized(_sub(r2, a0))
+    cos0 = _dot(u1, u2)
+    if not -1.0 <= cos0 <= 1.0:
+        return [r1, r2], math.nan  # OpenSim's acos gives NaN here, and so its length
+    phi0 = math.acos(cos0)
+    dphi = -(2.0 * math.pi - phi0) / n_pieces if far_side else phi0 / n_pieces
+    ez = _normalized(_cross(u1, u2))
+    ey = _cross(ez, u1)
+    f2 = (a0[0] / a[0], a0[1] / a[1], a0[2] / a[2])
+    cc = _dot(f2, f2) - 1.0
+    pts = [r1]
+    for i in range(n_pieces - 1):
+        phi = (i + 1) * dphi
+        c, s = math.cos(phi), math.sin(phi)
+        ray = (u1[0] * c + ey[0] * s, u1[1] * c + ey[1] * s, u1[2] * c + ey[2] * s)
+        f1 = (ray[0] / a[0], ray[1] / a[1], ray[2] / a[2])
+        aa = _dot(f1, f1)
+        bb = 2.0 * _dot(f1, f2)
+        disc = bb * bb - 4.0 * aa * cc
+        if disc < 0.0:
+            return [r1, r2], math.nan  # as OpenSim's sqrt: the length is NaN
+        reach = (-bb + math.sqrt(disc)) / (2.0 * aa)
+        pts.append((a0[0] + reach * ray[0], a0[1] + reach * ray[1], a0[2] + reach * ray[2]))
+    pts.append(r2)
+    length = 0.0
+    for p, q in zip(pts[:-1], pts[1:], strict=True):
+        length += _norm(_sub(q, p))
+    return pts, length
+
+
+def wrap_ellipsoid(p1, p2, dims, axis, sign, method="hybrid"):
+    """OpenSim-rule wrap of segment p1→p2 over the ellipsoid of semi-axes ``dims`` at the origin.
+
+    ``method`` is the path wrap's ``hybrid``, ``midpoint`` or ``axial``. Returns
+    (code, r1, r2, surface length); an ellipsoid wrap is always *mandatory*.
+    """
+    factor = 3.0 / (dims[0] + dims[1] + dims[2])
+    a = (dims[0] * factor, dims[1] * factor, dims[2] * factor)
+    p1 = (p1[0] * factor, p1[1] * factor, p1[2] * factor)
+    p2 = (p2[0] * factor, p2[1] * factor, p2[2] * factor)
+    p1e, p2e = -1.0, -1.0
+    for i in range(3):
+        p1e += (p1[i] / a[i]) * (p1[i] / a[i])
+        p2e += (p2[i] / a[i]) * (p2[i] / a[i])
+    if p1e < -ELLIPSOID_INSIDE or p2e < -ELLIPSOID_INSIDE:
+        return INSIDE_RADIUS, None, None, 0.0
+    d12 = _sub(p1, p2)
+    if abs(_dot(_normalized(p1), _normalized(p2)) - 1.0) < ELLIPSOID_COLLINEAR:
+        return NO_WRAP, None, None, 0.0
+    f1 = (d12[0] / a[0], d12[1] / a[1], d12[2] / a[2])
+    f2 = (p2[0] / a[0], p2[1] / a[1], p2[2] / a[2])
+    qa, qb, qc = _dot(f1, f1), 2.0 * _dot(f1, f2), _dot(f2, f2) - 1.0
+    disc = qb * qb - 4.0 * qa * qc
+    if disc < 0.0:
+        return NO_WRAP, None, None, 0.0
+    l1 = (-qb + math.sqrt(disc)) / (2.0 * qa)
+    l2 = (-qb - math.sqrt(disc)) / (2.0 * qa)
+    if not (0.0 < l1 < 1.0) or not (0.0 < l2 < 1.0):
+        return NO_WRAP, None, None, 0.0
+    # entry and exit of the chord
+    r1 = _axpy(p2, l1, d12)
+    r2 = _axpy(p2, l2, d12)
+    chord = _sub(r2, r1)
+    # c1, the surface point that fixes the wrapping plane
+    mu = [abs(x) for x in _normalized(d12)]
+    t = [0.0, 0.0, 0.0]
+    sv_axis = [None, None, None]
+    c1_axis = [None, None, None]
+    for i in range(3):
+        if chord[i] == 0.0:
+            t[i] = math.nan  # the chord is parallel to this axis' zero plane: never chosen
+            continue
+        t[i] = -r1[i] / chord[i]
+        sv_axis[i] = _axpy(r1, t[i], chord)
+        c1_axis[i] = _ellipsoid_nearest(a, sv_axis[i], i)
+    best = 0
+    for i in (1, 2):
+        if mu[i] > mu[best]:
+            best = i
+    fan_weight = -math.inf
+    c1 = sv = None
+    if method in ("hybrid", "axial"):
+        if method == "hybrid" and mu[best] > BLEND_LOW:
+            tb = t[best]
+            s = 1.0
+            if tb < 0.0 or tb > 1.0:
+                s = 0.0
+            elif tb < AXIAL_EDGE_BLEND:
+                s = tb / AXIAL_EDGE_BLEND
+            elif tb > 1.0 - AXIAL_EDGE_BLEND:
+                s = (1.0 - tb) / AXIAL_EDGE_BLEND
+            if s < 1.0:
+                mu[best] = BLEND_LOW + s * (mu[best] - BLEND_LOW)
+        if method == "axial" or mu[best] > BLEND_LOW:
+            c1, sv = c1_axis[best], sv_axis[best]
+        if method == "hybrid" and mu[best] < BLEND_HIGH:
+            # the "fan": mean direction from chord points to their nearest surface points
+            mid = _axpy(r1, 0.5, chord)
+            acc = [0.0, 0.0, 0.0]
+            near = c1_axis[0] or (0.0, 0.0, 0.0)
+            for i in range(1, FAN_SAMPLES - 1):
+                x = _axpy(r1, i / FAN_SAMPLES, chord)
+                near = _ellipsoid_nearest(a, x, -1, near)
+                blade = _normalized(_sub(near, x))
+                acc[0] += blade[0]
+                acc[1] += blade[1]
+                acc[2] += blade[2]
+            fan_pt = _add(mid, _normalized(acc))
+            if mu[best] <= BLEND_LOW:
+                c1 = _ellipsoid_nearest(a, fan_pt, -1, c1)
+                sv = mid
+                fan_weight = 1.0
+            else:
+                w = (mu[best] - BLEND_LOW) / (BLEND_HIGH - BLEND_LOW)
+                fan_c1 = _ellipsoid_nearest(a, fan_pt, -1, c1_axis[1] or near)
+                mixed = tuple(w * c1[i] + (1.0 - w) * fan_c1[i] for i in range(3))
+                sv = tuple(w * sv[i] + (1.0 - w) * mid[i] for i in range(3))
+                c1 = _ellipsoid_nearest(a, mixed, -1, c1)
+                fan_weight = 1.0 - w
+    else:  # midpoint
+        sv = _axpy(r1, 0.5, _sub(r2, r1))
+        c1 = _ellipsoid_nearest(a, sv, -1, (0.0, 0.0, 0.0))
+    if c1 is None:
+        return NO_WRAP, None, None, 0.0
+    if method != "axial" or 0.0 < t[best] < 1.0:
+        r1 = r2 = c1
+    if sign != 0 and _sign(c1[axis]) != sign:
+        flipped = list(c1)
+        flipped[axis] = -c1[axis]
+        r1 = r2 = tuple(flipped)
+        c1 = r1
+        # OpenSim's "no fan used" test compares -inf with -inf and never fires, so a
+        # flip without the fan keeps the mirrored point
+        if fan_weight > 0.0:
+            fan_weight = min(fan_weight, 1.0)
+            mid_axis = (-flipped[axis] + flipped[axis]) / 2.0
+            flipped[axis] = flipped[axis] + fan_weight * (mid_axis - flipped[axis])
+            c1 = _ellipsoid_nearest(a, tuple(flipped), -1, tuple(flipped))
+    vs = _normalized(_cross(d12, _sub(p1, c1)))
+    vs4 = -_dot(vs, c1)
+    r1 = _ellipsoid_tangent(p1e, r1, p1, a, vs, vs4)
+    r2 = _ellipsoid_tangent(p2e, r2, p2, a, vs, vs4)
+    pts, length = _ellipsoid_surface(r1, r2, a, vs, vs4, False, factor)
+    if sign != 0 and len(pts) > 2:
+        out1 = _dot(_normalized(_sub(p1, r1)), _normalized(_sub(pts[1], r1)))
+        out2 = _dot(_normalized(_sub(p2, r2)), _normalized(_sub(pts[-2], r2)))
+        if out1 > 0.0 or out2 > 0.0:  # wrapped the wrong way: go round the far side
+            pts, length = _ellipsoid_surface(r1, r2, a, vs, vs4, True, factor)
+    return (MANDATORY_WRAP, (r1[0] / factor, r1[1] / factor, r1[2] / factor),
+            (r2[0] / factor, r2[1] / factor, r2[2] / factor), length / factor)
+
+
 # --- path --------------------------------------------------------------------------------
 @dataclass(frozen=True, slots=True, kw_only=True)
 class OsimWrappedPathSet(AbstractPathSet):
@@ -398,11 +794,12 @@ class OsimWrappedPathSet(AbstractPathSet):
         coordinate or -1, condition range (lo, hi) rad).
     wraps : per muscle, a tuple of (object index, first point, last point), the
         points 0-based indices into the muscle's points (OpenSim's range resolved).
-    object_kind : (n_o,) int, :data:`CYLINDER` or :data:`SPHERE`.
+    object_kind : (n_o,) int, :data:`CYLINDER`, :data:`SPHERE` or :data:`ELLIPSOID`.
     object_segment : (n_o,) int.
     object_rotation : (n_o, 3, 3) wrap frame to segment frame.
     object_translation : (n_o, 3) m, wrap-frame origin in the segment frame.
-    object_size : (n_o, 3) m: cylinder (radius, length, 0), sphere (radius, 0, 0).
+    object_size : (n_o, 3) m: cylinder (radius, length, 0), sphere (radius, 0, 0),
+        ellipsoid (semi-axes).
     object_axis, object_sign : (n_o,) int, the quadrant (sign 0: all quadrants).
     object_active : (n_o,) bool.
     methods : per muscle, each path wrap's method (``hybrid``, ``midpoint``, ``axial``).
@@ -446,16 +843,31 @@ class OsimWrappedPathSet(AbstractPathSet):
                 return tuple(world[e[1]])
             return contact[e[1]][e[2]]
 
+        # OpenSim caches each point's ground location at its first query in a pose and
+        # does not refresh it when a later pass moves a contact point: lengths and
+        # force directions use these first locations, the wrap rules the current ones.
+        first_seen: dict[tuple, tuple] = {}
+
+        def ground(e):
+            if e[0] == "p":
+                return tuple(world[e[1]])
+            key = (e[1], e[2])
+            if key not in first_seen:
+                first_seen[key] = contact[e[1]][e[2]]
+            return first_seen[key]
+
         def obj(e):
             return -1 if e[0] == "p" else wraps[e[1]][0]
 
         def total():
+            at = [ground(e) for e in path]
             length = 0.0
-            for a, b in zip(path[:-1], path[1:], strict=True):
+            for k in range(len(path) - 1):
+                a, b = path[k], path[k + 1]
                 if a[0] == "w" and b[0] == "w" and obj(a) == obj(b):
                     length += contact[b[1]][2]
                 else:
-                    length += _norm(_sub(where(a), where(b)))
+                    length += _norm(_sub(at[k], at[k + 1]))
             return length
 
         n_w = len(wraps)
@@ -472,7 +884,7 @@ class OsimWrappedPathSet(AbstractPathSet):
                     continue
                 fwd = [j for j in range(lo, hi + 1) if active[j]]
                 if not fwd:
-                    return path, where, total
+                    return path, where, total, ground
                 start = path.index(("p", fwd[0]))
                 end = path.index(("p", fwd[-1]))
                 r, c = frames[slot]
@@ -493,8 +905,9 @@ class OsimWrappedPathSet(AbstractPathSet):
                         if code == MANDATORY_WRAP:
                             best = (k, w1, w2, wl)
                             break
-                        change = (_norm(_sub(xa, w1)) + wl + _norm(_sub(xb, w2))
-                                  - _norm(_sub(xa, xb)))
+                        ga, gb = ground(a), ground(b)
+                        change = (_norm(_sub(ga, w1)) + wl + _norm(_sub(gb, w2))
+                                  - _norm(_sub(ga, gb)))
                         if change < best_change:
                             best, best_change = (k, w1, w2, wl), change
                 if best is not None:
@@ -509,7 +922,7 @@ class OsimWrappedPathSet(AbstractPathSet):
                 order[0], order[1] = 1, 0
                 path[:] = [e for e in path if not (e[0] == "w" and e[1] == 0)]
                 contact.pop(0, None)
-        return path, where, total
+        return path, where, total, ground
 
     def _wrap_line(self, o, p1, p2, single, method):
         kind = self.object_kind[o]
@@ -517,10 +930,13 @@ class OsimWrappedPathSet(AbstractPathSet):
         axis, sign = int(self.object_axis[o]), int(self.object_sign[o])
         if kind == CYLINDER:
             return wrap_cylinder(p1, p2, float(size[0]), float(size[1]), axis, sign, single)
+        if kind == ELLIPSOID:
+            return wrap_ellipsoid(p1, p2, (float(size[0]), float(size[1]), float(size[2])),
+                                  axis, sign, method)
         return wrap_sphere(p1, p2, float(size[0]), axis, sign)
 
     def _one(self, row, q_all, rot, trans, wj, vj, with_arms):
-        path, where, total = self._path(row, q_all, rot, trans)
+        path, where, total, ground = self._path(row, q_all, rot, trans)
         length = total()
         if not with_arms:
             return length, None
@@ -537,7 +953,7 @@ class OsimWrappedPathSet(AbstractPathSet):
             if sa == sb:
                 continue  # rigid: no length change (OpenSim skips these pieces too)
             xa, xb = np.asarray(where(a)), np.asarray(where(b))
-            d = xb - xa
+            d = np.asarray(ground(b)) - np.asarray(ground(a))  # OpenSim's (cached) direction
             n = np.linalg.norm(d)
             if n < 1e-300:
                 arm[:] = np.nan
@@ -600,8 +1016,9 @@ class OsimWrappedPathSet(AbstractPathSet):
         q_all = expand_coordinates(model, q)[0]
         out = []
         for row in range(len(self.muscles)):
-            path, where, _ = self._path(row, q_all, kin.rotation, kin.translation)
-            out.append(np.array([where(e) for e in path]))
+            path, _, total, ground = self._path(row, q_all, kin.rotation, kin.translation)
+            total()
+            out.append(np.array([ground(e) for e in path]))
         return out
 
 
@@ -669,10 +1086,12 @@ def compile_osim_wrapped_paths(spec, rows, coord_index, seg_index) -> OsimWrappe
             kinds.append(SPHERE)
             size = (w.radius, 0.0, 0.0)
         elif isinstance(w, OsimWrapEllipsoidSpec):
-            raise SpecError(f"OpenSim wrap object {name!r}: WrapEllipsoid is not supported yet")
+            kinds.append(ELLIPSOID)
+            size = tuple(float(x) for x in _vec(w.dimensions, f"OpenSim wrap object {name!r} dimensions"))
         else:
             raise SpecError(f"OpenSim wrap object {name!r}: unsupported type {type(w).__name__}")
-        if not all(np.isfinite(v) and v >= 0 for v in size) or size[0] <= 0:
+        if (not all(np.isfinite(v) and v >= 0 for v in size) or size[0] <= 0
+                or (kinds[-1] == ELLIPSOID and min(size) <= 0)):
             raise SpecError(f"OpenSim wrap object {name!r}: dimensions must be > 0; got {size}")
         segs.append(seg_index[w.segment])
         rots.append(_vec(w.rotation, f"OpenSim wrap object {name!r} rotation", (3, 3)))

@@ -6,8 +6,8 @@ functions ``Constant``, ``LinearFunction``, ``SimmSpline``, ``NaturalCubicSpline
 ``PinJoint``, ``SliderJoint``, ``UniversalJoint``, ``GimbalJoint`` and ``WeldJoint``
 with their ``PhysicalOffsetFrame``\\ s; coordinates (range, default, locked,
 clamped); ``CoordinateCouplerConstraint``; ``PathPoint`` and ``ConditionalPathPoint``;
-muscles of the types in :data:`MUSCLE_TYPES`; wrap objects ``WrapCylinder`` and
-``WrapSphere`` and the ``PathWrap``\\ s that use them, computed
+muscles of the types in :data:`MUSCLE_TYPES`; wrap objects ``WrapCylinder``,
+``WrapEllipsoid`` and ``WrapSphere`` and the ``PathWrap``\\ s that use them, computed
 with OpenSim's own wrapping rules (:mod:`carpus.geometry.osim_wrap`).
 
 Kinematics follow OpenSim: a joint places its child frame M in its parent frame F
@@ -16,7 +16,7 @@ carried by the previous ones, translations along F's axes), and a body is at
 ``X_GP X_PF X_FM X_BM⁻¹``. Offset-frame orientations are body-fixed X-Y-Z angles.
 
 Not yet represented, each reported with a :class:`OsimWarning` naming the element
-and its line (never dropped silently): ``WrapEllipsoid`` and ``WrapTorus`` and
+and its line (never dropped silently): ``WrapTorus`` and
 the path wraps that use them, non-muscle forces, and constraints other than coordinate couplers. ``MovingPathPoint``, a
 multi-coordinate TransformAxis and unknown joint types are errors naming the
 element and line.
@@ -424,7 +424,7 @@ class _Reader:
             else:
                 self.warn(el, f"wrap object on an unknown frame {name!r}; ignored")
                 continue
-            if el.tag in ("WrapTorus", "WrapEllipsoid"):
+            if el.tag == "WrapTorus":
                 self.warn(el, f"{el.tag} is not represented yet; paths ignore it")
                 continue
             r = frame.rotation @ self.rotation(self.numbers(el, "xyz_body_rotation", 3, [0, 0, 0]))
