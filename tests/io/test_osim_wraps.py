@@ -252,3 +252,12 @@ def test_arm26_warns_only_for_what_it_cannot_represent(opensim_dir):
     assert model.n_muscles == 6
     s = [p for p in model.paths if isinstance(p, OsimWrappedPathSet)][0]
     assert {model.muscle(n) for n in ("TRIlong", "BIClong")} <= set(s.muscles.tolist())
+
+
+def test_lines_of_action_of_opensim_wrapped_muscles_are_refused_not_zeroed(opensim_dir):
+    import carpus
+    from carpus.geometry.paths import muscle_wrenches_on
+
+    model = carpus.load_model(str(opensim_dir / "arm26.osim"))
+    with pytest.raises(carpus.CarpusError, match=r"OpenSim path wraps \(TRIlong, .*BRA\)"):
+        muscle_wrenches_on(model, model.coordinate_default, "r_ulna_radius_hand")

@@ -23,7 +23,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
-from carpus.errors import SpecError
+from carpus.errors import CarpusError, SpecError
 from carpus.geometry.kinematics import (
     Kinematics,
     cross,
@@ -515,6 +515,11 @@ def muscle_wrenches_on(model: Model, q: FloatArray, segment: str) -> tuple[Float
     point) and its moment ``Σ p × u`` at the points ``p`` where it pulls. The moment
     about a point ``O`` is ``moment − O × force``. Surrogate (polynomial) paths
     have no line of action and give zeros.
+
+    Raises
+    ------
+    CarpusError
+        For muscles with OpenSim path wraps, whose lines of action are not available yet.
     """
     q = model.check_q(q)
     on = model.subtree(segment)
@@ -522,6 +527,10 @@ def muscle_wrenches_on(model: Model, q: FloatArray, segment: str) -> tuple[Float
     for s in model.paths:
         if isinstance(s, PointPathSet):
             out[..., s.muscles, :] = s.forces_on(model, q, on)
+        elif not isinstance(s, PolynomialPathSet):
+            names = ", ".join(model.muscle_names[i] for i in s.muscles)
+            raise CarpusError(f"lines of action are not available yet for muscles with OpenSim "
+                              f"path wraps ({names}) of model {model.name!r}")
     return out[..., :3], out[..., 3:]
 
 
