@@ -46,7 +46,8 @@ class Model:
 
     Attributes
     ----------
-    coordinate_range : (n_dof, 2) rad
+    coordinate_range : (n_dof, 2) rad (m for translational coordinates)
+    coordinate_rotational : (n_dof,) bool, False for sliding (metre) coordinates.
     coordinate_default : (n_dof,) rad
     segment_parent : (n_seg,) int, -1 for the ground; parents precede children.
     segment_offset : (n_seg, 3) m, frame origin in the parent frame at q = 0.
@@ -86,6 +87,7 @@ class Model:
     coordinate_default: FloatArray
     coordinate_locked: NDArray[np.bool_]
     coordinate_description: tuple[str, ...]
+    coordinate_rotational: NDArray[np.bool_]
     segment_names: tuple[str, ...]
     segment_index: Mapping[str, int]
     segment_parent: IntArray
@@ -177,6 +179,20 @@ class Model:
             p = int(self.segment_parent[s])
             inside[s] = s == root or (p >= 0 and inside[p])
         return inside
+
+    def to_display(self, q: Any) -> FloatArray:
+        """Coordinates ``(..., n_dof)`` in file/CLI units: degrees, metres for sliders."""
+        return np.where(self.coordinate_rotational, np.rad2deg(np.asarray(q, dtype=np.float64)), q)
+
+    def from_display(self, values: Any, index: int | None = None) -> FloatArray:
+        """Inverse of :meth:`to_display`; with ``index``, ``values`` belong to that coordinate."""
+        v = np.asarray(values, dtype=np.float64)
+        rot = self.coordinate_rotational if index is None else self.coordinate_rotational[index]
+        return np.where(rot, np.deg2rad(v), v)
+
+    def display_unit(self, index: int) -> str:
+        """``"deg"`` or ``"m"`` for coordinate ``index``."""
+        return "deg" if self.coordinate_rotational[index] else "m"
 
     def check_q(self, q: Any, what: str = "q") -> FloatArray:
         """Return ``q`` as a finite float array of shape ``(..., n_dof)`` or raise a clear error."""
@@ -323,6 +339,11 @@ def compile(spec: ModelSpec) -> Model:  # noqa: A001 - the public verb of the de
     coord_index = _index(coord_names)
     by_dep = {c.dependent: c for c in spec.couplers}
     ranges = []
+    for c in coord_specs:
+        if c.kind not in ("rotational", "translational"):
+            raise SpecError(
+                f"coordinate {c.name!r}: kind must be 'rotational' or 'translational'; got {c.kind!r}"
+            )
     for c in coord_specs[:n_ind]:
         lo, hi = _vec(c.range, f"coordinate {c.name!r} range", (2,))
         if lo > hi:
@@ -415,6 +436,7 @@ def compile(spec: ModelSpec) -> Model:  # noqa: A001 - the public verb of the de
         coordinate_default=_frozen([c.default for c in coord_specs[:n_ind]]),
         coordinate_locked=_frozen([c.locked for c in coord_specs[:n_ind]], bool),
         coordinate_description=tuple(c.description for c in coord_specs[:n_ind]),
+        coordinate_rotational=_frozen([c.kind == "rotational" for c in coord_specs[:n_ind]], bool),
         all_coordinate_names=all_names,
         coupler_dependent=_frozen([all_index[d] for d in dependents], np.int64),
         coupler_independent=_frozen([all_index[by_dep[d].independent] for d in dependents], np.int64),

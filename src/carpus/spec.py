@@ -71,6 +71,9 @@ class CoordinateSpec:
         Whether the coordinate is held at its default (kept for OpenSim parity).
     description : str
         Sign convention in words, e.g. ``"+ = palmar flexion"``.
+    kind : "rotational" or "translational"
+        Rotational coordinates are in rad (degrees in files and on the CLI);
+        translational ones are in m everywhere.
     """
 
     name: str
@@ -78,6 +81,7 @@ class CoordinateSpec:
     default: float = 0.0
     locked: bool = False
     description: str = ""
+    kind: str = "rotational"
 
 
 @dataclass

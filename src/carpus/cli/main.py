@@ -50,10 +50,12 @@ def _inspection(m) -> dict:
                                        m.segment_com, strict=True)
         ],
         "coordinates": [
-            {"name": n, "range_deg": [float(v) for v in np.rad2deg(r)],
-             "default_deg": float(np.rad2deg(d)), "locked": bool(lk)}
-            for n, r, d, lk in zip(m.coordinate_names, m.coordinate_range, m.coordinate_default,
-                                   m.coordinate_locked, strict=True)
+            {"name": n, "unit": m.display_unit(j),
+             "range": [float(v) for v in m.to_display(np.asarray(m.coordinate_range).T)[:, j]],
+             "default": float(m.to_display(m.coordinate_default)[j]),
+             "locked": bool(lk)}
+            for j, (n, d, lk) in enumerate(zip(m.coordinate_names, m.coordinate_default,
+                                               m.coordinate_locked, strict=True))
         ],
         "coupled_coordinates": list(m.all_coordinate_names[m.n_dof:]),
         "muscles": [
@@ -94,10 +96,10 @@ def inspect_command(
     seg = RichTable("segment", "parent", "mass (kg)", title="segments")
     for s_ in info["segments"]:
         seg.add_row(s_["name"], str(s_["parent"]), f"{s_['mass_kg']:.4g}")
-    coords = RichTable("coordinate", "range (deg)", "default (deg)", "locked", title="coordinates")
+    coords = RichTable("coordinate", "unit", "range", "default", "locked", title="coordinates")
     for c in info["coordinates"]:
-        coords.add_row(c["name"], f"{c['range_deg'][0]:.1f} .. {c['range_deg'][1]:.1f}",
-                       f"{c['default_deg']:.1f}", "yes" if c["locked"] else "")
+        coords.add_row(c["name"], c["unit"], f"{c['range'][0]:.4g} .. {c['range'][1]:.4g}",
+                       f"{c['default']:.4g}", "yes" if c["locked"] else "")
     mus = RichTable("muscle", "F_max (N)", "l_opt (m)", "l_ts (m)", "pennation (deg)", "family",
                     title="muscles")
     for x in info["muscles"]:
@@ -153,7 +155,7 @@ def moment_arms_command(
     m = _load(model)
     coord = coordinate or m.coordinate_names[0]
     m.coordinate(coord)
-    values = parse_range_deg(range_deg)
+    values = parse_range_deg(range_deg, degrees=bool(m.coordinate_rotational[m.coordinate(coord)]))
     fixed = parse_assignments_deg(m, set_ or [])
     if output.suffix.lower() != ".csv":
         raise CarpusError(f"--output {output}: expected a .csv file name")

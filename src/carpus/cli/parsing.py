@@ -11,8 +11,8 @@ from carpus.model import Model
 __all__ = ["parse_range_deg", "parse_assignments_deg"]
 
 
-def parse_range_deg(text: str, option: str = "--range") -> NDArray[np.float64]:
-    """``"START:STOP:STEP"`` in degrees, STOP included → angles in rad."""
+def parse_range_deg(text: str, option: str = "--range", degrees: bool = True) -> NDArray[np.float64]:
+    """``"START:STOP:STEP"`` in degrees (or m with ``degrees=False``), STOP included → SI."""
     parts = text.split(":")
     try:
         start, stop, step = (float(p) for p in parts)
@@ -27,7 +27,8 @@ def parse_range_deg(text: str, option: str = "--range") -> NDArray[np.float64]:
     n = int(np.floor((stop - start) / step + 1e-9)) + 1
     if n > 1_000_000:
         raise CarpusError(f"invalid {option} {text!r}: {n} values is too many (limit 1000000)")
-    return np.deg2rad(start + step * np.arange(n))
+    values = start + step * np.arange(n)
+    return np.deg2rad(values) if degrees else values
 
 
 def parse_assignments_deg(model: Model, items: list[str], option: str = "--set") -> dict[str, float]:
@@ -38,9 +39,9 @@ def parse_assignments_deg(model: Model, items: list[str], option: str = "--set")
         name = name.strip()
         if not sep:
             raise CarpusError(f"invalid {option} {item!r}: expected NAME=DEGREES, e.g. deviation=0")
-        model.coordinate(name)
+        j = model.coordinate(name)
         try:
-            out[name] = float(np.deg2rad(float(value)))
+            out[name] = float(model.from_display(float(value), j))
         except ValueError:
             raise CarpusError(f"invalid {option} {item!r}: {value!r} is not a number of degrees") from None
     return out

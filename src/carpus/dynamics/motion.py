@@ -93,8 +93,8 @@ def sine_motion(
 def motion_from_table(model: Model, table: object, source: str = "motion") -> Motion:
     """A motion from a :class:`carpus.io.Table` with a ``time`` column.
 
-    Columns named after the model's coordinates are used (degrees converted when
-    the table says ``inDegrees=yes``); missing coordinates stay at their defaults
+    Columns named after the model's coordinates are used (rotational ones converted
+    from degrees when the table says ``inDegrees=yes``; sliders stay in m); missing coordinates stay at their defaults
     only if they are locked, otherwise it is an error. Derivatives come from a
     not-a-knot cubic spline through the samples.
     """
@@ -112,9 +112,10 @@ def motion_from_table(model: Model, table: object, source: str = "motion") -> Mo
                if c not in labels and not locked]
     if missing:
         raise FileFormatError(f"{source}: missing coordinate columns: {', '.join(missing)}")
-    scale = np.pi / 180.0 if getattr(table, "in_degrees", False) else 1.0
+    in_degrees = bool(getattr(table, "in_degrees", False))
     q = np.tile(model.coordinate_default, (len(t), 1))
     for j, c in enumerate(model.coordinate_names):
+        scale = np.pi / 180.0 if in_degrees and model.coordinate_rotational[j] else 1.0
         if c in labels:
             col = np.asarray(table.column(c), dtype=np.float64)  # type: ignore[attr-defined]
             if not np.all(np.isfinite(col)):

@@ -40,6 +40,7 @@ class CoordinateSweep:
     muscle_names: tuple[str, ...]
     coordinate_names: tuple[str, ...]
     coordinate: str
+    coordinate_rotational: tuple[bool, ...]
     q: FloatArray
     length: FloatArray
     moment_arms: FloatArray
@@ -89,6 +90,7 @@ def sweep_coordinate(
         muscle_names=model.muscle_names,
         coordinate_names=model.coordinate_names,
         coordinate=coordinate,
+        coordinate_rotational=tuple(bool(r) for r in model.coordinate_rotational),
         q=q,
         length=geom.length,
         moment_arms=geom.moment_arms,

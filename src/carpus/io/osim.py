@@ -298,6 +298,15 @@ class _Reader:
                     self.warn(el, f"path wrap over {w.object!r}: wrap object not represented; ignored")
             m.path.osim_wraps = kept
 
+        driven: dict[str, set[str]] = {}
+        for seg in segments.values():
+            for h in seg.hinges:
+                if h.coordinate is not None:
+                    driven.setdefault(h.coordinate, set()).add(h.kind)
+        for c in coordinates:
+            if driven.get(c.name) == {"translation"}:
+                c.kind = "translational"
+
         gravity = self.numbers(model, "gravity", 3, [0, -9.80665, 0])
         return ModelSpec(
             name=model.get("name", self.path.stem),

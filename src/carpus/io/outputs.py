@@ -58,9 +58,11 @@ def sweep_rows(sweep: CoordinateSweep) -> tuple[list[str], list[list[Any]]]:
     """Long-format rows of a sweep: muscle, pose (deg), length (m), moment arms (m)."""
     import numpy as np
 
-    header = ["muscle", *[f"{c}_deg" for c in sweep.coordinate_names], "length_m",
-              *[f"moment_arm_{c}_m" for c in sweep.coordinate_names]]
-    q_deg = np.rad2deg(sweep.q)
+    rot = np.asarray(sweep.coordinate_rotational, dtype=bool)
+    header = ["muscle", *[f"{c}_{'deg' if r else 'm'}" for c, r in zip(sweep.coordinate_names, rot, strict=True)],
+              "length_m",
+              *[f"moment_arm_{c}_{'m' if r else 'unitless'}" for c, r in zip(sweep.coordinate_names, rot, strict=True)]]
+    q_deg = np.where(rot, np.rad2deg(sweep.q), sweep.q)
     rows: list[list[Any]] = []
     for i, name in enumerate(sweep.muscle_names):
         for k in range(len(sweep.q)):

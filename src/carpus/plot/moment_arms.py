@@ -30,15 +30,16 @@ class MomentArmDisplay:
         else:
             fig = axes[0].figure
         s = self.sweep
-        angle = np.rad2deg(s.values)
         j = s.coordinate_names.index(s.coordinate)
+        rotational = s.coordinate_rotational[j]
+        angle = np.rad2deg(s.values) if rotational else s.values
         for i, name in enumerate(s.muscle_names):
             axes[0].plot(angle, s.excursion[:, i] * 1e3, label=name)
             axes[1].plot(angle, s.moment_arms[:, i, j] * 1e3, label=name)
         axes[0].set_ylabel("excursion (mm)")
-        axes[1].set_ylabel(f"moment arm about {s.coordinate} (mm)")
+        axes[1].set_ylabel(f"moment arm about {s.coordinate} ({'mm' if rotational else 'mm/m'})")
         for ax in axes:
-            ax.set_xlabel(f"{s.coordinate} (deg)")
+            ax.set_xlabel(f"{s.coordinate} ({'deg' if rotational else 'm'})")
             ax.axhline(0.0, color="0.7", lw=0.8)
             ax.grid(alpha=0.3)
         axes[1].legend(fontsize="small", ncol=2)
