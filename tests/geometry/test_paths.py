@@ -213,3 +213,29 @@ def test_polynomial_path_matches_its_closed_form():
 def test_bad_q_shape_is_a_clear_error(monsabert):
     with pytest.raises(carpus.SpecError, match=r"shape \(\.\.\., 2\).*flexion, deviation"):
         carpus.length(monsabert, np.zeros(3))
+
+
+def test_polyline_keeps_wrap_points_after_an_inactive_conditional_point():
+    from carpus.spec import (CoordinateSpec, HingeSpec, ModelSpec, MuscleSpec, PathCondition,
+                             PathPointSpec, PointPathSpec, SegmentSpec, WrapCylinderSpec, WrapSpec)
+
+    spec = ModelSpec(
+        name="cond_wrap",
+        coordinates=[CoordinateSpec("q")],
+        segments=[SegmentSpec("a"), SegmentSpec("b", "a", [HingeSpec("q", (0.0, 0.0, 1.0))])],
+        muscles=[MuscleSpec("m", PointPathSpec(
+            [PathPointSpec("a", (0.0, 0.1, 0.0)),
+             PathPointSpec("b", (0.0, 0.05, 0.0), condition=PathCondition("q", (0.5, 1.0))),
+             PathPointSpec("b", (0.0, -0.1, 0.0))],
+            [WrapSpec(1, ["c"])]), 10.0, 0.05, 0.1)],
+        wrap_cylinders=[WrapCylinderSpec("c", "a", (0.002, 0.0, 0.0), (0.0, 0.0, 1.0), 0.01, (1.0, 0.0, 0.0))],
+    )
+    model = carpus.compile(spec)
+    q = np.zeros(1)
+    state = carpus.wrap_states(model, q)[0]
+    assert state.result.active[0]
+    line = carpus.path_points(model, q)["m"]
+    polyline = np.linalg.norm(np.diff(line, axis=0), axis=1).sum() - np.linalg.norm(line[2] - line[1]) \
+        + state.result.arc_length[0]
+    assert len(line) == 4
+    np.testing.assert_allclose(polyline, carpus.length(model, q)[0], atol=1e-12)

@@ -153,90 +153,89 @@ def _one_pose(n, rot, trans, wjac, vjac, q, pt_seg, pt_local, n_points, cond_coo
     n_m = pt_seg.shape[0]
     n_dof = wjac.shape[3]
     n_s, n_c = slot_cyl.shape
-    if True:
-        for m in range(n_m):
-            for k in range(n_points[m]):
-                cc = cond_coord[m, k]
-                if cc >= 0 and not (cond_lo[m, k] <= q[n, cc] <= cond_hi[m, k]):
-                    x[k] = x[k - 1]
-                    jac[k] = jac[k - 1]
-                    eff[k] = eff[k - 1]
-                    continue
-                s = pt_seg[m, k]
-                eff[k] = s
-                lx, ly, lz = pt_local[m, k, 0], pt_local[m, k, 1], pt_local[m, k, 2]
-                for i in range(3):
-                    x[k, i] = (rot[n, s, i, 0] * lx + rot[n, s, i, 1] * ly + rot[n, s, i, 2] * lz
-                               + trans[n, s, i])
-                _body_point_jacobian(wjac[n], vjac[n], s, x[k, 0], x[k, 1], x[k, 2], jac[k])
-            total = 0.0
-            for j in range(n_dof):
-                out_arm[n, m, j] = 0.0
-            for k in range(n_points[m] - 1):
-                dx, dy, dz = x[k + 1, 0] - x[k, 0], x[k + 1, 1] - x[k, 1], x[k + 1, 2] - x[k, 2]
-                seg_len = math.sqrt(dx * dx + dy * dy + dz * dz)
-                total += seg_len
-                if seg_len > 0.0:
-                    for j in range(n_dof):
-                        out_arm[n, m, j] -= (dx * (jac[k + 1, 0, j] - jac[k, 0, j])
-                                             + dy * (jac[k + 1, 1, j] - jac[k, 1, j])
-                                             + dz * (jac[k + 1, 2, j] - jac[k, 2, j])) / seg_len
-            for sl in range(n_s):
-                if slot_row[sl] != m:
-                    continue
-                i0 = slot_after[sl]
-                i1 = i0 + 1
-                chosen = -1
-                best_len = -1.0
-                for ci in range(n_c):
-                    cyl = slot_cyl[sl, ci]
-                    if cyl < 0:
-                        continue
-                    cc = slot_cc[sl, ci]
-                    if cc >= 0 and not (slot_lo[sl, ci] <= q[n, cc] <= slot_hi[sl, ci]):
-                        continue
-                    s = cyl_seg[cyl]
-                    for i in range(3):
-                        frame[i] = (rot[n, s, i, 0] * cyl_point[cyl, 0]
-                                    + rot[n, s, i, 1] * cyl_point[cyl, 1]
-                                    + rot[n, s, i, 2] * cyl_point[cyl, 2] + trans[n, s, i])
-                        frame[3 + i] = (rot[n, s, i, 0] * cyl_axis[cyl, 0]
-                                        + rot[n, s, i, 1] * cyl_axis[cyl, 1]
-                                        + rot[n, s, i, 2] * cyl_axis[cyl, 2])
-                        frame[6 + i] = (rot[n, s, i, 0] * cyl_side[cyl, 0]
-                                        + rot[n, s, i, 1] * cyl_side[cyl, 1]
-                                        + rot[n, s, i, 2] * cyl_side[cyl, 2])
-                    wrap_one(x[i0, 0], x[i0, 1], x[i0, 2], x[i1, 0], x[i1, 1], x[i1, 2],
-                             frame[0], frame[1], frame[2], frame[3], frame[4], frame[5],
-                             frame[6], frame[7], frame[8], cyl_radius[cyl], buf)
-                    if buf[0] > 0.5 and buf[1] > best_len:
-                        best_len = buf[1]
-                        chosen = cyl
-                        best[:] = buf
-                out_slot_cyl[n, sl] = chosen
-                if chosen < 0:
-                    out_slot[n, sl, 0] = 0.0
-                    continue
-                out_slot[n, sl] = best
-                dx, dy, dz = x[i1, 0] - x[i0, 0], x[i1, 1] - x[i0, 1], x[i1, 2] - x[i0, 2]
-                seg_len = math.sqrt(dx * dx + dy * dy + dz * dz)
-                total += best[1] - seg_len
-                s = cyl_seg[chosen]
-                _body_point_jacobian(wjac[n], vjac[n], s, x[i0, 0], x[i0, 1], x[i0, 2], jc_p)
-                _body_point_jacobian(wjac[n], vjac[n], s, x[i1, 0], x[i1, 1], x[i1, 2], jc_q)
+    for m in range(n_m):
+        for k in range(n_points[m]):
+            cc = cond_coord[m, k]
+            if cc >= 0 and not (cond_lo[m, k] <= q[n, cc] <= cond_hi[m, k]):
+                x[k] = x[k - 1]
+                jac[k] = jac[k - 1]
+                eff[k] = eff[k - 1]
+                continue
+            s = pt_seg[m, k]
+            eff[k] = s
+            lx, ly, lz = pt_local[m, k, 0], pt_local[m, k, 1], pt_local[m, k, 2]
+            for i in range(3):
+                x[k, i] = (rot[n, s, i, 0] * lx + rot[n, s, i, 1] * ly + rot[n, s, i, 2] * lz
+                           + trans[n, s, i])
+            _body_point_jacobian(wjac[n], vjac[n], s, x[k, 0], x[k, 1], x[k, 2], jac[k])
+        total = 0.0
+        for j in range(n_dof):
+            out_arm[n, m, j] = 0.0
+        for k in range(n_points[m] - 1):
+            dx, dy, dz = x[k + 1, 0] - x[k, 0], x[k + 1, 1] - x[k, 1], x[k + 1, 2] - x[k, 2]
+            seg_len = math.sqrt(dx * dx + dy * dy + dz * dz)
+            total += seg_len
+            if seg_len > 0.0:
                 for j in range(n_dof):
-                    wrapped = 0.0
-                    plain = 0.0
-                    for i in range(3):
-                        wrapped += best[9 + i] * (jac[i0, i, j] - jc_p[i, j])
-                        wrapped -= best[12 + i] * (jac[i1, i, j] - jc_q[i, j])
-                        if seg_len > 0.0:
-                            plain -= (x[i1, i] - x[i0, i]) / seg_len * (jac[i1, i, j] - jac[i0, i, j])
-                    out_arm[n, m, j] += wrapped - plain
-            out_len[n, m] = total
-            if want:
-                _muscle_wrench(n, m, x, eff, n_points[m], slot_row, slot_after, cyl_seg, seg_on,
-                               out_slot_cyl, out_slot, out_wrench[n, m])
+                    out_arm[n, m, j] -= (dx * (jac[k + 1, 0, j] - jac[k, 0, j])
+                                         + dy * (jac[k + 1, 1, j] - jac[k, 1, j])
+                                         + dz * (jac[k + 1, 2, j] - jac[k, 2, j])) / seg_len
+        for sl in range(n_s):
+            if slot_row[sl] != m:
+                continue
+            i0 = slot_after[sl]
+            i1 = i0 + 1
+            chosen = -1
+            best_len = -1.0
+            for ci in range(n_c):
+                cyl = slot_cyl[sl, ci]
+                if cyl < 0:
+                    continue
+                cc = slot_cc[sl, ci]
+                if cc >= 0 and not (slot_lo[sl, ci] <= q[n, cc] <= slot_hi[sl, ci]):
+                    continue
+                s = cyl_seg[cyl]
+                for i in range(3):
+                    frame[i] = (rot[n, s, i, 0] * cyl_point[cyl, 0]
+                                + rot[n, s, i, 1] * cyl_point[cyl, 1]
+                                + rot[n, s, i, 2] * cyl_point[cyl, 2] + trans[n, s, i])
+                    frame[3 + i] = (rot[n, s, i, 0] * cyl_axis[cyl, 0]
+                                    + rot[n, s, i, 1] * cyl_axis[cyl, 1]
+                                    + rot[n, s, i, 2] * cyl_axis[cyl, 2])
+                    frame[6 + i] = (rot[n, s, i, 0] * cyl_side[cyl, 0]
+                                    + rot[n, s, i, 1] * cyl_side[cyl, 1]
+                                    + rot[n, s, i, 2] * cyl_side[cyl, 2])
+                wrap_one(x[i0, 0], x[i0, 1], x[i0, 2], x[i1, 0], x[i1, 1], x[i1, 2],
+                         frame[0], frame[1], frame[2], frame[3], frame[4], frame[5],
+                         frame[6], frame[7], frame[8], cyl_radius[cyl], buf)
+                if buf[0] > 0.5 and buf[1] > best_len:
+                    best_len = buf[1]
+                    chosen = cyl
+                    best[:] = buf
+            out_slot_cyl[n, sl] = chosen
+            if chosen < 0:
+                out_slot[n, sl, 0] = 0.0
+                continue
+            out_slot[n, sl] = best
+            dx, dy, dz = x[i1, 0] - x[i0, 0], x[i1, 1] - x[i0, 1], x[i1, 2] - x[i0, 2]
+            seg_len = math.sqrt(dx * dx + dy * dy + dz * dz)
+            total += best[1] - seg_len
+            s = cyl_seg[chosen]
+            _body_point_jacobian(wjac[n], vjac[n], s, x[i0, 0], x[i0, 1], x[i0, 2], jc_p)
+            _body_point_jacobian(wjac[n], vjac[n], s, x[i1, 0], x[i1, 1], x[i1, 2], jc_q)
+            for j in range(n_dof):
+                wrapped = 0.0
+                plain = 0.0
+                for i in range(3):
+                    wrapped += best[9 + i] * (jac[i0, i, j] - jc_p[i, j])
+                    wrapped -= best[12 + i] * (jac[i1, i, j] - jc_q[i, j])
+                    if seg_len > 0.0:
+                        plain -= (x[i1, i] - x[i0, i]) / seg_len * (jac[i1, i, j] - jac[i0, i, j])
+                out_arm[n, m, j] += wrapped - plain
+        out_len[n, m] = total
+        if want:
+            _muscle_wrench(n, m, x, eff, n_points[m], slot_row, slot_after, cyl_seg, seg_on,
+                           out_slot_cyl, out_slot, out_wrench[n, m])
 
 
 def _chain_kinematics(parent, hinge_first, hinge_count, hinge_axis, hinge_point, hinge_translation,

@@ -147,15 +147,19 @@ class PointPathSet(AbstractPathSet):
     cylinder_radius: FloatArray
     needs_kinematics: bool = True
 
+    def _active(self, q_all: FloatArray) -> NDArray[np.bool_]:
+        """(..., n_m, n_p) whether each point is part of the path at ``q_all``."""
+        cc = self.condition_coordinate
+        qc = np.take(q_all, np.maximum(cc, 0), axis=-1)
+        lo = self.condition_range[..., 0] - CONDITION_TOLERANCE
+        hi = self.condition_range[..., 1] + CONDITION_TOLERANCE
+        return self.point_valid & ((cc < 0) | ((qc >= lo) & (qc <= hi)))
+
     def _points(self, q_all: FloatArray, kin: Kinematics) -> FloatArray:
         """World positions ``(..., n_m, n_p, 3)``; an inactive point sits on the one before."""
         x = point_positions(kin, self.point_segment, self.point_local)
-        cc = self.condition_coordinate
-        if np.any(cc >= 0):
-            qc = np.take(q_all, np.maximum(cc, 0), axis=-1)
-            lo = self.condition_range[..., 0] - CONDITION_TOLERANCE
-            hi = self.condition_range[..., 1] + CONDITION_TOLERANCE
-            active = self.point_valid & ((cc < 0) | ((qc >= lo) & (qc <= hi)))
+        if np.any(self.condition_coordinate >= 0):
+            active = self._active(q_all)
             idx = np.maximum.accumulate(np.where(active, np.arange(active.shape[-1]), 0), axis=-1)
             x = np.take_along_axis(x, idx[..., None], axis=-2)
         return x
@@ -229,15 +233,17 @@ class PointPathSet(AbstractPathSet):
         q = model.check_q(q)
         if q.ndim != 1:
             raise SpecError("polylines takes a single pose of shape (n_dof,)")
-        x = self._points(expand_coordinates(model, q)[0], kinematics(model, q))
+        q_all = expand_coordinates(model, q)[0]
+        x = self._points(q_all, kinematics(model, q))
+        active = self._active(q_all)
         res = self.wrap_state(model, q).result
         out = []
         for row in range(len(self.muscles)):
             pts: list[FloatArray] = []
             for i in range(int(self.n_points[row])):
-                if pts and np.array_equal(pts[-1], x[row, i]):
-                    continue  # an inactive conditional point
-                pts.append(x[row, i])
+                if active[row, i]:
+                    pts.append(x[row, i])
+                # A wrap after an inactive point starts from the last active one.
                 for s in np.flatnonzero((self.slot_row == row) & (self.slot_after == i)):
                     if res.active[s]:
                         pts.extend([res.tangent_in[s], res.tangent_out[s]])

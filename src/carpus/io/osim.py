@@ -404,21 +404,18 @@ class _Reader:
             if method not in ("hybrid", "midpoint", "axial"):
                 raise self.fail(w, f"unknown wrap method {method!r} (hybrid, midpoint or axial)")
             wraps.append((OsimPathWrapSpec(obj, (int(rng[0]), int(rng[1])), method), w))
-        try:
-            return MuscleSpec(
-                name=el.get("name"),
-                path=PointPathSpec(points, osim_wraps=wraps),  # type: ignore[arg-type]
-                max_isometric_force=self.number(el, "max_isometric_force"),
-                optimal_fiber_length=self._checked(el, "optimal_fiber_length"),
-                tendon_slack_length=self._checked(el, "tendon_slack_length"),
-                pennation_angle=self.number(el, "pennation_angle_at_optimal", 0.0),
-                max_contraction_velocity=self.number(el, "max_contraction_velocity", 10.0),
-                curve_family=el.tag,
-                min_activation=min(max(self.number(el, "min_control", 0.0), 0.0), 1.0),
-                max_activation=min(max(self.number(el, "max_control", 1.0), 0.0), 1.0),
-            )
-        except FileFormatError:
-            raise
+        return MuscleSpec(
+            name=el.get("name"),
+            path=PointPathSpec(points, osim_wraps=wraps),  # type: ignore[arg-type]
+            max_isometric_force=self.number(el, "max_isometric_force"),
+            optimal_fiber_length=self._checked(el, "optimal_fiber_length"),
+            tendon_slack_length=self._checked(el, "tendon_slack_length"),
+            pennation_angle=self.number(el, "pennation_angle_at_optimal", 0.0),
+            max_contraction_velocity=self.number(el, "max_contraction_velocity", 10.0),
+            curve_family=el.tag,
+            min_activation=min(max(self.number(el, "min_control", 0.0), 0.0), 1.0),
+            max_activation=min(max(self.number(el, "max_control", 1.0), 0.0), 1.0),
+        )
 
     def wrap_objects(self, model: Any) -> list[Any]:
         """OpenSim wrap objects of every frame, in the frames' segment coordinates."""
