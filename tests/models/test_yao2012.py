@@ -102,3 +102,18 @@ def test_overrides_check_names_and_values():
     with pytest.raises(SpecError, match="moment_arms"):
         yao2012_spec(moment_arms="bogus")  # type: ignore[arg-type]
     assert "yao2012" in carpus.available_models()
+
+
+def test_wrist_osim_moment_arms_reproduce_the_shipped_matrix_at_neutral(opensim_dir):
+    """The shipped 3x4 matrix was computed with OpenSim on wrist.osim at neutral (spec 1.2)."""
+    import numpy as np
+
+    import carpus
+    from carpus.models.yao2012 import Yao2012Parameters, yao2012_model
+
+    model = yao2012_model(moment_arms=str(opensim_dir / "wrist.osim"))
+    table = Yao2012Parameters().moment_arms()  # (3 DoF, 4 muscles)
+    arms = carpus.moment_arms(model, np.zeros(3))  # (4 muscles, 3 DoF)
+    assert np.abs(arms.T - table).max() < 1.5e-3  # a degree-4 fit of the geometry
+    bent = carpus.moment_arms(model, np.deg2rad([40.0, 0.0, 0.0]))
+    assert np.abs(bent - arms).max() > 1e-3  # posture dependent

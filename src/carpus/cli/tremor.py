@@ -142,7 +142,7 @@ def run_tremor(
     if model not in _MODELS:
         raise CarpusError(f"--model {model!r}: the tremor simulation needs one of "
                           f"{', '.join(_MODELS)}")
-    if moment_arms not in _MOMENT_ARMS:
+    if moment_arms not in _MOMENT_ARMS and not moment_arms.lower().endswith(".osim"):
         raise CarpusError(f"--moment-arms {moment_arms!r}: use one of {', '.join(_MOMENT_ARMS)}")
     for name, v in (("--duration", duration), ("--burst-frequency", burst_frequency)):
         if not (math.isfinite(v) and v > 0):
@@ -216,7 +216,7 @@ def register(app: typer.Typer) -> None:
     def tremor_command(
         output: Annotated[Path, typer.Option("--output", "-o", help="Folder for tremor.sto, summary.json, angles.png, acceleration.png.")],
         model: Annotated[str, typer.Option("--model", help="Tremor model (yao2012).")] = "yao2012",
-        moment_arms: Annotated[str, typer.Option("--moment-arms", help="constant (Yao) or monsabert2018 (posture-dependent FE/RUD).")] = "constant",
+        moment_arms: Annotated[str, typer.Option("--moment-arms", help="constant (Yao), monsabert2018 (posture-dependent FE/RUD) or a path to wrist.osim.")] = "constant",
         duration: Annotated[float, typer.Option("--duration", help="Simulated time (s).")] = 5.0,
         burst_frequency: Annotated[float, typer.Option("--burst-frequency", help="Tremor burst frequency (Hz).")] = 5.0,
         pulse_frequency: Annotated[float, typer.Option("--pulse-frequency", help="FES pulse frequency (Hz).")] = 20.0,

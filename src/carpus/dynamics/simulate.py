@@ -531,9 +531,17 @@ def _from_params(p: Any, moment_arms: str) -> _Member:
         exps = np.array(list(fit_exps) + [(0, 0, 1)], np.int64)
         coef = np.array([list(fit[m]) + [-r[2, i]] for i, m in enumerate(MUSCLES)])
         coef[:, 0] = l0
+    elif str(moment_arms).lower().endswith(".osim"):
+        from carpus.models.yao2012 import _osim_fit
+
+        fit_exps, fit = _osim_fit(str(moment_arms))
+        exps = np.array(fit_exps, np.int64)
+        coef = np.array([list(fit[m]) for m in MUSCLES])
+        coef[:, 0] = l0
     else:
         raise CarpusError(
-            f"moment_arms must be 'constant' or 'monsabert2018'; got {moment_arms!r}")
+            f"moment_arms must be 'constant', 'monsabert2018' or a path to wrist.osim; "
+            f"got {moment_arms!r}")
     lopt = np.array([getattr(p, f"lopt_{m}") for m in MUSCLES])
     mus = np.column_stack([[getattr(p, f"Fmax_{m}") for m in MUSCLES], lopt, p.vmax * lopt])
     return _Member(MUSCLES, exps, coef, mus, _skel(p, [p.passive_moment(d) for d in DOFS]),

@@ -331,10 +331,50 @@ def _monsabert_fit(degree: int = _FIT_DEG) -> tuple[tuple[tuple[int, int, int], 
     return exps, coefs
 
 
+#: Yao's muscles in OpenSim's wrist.osim (Gonzalez 1997), from which Yao took them.
+WRIST_OSIM_NAMES = {"ECRB": "ECRB", "ECU": "ECU_pre-surgery", "FCR": "FCR", "FCU": "FCU"}
+
+
+@lru_cache(maxsize=4)
+def _osim_fit(path: str, degree: int = 4) -> tuple[tuple[tuple[int, int, int], ...],
+                                                    dict[str, tuple[float, ...]]]:
+    """Least-squares polynomial of a wrist.osim-like model's MTU lengths in (FE, RUD, PS)."""
+    import warnings
+
+    from carpus.geometry import length
+    from carpus.io.osim import OsimWarning
+    from carpus.models import load_model
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", OsimWarning)
+        model = load_model(path)
+    missing = [n for n in (*WRIST_OSIM_NAMES.values(),) if n not in model.muscle_index]
+    missing += [c for c in COORDINATES if c not in model.coordinate_index]
+    if missing:
+        raise SpecError(f"yao2012: {path} lacks {', '.join(missing)} "
+                        f"(needs muscles {', '.join(WRIST_OSIM_NAMES.values())} and coordinates "
+                        f"{', '.join(COORDINATES)})")
+    axes = [np.deg2rad(np.linspace(*rng, n)) for rng, n in
+            zip((*_FIT_RANGE_DEG, (-60.0, 60.0)), (25, 12, 13), strict=True)]
+    grid = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
+    q = np.tile(model.coordinate_default, (len(grid), 1))
+    for k, c in enumerate(COORDINATES):
+        q[:, model.coordinate(c)] = grid[:, k]
+    lengths = length(model, q)
+    exps = tuple((i, j, k) for i in range(degree + 1) for j in range(degree + 1 - i)
+                 for k in range(degree + 1 - i - j))
+    design = np.stack([grid[:, 0] ** i * grid[:, 1] ** j * grid[:, 2] ** k for i, j, k in exps], -1)
+    coefs = {}
+    for m, name in WRIST_OSIM_NAMES.items():
+        sol, *_ = np.linalg.lstsq(design, lengths[:, model.muscle(name)], rcond=None)
+        coefs[m] = tuple(float(c) for c in sol)
+    return exps, coefs
+
+
 def yao2012_spec(
     params: Yao2012Parameters | None = None,
     *,
-    moment_arms: Literal["constant", "monsabert2018"] = "constant",
+    moment_arms: str = "constant",
 ) -> ModelSpec:
     """The editable spec of the Yao 2012 wrist (SI units, radians).
 
@@ -350,6 +390,10 @@ def yao2012_spec(
         degree-5 least-squares polynomial of the Monsabert 2018 path lengths over
         FE -60..60 deg, RUD -20..25 deg (its exact gradient gives the moment
         arms); the neutral length is still ``l0`` and PS keeps ``r_PS_*``.
+        A path to OpenSim's ``wrist.osim`` (the model Yao took its muscles from):
+        all three moment arms become posture dependent, from a degree-4 polynomial
+        of that model's ECRB, ECU_pre-surgery, FCR and FCU lengths over FE -60..60,
+        RUD -20..25 and PS -60..60 deg (neutral length still ``l0``).
 
     Returns
     -------
@@ -364,9 +408,10 @@ def yao2012_spec(
     p = params or Yao2012Parameters()
     if not isinstance(p, Yao2012Parameters):
         raise SpecError(f"yao2012: params must be a Yao2012Parameters; got {type(p).__name__}")
-    if moment_arms not in ("constant", "monsabert2018"):
-        raise SpecError(
-            f"yao2012: moment_arms must be 'constant' or 'monsabert2018'; got {moment_arms!r}")
+    osim = str(moment_arms).lower().endswith(".osim")
+    if moment_arms not in ("constant", "monsabert2018") and not osim:
+        raise SpecError(f"yao2012: moment_arms must be 'constant', 'monsabert2018' or a path to "
+                        f"wrist.osim; got {moment_arms!r}")
     r = p.moment_arms()
     muscles = []
     for i, m in enumerate(MUSCLES):
@@ -374,6 +419,11 @@ def yao2012_spec(
         if moment_arms == "constant":
             path = PolynomialPathSpec(list(COORDINATES), [[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]],
                                       [l0, -r[0, i], -r[1, i], -r[2, i]])
+        elif osim:
+            exps, coefs = _osim_fit(str(moment_arms))
+            c = list(coefs[m])
+            c[0] = l0
+            path = PolynomialPathSpec(list(COORDINATES), [list(e) for e in exps], c)
         else:
             exps, coefs = _monsabert_fit()
             c = list(coefs[m])
@@ -401,7 +451,9 @@ def yao2012_spec(
         gravity=(0.0, 0.0, p.g),  # thumb up: gravity towards ulnar (+z), spec 1.1
         description=("Yao 2012 FES wrist: 3 uncoupled DoF, 4 muscles, constant moment arms"
                      if moment_arms == "constant" else
-                     "Yao 2012 FES wrist with Monsabert 2018 FE/RUD moment arms"),
+                     "Yao 2012 FES wrist with Monsabert 2018 FE/RUD moment arms"
+                     if moment_arms == "monsabert2018" else
+                     f"Yao 2012 FES wrist with moment arms of {moment_arms}"),
         citation="Yao, Zhang, Hayashibe 2012, EMBC pp. 4823-4826",
     )
 
