@@ -79,8 +79,23 @@ def _settings(definition: Any, source: str = "study") -> dict[str, Any]:
     return {**defaults, **dict(definition.settings)}
 
 
-@functools.lru_cache(maxsize=8)
+def _stamp(name: str) -> tuple[str, int | None, int | None]:
+    """``name`` with its file's modification time and size, so edited files miss the caches."""
+    import os
+
+    try:
+        st = os.stat(name)
+    except (OSError, ValueError, TypeError):
+        return (name, None, None)
+    return (name, st.st_mtime_ns, st.st_size)
+
+
 def _base_model(name: str, options: tuple[tuple[str, Any], ...]) -> Any:
+    return _base_model_cached(name, options, _stamp(name))
+
+
+@functools.lru_cache(maxsize=8)
+def _base_model_cached(name: str, options: tuple[tuple[str, Any], ...], stamp: tuple[Any, ...]) -> Any:
     from carpus.models import load_model
 
     try:
@@ -259,9 +274,14 @@ def _dataset_value(definition: Any, path: str, v: float) -> str:
     raise AssertionError(path)  # pragma: no cover
 
 
-@functools.lru_cache(maxsize=16)
 def _geometry(name: str, options: tuple[tuple[str, Any], ...], origin: tuple[float, ...] | None,
               moment_arms: str) -> tuple[Any, Any]:
+    return _geometry_cached(name, options, origin, moment_arms, _stamp(name), _stamp(moment_arms))
+
+
+@functools.lru_cache(maxsize=16)
+def _geometry_cached(name: str, options: tuple[tuple[str, Any], ...], origin: tuple[float, ...] | None,
+                     moment_arms: str, stamp: tuple[Any, ...], ma_stamp: tuple[Any, ...]) -> tuple[Any, Any]:
     """(model, geometry for the JRF or None) for a cylinder origin and moment-arm dataset."""
     from carpus.models import model_spec
     from carpus.model import compile
@@ -365,7 +385,8 @@ def _assembled(definition: Any, prep: _Prepared) -> _Assembled:
     from carpus.dynamics.passive import passive_moments
     from carpus.optimization.static import assemble
 
-    key = (definition.fingerprint(), prep.geometry_key)
+    key = (definition.fingerprint(), prep.geometry_key, _stamp(definition.model),
+           _stamp(str(prep.geometry_key[1])))
     if key not in _ASSEMBLED:
         model, geometry = _geometry(definition.model, _options(definition), *prep.geometry_key)
         prob = _problem(definition, model, geometry)
