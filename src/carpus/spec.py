@@ -31,6 +31,7 @@ __all__ = [
     "MarkerSpec",
     "PathCondition",
     "PathPointSpec",
+    "MovingPathPointSpec",
     "WrapCylinderSpec",
     "WrapSpec",
     "OsimWrapCylinderSpec",
@@ -178,6 +179,26 @@ class PathPointSpec:
     position: Vec3
     name: str = ""
     condition: PathCondition | None = None
+
+
+@dataclass
+class MovingPathPointSpec(PathPointSpec):
+    """A path point that slides on its segment as coordinates change (OpenSim ``MovingPathPoint``).
+
+    Its location in the segment frame is ``position + rotation @ (f_x(q[c_x]),
+    f_y(q[c_y]), f_z(q[c_z]))`` (m): ``functions`` holds f_x, f_y, f_z
+    (:mod:`carpus.geometry.functions`; ``None`` contributes 0) and ``coordinates``
+    their coordinate names (``None``: the function is evaluated at 0; coupled
+    coordinates are allowed). ``position`` and ``rotation`` (rows, from the frame
+    the functions are given in to the segment frame) place that frame, e.g. an
+    OpenSim offset frame; the default is the segment frame itself. Paths with a
+    moving point are computed by the plain-Python path set of
+    :mod:`carpus.geometry.osim_wrap`, with exact moment arms ``-dL/dq``.
+    """
+
+    functions: tuple[Any, Any, Any] = (None, None, None)
+    coordinates: tuple[str | None, str | None, str | None] = (None, None, None)
+    rotation: tuple[Vec3, Vec3, Vec3] = field(default_factory=_identity)
 
 
 @dataclass

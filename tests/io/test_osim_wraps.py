@@ -259,5 +259,5 @@ def test_lines_of_action_of_opensim_wrapped_muscles_are_refused_not_zeroed(opens
     from carpus.geometry.paths import muscle_wrenches_on
 
     model = carpus.load_model(str(opensim_dir / "arm26.osim"))
-    with pytest.raises(carpus.CarpusError, match=r"OpenSim path wraps \(TRIlong, .*BRA\)"):
+    with pytest.raises(carpus.CarpusError, match=r"OpenSim path wraps or moving points \(TRIlong, .*BRA\)"):
         muscle_wrenches_on(model, model.coordinate_default, "r_ulna_radius_hand")

@@ -17,6 +17,14 @@ Jacobians, so the moment arms match OpenSim's, not ``-dL/dq`` (the two differ
 where OpenSim's wrap is not a geodesic). :meth:`OsimWrappedPathSet.length_gradient`
 gives ``-dL/dq`` by central differences for comparison.
 
+Paths with moving points (OpenSim ``MovingPathPoint``,
+:class:`~carpus.spec.MovingPathPointSpec`) are computed here too, with or without
+wraps. A moving point's velocity adds ``R d(local)/dq`` (chain rule through
+couplers) to its segment's, and the moment arm keeps this term on every path
+piece, also between two points on one body: the moment arms are then the exact
+``-dL/dq``. OpenSim's ``computeMomentArm`` agrees except on such same-body
+pieces, which it skips (it misses the point's motion there).
+
 The kernels are plain Python over one pose and one muscle at a time: correct
 first, not fast (about 4,000 muscle-poses per second, lengths and moment arms).
 """
@@ -791,7 +799,10 @@ class OsimWrappedPathSet(AbstractPathSet):
     ----------
     muscles : (n_m,) model muscle indices.
     points : per muscle, a tuple of (segment, local position (3,), condition
-        coordinate or -1, condition range (lo, hi) rad).
+        coordinate or -1, condition range (lo, hi) rad, motion). ``motion`` is None
+        for a fixed point; for a moving one it is (rotation (3, 3), three functions
+        or None, three coordinate indices (-1: the function at 0)), and the local
+        position is ``position + rotation @ (f_x, f_y, f_z)``.
     wraps : per muscle, a tuple of (object index, first point, last point), the
         points 0-based indices into the muscle's points (OpenSim's range resolved).
     object_kind : (n_o,) int, :data:`CYLINDER`, :data:`SPHERE` or :data:`ELLIPSOID`.
@@ -820,6 +831,27 @@ class OsimWrappedPathSet(AbstractPathSet):
     needs_kinematics: bool = True
 
     # one muscle at one pose -------------------------------------------------------------
+    @staticmethod
+    def _local(pt, q_all):
+        """Segment-frame location of point ``pt`` at ``q_all`` (3,) m."""
+        loc, motion = pt[1], pt[4]
+        if motion is None:
+            return loc
+        r, funcs, coords = motion
+        f = np.array([0.0 if g is None else float(g.value(q_all[c] if c >= 0 else 0.0))
+                      for g, c in zip(funcs, coords, strict=True)])
+        return loc + r @ f
+
+    @staticmethod
+    def _local_jacobian(pt, q_all, dq_all):
+        """d(segment-frame location)/dq (3, n_dof) of a moving point (coupled motion included)."""
+        r, funcs, coords = pt[4]
+        jac = np.zeros((3, dq_all.shape[-1]))
+        for k, (g, c) in enumerate(zip(funcs, coords, strict=True)):
+            if g is not None and c >= 0:
+                jac[k] = float(g.derivative(q_all[c])) * dq_all[c]
+        return r @ jac
+
     def _wrap_frame(self, o, rot, trans):
         seg = int(self.object_segment[o])
         r = rot[seg] @ self.object_rotation[o]
@@ -829,9 +861,9 @@ class OsimWrappedPathSet(AbstractPathSet):
     def _path(self, row, q_all, rot, trans):
         """Current path: list of (world point, segment, object or -1, wrap length)."""
         pts = self.points[row]
-        world = [rot[s] @ loc + trans[s] for s, loc, _, _ in pts]
+        world = [rot[p[0]] @ self._local(p, q_all) + trans[p[0]] for p in pts]
         active = [cc < 0 or (rng[0] - CONDITION_TOLERANCE <= q_all[cc] <= rng[1] + CONDITION_TOLERANCE)
-                  for _, _, cc, rng in pts]
+                  for _, _, cc, rng, _ in pts]
         # path entries: ("p", index) or ("w", wrap slot, 0|1)
         path: list = [("p", i) for i in range(len(pts)) if active[i]]
         wraps = self.wraps[row]
@@ -935,7 +967,7 @@ class OsimWrappedPathSet(AbstractPathSet):
                                   axis, sign, method)
         return wrap_sphere(p1, p2, float(size[0]), axis, sign)
 
-    def _one(self, row, q_all, rot, trans, wj, vj, with_arms):
+    def _one(self, row, q_all, dq_all, rot, trans, wj, vj, with_arms):
         path, where, total, ground = self._path(row, q_all, rot, trans)
         length = total()
         if not with_arms:
@@ -948,9 +980,17 @@ class OsimWrappedPathSet(AbstractPathSet):
         def seg(e):
             return pts[e[1]][0] if e[0] == "p" else int(self.object_segment[wraps[e[1]][0]])
 
+        def moving(e):
+            return e[0] == "p" and pts[e[1]][4] is not None
+
+        def sliding(e, s):  # a moving point's velocity relative to its segment, per qdot
+            if not moving(e):
+                return 0.0
+            return rot[s] @ self._local_jacobian(pts[e[1]], q_all, dq_all)
+
         for a, b in zip(path[:-1], path[1:], strict=True):
             sa, sb = seg(a), seg(b)
-            if sa == sb:
+            if sa == sb and not (moving(a) or moving(b)):
                 continue  # rigid: no length change (OpenSim skips these pieces too)
             xa, xb = np.asarray(where(a)), np.asarray(where(b))
             d = np.asarray(ground(b)) - np.asarray(ground(a))  # OpenSim's (cached) direction
@@ -959,13 +999,13 @@ class OsimWrappedPathSet(AbstractPathSet):
                 arm[:] = np.nan
                 continue
             u = d / n
-            ja = np.cross(wj[sa].T, xa).T + vj[sa]
-            jb = np.cross(wj[sb].T, xb).T + vj[sb]
+            ja = np.cross(wj[sa].T, xa).T + vj[sa] + sliding(a, sa)
+            jb = np.cross(wj[sb].T, xb).T + vj[sb] + sliding(b, sb)
             arm -= u @ (jb - ja)
         return length, arm
 
     def _run(self, model: Model, q: FloatArray, kin: Kinematics, with_arms: bool):
-        q_all = expand_coordinates(model, q)[0]
+        q_all, dq_all = expand_coordinates(model, q)
         batch = q.shape[:-1]
         n = int(np.prod(batch, dtype=np.int64))
         n_dof = kin.angular_jacobian.shape[-1]
@@ -975,11 +1015,12 @@ class OsimWrappedPathSet(AbstractPathSet):
         wj = np.broadcast_to(kin.angular_jacobian, batch + (n_seg, 3, n_dof)).reshape(n, n_seg, 3, n_dof)
         vj = np.broadcast_to(kin.linear_jacobian, batch + (n_seg, 3, n_dof)).reshape(n, n_seg, 3, n_dof)
         qa = np.broadcast_to(q_all, batch + q_all.shape[-1:]).reshape(n, -1)
+        dqa = np.broadcast_to(dq_all, batch + dq_all.shape[-2:]).reshape((n,) + dq_all.shape[-2:])
         lengths = np.empty((n, len(self.muscles)))
         arms = np.zeros((n, len(self.muscles), n_dof))
         for k in range(n):
             for row in range(len(self.muscles)):
-                ln, ar = self._one(row, qa[k], rot[k], tr[k], wj[k], vj[k], with_arms)
+                ln, ar = self._one(row, qa[k], dqa[k], rot[k], tr[k], wj[k], vj[k], with_arms)
                 lengths[k, row] = ln
                 if with_arms:
                     arms[k, row] = ar
@@ -1026,7 +1067,13 @@ def compile_osim_wrapped_paths(spec, rows, coord_index, seg_index) -> OsimWrappe
     """Validate and pack the muscles ``rows`` [(model index, MuscleSpec)] with OpenSim path wraps."""
     from carpus.errors import SpecError
     from carpus.model import _vec
-    from carpus.spec import OsimWrapCylinderSpec, OsimWrapEllipsoidSpec, OsimWrapSphereSpec
+    from carpus.geometry.functions import AbstractFunction
+    from carpus.spec import (
+        MovingPathPointSpec,
+        OsimWrapCylinderSpec,
+        OsimWrapEllipsoidSpec,
+        OsimWrapSphereSpec,
+    )
 
     objects = {}
     for w in spec.osim_wrap_objects:
@@ -1038,7 +1085,8 @@ def compile_osim_wrapped_paths(spec, rows, coord_index, seg_index) -> OsimWrappe
     for _, m in rows:
         p = m.path
         if p.wraps:
-            raise SpecError(f"muscle {m.name!r}: carpus wraps and OpenSim path wraps cannot be mixed")
+            other = "OpenSim path wraps" if p.osim_wraps else "moving points"
+            raise SpecError(f"muscle {m.name!r}: carpus wraps and {other} cannot be mixed")
         if len(p.points) < 2:
             raise SpecError(f"muscle {m.name!r}: a path needs at least 2 points; got {len(p.points)}")
         row = []
@@ -1053,7 +1101,22 @@ def compile_osim_wrapped_paths(spec, rows, coord_index, seg_index) -> OsimWrappe
                                     f"{pt.condition.coordinate!r}")
                 cc = coord_index[pt.condition.coordinate]
                 rng = tuple(map(float, _vec(pt.condition.range, f"{label} condition range", (2,))))
-            row.append((seg_index[pt.segment], _vec(pt.position, f"{label} position"), cc, rng))
+            motion = None
+            if isinstance(pt, MovingPathPointSpec):
+                if len(pt.functions) != 3 or len(pt.coordinates) != 3:
+                    raise SpecError(f"{label}: a moving point needs 3 functions and 3 coordinates")
+                idx = []
+                for f, c in zip(pt.functions, pt.coordinates, strict=True):
+                    if f is not None and not isinstance(f, AbstractFunction):
+                        raise SpecError(f"{label}: moving-point functions must be carpus "
+                                        f"functions or None; got {type(f).__name__}")
+                    if c is not None and c not in coord_index:
+                        raise SpecError(f"{label}: moving point uses unknown coordinate {c!r}")
+                    idx.append(-1 if c is None else coord_index[c])
+                motion = (_vec(pt.rotation, f"{label} rotation", (3, 3)), tuple(pt.functions),
+                          tuple(idx))
+            row.append((seg_index[pt.segment], _vec(pt.position, f"{label} position"), cc, rng,
+                        motion))
         points.append(tuple(row))
         wrow = []
         n = len(p.points)

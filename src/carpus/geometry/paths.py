@@ -3,7 +3,8 @@
 A path set answers for a group of muscles. :class:`PointPathSet` holds via-point
 paths with conditional points and cylinder wraps; :class:`PolynomialPathSet` holds
 surrogate paths whose length is a polynomial in ``q``; paths with OpenSim path
-wraps go to :class:`carpus.geometry.osim_wrap.OsimWrappedPathSet`. The model-level functions
+wraps or moving points (:class:`~carpus.spec.MovingPathPointSpec`) go to
+:class:`carpus.geometry.osim_wrap.OsimWrappedPathSet`. The model-level functions
 :func:`length`, :func:`moment_arms` and :func:`lengthening_speed` gather all sets.
 
 Moment arms follow OpenSim's sign, ``r = -dL/dq``, and are exact: for a point path
@@ -33,7 +34,7 @@ from carpus.geometry.kinematics import (
 )
 from carpus.geometry._kernels import N_WRAP_OUT, point_paths
 from carpus.geometry.wrapping import WrapResult, unpack_wrap
-from carpus.spec import ModelSpec, PointPathSpec, PolynomialPathSpec
+from carpus.spec import ModelSpec, MovingPathPointSpec, PointPathSpec, PolynomialPathSpec
 
 if TYPE_CHECKING:
     from carpus.model import Model
@@ -310,10 +311,14 @@ def compile_paths(
     ``coord_index`` maps every coordinate, coupled ones included (conditions may
     use them); polynomial paths use ``independent_index``.
     """
+    def plain_python(m) -> bool:  # OpenSim path wraps or moving points: osim_wrap's path set
+        return bool(m.path.osim_wraps) or any(isinstance(p, MovingPathPointSpec)
+                                              for p in m.path.points)
+
     point_rows = [(i, m) for i, m in enumerate(spec.muscles)
-                  if isinstance(m.path, PointPathSpec) and not m.path.osim_wraps]
+                  if isinstance(m.path, PointPathSpec) and not plain_python(m)]
     osim_rows = [(i, m) for i, m in enumerate(spec.muscles)
-                 if isinstance(m.path, PointPathSpec) and m.path.osim_wraps]
+                 if isinstance(m.path, PointPathSpec) and plain_python(m)]
     poly_rows = [
         (i, m) for i, m in enumerate(spec.muscles) if isinstance(m.path, PolynomialPathSpec)
     ]
@@ -525,7 +530,8 @@ def muscle_wrenches_on(model: Model, q: FloatArray, segment: str) -> tuple[Float
     Raises
     ------
     CarpusError
-        For muscles with OpenSim path wraps, whose lines of action are not available yet.
+        For muscles with OpenSim path wraps or moving points, whose lines of action are
+        not available yet.
     """
     q = model.check_q(q)
     on = model.subtree(segment)
@@ -536,7 +542,7 @@ def muscle_wrenches_on(model: Model, q: FloatArray, segment: str) -> tuple[Float
         elif not isinstance(s, PolynomialPathSet):
             names = ", ".join(model.muscle_names[i] for i in s.muscles)
             raise CarpusError(f"lines of action are not available yet for muscles with OpenSim "
-                              f"path wraps ({names}) of model {model.name!r}")
+                              f"path wraps or moving points ({names}) of model {model.name!r}")
     return out[..., :3], out[..., 3:]
 
 

@@ -5,7 +5,8 @@ functions ``Constant``, ``LinearFunction``, ``SimmSpline``, ``NaturalCubicSpline
 ``PiecewiseLinearFunction``, ``PolynomialFunction``, ``MultiplierFunction``),
 ``PinJoint``, ``SliderJoint``, ``UniversalJoint``, ``GimbalJoint`` and ``WeldJoint``
 with their ``PhysicalOffsetFrame``\\ s; coordinates (range, default, locked,
-clamped); ``CoordinateCouplerConstraint``; ``PathPoint`` and ``ConditionalPathPoint``;
+clamped); ``CoordinateCouplerConstraint``; ``PathPoint``, ``ConditionalPathPoint`` and
+``MovingPathPoint`` (as :class:`~carpus.spec.MovingPathPointSpec`);
 muscles of the types in :data:`MUSCLE_TYPES`; wrap objects ``WrapCylinder``,
 ``WrapEllipsoid`` and ``WrapSphere`` and the ``PathWrap``\\ s that use them, computed
 with OpenSim's own wrapping rules (:mod:`carpus.geometry.osim_wrap`).
@@ -17,9 +18,11 @@ carried by the previous ones, translations along F's axes), and a body is at
 
 Not yet represented, each reported with a :class:`OsimWarning` naming the element
 and its line (never dropped silently): ``WrapTorus`` and
-the path wraps that use them, non-muscle forces, and constraints other than coordinate couplers. ``MovingPathPoint``, a
-multi-coordinate TransformAxis and unknown joint types are errors naming the
-element and line.
+the path wraps that use them, non-muscle forces, and constraints other than coordinate
+couplers. A multi-coordinate TransformAxis, unknown joint types and a
+``MovingPathPoint`` that OpenSim 4.6 itself rejects (a location function without its
+coordinate socket, or x, y and z driven by different coordinates) are errors naming
+the element and line.
 """
 
 from __future__ import annotations
@@ -41,6 +44,7 @@ from carpus.spec import (
     CouplerSpec,
     HingeSpec,
     ModelSpec,
+    MovingPathPointSpec,
     MuscleSpec,
     OsimPathWrapSpec,
     OsimWrapCylinderSpec,
@@ -281,6 +285,7 @@ class _Reader:
             scale = self.number(con, "scale_factor", 1.0)
             couplers.append(CouplerSpec(dep, ind[0], f if scale == 1.0 else fn.Multiplier(function=f, scale=scale)))
 
+        self.coordinate_names = {c.name for c in coordinates}
         muscles = []
         for force in model.iterfind("ForceSet/objects/*"):
             if force.tag in MUSCLE_TYPES:
@@ -384,9 +389,12 @@ class _Reader:
             raise self.fail(el, "missing <GeometryPath>")
         points = []
         for pt in path.iterfind("PathPointSet/objects/*"):
-            if pt.tag not in ("PathPoint", "ConditionalPathPoint"):
+            if pt.tag not in ("PathPoint", "ConditionalPathPoint", "MovingPathPoint"):
                 raise self.fail(pt, f"{pt.tag} is not supported yet")
             frame = self.body_of(pt, pt.findtext("socket_parent_frame") or "", {})
+            if pt.tag == "MovingPathPoint":
+                points.append(self.moving_point(pt, frame))
+                continue
             loc = frame.rotation @ self.numbers(pt, "location", 3) + frame.offset
             cond = None
             if pt.tag == "ConditionalPathPoint":
@@ -415,6 +423,45 @@ class _Reader:
             curve_family=el.tag,
             min_activation=min(max(self.number(el, "min_control", 0.0), 0.0), 1.0),
             max_activation=min(max(self.number(el, "max_control", 1.0), 0.0), 1.0),
+        )
+
+    def moving_point(self, pt: Any, frame: _Frame) -> MovingPathPointSpec:
+        """A ``MovingPathPoint``: location functions of one coordinate, in its parent frame.
+
+        As OpenSim 4.6: a missing ``<x_location>`` (y, z) is the constant 0, and the
+        three functions must follow the same coordinate. A constant may do without
+        a coordinate socket (OpenSim needs one, but the value cannot depend on it).
+        """
+        funcs: list[fn.AbstractFunction | None] = []
+        coords: list[str | None] = []
+        for axis in "xyz":
+            holder = pt.find(f"{axis}_location")
+            if holder is None or len(holder) == 0:
+                f = None
+            elif len(holder) == 1:
+                f = self.function(holder[0])
+            else:
+                raise self.fail(holder, f"<{axis}_location> must hold exactly one function")
+            ref = (pt.findtext(f"socket_{axis}_coordinate") or "").strip()
+            name = ref.rstrip("/").split("/")[-1] if ref else None
+            if name is None and f is not None and not isinstance(f, fn.Constant):
+                raise self.fail(pt, f"<{axis}_location> is a function but "
+                                    f"<socket_{axis}_coordinate> names no coordinate (OpenSim 4.6 rejects this too)")
+            if name is not None and name not in self.coordinate_names:
+                raise self.fail(pt, f"<socket_{axis}_coordinate>: unknown coordinate {ref!r}")
+            if isinstance(f, fn.Constant):
+                f = None if f.c == 0.0 else f
+                name = None  # a constant does not depend on its coordinate
+            funcs.append(f)
+            coords.append(name)
+        driving = {c for c in coords if c is not None}
+        if len(driving) > 1:
+            raise self.fail(pt, "x, y and z locations follow different coordinates "
+                                f"{sorted(driving)}; OpenSim 4.6 requires one coordinate")
+        return MovingPathPointSpec(
+            frame.body, tuple(frame.offset), pt.get("name", ""),
+            functions=(funcs[0], funcs[1], funcs[2]), coordinates=(coords[0], coords[1], coords[2]),
+            rotation=tuple(map(tuple, frame.rotation)),
         )
 
     def wrap_objects(self, model: Any) -> list[Any]:

@@ -289,6 +289,13 @@ class _Writer:
                 skipped.append(m.name)
         if skipped:
             self.notes.append(f"muscles with surrogate (polynomial) paths are not written: {', '.join(skipped)}")
+        from carpus.spec import MovingPathPointSpec
+
+        moving = [f"{m.name}/{p.name or '?'}" for m in spec.muscles if isinstance(m.path, PointPathSpec)
+                  for p in m.path.points if isinstance(p, MovingPathPointSpec)]
+        if moving:
+            self.notes.append("moving path points are written as fixed points at their zero-pose "
+                              f"offset: {', '.join(moving)}")
         if spec.passive_moments:
             self.notes.append(f"{len(spec.passive_moments)} passive joint moment(s) are not written")
         for k in spec.markers:

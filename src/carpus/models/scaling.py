@@ -271,6 +271,12 @@ def scale(
 def _scale_path(m: MuscleSpec, s: Mapping[str, FloatArray]) -> MuscleSpec:
     if not isinstance(m.path, PointPathSpec):
         return m
+    from carpus.spec import MovingPathPointSpec
+
+    moving = [p.name or "?" for p in m.path.points if isinstance(p, MovingPathPointSpec) and p.segment in s]
+    if moving:
+        raise SpecError(f"muscle {m.name!r}: scaling a MovingPathPoint ({', '.join(moving)}) "
+                        "is not supported yet")
     points = [
         PathPointSpec(p.segment, _mul(p.position, s[p.segment]), p.name, p.condition)
         if p.segment in s else p
