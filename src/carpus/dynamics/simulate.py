@@ -46,6 +46,7 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
+from carpus._compiled import serial_and_parallel
 from carpus.activation.fes import (
     AbstractPulseWidthTrain,
     ConstantTrain,
@@ -329,12 +330,12 @@ def _integrate_one(t_out: Any, x0: Any, h0: float, exps: Any, coef: Any, mus: An
     return t if status != 0 else hp
 
 
-@numba.njit(cache=True, parallel=True)
-def _integrate_batch(t_out: Any, x0: Any, h0: Any, exps: Any, coef: Any, mus: Any, skel: Any,
-                     act: Any, lam: Any, knots: Any, n_knots: Any, u0: Any, u1: Any, rtol: float,
-                     atol: float, max_step: float, fixed_step: float, max_angle: float,
-                     max_steps: int, A: Any, B: Any, C: Any, E: Any,
-                     P: Any) -> Any:  # pragma: no cover
+def _integrate(t_out: Any, x0: Any, h0: Any, exps: Any, coef: Any, mus: Any, skel: Any,
+                act: Any, lam: Any, knots: Any, n_knots: Any, u0: Any, u1: Any, rtol: float,
+                atol: float, max_step: float, fixed_step: float, max_angle: float,
+                max_steps: int, A: Any, B: Any, C: Any, E: Any,
+                P: Any) -> Any:  # pragma: no cover
+    """Integrate every member (the loop over members is ``prange``)."""
     n_mem = x0.shape[0]
     n = x0.shape[1]
     out = np.empty((n_mem, t_out.shape[0], n))
@@ -349,25 +350,7 @@ def _integrate_batch(t_out: Any, x0: Any, h0: Any, exps: Any, coef: Any, mus: An
     return out, fail_x, stats, h_last
 
 
-@numba.njit(cache=True)
-def _integrate_serial(t_out: Any, x0: Any, h0: Any, exps: Any, coef: Any, mus: Any, skel: Any,
-                      act: Any, lam: Any, knots: Any, n_knots: Any, u0: Any, u1: Any, rtol: float,
-                      atol: float, max_step: float, fixed_step: float, max_angle: float,
-                      max_steps: int, A: Any, B: Any, C: Any, E: Any,
-                      P: Any) -> Any:  # pragma: no cover
-    """Same as :func:`_integrate_batch` without threads (single runs: no pool overhead)."""
-    n_mem = x0.shape[0]
-    n = x0.shape[1]
-    out = np.empty((n_mem, t_out.shape[0], n))
-    fail_x = np.empty((n_mem, n))
-    stats = np.zeros((n_mem, 5), dtype=np.int64)
-    h_last = np.empty(n_mem)
-    for m in range(n_mem):
-        h_last[m] = _integrate_one(t_out, x0[m], h0[m], exps, coef[m], mus[m], skel[m], act[m],
-                                   lam[m], knots[m], n_knots[m], u0[m], u1[m], rtol, atol,
-                                   max_step, fixed_step, max_angle, max_steps, out[m], fail_x[m],
-                                   stats[m], A, B, C, E, P)
-    return out, fail_x, stats, h_last
+_integrate_serial, _integrate_batch = serial_and_parallel(_integrate)
 
 
 @numba.njit(cache=True)

@@ -13,6 +13,8 @@ import math
 import numpy as np
 from numba import njit, prange
 
+from carpus._compiled import serial_and_parallel
+
 TWO_PI = 2.0 * math.pi
 N_WRAP_OUT = 15  # active, length, arc, tangent_in(3), tangent_out(3), dir_start(3), dir_end(3)
 
@@ -380,20 +382,8 @@ def _muscle_wrench(n, m, x, eff, n_pt, slot_row, slot_after, cyl_seg, seg_on, ou
 PARALLEL_MIN_POSES = 2048
 
 
-def _renamed(fn, suffix):
-    """A copy of ``fn`` under another qualified name, so numba caches its variants apart."""
-    import types
-
-    copy = types.FunctionType(fn.__code__, fn.__globals__, fn.__name__ + suffix, fn.__defaults__,
-                              fn.__closure__)
-    copy.__qualname__ = fn.__qualname__ + suffix
-    return copy
-
-
-_point_paths_serial = njit(cache=True)(_renamed(_point_paths, "_serial"))
-_point_paths_parallel = njit(cache=True, parallel=True)(_renamed(_point_paths, "_parallel"))
-_chain_serial = njit(cache=True)(_renamed(_chain_kinematics, "_serial"))
-_chain_parallel = njit(cache=True, parallel=True)(_renamed(_chain_kinematics, "_parallel"))
+_point_paths_serial, _point_paths_parallel = serial_and_parallel(_point_paths)
+_chain_serial, _chain_parallel = serial_and_parallel(_chain_kinematics)
 
 
 def point_paths(rot, *args):
