@@ -98,7 +98,11 @@ def test_ellipsoid_rules_inside_miss_and_round_case():
 
 
 def _opensim_ground_paths(osim, pairs, wrap, extra=None):
-    """OpenSim's lengths of straight ground-fixed paths ``pairs`` over ``wrap`` (on ground)."""
+    """OpenSim's lengths of straight ground-fixed paths ``pairs`` over ``wrap`` (on ground).
+
+    ``extra``, a wrap object the paths also list but never reach, turns off OpenSim's
+    single-wrap shortcut, so that a cylinder runs its tangency slide.
+    """
     m = osim.Model()
     g = m.getGround()
     g.addWrapObject(wrap)
@@ -110,6 +114,8 @@ def _opensim_ground_paths(osim, pairs, wrap, extra=None):
         pa.addNewPathPoint("a", g, osim.Vec3(*a))
         pa.addNewPathPoint("b", g, osim.Vec3(*b))
         pa.updGeometryPath().addPathWrap(wrap)
+        if extra is not None:
+            pa.updGeometryPath().addPathWrap(extra)
         m.addForce(pa)
     state = m.initSystem()
     m.realizePosition(state)
@@ -147,6 +153,44 @@ def test_ellipsoid_matches_opensim_on_random_segments(tmp_path, monkeypatch, qua
     assert np.array_equal(np.isnan(got), np.isnan(expected))
     ok = ~np.isnan(expected)
     assert np.max(np.abs(got[ok] - expected[ok])) <= 1e-12
+
+
+@pytest.mark.parametrize("quadrant", ["all", "x", "-y"])
+@pytest.mark.parametrize("single", [True, False])
+def test_cylinder_matches_opensim_on_random_segments(tmp_path, monkeypatch, quadrant, single):
+    """With ``single=False`` every wrap runs OpenSim 4.6's tangency slide (up to 100 steps)."""
+    osim = pytest.importorskip("opensim")
+    monkeypatch.chdir(tmp_path)
+    from carpus.geometry.osim_wrap import QUADRANTS
+
+    radius, length = 0.015, 0.06
+    rng = np.random.default_rng(5)
+    pairs = [(tuple(rng.uniform(-0.05, 0.05, 3)), tuple(rng.uniform(-0.05, 0.05, 3)))
+             for _ in range(300)]
+    c = osim.WrapCylinder()
+    c.setName("C")
+    c.set_radius(radius)
+    c.set_length(length)
+    c.set_quadrant(quadrant)
+    far = None
+    if not single:
+        far = osim.WrapSphere()
+        far.setName("far")
+        far.set_radius(0.001)
+        far.set_translation(osim.Vec3(5, 5, 5))
+    expected = _opensim_ground_paths(osim, pairs, c, far)
+    axis, sign = QUADRANTS[quadrant]
+    got, n_wrapped = [], 0
+    for a, b in pairs:
+        code, r1, r2, wl = wrap_cylinder(a, b, radius, length, axis, sign, single)
+        if r1 is None:
+            got.append(math.dist(a, b))
+        else:
+            n_wrapped += 1
+            got.append(math.dist(a, r1) + wl + math.dist(r2, b))
+    assert n_wrapped > 40
+    # the slide's up-to-100 steps amplify rounding differences to ~1e-11 m
+    assert np.max(np.abs(np.array(got) - expected)) <= 1e-10
 
 
 # --- arm26 against OpenSim -------------------------------------------------------------
@@ -212,10 +256,9 @@ def test_arm26_two_cylinder_triceps_long_matches_opensim(opensim_dir, tmp_path, 
     lengths, arms = opensim_paths(path, poses, ["TRIlong"])
     g = carpus.path_geometry(model, poses)
     i = model.muscle("TRIlong")
-    assert np.max(np.abs(g.length[:, i] - lengths[:, 0])) <= 1e-7
-    # contact points agree to ~4e-5 m where the TRI tangency iteration runs, so the
-    # moment arms (OpenSim's computeMomentArm) agree to a few micrometres there
-    assert np.max(np.abs(g.moment_arms[:, i] - arms[:, 0])) <= 1e-5
+    # OpenSim 4.6's tangency slide, reproduced rule by rule, agrees to rounding
+    assert np.max(np.abs(g.length[:, i] - lengths[:, 0])) <= 1e-12
+    assert np.max(np.abs(g.moment_arms[:, i] - arms[:, 0])) <= 1e-12
     s = [p for p in model.paths if isinstance(p, OsimWrappedPathSet)][0]
     fd = s.length_gradient(model, poses[::7])[:, list(s.muscles).index(i)]
     assert np.all(np.isfinite(fd))
@@ -233,14 +276,9 @@ def test_arm26_ellipsoid_muscles_match_opensim(opensim_dir, tmp_path, monkeypatc
     i, j = model.muscle("BIClong"), model.muscle("TRIlong")
     assert np.max(np.abs(g.length[:, i] - lengths[:, 0])) <= 1e-12
     assert np.max(np.abs(g.moment_arms[:, i] - arms[:, 0])) <= 1e-12
-    # TRIlong: exact where the glenoid cylinder does not run its tangency slide; the
-    # slide's known small gap (see docs/osim_wraps.md) is carried through the repeated
-    # passes, worst (8e-5 m) where the glenoid cylinder turns mandatory (shoulder ~1.9-2.1)
-    dl = np.abs(g.length[:, j] - lengths[:, 1])
-    da = np.abs(g.moment_arms[:, j] - arms[:, 1]).max(-1)
-    assert np.max(dl) <= 1e-4 and np.max(da) <= 1e-4
-    assert np.median(dl) <= 1e-12
-    assert np.mean(dl <= 1e-7) > 0.55
+    # TRIlong: three wraps re-applied in turn, both cylinders running their tangency slide
+    assert np.max(np.abs(g.length[:, j] - lengths[:, 1])) <= 1e-12
+    assert np.max(np.abs(g.moment_arms[:, j] - arms[:, 1])) <= 1e-12
 
 
 def test_arm26_warns_only_for_what_it_cannot_represent(opensim_dir):

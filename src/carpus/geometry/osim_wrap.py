@@ -142,29 +142,24 @@ def _line_line(p1, p2, p3, p4):
 
 
 # --- cylinder ----------------------------------------------------------------------------
-def _spiral_length(r1, r2, radius, long_wrap):
-    a1, a2 = _closest_on_z(r1), _closest_on_z(r2)
-    axial = abs(r2[2] - r1[2])
-    uu = _mul(_sub(r1, a1), 1.0 / radius)
-    vv = _mul(_sub(r2, a2), 1.0 / radius)
-    theta = _acos(_dot(uu, vv) / (_norm(uu) * _norm(vv)))
+def _spiral_angle(r1, r2, long_wrap):
+    """Signed angle about the axis from r1 to r2 and the signed axial rise (OpenSim 4.6).
+
+    A long wrap takes ``2 pi - angle`` of the *signed* angle, as OpenSim 4.6 does (for a
+    negative angle that is more than a full turn).
+    """
+    cross_z = r1[0] * r2[1] - r1[1] * r2[0]
+    theta = math.atan2(cross_z, r1[0] * r2[0] + r1[1] * r2[1])
     if long_wrap:
         theta = 2.0 * math.pi - theta
-    return math.hypot(radius * theta, axial), theta, uu, vv
+    return theta, r2[2] - r1[2]
 
 
-def _spiral_point(r1, r2, radius, uu, vv, theta, sense, t):
-    """Point at fraction t of the helix from r1 to r2 (uu, vv: unit radial directions)."""
-    ax = _unit(_cross(uu, vv))
+def _spiral_point(r, theta, rise, sense, t):
+    """``r`` turned about the axis by ``sense t theta`` and raised by ``t rise``."""
     ang = sense * t * theta
     c, s = math.cos(ang), math.sin(ang)
-    # uu rotated by ang about ax (Rodrigues; uu is perpendicular to ax)
-    w = _cross(ax, uu)
-    k = _dot(ax, uu) * (1.0 - c)
-    rad = (uu[0] * c + w[0] * s + ax[0] * k, uu[1] * c + w[1] * s + ax[1] * k,
-           uu[2] * c + w[2] * s + ax[2] * k)
-    z = r1[2] + t * (r2[2] - r1[2])
-    return (radius * rad[0], radius * rad[1], z)
+    return (c * r[0] - s * r[1], s * r[0] + c * r[1], r[2] + t * rise)
 
 
 def _slide_to_tangency(p, r, w):
@@ -292,21 +287,22 @@ def wrap_cylinder(p1, p2, radius, length, axis, sign, single):
     if (r1[2] < -half or r1[2] > half) and (r2[2] < -half or r2[2] > half):
         return NO_WRAP, None, None, 0.0
     sense = -1.0 if long_wrap else 1.0
-    for _ in range(MAX_TANGENCY_ITERATIONS + 1):
-        wl, theta, uu, vv = _spiral_length(r1, r2, radius, long_wrap)
-        if single:
+    for iteration in range(MAX_TANGENCY_ITERATIONS + 1):
+        theta, rise = _spiral_angle(r1, r2, long_wrap)
+        wl = math.hypot(radius * theta, rise)
+        if single or iteration == MAX_TANGENCY_ITERATIONS:
             break
         n_seg = max(int(wl / SURFACE_STEP), 1)
         if n_seg < 2:
             break
         tt = 1.0 / n_seg
-        w1 = _spiral_point(r1, r2, radius, uu, vv, theta, sense, tt)
-        w2 = _spiral_point(r1, r2, radius, uu, vv, theta, sense, 1.0 - tt)
-        new1 = _slide_to_tangency(p1, r1, w1)
-        new2 = _slide_to_tangency(p2, r2, w2)
+        new1 = _slide_to_tangency(p1, r1, _spiral_point(r1, theta, rise, sense, tt))
+        r1_now = new1 if new1 is not None else r1
+        # OpenSim 4.6 builds the probe for r2 from the r1 it has just moved
+        new2 = _slide_to_tangency(p2, r2, _spiral_point(r1_now, theta, rise, sense, 1.0 - tt))
         if new1 is None and new2 is None:
             break
-        r1 = new1 if new1 is not None else r1
+        r1 = r1_now
         r2 = new2 if new2 is not None else r2
     return code, r1, r2, wl
 
