@@ -274,3 +274,61 @@ def test_bad_names_and_unknown_segments_are_spec_errors(tmp_path):
 def test_unwritable_destination_is_a_carpus_error(tmp_path):
     with pytest.raises(CarpusError, match="cannot write"):
         write(chain_spec(), tmp_path / "missing" / "x.osim")
+
+
+# --- OpenSim wrap objects and moving points -------------------------------------------
+
+
+def test_monsabert_with_opensim_rules_matches_its_export_in_opensim(in_tmp):
+    """monsabert2018(wrap_rule="opensim") is what its .osim export computes in OpenSim."""
+    from carpus.io.osim_write import osim_document
+
+    spec = model_spec("monsabert2018", wrap_rule="opensim")
+    # the paper-rule model exports to the very same file: one mapping for both
+    assert osim_document(spec)[0] == osim_document(model_spec("monsabert2018"))[0]
+    path = write(spec, in_tmp / "monsabert2018.osim")
+    model = carpus.compile(spec)
+    poses = wrist_grid(model)
+    lengths, arms = opensim_geometry(path, model, poses, ["flexion", "deviation"])
+    g = carpus.path_geometry(model, poses)
+    assert np.ptp(g.length, axis=0).min() > 1e-3  # every path moves over the grid
+    dl, da = gap(model, poses, lengths, arms, ["flexion", "deviation"])
+    assert dl <= 1e-9 and da <= 1e-9, (dl, da)
+    # and it differs from the paper's rule where both cylinders touch a tendon
+    paper = carpus.path_geometry(carpus.compile(model_spec("monsabert2018")), poses)
+    assert np.max(np.abs(paper.length - g.length)) > 1e-3
+
+
+def test_arm26_wraps_survive_a_round_trip_in_opensim(opensim_dir, in_tmp):
+    """read_osim -> write_osim keeps cylinders, ellipsoids, quadrants and PathWrap ranges."""
+    original = opensim_dir / "arm26.osim"
+    spec = read(original)
+    path = write(spec, in_tmp / "arm26_again.osim")
+    model = carpus.compile(spec)
+    lo, hi = model.coordinate_range[:, 0], model.coordinate_range[:, 1]
+    a, b = np.meshgrid(np.linspace(lo[0], hi[0], 9), np.linspace(lo[1], hi[1], 9), indexing="ij")
+    poses = np.stack([a.ravel(), b.ravel()], axis=-1)
+    coords = list(model.coordinate_names)
+    l0, r0 = opensim_geometry(original, model, poses, coords)
+    l1, r1 = opensim_geometry(path, model, poses, coords)
+    assert np.max(np.abs(l1 - l0)) <= 1e-12 and np.max(np.abs(r1 - r0)) <= 1e-12
+    dl, da = gap(model, poses, l1, r1, coords)
+    assert dl <= 1e-12 and da <= 1e-12, (dl, da)
+
+
+def test_moving_points_survive_a_round_trip_in_opensim(in_tmp):
+    original = Path(__file__).parent / "fixtures" / "moving_point.osim"
+    spec = read(original)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        path = write_osim(spec, in_tmp / "moving_again.osim")
+    assert not any("moving path points" in str(w.message) for w in caught)
+    model = carpus.compile(spec)
+    rng = np.random.default_rng(0)
+    lo, hi = model.coordinate_range[:, 0], model.coordinate_range[:, 1]
+    poses = lo + (hi - lo) * rng.random((30, len(model.coordinate_names)))
+    coords = list(model.coordinate_names)
+    l0, r0 = opensim_geometry(original, model, poses, coords)
+    l1, r1 = opensim_geometry(path, model, poses, coords)
+    assert np.max(np.abs(l1 - l0)) <= 1e-12
+    assert np.max(np.abs(r1 - r0)) <= 1e-12

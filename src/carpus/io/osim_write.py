@@ -27,11 +27,14 @@ Mapping
   hinge uses gets a massless holder body ``<coordinate>_holder`` so that OpenSim
   has a joint for it. Couplers become ``CoordinateCouplerConstraint``\\ s.
 * Muscles become ``Thelen2003Muscle`` (or the OpenSim type named by their
-  ``curve_family``) with ``PathPoint``/``ConditionalPathPoint``; markers become a
-  ``MarkerSet``.
-* Wrap cylinders become ``WrapCylinder``\\ s whose X axis is the carpus ``side``
-  (``quadrant +x``), of length :data:`CYLINDER_LENGTH`, and each wrap a
-  ``PathWrap`` over the path segment it belongs to.
+  ``curve_family``) with ``PathPoint``/``ConditionalPathPoint``/``MovingPathPoint``
+  (a moving point's offset frame becomes a ``PhysicalOffsetFrame`` of its body);
+  markers become a ``MarkerSet``.
+* OpenSim wrap objects (read from a file) are written back as they were, with their
+  ``PathWrap``\\ s. carpus's own wrap cylinders go through
+  :func:`carpus.models.opensim_rules.with_opensim_wraps`: ``WrapCylinder``\\ s whose
+  X axis is the carpus ``side`` (``quadrant +x``), of length :data:`CYLINDER_LENGTH`,
+  and each wrap a ``PathWrap`` over the path piece it belongs to.
 
 Departures (each reported with an :class:`OsimExportWarning`)
 -------------------------------------------------------------
@@ -60,14 +63,23 @@ from carpus.errors import SpecError
 from carpus.geometry import functions as fn
 from carpus.io.atomic import atomic_path
 from carpus.io.osim import MUSCLE_TYPES
-from carpus.spec import HingeSpec, ModelSpec, PointPathSpec, SegmentSpec
+from carpus.models.opensim_rules import CYLINDER_LENGTH, with_opensim_wraps
+from carpus.spec import (
+    HingeSpec,
+    ModelSpec,
+    MovingPathPointSpec,
+    OsimWrapCylinderSpec,
+    OsimWrapEllipsoidSpec,
+    OsimWrapSphereSpec,
+    PointPathSpec,
+    SegmentSpec,
+)
 
 __all__ = ["write_osim", "OsimExportWarning", "CYLINDER_LENGTH", "DEFAULT_MUSCLE_TYPE"]
 
 FloatArray = NDArray[np.float64]
 StrPath = str | os.PathLike[str]
 
-CYLINDER_LENGTH = 1.0  # m; carpus cylinders are infinite, OpenSim's have a length
 DEFAULT_MUSCLE_TYPE = "Thelen2003Muscle"
 _MIN_ACTIVATION_TYPES = ("Thelen2003Muscle", "Millard2012EquilibriumMuscle")
 _THELEN_MIN_ACTIVATION = 0.01  # OpenSim rejects a lower minimum_activation
@@ -218,9 +230,9 @@ def _function(parent: Any, f: fn.AbstractFunction, name: str | None = "function"
 
 class _Writer:
     def __init__(self, spec: ModelSpec) -> None:
+        self.has_wraps = bool(spec.wrap_cylinders)
+        spec, self.notes = with_opensim_wraps(spec)
         self.spec = spec
-        self.notes: list[str] = []
-        self.has_wraps = False
         self.coord_owner: dict[str, str] = {}  # coordinate -> joint name
         self.proxies: list[tuple[str, str]] = []  # (proxy, original)
         self.coord_by_name = {c.name: c for c in spec.coordinates}
@@ -266,6 +278,7 @@ class _Writer:
                 self.wrap_sets[seg.name] = self.ground_wraps
                 continue
             self.body(seg.name, seg.mass, seg.com, seg.inertia)
+        self.owners = {name: objects.getparent().getparent() for name, objects in self.wrap_sets.items()}
         for seg in spec.segments:
             if not (seg.parent is None and seg.name == "ground"):
                 self.segment_joints(seg)
@@ -279,8 +292,8 @@ class _Writer:
         for c in spec.couplers:
             self.coupler(constraints, f"{c.dependent}_con", c.dependent, c.independent, c.function)
 
-        for cyl in spec.wrap_cylinders:
-            self.cylinder(cyl)
+        for obj in spec.osim_wrap_objects:
+            self.wrap_object(obj)
         skipped = []
         for m in spec.muscles:
             if isinstance(m.path, PointPathSpec):
@@ -289,13 +302,6 @@ class _Writer:
                 skipped.append(m.name)
         if skipped:
             self.notes.append(f"muscles with surrogate (polynomial) paths are not written: {', '.join(skipped)}")
-        from carpus.spec import MovingPathPointSpec
-
-        moving = [f"{m.name}/{p.name or '?'}" for m in spec.muscles if isinstance(m.path, PointPathSpec)
-                  for p in m.path.points if isinstance(p, MovingPathPointSpec)]
-        if moving:
-            self.notes.append("moving path points are written as fixed points at their zero-pose "
-                              f"offset: {', '.join(moving)}")
         if spec.passive_moments:
             self.notes.append(f"{len(spec.passive_moments)} passive joint moment(s) are not written")
         for k in spec.markers:
@@ -455,24 +461,50 @@ class _Writer:
         _sub(el, "scale_factor", "1")
 
     # -- wrapping and muscles ----------------------------------------------------------
-    def cylinder(self, cyl: Any) -> None:
-        if cyl.segment not in self.wrap_sets:
-            raise SpecError(f"wrap cylinder {cyl.name!r}: unknown segment {cyl.segment!r}")
-        z = np.asarray(cyl.axis, dtype=np.float64)
-        z = z / np.linalg.norm(z)
-        side = np.asarray(cyl.side, dtype=np.float64)
-        x = side - (side @ z) * z
-        if np.linalg.norm(x) < 1e-9:
-            raise SpecError(f"wrap cylinder {cyl.name!r}: side must not be parallel to the axis")
-        x /= np.linalg.norm(x)
-        r = np.column_stack([x, np.cross(z, x), z])  # cylinder-to-segment
-        el = _sub(self.wrap_sets[cyl.segment], "WrapCylinder", name=cyl.name)
-        _sub(el, "xyz_body_rotation", _nums(xyz_angles(r)))
-        _sub(el, "translation", _nums(cyl.point))
-        _sub(el, "active", "true")
-        _sub(el, "quadrant", "+x")
-        _sub(el, "radius", _num(cyl.radius))
-        _sub(el, "length", _num(CYLINDER_LENGTH))
+    def wrap_object(self, obj: Any) -> None:
+        if obj.segment not in self.wrap_sets:
+            raise SpecError(f"wrap object {obj.name!r}: unknown segment {obj.segment!r}")
+        tag = {OsimWrapCylinderSpec: "WrapCylinder", OsimWrapEllipsoidSpec: "WrapEllipsoid",
+               OsimWrapSphereSpec: "WrapSphere"}.get(type(obj))
+        if tag is None:
+            raise SpecError(f"wrap object {obj.name!r}: {type(obj).__name__} cannot be written to .osim")
+        el = _sub(self.wrap_sets[obj.segment], tag, name=obj.name)
+        _sub(el, "xyz_body_rotation", _nums(xyz_angles(np.asarray(obj.rotation, dtype=np.float64))))
+        _sub(el, "translation", _nums(obj.translation))
+        _sub(el, "active", "true" if obj.active else "false")
+        _sub(el, "quadrant", obj.quadrant)
+        if tag == "WrapEllipsoid":
+            _sub(el, "dimensions", _nums(obj.dimensions))
+        else:
+            _sub(el, "radius", _num(obj.radius))
+        if tag == "WrapCylinder":
+            _sub(el, "length", _num(obj.length))
+
+    def point_frame(self, pt: MovingPathPointSpec, label: str) -> str:
+        """The frame a moving point's functions are given in: its body, or an offset frame on it."""
+        frame = self.frame_path(pt.segment)
+        rotation = np.asarray(pt.rotation, dtype=np.float64)
+        if not np.any(pt.position) and np.array_equal(rotation, np.eye(3)):
+            return frame
+        owner = self.owners[pt.segment]
+        components = owner.find("components")
+        if components is None:
+            components = _sub(owner, "components")
+        self.offset_frame(components, label, "..", pt.position, rotation)
+        return f"{frame}/{label}"
+
+    def moving_point(self, pts: Any, pt: MovingPathPointSpec, name: str, muscle: str) -> None:
+        driving = [c for c in pt.coordinates if c is not None]
+        fallback = driving[0] if driving else self.spec.coordinates[0].name
+        p = _sub(pts, "MovingPathPoint", name=name)
+        _sub(p, "socket_parent_frame", self.point_frame(pt, f"{muscle}_{name}_frame"))
+        for axis, f, c in zip("xyz", pt.functions, pt.coordinates, strict=True):
+            if f is None:
+                f = fn.Constant(0.0)
+            elif c is None and not isinstance(f, fn.Constant):  # carpus evaluates it at 0
+                f = fn.Constant(float(np.asarray(f.value(np.zeros(1)))[0]))
+            _function(_sub(p, f"{axis}_location"), f, name=None)
+            _sub(p, f"socket_{axis}_coordinate", self.coordinate_path(c or fallback))
 
     def muscle(self, forces: Any, m: Any) -> None:
         tag = m.curve_family if m.curve_family in MUSCLE_TYPES else DEFAULT_MUSCLE_TYPE
@@ -495,28 +527,22 @@ class _Writer:
             names.add(name)
             if pt.segment not in self.wrap_sets:
                 raise SpecError(f"muscle {m.name!r} point {k}: unknown segment {pt.segment!r}")
+            if isinstance(pt, MovingPathPointSpec):
+                self.moving_point(pts, pt, name, m.name)
+                continue
             p = _sub(pts, "ConditionalPathPoint" if pt.condition else "PathPoint", name=name)
             _sub(p, "socket_parent_frame", self.frame_path(pt.segment))
             _sub(p, "location", _nums(pt.position))
             if pt.condition is not None:
                 _sub(p, "socket_coordinate", self.coordinate_path(pt.condition.coordinate))
                 _sub(p, "range", _nums(pt.condition.range))
-        if m.path.wraps:
+        if m.path.osim_wraps:
             wraps = _sub(_sub(gp, "PathWrapSet"), "objects")
-            for w in m.path.wraps:
-                if len(w.cylinders) > 1:
-                    self.notes.append(
-                        f"muscle {m.name!r}: {len(w.cylinders)} cylinders on one path segment are "
-                        "applied one after the other in OpenSim, not 'longest wrap wins'")
-                if w.conditions is not None and any(c is not None for c in w.conditions):
-                    self.notes.append(f"muscle {m.name!r}: wrap conditions are not expressible in "
-                                      "OpenSim; the cylinders are always active")
-                for c in w.cylinders:
-                    pw = _sub(wraps, "PathWrap", name=f"{m.name}_{c}")
-                    _sub(pw, "wrap_object", c)
-                    _sub(pw, "method", "hybrid")
-                    _sub(pw, "range", f"{w.after + 1} {w.after + 2}")
-            self.has_wraps = True
+            for k, w in enumerate(m.path.osim_wraps):
+                pw = _sub(wraps, "PathWrap", name=f"{m.name}-wrap{k + 1}")
+                _sub(pw, "wrap_object", w.object)
+                _sub(pw, "method", w.method)
+                _sub(pw, "range", f"{int(w.range[0])} {int(w.range[1])}")
         _sub(el, "max_isometric_force", _num(m.max_isometric_force))
         _sub(el, "optimal_fiber_length", _num(m.optimal_fiber_length))
         _sub(el, "tendon_slack_length", _num(m.tendon_slack_length))

@@ -26,7 +26,9 @@ Departures from the published model
 * Both cylinders of a muscle are active at every angle and the more constraining
   wrap wins (spec 3.12.2), with a fixed side per cylinder: every tendon passes
   dorsal of its C_flex and palmar of its C_ext (spec 3.12.1). ``wrap_rule="switch"``
-  gives the paper's literal rule (C_flex in flexion, C_ext in extension).
+  gives the paper's literal rule (C_flex in flexion, C_ext in extension);
+  ``wrap_rule="opensim"`` computes the same cylinders with OpenSim's rules instead
+  (:mod:`carpus.models.opensim_rules`), so that the ``.osim`` export agrees with carpus.
 * Hand inertia: the paper's regression (ref. 30) is unknown; de Leva 1996 male
   proportions scaled to the specimen are the documented default (spec 3.6).
 * Passive-moment ``k`` of Table 1 is applied per radian (spec 3.7).
@@ -44,6 +46,7 @@ from numpy.typing import NDArray
 
 from carpus.dynamics.passive import ExponentialBranch, MonsabertPassiveMoment
 from carpus.errors import SpecError
+from carpus.models.opensim_rules import with_opensim_wraps
 from carpus.spec import (
     CoordinateSpec,
     HingeSpec,
@@ -89,9 +92,12 @@ class Monsabert2018Options:
 
     Attributes
     ----------
-    wrap_rule : "both" or "switch"
+    wrap_rule : "both", "switch" or "opensim"
         "both" (default, spec 3.12.2): both cylinders always active, longest path
-        wins. "switch": C_flex for flexion >= 0, C_ext for flexion <= 0.
+        wins. "switch": C_flex for flexion >= 0, C_ext for flexion <= 0. "opensim":
+        the cylinders as OpenSim ``WrapCylinder`` objects (quadrant on the carpus side,
+        C_flex then C_ext), wrapped by OpenSim's rules; this is what the model's
+        ``.osim`` export computes in OpenSim.
     cylinder_origin : (3,) m
         Origin of the Table-7 frame in the ulna frame; default the lateral epicondyle.
     hinge_order : tuple of str
@@ -104,7 +110,7 @@ class Monsabert2018Options:
         kg, for the de Leva hand mass (0.61 %).
     """
 
-    wrap_rule: Literal["both", "switch"] = "both"
+    wrap_rule: Literal["both", "switch", "opensim"] = "both"
     cylinder_origin: tuple[float, float, float] = tuple(v * MM for v in LATERAL_EPICONDYLE_MM)  # type: ignore[assignment]
     hinge_order: tuple[str, str] = ("flexion", "deviation")
     rud_through_joint_centre: bool = False
@@ -179,8 +185,8 @@ def monsabert2018_spec(options: Monsabert2018Options | None = None) -> ModelSpec
         markers for the Table-3 landmarks and the joint centre ``O_w``.
     """
     opt = options or Monsabert2018Options()
-    if opt.wrap_rule not in ("both", "switch"):
-        raise SpecError(f"monsabert2018: wrap_rule must be 'both' or 'switch'; got {opt.wrap_rule!r}")
+    if opt.wrap_rule not in ("both", "switch", "opensim"):
+        raise SpecError(f"monsabert2018: wrap_rule must be 'both', 'switch' or 'opensim'; got {opt.wrap_rule!r}")
     if sorted(opt.hinge_order) != ["deviation", "flexion"]:
         raise SpecError(f"monsabert2018: hinge_order must order flexion and deviation; got {opt.hinge_order!r}")
     lm = _landmarks()
@@ -271,7 +277,7 @@ def monsabert2018_spec(options: Monsabert2018Options | None = None) -> ModelSpec
     x_r = radius_frame(lm)[0]
     markers = [MarkerSpec(k, "hand" if k.startswith("MC") else "forearm", tuple(v)) for k, v in lm.items()]
     markers.append(MarkerSpec("O_w", "forearm", tuple(o_w)))
-    return ModelSpec(
+    spec = ModelSpec(
         name="monsabert2018",
         coordinates=coordinates,
         segments=segments,
@@ -284,6 +290,9 @@ def monsabert2018_spec(options: Monsabert2018Options | None = None) -> ModelSpec
         "14 wrapping cylinders",
         citation=CITATION,
     )
+    if opt.wrap_rule == "opensim":
+        spec, _ = with_opensim_wraps(spec)
+    return spec
 
 
 def _passive_moments() -> list[MonsabertPassiveMoment]:
