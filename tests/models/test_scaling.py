@@ -177,3 +177,34 @@ def test_bad_factors_are_spec_errors_naming_them(factors, message):
 def test_bad_total_mass():
     with pytest.raises(SpecError, match="total_mass must be finite and > 0"):
         scale(model_spec("monsabert2018"), {"hand": 1.1}, total_mass=0.0)
+
+
+def test_opensim_wrap_objects_scale_as_in_opensim(opensim_dir, in_tmp):
+    """arm26's cylinders and ellipsoids (on rotated frames) against OpenSim's Model::scale."""
+    src = opensim_dir / "arm26.osim"
+    factors = {"r_humerus": (1.1, 0.9, 1.2), "r_ulna_radius_hand": (0.95, 1.15, 1.05)}
+    theirs = carpus.compile(read(opensim_scaled(src, in_tmp / "arm26_scaled.osim", factors, False)))
+    ours = carpus.compile(scale(read(src), factors))
+    generic = carpus.compile(read(src))
+    lo, hi = ours.coordinate_range[:, 0], ours.coordinate_range[:, 1]
+    a, b = np.meshgrid(np.linspace(lo[0], hi[0], 7), np.linspace(lo[1], hi[1], 7), indexing="ij")
+    q = np.stack([a.ravel(), b.ravel()], axis=-1)
+    g1, g2, g0 = (carpus.path_geometry(m, q) for m in (ours, theirs, generic))
+    assert np.max(np.abs(g1.length - g0.length)) > 5e-3
+    assert np.max(np.abs(g1.length - g2.length)) <= 1e-12
+    assert np.max(np.abs(g1.moment_arms - g2.moment_arms)) <= 1e-12
+    np.testing.assert_allclose(ours.optimal_fiber_length, theirs.optimal_fiber_length, rtol=0, atol=1e-12)
+
+
+def test_moving_points_scale_as_in_opensim(in_tmp):
+    src = Path(__file__).parents[1] / "io" / "fixtures" / "moving_point.osim"
+    spec = read(src)
+    factors = {s.name: (1.1, 0.85, 1.2) for s in spec.segments if s.parent is not None}
+    theirs = carpus.compile(read(opensim_scaled(src, in_tmp / "moving_scaled.osim", factors, False)))
+    ours = carpus.compile(scale(spec, factors))
+    rng = np.random.default_rng(2)
+    lo, hi = ours.coordinate_range[:, 0], ours.coordinate_range[:, 1]
+    q = lo + (hi - lo) * rng.random((25, len(ours.coordinate_names)))
+    g1, g2 = carpus.path_geometry(ours, q), carpus.path_geometry(theirs, q)
+    assert np.max(np.abs(g1.length - g2.length)) <= 1e-12
+    assert np.max(np.abs(g1.moment_arms - g2.moment_arms)) <= 1e-12

@@ -14,7 +14,13 @@ segment's frame, by the segment's factors ``s = (s_x, s_y, s_z)``:
   by the mean of ``|S e_x|`` and ``|S e_y|`` over the cylinder's cross-section
   axes (``e_x`` is the carpus ``side`` projected normal to the axis, as
   :func:`carpus.io.osim_write.write_osim` writes it; ``S = diag(s)``), as
-  ``WrapCylinder::extendScale`` does;
+  ``WrapCylinder::extendScale`` does; OpenSim wrap objects read from a file:
+  their centre elementwise, a ``WrapCylinder``'s radius by that mean and its length
+  by ``|S e_z|``, a ``WrapEllipsoid``'s semi-axes by ``|S e_i|``, a ``WrapSphere``'s
+  radius by the mean factor;
+* moving path points (``MovingPathPoint``): their frame's offset elementwise and each
+  location function wrapped in a ``MultiplierFunction`` by the factor of its axis
+  (``MovingPathPoint::scale``);
 * mass properties as ``Body::scaleInertialProperties``: the mass centre
   elementwise; with ``preserve_mass_distribution=False`` the mass by
   ``|s_x s_y s_z|``; the inertia by ``s²`` (times the mass ratio) for uniform
@@ -50,7 +56,11 @@ from carpus.geometry import functions as fn
 from carpus.spec import (
     MarkerSpec,
     ModelSpec,
+    MovingPathPointSpec,
     MuscleSpec,
+    OsimWrapCylinderSpec,
+    OsimWrapEllipsoidSpec,
+    OsimWrapSphereSpec,
     PathPointSpec,
     PointPathSpec,
     SegmentSpec,
@@ -253,7 +263,9 @@ def scale(
     ]
     markers = [MarkerSpec(k.name, k.segment, _mul(k.position, s[k.segment])) if k.segment in s else k
                for k in spec.markers]
+    wrap_objects = [_scale_osim_wrap(w, s[w.segment]) if w.segment in s else w for w in spec.osim_wrap_objects]
     geometry = dataclasses.replace(spec, segments=segments, wrap_cylinders=cylinders, markers=markers,
+                                   osim_wrap_objects=wrap_objects,
                                    muscles=[_scale_path(m, s) for m in spec.muscles])
     if not spec.muscles:
         return geometry
@@ -268,18 +280,42 @@ def scale(
     return dataclasses.replace(geometry, muscles=muscles)
 
 
+def _scale_osim_wrap(w: Any, s: FloatArray) -> Any:
+    """OpenSim's ``WrapObject`` scaling: the centre by the segment factors, the size by the
+    factors seen along the object's own axes (``|axis * s|``)."""
+    axes = np.asarray(w.rotation, dtype=np.float64)  # columns: the object's axes in the segment frame
+    along = np.linalg.norm(axes * s[:, None], axis=0)
+    translation = _mul(w.translation, s)
+    if isinstance(w, OsimWrapCylinderSpec):
+        return dataclasses.replace(w, translation=translation, radius=w.radius * 0.5 * float(along[0] + along[1]),
+                                   length=w.length * float(along[2]))
+    if isinstance(w, OsimWrapSphereSpec):
+        return dataclasses.replace(w, translation=translation, radius=w.radius * float(np.sum(s)) / 3.0)
+    if isinstance(w, OsimWrapEllipsoidSpec):
+        return dataclasses.replace(w, translation=translation, dimensions=_mul(w.dimensions, along))
+    raise SpecError(f"wrap object {w.name!r}: cannot scale a {type(w).__name__}")
+
+
+def _scale_moving(p: MovingPathPointSpec, s: FloatArray) -> MovingPathPointSpec:
+    """OpenSim's ``MovingPathPoint`` scaling: its frame's offset by the segment factors, and each
+    location function (constants too: OpenSim's points always name a coordinate) times the
+    factor of its own axis (OpenSim applies the segment's x, y, z factors to the functions
+    as they stand, unrotated)."""
+    functions = tuple(
+        None if f is None else fn.Multiplier(function=f.function, scale=f.scale * float(k))
+        if isinstance(f, fn.Multiplier) else fn.Multiplier(function=f, scale=float(k))
+        for f, k in zip(p.functions, s, strict=True)
+    )
+    return dataclasses.replace(p, position=_mul(p.position, s), functions=functions)  # type: ignore[arg-type]
+
+
 def _scale_path(m: MuscleSpec, s: Mapping[str, FloatArray]) -> MuscleSpec:
     if not isinstance(m.path, PointPathSpec):
         return m
-    from carpus.spec import MovingPathPointSpec
-
-    moving = [p.name or "?" for p in m.path.points if isinstance(p, MovingPathPointSpec) and p.segment in s]
-    if moving:
-        raise SpecError(f"muscle {m.name!r}: scaling a MovingPathPoint ({', '.join(moving)}) "
-                        "is not supported yet")
     points = [
-        PathPointSpec(p.segment, _mul(p.position, s[p.segment]), p.name, p.condition)
-        if p.segment in s else p
+        p if p.segment not in s
+        else _scale_moving(p, s[p.segment]) if isinstance(p, MovingPathPointSpec)
+        else PathPointSpec(p.segment, _mul(p.position, s[p.segment]), p.name, p.condition)
         for p in m.path.points
     ]
     return dataclasses.replace(m, path=dataclasses.replace(m.path, points=points))
