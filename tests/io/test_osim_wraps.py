@@ -292,10 +292,25 @@ def test_arm26_warns_only_for_what_it_cannot_represent(opensim_dir):
     assert {model.muscle(n) for n in ("TRIlong", "BIClong")} <= set(s.muscles.tolist())
 
 
-def test_lines_of_action_of_opensim_wrapped_muscles_are_refused_not_zeroed(opensim_dir):
-    import carpus
+@pytest.mark.parametrize(("segment", "coordinate"), [("r_ulna_radius_hand", 1), ("r_humerus", 0)])
+def test_lines_of_action_of_opensim_wrapped_muscles_do_the_moment_arms_work(opensim_dir, segment,
+                                                                             coordinate):
+    """Virtual work: the wrench on the subtree that a coordinate turns, dotted with that
+    subtree's twist per unit speed, is the generalised force of a unit tension, which is
+    the moment arm (OpenSim's computeMomentArm, checked against OpenSim above)."""
+    from carpus.geometry.kinematics import kinematics
     from carpus.geometry.paths import muscle_wrenches_on
 
-    model = carpus.load_model(str(opensim_dir / "arm26.osim"))
-    with pytest.raises(carpus.CarpusError, match=r"OpenSim path wraps or moving points \(TRIlong, .*BRA\)"):
-        muscle_wrenches_on(model, model.coordinate_default, "r_ulna_radius_hand")
+    model = load(opensim_dir / "arm26.osim")
+    q = grid(model, 5)
+    force, moment = muscle_wrenches_on(model, q, segment)
+    kin = kinematics(model, q)
+    k = model.segment(segment)
+    w = kin.angular_jacobian[:, k, :, coordinate]
+    v = kin.linear_jacobian[:, k, :, coordinate]
+    work = np.einsum("pmi,pi->pm", force, v) + np.einsum("pmi,pi->pm", moment, w)
+    arms = carpus.path_geometry(model, q).moment_arms[..., coordinate]
+    assert np.max(np.abs(arms)) > 0.01
+    assert np.max(np.abs(work - arms)) <= 1e-12
+
+

@@ -1023,6 +1023,54 @@ class OsimWrappedPathSet(AbstractPathSet):
         return lengths.reshape(batch + (len(self.muscles),)), arms.reshape(
             batch + (len(self.muscles), n_dof))
 
+    def _pulls(self, row, q_all, rot, trans, on):
+        """Net force and moment (world origin) of a unit tension on the segments ``on``, (6,)."""
+        path, where, total, ground = self._path(row, q_all, rot, trans)
+        total()
+        pts, wraps = self.points[row], self.wraps[row]
+
+        def seg(e):
+            return pts[e[1]][0] if e[0] == "p" else int(self.object_segment[wraps[e[1]][0]])
+
+        out = np.zeros(6)
+        for a, b in zip(path[:-1], path[1:], strict=True):
+            if a[0] == "w" and b[0] == "w" and a[1] == b[1]:
+                continue  # the surface piece: its ends pull through the straight pieces
+            in_a, in_b = bool(on[seg(a)]), bool(on[seg(b)])
+            if in_a == in_b:
+                continue
+            d = np.asarray(ground(b)) - np.asarray(ground(a))
+            n = np.linalg.norm(d)
+            u = d / n if n > 0 else np.full(3, np.nan)
+            at, pull = (np.asarray(where(a)), u) if in_a else (np.asarray(where(b)), -u)
+            out[:3] += pull
+            out[3:] += np.cross(at, pull)
+        return out
+
+    def forces_on(self, model: Model, q: FloatArray, on: NDArray[np.bool_]) -> FloatArray:
+        """Net force and moment (about the world origin) per unit tension, (..., n_m, 6).
+
+        On the segments where ``on`` is True: a straight path piece with exactly one
+        end on them pulls that end toward the other end. Contact points belong to
+        their wrap object's segment, so a wrap on the subtree takes the pull of the
+        pieces that leave it. Directions are OpenSim's (the first-queried contact
+        points, as in the moment arms).
+        """
+        q = model.check_q(q)
+        kin = kinematics(model, q)
+        q_all = expand_coordinates(model, q)[0]
+        batch = q.shape[:-1]
+        n = int(np.prod(batch, dtype=np.int64))
+        n_seg = kin.rotation.shape[-3]
+        rot = np.broadcast_to(kin.rotation, batch + (n_seg, 3, 3)).reshape(n, n_seg, 3, 3)
+        tr = np.broadcast_to(kin.translation, batch + (n_seg, 3)).reshape(n, n_seg, 3)
+        qa = np.broadcast_to(q_all, batch + q_all.shape[-1:]).reshape(n, -1)
+        out = np.empty((n, len(self.muscles), 6))
+        for k in range(n):
+            for row in range(len(self.muscles)):
+                out[k, row] = self._pulls(row, qa[k], rot[k], tr[k], on)
+        return out.reshape(batch + (len(self.muscles), 6))
+
     def evaluate(self, model: Model, q: FloatArray, kin: Kinematics | None) -> PathGeometry:
         """OpenSim's lengths and moment arms (``computeMomentArm``) of every path of the set."""
         if kin is None:

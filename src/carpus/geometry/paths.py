@@ -525,24 +525,19 @@ def muscle_wrenches_on(model: Model, q: FloatArray, segment: str) -> tuple[Float
     insertion toward its proximal neighbour, a via point or a wrap's last contact
     point) and its moment ``Σ p × u`` at the points ``p`` where it pulls. The moment
     about a point ``O`` is ``moment − O × force``. Surrogate (polynomial) paths
-    have no line of action and give zeros.
-
-    Raises
-    ------
-    CarpusError
-        For muscles with OpenSim path wraps or moving points, whose lines of action are
-        not available yet.
+    have no line of action and give zeros. Muscles over OpenSim wrap objects or with
+    moving points use OpenSim's path (``OsimWrappedPathSet.forces_on``).
     """
     q = model.check_q(q)
     on = model.subtree(segment)
     out = np.zeros(q.shape[:-1] + (model.n_muscles, 6))
     for s in model.paths:
-        if isinstance(s, PointPathSet):
-            out[..., s.muscles, :] = s.forces_on(model, q, on)
+        forces_on = getattr(s, "forces_on", None)
+        if forces_on is not None:
+            out[..., s.muscles, :] = forces_on(model, q, on)
         elif not isinstance(s, PolynomialPathSet):
             names = ", ".join(model.muscle_names[i] for i in s.muscles)
-            raise CarpusError(f"lines of action are not available yet for muscles with OpenSim "
-                              f"path wraps or moving points ({names}) of model {model.name!r}")
+            raise CarpusError(f"lines of action are not available for muscles {names} of model {model.name!r}")
     return out[..., :3], out[..., 3:]
 
 
@@ -560,7 +555,7 @@ def path_points(model: Model, q: FloatArray) -> dict[str, FloatArray]:
     """Polyline ``(n_points, 3)`` (m, world) of each point-path muscle at one pose."""
     out: dict[str, FloatArray] = {}
     for s in model.paths:
-        if isinstance(s, PointPathSet):
+        if hasattr(s, "polylines"):  # point paths, and paths over OpenSim wrap objects
             for i, line in zip(s.muscles, s.polylines(model, q), strict=True):
                 out[model.muscle_names[i]] = line
     return out
