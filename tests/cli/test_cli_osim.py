@@ -39,6 +39,36 @@ def test_convert_writes_what_it_says(app, tmp_path, capsys):
     assert model.muscle_names == carpus.load_model("monsabert2018").muscle_names
 
 
+def test_convert_keeps_opensim_wraps_and_reads_back_to_the_opensim_rule_model(app, tmp_path):
+    """The exported cylinders, read back, are the built-in model with wrap_rule=opensim."""
+    out = tmp_path / "monsabert.osim"
+    app(args=["convert", "monsabert2018", "--option", "wrap_rule=opensim", "-o", str(out)],
+        standalone_mode=False)
+    back = read(out)
+    want = carpus.load_model("monsabert2018", wrap_rule="opensim")
+    q = np.deg2rad([[-60.0, -15.0], [0.0, 0.0], [45.0, 10.0], [70.0, 20.0]])
+    got_g, want_g = carpus.path_geometry(back, q), carpus.path_geometry(want, q)
+    np.testing.assert_allclose(got_g.length, want_g.length, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(got_g.moment_arms, want_g.moment_arms, rtol=0, atol=1e-12)
+
+
+def test_model_options_reach_the_builder_and_bad_ones_name_the_valid_ones(tmp_path):
+    from carpus.cli.main import main
+
+    assert main(["inspect", "monsabert2018", "--option", "sigma_max=4e5", "--json"]) == 0
+    assert main(["inspect", "monsabert2018", "--option", "wrap_rul=opensim"]) == 2
+    assert main(["inspect", "monsabert2018", "--option", "novalue"]) == 2
+
+
+def test_parse_model_options_types():
+    from carpus.cli.parsing import parse_model_options
+
+    got = parse_model_options(["a=1", "b=2.5", "c=true", "d=x", "e=1,2,3", "f=flexion,deviation"])
+    assert got == {"a": 1, "b": 2.5, "c": True, "d": "x", "e": (1, 2, 3), "f": ("flexion", "deviation")}
+    with pytest.raises(CarpusError, match="given twice"):
+        parse_model_options(["a=1", "a=2"])
+
+
 def test_scale_matches_the_library(app, tmp_path, capsys):
     out = tmp_path / "scaled.osim"
     app(args=["scale", "monsabert2018", "--factor", "hand=0.95", "--factor", "forearm=1,1.02,1",

@@ -10,6 +10,7 @@ import typer
 from rich.console import Console
 from rich.table import Table as RichTable
 
+from carpus.cli.parsing import MODEL_OPTION_HELP
 from carpus.errors import CarpusError
 
 __all__ = ["app", "main", "run"]
@@ -23,15 +24,18 @@ app = typer.Typer(
 console = Console(stderr=False)
 
 
-def _load(model: str):
-    """A built-in model or an .osim file; reader warnings go to stderr, one line each."""
+def _load(model: str, options: list[str] | None = None):
+    """A built-in model (with ``--option KEY=VALUE`` items) or an .osim file; reader
+    warnings go to stderr, one line each."""
     import warnings
 
+    from carpus.cli.parsing import parse_model_options
     from carpus.models import load_model
 
+    kwargs = parse_model_options(options or [])
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        m = load_model(model)
+        m = load_model(model, **kwargs)
     for w in caught:
         print(f"carpus: warning: {w.message}", file=sys.stderr)
     return m
@@ -84,11 +88,12 @@ def models_command() -> None:
 def inspect_command(
     model: Annotated[str, typer.Argument(help="Built-in model name or path to an .osim file.")],
     as_json: Annotated[bool, typer.Option("--json", help="Print JSON instead of tables.")] = False,
+    option: Annotated[list[str] | None, typer.Option("--option", help=MODEL_OPTION_HELP)] = None,
 ) -> None:
     """Bodies, coordinates and muscles of a model with their parameters."""
     import json
 
-    info = _inspection(_load(model))
+    info = _inspection(_load(model, option))
     if as_json:
         print(json.dumps(info, indent=2))
         return
@@ -145,6 +150,7 @@ def moment_arms_command(
     range_deg: Annotated[str, typer.Option("--range", help="START:STOP:STEP in degrees, STOP included.")] = "-70:70:5",
     set_: Annotated[list[str] | None, typer.Option("--set", help="Fix another coordinate, NAME=DEGREES (repeatable).")] = None,
     output: Annotated[Path, typer.Option("--output", "-o", help="CSV file to write; a PNG of the curves goes next to it.")] = Path("moment_arms.csv"),
+    option: Annotated[list[str] | None, typer.Option("--option", help=MODEL_OPTION_HELP)] = None,
 ) -> None:
     """Muscle lengths and moment arms over a coordinate sweep (CSV + PNG)."""
     from carpus.cli.parsing import parse_assignments_deg, parse_range_deg
@@ -152,7 +158,7 @@ def moment_arms_command(
     from carpus.io import ensure_writable_dir, save_figure, write_sweep_csv
     from carpus.plot import MomentArmDisplay
 
-    m = _load(model)
+    m = _load(model, option)
     coord = coordinate or m.coordinate_names[0]
     m.coordinate(coord)
     values = parse_range_deg(range_deg, degrees=bool(m.coordinate_rotational[m.coordinate(coord)]))

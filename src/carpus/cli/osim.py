@@ -9,19 +9,23 @@ from typing import Annotated
 
 import typer
 
+from carpus.cli.parsing import MODEL_OPTION_HELP
 from carpus.errors import CarpusError
 
 __all__ = ["register", "parse_factors"]
 
 
-def _load_spec(model: str):
-    """The spec of a built-in model or an .osim file; warnings go to stderr, one line each."""
+def _load_spec(model: str, options: list[str] | None = None):
+    """The spec of a built-in model (with ``--option`` items) or an .osim file; warnings go
+    to stderr, one line each."""
+    from carpus.cli.parsing import parse_model_options
     from carpus.model import compile
     from carpus.models import model_spec
 
+    kwargs = parse_model_options(options or [])
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        spec = model_spec(model)
+        spec = model_spec(model, **kwargs)
         compile(spec)  # validate before writing anything
     for w in caught:
         print(f"carpus: warning: {w.message}", file=sys.stderr)
@@ -77,9 +81,10 @@ def register(app: typer.Typer) -> None:
     def convert_command(
         model: Annotated[str, typer.Argument(help="Built-in model name or path to an .osim file.")],
         output: Annotated[Path, typer.Option("--output", "-o", help="The .osim file to write.")],
+        option: Annotated[list[str] | None, typer.Option("--option", help=MODEL_OPTION_HELP)] = None,
     ) -> None:
         """Write a model as an OpenSim 4 .osim file."""
-        spec = _load_spec(model)
+        spec = _load_spec(model, option)
         _write(spec, output)
         print(f"wrote {output} ({len(spec.segments)} segments, {len(spec.muscles)} muscles)")
 
@@ -93,12 +98,13 @@ def register(app: typer.Typer) -> None:
             "--preserve-mass-distribution", help="Keep the segment masses (OpenSim's option).")] = False,
         total_mass: Annotated[float | None, typer.Option(
             "--total-mass", help="Rescale the masses to this total (kg).")] = None,
+        option: Annotated[list[str] | None, typer.Option("--option", help=MODEL_OPTION_HELP)] = None,
     ) -> None:
         """Scale a model by segment factors (as OpenSim's ScaleTool) and write it as .osim."""
         from carpus.models.scaling import scale
 
         factors = parse_factors(factor)
-        spec = _load_spec(model)
+        spec = _load_spec(model, option)
         scaled = scale(spec, factors, preserve_mass_distribution=preserve_mass, total_mass=total_mass)
         _write(scaled, output)
         print(f"wrote {output} (scaled {', '.join(sorted(factors))})")

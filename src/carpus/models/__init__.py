@@ -35,6 +35,25 @@ _BUILDERS: dict[str, tuple[Callable[..., ModelSpec], str]] = {
 }
 
 
+def _monsabert_options() -> list[str]:
+    import dataclasses
+
+    from carpus.models.monsabert2018 import Monsabert2018Options
+
+    return [f.name for f in dataclasses.fields(Monsabert2018Options)]
+
+
+def _yao_options() -> list[str]:
+    import inspect
+
+    from carpus.models.yao2012 import yao2012_spec
+
+    return list(inspect.signature(yao2012_spec).parameters)
+
+
+_OPTIONS: dict[str, Callable[[], list[str]]] = {"monsabert2018": _monsabert_options, "yao2012": _yao_options}
+
+
 def available_models() -> dict[str, str]:
     """Built-in model names mapped to a one-line description."""
     return {name: desc for name, (_, desc) in _BUILDERS.items()}
@@ -55,6 +74,11 @@ def model_spec(name: str, **options: Any) -> ModelSpec:
         builder, _ = _BUILDERS[name]
     except KeyError:
         raise unknown("model", name, _BUILDERS) from None
+    valid = _OPTIONS[name]()
+    bad = sorted(set(options) - set(valid))
+    if bad:
+        raise CarpusError(f"model {name!r}: unknown option(s) {', '.join(map(repr, bad))}; "
+                          f"valid options: {', '.join(valid)}")
     return builder(**options)
 
 
