@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
+from carpus._readonly import frozen
 from carpus.errors import SpecError, unknown
 from carpus.spec import ModelSpec, PointPathSpec, PolynomialPathSpec
 
@@ -25,12 +26,6 @@ __all__ = ["Model", "compile"]
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
-
-
-def _frozen(a: Any, dtype: Any = np.float64) -> NDArray[Any]:
-    arr = np.array(a, dtype=dtype)
-    arr.setflags(write=False)
-    return arr
 
 
 def _index(names: tuple[str, ...]) -> Mapping[str, int]:
@@ -432,56 +427,56 @@ def compile(spec: ModelSpec) -> Model:  # noqa: A001 - the public verb of the de
         citation=spec.citation,
         coordinate_names=coord_names,
         coordinate_index=coord_index,
-        coordinate_range=_frozen(ranges).reshape(len(coord_names), 2),
-        coordinate_default=_frozen([c.default for c in coord_specs[:n_ind]]),
-        coordinate_locked=_frozen([c.locked for c in coord_specs[:n_ind]], bool),
+        coordinate_range=frozen(ranges).reshape(len(coord_names), 2),
+        coordinate_default=frozen([c.default for c in coord_specs[:n_ind]]),
+        coordinate_locked=frozen([c.locked for c in coord_specs[:n_ind]], bool),
         coordinate_description=tuple(c.description for c in coord_specs[:n_ind]),
-        coordinate_rotational=_frozen([c.kind == "rotational" for c in coord_specs[:n_ind]], bool),
+        coordinate_rotational=frozen([c.kind == "rotational" for c in coord_specs[:n_ind]], bool),
         all_coordinate_names=all_names,
-        coupler_dependent=_frozen([all_index[d] for d in dependents], np.int64),
-        coupler_independent=_frozen([all_index[by_dep[d].independent] for d in dependents], np.int64),
+        coupler_dependent=frozen([all_index[d] for d in dependents], np.int64),
+        coupler_independent=frozen([all_index[by_dep[d].independent] for d in dependents], np.int64),
         coupler_functions=tuple(by_dep[d].function for d in dependents),
         segment_names=seg_names,
         segment_index=seg_index,
-        segment_parent=_frozen(
+        segment_parent=frozen(
             [-1 if s.parent is None else seg_index[s.parent] for s in segs], np.int64
         ),
-        segment_offset=_frozen([_vec(s.offset, f"segment {s.name!r} offset") for s in segs]),
-        segment_rotation=_frozen(rotations).reshape(len(segs), 3, 3),
-        segment_mass=_frozen([s.mass for s in segs]),
-        segment_com=_frozen([_vec(s.com, f"segment {s.name!r} com") for s in segs]).reshape(
+        segment_offset=frozen([_vec(s.offset, f"segment {s.name!r} offset") for s in segs]),
+        segment_rotation=frozen(rotations).reshape(len(segs), 3, 3),
+        segment_mass=frozen([s.mass for s in segs]),
+        segment_com=frozen([_vec(s.com, f"segment {s.name!r} com") for s in segs]).reshape(
             len(segs), 3
         ),
-        segment_inertia=_frozen(
+        segment_inertia=frozen(
             [_vec(s.inertia, f"segment {s.name!r} inertia", (3, 3)) for s in segs]
         ).reshape(len(segs), 3, 3),
-        hinge_segment=_frozen([r[0] for r in h], np.int64),
-        hinge_coordinate=_frozen([r[1] for r in h], np.int64),
-        hinge_ratio=_frozen([r[2] for r in h]),
+        hinge_segment=frozen([r[0] for r in h], np.int64),
+        hinge_coordinate=frozen([r[1] for r in h], np.int64),
+        hinge_ratio=frozen([r[2] for r in h]),
         hinge_function=tuple(r[5] for r in h),
-        hinge_translation=_frozen([r[6] for r in h], bool),
-        hinge_axis=_frozen([r[3] for r in h]).reshape(len(h), 3),
-        hinge_point=_frozen([r[4] for r in h]).reshape(len(h), 3),
+        hinge_translation=frozen([r[6] for r in h], bool),
+        hinge_axis=frozen([r[3] for r in h]).reshape(len(h), 3),
+        hinge_point=frozen([r[4] for r in h]).reshape(len(h), 3),
         muscle_names=muscle_names,
         muscle_index=_index(muscle_names),
-        max_isometric_force=_frozen([m.max_isometric_force for m in spec.muscles]),
-        optimal_fiber_length=_frozen([m.optimal_fiber_length for m in spec.muscles]),
-        tendon_slack_length=_frozen([m.tendon_slack_length for m in spec.muscles]),
-        pennation_angle=_frozen([m.pennation_angle for m in spec.muscles]),
-        max_contraction_velocity=_frozen([m.max_contraction_velocity for m in spec.muscles]),
-        pcsa=_frozen([np.nan if m.pcsa is None else m.pcsa for m in spec.muscles]),
-        min_activation=_frozen([m.min_activation for m in spec.muscles]),
-        max_activation=_frozen([m.max_activation for m in spec.muscles]),
+        max_isometric_force=frozen([m.max_isometric_force for m in spec.muscles]),
+        optimal_fiber_length=frozen([m.optimal_fiber_length for m in spec.muscles]),
+        tendon_slack_length=frozen([m.tendon_slack_length for m in spec.muscles]),
+        pennation_angle=frozen([m.pennation_angle for m in spec.muscles]),
+        max_contraction_velocity=frozen([m.max_contraction_velocity for m in spec.muscles]),
+        pcsa=frozen([np.nan if m.pcsa is None else m.pcsa for m in spec.muscles]),
+        min_activation=frozen([m.min_activation for m in spec.muscles]),
+        max_activation=frozen([m.max_activation for m in spec.muscles]),
         curve_family=tuple(m.curve_family for m in spec.muscles),
         wrap_cylinder_names=cyl_names,
         wrap_cylinder_index=_index(cyl_names),
         marker_names=marker_names,
         marker_index=_index(marker_names),
-        marker_segment=_frozen([seg_index[k.segment] for k in spec.markers], np.int64),
-        marker_position=_frozen(
+        marker_segment=frozen([seg_index[k.segment] for k in spec.markers], np.int64),
+        marker_position=frozen(
             [_vec(k.position, f"marker {k.name!r} position") for k in spec.markers]
         ).reshape(len(marker_names), 3),
         paths=paths,
         passive_moments=tuple(spec.passive_moments),
-        gravity=_frozen(_vec(spec.gravity, "gravity")),
+        gravity=frozen(_vec(spec.gravity, "gravity")),
     )

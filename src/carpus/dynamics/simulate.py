@@ -46,6 +46,7 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
+from carpus._readonly import frozen
 from carpus._compiled import serial_and_parallel
 from carpus.activation.fes import (
     AbstractPulseWidthTrain,
@@ -462,12 +463,6 @@ class TremorTrajectory:
 _BATCHED = ("angles", "velocities", "accelerations", "activations", "fatigue", "pulse_width",
             "forces", "active_moments", "passive_moments", "gravity_moments", "n_steps",
             "n_rejected", "n_rhs")
-
-
-def _ro(a: Any) -> Any:
-    arr = np.array(a, order="C")
-    arr.setflags(write=False)
-    return arr
 
 
 # ----------------------------------------------------------------------------- members
@@ -897,6 +892,6 @@ def simulate(
         fields = {k: v[0] for k, v in fields.items()}
     from carpus.models.yao2012 import COORDINATES
 
-    return TremorTrajectory(time=_ro(t_out), coordinate_names=COORDINATES,
+    return TremorTrajectory(time=frozen(t_out, dtype=None), coordinate_names=COORDINATES,
                             muscle_names=muscle_names,
-                            **{k: _ro(v) for k, v in fields.items()})
+                            **{k: frozen(v, dtype=None) for k, v in fields.items()})

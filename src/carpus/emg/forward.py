@@ -22,8 +22,9 @@ from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import NDArray
 
+from carpus._readonly import frozen
 from carpus.activation import CEINMSActivation, ExponentialNonlinearity
 from carpus.errors import CarpusError, FileFormatError
 from carpus.io import write_json
@@ -46,12 +47,6 @@ FloatArray = NDArray[np.float64]
 Tendon = Literal["elastic", "rigid"]
 PENALTY_EET = 100.0
 PENALTY_LENGTH = 100.0
-
-
-def _ro(a: ArrayLike) -> FloatArray:
-    a = np.array(a, dtype=np.float64)
-    a.setflags(write=False)
-    return a
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -83,7 +78,7 @@ class SubjectParameters:
                 a = np.full(n, float(a))
             if a.shape != (n,):
                 raise CarpusError(f"SubjectParameters.{name}: shape {a.shape}, expected ({n},)")
-            object.__setattr__(self, name, _ro(a))
+            object.__setattr__(self, name, frozen(a))
         if np.any(np.abs(self.c1) >= 1) or np.any(np.abs(self.c2) >= 1):
             raise CarpusError("SubjectParameters: |c1|, |c2| must be < 1")
         if np.any(self.shape <= -3) or np.any(self.shape >= 0):
@@ -217,21 +212,21 @@ class Trial:
     flat_groups: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
-        t = _ro(self.time)
+        t = frozen(self.time)
         object.__setattr__(self, "time", t)
-        e = _ro(self.excitation)
+        e = frozen(self.excitation)
         if e.shape != (t.size, len(self.groups)):
             raise CarpusError(f"trial {self.name}: excitation shape {e.shape}, expected "
                               f"{(t.size, len(self.groups))} (signals of unequal length?)")
         if not np.all(np.isfinite(e)) or np.any(e < 0) or np.any(e > 1 + 1e-12):
             raise CarpusError(f"trial {self.name}: excitation must be finite and in [0, 1]")
-        object.__setattr__(self, "excitation", _ro(np.clip(e, 0.0, 1.0)))
+        object.__setattr__(self, "excitation", frozen(np.clip(e, 0.0, 1.0)))
         if self.kinematics.time.shape != t.shape or not np.allclose(self.kinematics.time, t,
                                                                      atol=1e-9):
             raise CarpusError(f"trial {self.name}: kinematics have {self.kinematics.time.size} "
                               f"frames, excitation {t.size} (signals of unequal length)")
         if self.torque is not None:
-            tq = _ro(self.torque)
+            tq = frozen(self.torque)
             if tq.shape != t.shape:
                 raise CarpusError(f"trial {self.name}: torque has {tq.size} frames, excitation "
                                   f"{t.size} (signals of unequal length)")

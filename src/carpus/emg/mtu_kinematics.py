@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from carpus._readonly import frozen
 from carpus.errors import CarpusError
 from carpus.io import Table, read_table, table_from_arrays, write_table
 from carpus.model import Model
@@ -32,12 +33,6 @@ FloatArray = NDArray[np.float64]
 #: crossing the carpal tunnel region) stands in for the FDSR path [DEFAULT].
 MONSABERT_SUBSTITUTES = {"ECRL": "ECRL", "ECRB": "ECRB", "ECU": "ECU", "FCR": "FCR",
                          "FCU": "FCU", "FDSR": "PL"}
-
-
-def _ro(a: ArrayLike) -> FloatArray:
-    a = np.array(a, dtype=np.float64)
-    a.setflags(write=False)
-    return a
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -63,7 +58,7 @@ class MTUKinematics:
     angle: FloatArray | None = None
 
     def __post_init__(self) -> None:
-        t = _ro(self.time)
+        t = frozen(self.time)
         n = len(self.muscles)
         object.__setattr__(self, "time", t)
         object.__setattr__(self, "muscles", tuple(self.muscles))
@@ -71,7 +66,7 @@ class MTUKinematics:
             a = getattr(self, name)
             if a is None:
                 continue
-            a = _ro(a)
+            a = frozen(a)
             if a.shape != (t.size, n):
                 raise CarpusError(f"MTUKinematics.{name}: shape {a.shape}, expected {(t.size, n)}")
             if not np.all(np.isfinite(a)):
@@ -80,7 +75,7 @@ class MTUKinematics:
         if np.any(self.length <= 0):
             raise CarpusError("MTUKinematics.length must be > 0 m")
         if self.angle is not None:
-            a = _ro(self.angle)
+            a = frozen(self.angle)
             if a.shape != t.shape:
                 raise CarpusError(f"MTUKinematics.angle: shape {a.shape}, expected {t.shape}")
             object.__setattr__(self, "angle", a)

@@ -25,6 +25,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from carpus._readonly import read_only
 from carpus.errors import CarpusError, SpecError
 from carpus.muscles import _kernels as K
 from carpus.muscles.params import MuscleTendonParameters
@@ -41,11 +42,6 @@ __all__ = [
 ]
 
 FloatArray = NDArray[np.float64]
-
-
-def _ro(a: NDArray) -> NDArray:
-    a.setflags(write=False)
-    return a
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -128,21 +124,21 @@ def _state(params: MuscleTendonParameters, shape, lmt, out) -> MuscleTendonState
     fpas = o[..., K.O_FPAS]
     lt = lmt.reshape(shape) - lm * np.cos(phi)
     return MuscleTendonState(
-        fiber_length=_ro(lm.copy()),
-        fiber_velocity=_ro(vm.copy()),
-        normalized_fiber_length=_ro(lm / lopt),
-        normalized_fiber_velocity=_ro(np.clip(vm / (lopt * params.max_contraction_velocity),
+        fiber_length=read_only(lm.copy()),
+        fiber_velocity=read_only(vm.copy()),
+        normalized_fiber_length=read_only(lm / lopt),
+        normalized_fiber_velocity=read_only(np.clip(vm / (lopt * params.max_contraction_velocity),
                                               -1.0, 1.0)),
-        pennation_angle=_ro(phi.copy()),
-        active_fiber_force=_ro(fact.copy()),
-        passive_fiber_force=_ro(fpas.copy()),
-        fiber_force=_ro(fact + fpas),
-        tendon_force=_ro(o[..., K.O_FT].copy()),
-        tendon_length=_ro(lt),
-        tendon_strain=_ro(o[..., K.O_EPS].copy()),
-        converged=_ro(o[..., K.O_OK] > 0.5),
-        residual=_ro(o[..., K.O_RES].copy()),
-        iterations=_ro(o[..., K.O_ITER].astype(np.int64)),
+        pennation_angle=read_only(phi.copy()),
+        active_fiber_force=read_only(fact.copy()),
+        passive_fiber_force=read_only(fpas.copy()),
+        fiber_force=read_only(fact + fpas),
+        tendon_force=read_only(o[..., K.O_FT].copy()),
+        tendon_length=read_only(lt),
+        tendon_strain=read_only(o[..., K.O_EPS].copy()),
+        converged=read_only(o[..., K.O_OK] > 0.5),
+        residual=read_only(o[..., K.O_RES].copy()),
+        iterations=read_only(o[..., K.O_ITER].astype(np.int64)),
     )
 
 

@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from carpus._readonly import frozen
 from carpus.errors import SpecError
 from carpus.model import Model
 from carpus.muscles import _kernels as K
@@ -24,12 +25,6 @@ FloatArray = NDArray[np.float64]
 
 _ARRAYS = ("max_isometric_force", "optimal_fiber_length", "tendon_slack_length",
            "pennation_angle", "max_contraction_velocity", "strength", "gamma", "damping")
-
-
-def _ro(a: FloatArray) -> FloatArray:
-    a = np.array(a, dtype=np.float64)
-    a.setflags(write=False)
-    return a
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -82,7 +77,7 @@ class MuscleTendonParameters:
                     f"MuscleTendonParameters: {name} must have shape ({n},); got {a.shape}")
             if not np.all(np.isfinite(a)):
                 raise SpecError(f"MuscleTendonParameters: {name} must be finite; got {a}")
-            object.__setattr__(self, name, _ro(a))
+            object.__setattr__(self, name, frozen(a))
         checks = (
             ("max_isometric_force", self.max_isometric_force > 0, "> 0"),
             ("optimal_fiber_length", self.optimal_fiber_length > 0, "> 0"),

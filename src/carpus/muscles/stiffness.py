@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from carpus._readonly import read_only
 from carpus.errors import CarpusError
 from carpus.model import Model
 from carpus.muscles.hill import MuscleTendonState
@@ -35,11 +36,6 @@ __all__ = [
 ]
 
 FloatArray = NDArray[np.float64]
-
-
-def _ro(a: FloatArray) -> FloatArray:
-    a.setflags(write=False)
-    return a
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -99,8 +95,8 @@ def muscle_stiffness(params: MuscleTendonParameters, state: MuscleTendonState,
         kt = sf * dft / params.tendon_slack_length
         den = kt + km_par
         kmtu = np.divide(kt * km_par, den, out=np.zeros(shape), where=den != 0)
-    return MuscleStiffness(fiber=_ro(km), fiber_along_tendon=_ro(km_par), tendon=_ro(kt),
-                           muscle_tendon=_ro(kmtu))
+    return MuscleStiffness(fiber=read_only(km), fiber_along_tendon=read_only(km_par), tendon=read_only(kt),
+                           muscle_tendon=read_only(kmtu))
 
 
 def joint_stiffness(moment_arms: FloatArray, dr_dq: FloatArray, mtu_stiffness: FloatArray,
