@@ -91,6 +91,14 @@ def _positive(obj: object, name: str, value: float) -> None:
         raise SpecError(f"{type(obj).__name__}: {name} must be > 0; got {value}")
 
 
+def _require(obj: object, *, positive: tuple[str, ...] = (), finite: tuple[str, ...] = ()) -> None:
+    """Check the named fields of ``obj``: ``positive`` ones finite and > 0, ``finite`` ones finite."""
+    for name in positive:
+        _positive(obj, name, getattr(obj, name))
+    for name in finite:
+        _finite(obj, name, getattr(obj, name))
+
+
 def _finite(obj: object, name: str, value: float) -> None:
     if not math.isfinite(value):
         raise SpecError(f"{type(obj).__name__}: {name} must be finite; got {value}")
@@ -159,8 +167,7 @@ class GaussianForceLength(AbstractCurve):
     centre: float = 1.0
 
     def __post_init__(self) -> None:
-        _positive(self, "width", self.width)
-        _finite(self, "centre", self.centre)
+        _require(self, positive=("width",), finite=("centre",))
 
     @property
     def kernel(self) -> tuple[int, FloatArray]:
@@ -182,10 +189,7 @@ class ArctanForceVelocity(AbstractCurve):
     shift: float = 0.745
 
     def __post_init__(self) -> None:
-        _positive(self, "gain", self.gain)
-        _positive(self, "slope", self.slope)
-        _finite(self, "offset", self.offset)
-        _finite(self, "shift", self.shift)
+        _require(self, positive=("gain", "slope"), finite=("offset", "shift"))
 
     @property
     def kernel(self) -> tuple[int, FloatArray]:
@@ -285,8 +289,7 @@ class ThelenPassiveForceLength(AbstractCurve):
     zero_below_optimal: bool = True
 
     def __post_init__(self) -> None:
-        _positive(self, "shape", self.shape)
-        _positive(self, "strain_at_one", self.strain_at_one)
+        _require(self, positive=("shape", "strain_at_one"))
 
     @property
     def kernel(self) -> tuple[int, FloatArray]:
@@ -313,8 +316,7 @@ class ThelenTendonForceStrain(AbstractCurve):
     toe_force: float = 0.33
 
     def __post_init__(self) -> None:
-        _positive(self, "strain_at_one", self.strain_at_one)
-        _positive(self, "toe_shape", self.toe_shape)
+        _require(self, positive=("strain_at_one", "toe_shape"))
         if not (math.isfinite(self.toe_force) and 0.0 < self.toe_force < 1.0):
             raise SpecError(
                 f"ThelenTendonForceStrain: toe_force must be in (0, 1); got {self.toe_force}")
@@ -405,10 +407,8 @@ class DeGrooteActiveForceLength(AbstractCurve):
     b43: float = 0.000
 
     def __post_init__(self) -> None:
-        for name in ("b11", "b12", "b13"):
-            _positive(self, name, getattr(self, name))
-        for name in ("b21", "b31", "b41", "b22", "b32", "b42", "b23", "b33", "b43"):
-            _finite(self, name, getattr(self, name))
+        _require(self, positive=("b11", "b12", "b13"),
+                 finite=("b21", "b31", "b41", "b22", "b32", "b42", "b23", "b33", "b43"))
 
     @classmethod
     def opensim(cls) -> DeGrooteActiveForceLength:
@@ -440,8 +440,7 @@ class DeGrootePassiveForceLength(AbstractCurve):
     zero_length: float = 1.0
 
     def __post_init__(self) -> None:
-        _positive(self, "shape", self.shape)
-        _positive(self, "strain_at_one", self.strain_at_one)
+        _require(self, positive=("shape", "strain_at_one"))
         if not (math.isfinite(self.zero_length) and 0.0 <= self.zero_length <= 1.0):
             raise SpecError(
                 f"DeGrootePassiveForceLength: zero_length must be in [0, 1]; got {self.zero_length}"
@@ -474,8 +473,7 @@ class DeGrooteForceVelocity(AbstractCurve):
                 f"DeGrooteForceVelocity: d1 * d2 must be > 0 (increasing curve); "
                 f"got d1={self.d1}, d2={self.d2}"
             )
-        _finite(self, "d3", self.d3)
-        _finite(self, "d4", self.d4)
+        _require(self, finite=("d3", "d4"))
 
     @classmethod
     def opensim(cls) -> DeGrooteForceVelocity:
@@ -507,10 +505,7 @@ class DeGrooteTendonForceStrain(AbstractCurve):
     stiffness: float = 35.0
 
     def __post_init__(self) -> None:
-        _positive(self, "c1", self.c1)
-        _positive(self, "stiffness", self.stiffness)
-        _finite(self, "c2", self.c2)
-        _finite(self, "c3", self.c3)
+        _require(self, positive=("c1", "stiffness"), finite=("c2", "c3"))
 
     @classmethod
     def opensim(cls, strain_at_one: float = 0.049) -> DeGrooteTendonForceStrain:
