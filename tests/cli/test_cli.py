@@ -73,6 +73,7 @@ def test_demo_writes_figures_and_summary(tmp_path):
         assert (tmp_path / "demo" / name).stat().st_size > 0
     fe = summary["geometry_vs_paper"]["fe_excursion_min"]
     assert fe["carpus_muscle"] == fe["paper_muscle"] == "ECU"
+    assert summary["workflows"]["osim"]["file_vs_wrap_rule_opensim"]["length_m"] <= 1e-12
     assert not [p for p in (tmp_path / "demo").iterdir() if p.name.endswith(".tmp")]
 
 

@@ -115,3 +115,24 @@ def test_the_main_cli_exits_2_on_a_user_error(tmp_path, capsys):
     assert main(["scale", "monsabert2018", "-f", "femur=2", "-o", str(tmp_path / "x.osim")]) == 2
     err = capsys.readouterr().err
     assert err.startswith("carpus: error:") and len(err.strip().splitlines()) == 1
+
+
+def test_export_check_measures_the_file_against_both_wrap_rules(tmp_path):
+    from carpus.cli.osim import export_check
+
+    got = export_check(tmp_path / "m.osim", with_opensim=False)
+    assert got["file_vs_wrap_rule_opensim"]["length_m"] <= 1e-12
+    assert got["file_vs_wrap_rule_opensim"]["moment_arm_m"] <= 1e-12
+    assert got["file_vs_paper_wrap_rule"]["length_m"] > 1e-3  # OpenSim's rules are not the paper's
+    assert got["opensim_vs_carpus"] is None
+
+
+def test_export_check_in_opensim(tmp_path, monkeypatch):
+    pytest.importorskip("opensim")
+    from carpus.cli.osim import export_check
+
+    monkeypatch.chdir(tmp_path)
+    got = export_check(tmp_path / "m.osim")
+    assert got["opensim_vs_carpus"]["length_m"] <= 1e-9
+    assert got["opensim_vs_carpus"]["moment_arm_m"] <= 1e-9
+    assert not (tmp_path / "opensim.log").exists()

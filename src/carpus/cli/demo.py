@@ -1,8 +1,10 @@
 """``carpus demo``: the main job on built-in data, written to one folder.
 
 The Monsabert 2018 wrist geometry (FE and RUD sweeps) checked against the paper,
-then every workflow's own demo part: static optimisation (both postures and a dataset
-comparison), the Yao 2012 tremor simulation and the EMG-driven pipeline.
+then every workflow's own demo part: the model exported as OpenSim ``.osim`` (and what the
+file computes, in carpus and, if installed, in OpenSim), static optimisation (both
+postures and a dataset comparison), the Yao 2012 tremor simulation, the EMG-driven
+pipeline and HD-EMG decomposition.
 """
 
 from __future__ import annotations
@@ -116,7 +118,7 @@ def run_demo(output: Path) -> Iterator[str]:
 def _workflow_parts():
     """(name, demo_part) of every workflow whose CLI module is installed."""
     parts = []
-    for name in ("static_opt", "tremor", "emg", "hdemg"):
+    for name in ("osim", "static_opt", "tremor", "emg", "hdemg"):
         try:
             module = __import__(f"carpus.cli.{name}", fromlist=["demo_part"])
         except ImportError:

@@ -5,14 +5,15 @@ from __future__ import annotations
 import sys
 import warnings
 from pathlib import Path
-from typing import Annotated
+from collections.abc import Iterator
+from typing import Annotated, Any
 
 import typer
 
 from carpus.cli.parsing import MODEL_OPTION_HELP
 from carpus.errors import CarpusError
 
-__all__ = ["register", "parse_factors"]
+__all__ = ["register", "parse_factors", "demo_part", "export_check"]
 
 
 def _load_spec(model: str, options: list[str] | None = None):
@@ -108,3 +109,86 @@ def register(app: typer.Typer) -> None:
         scaled = scale(spec, factors, preserve_mass_distribution=preserve_mass, total_mass=total_mass)
         _write(scaled, output)
         print(f"wrote {output} (scaled {', '.join(sorted(factors))})")
+
+
+def _opensim_geometry(path: Path, model: Any, poses: Any) -> tuple[Any, Any] | None:
+    """OpenSim 4's lengths and moment arms over ``poses`` (carpus muscle order), or None."""
+    import numpy as np
+
+    try:
+        import opensim as osim
+    except ImportError:
+        return None
+    osim.Logger.removeFileSink()  # no opensim.log in the user's working folder
+    osim.Logger.setLevelString("Warn")
+    om = osim.Model(str(path))
+    state = om.initSystem()
+    cs, ms = om.getCoordinateSet(), om.getMuscles()
+    order = [model.muscle(ms.get(i).getName()) for i in range(ms.getSize())]
+    lengths = np.empty((len(poses), model.n_muscles))
+    arms = np.empty((len(poses), model.n_muscles, model.n_dof))
+    for k, q in enumerate(poses):
+        for name, v in zip(model.coordinate_names, q, strict=True):
+            cs.get(name).setValue(state, float(v), False)
+        om.assemble(state)
+        om.realizePosition(state)
+        for i, m in enumerate(order):
+            mus = ms.get(i)
+            lengths[k, m] = mus.getLength(state)
+            arms[k, m] = [mus.computeMomentArm(state, cs.get(c)) for c in model.coordinate_names]
+    return lengths, arms
+
+
+def export_check(path: Path, *, with_opensim: bool = True) -> dict[str, Any]:
+    """Export ``monsabert2018`` to ``path`` and measure what the file computes (m).
+
+    Returns the largest length and moment-arm differences over FE -70..70 x RUD -20..20
+    (10 degree steps) between: the file read back by carpus and
+    ``wrap_rule="opensim"`` (must be ~0); the file and the paper-rule model (the
+    price of OpenSim's wrap rules); and, when the ``opensim`` package is installed and
+    ``with_opensim``, OpenSim 4 on the file and carpus.
+    """
+    import numpy as np
+
+    import carpus
+    from carpus.io.osim import read_osim
+    from carpus.io.osim_write import write_osim
+    from carpus.models import model_spec
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        write_osim(model_spec("monsabert2018"), path)
+        back = carpus.compile(read_osim(path))
+    rule = carpus.load_model("monsabert2018", wrap_rule="opensim")
+    paper = carpus.load_model("monsabert2018")
+    fe, dev = np.meshgrid(np.deg2rad(np.arange(-70, 71, 10)), np.deg2rad(np.arange(-20, 21, 10)))
+    poses = np.stack([fe.ravel(), dev.ravel()], axis=-1)
+    g_back, g_rule, g_paper = (carpus.path_geometry(m, poses) for m in (back, rule, paper))
+
+    def gap(a_len, a_arm, b_len, b_arm) -> dict[str, float]:
+        return {"length_m": float(np.max(np.abs(a_len - b_len))),
+                "moment_arm_m": float(np.max(np.abs(a_arm - b_arm)))}
+
+    out: dict[str, Any] = {
+        "file": path.name,
+        "poses": len(poses),
+        "file_vs_wrap_rule_opensim": gap(g_back.length, g_back.moment_arms, g_rule.length, g_rule.moment_arms),
+        "file_vs_paper_wrap_rule": gap(g_back.length, g_back.moment_arms, g_paper.length, g_paper.moment_arms),
+        "opensim_vs_carpus": None,
+    }
+    theirs = _opensim_geometry(path, back, poses) if with_opensim else None
+    if theirs is not None:
+        out["opensim_vs_carpus"] = gap(theirs[0], theirs[1], g_back.length, g_back.moment_arms)
+    return out
+
+
+def demo_part(output: Path) -> Iterator[str]:
+    """Export monsabert2018 as .osim into ``output / "osim"`` and check what the file computes."""
+    from carpus.io import ensure_writable_dir, write_json
+
+    folder = Path(output) / "osim"
+    ensure_writable_dir(folder)
+    summary = export_check(folder / "monsabert2018.osim")
+    yield f"osim: wrote {folder / 'monsabert2018.osim'}"
+    write_json(summary, folder / "summary.json")
+    yield f"osim: wrote {folder / 'summary.json'}"
