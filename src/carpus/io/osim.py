@@ -1,6 +1,8 @@
-"""Read OpenSim 4 ``.osim`` models into a :class:`~carpus.spec.ModelSpec`.
+"""Read OpenSim ``.osim`` models into a :class:`~carpus.spec.ModelSpec`.
 
-Supported: bodies (mass, mass centre, inertia); ``CustomJoint`` (TransformAxis
+OpenSim 4 documents are read as they are; OpenSim 3.x documents (Version 30000 to
+39999) are first rewritten into the 4.0 layout as OpenSim 4 does on load
+(:mod:`carpus.io.osim_upgrade`, ``docs/osim_v3.md``). Supported: bodies (mass, mass centre, inertia); ``CustomJoint`` (TransformAxis
 functions ``Constant``, ``LinearFunction``, ``SimmSpline``, ``NaturalCubicSpline``,
 ``PiecewiseLinearFunction``, ``PolynomialFunction``, ``MultiplierFunction``),
 ``PinJoint``, ``SliderJoint``, ``UniversalJoint``, ``GimbalJoint`` and ``WeldJoint``
@@ -39,6 +41,7 @@ from numpy.typing import NDArray
 
 from carpus.errors import FileFormatError
 from carpus.geometry import functions as fn
+from carpus.io.osim_upgrade import upgrade_to_4
 from carpus.spec import (
     CoordinateSpec,
     CouplerSpec,
@@ -233,8 +236,7 @@ class _Reader:
         except ValueError:
             raise self.fail(root, f"Version must be an integer; got {root.get('Version')!r}") from None
         if version < 40000:
-            raise self.fail(root, f"document Version={version}: OpenSim 3 files are not supported; "
-                                  "open and save the model in OpenSim 4 to upgrade it")
+            upgrade_to_4(root, self.where)  # OpenSim 3.x layout -> 4.0, as OpenSim 4 does on load
         model = root.find("Model")
         if model is None:
             raise self.fail(root, "missing <Model>")
@@ -514,7 +516,7 @@ class _Reader:
 
 
 def read_osim(path: StrPath) -> ModelSpec:
-    """Read an OpenSim 4 model file.
+    """Read an OpenSim 4 (or 3.x, upgraded on the fly) model file.
 
     Parameters
     ----------
