@@ -171,3 +171,18 @@ def test_arm26_reads_and_reports_what_it_cannot_represent(opensim_dir):
     assert not any("WrapEllipsoid" in m or "path wrap over" in m for m in messages)
     assert model.coordinate_names == ("r_shoulder_elev", "r_elbow_flex")
     assert model.n_muscles == 6
+
+
+def test_missing_min_control_takes_the_opensim_default(opensim_dir, tmp_path, monkeypatch):
+    """arm26's Thelen muscles have no <min_control>: OpenSim 4.6 uses 0.01, so does carpus."""
+    osim = pytest.importorskip("opensim")
+    monkeypatch.chdir(tmp_path)
+    path = opensim_dir / "arm26.osim"
+    assert "<min_control>" not in path.read_text()
+    om = osim.Model(str(path))
+    ms = om.getMuscles()
+    theirs = {ms.get(i).getName(): ms.get(i).getMinControl() for i in range(ms.getSize())}
+    model = carpus.load_model(str(path))
+    ours = dict(zip(model.muscle_names, model.min_activation, strict=True))
+    assert ours == pytest.approx(theirs, abs=0)
+    assert set(theirs.values()) == {0.01}

@@ -14,9 +14,12 @@ from lxml import etree
 import carpus
 from carpus.cli import main
 from carpus.geometry.kinematics import expand_coordinates, kinematics
-from carpus.io.osim import read_osim
+from carpus.io.osim import OsimWarning, read_osim
 from carpus.io.osim_upgrade import upgrade_to_4
 from carpus.spec import MovingPathPointSpec, PathCondition, PathPointSpec
+
+# the fixture's BIC is disabled (isDisabled), which the reader reports
+pytestmark = pytest.mark.filterwarnings("ignore:.*appliesForce is false")
 
 FIXTURES = Path(__file__).parent / "fixtures"
 V3 = FIXTURES / "mini_arm_v30000.osim"
@@ -59,10 +62,15 @@ def relative_pose(model, q, parent: str, child: str) -> tuple[np.ndarray, np.nda
 
 
 def test_v3_reads_as_its_hand_written_v4_twin():
-    with warnings.catch_warnings():
-        warnings.simplefilter("error")  # nothing in the fixture is dropped or ignored
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
         v3 = read_osim(V3)
-    v4 = read_osim(V4)
+    # nothing in the fixture is dropped or ignored; the one warning is the disabled BIC
+    assert [str(w.message).split(": ")[2] for w in caught] == ["<Millard2012EquilibriumMuscle name='BIC'>"]
+    assert "appliesForce is false" in str(caught[0].message)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", OsimWarning)
+        v4 = read_osim(V4)
     assert v3.description == "read from mini_arm_v30000.osim"
     assert dataclasses.replace(v3, description=v4.description) == v4
 

@@ -332,3 +332,15 @@ def test_moving_points_survive_a_round_trip_in_opensim(in_tmp):
     l1, r1 = opensim_geometry(path, model, poses, coords)
     assert np.max(np.abs(l1 - l0)) <= 1e-12
     assert np.max(np.abs(r1 - r0)) <= 1e-12
+
+
+def test_a_moving_point_with_a_condition_is_refused(tmp_path):
+    spec = read(Path(__file__).parent / "fixtures" / "moving_point.osim")
+    m = spec.muscles[0]
+    k, pt = next((k, p) for k, p in enumerate(m.path.points) if type(p).__name__ == "MovingPathPointSpec")
+    points = list(m.path.points)
+    points[k] = dataclasses.replace(pt, condition=PathCondition(spec.coordinates[0].name, (0.0, 1.0)))
+    muscles = [dataclasses.replace(m, path=dataclasses.replace(m.path, points=points)), *spec.muscles[1:]]
+    with pytest.raises(SpecError, match="moving point with a condition"):
+        write(dataclasses.replace(spec, muscles=muscles), tmp_path / "x.osim")
+    assert not (tmp_path / "x.osim").exists()

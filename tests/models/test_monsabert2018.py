@@ -128,3 +128,25 @@ def test_geometry_agrees_with_the_independent_trial_implementation(monsabert, fe
     for got, want in [(fe["ECU"], 7.0), (fe["FCU"], 34.0), (fe["PL"], 36.5), (arms.min(), 2.6),
                       (arms.max(), 28.2), (rud["FCR"], 2.8), (rud["ECU"], 16.0), (rud["ECRL"], 9.3)]:
         assert got == pytest.approx(want, abs=0.15)
+
+
+@pytest.mark.parametrize(("option", "value"), [
+    ("sigma_max", "abc"), ("sigma_max", -1.0), ("sigma_max", float("nan")), ("body_mass", True),
+    ("cylinder_origin", (1.0, 2.0)), ("cylinder_origin", "0,0,0"), ("cylinder_origin", (0.0, 0.0, "x")),
+    ("rud_through_joint_centre", "no"), ("rud_through_joint_centre", 1),
+    ("hinge_order", "flexion"), ("hinge_order", ("flexion", "flexion")), ("wrap_rule", "opensimm"),
+])
+def test_bad_options_are_spec_errors_naming_them(option, value):
+    with pytest.raises(carpus.SpecError, match=f"monsabert2018: {option} must be"):
+        carpus.load_model("monsabert2018", **{option: value})
+
+
+def test_options_accept_integers_and_lists():
+    a = carpus.load_model("monsabert2018", sigma_max=350000, cylinder_origin=[0, 0, 0])
+    b = carpus.load_model("monsabert2018", sigma_max=3.5e5, cylinder_origin=(0.0, 0.0, 0.0))
+    np.testing.assert_array_equal(a.max_isometric_force, b.max_isometric_force)
+
+
+def test_unknown_options_list_the_valid_ones():
+    with pytest.raises(carpus.CarpusError, match="valid options: wrap_rule, cylinder_origin"):
+        carpus.load_model("monsabert2018", wraprule="both")

@@ -140,13 +140,22 @@ def _opensim_geometry(path: Path, model: Any, poses: Any) -> tuple[Any, Any] | N
 
 
 def export_check(path: Path, *, with_opensim: bool = True) -> dict[str, Any]:
-    """Export ``monsabert2018`` to ``path`` and measure what the file computes (m).
+    """Export ``monsabert2018`` to ``path`` and measure what the file computes.
 
-    Returns the largest length and moment-arm differences over FE -70..70 x RUD -20..20
-    (10 degree steps) between: the file read back by carpus and
-    ``wrap_rule="opensim"`` (must be ~0); the file and the paper-rule model (the
-    price of OpenSim's wrap rules); and, when the ``opensim`` package is installed and
-    ``with_opensim``, OpenSim 4 on the file and carpus.
+    Parameters
+    ----------
+    path : pathlib.Path
+        The ``.osim`` file to write (atomically).
+    with_opensim : bool
+        Also load the file in OpenSim 4 when the ``opensim`` package is installed.
+
+    Returns
+    -------
+    dict
+        Largest length and moment-arm differences (m) over FE -70..70 x RUD -20..20
+        degrees (10 degree steps): ``file_vs_wrap_rule_opensim`` (the file read back by
+        carpus vs ``wrap_rule="opensim"``, ~0), ``file_vs_paper_wrap_rule`` (the price
+        of OpenSim's wrap rules) and ``opensim_vs_carpus`` (None without OpenSim).
     """
     import numpy as np
 

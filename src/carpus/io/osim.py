@@ -41,7 +41,7 @@ from numpy.typing import NDArray
 
 from carpus.errors import FileFormatError
 from carpus.geometry import functions as fn
-from carpus.io.osim_upgrade import upgrade_to_4
+from carpus.io.osim_upgrade import DEFAULT_MIN_CONTROL, upgrade_to_4
 from carpus.spec import (
     CoordinateSpec,
     CouplerSpec,
@@ -386,6 +386,9 @@ class _Reader:
         )
 
     def muscle(self, el: Any) -> MuscleSpec:
+        if not self.flag(el, "appliesForce", True):
+            self.warn(el, "appliesForce is false: the muscle is kept (its path is OpenSim's) "
+                          "but carpus models it as an active muscle; remove it to leave it out")
         path = el.find("GeometryPath")
         if path is None:
             raise self.fail(el, "missing <GeometryPath>")
@@ -423,7 +426,8 @@ class _Reader:
             pennation_angle=self.number(el, "pennation_angle_at_optimal", 0.0),
             max_contraction_velocity=self.number(el, "max_contraction_velocity", 10.0),
             curve_family=el.tag,
-            min_activation=min(max(self.number(el, "min_control", 0.0), 0.0), 1.0),
+            min_activation=min(max(self.number(el, "min_control", DEFAULT_MIN_CONTROL.get(el.tag, 0.0)),
+                                   0.0), 1.0),
             max_activation=min(max(self.number(el, "max_control", 1.0), 0.0), 1.0),
         )
 

@@ -50,7 +50,7 @@ from lxml import etree
 
 from carpus.errors import FileFormatError
 
-__all__ = ["upgrade_to_4"]
+__all__ = ["upgrade_to_4", "DEFAULT_MIN_CONTROL"]
 
 _FUNCTION_TAGS = ("Constant", "LinearFunction", "SimmSpline", "NaturalCubicSpline",
                  "PiecewiseLinearFunction", "PolynomialFunction", "MultiplierFunction",
@@ -73,7 +73,7 @@ _SIMPLE_AXES = {
 # OpenSim 4's own default min_control of the muscle types carpus reads. Before Version
 # 30513 OpenSim wrote min_control 0 whatever the muscle's minimum activation; OpenSim 4
 # drops such a 0 so that the type's default applies.
-_DEFAULT_MIN_CONTROL = {"Thelen2003Muscle": 0.01, "Millard2012EquilibriumMuscle": 0.01,
+DEFAULT_MIN_CONTROL = {"Thelen2003Muscle": 0.01, "Millard2012EquilibriumMuscle": 0.01,
                         "Millard2012AccelerationMuscle": 0.0, "RigidTendonMuscle": 0.0,
                         "Schutte1993Muscle_Deprecated": 0.0, "DeGrooteFregly2016Muscle": 0.0}
 
@@ -83,7 +83,8 @@ _READ_TYPES = {
     "PathPoint", "ConditionalPathPoint", "MovingPathPoint", "GeometryPath", "PathWrap",
     "WrapCylinder", "WrapEllipsoid", "WrapSphere", "WrapTorus",
     "CoordinateCouplerConstraint", *_SIMPLE_AXES,
-    "Schutte1993Muscle_Deprecated", "Thelen2003Muscle", "Millard2012EquilibriumMuscle",
+    "Schutte1993Muscle_Deprecated", "Schutte1993Muscle", "Delp1990Muscle", "Marker",
+    "Thelen2003Muscle", "Millard2012EquilibriumMuscle",
     "Millard2012AccelerationMuscle", "DeGrooteFregly2016Muscle", "RigidTendonMuscle",
     *_FUNCTION_TAGS,
 }
@@ -254,7 +255,7 @@ class _Upgrade:
         for force in model.iterfind("ForceSet/objects/*"):
             self.invert_flag(force, "isDisabled", "appliesForce")
             force.tag = _RENAMED_FORCES.get(force.tag, force.tag)
-            if self.version < 30513 and force.tag in _DEFAULT_MIN_CONTROL:
+            if self.version < 30513 and force.tag in DEFAULT_MIN_CONTROL:
                 self.min_control(force)
 
     def min_control(self, muscle: Any) -> None:
@@ -267,7 +268,7 @@ class _Upgrade:
         except ValueError:
             raise self.fail(el, f"<min_control> must be a number; got {_value(el)!r}") from None
         if abs(value) <= 1e-14:
-            el.text = repr(_DEFAULT_MIN_CONTROL[muscle.tag])
+            el.text = repr(DEFAULT_MIN_CONTROL[muscle.tag])
 
     def inertia(self, body: Any) -> None:
         """OpenSim 4's rule: six ``inertia_*`` values (1 1 1 0 0 0 where missing) → ``<inertia>``."""

@@ -494,7 +494,13 @@ class _Writer:
         return f"{frame}/{label}"
 
     def moving_point(self, pts: Any, pt: MovingPathPointSpec, name: str, muscle: str) -> None:
+        if pt.condition is not None:
+            raise SpecError(f"muscle {muscle!r} point {name!r}: a moving point with a condition has "
+                            "no OpenSim counterpart (MovingPathPoint has no range)")
         driving = [c for c in pt.coordinates if c is not None]
+        if not driving and not self.spec.coordinates:
+            raise SpecError(f"muscle {muscle!r} point {name!r}: OpenSim's MovingPathPoint needs a "
+                            "coordinate, and the model has none")
         fallback = driving[0] if driving else self.spec.coordinates[0].name
         p = _sub(pts, "MovingPathPoint", name=name)
         _sub(p, "socket_parent_frame", self.point_frame(pt, f"{muscle}_{name}_frame"))

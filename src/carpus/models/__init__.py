@@ -62,7 +62,24 @@ def available_models() -> dict[str, str]:
 def model_spec(name: str, **options: Any) -> ModelSpec:
     """The editable spec of built-in model ``name``, or of an OpenSim ``.osim`` file.
 
-    ``options`` go to the built-in model's builder.
+    Parameters
+    ----------
+    name : str
+        A built-in name (:func:`available_models`) or a path ending in ``.osim``.
+    **options
+        Keyword options of the built-in model's builder (e.g. ``wrap_rule`` of
+        ``monsabert2018``); none for files.
+
+    Returns
+    -------
+    ModelSpec
+
+    Raises
+    ------
+    CarpusError
+        For an unknown name (listing the built-in ones), an unknown option (listing the
+        valid ones) or options given for a file; :class:`SpecError` for a bad option
+        value; :class:`FileFormatError` for a file that cannot be read.
     """
     if str(name).lower().endswith(".osim") or os.sep in str(name):
         from carpus.io.osim import read_osim

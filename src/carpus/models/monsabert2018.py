@@ -117,6 +117,31 @@ class Monsabert2018Options:
     sigma_max: float = SIGMA_MAX
     body_mass: float = 115.0
 
+    def __post_init__(self) -> None:
+        def fail(name: str, expected: str) -> SpecError:
+            return SpecError(f"monsabert2018: {name} must be {expected}; got {getattr(self, name)!r}")
+
+        if self.wrap_rule not in ("both", "switch", "opensim"):
+            raise fail("wrap_rule", "'both', 'switch' or 'opensim'")
+        if not isinstance(self.rud_through_joint_centre, bool | np.bool_):
+            raise fail("rud_through_joint_centre", "true or false")
+        for name in ("sigma_max", "body_mass"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int | float | np.number) \
+                    or not (np.isfinite(value) and value > 0):
+                raise fail(name, "a finite number > 0")
+            object.__setattr__(self, name, float(value))
+        origin = self.cylinder_origin
+        if isinstance(origin, str) or np.ndim(origin) != 1 or len(origin) != 3 or not all(
+                isinstance(v, int | float | np.number) and not isinstance(v, bool) and np.isfinite(v)
+                for v in origin):
+            raise fail("cylinder_origin", "three finite numbers (m)")
+        object.__setattr__(self, "cylinder_origin", tuple(float(v) for v in origin))
+        order = self.hinge_order
+        if isinstance(order, str) or sorted(map(str, order)) != ["deviation", "flexion"]:
+            raise fail("hinge_order", "flexion and deviation in some order")
+        object.__setattr__(self, "hinge_order", tuple(order))
+
 
 def _landmarks() -> dict[str, NDArray[np.float64]]:
     return {r["landmark"]: _mm(r, "x_mm", "y_mm", "z_mm") for r in read_table("monsabert2018_landmarks")}
@@ -185,10 +210,6 @@ def monsabert2018_spec(options: Monsabert2018Options | None = None) -> ModelSpec
         markers for the Table-3 landmarks and the joint centre ``O_w``.
     """
     opt = options or Monsabert2018Options()
-    if opt.wrap_rule not in ("both", "switch", "opensim"):
-        raise SpecError(f"monsabert2018: wrap_rule must be 'both', 'switch' or 'opensim'; got {opt.wrap_rule!r}")
-    if sorted(opt.hinge_order) != ["deviation", "flexion"]:
-        raise SpecError(f"monsabert2018: hinge_order must order flexion and deviation; got {opt.hinge_order!r}")
     lm = _landmarks()
     axes = {r["motion"]: r for r in read_table("monsabert2018_joint_axes")}
     fe_axis = np.array([float(axes["FE"][k]) for k in ("axis_x", "axis_y", "axis_z")])

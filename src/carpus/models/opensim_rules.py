@@ -33,6 +33,17 @@ CYLINDER_LENGTH = 1.0  # m; carpus cylinders are infinite, OpenSim's have a leng
 def opensim_cylinder(cyl: WrapCylinderSpec) -> OsimWrapCylinderSpec:
     """The OpenSim cylinder for a carpus one: axis z, the carpus ``side`` as its ``+x`` quadrant.
 
+    Parameters
+    ----------
+    cyl : WrapCylinderSpec
+        carpus's infinite cylinder (point and axis in its segment frame, m).
+
+    Returns
+    -------
+    OsimWrapCylinderSpec
+        Same name, segment, radius and axis; centred on ``cyl.point``; wrap-frame x
+        along ``side`` made normal to the axis; length :data:`CYLINDER_LENGTH`.
+
     Raises
     ------
     SpecError
@@ -61,6 +72,11 @@ def with_opensim_wraps(spec: ModelSpec) -> tuple[ModelSpec, list[str]]:
     point ``after`` (OpenSim's 1-based range ``after + 1, after + 2``), in the
     order listed. The spec is not modified.
 
+    Parameters
+    ----------
+    spec : ModelSpec
+        Any model; one without carpus cylinders is returned as it is.
+
     Returns
     -------
     ModelSpec
@@ -68,6 +84,12 @@ def with_opensim_wraps(spec: ModelSpec) -> tuple[ModelSpec, list[str]]:
     list of str
         What OpenSim's rules cannot say: several cylinders on one piece (applied one
         after the other, not "longest wins") and wrap conditions (always active).
+
+    Raises
+    ------
+    SpecError
+        If a cylinder's name is also an OpenSim wrap object's, or its side is parallel
+        to its axis.
     """
     if not spec.wrap_cylinders and not any(
             isinstance(m.path, PointPathSpec) and m.path.wraps for m in spec.muscles):

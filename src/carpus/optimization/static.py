@@ -399,10 +399,14 @@ def _joint_centre_balance(problem: StaticOptimizationProblem, inv: object, gravi
     moment_o = moment0 - np.cross(centre[:, None, :], force)
     required = np.einsum("nie,ni->ne", axes, lhs) - passive[:, dofs]
     arms = np.einsum("nie,nmi->nme", axes, moment_o)
-    surrogate = np.setdiff1d(np.arange(m.n_muscles), np.concatenate(
+    # Muscles on carpus point paths balance with their lines of action about the joint
+    # centre (the paper's method). Surrogate paths have no line of action, and OpenSim
+    # paths may hold moving points, whose sliding adds a generalised force no wrench
+    # carries: both use their own moment arms.
+    own_arms = np.setdiff1d(np.arange(m.n_muscles), np.concatenate(
         [s.muscles for s in m.paths if isinstance(s, PointPathSet)] + [np.zeros(0, np.int64)]))
-    if len(surrogate):  # no line of action: use the surrogate's own moment arms
-        arms[:, surrogate] = path_geometry(m, mo.q).moment_arms[:, surrogate][:, :, dofs]
+    if len(own_arms):
+        arms[:, own_arms] = path_geometry(m, mo.q).moment_arms[:, own_arms][:, :, dofs]
     return required, arms
 
 
