@@ -192,7 +192,7 @@ class MovingPathPointSpec(PathPointSpec):
     coordinates are allowed). ``position`` and ``rotation`` (rows, from the frame
     the functions are given in to the segment frame) place that frame, e.g. an
     OpenSim offset frame; the default is the segment frame itself. Paths with a
-    moving point are computed by the plain-Python path set of
+    moving point are computed by the (compiled) path set of
     :mod:`carpus.geometry.osim_wrap`, with exact moment arms ``-dL/dq``.
     """
 

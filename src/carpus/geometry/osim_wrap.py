@@ -25,44 +25,73 @@ piece, also between two points on one body: the moment arms are then the exact
 ``-dL/dq``. OpenSim's ``computeMomentArm`` agrees except on such same-body
 pieces, which it skips (it misses the point's motion there).
 
-The kernels are plain Python over one pose and one muscle at a time: correct
-first, not fast (about 4,000 muscle-poses per second, lengths and moment arms).
+Evaluation is compiled: :mod:`carpus.geometry._osim_wrap_kernels` ports these rules to
+numba and runs all poses of a batch at once, in threads from 64 poses (about 470,000
+muscle-poses per second on arm26 on 2 cores, lengths and moment arms; OpenSim 4.6
+does about 15,000). The plain Python below (``wrap_cylinder``, ``wrap_sphere``,
+``wrap_ellipsoid``, ``OsimWrappedPathSet._path``, ...) is kept as the reference, one
+pose and one muscle at a time (``backend="python"``, about 700 muscle-poses per
+second); its 3x3 products are written out as the kernels sum them, so that the two
+agree to the last bit.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
 
+from carpus.geometry import _osim_wrap_kernels as _k
+
+# The rules' constants (object kinds, result codes, tolerances) are defined once, with
+# the compiled kernels: numba bakes them in when it compiles that file.
+from carpus.geometry._osim_wrap_kernels import (
+    AXIAL_EDGE_BLEND,
+    BLEND_HIGH,
+    BLEND_LOW,
+    CYLINDER,
+    ELLIPSOID,
+    ELLIPSOID_COLLINEAR,
+    ELLIPSOID_INSIDE,
+    ELLIPSOID_MAX_LINE_STEPS,
+    ELLIPSOID_MAX_PIECES,
+    ELLIPSOID_MAX_STEPS,
+    ELLIPSOID_PIECE,
+    ELLIPSOID_TANGENCY_SSQ,
+    FAN_SAMPLES,
+    INSIDE_RADIUS,
+    MANDATORY_WRAP,
+    MAX_PATH_ITERATIONS,
+    MAX_TANGENCY_ITERATIONS,
+    NEAR_ZERO,
+    NO_WRAP,
+    PATH_TOLERANCE,
+    SPHERE,
+    SURFACE_STEP,
+    TANGENCY,
+    WRAPPED,
+)
 from carpus.geometry.kinematics import Kinematics, expand_coordinates, kinematics
 from carpus.geometry.paths import CONDITION_TOLERANCE, AbstractPathSet, PathGeometry
 
 if TYPE_CHECKING:
     from carpus.model import Model
 
-__all__ = ["OsimWrappedPathSet", "CYLINDER", "SPHERE", "ELLIPSOID", "QUADRANTS"]
+__all__ = ["OsimWrappedPathSet", "OsimWrapArrays", "CYLINDER", "SPHERE", "ELLIPSOID", "QUADRANTS",
+           "BACKENDS"]
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
-CYLINDER, SPHERE, ELLIPSOID = 0, 1, 2
-# result codes, in OpenSim's order
-NO_WRAP, INSIDE_RADIUS, WRAPPED, MANDATORY_WRAP = 0, 1, 2, 3
 QUADRANTS = {
     "all": (0, 0), "ALL": (0, 0), "All": (0, 0),
     "x": (0, 1), "+x": (0, 1), "X": (0, 1), "+X": (0, 1), "-x": (0, -1), "-X": (0, -1),
     "y": (1, 1), "+y": (1, 1), "Y": (1, 1), "+Y": (1, 1), "-y": (1, -1), "-Y": (1, -1),
     "z": (2, 1), "+z": (2, 1), "Z": (2, 1), "+Z": (2, 1), "-z": (2, -1), "-Z": (2, -1),
 }
-TANGENCY = 0.1 * math.pi / 180.0  # rad, cylinder tangency tolerance when iterating
-MAX_TANGENCY_ITERATIONS = 100
-SURFACE_STEP = 0.002  # m, length of the wrap polyline pieces (sets the tangency probe)
-PATH_TOLERANCE = 0.0005  # m, multi-wrap paths are re-wrapped until the length settles
-MAX_PATH_ITERATIONS = 8
 MOMENT_ARM_STEP = 1e-6  # rad, central-difference step of length_gradient
 
 
@@ -116,6 +145,29 @@ def _sign(x):
 
 def _closest_on_z(p):
     return (0.0, 0.0, p[2])
+
+
+# 3x3 products summed left to right, as the compiled kernels sum them (numpy's matmul goes
+# through BLAS, whose fused multiply-adds round differently): the reference and the
+# kernels then agree to the last bit.
+def _apply(r, x):
+    """r @ x."""
+    return (r[0][0] * x[0] + r[0][1] * x[1] + r[0][2] * x[2],
+            r[1][0] * x[0] + r[1][1] * x[1] + r[1][2] * x[2],
+            r[2][0] * x[0] + r[2][1] * x[1] + r[2][2] * x[2])
+
+
+def _apply_t(r, x):
+    """r.T @ x."""
+    return (r[0][0] * x[0] + r[1][0] * x[1] + r[2][0] * x[2],
+            r[0][1] * x[0] + r[1][1] * x[1] + r[2][1] * x[2],
+            r[0][2] * x[0] + r[1][2] * x[1] + r[2][2] * x[2])
+
+
+def _matmul(a, b):
+    """a @ b (3, 3), columns as :func:`_apply`."""
+    cols = [_apply(a, (b[0][j], b[1][j], b[2][j])) for j in range(3)]
+    return tuple(tuple(cols[j][i] for j in range(3)) for i in range(3))
 
 
 def _line_line(p1, p2, p3, p4):
@@ -395,17 +447,6 @@ def wrap_sphere(p1, p2, radius, axis, sign):
 # a "wrapping plane" through both ends and a surface point c1, moves each contact point
 # within that plane to tangency with a damped Gauss-Newton search, and measures the wrap
 # as a polyline of about 1 mm pieces traced on the ellipsoid in that plane.
-ELLIPSOID_INSIDE = 1e-4  # ends with (x/a)^2 + ... - 1 below -this are inside
-ELLIPSOID_COLLINEAR = 1e-4
-ELLIPSOID_TANGENCY_SSQ = 1e-8  # squared residual at which the tangency search stops
-ELLIPSOID_MAX_STEPS = 50
-ELLIPSOID_MAX_LINE_STEPS = 1000
-BLEND_LOW, BLEND_HIGH = 0.7073, 0.9  # |cos| of the chord with its nearest axis: fan / axial
-FAN_SAMPLES = 300
-AXIAL_EDGE_BLEND = 0.3
-ELLIPSOID_PIECE = 0.001  # m, target length of the surface polyline pieces
-ELLIPSOID_MAX_PIECES = 499
-NEAR_ZERO = 2e-13  # OpenSim's ROUNDOFF_ERROR, used to detect points on a coordinate plane
 
 
 def _normalized(v):
@@ -787,6 +828,128 @@ def wrap_ellipsoid(p1, p2, dims, axis, sign, method="hybrid"):
 
 
 # --- path --------------------------------------------------------------------------------
+BACKENDS = ("compiled", "serial", "parallel", "python")
+
+
+def _ro_view(a, dtype=np.float64):
+    """A C-contiguous, read-only view of ``a`` (the caller's array keeps its flags).
+
+    The compiled kernels always get read-only inputs, so that numba compiles one
+    signature whatever the caller passes.
+    """
+    v = np.ascontiguousarray(a, dtype=dtype).view()
+    v.setflags(write=False)
+    return v
+
+
+@dataclass(frozen=True, slots=True)
+class OsimWrapArrays:
+    """An :class:`OsimWrappedPathSet` flattened for the compiled kernels (read-only arrays).
+
+    Muscle ``m`` owns points ``point_start[m]:point_start[m + 1]`` and path wraps
+    ``wrap_start[m]:wrap_start[m + 1]``. Point arrays: segment, local position (3,),
+    condition coordinate (-1: none) and its range with OpenSim's tolerance applied
+    (``point_lo``, ``point_hi``), moving-point index (-1: fixed). Wrap arrays: object,
+    first and last point (0-based within the muscle), method (:data:`~._osim_wrap_kernels.METHODS`).
+    Object arrays repeat the set's. Moving point ``k`` is flat point ``moving_point[k]``:
+    location ``moving_position[k] + moving_rotation[k] @ f(q)``, its functions and
+    coordinate indices in ``moving_functions[k]`` / ``moving_coordinates[k]``; those
+    are evaluated in numpy before the kernel runs.
+    """
+
+    point_start: IntArray
+    point_segment: IntArray
+    point_local: FloatArray
+    point_condition: IntArray
+    point_lo: FloatArray
+    point_hi: FloatArray
+    point_moving: IntArray
+    wrap_start: IntArray
+    wrap_object: IntArray
+    wrap_lo: IntArray
+    wrap_hi: IntArray
+    wrap_method: IntArray
+    object_kind: IntArray
+    object_segment: IntArray
+    object_rotation: FloatArray
+    object_translation: FloatArray
+    object_size: FloatArray
+    object_axis: IntArray
+    object_sign: IntArray
+    object_active: NDArray[np.bool_]
+    moving_point: IntArray
+    moving_position: FloatArray
+    moving_rotation: FloatArray
+    moving_coordinates: IntArray
+    moving_functions: tuple
+
+    def kernel_args(self) -> tuple:
+        """The set's arrays in the order :func:`~._osim_wrap_kernels.osim_paths` takes them."""
+        return (self.point_start, self.point_segment, self.point_local, self.point_condition,
+                self.point_lo, self.point_hi, self.point_moving, self.wrap_start,
+                self.wrap_object, self.wrap_lo, self.wrap_hi, self.wrap_method, self.object_kind,
+                self.object_segment, self.object_rotation, self.object_translation,
+                self.object_size, self.object_axis, self.object_sign, self.object_active)
+
+
+def _pack(paths: OsimWrappedPathSet) -> OsimWrapArrays:
+    i64 = np.int64
+    pt_start, wr_start = [0], [0]
+    seg, local, cc, lo, hi, mv = [], [], [], [], [], []
+    w_obj, w_lo, w_hi, w_method = [], [], [], []
+    mv_point, mv_pos, mv_rot, mv_coords, mv_funcs = [], [], [], [], []
+    for row, pts in enumerate(paths.points):
+        for s, loc, c, rng, motion in pts:
+            seg.append(s)
+            local.append(np.asarray(loc, np.float64))
+            cc.append(c)
+            lo.append(rng[0] - CONDITION_TOLERANCE)
+            hi.append(rng[1] + CONDITION_TOLERANCE)
+            if motion is None:
+                mv.append(-1)
+            else:
+                mv.append(len(mv_point))
+                mv_point.append(len(seg) - 1)
+                mv_pos.append(np.asarray(loc, np.float64))
+                mv_rot.append(np.asarray(motion[0], np.float64))
+                mv_funcs.append(tuple(motion[1]))
+                mv_coords.append(tuple(motion[2]))
+        pt_start.append(len(seg))
+        for (o, first, last), method in zip(paths.wraps[row], paths.methods[row], strict=True):
+            w_obj.append(o)
+            w_lo.append(first)
+            w_hi.append(last)
+            w_method.append(_k.METHODS[method])
+        wr_start.append(len(w_obj))
+    return OsimWrapArrays(
+        point_start=_ro_view(pt_start, i64),
+        point_segment=_ro_view(seg, i64),
+        point_local=_ro_view(np.reshape(local, (-1, 3))),
+        point_condition=_ro_view(cc, i64),
+        point_lo=_ro_view(lo),
+        point_hi=_ro_view(hi),
+        point_moving=_ro_view(mv, i64),
+        wrap_start=_ro_view(wr_start, i64),
+        wrap_object=_ro_view(w_obj, i64),
+        wrap_lo=_ro_view(w_lo, i64),
+        wrap_hi=_ro_view(w_hi, i64),
+        wrap_method=_ro_view(w_method, i64),
+        object_kind=_ro_view(paths.object_kind, i64),
+        object_segment=_ro_view(paths.object_segment, i64),
+        object_rotation=_ro_view(np.reshape(paths.object_rotation, (-1, 3, 3))),
+        object_translation=_ro_view(np.reshape(paths.object_translation, (-1, 3))),
+        object_size=_ro_view(np.reshape(paths.object_size, (-1, 3))),
+        object_axis=_ro_view(paths.object_axis, i64),
+        object_sign=_ro_view(paths.object_sign, i64),
+        object_active=_ro_view(paths.object_active, np.bool_),
+        moving_point=_ro_view(mv_point, i64),
+        moving_position=_ro_view(np.reshape(mv_pos, (-1, 3))),
+        moving_rotation=_ro_view(np.reshape(mv_rot, (-1, 3, 3))),
+        moving_coordinates=_ro_view(np.reshape(mv_coords, (-1, 3)), i64),
+        moving_functions=tuple(mv_funcs),
+    )
+
+
 @dataclass(frozen=True, slots=True, kw_only=True)
 class OsimWrappedPathSet(AbstractPathSet):
     """Via-point paths with OpenSim path wraps, evaluated with OpenSim's rules.
@@ -810,6 +973,13 @@ class OsimWrappedPathSet(AbstractPathSet):
     object_axis, object_sign : (n_o,) int, the quadrant (sign 0: all quadrants).
     object_active : (n_o,) bool.
     methods : per muscle, each path wrap's method (``hybrid``, ``midpoint``, ``axial``).
+    arrays : the same, flattened for the compiled kernels (:class:`OsimWrapArrays`),
+        derived from the fields above when the set is created.
+
+    ``evaluate``, ``forces_on`` and ``length_gradient`` take ``backend``: ``compiled``
+    (default: the numba kernels, threads from a few dozen poses), ``serial`` or
+    ``parallel`` (the kernels, forced) or ``python`` (the plain-Python reference, one
+    pose and one muscle at a time, kept to check the kernels against).
     """
 
     muscles: IntArray
@@ -825,6 +995,10 @@ class OsimWrappedPathSet(AbstractPathSet):
     object_sign: IntArray
     object_active: NDArray[np.bool_]
     needs_kinematics: bool = True
+    arrays: OsimWrapArrays = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "arrays", _pack(self))
 
     # one muscle at one pose -------------------------------------------------------------
     @staticmethod
@@ -834,9 +1008,9 @@ class OsimWrappedPathSet(AbstractPathSet):
         if motion is None:
             return loc
         r, funcs, coords = motion
-        f = np.array([0.0 if g is None else float(g.value(q_all[c] if c >= 0 else 0.0))
-                      for g, c in zip(funcs, coords, strict=True)])
-        return loc + r @ f
+        f = [0.0 if g is None else float(g.value(q_all[c] if c >= 0 else 0.0))
+             for g, c in zip(funcs, coords, strict=True)]
+        return np.add(loc, _apply(r, f))
 
     @staticmethod
     def _local_jacobian(pt, q_all, dq_all):
@@ -846,18 +1020,18 @@ class OsimWrappedPathSet(AbstractPathSet):
         for k, (g, c) in enumerate(zip(funcs, coords, strict=True)):
             if g is not None and c >= 0:
                 jac[k] = float(g.derivative(q_all[c])) * dq_all[c]
-        return r @ jac
+        return r[:, 0, None] * jac[0] + r[:, 1, None] * jac[1] + r[:, 2, None] * jac[2]
 
     def _wrap_frame(self, o, rot, trans):
         seg = int(self.object_segment[o])
-        r = rot[seg] @ self.object_rotation[o]
-        c = rot[seg] @ self.object_translation[o] + trans[seg]
+        r = _matmul(rot[seg], self.object_rotation[o])
+        c = _add(_apply(rot[seg], self.object_translation[o]), trans[seg])
         return r, c
 
     def _path(self, row, q_all, rot, trans):
         """Current path: list of (world point, segment, object or -1, wrap length)."""
         pts = self.points[row]
-        world = [rot[p[0]] @ self._local(p, q_all) + trans[p[0]] for p in pts]
+        world = [_add(_apply(rot[p[0]], self._local(p, q_all)), trans[p[0]]) for p in pts]
         active = [cc < 0 or (rng[0] - CONDITION_TOLERANCE <= q_all[cc] <= rng[1] + CONDITION_TOLERANCE)
                   for _, _, cc, rng, _ in pts]
         # path entries: ("p", index) or ("w", wrap slot, 0|1)
@@ -923,13 +1097,13 @@ class OsimWrappedPathSet(AbstractPathSet):
                     if a[0] == "w" and b[0] == "w" and obj(a) == obj(b):
                         continue
                     xa, xb = where(a), where(b)
-                    pa = tuple(r.T @ (np.asarray(xa) - c))
-                    pb = tuple(r.T @ (np.asarray(xb) - c))
+                    pa = _apply_t(r, _sub(xa, c))
+                    pb = _apply_t(r, _sub(xb, c))
                     code, r1, r2, wl = self._wrap_line(o, pa, pb, n_w == 1, self.methods[row][slot])
                     result[i] = code
                     if code == MANDATORY_WRAP or code == WRAPPED:
-                        w1 = tuple(r @ np.asarray(r1) + c)
-                        w2 = tuple(r @ np.asarray(r2) + c)
+                        w1 = _add(_apply(r, r1), c)
+                        w2 = _add(_apply(r, r2), c)
                         if code == MANDATORY_WRAP:
                             best = (k, w1, w2, wl)
                             break
@@ -982,7 +1156,8 @@ class OsimWrappedPathSet(AbstractPathSet):
         def sliding(e, s):  # a moving point's velocity relative to its segment, per qdot
             if not moving(e):
                 return 0.0
-            return rot[s] @ self._local_jacobian(pts[e[1]], q_all, dq_all)
+            lj, r = self._local_jacobian(pts[e[1]], q_all, dq_all), rot[s]
+            return r[:, 0, None] * lj[0] + r[:, 1, None] * lj[1] + r[:, 2, None] * lj[2]
 
         for a, b in zip(path[:-1], path[1:], strict=True):
             sa, sb = seg(a), seg(b)
@@ -990,17 +1165,18 @@ class OsimWrappedPathSet(AbstractPathSet):
                 continue  # rigid: no length change (OpenSim skips these pieces too)
             xa, xb = np.asarray(where(a)), np.asarray(where(b))
             d = np.asarray(ground(b)) - np.asarray(ground(a))  # OpenSim's (cached) direction
-            n = np.linalg.norm(d)
+            n = _norm(d)
             if n < 1e-300:
                 arm[:] = np.nan
                 continue
             u = d / n
             ja = np.cross(wj[sa].T, xa).T + vj[sa] + sliding(a, sa)
             jb = np.cross(wj[sb].T, xb).T + vj[sb] + sliding(b, sb)
-            arm -= u @ (jb - ja)
+            dj = jb - ja
+            arm -= u[0] * dj[0] + u[1] * dj[1] + u[2] * dj[2]
         return length, arm
 
-    def _run(self, model: Model, q: FloatArray, kin: Kinematics, with_arms: bool):
+    def _run_python(self, model: Model, q: FloatArray, kin: Kinematics, with_arms: bool):
         q_all, dq_all = expand_coordinates(model, q)
         batch = q.shape[:-1]
         n = int(np.prod(batch, dtype=np.int64))
@@ -1040,14 +1216,83 @@ class OsimWrappedPathSet(AbstractPathSet):
             if in_a == in_b:
                 continue
             d = np.asarray(ground(b)) - np.asarray(ground(a))
-            n = np.linalg.norm(d)
+            n = _norm(d)
             u = d / n if n > 0 else np.full(3, np.nan)
             at, pull = (np.asarray(where(a)), u) if in_a else (np.asarray(where(b)), -u)
             out[:3] += pull
             out[3:] += np.cross(at, pull)
         return out
 
-    def forces_on(self, model: Model, q: FloatArray, on: NDArray[np.bool_]) -> FloatArray:
+    # the compiled kernels, all poses at once -----------------------------------------------
+    def _moving(self, q_all: FloatArray, dq_all: FloatArray, with_jacobian: bool):
+        """Moving points' segment-frame locations (n, n_mv, 3) and d/dq (n, n_mv, 3, n_dof).
+
+        Their functions are evaluated here, vectorised over the poses; ``q_all`` (n, n_all)
+        and ``dq_all`` (n, n_all, n_dof). Without ``with_jacobian`` the second is a dummy.
+        """
+        ar = self.arrays
+        n, n_dof = q_all.shape[0], dq_all.shape[-1]
+        n_mv = len(ar.moving_point)
+        loc = np.empty((n, n_mv, 3))
+        jac = np.zeros((n if with_jacobian else 1, n_mv, 3, n_dof))
+        for k in range(n_mv):
+            f = np.zeros((n, 3))
+            df = np.zeros((n, 3, n_dof))
+            for i, (g, c) in enumerate(zip(ar.moving_functions[k], ar.moving_coordinates[k],
+                                           strict=True)):
+                if g is None:
+                    continue
+                x = q_all[:, c] if c >= 0 else np.zeros(n)
+                f[:, i] = g.value(x)
+                if with_jacobian and c >= 0:
+                    df[:, i] = g.derivative(x)[:, None] * dq_all[:, c]
+            r = ar.moving_rotation[k]
+            for i in range(3):
+                loc[:, k, i] = ar.moving_position[k, i] + (r[i, 0] * f[:, 0] + r[i, 1] * f[:, 1]
+                                                          + r[i, 2] * f[:, 2])
+                if with_jacobian:
+                    jac[:, k, i] = r[i, 0] * df[:, 0] + r[i, 1] * df[:, 1] + r[i, 2] * df[:, 2]
+        return _ro_view(loc), _ro_view(jac)
+
+    def _run_compiled(self, model: Model, q: FloatArray, kin: Kinematics, mode: int,
+                      on: NDArray[np.bool_] | None = None, parallel: bool | None = None):
+        """Lengths (..., n_m) and moment arms (..., n_m, n_dof) or wrenches (..., n_m, 6)."""
+        q_all, dq_all = expand_coordinates(model, q)
+        batch = q.shape[:-1]
+        n = int(np.prod(batch, dtype=np.int64))
+        n_m = len(self.muscles)
+        n_dof = kin.angular_jacobian.shape[-1]
+
+        def flat(a: FloatArray, tail: int) -> FloatArray:
+            tail_shape = a.shape[a.ndim - tail:]
+            return _ro_view(np.broadcast_to(a, batch + tail_shape).reshape((n,) + tail_shape))
+
+        qa = flat(q_all, 1)
+        mv_loc, mv_jac = self._moving(qa, flat(dq_all, 2), mode == _k.ARMS)
+        out_len = np.empty((n, n_m))
+        out_arm = np.empty((n if mode == _k.ARMS else 1, n_m, n_dof))
+        out_pull = np.empty((n if mode == _k.PULLS else 1, n_m, 6))
+        n_seg = kin.rotation.shape[-3]
+        seg_on = _ro_view(np.zeros(n_seg, np.bool_) if on is None else on, np.bool_)
+        _k.osim_paths(mode, flat(kin.rotation, 3), flat(kin.translation, 2),
+                      flat(kin.angular_jacobian, 3), flat(kin.linear_jacobian, 3), qa, mv_loc,
+                      mv_jac, seg_on, *self.arrays.kernel_args(), out_len, out_arm, out_pull,
+                      parallel=parallel)
+        lengths = out_len.reshape(batch + (n_m,))
+        if mode == _k.ARMS:
+            return lengths, out_arm.reshape(batch + (n_m, n_dof))
+        if mode == _k.PULLS:
+            return lengths, out_pull.reshape(batch + (n_m, 6))
+        return lengths, None
+
+    @staticmethod
+    def _parallel(backend: str) -> bool | None:
+        if backend not in BACKENDS:
+            raise ValueError(f"backend must be one of {', '.join(BACKENDS)}; got {backend!r}")
+        return {"serial": False, "parallel": True}.get(backend)
+
+    def forces_on(self, model: Model, q: FloatArray, on: NDArray[np.bool_],
+                  backend: str = "compiled") -> FloatArray:
         """Net force and moment (about the world origin) per unit tension, (..., n_m, 6).
 
         On the segments where ``on`` is True: a straight path piece with exactly one
@@ -1056,8 +1301,11 @@ class OsimWrappedPathSet(AbstractPathSet):
         pieces that leave it. Directions are OpenSim's (the first-queried contact
         points, as in the moment arms).
         """
+        parallel = self._parallel(backend)
         q = model.check_q(q)
         kin = kinematics(model, q)
+        if backend != "python":
+            return self._run_compiled(model, q, kin, _k.PULLS, on, parallel)[1]
         q_all = expand_coordinates(model, q)[0]
         batch = q.shape[:-1]
         n = int(np.prod(batch, dtype=np.int64))
@@ -1071,26 +1319,39 @@ class OsimWrappedPathSet(AbstractPathSet):
                 out[k, row] = self._pulls(row, qa[k], rot[k], tr[k], on)
         return out.reshape(batch + (len(self.muscles), 6))
 
-    def evaluate(self, model: Model, q: FloatArray, kin: Kinematics | None) -> PathGeometry:
+    def evaluate(self, model: Model, q: FloatArray, kin: Kinematics | None,
+                 backend: str = "compiled") -> PathGeometry:
         """OpenSim's lengths and moment arms (``computeMomentArm``) of every path of the set."""
+        parallel = self._parallel(backend)
         if kin is None:
             kin = kinematics(model, q)
-        lengths, arms = self._run(model, q, kin, True)
+        if backend == "python":
+            lengths, arms = self._run_python(model, q, kin, True)
+        else:
+            lengths, arms = self._run_compiled(model, q, kin, _k.ARMS, None, parallel)
         return PathGeometry(lengths, arms)
 
-    def length_gradient(self, model: Model, q: FloatArray, step: float = MOMENT_ARM_STEP) -> FloatArray:
+    def _lengths(self, model: Model, q: FloatArray, backend: str) -> FloatArray:
+        kin = kinematics(model, q)
+        if backend == "python":
+            return self._run_python(model, q, kin, False)[0]
+        return self._run_compiled(model, q, kin, _k.LENGTHS, None, self._parallel(backend))[0]
+
+    def length_gradient(self, model: Model, q: FloatArray, step: float = MOMENT_ARM_STEP,
+                        backend: str = "compiled") -> FloatArray:
         """``-dL/dq`` by central differences of the lengths, (..., n_m, n_dof) m/rad.
 
         OpenSim's wrap rules make the length only piecewise smooth; where a rule
         switches inside ``±step`` this is not a derivative.
         """
+        self._parallel(backend)
         q = model.check_q(q)
         out = []
         for j in range(q.shape[-1]):
             dq = np.zeros(q.shape[-1])
             dq[j] = step
-            lp = self._run(model, q + dq, kinematics(model, q + dq), False)[0]
-            lm = self._run(model, q - dq, kinematics(model, q - dq), False)[0]
+            lp = self._lengths(model, q + dq, backend)
+            lm = self._lengths(model, q - dq, backend)
             out.append(-(lp - lm) / (2 * step))
         return np.stack(out, axis=-1)
 

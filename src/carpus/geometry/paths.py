@@ -311,14 +311,14 @@ def compile_paths(
     ``coord_index`` maps every coordinate, coupled ones included (conditions may
     use them); polynomial paths use ``independent_index``.
     """
-    def plain_python(m) -> bool:  # OpenSim path wraps or moving points: osim_wrap's path set
+    def osim_rules(m) -> bool:  # OpenSim path wraps or moving points: osim_wrap's path set
         return bool(m.path.osim_wraps) or any(isinstance(p, MovingPathPointSpec)
                                               for p in m.path.points)
 
     point_rows = [(i, m) for i, m in enumerate(spec.muscles)
-                  if isinstance(m.path, PointPathSpec) and not plain_python(m)]
+                  if isinstance(m.path, PointPathSpec) and not osim_rules(m)]
     osim_rows = [(i, m) for i, m in enumerate(spec.muscles)
-                 if isinstance(m.path, PointPathSpec) and plain_python(m)]
+                 if isinstance(m.path, PointPathSpec) and osim_rules(m)]
     poly_rows = [
         (i, m) for i, m in enumerate(spec.muscles) if isinstance(m.path, PolynomialPathSpec)
     ]
