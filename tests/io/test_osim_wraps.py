@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import re
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -314,3 +315,54 @@ def test_lines_of_action_of_opensim_wrapped_muscles_do_the_moment_arms_work(open
     assert np.max(np.abs(work - arms)) <= 1e-12
 
 
+
+
+def test_lines_of_action_with_moving_points_are_those_of_the_held_path():
+    """With moving points the wrench is the pull of the path at its points: its virtual work
+    is the moment arm of the same path with every moving point held where it is (the
+    sliding of a point on its body is a generalised force no wrench carries)."""
+    import dataclasses
+
+    from carpus.geometry.kinematics import expand_coordinates, kinematics
+    from carpus.geometry.paths import muscle_wrenches_on
+    from carpus.spec import MovingPathPointSpec, PathPointSpec
+
+    from carpus.io.osim import read_osim
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", OsimWarning)
+        spec = read_osim(Path(__file__).parent / "fixtures" / "moving_point.osim")
+    model = carpus.compile(spec)
+    rng = np.random.default_rng(4)
+    lo, hi = model.coordinate_range[:, 0], model.coordinate_range[:, 1]
+    names = list(model.all_coordinate_names)
+    for q in lo + (hi - lo) * rng.random((6, len(model.coordinate_names))):
+        q_all = expand_coordinates(model, q)[0]
+
+        def held(p):
+            if not isinstance(p, MovingPathPointSpec):
+                return p
+            f = [0.0 if fn_ is None else float(np.asarray(fn_.value(np.array([0.0 if c is None else
+                 q_all[names.index(c)]])))[0]) for fn_, c in zip(p.functions, p.coordinates, strict=True)]
+            local = np.asarray(p.position) + np.asarray(p.rotation) @ np.asarray(f)
+            return PathPointSpec(p.segment, tuple(local), p.name, p.condition)
+
+        frozen = carpus.compile(dataclasses.replace(spec, muscles=[
+            dataclasses.replace(m, path=dataclasses.replace(m.path, points=[held(p) for p in m.path.points]))
+            for m in spec.muscles]))
+        arms = carpus.path_geometry(frozen, q).moment_arms
+        np.testing.assert_allclose(carpus.path_geometry(frozen, q).length,
+                                   carpus.path_geometry(model, q).length, rtol=0, atol=1e-15)
+        kin = kinematics(model, q)
+        # generalised force of a unit tension = sum over bodies of (their own wrench) . twist;
+        # a body's own wrench is its subtree's minus its children's subtrees'
+        sub = {k: np.concatenate(muscle_wrenches_on(model, q, model.segment_names[k]), axis=-1)
+               for k in range(1, len(model.segment_names))}
+        work = np.zeros((model.n_muscles, model.n_dof))
+        for k, w in sub.items():
+            own = w - sum((sub[c] for c in sub if model.segment_parent[c] == k), np.zeros_like(w))
+            work += own[:, :3] @ kin.linear_jacobian[k] + own[:, 3:] @ kin.angular_jacobian[k]
+        assert np.max(np.abs(arms)) > 0.01
+        np.testing.assert_allclose(work, arms, rtol=0, atol=1e-12)
+        sliding = carpus.path_geometry(model, q).moment_arms - arms  # the moving points' own share
+        assert np.max(np.abs(sliding)) > 1e-3
