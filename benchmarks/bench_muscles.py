@@ -15,7 +15,6 @@ import argparse
 import math
 import os
 import platform
-import time
 
 import numba
 import numpy as np
@@ -27,15 +26,7 @@ from carpus.muscles import (
     equilibrium_elastic_tendon,
     thelen2003_curves,
 )
-
-
-def best_of(fn, repeats: int) -> float:
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return min(times)
+from _timing import best_of  # benchmarks/ is on sys.path when a script runs
 
 
 def params() -> MuscleTendonParameters:

@@ -30,18 +30,10 @@ import numpy as np
 import carpus
 from carpus.geometry.osim_wrap import OsimWrappedPathSet
 from carpus.io.osim import OsimWarning
+from _timing import best_of  # benchmarks/ is on sys.path when a script runs
 
 ARM26 = Path(__file__).resolve().parents[2] / "shared" / "data" / "opensim" / "arm26.osim"
 COORDS = ("r_shoulder_elev", "r_elbow_flex")
-
-
-def best_of(fn, repeats: int) -> float:
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return min(times)
 
 
 def main() -> None:

@@ -41,7 +41,8 @@ from numpy.typing import NDArray
 
 from carpus.errors import FileFormatError
 from carpus.geometry import functions as fn
-from carpus.io.osim_upgrade import DEFAULT_MIN_CONTROL, upgrade_to_4
+from carpus.io.osim_names import DEFAULT_MIN_CONTROL, SIMPLE_JOINTS
+from carpus.io.osim_upgrade import upgrade_to_4
 from carpus.spec import (
     CoordinateSpec,
     CouplerSpec,
@@ -73,15 +74,6 @@ MUSCLE_TYPES = (
     "RigidTendonMuscle",
 )
 WRAP_TYPES = ("WrapCylinder", "WrapEllipsoid", "WrapSphere", "WrapTorus")
-SIMPLE_JOINTS = {
-    # name: list of (kind, axis in F) in OpenSim's order of coordinates
-    "PinJoint": [("rotation", (0.0, 0.0, 1.0))],
-    "SliderJoint": [("translation", (1.0, 0.0, 0.0))],
-    "UniversalJoint": [("rotation", (1.0, 0.0, 0.0)), ("rotation", (0.0, 1.0, 0.0))],
-    "GimbalJoint": [("rotation", (1.0, 0.0, 0.0)), ("rotation", (0.0, 1.0, 0.0)),
-                    ("rotation", (0.0, 0.0, 1.0))],
-    "WeldJoint": [],
-}
 
 
 _QUADRANT_NAMES = {"all", "ALL", "All", "x", "+x", "X", "+X", "-x", "-X", "y", "+y", "Y", "+Y",

@@ -49,8 +49,9 @@ import numpy as np
 from lxml import etree
 
 from carpus.errors import FileFormatError
+from carpus.io.osim_names import DEFAULT_MIN_CONTROL, SIMPLE_JOINTS
 
-__all__ = ["upgrade_to_4", "DEFAULT_MIN_CONTROL"]
+__all__ = ["upgrade_to_4"]
 
 _FUNCTION_TAGS = ("Constant", "LinearFunction", "SimmSpline", "NaturalCubicSpline",
                  "PiecewiseLinearFunction", "PolynomialFunction", "MultiplierFunction",
@@ -60,29 +61,12 @@ _FUNCTION_TAGS = ("Constant", "LinearFunction", "SimmSpline", "NaturalCubicSplin
 _RENAMED_FORCES = {"Schutte1993Muscle": "Schutte1993Muscle_Deprecated",
                    "Delp1990Muscle": "Delp1990Muscle_Deprecated"}
 
-# Joint types with fixed axes, as transform axes of a CustomJoint (kind, axis in F).
-_SIMPLE_AXES = {
-    "PinJoint": [("rotation", (0.0, 0.0, 1.0))],
-    "SliderJoint": [("translation", (1.0, 0.0, 0.0))],
-    "UniversalJoint": [("rotation", (1.0, 0.0, 0.0)), ("rotation", (0.0, 1.0, 0.0))],
-    "GimbalJoint": [("rotation", (1.0, 0.0, 0.0)), ("rotation", (0.0, 1.0, 0.0)),
-                    ("rotation", (0.0, 0.0, 1.0))],
-    "WeldJoint": [],
-}
-
-# OpenSim 4's own default min_control of the muscle types carpus reads. Before Version
-# 30513 OpenSim wrote min_control 0 whatever the muscle's minimum activation; OpenSim 4
-# drops such a 0 so that the type's default applies.
-DEFAULT_MIN_CONTROL = {"Thelen2003Muscle": 0.01, "Millard2012EquilibriumMuscle": 0.01,
-                        "Millard2012AccelerationMuscle": 0.0, "RigidTendonMuscle": 0.0,
-                        "Schutte1993Muscle_Deprecated": 0.0, "DeGrooteFregly2016Muscle": 0.0}
-
 # Types whose property defaults a 3.x <defaults> block could change for carpus.
 _READ_TYPES = {
     "Body", "Coordinate", "CustomJoint", "TransformAxis", "SpatialTransform",
     "PathPoint", "ConditionalPathPoint", "MovingPathPoint", "GeometryPath", "PathWrap",
     "WrapCylinder", "WrapEllipsoid", "WrapSphere", "WrapTorus",
-    "CoordinateCouplerConstraint", *_SIMPLE_AXES,
+    "CoordinateCouplerConstraint", *SIMPLE_JOINTS,
     "Schutte1993Muscle_Deprecated", "Schutte1993Muscle", "Delp1990Muscle", "Marker",
     "Thelen2003Muscle", "Millard2012EquilibriumMuscle",
     "Millard2012AccelerationMuscle", "DeGrooteFregly2016Muscle", "RigidTendonMuscle",
@@ -382,7 +366,7 @@ class _Upgrade:
                                 self.axis_function(ta)))
             return out
         names = [c.get("name") for c in joint.iterfind("coordinates/Coordinate")]
-        spec = _SIMPLE_AXES[tag]
+        spec = SIMPLE_JOINTS[tag]
         if len(names) != len(spec):
             raise self.fail(joint, f"{tag} needs {len(spec)} coordinates; got {len(names)}")
         rot = [(np.asarray(a), n) for (k, a), n in zip(spec, names, strict=True) if k == "rotation"]
@@ -456,7 +440,7 @@ class _Upgrade:
         """
         if joint.tag == "WeldJoint":
             return np.zeros(3)
-        if joint.tag not in ("CustomJoint", *_SIMPLE_AXES):
+        if joint.tag not in ("CustomJoint", *SIMPLE_JOINTS):
             raise self.fail(reverse_el, f"<reverse>true</reverse> on a {joint.tag} is not supported")
         axes = self.transform_axes(joint)
         for kind, axis, _, _ in axes:

@@ -1,0 +1,25 @@
+"""OpenSim element tables shared by the ``.osim`` reader and the OpenSim 3 upgrade."""
+
+from __future__ import annotations
+
+__all__ = ["SIMPLE_JOINTS", "DEFAULT_MIN_CONTROL"]
+
+#: Joint types with fixed axes: (kind, axis in the parent frame F) in OpenSim's order of
+#: coordinates, as the transform axes of the equivalent ``CustomJoint``.
+SIMPLE_JOINTS: dict[str, list[tuple[str, tuple[float, float, float]]]] = {
+    "PinJoint": [("rotation", (0.0, 0.0, 1.0))],
+    "SliderJoint": [("translation", (1.0, 0.0, 0.0))],
+    "UniversalJoint": [("rotation", (1.0, 0.0, 0.0)), ("rotation", (0.0, 1.0, 0.0))],
+    "GimbalJoint": [("rotation", (1.0, 0.0, 0.0)), ("rotation", (0.0, 1.0, 0.0)),
+                    ("rotation", (0.0, 0.0, 1.0))],
+    "WeldJoint": [],
+}
+
+#: OpenSim 4's own default ``min_control`` of the muscle types carpus reads, used when a
+#: file has none. Before Version 30513 OpenSim wrote ``min_control`` 0 whatever the
+#: muscle's minimum activation; OpenSim 4 drops such a 0 so that the default applies.
+DEFAULT_MIN_CONTROL: dict[str, float] = {
+    "Thelen2003Muscle": 0.01, "Millard2012EquilibriumMuscle": 0.01,
+    "Millard2012AccelerationMuscle": 0.0, "RigidTendonMuscle": 0.0,
+    "Schutte1993Muscle_Deprecated": 0.0, "DeGrooteFregly2016Muscle": 0.0,
+}
