@@ -24,18 +24,22 @@ from carpus.muscles import (
     EquilibriumTendonModel,
     MuscleTendonParameters,
     equilibrium_elastic_tendon,
+    millard2012_curves,
     thelen2003_curves,
 )
 from _timing import best_of  # benchmarks/ is on sys.path when a script runs
 
 
-def params() -> MuscleTendonParameters:
+CURVES = {"thelen": ("Thelen 2003", thelen2003_curves), "millard": ("Millard 2012", millard2012_curves)}
+
+
+def params(curves: str = "thelen") -> MuscleTendonParameters:
     return MuscleTendonParameters(
         max_isometric_force=np.array([300.0, 150.0, 80.0]),
         optimal_fiber_length=np.array([0.06, 0.08, 0.05]),
         tendon_slack_length=np.array([0.24, 0.22, 0.26]),
         pennation_angle=np.array([0.05, 0.15, 0.3]),
-        curves=(thelen2003_curves(),) * 3)
+        curves=(CURVES[curves][1](),) * 3)
 
 
 def brentq_loop(p: MuscleTendonParameters, lmt, vmt, act) -> np.ndarray:
@@ -70,8 +74,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--states", type=int, default=1_000_000)
     parser.add_argument("--loop-states", type=int, default=2_000)
+    parser.add_argument("--curves", choices=sorted(CURVES), default="thelen")
     args = parser.parse_args()
-    p = params()
+    p = params(args.curves)
     n_mus = p.n_muscles
     rows = args.states // n_mus  # states rounded down to a multiple of n_mus
     rng = np.random.default_rng(0)
@@ -95,7 +100,7 @@ def main() -> None:
     print(f"machine: {platform.machine()} {platform.processor() or ''}, {os.cpu_count()} cores "
           f"(numba threads {numba.get_num_threads()}), Python {platform.python_version()}, "
           f"numpy {np.__version__}, numba {numba.__version__}")
-    print(f"problem: Thelen 2003 curves, {n_mus} muscles x {rows} rows = {n_states} states, "
+    print(f"problem: {CURVES[args.curves][0]} curves, {n_mus} muscles x {rows} rows = {n_states} states, "
           f"velocity 'rigid', force tolerance {solver.force_tolerance} N")
     print(f"converged {st.converged.mean() * 100:.2f} %, max |residual| "
           f"{np.abs(st.residual[st.converged]).max():.1e} N, mean iterations "
