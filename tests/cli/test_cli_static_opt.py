@@ -42,7 +42,7 @@ def test_static_opt_no_jrf_and_a_motion_file(tmp_path, monsabert):
         (["static-opt", "--posture", "sideways"], "unknown posture 'sideways'"),
         (["static-opt", "--rate", "0"], "sampling rate must be > 0"),
         (["static-opt", "--solver", "cplex"], "unknown QP solver 'cplex'"),
-        (["static-opt", "--model", "yao2012"], "needs a PCSA for every muscle"),
+        (["static-opt", "--model", "yao2012", "--objective", "stress"], "needs a PCSA for every muscle"),
         (["compare-datasets", "--variant", "pcsa=literature"], "Chao et al. 1989"),
         (["compare-datasets", "--variant", "bones=1"], "kind must be pcsa or moment-arms"),
     ],
@@ -73,3 +73,44 @@ def test_compare_datasets_with_a_pcsa_file(tmp_path):
     rows = {r["muscle"]: r for r in variant["muscles"]}
     assert abs(variant["largest_difference"]["N"]) > 1.0
     assert (out / "variant1_comparison.png").exists() and (out / "variant1_comparison.csv").exists()
+
+
+def test_static_opt_on_an_opensim_model_with_its_own_joint_reaction_frame(tmp_path, opensim_dir):
+    """arm26: no PCSAs (OpenSim's activation objective), the elbow task, JRF on the forearm."""
+    import carpus
+    from carpus.dynamics.motion import sine_motion
+    from carpus.optimization import JointReactionLimits, StaticOptimizationProblem, static_optimization
+
+    path = opensim_dir / "arm26.osim"
+    out = tmp_path / "so"
+    assert main(["static-opt", "--model", str(path), "-c", "r_elbow_flex", "--sine", "30",
+                 "--jrf-segment", "r_ulna_radius_hand", "--jrf-frame", "r_humerus",
+                 "--jrf-alpha", "-80,80", "--jrf-beta", "-80,80", "-o", str(out)]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["objective"] == "activation" and summary["balance"] == "generalized"
+    assert summary["jrf_limits"]["alpha_deg"] == pytest.approx([-80, 80])
+    assert summary["max_equality_residual_Nm"] < 1e-6
+    # the CLI's forces are the library's for the same problem
+    model = carpus.load_model(str(path))
+    motion = sine_motion(model, "r_elbow_flex", amplitude=np.deg2rad(30.0))
+    limits = JointReactionLimits(segment="r_ulna_radius_hand", frame_segment="r_humerus",
+                                 axes=((1, 0, 0), (0, 1, 0), (0, 0, 1)),
+                                 alpha=tuple(np.deg2rad([-80, 80])), beta=tuple(np.deg2rad([-80, 80])))
+    res = static_optimization(StaticOptimizationProblem(model=model, motion=motion, objective="activation",
+                                                        jrf=limits))
+    forces = read_table(out / "forces.sto")
+    got = forces.data[:, [forces.labels.index(n) for n in model.muscle_names]]
+    np.testing.assert_allclose(got, res.forces, rtol=0, atol=1e-6)  # NaN where infeasible, in both
+
+
+@pytest.mark.parametrize(("args", "message"), [
+    (["--jrf"], "need --jrf-segment and --jrf-frame"),
+    (["--jrf-segment", "r_humerus"], "give both --jrf-segment"),
+    (["--jrf-segment", "r_humerus", "--jrf-frame", "nosuch"], "nosuch"),
+    (["--objective", "fast"], "--objective must be"),
+    (["-c", "wrist"], "wrist"),
+])
+def test_static_opt_on_an_opensim_model_bad_options(tmp_path, opensim_dir, capsys, args, message):
+    code = main(["static-opt", "--model", str(opensim_dir / "arm26.osim"), *args, "-o", str(tmp_path / "so")])
+    assert code == 2 and message in capsys.readouterr().err
+    assert not (tmp_path / "so").exists()

@@ -8,12 +8,22 @@ from typing import Annotated, Any
 import numpy as np
 import typer
 
+from carpus.cli.parsing import MODEL_OPTION_HELP
 from carpus.errors import CarpusError
 
 __all__ = ["register", "run_static_opt", "run_comparison", "demo_part"]
 
 
-def _motion(model: Any, motion_file: Path | None, sine: float, rate: float):
+def _task_coordinate(model: Any, coordinate: str | None) -> str:
+    """The coordinate of the sine task: as given, else ``flexion`` when the model has one,
+    else its first coordinate."""
+    if coordinate is not None:
+        model.coordinate(coordinate)  # unknown names list the available ones
+        return coordinate
+    return "flexion" if "flexion" in model.coordinate_index else model.coordinate_names[0]
+
+
+def _motion(model: Any, motion_file: Path | None, sine: float, rate: float, coordinate: str | None = None):
     from carpus.dynamics.motion import motion_from_table, sine_motion
     from carpus.io import read_table
 
@@ -21,19 +31,70 @@ def _motion(model: Any, motion_file: Path | None, sine: float, rate: float):
         return motion_from_table(model, read_table(motion_file), str(motion_file))
     if not np.isfinite(sine):
         raise CarpusError(f"--sine must be a number of degrees; got {sine!r}")
-    return sine_motion(model, amplitude=np.deg2rad(sine), rate=rate)
+    return sine_motion(model, _task_coordinate(model, coordinate), amplitude=np.deg2rad(sine), rate=rate)
 
 
-def _problem(model: Any, motion: Any, posture: str, jrf: bool, **kw: Any):
+def _angle_range(text: str | None, option: str) -> dict[str, tuple[float, float]]:
+    """``"MIN,MAX"`` in degrees → ``{name: (min, max)}`` in radians (empty for None)."""
+    if text is None:
+        return {}
+    try:
+        lo, hi = (float(v) for v in text.split(","))
+    except ValueError:
+        raise CarpusError(f"invalid {option} {text!r}: expected MIN,MAX in degrees, e.g. -30,60") from None
+    return {option.removeprefix("--jrf-"): (float(np.deg2rad(lo)), float(np.deg2rad(hi)))}
+
+
+def _limits(model: Any, jrf: bool | None, segment: str | None, frame: str | None,
+            alpha: str | None = None, beta: str | None = None):
+    """JRF direction limits: the paper's on ``monsabert2018``; on other models, the paper's
+    angles (or ``alpha``, ``beta``: "MIN,MAX" degrees) about the axes of ``frame`` (its y
+    the compression axis) on the subtree of ``segment``, which must then both be given.
+    ``jrf=None``: on where they are known."""
+    from carpus.optimization import JointReactionLimits
+
+    angles = {**_angle_range(alpha, "--jrf-alpha"), **_angle_range(beta, "--jrf-beta")}
+    if jrf is False:
+        return None
+    if segment is not None or frame is not None:
+        if segment is None or frame is None:
+            raise CarpusError("give both --jrf-segment (the distal subtree) and --jrf-frame (the segment "
+                              "whose x, y (compression), z axes the angles refer to)")
+        model.segment(segment)
+        model.segment(frame)
+        return JointReactionLimits(segment=segment, frame_segment=frame,  # type: ignore[arg-type]
+                                   axes=((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0)), **angles)
+    if model.name == "monsabert2018":
+        return JointReactionLimits.monsabert2018(**angles)
+    if jrf:
+        raise CarpusError(f"model {model.name!r}: the joint-reaction limits need --jrf-segment and "
+                          "--jrf-frame (or use --no-jrf)")
+    return None
+
+
+def _objective(model: Any, objective: str) -> str:
+    """``auto``: the paper's stress objective when every muscle has a PCSA, else OpenSim's
+    activation objective."""
+    if objective == "auto":
+        return "stress" if np.all(np.isfinite(model.pcsa)) else "activation"
+    if objective not in ("stress", "activation"):
+        raise CarpusError(f"--objective must be auto, stress or activation; got {objective!r}")
+    return objective
+
+
+def _problem(model: Any, motion: Any, posture: str, jrf: bool | None, *, jrf_segment: str | None = None,
+             jrf_frame: str | None = None, jrf_alpha: str | None = None, jrf_beta: str | None = None,
+             objective: str = "auto", **kw: Any):
     from carpus.dynamics.gravity import gravity_vector
-    from carpus.optimization import JointReactionLimits, StaticOptimizationProblem
+    from carpus.optimization import StaticOptimizationProblem
 
-    limits = JointReactionLimits.monsabert2018() if jrf else None
     return StaticOptimizationProblem(model=model, motion=motion, gravity=gravity_vector(model, posture),
-                                     jrf=limits, **kw)
+                                     jrf=_limits(model, jrf, jrf_segment, jrf_frame, jrf_alpha, jrf_beta),
+                                     objective=_objective(model, objective), **kw)  # type: ignore[arg-type]
 
 
-def _write_result(result: Any, motion: Any, model: Any, out: Path, stem: str = "") -> list[Path]:
+def _write_result(result: Any, motion: Any, model: Any, out: Path, stem: str = "",
+                  coordinate: str | None = None, problem: Any = None) -> list[Path]:
     from carpus.io import save_figure, table_from_arrays, write_json, write_table
     from carpus.plot.static_opt import StaticOptimizationDisplay
 
@@ -47,29 +108,45 @@ def _write_result(result: Any, motion: Any, model: Any, out: Path, stem: str = "
     paths = [write_table(forces, out / f"{stem}forces.sto"), write_table(jrf, out / f"{stem}jrf.sto")]
     summary = result.summary()
     summary["balance"] = result.balance
+    if problem is not None:
+        summary["objective"] = problem.objective
+        summary["jrf_limits"] = None if problem.jrf is None else {
+            "segment": problem.jrf.segment, "frame_segment": problem.jrf.frame_segment,
+            "alpha_deg": [float(np.rad2deg(v)) for v in problem.jrf.alpha],
+            "beta_deg": [float(np.rad2deg(v)) for v in problem.jrf.beta]}
     summary["max_equality_residual_Nm"] = float(np.nanmax(np.abs(result.equality_residual), initial=0.0))
     paths.append(write_json(summary, out / f"{stem}summary.json"))
-    angle = np.rad2deg(motion.q[:, model.coordinate("flexion")]) if "flexion" in model.coordinate_index \
-        else np.rad2deg(motion.q[:, 0])
-    paths.append(save_figure(StaticOptimizationDisplay(result, angle).plot(), out / f"{stem}forces.png"))
+    task = _task_coordinate(model, coordinate)
+    angle = np.rad2deg(motion.q[:, model.coordinate(task)])
+    paths.append(save_figure(StaticOptimizationDisplay(result, angle, angle_label=f"{task} (deg)").plot(),
+                             out / f"{stem}forces.png"))
     return paths
 
 
 def run_static_opt(model_name: str, posture: str, motion_file: Path | None, sine: float, rate: float,
-                   jrf: bool, solver: str, output: Path) -> list[Path]:
-    """Static optimisation to ``output``: forces.sto, jrf.sto, summary.json, forces.png."""
+                   jrf: bool | None, solver: str, output: Path, *, coordinate: str | None = None,
+                   objective: str = "auto", jrf_segment: str | None = None, jrf_frame: str | None = None,
+                   jrf_alpha: str | None = None, jrf_beta: str | None = None,
+                   options: list[str] | None = None) -> list[Path]:
+    """Static optimisation to ``output``: forces.sto, jrf.sto, summary.json, forces.png.
+
+    ``jrf=None`` applies the joint-reaction limits where they are known (``monsabert2018``,
+    or ``jrf_segment`` and ``jrf_frame`` given); ``objective="auto"`` is the paper's stress
+    objective when every muscle has a PCSA, else OpenSim's activation objective.
+    """
     from carpus.cli.main import _load
     from carpus.io import ensure_writable_dir
     from carpus.optimization import solver_by_name, static_optimization
 
-    model = _load(model_name)
-    motion = _motion(model, motion_file, sine, rate)
+    model = _load(model_name, options)
+    motion = _motion(model, motion_file, sine, rate, coordinate)
     qp = solver_by_name(solver)
-    problem = _problem(model, motion, posture, jrf)
+    problem = _problem(model, motion, posture, jrf, jrf_segment=jrf_segment, jrf_frame=jrf_frame,
+                       jrf_alpha=jrf_alpha, jrf_beta=jrf_beta, objective=objective)
     problem.cost_weights()  # validate before creating the folder
     ensure_writable_dir(output)
     result = static_optimization(problem, qp)
-    return _write_result(result, motion, model, output)
+    return _write_result(result, motion, model, output, coordinate=coordinate, problem=problem)
 
 
 def _variant(base_spec: Any, base: Any, text: str):
@@ -145,14 +222,23 @@ def register(app: typer.Typer) -> None:
         model: Annotated[str, typer.Option("--model", help="Built-in model or .osim file.")] = "monsabert2018",
         posture: Annotated[str, typer.Option("--posture", help="palm-down or thumb-up.")] = "palm-down",
         motion: Annotated[Path | None, typer.Option("--motion", help="Coordinates file (.mot/.sto/.csv).")] = None,
-        sine: Annotated[float, typer.Option("--sine", help="Amplitude (deg) of the 1-s FE sine task.")] = 70.0,
+        sine: Annotated[float, typer.Option("--sine", help="Amplitude (deg) of the 1-s sine task.")] = 70.0,
+        coordinate: Annotated[str | None, typer.Option("--coordinate", "-c", help="Coordinate of the sine task; default flexion, else the model's first.")] = None,
         rate: Annotated[float, typer.Option("--rate", help="Sampling rate of the sine task (Hz).")] = 100.0,
-        no_jrf: Annotated[bool, typer.Option("--no-jrf", help="Drop the joint-reaction direction limits.")] = False,
+        jrf: Annotated[bool | None, typer.Option("--jrf/--no-jrf", help="Joint-reaction direction limits; default: on where known (monsabert2018, or --jrf-segment and --jrf-frame given).")] = None,
+        jrf_segment: Annotated[str | None, typer.Option("--jrf-segment", help="Distal subtree the joint reaction acts on (other models).")] = None,
+        jrf_frame: Annotated[str | None, typer.Option("--jrf-frame", help="Segment whose x, y (compression), z axes the JRF angles refer to.")] = None,
+        jrf_alpha: Annotated[str | None, typer.Option("--jrf-alpha", help="MIN,MAX degrees of the JRF angle in the frame's x-y plane (default -30,60).")] = None,
+        jrf_beta: Annotated[str | None, typer.Option("--jrf-beta", help="MIN,MAX degrees of the JRF angle in the frame's z-y plane (default -85,30).")] = None,
+        objective: Annotated[str, typer.Option("--objective", help="auto (stress with PCSAs, else activation), stress or activation.")] = "auto",
         solver: Annotated[str, typer.Option("--solver", help="proxsuite, clarabel or osqp.")] = "proxsuite",
+        option: Annotated[list[str] | None, typer.Option("--option", help=MODEL_OPTION_HELP)] = None,
         output: Annotated[Path, typer.Option("--output", "-o", help="Output folder.")] = Path("static-opt"),
     ) -> None:
         """Muscle forces by static optimisation with JRF direction limits (Monsabert 2018)."""
-        for p in run_static_opt(model, posture, motion, sine, rate, not no_jrf, solver, output):
+        for p in run_static_opt(model, posture, motion, sine, rate, jrf, solver, output, coordinate=coordinate,
+                                objective=objective, jrf_segment=jrf_segment, jrf_frame=jrf_frame,
+                                jrf_alpha=jrf_alpha, jrf_beta=jrf_beta, options=option):
             console.print(f"wrote {p}")
 
     @app.command("compare-datasets")

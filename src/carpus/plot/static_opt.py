@@ -21,6 +21,9 @@ FLEXORS = ("FCU", "FCR", "PL", "APL")
 class StaticOptimizationDisplay:
     """Top: the joint angle; then flexor and extensor forces (N) against time (s).
 
+    Models without the wrist's flexors (FCU, FCR, PL, APL) get their muscles in file
+    order, half in each panel.
+
     ``others`` (label → result) are drawn dashed in the same colours, e.g. a dataset variant.
     """
 
@@ -42,15 +45,23 @@ class StaticOptimizationDisplay:
         axes[0].plot(r.t, self.angle_deg, color="k")
         axes[0].set_ylabel(self.angle_label)
         colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
-        for i, name in enumerate(r.muscle_names):
-            ax = axes[1] if name in FLEXORS else axes[2]
+        names = r.muscle_names
+        if any(n in FLEXORS for n in names):  # a wrist model: flexors above, extensors below
+            top = [n in FLEXORS for n in names]
+            titles = ("flexors", "extensors")
+        else:  # another model: its muscles in file order, half in each panel
+            top = [i < (len(names) + 1) // 2 for i in range(len(names))]
+            titles = ("muscles", "muscles")
+        for i, name in enumerate(names):
+            ax = axes[1] if top[i] else axes[2]
             c = colours[i % len(colours)]
             ax.plot(r.t, r.forces[:, i], color=c, label=name)
             for other in (o for _, o in self.others):
                 ax.plot(other.t, other.forces[:, i], color=c, ls="--", lw=1)
-        for ax, title in ((axes[1], "flexors"), (axes[2], "extensors")):
+        for ax, title in zip(axes[1:], titles, strict=True):
             ax.set_ylabel(f"{title}: force (N)")
-            ax.legend(fontsize="small", ncol=4, loc="upper left")
+            if ax.get_legend_handles_labels()[0]:
+                ax.legend(fontsize="small", ncol=4, loc="upper left")
             ax.grid(alpha=0.3)
         if self.others:
             axes[0].set_title("solid: base model; dashed: " + "; ".join(lbl for lbl, _ in self.others),
