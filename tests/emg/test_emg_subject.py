@@ -75,3 +75,48 @@ def test_spike_outside_trial_and_missing_folder(folder, tmp_path):
         load_subject(tmp_path)
     info = json.loads((folder / "subject.json").read_text())
     assert info["groups"]["CST_FLE"] == ["FCR", "FCU", "FDSR"]
+
+
+def _use_model(folder, model, model_muscles=None):
+    """Point subject.json at ``model`` and drop the MuscleAnalysis files (so the model is used)."""
+    for p in folder.glob("*_MuscleAnalysis_*.sto"):
+        p.unlink()
+    info = json.loads((folder / "subject.json").read_text())
+    info["model"] = str(model)
+    if model_muscles is not None:
+        info["model_muscles"] = model_muscles
+    (folder / "subject.json").write_text(json.dumps(info))
+
+
+def test_an_opensim_model_gives_the_mtu_kinematics(folder, opensim_dir, monkeypatch):
+    """wrist.osim's FE moment arms at the recorded angles, as OpenSim computes them."""
+    osim = pytest.importorskip("opensim")
+    monkeypatch.chdir(folder)
+    path = opensim_dir / "wrist.osim"
+    _use_model(folder, path, {"ECU": "ECU_pre-surgery"})
+    trial = load_subject(folder).trials[0]
+    kin = trial.kinematics
+    assert kin.muscles == ("ECRL", "ECRB", "ECU", "FCR", "FCU", "FDSR")
+    om = osim.Model(str(path))
+    state = om.initSystem()
+    cs, ms = om.getCoordinateSet(), om.getMuscles()
+    for k in np.linspace(0, len(kin.time) - 1, 5).astype(int):
+        cs.get("flexion").setValue(state, float(kin.angle[k]), False)
+        cs.get("deviation").setValue(state, 0.0, False)
+        om.assemble(state)
+        om.realizePosition(state)
+        for i, name in enumerate(("ECRL", "ECRB", "ECU_pre-surgery", "FCR", "FCU", "FDSR")):
+            r = ms.get(name).computeMomentArm(state, cs.get("flexion"))
+            assert kin.moment_arm[k, i] == pytest.approx(r, abs=1e-7)
+
+
+@pytest.mark.parametrize(("mapping", "message"), [
+    (None, r"no muscle for MTU\(s\) ECU \('ECU'\); map them with model_muscles"),
+    ({"ECX": "FCR"}, "unknown MTU"),
+    ({"ECU": 3}, "model_muscles must map"),
+])
+def test_model_muscles_errors_name_the_file_and_field(folder, opensim_dir, mapping, message):
+    _use_model(folder, opensim_dir / "wrist.osim", mapping)
+    with pytest.raises(CarpusError, match=message) as err:
+        load_subject(folder)
+    assert "subject.json" in str(err.value)

@@ -11,6 +11,11 @@ exports)::
     <trial>_MuscleAnalysis_Length.sto    optional OpenSim MuscleAnalysis outputs; without them
     <trial>_MuscleAnalysis_MomentArm_<coordinate>.sto   the carpus model named in subject.json is used
 
+``subject.json`` names the model (``"model"``: a built-in name or an ``.osim`` path;
+default ``monsabert2018``) and, for a model whose muscles are named otherwise,
+``"model_muscles"``: MTU → model muscle, e.g. ``{"ECU": "ECU_pre-surgery"}`` for
+``wrist.osim``.
+
 Signals are put on the model grid (``model_rate_hz``, default 100 Hz) spanning the
 torque record. Signals at another rate are resampled with a
 :class:`~carpus.emg.processing.SamplingRateWarning`; signals that do not cover the
@@ -32,7 +37,7 @@ from carpus.errors import CarpusError, FileFormatError
 from carpus.io import read_table
 from carpus.emg.forward import Trial, default_parameters
 from carpus.emg.mapping import GroupMapping
-from carpus.emg.mtu_kinematics import kinematics_from_model, read_muscle_analysis
+from carpus.emg.mtu_kinematics import MONSABERT_SUBSTITUTES, kinematics_from_model, read_muscle_analysis
 from carpus.emg.neural import read_discharges
 from carpus.emg.processing import (
     FlatExcitationWarning,
@@ -93,6 +98,35 @@ def _info(folder: Path) -> dict[str, Any]:
         if key not in info:
             raise FileFormatError(f"{path}: missing {key!r}")
     return info
+
+
+def _model_muscles(info: dict[str, Any], path: Path, model: Any) -> dict[str, str]:
+    """MTU name → the model muscle whose path it uses.
+
+    ``monsabert2018`` uses :data:`MONSABERT_SUBSTITUTES` (its PL for FDSR); another model
+    (e.g. an ``.osim`` file) its muscles of the same names. ``subject.json``'s
+    ``model_muscles`` overrides single entries, e.g. ``{"ECU": "ECU_pre-surgery"}``.
+    """
+    subs = dict(MONSABERT_SUBSTITUTES) if model.name == "monsabert2018" else \
+        {m: m for m in MONSABERT_SUBSTITUTES}
+    given = info.get("model_muscles", {})
+    if not isinstance(given, dict) or not all(isinstance(k, str) and isinstance(v, str)
+                                              for k, v in given.items()):
+        raise FileFormatError(f"{path}: model_muscles must map MTU names to model muscle names; "
+                              f"got {given!r}")
+    unknown = sorted(set(given) - set(subs))
+    if unknown:
+        raise FileFormatError(f"{path}: model_muscles: unknown MTU(s) {', '.join(unknown)}; "
+                              f"MTUs: {', '.join(subs)}")
+    subs.update(given)
+    missing = sorted(m for m, src in subs.items() if src not in model.muscle_names)
+    if missing:
+        raise FileFormatError(
+            f"{path}: model {model.name!r} has no muscle for MTU(s) "
+            + ", ".join(f"{m} ({subs[m]!r})" for m in missing)
+            + "; map them with model_muscles, e.g. {\"" + missing[0] + "\": \"<model muscle>\"}; "
+            f"model muscles: {', '.join(model.muscle_names)}")
+    return subs
 
 
 def load_subject(folder: str | Path, trials: Sequence[str] | None = None, *,
@@ -166,6 +200,7 @@ def load_subject(folder: str | Path, trials: Sequence[str] | None = None, *,
     to_norm = {k: v for k, v in env.items() if raw[k]["normalise"]}
     peak = normalisation_factors(to_norm, groups) if to_norm else np.ones(len(groups))
     model = None
+    substitutes: dict[str, str] = {}
     out = []
     for name in names:
         if trials is not None and name not in trials and name.removeprefix("trial") not in trials:
@@ -205,8 +240,9 @@ def load_subject(folder: str | Path, trials: Sequence[str] | None = None, *,
                 import carpus
 
                 model = carpus.load_model(str(info.get("model", "monsabert2018")))
+                substitutes = _model_muscles(info, folder / "subject.json", model)
             kin = kinematics_from_model(model, t, raw[name]["angle"], coordinate=coord,
-                                        fixed=info.get("posture_rad"),
+                                        fixed=info.get("posture_rad"), substitutes=substitutes,
                                         reference_length=reference_lengths())
         out.append(Trial(name=name, time=t, groups=groups, excitation=np.clip(e, 0.0, 1.0),
                          kinematics=kin, torque=raw[name]["torque"], flat_groups=flat))
