@@ -22,9 +22,21 @@ def test_example_runs(path, capsys):
 
 def test_monsabert_example_signs():
     """Flexors have positive, extensors negative FE moment arms at neutral."""
-    spec = importlib.util.spec_from_file_location("ex", EXAMPLES[0])
+    path = next(p for p in EXAMPLES if p.stem == "monsabert_moment_arms")
+    spec = importlib.util.spec_from_file_location("ex", path)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     arms = module.main()
     assert all(arms[m] > 0 for m in ("FCU", "FCR", "PL", "APL"))
     assert all(arms[m] < 0 for m in ("ECU", "ECRL", "ECRB"))
+
+
+def test_opensim_export_example_numbers(capsys):
+    """The exported file computes the OpenSim-rule model exactly, and differs from the paper's rule."""
+    path = next(p for p in EXAMPLES if p.stem == "opensim_export")
+    spec = importlib.util.spec_from_file_location("ex2", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    gaps = module.main()
+    assert gaps["file_vs_opensim_rule_mm"] < 1e-9
+    assert gaps["file_vs_paper_rule_mm"] > 1.0
