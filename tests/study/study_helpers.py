@@ -31,3 +31,23 @@ def tremor_study(samples: int = 6, chunk: int = 3, seed: int = 3):
         },
         "outputs": {"names": ["dominant_frequency_hz.flexion", "rms_deg.flexion"]},
     })
+
+
+def emg_study(samples: int = 8, chunk: int = 4, seed: int = 5, trials=("trial4",), outputs=None,
+              method: str = "lhs", **settings):
+    """An emg study on the synthetic participant's shortest trial (8 s, 799 frames);
+    keyword arguments are [settings]."""
+    doc = {
+        "study": {"name": "tiny-emg", "workflow": "emg", "samples": samples, "seed": seed,
+                  "chunk_size": chunk, "method": method},
+        "settings": {"trials": list(trials), **settings},
+        "parameters": {
+            "l_opt.FCR": {"dist": "uniform", "low": 0.05, "high": 0.075},
+            "c1.ECU": {"dist": "uniform", "low": -0.8, "high": -0.2},
+            "f_max.FCU": {"dist": "uniform", "low": 350.0, "high": 600.0},
+            "activation.delay": {"dist": "uniform", "low": 0.0, "high": 0.04},
+        },
+    }
+    if outputs is not None:
+        doc["outputs"] = {"names": list(outputs)}
+    return parse_study(doc)

@@ -20,7 +20,7 @@ def _doc(params, **study):
             "parameters": params}
 
 
-@pytest.mark.parametrize("name", ["study_tremor.toml", "study_static_opt.toml"])
+@pytest.mark.parametrize("name", ["study_tremor.toml", "study_static_opt.toml", "study_emg.toml"])
 def test_examples_parse(name):
     d = read_study(EXAMPLES / name)
     assert d.n_runs >= d.samples and d.n_chunks >= 1
@@ -80,7 +80,7 @@ def test_invalid_distributions(dist, match):
 def test_other_bad_input():
     ok = {"pcsa.ECU": {"dist": "uniform", "low": 6e-4, "high": 9e-4}}
     with pytest.raises(CarpusError, match="workflow must be one of"):
-        parse_study(_doc(ok, workflow="emg"))
+        parse_study(_doc(ok, workflow="fes"))
     with pytest.raises(CarpusError, match="samples must be an integer"):
         parse_study(_doc(ok, samples=0))
     with pytest.raises(CarpusError, match=r"\[settings\]: unknown key"):

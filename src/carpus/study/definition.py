@@ -1,13 +1,13 @@
 """Study definitions: a TOML file parsed into frozen records.
 
-A study names a workflow (``tremor`` or ``static-opt``), its base model and
+A study names a workflow (``tremor``, ``static-opt`` or ``emg``), its base model and
 settings, the parameters to vary with their distributions, the design (Latin
 hypercube, scrambled Sobol' or a Saltelli design for Sobol' indices) with a seed,
 and the chunk size. Example (``examples/study_tremor.toml``)::
 
     [study]
     name = "tremor-damping"
-    workflow = "tremor"            # "tremor" or "static-opt"
+    workflow = "tremor"            # "tremor", "static-opt" or "emg"
     samples = 64                   # saltelli: base samples N, runs N (d + 2)
     method = "lhs"                 # "lhs", "sobol" or "saltelli"
     seed = 1
@@ -63,7 +63,9 @@ __all__ = [
     "METHODS",
 ]
 
-WORKFLOWS = ("tremor", "static-opt")
+WORKFLOWS = ("tremor", "static-opt", "emg")
+#: Base model of each workflow when [model] gives no name (emg: none, the subject's).
+DEFAULT_MODEL = {"tremor": "yao2012", "static-opt": "monsabert2018", "emg": ""}
 METHODS = ("lhs", "sobol", "saltelli")
 DISTRIBUTIONS = ("uniform", "normal", "lognormal", "choice")
 _KEYS = {
@@ -200,7 +202,7 @@ class StudyDefinition:
     Attributes
     ----------
     name : str
-    workflow : "tremor" or "static-opt"
+    workflow : "tremor", "static-opt" or "emg"
     samples : int
         Number of samples (lhs, sobol); base samples ``N`` for saltelli, which runs
         ``N (d + 2)`` evaluations.
@@ -209,7 +211,8 @@ class StudyDefinition:
     chunk_size : int
         Samples per task; each task is one vectorised batch.
     model : str
-        Base model name (default ``yao2012`` for tremor, ``monsabert2018`` for static-opt).
+        Base model name (default ``yao2012`` for tremor, ``monsabert2018`` for static-opt,
+        ``""`` for emg, whose kinematics come from the subject).
     model_options : mapping
         Builder options of the base model (``carpus.load_model(model, **options)``).
     settings : mapping
@@ -220,7 +223,7 @@ class StudyDefinition:
     """
 
     name: str
-    workflow: Literal["tremor", "static-opt"]
+    workflow: Literal["tremor", "static-opt", "emg"]
     samples: int
     method: Literal["lhs", "sobol", "saltelli"] = "lhs"
     seed: int = 0
@@ -322,7 +325,7 @@ def parse_study(data: Mapping[str, Any], source: str = "study") -> StudyDefiniti
     if not isinstance(model, Mapping):
         raise CarpusError(f"{source}: [model] must be a table")
     model = dict(model)
-    model_name = str(model.pop("name", "yao2012" if workflow == "tremor" else "monsabert2018"))
+    model_name = str(model.pop("name", DEFAULT_MODEL[workflow]))
     settings = data.get("settings", {})
     if not isinstance(settings, Mapping):
         raise CarpusError(f"{source}: [settings] must be a table")

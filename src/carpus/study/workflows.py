@@ -31,6 +31,24 @@ Parameter paths (values in SI units and radians, as in the compiled model)
   (:func:`carpus.models.variants.read_moment_arm_csv`); regressions keep the
   geometric JRF lines of action, as ``carpus compare-datasets`` does.
 
+``emg`` (open-loop EMG-driven torque, :func:`carpus.emg.forward.forward`, no
+calibration; ``<MTU>`` = the MTUs of the base parameters, by default ECRL, ECRB, ECU,
+FCR, FCU, FDSR), absolute values of the fields of
+:class:`~carpus.emg.forward.SubjectParameters`:
+
+* ``f_max.<MTU>``: maximal isometric force F_max (N).
+* ``l_opt.<MTU>``: optimal fibre length (m).
+* ``l_ts.<MTU>``: tendon slack length (m).
+* ``pennation.<MTU>``: pennation angle at optimal length φ0 (rad).
+* ``v_max.<MTU>``: maximal contraction velocity (l_opt/s).
+* ``strength.<MTU>``: CEINMS strength coefficient s (1, multiplies F_max;
+  calibration shares it per group, a study varies each MTU's).
+* ``gamma.<MTU>``: activation-dependent optimal-length shift γ (1, in [0, 1)).
+* ``damping.<MTU>``: fibre damping d_m (1, >= 0).
+* ``c1.<MTU>``, ``c2.<MTU>``: recursive-filter coefficients C1, C2 (|C| < 1).
+* ``shape.<MTU>``: activation nonlinearity shape factor A (in (-3, 0)).
+* ``activation.delay``: electromechanical delay d shared by the MTUs (s, >= 0).
+
 Settings
 --------
 ``tremor``: ``duration`` (s, 5), ``output_step`` (s, 0.002), ``rtol``/``atol``
@@ -42,6 +60,45 @@ Settings
 keep 10^4-10^6 samples affordable), ``jrf`` (true), ``tolerance`` (1e-8, QP),
 ``batch`` ("samples": every frame of every sample of a chunk in one
 :class:`~carpus.optimization.qp.QPBatch` solve; "loop": one solve per sample).
+
+``emg``:
+
+* ``subject`` ("synthetic"): ``"synthetic"`` is the participant of ``carpus emg
+  synth`` with its defaults (6 trials of 4 cycles, seed 7,
+  :func:`carpus.emg.synthetic.synthetic_subject`); any other string is a participant
+  folder read by :func:`carpus.emg.subject.load_subject` (relative to the working
+  directory).
+* ``trials`` ("all"): a list of trial names (``"trial4"`` or ``"4"``); "all" is every
+  trial with activity in every excitation group (as ``carpus emg predict``).
+* ``tendon`` ("elastic"): "elastic" (EET) or "rigid".
+* ``params`` ("auto"): the base parameters: a JSON file written by ``carpus emg
+  calibrate`` (:meth:`~carpus.emg.calibration.EMGDrivenModel.save`, read with
+  :func:`~carpus.emg.forward.load_parameters`), "default"
+  (:func:`~carpus.emg.forward.default_parameters`), or "auto": the synthetic
+  subject's ground truth (:func:`~carpus.emg.synthetic.ground_truth`) for
+  ``subject = "synthetic"``, else "default".
+
+The emg workflow takes no ``[model]``: the MTU kinematics come from the subject.
+
+Outputs
+-------
+``tremor``: ``<metric>.<coordinate>`` for ``dominant_frequency_hz``, ``rms_deg``,
+``peak_to_peak_deg``, ``rms_acc_g``, ``range_deg``; status 0 ok, 1 diverged.
+
+``static-opt``: ``peak_force_N.<muscle>``, ``alpha_range_deg``, ``beta_range_deg``,
+``infeasible_frames``; status 0 ok, 1 some frames infeasible, 2 none solved.
+
+``emg``, per trial ``<metric>.<trial>`` and over the evaluated trials ``<metric>``:
+``r`` and ``rmse_Nm`` (Pearson R and RMSE of the predicted against the measured
+torque time series; over trials: their mean), ``r_cycles`` and ``rmse_cycles_Nm``
+(the same between the cycle means, the paper's measures and
+:meth:`EMGDrivenModel.score <carpus.emg.calibration.EMGDrivenModel.score>`; NaN for a
+trial without cycles; over trials: the mean over trials with cycles),
+``peak_torque_Nm`` (largest |predicted torque|; over trials: the largest), and
+``unconverged_frames`` (MTU-frames over all trials that the muscle model flags:
+no EET equilibrium, so the rigid-tendon fallback, or a slack rigid MTU). R is NaN
+for a constant prediction. Status 0 ok, 1 failed (invalid parameter combination or
+non-finite torque; outputs NaN). Implementation: :mod:`carpus.study.emg`.
 """
 
 from __future__ import annotations
@@ -71,6 +128,10 @@ _BRANCH_FIELDS = ("k", "m_max", "theta_max", "zeta")
 
 
 def _settings(definition: Any, source: str = "study") -> dict[str, Any]:
+    if definition.workflow == "emg":
+        from carpus.study import emg
+
+        return emg.settings(definition, source)
     defaults = _TREMOR_SETTINGS if definition.workflow == "tremor" else _STATIC_SETTINGS
     extra = sorted(set(definition.settings) - set(defaults))
     if extra:
@@ -111,6 +172,10 @@ def _options(definition: Any) -> tuple[tuple[str, Any], ...]:
 
 def parameter_paths(definition: Any) -> tuple[str, ...]:
     """Every valid parameter path of the definition's workflow and base model."""
+    if definition.workflow == "emg":
+        from carpus.study import emg
+
+        return emg.parameter_paths(definition)
     if definition.workflow == "tremor":
         from carpus.models.yao2012 import parameter_names
 
@@ -126,6 +191,10 @@ def parameter_paths(definition: Any) -> tuple[str, ...]:
 
 def output_names(definition: Any) -> tuple[str, ...]:
     """Outputs of the workflow (all of them, before ``[outputs] names`` selects some)."""
+    if definition.workflow == "emg":
+        from carpus.study import emg
+
+        return emg.output_names(definition)
     if definition.workflow == "tremor":
         from carpus.models.yao2012 import COORDINATES
 
@@ -140,7 +209,8 @@ def check_definition(definition: Any, source: str = "study") -> None:
 
     Each parameter is applied alone at both ends of its support (quantiles 1e-12 and
     1 - 1e-12 for unbounded tails) to the base model, so a distribution that can draw
-    an invalid value (a negative PCSA, a time constant <= 0) is refused up front.
+    an invalid value (a negative PCSA, a time constant <= 0, an emg C1 reaching 1) is
+    refused up front. The emg workflow also loads its subject and base parameters here.
     """
     settings = _settings(definition, source)
     if definition.workflow == "tremor" and definition.model != "yao2012":
@@ -148,6 +218,10 @@ def check_definition(definition: Any, source: str = "study") -> None:
     if definition.workflow == "tremor" and definition.model_options:
         raise CarpusError(f"{source}: [model] options are not used by the tremor workflow; "
                           "use tremor.* parameters and [settings]")
+    if definition.workflow == "emg" and (definition.model or definition.model_options):
+        raise CarpusError(f"{source}: [model] is not used by the emg workflow: the MTU kinematics "
+                          "come from the participant ([settings] subject; its subject.json names "
+                          "the model)")
     valid = parameter_paths(definition)
     seen = set()
     for p in definition.parameters:
@@ -171,7 +245,7 @@ def check_definition(definition: Any, source: str = "study") -> None:
             v = settings[key]
             if isinstance(v, bool) or not isinstance(v, int | float) or not v > 0:
                 raise CarpusError(f"{source}: [settings] {key} must be > 0; got {v!r}")
-    else:
+    elif definition.workflow == "static-opt":
         if settings["batch"] not in ("samples", "loop"):
             raise CarpusError(f"{source}: [settings] batch must be 'samples' or 'loop'; got "
                               f"{settings['batch']!r}")
@@ -259,6 +333,10 @@ class _Prepared:
 
     @staticmethod
     def build(definition: Any, assignments: tuple[tuple[str, float], ...]) -> Any:
+        if definition.workflow == "emg":
+            from carpus.study import emg
+
+            return emg.perturbed(emg.base(definition).parameters, assignments)
         if definition.workflow == "tremor":
             from carpus.models.yao2012 import Yao2012Parameters, with_overrides
 
@@ -497,7 +575,8 @@ def evaluate(definition: Any, values: Any, threads: int = 1) -> dict[str, FloatA
     dict
         ``status`` (n,) int64 and every selected output (n,) float64 (NaN where the
         sample failed). ``status``: tremor 0 ok, 1 diverged; static-opt 0 ok, 1 some
-        frames infeasible (outputs over the solved frames), 2 no frame solved.
+        frames infeasible (outputs over the solved frames), 2 no frame solved; emg 0
+        ok, 1 failed.
     """
     values = np.atleast_2d(np.asarray(values, dtype=np.float64))
     if values.shape[1] != len(definition.parameters):
@@ -506,6 +585,10 @@ def evaluate(definition: Any, values: Any, threads: int = 1) -> dict[str, FloatA
     with np.errstate(all="ignore"):  # NaN of failed samples and frames are expected here
         if definition.workflow == "tremor":
             out = _evaluate_tremor(definition, values, threads)
+        elif definition.workflow == "emg":
+            from carpus.study import emg
+
+            out = emg.evaluate(definition, values, threads)
         else:
             out = _evaluate_static(definition, values, threads)
     keep = definition.outputs or output_names(definition)
