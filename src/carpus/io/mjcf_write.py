@@ -1,0 +1,207 @@
+"""Write carpus models as MuJoCo MJCF files (bodies, hinges, sites, spatial tendons).
+
+``write_mjcf(spec, path)`` gives a model MuJoCo loads, with the same kinematics and the
+same muscle-tendon paths, for comparing carpus with MuJoCo (``benchmarks/bench_mujoco.py``)
+or for using a carpus model there:
+
+* each segment becomes a ``body`` at its reference pose (``pos``, ``quat`` from the
+  spec's ``offset`` and ``rotation``), with its mass properties (``inertial``; a
+  massless segment gets a tiny mass, as MuJoCo requires one for a moving body);
+* each hinge becomes a ``hinge`` (rotation) or ``slide`` (translation) ``joint`` named
+  after its coordinate, its axis and point moved into the body frame (MuJoCo applies a
+  body's joints in order about axes given at the reference pose, as carpus's product of
+  exponentials does);
+* each muscle becomes a spatial ``tendon`` over ``site``\\ s at its path points and,
+  on a wrapped path piece, a ``cylinder`` geom with a ``sidesite`` on the carpus
+  ``side`` (MuJoCo wraps an infinite cylinder by its geodesic on the site's side).
+
+Departures (each a :class:`~carpus.errors.SpecError` naming the item, nothing is
+written): a hinge driven by a function or a ratio other than 1, a coordinate driving
+several hinges, couplers, conditional or moving points, OpenSim wrap objects,
+polynomial (surrogate) paths and path pieces with more than one candidate cylinder
+(MuJoCo wraps one geom between two sites; Monsabert's "the more constraining of two
+cylinders" has no MuJoCo counterpart).
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from lxml import etree
+
+from carpus.errors import SpecError
+from carpus.io.atomic import atomic_path
+from carpus.spec import ModelSpec, MovingPathPointSpec, PointPathSpec
+
+__all__ = ["write_mjcf", "mjcf_document", "SIDE_SITE_DISTANCE"]
+
+StrPath = str | os.PathLike[str]
+
+SIDE_SITE_DISTANCE = 2.0  # sidesite at this many radii from the axis, on the carpus side
+_MIN_MASS = 1e-6  # kg; MuJoCo needs a positive mass on a body that moves
+_CYLINDER_HALF_LENGTH = 0.5  # m; MuJoCo wraps the infinite cylinder, the length is display only
+
+
+def _nums(values: Any) -> str:
+    return " ".join(repr(float(v)) for v in np.asarray(values, dtype=np.float64).ravel())
+
+
+def _quat(r: np.ndarray) -> np.ndarray:
+    """Unit quaternion (w, x, y, z) of the rotation matrix ``r``."""
+    w = np.sqrt(max(0.0, 1.0 + r[0, 0] + r[1, 1] + r[2, 2])) / 2.0
+    x = np.sqrt(max(0.0, 1.0 + r[0, 0] - r[1, 1] - r[2, 2])) / 2.0
+    y = np.sqrt(max(0.0, 1.0 - r[0, 0] + r[1, 1] - r[2, 2])) / 2.0
+    z = np.sqrt(max(0.0, 1.0 - r[0, 0] - r[1, 1] + r[2, 2])) / 2.0
+    x = np.copysign(x, r[2, 1] - r[1, 2])
+    y = np.copysign(y, r[0, 2] - r[2, 0])
+    z = np.copysign(z, r[1, 0] - r[0, 1])
+    q = np.array([w, x, y, z])
+    return q / np.linalg.norm(q)
+
+
+def _check(spec: ModelSpec) -> None:
+    if spec.couplers:
+        raise SpecError(f"write_mjcf: coordinate couplers ({', '.join(c.dependent for c in spec.couplers)}) "
+                        "have no MJCF counterpart here")
+    if spec.osim_wrap_objects:
+        raise SpecError("write_mjcf: OpenSim wrap objects cannot be written to MJCF")
+    used: dict[str, str] = {}
+    for seg in spec.segments:
+        for h in seg.hinges:
+            if h.coordinate is None or h.function is not None or h.ratio != 1.0:
+                raise SpecError(f"write_mjcf: segment {seg.name!r}: a hinge must follow its coordinate "
+                                "directly (no function, ratio 1)")
+            if h.coordinate in used:
+                raise SpecError(f"write_mjcf: coordinate {h.coordinate!r} drives hinges of "
+                                f"{used[h.coordinate]!r} and {seg.name!r}")
+            used[h.coordinate] = seg.name
+    for m in spec.muscles:
+        if not isinstance(m.path, PointPathSpec):
+            raise SpecError(f"write_mjcf: muscle {m.name!r} has a surrogate (polynomial) path")
+        for k, p in enumerate(m.path.points):
+            if isinstance(p, MovingPathPointSpec) or p.condition is not None:
+                raise SpecError(f"write_mjcf: muscle {m.name!r} point {k}: conditional and moving "
+                                "points have no MJCF counterpart")
+        for w in m.path.wraps:
+            if len(w.cylinders) != 1:
+                raise SpecError(f"write_mjcf: muscle {m.name!r}: {len(w.cylinders)} candidate cylinders "
+                                f"on the path piece after point {w.after}; MuJoCo wraps one")
+            if w.conditions is not None and any(c is not None for c in w.conditions):
+                raise SpecError(f"write_mjcf: muscle {m.name!r}: wrap conditions have no MJCF counterpart")
+
+
+def mjcf_document(spec: ModelSpec) -> bytes:
+    """The MJCF text of ``spec`` (see the module docstring); raises SpecError first."""
+    _check(spec)
+    coords = {c.name: c for c in spec.coordinates}
+    root = etree.Element("mujoco", model=spec.name)
+    etree.SubElement(root, "compiler", angle="radian", autolimits="true")
+    etree.SubElement(root, "option", gravity=_nums(spec.gravity))
+    world = etree.SubElement(root, "worldbody")
+    bodies: dict[str, Any] = {}
+    for seg in spec.segments:
+        if seg.parent is None and not seg.hinges:
+            bodies[seg.name] = world if not bodies else world  # ground-fixed segments share the world
+    children: dict[str | None, list[Any]] = {}
+    for seg in spec.segments:
+        children.setdefault(seg.parent, []).append(seg)
+
+    def add(seg: Any, parent_el: Any) -> None:
+        r = np.asarray(seg.rotation, dtype=np.float64)
+        o = np.asarray(seg.offset, dtype=np.float64)
+        if seg.parent is None and not seg.hinges and np.allclose(r, np.eye(3)) and not np.any(o):
+            el = parent_el  # the ground segment is the world frame
+        else:
+            el = etree.SubElement(parent_el, "body", name=seg.name, pos=_nums(o), quat=_nums(_quat(r)))
+            mass = max(float(seg.mass), _MIN_MASS)
+            inertia = np.asarray(seg.inertia, dtype=np.float64)
+            if not np.any(inertia):
+                inertia = np.eye(3) * _MIN_MASS * 1e-4
+            etree.SubElement(el, "inertial", pos=_nums(seg.com), mass=repr(mass),
+                             fullinertia=_nums([inertia[0, 0], inertia[1, 1], inertia[2, 2],
+                                                inertia[0, 1], inertia[0, 2], inertia[1, 2]]))
+            for h in seg.hinges:
+                c = coords.get(h.coordinate)
+                if c is None:
+                    raise SpecError(f"write_mjcf: segment {seg.name!r}: unknown coordinate {h.coordinate!r}")
+                axis = r.T @ (np.asarray(h.axis, dtype=np.float64) / np.linalg.norm(h.axis))
+                point = r.T @ (np.asarray(h.point, dtype=np.float64) - o)
+                etree.SubElement(el, "joint", name=h.coordinate,
+                                 type="hinge" if h.kind == "rotation" else "slide",
+                                 axis=_nums(axis), pos=_nums(point), range=_nums(c.range),
+                                 limited="false")
+        bodies[seg.name] = el
+        for child in children.get(seg.name, []):
+            add(child, el)
+
+    for seg in children.get(None, []):
+        add(seg, world)
+    cylinders = {c.name: c for c in spec.wrap_cylinders}
+    for c in spec.wrap_cylinders:
+        if c.segment not in bodies:
+            raise SpecError(f"write_mjcf: cylinder {c.name!r}: unknown segment {c.segment!r}")
+        axis = np.asarray(c.axis, dtype=np.float64)
+        axis /= np.linalg.norm(axis)
+        side = np.asarray(c.side, dtype=np.float64)
+        side = side - (side @ axis) * axis
+        if np.linalg.norm(side) < 1e-12:
+            raise SpecError(f"write_mjcf: cylinder {c.name!r}: side must not be parallel to the axis")
+        side /= np.linalg.norm(side)
+        el = bodies[c.segment]
+        etree.SubElement(el, "geom", name=c.name, type="cylinder", pos=_nums(c.point),
+                         zaxis=_nums(axis), size=_nums([c.radius, _CYLINDER_HALF_LENGTH]),
+                         contype="0", conaffinity="0", group="3", mass="0")
+        etree.SubElement(el, "site", name=f"{c.name}_side",
+                         pos=_nums(np.asarray(c.point) + SIDE_SITE_DISTANCE * c.radius * side))
+    tendons = etree.SubElement(root, "tendon")
+    for m in spec.muscles:
+        wraps = {w.after: w.cylinders[0] for w in m.path.wraps}
+        names = []
+        for k, p in enumerate(m.path.points):
+            if p.segment not in bodies:
+                raise SpecError(f"write_mjcf: muscle {m.name!r} point {k}: unknown segment {p.segment!r}")
+            name = f"{m.name}_P{k + 1}"
+            etree.SubElement(bodies[p.segment], "site", name=name, pos=_nums(p.position))
+            names.append(name)
+        t = etree.SubElement(tendons, "spatial", name=m.name)
+        for k, name in enumerate(names):
+            etree.SubElement(t, "site", site=name)
+            if k in wraps and k + 1 < len(names):
+                cyl = cylinders.get(wraps[k])
+                if cyl is None:
+                    raise SpecError(f"write_mjcf: muscle {m.name!r}: unknown cylinder {wraps[k]!r}")
+                etree.SubElement(t, "geom", geom=cyl.name, sidesite=f"{cyl.name}_side")
+    return etree.tostring(root, pretty_print=True, xml_declaration=True, encoding="UTF-8")
+
+
+def write_mjcf(spec: ModelSpec, path: StrPath) -> Path:
+    """Write ``spec`` as a MuJoCo MJCF file, atomically.
+
+    Parameters
+    ----------
+    spec : ModelSpec
+        Segments with hinges driven 1:1 by their coordinates, point paths with at most
+        one cylinder per path piece (e.g. ``monsabert2018`` restricted to one cylinder
+        per muscle).
+    path : str or os.PathLike
+        Destination ``.xml`` file; its folder must exist.
+
+    Returns
+    -------
+    pathlib.Path
+
+    Raises
+    ------
+    SpecError
+        For what MJCF cannot express (see the module docstring).
+    CarpusError
+        When the file cannot be written.
+    """
+    target = Path(path)
+    text = mjcf_document(spec)
+    with atomic_path(target) as tmp:
+        tmp.write_bytes(text)
+    return target

@@ -1,0 +1,91 @@
+"""carpus models written as MuJoCo MJCF: MuJoCo's tendon lengths and moment arms are carpus's.
+
+MuJoCo is an independent implementation of the same geometry (kinematic tree, sites,
+geodesic wrapping of an infinite cylinder on the side of a ``sidesite``), so agreement to
+rounding checks carpus's kinematics and exact cylinder wrap.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+import carpus
+from carpus.errors import SpecError
+from carpus.io.mjcf_write import mjcf_document, write_mjcf
+from carpus.models import model_spec
+from carpus.spec import CouplerSpec, PathCondition
+
+
+def one_cylinder(suffix: str | None):
+    """monsabert2018 with one of its two cylinders per muscle (None: no wraps)."""
+    spec = model_spec("monsabert2018")
+    muscles = []
+    for m in spec.muscles:
+        wraps = [] if suffix is None else [
+            dataclasses.replace(w, cylinders=[c for c in w.cylinders if c.endswith(suffix)], conditions=None)
+            for w in m.path.wraps]
+        muscles.append(dataclasses.replace(m, path=dataclasses.replace(m.path, wraps=wraps)))
+    return dataclasses.replace(spec, muscles=muscles)
+
+
+def mujoco_geometry(xml: bytes, model: carpus.Model, poses: np.ndarray):
+    mujoco = pytest.importorskip("mujoco")
+    mm = mujoco.MjModel.from_xml_string(xml.decode())
+    d = mujoco.MjData(mm)
+    qadr = [mm.joint(n).qposadr[0] for n in model.coordinate_names]
+    dadr = [mm.joint(n).dofadr[0] for n in model.coordinate_names]
+    tid = [mm.tendon(n).id for n in model.muscle_names]
+    lengths = np.empty((len(poses), model.n_muscles))
+    arms = np.empty((len(poses), model.n_muscles, model.n_dof))
+    for k, q in enumerate(poses):
+        d.qpos[:] = 0.0
+        d.qpos[qadr] = q
+        mujoco.mj_fwdPosition(mm, d)
+        lengths[k] = d.ten_length[tid]
+        arms[k] = -d.ten_J.reshape(mm.ntendon, mm.nv)[tid][:, dadr]  # r = -dL/dq
+    return lengths, arms
+
+
+@pytest.mark.parametrize("suffix", [None, "_flex", "_ext"])
+def test_mujoco_agrees_with_carpus(suffix):
+    spec = one_cylinder(suffix)
+    model = carpus.compile(spec)
+    # the paper's range (FE -70..70, RUD -20..20 deg); beyond |FE| = 70 deg, where a tendon
+    # turns most of the way round a 1.5-mm C_ext cylinder, MuJoCo takes the other arc
+    rng = np.random.default_rng(1)
+    lo, hi = np.deg2rad([-70.0, -20.0]), np.deg2rad([70.0, 20.0])
+    poses = lo + (hi - lo) * rng.random((300, model.n_dof))
+    lengths, arms = mujoco_geometry(mjcf_document(spec), model, poses)
+    g = carpus.path_geometry(model, poses)
+    if suffix is not None:  # the cylinders are really in use
+        bare = carpus.path_geometry(carpus.compile(one_cylinder(None)), poses)
+        assert np.max(np.abs(bare.length - g.length)) > 1e-3
+    assert np.max(np.abs(g.length - lengths)) <= 1e-12
+    assert np.max(np.abs(g.moment_arms - arms)) <= 1e-12
+
+
+def test_write_mjcf_is_atomic_and_loads(tmp_path):
+    mujoco = pytest.importorskip("mujoco")
+    path = write_mjcf(one_cylinder("_flex"), tmp_path / "wrist.xml")
+    mm = mujoco.MjModel.from_xml_path(str(path))
+    assert mm.ntendon == 7 and mm.njnt == 2
+    assert not list(tmp_path.glob("*.tmp"))
+
+
+@pytest.mark.parametrize(("edit", "message"), [
+    (lambda s: s, "2 candidate cylinders"),
+    (lambda s: dataclasses.replace(one_cylinder(None), couplers=[CouplerSpec("deviation", "flexion", None)]),
+     "couplers"),
+    (lambda s: dataclasses.replace(one_cylinder(None), muscles=[dataclasses.replace(
+        s.muscles[0], path=dataclasses.replace(s.muscles[0].path, wraps=[], points=[
+            dataclasses.replace(s.muscles[0].path.points[0], condition=PathCondition("flexion", (0.0, 1.0))),
+            *s.muscles[0].path.points[1:]]))]), "conditional and moving points"),
+    (lambda s: model_spec("yao2012"), "surrogate"),
+])
+def test_what_mjcf_cannot_say_is_a_spec_error(tmp_path, edit, message):
+    with pytest.raises(SpecError, match=message):
+        write_mjcf(edit(model_spec("monsabert2018")), tmp_path / "x.xml")
+    assert not (tmp_path / "x.xml").exists()
