@@ -4,8 +4,9 @@ The model is ``monsabert2018`` with one wrapping cylinder per muscle (C_flex; Mu
 one geom between two sites), written for MuJoCo by :func:`carpus.io.mjcf_write.write_mjcf`.
 Both compute, for every pose of a grid over the paper's range, the 7 tendon lengths and
 their moment arms about flexion and deviation (MuJoCo: ``mj_kinematics``, ``mj_comPos``
-and ``mj_tendon`` per pose, ``ten_length`` and ``-ten_J``; carpus: one batched
-``path_geometry`` call). Prints muscle·pose evaluations per second, the ratio and the
+and ``mj_tendon`` per pose, ``ten_length`` and ``-ten_J``, through
+:func:`carpus.io.mjcf_write.mujoco_path_geometry`, whose time includes loading the MJCF
+text once; carpus: one batched ``path_geometry`` call). Prints muscle·pose evaluations per second, the ratio and the
 largest difference.
 
 Run: ``python benchmarks/bench_mujoco.py [--poses 10000]``
@@ -23,7 +24,7 @@ import numpy as np
 
 import carpus
 from _timing import best_of  # benchmarks/ is on sys.path when a script runs
-from carpus.io.mjcf_write import mjcf_document
+from carpus.io.mjcf_write import mjcf_document, mujoco_path_geometry
 from carpus.models import model_spec
 
 
@@ -35,22 +36,6 @@ def one_cylinder_spec():
     return dataclasses.replace(spec, muscles=muscles)
 
 
-def mujoco_loop(mujoco, mm, d, model, poses):
-    qadr = [mm.joint(n).qposadr[0] for n in model.coordinate_names]
-    dadr = [mm.joint(n).dofadr[0] for n in model.coordinate_names]
-    tid = [mm.tendon(n).id for n in model.muscle_names]
-    lengths = np.empty((len(poses), model.n_muscles))
-    arms = np.empty((len(poses), model.n_muscles, model.n_dof))
-    for k, q in enumerate(poses):
-        d.qpos[qadr] = q
-        mujoco.mj_kinematics(mm, d)
-        mujoco.mj_comPos(mm, d)
-        mujoco.mj_tendon(mm, d)
-        lengths[k] = d.ten_length[tid]
-        arms[k] = -d.ten_J.reshape(mm.ntendon, mm.nv)[tid][:, dadr]
-    return lengths, arms
-
-
 def main() -> None:
     import mujoco
 
@@ -60,8 +45,7 @@ def main() -> None:
     args = parser.parse_args()
     spec = one_cylinder_spec()
     model = carpus.compile(spec)
-    mm = mujoco.MjModel.from_xml_string(mjcf_document(spec).decode())
-    d = mujoco.MjData(mm)
+    xml = mjcf_document(spec)
     side = int(round(np.sqrt(args.poses)))
     fe, dev = np.meshgrid(np.deg2rad(np.linspace(-70, 70, side)), np.deg2rad(np.linspace(-20, 20, side)))
     poses = np.column_stack([fe.ravel(), dev.ravel()])
@@ -71,9 +55,9 @@ def main() -> None:
     carpus.path_geometry(model, poses[:10])
     first = time.perf_counter() - t0
     t_carpus = best_of(lambda: carpus.path_geometry(model, poses), args.repeats)
-    t_mujoco = best_of(lambda: mujoco_loop(mujoco, mm, d, model, poses), args.repeats)
+    t_mujoco = best_of(lambda: mujoco_path_geometry(xml, model, poses), args.repeats)
     g = carpus.path_geometry(model, poses)
-    lengths, arms = mujoco_loop(mujoco, mm, d, model, poses)
+    lengths, arms = mujoco_path_geometry(xml, model, poses)
 
     import numba
 

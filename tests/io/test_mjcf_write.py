@@ -14,7 +14,7 @@ import pytest
 
 import carpus
 from carpus.errors import SpecError
-from carpus.io.mjcf_write import mjcf_document, write_mjcf
+from carpus.io.mjcf_write import mjcf_document, mujoco_path_geometry, write_mjcf
 from carpus.models import model_spec
 from carpus.spec import CouplerSpec, PathCondition
 
@@ -32,21 +32,8 @@ def one_cylinder(suffix: str | None):
 
 
 def mujoco_geometry(xml: bytes, model: carpus.Model, poses: np.ndarray):
-    mujoco = pytest.importorskip("mujoco")
-    mm = mujoco.MjModel.from_xml_string(xml.decode())
-    d = mujoco.MjData(mm)
-    qadr = [mm.joint(n).qposadr[0] for n in model.coordinate_names]
-    dadr = [mm.joint(n).dofadr[0] for n in model.coordinate_names]
-    tid = [mm.tendon(n).id for n in model.muscle_names]
-    lengths = np.empty((len(poses), model.n_muscles))
-    arms = np.empty((len(poses), model.n_muscles, model.n_dof))
-    for k, q in enumerate(poses):
-        d.qpos[:] = 0.0
-        d.qpos[qadr] = q
-        mujoco.mj_fwdPosition(mm, d)
-        lengths[k] = d.ten_length[tid]
-        arms[k] = -d.ten_J.reshape(mm.ntendon, mm.nv)[tid][:, dadr]  # r = -dL/dq
-    return lengths, arms
+    pytest.importorskip("mujoco")
+    return mujoco_path_geometry(xml, model, poses)
 
 
 @pytest.mark.parametrize("suffix", [None, "_flex", "_ext"])

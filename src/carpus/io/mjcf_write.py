@@ -36,7 +36,7 @@ from carpus.errors import SpecError
 from carpus.io.atomic import atomic_path
 from carpus.spec import ModelSpec, MovingPathPointSpec, PointPathSpec
 
-__all__ = ["write_mjcf", "mjcf_document", "SIDE_SITE_DISTANCE"]
+__all__ = ["write_mjcf", "mjcf_document", "mujoco_path_geometry", "SIDE_SITE_DISTANCE"]
 
 StrPath = str | os.PathLike[str]
 
@@ -205,3 +205,45 @@ def write_mjcf(spec: ModelSpec, path: StrPath) -> Path:
     with atomic_path(target) as tmp:
         tmp.write_bytes(text)
     return target
+
+
+def mujoco_path_geometry(xml: bytes | str, model: Any, q: Any) -> tuple[Any, Any]:
+    """MuJoCo's tendon lengths and moment arms of an MJCF text from :func:`mjcf_document`.
+
+    Needs the ``mujoco`` package (imported here, not by carpus). One
+    ``mj_kinematics``, ``mj_comPos``, ``mj_tendon`` per pose.
+
+    Parameters
+    ----------
+    xml : bytes or str
+        The MJCF text.
+    model : Model
+        The compiled carpus model it was written from (names and order).
+    q : (n, n_dof) rad or m
+        Poses, carpus coordinate order.
+
+    Returns
+    -------
+    lengths : (n, n_muscles) m
+        ``ten_length``, carpus muscle order.
+    moment_arms : (n, n_muscles, n_dof) m
+        ``-ten_J`` (``r = -dL/dq``) about the carpus coordinates.
+    """
+    import mujoco
+
+    mm = mujoco.MjModel.from_xml_string(xml.decode() if isinstance(xml, bytes) else xml)
+    d = mujoco.MjData(mm)
+    qadr = [mm.joint(n).qposadr[0] for n in model.coordinate_names]
+    dadr = [mm.joint(n).dofadr[0] for n in model.coordinate_names]
+    tid = [mm.tendon(n).id for n in model.muscle_names]
+    poses = np.atleast_2d(np.asarray(q, dtype=np.float64))
+    lengths = np.empty((len(poses), len(tid)))
+    arms = np.empty((len(poses), len(tid), len(dadr)))
+    for k, pose in enumerate(poses):
+        d.qpos[qadr] = pose
+        mujoco.mj_kinematics(mm, d)
+        mujoco.mj_comPos(mm, d)
+        mujoco.mj_tendon(mm, d)
+        lengths[k] = d.ten_length[tid]
+        arms[k] = -d.ten_J.reshape(mm.ntendon, mm.nv)[tid][:, dadr]
+    return lengths, arms
