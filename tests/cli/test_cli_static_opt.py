@@ -105,6 +105,8 @@ def test_static_opt_on_an_opensim_model_with_its_own_joint_reaction_frame(tmp_pa
 
 @pytest.mark.parametrize(("args", "message"), [
     (["--jrf"], "need --jrf-segment and --jrf-frame"),
+    (["--jrf-alpha", "-80,80"], "need --jrf-segment and --jrf-frame"),
+    (["--no-jrf", "--jrf-segment", "r_humerus"], "would be unused"),
     (["--jrf-segment", "r_humerus"], "give both --jrf-segment"),
     (["--jrf-segment", "r_humerus", "--jrf-frame", "nosuch"], "nosuch"),
     (["--objective", "fast"], "--objective must be"),

@@ -120,3 +120,16 @@ def test_model_muscles_errors_name_the_file_and_field(folder, opensim_dir, mappi
     with pytest.raises(CarpusError, match=message) as err:
         load_subject(folder)
     assert "subject.json" in str(err.value)
+
+
+def test_a_relative_model_path_is_relative_to_the_participant_folder(folder, opensim_dir, monkeypatch,
+                                                                      tmp_path):
+    import shutil
+
+    shutil.copy(opensim_dir / "wrist.osim", folder / "wrist.osim")
+    _use_model(folder, "wrist.osim", {"ECU": "ECU_pre-surgery"})
+    monkeypatch.chdir(tmp_path)  # elsewhere
+    assert load_subject(folder).trials[0].kinematics.muscles[2] == "ECU"
+    _use_model(folder, "missing.osim")
+    with pytest.raises(CarpusError, match=r"subject.json: model: no such file"):
+        load_subject(folder)

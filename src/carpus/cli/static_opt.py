@@ -54,7 +54,11 @@ def _limits(model: Any, jrf: bool | None, segment: str | None, frame: str | None
     from carpus.optimization import JointReactionLimits
 
     angles = {**_angle_range(alpha, "--jrf-alpha"), **_angle_range(beta, "--jrf-beta")}
+    given = [o for o, v in (("--jrf-segment", segment), ("--jrf-frame", frame), ("--jrf-alpha", alpha),
+                            ("--jrf-beta", beta)) if v is not None]
     if jrf is False:
+        if given:
+            raise CarpusError(f"--no-jrf drops the joint-reaction limits; {', '.join(given)} would be unused")
         return None
     if segment is not None or frame is not None:
         if segment is None or frame is None:
@@ -66,7 +70,7 @@ def _limits(model: Any, jrf: bool | None, segment: str | None, frame: str | None
                                    axes=((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0)), **angles)
     if model.name == "monsabert2018":
         return JointReactionLimits.monsabert2018(**angles)
-    if jrf:
+    if jrf or angles:
         raise CarpusError(f"model {model.name!r}: the joint-reaction limits need --jrf-segment and "
                           "--jrf-frame (or use --no-jrf)")
     return None

@@ -25,6 +25,7 @@ torque span are refused (unequal length); non-uniform sampling is refused.
 from __future__ import annotations
 
 import json
+import os
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -98,6 +99,23 @@ def _info(folder: Path) -> dict[str, Any]:
         if key not in info:
             raise FileFormatError(f"{path}: missing {key!r}")
     return info
+
+
+def _subject_model(info: dict[str, Any], folder: Path) -> Any:
+    """The model ``subject.json`` names: a built-in name, or an ``.osim`` path (relative
+    paths are relative to the participant folder)."""
+    import carpus
+
+    name = info.get("model", "monsabert2018")
+    if not isinstance(name, str) or not name:
+        raise FileFormatError(f"{folder / 'subject.json'}: model must be a built-in name or an .osim "
+                              f"path; got {name!r}")
+    if name.lower().endswith(".osim") or "/" in name or os.sep in name:
+        path = Path(name) if Path(name).is_absolute() else folder / name
+        if not path.is_file():
+            raise FileFormatError(f"{folder / 'subject.json'}: model: no such file {path}")
+        name = str(path)
+    return carpus.load_model(name)
 
 
 def _model_muscles(info: dict[str, Any], path: Path, model: Any) -> dict[str, str]:
@@ -239,7 +257,7 @@ def load_subject(folder: str | Path, trials: Sequence[str] | None = None, *,
             if model is None:
                 import carpus
 
-                model = carpus.load_model(str(info.get("model", "monsabert2018")))
+                model = _subject_model(info, folder)
                 substitutes = _model_muscles(info, folder / "subject.json", model)
             kin = kinematics_from_model(model, t, raw[name]["angle"], coordinate=coord,
                                         fixed=info.get("posture_rad"), substitutes=substitutes,

@@ -44,6 +44,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
+from carpus.errors import CarpusError
 from carpus.geometry import _osim_wrap_kernels as _k
 
 # The rules' constants (object kinds, result codes, tolerances) are defined once, with
@@ -1303,6 +1304,10 @@ class OsimWrappedPathSet(AbstractPathSet):
         """
         parallel = self._parallel(backend)
         q = model.check_q(q)
+        on = np.asarray(on, dtype=bool)
+        if on.shape != (len(model.segment_names),):  # the kernels index it unchecked
+            raise CarpusError(f"forces_on: the segment mask must have shape ({len(model.segment_names)},) "
+                              f"for model {model.name!r}; got {on.shape}")
         kin = kinematics(model, q)
         if backend != "python":
             return self._run_compiled(model, q, kin, _k.PULLS, on, parallel)[1]
@@ -1325,6 +1330,10 @@ class OsimWrappedPathSet(AbstractPathSet):
         parallel = self._parallel(backend)
         if kin is None:
             kin = kinematics(model, q)
+        n_seg = len(model.segment_names)
+        if kin.rotation.shape[-3:] != (n_seg, 3, 3) or kin.angular_jacobian.shape[-1] != model.n_dof:
+            raise CarpusError(f"evaluate: kinematics of another model (segments {kin.rotation.shape[-3]}, "
+                              f"model {model.name!r} has {n_seg})")  # the kernels index them unchecked
         if backend == "python":
             lengths, arms = self._run_python(model, q, kin, True)
         else:

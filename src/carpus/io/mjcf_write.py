@@ -15,6 +15,12 @@ or for using a carpus model there:
   on a wrapped path piece, a ``cylinder`` geom with a ``sidesite`` on the carpus
   ``side`` (MuJoCo wraps an infinite cylinder by its geodesic on the site's side).
 
+Kinematics and via-point paths are the same in both. Wrapping agrees where both wrap
+the same way; the rules differ where carpus's fixed side sends a path that passes a
+cylinder on its other side the long way round (MuJoCo leaves it straight, or takes the
+other arc): on ``monsabert2018`` with one cylinder per muscle that happens only beyond
+|FE| = 70 degrees.
+
 Departures (each a :class:`~carpus.errors.SpecError` naming the item, nothing is
 written): a hinge driven by a function or a ratio other than 1, a coordinate driving
 several hinges, couplers, conditional or moving points, OpenSim wrap objects,
@@ -50,19 +56,24 @@ def _nums(values: Any) -> str:
 
 
 def _quat(r: np.ndarray) -> np.ndarray:
-    """Unit quaternion (w, x, y, z) of the rotation matrix ``r``."""
-    w = np.sqrt(max(0.0, 1.0 + r[0, 0] + r[1, 1] + r[2, 2])) / 2.0
-    x = np.sqrt(max(0.0, 1.0 + r[0, 0] - r[1, 1] - r[2, 2])) / 2.0
-    y = np.sqrt(max(0.0, 1.0 - r[0, 0] + r[1, 1] - r[2, 2])) / 2.0
-    z = np.sqrt(max(0.0, 1.0 - r[0, 0] - r[1, 1] + r[2, 2])) / 2.0
-    x = np.copysign(x, r[2, 1] - r[1, 2])
-    y = np.copysign(y, r[0, 2] - r[2, 0])
-    z = np.copysign(z, r[1, 0] - r[0, 1])
-    q = np.array([w, x, y, z])
-    return q / np.linalg.norm(q)
+    """Unit quaternion (w, x, y, z) of the rotation matrix ``r`` (half turns included)."""
+    from scipy.spatial.transform import Rotation
+
+    x, y, z, w = Rotation.from_matrix(r).as_quat()
+    return np.array([w, x, y, z])
 
 
 def _check(spec: ModelSpec) -> None:
+    from carpus.model import compile
+
+    compile(spec)  # names, parents, axes, masses: the spec's own validation first
+    if any(seg.name == "world" for seg in spec.segments):
+        raise SpecError("write_mjcf: a segment named 'world' clashes with MuJoCo's world body")
+    for seg in spec.segments:
+        moments = np.linalg.eigvalsh(np.asarray(seg.inertia, dtype=np.float64))
+        if np.any(moments) and moments[0] + moments[1] < moments[2] * (1.0 - 1e-9):
+            raise SpecError(f"write_mjcf: segment {seg.name!r}: principal moments {moments.tolist()} "
+                            "break A + B >= C, which MuJoCo refuses")
     if spec.couplers:
         raise SpecError(f"write_mjcf: coordinate couplers ({', '.join(c.dependent for c in spec.couplers)}) "
                         "have no MJCF counterpart here")
@@ -102,9 +113,6 @@ def mjcf_document(spec: ModelSpec) -> bytes:
     etree.SubElement(root, "option", gravity=_nums(spec.gravity))
     world = etree.SubElement(root, "worldbody")
     bodies: dict[str, Any] = {}
-    for seg in spec.segments:
-        if seg.parent is None and not seg.hinges:
-            bodies[seg.name] = world if not bodies else world  # ground-fixed segments share the world
     children: dict[str | None, list[Any]] = {}
     for seg in spec.segments:
         children.setdefault(seg.parent, []).append(seg)
@@ -245,5 +253,14 @@ def mujoco_path_geometry(xml: bytes | str, model: Any, q: Any) -> tuple[Any, Any
         mujoco.mj_comPos(mm, d)
         mujoco.mj_tendon(mm, d)
         lengths[k] = d.ten_length[tid]
-        arms[k] = -d.ten_J.reshape(mm.ntendon, mm.nv)[tid][:, dadr]
+        arms[k] = -_tendon_jacobian(mujoco, mm, d)[tid][:, dadr]
     return lengths, arms
+
+
+def _tendon_jacobian(mujoco: Any, mm: Any, d: Any) -> np.ndarray:
+    """Dense ``(ntendon, nv)`` tendon Jacobian (MuJoCo 3.2+ stores it sparse)."""
+    if hasattr(mm, "ten_J_rownnz"):
+        dense = np.zeros((mm.ntendon, mm.nv))
+        mujoco.mju_sparse2dense(dense, d.ten_J, mm.ten_J_rownnz, mm.ten_J_rowadr, mm.ten_J_colind)
+        return dense
+    return np.asarray(d.ten_J).reshape(mm.ntendon, mm.nv)
