@@ -136,3 +136,30 @@ def test_export_check_in_opensim(tmp_path, monkeypatch):
     assert got["opensim_vs_carpus"]["length_m"] <= 1e-9
     assert got["opensim_vs_carpus"]["moment_arm_m"] <= 1e-9
     assert not (tmp_path / "opensim.log").exists()
+
+
+def test_convert_to_mjcf(app, tmp_path, capsys):
+    """--mjcf writes what MuJoCo loads; what MJCF cannot say is a one-line error (exit 2)."""
+    import dataclasses
+
+    from carpus.cli.main import main
+    from carpus.io.mjcf_write import mujoco_path_geometry
+
+    assert main(["convert", "monsabert2018", "--mjcf", "-o", str(tmp_path / "m.xml")]) == 2
+    assert "2 candidate cylinders" in capsys.readouterr().err
+    assert not (tmp_path / "m.xml").exists()
+    spec = model_spec("monsabert2018")
+    bare = dataclasses.replace(spec, muscles=[dataclasses.replace(m, path=dataclasses.replace(m.path, wraps=[]))
+                                              for m in spec.muscles], wrap_cylinders=[])
+    from carpus.io.osim_write import write_osim
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        write_osim(bare, tmp_path / "bare.osim")
+    out = tmp_path / "bare.xml"
+    app(args=["convert", str(tmp_path / "bare.osim"), "--mjcf", "-o", str(out)], standalone_mode=False)
+    pytest.importorskip("mujoco")
+    model = read(tmp_path / "bare.osim")
+    q = np.deg2rad([[30.0, 10.0], [-50.0, -15.0]])
+    lengths, arms = mujoco_path_geometry(out.read_bytes(), model, q)
+    np.testing.assert_allclose(lengths, carpus.length(model, q), rtol=0, atol=1e-12)

@@ -60,16 +60,19 @@ def parse_factors(items: list[str]) -> dict[str, float | tuple[float, float, flo
     return out
 
 
-def _write(spec, output: Path) -> list[str]:
+def _write(spec, output: Path, mjcf: bool = False) -> list[str]:
+    """``output``: an OpenSim ``.osim`` file, or (``mjcf``) a MuJoCo ``.xml`` file."""
+    from carpus.io.mjcf_write import write_mjcf
     from carpus.io.osim_write import write_osim
 
-    if output.suffix.lower() != ".osim":
-        raise CarpusError(f"--output {output}: expected an .osim file name")
+    suffix = ".xml" if mjcf else ".osim"
+    if output.suffix.lower() != suffix:
+        raise CarpusError(f"--output {output}: expected an {suffix} file name")
     if str(output.parent) and not output.parent.is_dir():
         raise CarpusError(f"--output {output}: folder {output.parent} does not exist")
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        write_osim(spec, output)
+        (write_mjcf if mjcf else write_osim)(spec, output)
     for w in caught:
         print(f"carpus: warning: {w.message}", file=sys.stderr)
     return [str(w.message) for w in caught]
@@ -81,12 +84,13 @@ def register(app: typer.Typer) -> None:
     @app.command("convert")
     def convert_command(
         model: Annotated[str, typer.Argument(help="Built-in model name or path to an .osim file.")],
-        output: Annotated[Path, typer.Option("--output", "-o", help="The .osim file to write.")],
+        output: Annotated[Path, typer.Option("--output", "-o", help="The .osim file (or, with --mjcf, .xml) to write.")],
         option: Annotated[list[str] | None, typer.Option("--option", help=MODEL_OPTION_HELP)] = None,
+        mjcf: Annotated[bool, typer.Option("--mjcf", help="Write a MuJoCo MJCF model instead (one cylinder per path piece, no couplers or conditional points).")] = False,
     ) -> None:
-        """Write a model as an OpenSim 4 .osim file."""
+        """Write a model as an OpenSim 4 .osim file (or a MuJoCo MJCF file)."""
         spec = _load_spec(model, option)
-        _write(spec, output)
+        _write(spec, output, mjcf)
         print(f"wrote {output} ({len(spec.segments)} segments, {len(spec.muscles)} muscles)")
 
     @app.command("scale")

@@ -22,7 +22,8 @@ other arc): on ``monsabert2018`` with one cylinder per muscle that happens only 
 |FE| = 70 degrees.
 
 Departures (each a :class:`~carpus.errors.SpecError` naming the item, nothing is
-written): a hinge driven by a function or a ratio other than 1, a coordinate driving
+written): a hinge driven by a function other than ``LinearFunction(1, 0)`` or a ratio
+other than 1 (an unused OpenSim transform axis, a coordinate-free constant 0, is skipped), a coordinate driving
 several hinges, couplers, conditional or moving points, OpenSim wrap objects,
 polynomial (surrogate) paths and path pieces with more than one candidate cylinder
 (MuJoCo wraps one geom between two sites; Monsabert's "the more constraining of two
@@ -63,6 +64,32 @@ def _quat(r: np.ndarray) -> np.ndarray:
     return np.array([w, x, y, z])
 
 
+def _direct(h: Any) -> bool:
+    """The hinge turns (or slides) by exactly its coordinate's value."""
+    from carpus.geometry import functions as fn
+
+    if h.function is None:
+        return h.ratio == 1.0
+    f = h.function
+    return isinstance(f, fn.Linear) and f.slope * h.ratio == 1.0 and f.intercept == 0.0
+
+
+def _moving_hinges(seg: Any) -> list[Any]:
+    """The hinges that move: a coordinate-free constant 0 (an unused OpenSim transform axis)
+    does nothing; a non-zero one is a fixed offset MJCF would need as a frame (refused)."""
+    from carpus.geometry import functions as fn
+
+    out = []
+    for h in seg.hinges:
+        if h.coordinate is None and isinstance(h.function, fn.Constant):
+            if h.function.c != 0.0:
+                raise SpecError(f"write_mjcf: segment {seg.name!r}: a constant {h.kind} of {h.function.c} "
+                                "about a joint axis is not written")
+            continue
+        out.append(h)
+    return out
+
+
 def _check(spec: ModelSpec) -> None:
     from carpus.model import compile
 
@@ -81,8 +108,8 @@ def _check(spec: ModelSpec) -> None:
         raise SpecError("write_mjcf: OpenSim wrap objects cannot be written to MJCF")
     used: dict[str, str] = {}
     for seg in spec.segments:
-        for h in seg.hinges:
-            if h.coordinate is None or h.function is not None or h.ratio != 1.0:
+        for h in _moving_hinges(seg):
+            if h.coordinate is None or not _direct(h):
                 raise SpecError(f"write_mjcf: segment {seg.name!r}: a hinge must follow its coordinate "
                                 "directly (no function, ratio 1)")
             if h.coordinate in used:
@@ -131,7 +158,7 @@ def mjcf_document(spec: ModelSpec) -> bytes:
             etree.SubElement(el, "inertial", pos=_nums(seg.com), mass=repr(mass),
                              fullinertia=_nums([inertia[0, 0], inertia[1, 1], inertia[2, 2],
                                                 inertia[0, 1], inertia[0, 2], inertia[1, 2]]))
-            for h in seg.hinges:
+            for h in _moving_hinges(seg):
                 c = coords.get(h.coordinate)
                 if c is None:
                     raise SpecError(f"write_mjcf: segment {seg.name!r}: unknown coordinate {h.coordinate!r}")
