@@ -1,8 +1,8 @@
 """The compiled OpenSim-rule wraps (``_osim_wrap_kernels``) against the plain-Python reference.
 
 Both do the same scalar arithmetic in the same order (libm included), and agree bit for
-bit: the wrap rules alone are checked for equality, whole paths to 1e-13 (m, m/rad, N
-per N of tension).
+bit: the wrap rules and whole paths (lengths, moment arms, lines of action) are checked
+for equality.
 """
 
 from __future__ import annotations
@@ -39,7 +39,7 @@ from carpus.spec import (
     SegmentSpec,
 )
 
-TOL = 1e-13  # m (and m/rad, N per N of tension): compiled vs reference on whole paths
+TOL = 0.0  # m (and m/rad, N per N of tension): compiled vs reference on whole paths
 MOVING = Path(__file__).parents[1] / "io" / "fixtures" / "moving_point.osim"
 
 
