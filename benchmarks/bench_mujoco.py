@@ -15,7 +15,6 @@ Run: ``python benchmarks/bench_mujoco.py [--poses 10000]``
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import os
 import platform
 import time
@@ -26,14 +25,7 @@ import carpus
 from _timing import best_of  # benchmarks/ is on sys.path when a script runs
 from carpus.io.mjcf_write import mjcf_document, mujoco_path_geometry
 from carpus.models import model_spec
-
-
-def one_cylinder_spec():
-    spec = model_spec("monsabert2018")
-    muscles = [dataclasses.replace(m, path=dataclasses.replace(m.path, wraps=[
-        dataclasses.replace(w, cylinders=[c for c in w.cylinders if c.endswith("_flex")], conditions=None)
-        for w in m.path.wraps])) for m in spec.muscles]
-    return dataclasses.replace(spec, muscles=muscles)
+from carpus.models.variants import with_cylinders
 
 
 def main() -> None:
@@ -43,7 +35,7 @@ def main() -> None:
     parser.add_argument("--poses", type=int, default=10_000)
     parser.add_argument("--repeats", type=int, default=3)
     args = parser.parse_args()
-    spec = one_cylinder_spec()
+    spec = with_cylinders(model_spec("monsabert2018"), "_flex")
     model = carpus.compile(spec)
     xml = mjcf_document(spec)
     side = int(round(np.sqrt(args.poses)))

@@ -140,18 +140,16 @@ def test_export_check_in_opensim(tmp_path, monkeypatch):
 
 def test_convert_to_mjcf(app, tmp_path, capsys):
     """--mjcf writes what MuJoCo loads; what MJCF cannot say is a one-line error (exit 2)."""
-    import dataclasses
-
     from carpus.cli.main import main
     from carpus.io.mjcf_write import mujoco_path_geometry
 
     assert main(["convert", "monsabert2018", "--mjcf", "-o", str(tmp_path / "m.xml")]) == 2
     assert "2 candidate cylinders" in capsys.readouterr().err
     assert not (tmp_path / "m.xml").exists()
-    spec = model_spec("monsabert2018")
-    bare = dataclasses.replace(spec, muscles=[dataclasses.replace(m, path=dataclasses.replace(m.path, wraps=[]))
-                                              for m in spec.muscles], wrap_cylinders=[])
     from carpus.io.osim_write import write_osim
+    from carpus.models.variants import with_cylinders
+
+    bare = with_cylinders(model_spec("monsabert2018"), None)
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")

@@ -17,19 +17,13 @@ from carpus.errors import SpecError
 from carpus.geometry import functions as fn
 from carpus.io.mjcf_write import mjcf_document, mujoco_path_geometry, write_mjcf
 from carpus.models import model_spec
+from carpus.models.variants import with_cylinders
 from carpus.spec import CouplerSpec, PathCondition
 
 
 def one_cylinder(suffix: str | None):
     """monsabert2018 with one of its two cylinders per muscle (None: no wraps)."""
-    spec = model_spec("monsabert2018")
-    muscles = []
-    for m in spec.muscles:
-        wraps = [] if suffix is None else [
-            dataclasses.replace(w, cylinders=[c for c in w.cylinders if c.endswith(suffix)], conditions=None)
-            for w in m.path.wraps]
-        muscles.append(dataclasses.replace(m, path=dataclasses.replace(m.path, wraps=wraps)))
-    return dataclasses.replace(spec, muscles=muscles)
+    return with_cylinders(model_spec("monsabert2018"), suffix)
 
 
 def mujoco_geometry(xml: bytes, model: carpus.Model, poses: np.ndarray):

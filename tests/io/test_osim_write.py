@@ -15,6 +15,7 @@ from carpus.geometry import functions as fn
 from carpus.io.osim import OsimWarning, read_osim
 from carpus.io.osim_write import OsimExportWarning, write_osim, xyz_angles
 from carpus.models import model_spec
+from carpus.models.variants import with_cylinders
 from carpus.spec import (
     CoordinateSpec,
     CouplerSpec,
@@ -30,8 +31,7 @@ from carpus.spec import (
 
 
 def without_wraps(spec: ModelSpec) -> ModelSpec:
-    muscles = [dataclasses.replace(m, path=dataclasses.replace(m.path, wraps=[])) for m in spec.muscles]
-    return dataclasses.replace(spec, muscles=muscles, wrap_cylinders=[])
+    return with_cylinders(spec, None)
 
 
 def write(spec: ModelSpec, path: Path) -> Path:
@@ -219,16 +219,6 @@ def test_wrist_osim_round_trip(opensim_dir, in_tmp):
     assert dl <= 1e-7 and da <= 1e-7, (dl, da)
 
 
-def single_cylinder(spec: ModelSpec, suffix: str) -> ModelSpec:
-    muscles = [
-        dataclasses.replace(m, path=dataclasses.replace(m.path, wraps=[
-            dataclasses.replace(w, cylinders=[c for c in w.cylinders if c.endswith(suffix)], conditions=None)
-            for w in m.path.wraps]))
-        for m in spec.muscles
-    ]
-    return dataclasses.replace(spec, muscles=muscles)
-
-
 @pytest.mark.parametrize(("variant", "max_length", "max_arm"), [
     # measured on the 5-degree grid (docs/osim_export.md): 0.048 mm / 1.78 mm
     ("C_flex only", 1e-4, 3e-3),
@@ -240,7 +230,7 @@ def single_cylinder(spec: ModelSpec, suffix: str) -> ModelSpec:
 def test_monsabert_with_wraps_loads_and_the_difference_is_bounded(in_tmp, variant, max_length, max_arm):
     spec = model_spec("monsabert2018")
     if variant != "both":
-        spec = single_cylinder(spec, "_flex" if "flex" in variant else "_ext")
+        spec = with_cylinders(spec, "_flex" if "flex" in variant else "_ext")
     with pytest.warns(OsimExportWarning, match="WrapCylinder"):
         write_osim(spec, in_tmp / "wrapped.osim")
     model = carpus.compile(spec)

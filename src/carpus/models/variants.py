@@ -38,6 +38,7 @@ __all__ = [
     "read_pcsa_csv",
     "read_moment_arm_csv",
     "lemay_crago_placeholder",
+    "with_cylinders",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -53,6 +54,26 @@ LEMAY_CRAGO_FE_PLACEHOLDER: dict[str, tuple[float, ...]] = {
     "ECRL": (-1.02, 0.31, 0.12, -0.12, -0.03, 0.03),
     "ECU": (-0.57, 0.28, 0.04, -0.14, -0.02, 0.03),
 }
+
+
+def with_cylinders(spec: ModelSpec, suffix: str | None) -> ModelSpec:
+    """``spec`` with, on each wrapped path piece, only the cylinders whose name ends in ``suffix``.
+
+    E.g. ``"_flex"`` keeps Monsabert 2018's C_flex cylinders (one per muscle: what OpenSim
+    and MuJoCo can wrap exactly as carpus does); conditions are dropped. ``None`` removes
+    every wrap and cylinder. The spec is not modified.
+    """
+    if suffix is None:
+        muscles = [dataclasses.replace(m, path=dataclasses.replace(m.path, wraps=[])) for m in spec.muscles]
+        return dataclasses.replace(spec, muscles=muscles, wrap_cylinders=[])
+    muscles = []
+    for m in spec.muscles:
+        wraps = [dataclasses.replace(w, cylinders=[c for c in w.cylinders if c.endswith(suffix)], conditions=None)
+                 for w in getattr(m.path, "wraps", [])]
+        if wraps:
+            m = dataclasses.replace(m, path=dataclasses.replace(m.path, wraps=[w for w in wraps if w.cylinders]))
+        muscles.append(m)
+    return dataclasses.replace(spec, muscles=muscles)
 
 
 def with_pcsa(model: Model, pcsa: Mapping[str, float], sigma_max: float = 35.0e4) -> Model:
