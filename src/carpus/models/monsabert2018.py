@@ -32,12 +32,17 @@ Departures from the published model
 * Hand inertia: the paper's regression (ref. 30) is unknown; de Leva 1996 male
   proportions scaled to the specimen are the documented default (spec 3.6).
 * Passive-moment ``k`` of Table 1 is applied per radian (spec 3.7).
+* Tendon slack lengths: Table 6's tendon lengths do not fit these paths (at neutral
+  the path exceeds ``l_ts + l_opt cos φ0`` by up to 87 mm, PL), so by default
+  ``l_ts`` is refitted to the model's own paths (:func:`fit_tendon_slack_lengths`,
+  shipped as ``monsabert2018_fitted_tendon_slack.csv``); ``mtu_parameters="paper"``
+  restores Table 6. F_max, l_opt and φ0 stay the paper's.
 """
 
 from __future__ import annotations
 
 import csv
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from importlib import resources
 from typing import Literal
 
@@ -46,6 +51,8 @@ from numpy.typing import NDArray
 
 from carpus.dynamics.passive import ExponentialBranch, MonsabertPassiveMoment
 from carpus.errors import SpecError
+from carpus.geometry.paths import length
+from carpus.model import compile
 from carpus.models.opensim_rules import with_opensim_wraps
 from carpus.spec import (
     CoordinateSpec,
@@ -61,13 +68,26 @@ from carpus.spec import (
     WrapSpec,
 )
 
-__all__ = ["Monsabert2018Options", "monsabert2018_spec", "read_table", "joint_centre"]
+__all__ = [
+    "Monsabert2018Options",
+    "monsabert2018_spec",
+    "read_table",
+    "joint_centre",
+    "fit_tendon_slack_lengths",
+    "fitted_tendon_slack_table",
+    "MTU_PARAMETERS",
+    "PAPER_RANGE_DEG",
+]
 
 MM = 1e-3
 FOREARM_BONES = ("HUM", "ULN", "RAD")
 HAND_BONES = ("MC1", "MC2", "MC3", "MC5")
 SIGMA_MAX = 35.0e4  # N/m^2 (35 N/cm^2), Monsabert 2018
 LATERAL_EPICONDYLE_MM = (0.0, 274.4, -34.0)
+MTU_PARAMETERS = ("fitted", "paper")
+PAPER_RANGE_DEG = {"flexion": (-50.0, 50.0), "deviation": (-15.0, 15.0)}  # the paper's Results
+FIT_STEP_DEG = 1.0
+FITTED_TABLE = "monsabert2018_fitted_tendon_slack"
 CITATION = (
     "Goislard de Monsabert B, Edwards D, Shah D, Kedgley A (2018). Importance of consistent "
     "datasets in musculoskeletal modelling: a study of the hand and wrist. "
@@ -76,10 +96,13 @@ CITATION = (
 
 
 def read_table(name: str) -> list[dict[str, str]]:
-    """Rows of a packaged data file ``carpus/models/data/<name>.csv``."""
+    """Rows of a packaged data file ``carpus/models/data/<name>.csv``.
+
+    Lines starting with ``#`` (a header comment naming a table's origin) are skipped.
+    """
     path = resources.files("carpus.models") / "data" / f"{name}.csv"
     with path.open(newline="", encoding="utf-8") as fh:
-        return list(csv.DictReader(fh))
+        return list(csv.DictReader(line for line in fh if not line.startswith("#")))
 
 
 def _mm(row: dict[str, str], *keys: str) -> NDArray[np.float64]:
@@ -108,6 +131,13 @@ class Monsabert2018Options:
         Maximal muscle stress (N/m^2); F_max = sigma_max * PCSA.
     body_mass : float
         kg, for the de Leva hand mass (0.61 %).
+    mtu_parameters : "fitted" or "paper"
+        Tendon slack lengths. "fitted" (default): refitted to the model's own paths by
+        the rule of :func:`fit_tendon_slack_lengths` (the fibre at l_opt, rigid tendon,
+        in the middle of each muscle's length range over the paper's FE -50..50°,
+        RUD -15..15°), read from ``monsabert2018_fitted_tendon_slack.csv``. "paper":
+        Table 6's tendon lengths, which leave the fibres far too long (ECRB over
+        2 F_max at half activation). F_max, l_opt and φ0 are the paper's either way.
     """
 
     wrap_rule: Literal["both", "switch", "opensim"] = "both"
@@ -116,6 +146,7 @@ class Monsabert2018Options:
     rud_through_joint_centre: bool = False
     sigma_max: float = SIGMA_MAX
     body_mass: float = 115.0
+    mtu_parameters: Literal["fitted", "paper"] = "fitted"
 
     def __post_init__(self) -> None:
         def fail(name: str, expected: str) -> SpecError:
@@ -123,6 +154,8 @@ class Monsabert2018Options:
 
         if self.wrap_rule not in ("both", "switch", "opensim"):
             raise fail("wrap_rule", "'both', 'switch' or 'opensim'")
+        if self.mtu_parameters not in MTU_PARAMETERS:
+            raise fail("mtu_parameters", "'fitted' or 'paper'")
         if not isinstance(self.rud_through_joint_centre, bool | np.bool_):
             raise fail("rud_through_joint_centre", "true or false")
         for name in ("sigma_max", "body_mass"):
@@ -208,6 +241,29 @@ def monsabert2018_spec(options: Monsabert2018Options | None = None) -> ModelSpec
         Segments ``forearm`` (ground) and ``hand``; coordinates ``flexion`` and
         ``deviation``; muscles FCU, FCR, PL, ECU, ECRL, ECRB, APL; 14 cylinders;
         markers for the Table-3 landmarks and the joint centre ``O_w``.
+
+    Departures from the published model
+    -----------------------------------
+    Besides those of the module docstring (frame of Table 7, wrap rule, hand inertia,
+    passive-moment units), the tendon slack lengths are not Table 6's by default.
+    Table 6's measured tendon lengths do not fit this model's paths: at neutral the
+    path length exceeds ``l_ts + l_opt cos φ0`` by FCR 57, PL 87, ECU 24, ECRL 66,
+    ECRB 67 and APL 47 mm (FCU -0.5 mm), so every muscle but FCU works far past its
+    optimal length; with Thelen 2003 curves and an elastic tendon ECRB pulls over
+    2 F_max at half activation and PL's passive force alone reaches 5.6 F_max over
+    the paper's range. With ``mtu_parameters="fitted"`` (the default) each muscle's
+    ``l_ts`` is set so that a rigid-tendon fibre sits at l_opt in the middle of its
+    length range over the paper's range (FE -50..50°, RUD -15..15°, 1° grid):
+    ``l_ts = (L_min + L_max) / 2 - l_opt cos φ0`` (:func:`fit_tendon_slack_lengths`).
+    F_max, l_opt (Table 6's fibre length) and φ0 are kept. With the fitted values and
+    Thelen 2003, Millard 2012 or De Groote 2016 curves with an elastic tendon, no
+    passive force exceeds 5.6 % of F_max and no force at full activation 0.96 F_max
+    over that range. The model's ``curve_family`` tag, "monsabert2018", names no
+    curve set (the paper bounds forces by σ_max·PCSA and uses no force-length
+    curves); the fit itself uses none, and the checks use ``thelen2003``, the family
+    of the ``Thelen2003Muscle`` the ``.osim`` export writes. The fit was made on the
+    default geometry; other geometry options keep the same ``l_ts``
+    (:func:`fit_tendon_slack_lengths` refits for them).
     """
     opt = options or Monsabert2018Options()
     lm = _landmarks()
@@ -270,8 +326,13 @@ def monsabert2018_spec(options: Monsabert2018Options | None = None) -> ModelSpec
         points.setdefault(r["muscle"], []).append(
             PathPointSpec(_segment_of(r["segment"]), tuple(_mm(r, "x_mm", "y_mm", "z_mm")), r["point"])
         )
+    morphology = read_table("monsabert2018_morphology")
+    if opt.mtu_parameters == "fitted":
+        tendon_slack = _fitted_tendon_slack([r["muscle"] for r in morphology])
+    else:
+        tendon_slack = {r["muscle"]: float(r["tendon_length_mm"]) * MM for r in morphology}
     muscles = []
-    for r in read_table("monsabert2018_morphology"):
+    for r in morphology:
         name = r["muscle"]
         pts = points[name]
         crossing = next(i for i in range(len(pts) - 1)
@@ -287,7 +348,7 @@ def monsabert2018_spec(options: Monsabert2018Options | None = None) -> ModelSpec
                 path=PointPathSpec(pts, [WrapSpec(crossing, cyls, conds)]),
                 max_isometric_force=opt.sigma_max * pcsa,
                 optimal_fiber_length=float(r["fibre_length_mm"]) * MM,
-                tendon_slack_length=float(r["tendon_length_mm"]) * MM,
+                tendon_slack_length=tendon_slack[name],
                 pennation_angle=float(np.deg2rad(float(r["pennation_deg"]))),
                 pcsa=pcsa,
                 curve_family="monsabert2018",
@@ -314,6 +375,119 @@ def monsabert2018_spec(options: Monsabert2018Options | None = None) -> ModelSpec
     if opt.wrap_rule == "opensim":
         spec, _ = with_opensim_wraps(spec)
     return spec
+
+
+def _fitted_tendon_slack(names: list[str]) -> dict[str, float]:
+    """Fitted ``l_ts`` (m) by muscle name from the packaged CSV, checked."""
+    rows = {r["muscle"]: r for r in read_table(FITTED_TABLE)}
+    out: dict[str, float] = {}
+    for name in names:
+        if name not in rows:
+            raise SpecError(f"{FITTED_TABLE}.csv: no row for muscle {name!r}")
+        value = float(rows[name]["tendon_slack_length_mm"]) * MM
+        if not (np.isfinite(value) and value > 0):
+            raise SpecError(f"{FITTED_TABLE}.csv: tendon_slack_length_mm of {name} must be "
+                            f"> 0; got {rows[name]['tendon_slack_length_mm']!r}")
+        out[name] = value
+    return out
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class _SlackFit:
+    names: tuple[str, ...]
+    l_mt_min: NDArray[np.float64]
+    l_mt_max: NDArray[np.float64]
+    optimal_fiber_length: NDArray[np.float64]
+    pennation_angle: NDArray[np.float64]
+    tendon_slack_length: NDArray[np.float64]
+
+
+def _fit(options: Monsabert2018Options | None, step_deg: float) -> _SlackFit:
+    if isinstance(step_deg, bool) or not isinstance(step_deg, int | float | np.number) \
+            or not (np.isfinite(step_deg) and 0 < step_deg <= 15.0):
+        raise SpecError(f"fit_tendon_slack_lengths: step_deg must be in (0, 15]; got {step_deg!r}")
+    opt = options or Monsabert2018Options()
+    model = compile(monsabert2018_spec(replace(opt, mtu_parameters="paper")))
+    axes = []
+    for coordinate in model.coordinate_names:
+        lo, hi = PAPER_RANGE_DEG[coordinate]
+        axes.append(np.deg2rad(np.linspace(lo, hi, int(round((hi - lo) / step_deg)) + 1)))
+    q = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, len(axes))
+    lengths = length(model, q)
+    l_min, l_max = lengths.min(axis=0), lengths.max(axis=0)
+    fibre_along_path = model.optimal_fiber_length * np.cos(model.pennation_angle)
+    slack = 0.5 * (l_min + l_max) - fibre_along_path
+    if not np.all(slack > 0):
+        bad = model.muscle_names[int(np.argmin(slack))]
+        raise SpecError(f"fit_tendon_slack_lengths: muscle {bad} would get l_ts <= 0 "
+                        f"({float(slack.min())} m)")
+    return _SlackFit(names=model.muscle_names, l_mt_min=l_min, l_mt_max=l_max,
+                     optimal_fiber_length=np.array(model.optimal_fiber_length),
+                     pennation_angle=np.array(model.pennation_angle), tendon_slack_length=slack)
+
+
+def fit_tendon_slack_lengths(options: Monsabert2018Options | None = None, *,
+                             step_deg: float = FIT_STEP_DEG) -> dict[str, float]:
+    """Tendon slack lengths (m) fitted to the model's own paths.
+
+    The rule: over the paper's range (FE -50..50°, RUD -15..15°, a grid of
+    ``step_deg``), take each muscle's shortest and longest path length ``L_min``,
+    ``L_max`` and put the rigid-tendon fibre at its optimal length in the middle::
+
+        l_ts = (L_min + L_max) / 2 - l_opt cos φ0
+
+    (with the constant-thickness pennation of :mod:`carpus.muscles.hill`, a fibre
+    whose projection on the path is ``l_opt cos φ0`` has length ``l_opt``). l_opt and
+    φ0 are Table 6's. This is how ``monsabert2018_fitted_tendon_slack.csv`` was made
+    (:func:`fitted_tendon_slack_table`); the model reads the CSV, not this function.
+
+    Parameters
+    ----------
+    options : Monsabert2018Options, optional
+        Geometry to fit (its ``mtu_parameters`` is ignored); default the default model.
+    step_deg : float
+        Grid spacing in degrees on both coordinates, in (0, 15]; default 1°.
+
+    Returns
+    -------
+    dict of str to float
+        Muscle name to ``l_ts`` (m).
+
+    Raises
+    ------
+    SpecError
+        For a bad ``step_deg`` or a path too short for its fibre (``l_ts ≤ 0``).
+    """
+    fit = _fit(options, step_deg)
+    return {n: float(v) for n, v in zip(fit.names, fit.tendon_slack_length, strict=True)}
+
+
+def fitted_tendon_slack_table(options: Monsabert2018Options | None = None, *,
+                              step_deg: float = FIT_STEP_DEG) -> str:
+    """The CSV text of ``monsabert2018_fitted_tendon_slack.csv`` (mm, degrees).
+
+    A ``#`` header names the rule of :func:`fit_tendon_slack_lengths`; the columns are
+    ``muscle``, ``l_mt_min_mm``, ``l_mt_max_mm`` (path length range over the paper's
+    range), ``optimal_fibre_length_mm``, ``pennation_deg`` (Table 6),
+    ``tendon_slack_length_mm`` (fitted) and ``paper_tendon_length_mm`` (Table 6).
+    """
+    fit = _fit(options, step_deg)
+    paper = {r["muscle"]: r["tendon_length_mm"] for r in read_table("monsabert2018_morphology")}
+    lines = [
+        "# Tendon slack lengths of monsabert2018 fitted to its own paths (carpus, not the paper).",
+        "# Rule: l_ts = (L_min + L_max)/2 - l_opt cos(phi0), L over FE -50..50 deg x RUD -15..15 deg"
+        f" ({step_deg:g} deg grid),",
+        "# default geometry: the rigid-tendon fibre is at l_opt in the middle of the length range.",
+        "# l_opt and phi0 are Table 6's. Made by carpus.models.monsabert2018.fitted_tendon_slack_table().",
+        "muscle,l_mt_min_mm,l_mt_max_mm,optimal_fibre_length_mm,pennation_deg,"
+        "tendon_slack_length_mm,paper_tendon_length_mm",
+    ]
+    for i, name in enumerate(fit.names):
+        lines.append(",".join([
+            name, f"{fit.l_mt_min[i] / MM:.9f}", f"{fit.l_mt_max[i] / MM:.9f}",
+            f"{fit.optimal_fiber_length[i] / MM:.9f}", f"{np.rad2deg(fit.pennation_angle[i]):.9f}",
+            f"{fit.tendon_slack_length[i] / MM:.9f}", paper[name]]))
+    return "\n".join(lines) + "\n"
 
 
 def _passive_moments() -> list[MonsabertPassiveMoment]:
