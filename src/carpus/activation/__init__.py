@@ -22,6 +22,9 @@ from carpus.activation.dynamics import (
     ActivationTrajectory,
     DeGrooteActivation,
     FirstOrderActivation,
+    OpenSimFirstOrderActivation,
+    Schutte1993Activation,
+    activation_derivative,
     integrate_activation,
 )
 from carpus.activation.fes import (
@@ -43,6 +46,9 @@ __all__ = [
     "AbstractActivation",
     "FirstOrderActivation",
     "DeGrooteActivation",
+    "OpenSimFirstOrderActivation",
+    "Schutte1993Activation",
+    "activation_derivative",
     "ActivationTrajectory",
     "integrate_activation",
     "ExcitationClippedWarning",

@@ -1,7 +1,18 @@
-"""Excitation-to-activation dynamics: first-order calcium dynamics and De Groote 2016.
+"""Excitation-to-activation dynamics: first-order, De Groote 2016, OpenSim's laws.
 
-Both laws share the form ``da/dt = k(a, u) (u - a)`` with a rate ``k >= 0``, so an
+Every law has the form ``da/dt = k(a, u) (u - a)`` with a rate ``k >= 0``, so an
 activation relaxes towards the excitation and stays in ``[0, 1]`` when ``u`` does.
+
+* :class:`FirstOrderActivation` — Zhang 2011 / Yao 2012 calcium dynamics.
+* :class:`DeGrooteActivation` — De Groote et al. 2016 (OpenSim's
+  ``DeGrooteFregly2016Muscle`` with ``activation_dynamics_smoothing = b``).
+* :class:`OpenSimFirstOrderActivation` — OpenSim's
+  ``MuscleFirstOrderActivationDynamicModel`` (``Thelen2003Muscle``,
+  ``Millard2012EquilibriumMuscle``), activation clamped to ``[a_min, 1]``.
+* :class:`Schutte1993Activation` — ``Schutte1993Muscle_Deprecated::computeActuation``.
+
+Each law packs into ``kernel -> (kind, params)`` for the compiled
+:func:`activation_derivative` (one muscle, scalars) and :func:`integrate_activation`.
 :func:`integrate_activation` exploits this with an exponential integrator that is
 exact for the first-order law under a held excitation, unconditionally stable and
 second-order accurate for excitations sampled from a smooth signal.
@@ -24,14 +35,19 @@ __all__ = [
     "AbstractActivation",
     "FirstOrderActivation",
     "DeGrooteActivation",
+    "OpenSimFirstOrderActivation",
+    "Schutte1993Activation",
     "ActivationTrajectory",
+    "activation_derivative",
     "integrate_activation",
 ]
 
 FloatArray = NDArray[np.float64]
 
-_FIRST_ORDER = 0
-_DE_GROOTE = 1
+_FIRST_ORDER = 0  # p = [tau_act, tau_deact, 0]
+_DE_GROOTE = 1  # p = [tau_act, tau_deact, b]
+_OPENSIM_FIRST_ORDER = 2  # p = [tau_act, tau_deact, min_activation]
+_SCHUTTE = 3  # p = [activation1, activation2, time_scale]
 
 
 class AbstractActivation(abc.ABC):
@@ -56,6 +72,14 @@ class AbstractActivation(abc.ABC):
     def _kernel(self) -> tuple[int, FloatArray] | None:
         """Kernel id and parameters of the compiled integrator; ``None`` uses :meth:`rate`."""
         return None
+
+    @property
+    def kernel(self) -> tuple[int, FloatArray] | None:
+        """``(kind, params)`` of the compiled :func:`activation_derivative`.
+
+        ``None`` for a user-defined law without a compiled kernel.
+        """
+        return self._kernel()
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -107,8 +131,17 @@ class DeGrooteActivation(AbstractActivation):
     b : float
         Transition smoothness, > 0; 0.1 in the paper. With ``b = 0.1`` the blend
         ``f`` stays near 0.5 for ``|u - a| <= 1``, so activation and deactivation
-        run at nearly the same rate; OpenSim's ``DeGrooteFregly2016Muscle`` uses 10
-        for a sharper switch. Pass ``b=10.0`` to reproduce OpenSim.
+        run at nearly the same rate. OpenSim's ``DeGrooteFregly2016Muscle`` calls
+        it ``activation_dynamics_smoothing``: default 0.1 in OpenSim 4.6 (the
+        paper's), 10 recommended there for a sharper switch. With the same
+        ``b`` this law is OpenSim's ``computeStateVariableDerivatives`` (neither
+        ``a`` nor ``u`` clamped).
+
+    Notes
+    -----
+    OpenSim 4.6 reads the two time constants and ``b`` into function-level
+    ``static const`` variables, so in one process every DeGrooteFregly2016Muscle
+    uses the values of the first one whose derivative was computed.
     """
 
     tau_act: float = 0.015
@@ -132,6 +165,114 @@ class DeGrooteActivation(AbstractActivation):
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
+class OpenSimFirstOrderActivation(AbstractActivation):
+    """OpenSim's ``MuscleFirstOrderActivationDynamicModel`` (Thelen, Millard muscles).
+
+    ``MuscleFirstOrderActivationDynamicModel::calcDerivative`` (OpenSim 4.6,
+    ``MuscleFirstOrderActivationDynamicModel.cpp``), after Thelen 2003 eq. 5 and
+    Winters 1995: with ``a_c = clamp(a, min_activation, 1)``::
+
+        da/dt = (u - a_c) / (tau_act (0.5 + 1.5 a_c))     if u > a_c
+        da/dt = (u - a_c) (0.5 + 1.5 a_c) / tau_deact     otherwise
+
+    The excitation is not clamped. ``Thelen2003Muscle`` and
+    ``Millard2012EquilibriumMuscle`` pass their own ``activation_time_constant``,
+    ``deactivation_time_constant`` and ``minimum_activation`` to this model:
+    :meth:`thelen2003` and :meth:`millard2012` give their defaults.
+
+    Attributes
+    ----------
+    tau_act : activation time constant (s), > 0; OpenSim default 0.010.
+    tau_deact : deactivation time constant (s), > 0; OpenSim default 0.040.
+    min_activation : a_min (1), in [0, 1); OpenSim default 0.01.
+
+    Departures from the published model
+    -----------------------------------
+    None in :meth:`derivative`. :meth:`rate` is ``da/dt / (u - a)`` with the
+    clamped activation in the time constant, so :func:`integrate_activation`
+    relaxes ``a`` towards ``u``; OpenSim's own state, below ``a_min``, moves at
+    the rate of ``a_min``.
+    """
+
+    tau_act: float = 0.010
+    tau_deact: float = 0.040
+    min_activation: float = 0.01
+
+    def __post_init__(self) -> None:
+        v.positive(self, "tau_act")
+        v.positive(self, "tau_deact")
+        v.finite(self, "min_activation")
+        if not 0.0 <= self.min_activation < 1.0:
+            raise CarpusError(f"OpenSimFirstOrderActivation.min_activation must be in [0, 1); "
+                              f"got {self.min_activation!r}")
+
+    @classmethod
+    def thelen2003(cls) -> OpenSimFirstOrderActivation:
+        """``Thelen2003Muscle``'s defaults: 15 ms, 50 ms, a_min = 0.01 (OpenSim 4.6)."""
+        return cls(tau_act=0.015, tau_deact=0.050, min_activation=0.01)
+
+    @classmethod
+    def millard2012(cls) -> OpenSimFirstOrderActivation:
+        """``Millard2012EquilibriumMuscle``'s defaults: 10 ms, 40 ms, a_min = 0.01."""
+        return cls(tau_act=0.010, tau_deact=0.040, min_activation=0.01)
+
+    def rate(self, a: FloatArray, u: FloatArray) -> FloatArray:
+        a = np.asarray(a, dtype=np.float64)
+        u = np.asarray(u, dtype=np.float64)
+        ac = np.clip(a, self.min_activation, 1.0)
+        s = 0.5 + 1.5 * ac
+        return np.where(u > ac, 1.0 / (self.tau_act * s), s / self.tau_deact)
+
+    def derivative(self, a: FloatArray, u: FloatArray) -> FloatArray:
+        """``da/dt`` (1/s), OpenSim's: ``(u - a_c)`` over the time constant at ``a_c``."""
+        a = np.asarray(a, dtype=np.float64)
+        u = np.asarray(u, dtype=np.float64)
+        ac = np.clip(a, self.min_activation, 1.0)
+        return self.rate(ac, u) * (u - ac)
+
+    def _kernel(self) -> tuple[int, FloatArray]:
+        return _OPENSIM_FIRST_ORDER, np.array([self.tau_act, self.tau_deact,
+                                               self.min_activation])
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class Schutte1993Activation(AbstractActivation):
+    """Activation of OpenSim's ``Schutte1993Muscle_Deprecated`` (Schutte et al. 1993).
+
+    ``Schutte1993Muscle_Deprecated::computeActuation`` (OpenSim 4.6)::
+
+        da/dt = (u - a) (activation1 u + activation2) / time_scale   if u >= a
+        da/dt = (u - a) activation2 / time_scale                     otherwise
+
+    Neither ``a`` nor ``u`` is clamped.
+
+    Attributes
+    ----------
+    activation1 : (1), > 0; OpenSim default 7.667.
+    activation2 : (1), > 0; OpenSim default 1.459854.
+    time_scale : (s), > 0; OpenSim default 0.1.
+    """
+
+    activation1: float = 7.667
+    activation2: float = 1.459854
+    time_scale: float = 0.1
+
+    def __post_init__(self) -> None:
+        v.positive(self, "activation1")
+        v.positive(self, "activation2")
+        v.positive(self, "time_scale")
+
+    def rate(self, a: FloatArray, u: FloatArray) -> FloatArray:
+        a = np.asarray(a, dtype=np.float64)
+        u = np.asarray(u, dtype=np.float64)
+        return np.where(u >= a, self.activation1 * u + self.activation2,
+                        self.activation2 + 0.0 * u) / self.time_scale
+
+    def _kernel(self) -> tuple[int, FloatArray]:
+        return _SCHUTTE, np.array([self.activation1, self.activation2, self.time_scale])
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
 class ActivationTrajectory:
     """Result of :func:`integrate_activation`.
 
@@ -149,11 +290,39 @@ class ActivationTrajectory:
 
 @numba.njit(cache=True)
 def _rate(kind: int, p: Any, a: float, u: float) -> float:  # pragma: no cover - compiled
-    if kind == 0:
+    if kind == _FIRST_ORDER:
         return u / p[0] + 1.0 / p[1]
-    f = 0.5 + 0.5 * np.tanh(p[2] * (u - a))
-    s = 0.5 + 1.5 * a
-    return f / (p[0] * s) + s * (1.0 - f) / p[1]
+    if kind == _DE_GROOTE:
+        f = 0.5 + 0.5 * np.tanh(p[2] * (u - a))
+        s = 0.5 + 1.5 * a
+        return f / (p[0] * s) + s * (1.0 - f) / p[1]
+    if kind == _OPENSIM_FIRST_ORDER:
+        ac = min(max(a, p[2]), 1.0)
+        s = 0.5 + 1.5 * ac
+        if u > ac:
+            return 1.0 / (p[0] * s)
+        return s / p[1]
+    if kind == _SCHUTTE:
+        if u >= a:
+            return (p[0] * u + p[1]) / p[2]
+        return p[1] / p[2]
+    return np.nan
+
+
+@numba.njit(cache=True)
+def activation_derivative(kind: int, p: Any, a: float, u: float) -> float:  # pragma: no cover
+    """``da/dt`` (1/s) of one muscle for activation ``a`` and excitation ``u``.
+
+    ``(kind, p)`` is an activation law's :attr:`AbstractActivation.kernel`. For
+    :class:`OpenSimFirstOrderActivation` the activation is clamped to
+    ``[min_activation, 1]`` first, as OpenSim does; the other laws use ``a``
+    as given. Compiled with numba (``cache=True``); an unknown ``kind`` gives NaN
+    (the Python classes never pass one).
+    """
+    if kind == _OPENSIM_FIRST_ORDER:
+        ac = min(max(a, p[2]), 1.0)
+        return _rate(kind, p, ac, u) * (u - ac)
+    return _rate(kind, p, a, u) * (u - a)
 
 
 @numba.njit(cache=True)

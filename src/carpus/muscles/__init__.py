@@ -28,6 +28,14 @@ from carpus.muscles.curves import (
     thelen2003_curves,
     yao2012_curves,
 )
+from carpus.muscles.fiber_dynamics import (
+    AbstractFiberVelocity,
+    InverseForceVelocity,
+    Millard2012FiberVelocity,
+    RigidTendon,
+    Schutte1993FiberVelocity,
+    Thelen2003FiberVelocity,
+)
 from carpus.muscles.hill import (
     AbstractMuscleModel,
     EquilibriumTendonModel,
@@ -82,6 +90,12 @@ __all__ = [
     "equilibrium_elastic_tendon",
     "fiber_length_derivative",
     "pennation_angle",
+    "AbstractFiberVelocity",
+    "InverseForceVelocity",
+    "Thelen2003FiberVelocity",
+    "Millard2012FiberVelocity",
+    "Schutte1993FiberVelocity",
+    "RigidTendon",
     "MuscleStiffness",
     "muscle_stiffness",
     "joint_stiffness",
