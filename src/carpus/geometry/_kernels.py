@@ -249,90 +249,109 @@ def _chain_kinematics(parent, hinge_first, hinge_count, hinge_axis, hinge_point,
     Jacobians wjac, vjac (N, n_seg, 3, n_dof). Parents precede children.
     """
     n_pose = amount.shape[0]
-    n_seg = parent.shape[0]
-    n_dof = grad.shape[2]
+    n_h = hinge_axis.shape[0]
     for n in prange(n_pose):
-        ra = np.empty((3, 3))
-        rk = np.empty((3, 3))
-        tmp = np.empty((3, 3))
-        ta = np.empty(3)
-        for s in range(n_seg):
-            p = parent[s]
-            if p < 0:
-                for i in range(3):
-                    for j in range(3):
-                        ra[i, j] = 1.0 if i == j else 0.0
-                    ta[i] = 0.0
-                    for j in range(n_dof):
-                        wjac[n, s, i, j] = 0.0
-                        vjac[n, s, i, j] = 0.0
-            else:
-                for i in range(3):
-                    for j in range(3):
-                        ra[i, j] = rot[n, p, i, j]
-                    ta[i] = trans[n, p, i]
-                    for j in range(n_dof):
-                        wjac[n, s, i, j] = wjac[n, p, i, j]
-                        vjac[n, s, i, j] = vjac[n, p, i, j]
-            for k in range(hinge_first[s], hinge_first[s] + hinge_count[s]):
-                ax, ay, az = hinge_axis[k, 0], hinge_axis[k, 1], hinge_axis[k, 2]
-                wx = ra[0, 0] * ax + ra[0, 1] * ay + ra[0, 2] * az
-                wy = ra[1, 0] * ax + ra[1, 1] * ay + ra[1, 2] * az
-                wz = ra[2, 0] * ax + ra[2, 1] * ay + ra[2, 2] * az
-                th = amount[n, k]
-                if hinge_translation[k]:
-                    for j in range(n_dof):
-                        g = grad[n, k, j]
-                        vjac[n, s, 0, j] += wx * g
-                        vjac[n, s, 1, j] += wy * g
-                        vjac[n, s, 2, j] += wz * g
-                    ta[0] += wx * th
-                    ta[1] += wy * th
-                    ta[2] += wz * th
-                    continue
-                px, py, pz = hinge_point[k, 0], hinge_point[k, 1], hinge_point[k, 2]
-                cx = ra[0, 0] * px + ra[0, 1] * py + ra[0, 2] * pz + ta[0]
-                cy = ra[1, 0] * px + ra[1, 1] * py + ra[1, 2] * pz + ta[1]
-                cz = ra[2, 0] * px + ra[2, 1] * py + ra[2, 2] * pz + ta[2]
-                mx, my, mz = wy * cz - wz * cy, wz * cx - wx * cz, wx * cy - wy * cx
-                for j in range(n_dof):
-                    g = grad[n, k, j]
-                    if g != 0.0:
-                        wjac[n, s, 0, j] += wx * g
-                        wjac[n, s, 1, j] += wy * g
-                        wjac[n, s, 2, j] += wz * g
-                        vjac[n, s, 0, j] -= mx * g
-                        vjac[n, s, 1, j] -= my * g
-                        vjac[n, s, 2, j] -= mz * g
-                sn, cs = math.sin(th), math.cos(th)
-                vc = 1.0 - cs
-                rk[0, 0] = cs + ax * ax * vc
-                rk[0, 1] = ax * ay * vc - az * sn
-                rk[0, 2] = ax * az * vc + ay * sn
-                rk[1, 0] = ay * ax * vc + az * sn
-                rk[1, 1] = cs + ay * ay * vc
-                rk[1, 2] = ay * az * vc - ax * sn
-                rk[2, 0] = az * ax * vc - ay * sn
-                rk[2, 1] = az * ay * vc + ax * sn
-                rk[2, 2] = cs + az * az * vc
-                # t_a += R_a (p - R_k p); R_a = R_a R_k
-                qx = px - (rk[0, 0] * px + rk[0, 1] * py + rk[0, 2] * pz)
-                qy = py - (rk[1, 0] * px + rk[1, 1] * py + rk[1, 2] * pz)
-                qz = pz - (rk[2, 0] * px + rk[2, 1] * py + rk[2, 2] * pz)
-                for i in range(3):
-                    ta[i] += ra[i, 0] * qx + ra[i, 1] * qy + ra[i, 2] * qz
-                for i in range(3):
-                    for j in range(3):
-                        tmp[i, j] = ra[i, 0] * rk[0, j] + ra[i, 1] * rk[1, j] + ra[i, 2] * rk[2, j]
-                for i in range(3):
-                    for j in range(3):
-                        ra[i, j] = tmp[i, j]
-            ox, oy, oz = seg_off[s, 0], seg_off[s, 1], seg_off[s, 2]
+        hinge_w = np.empty((n_h, 3))
+        hinge_c = np.empty((n_h, 3))
+        chain_pose(parent, hinge_first, hinge_count, hinge_axis, hinge_point, hinge_translation,
+                   amount[n], grad[n], seg_rot, seg_off, rot[n], trans[n], wjac[n], vjac[n],
+                   hinge_w, hinge_c)
+
+
+@njit(cache=True)
+def chain_pose(parent, hinge_first, hinge_count, hinge_axis, hinge_point, hinge_translation,
+               amount, grad, seg_rot, seg_off, rot, trans, wjac, vjac, hinge_w, hinge_c):
+    """One pose of :func:`_chain_kinematics` (arrays without the pose axis).
+
+    Also writes each hinge's world axis ``hinge_w`` (n_h, 3) and a world point on
+    it ``hinge_c`` (n_h, 3) (for a sliding axis, the point is unused).
+    """
+    n_seg = parent.shape[0]
+    n_dof = grad.shape[1]
+    ra = np.empty((3, 3))
+    rk = np.empty((3, 3))
+    tmp = np.empty((3, 3))
+    ta = np.empty(3)
+    for s in range(n_seg):
+        p = parent[s]
+        if p < 0:
             for i in range(3):
-                trans[n, s, i] = ra[i, 0] * ox + ra[i, 1] * oy + ra[i, 2] * oz + ta[i]
                 for j in range(3):
-                    rot[n, s, i, j] = (ra[i, 0] * seg_rot[s, 0, j] + ra[i, 1] * seg_rot[s, 1, j]
-                                       + ra[i, 2] * seg_rot[s, 2, j])
+                    ra[i, j] = 1.0 if i == j else 0.0
+                ta[i] = 0.0
+                for j in range(n_dof):
+                    wjac[s, i, j] = 0.0
+                    vjac[s, i, j] = 0.0
+        else:
+            for i in range(3):
+                for j in range(3):
+                    ra[i, j] = rot[p, i, j]
+                ta[i] = trans[p, i]
+                for j in range(n_dof):
+                    wjac[s, i, j] = wjac[p, i, j]
+                    vjac[s, i, j] = vjac[p, i, j]
+        for k in range(hinge_first[s], hinge_first[s] + hinge_count[s]):
+            ax, ay, az = hinge_axis[k, 0], hinge_axis[k, 1], hinge_axis[k, 2]
+            wx = ra[0, 0] * ax + ra[0, 1] * ay + ra[0, 2] * az
+            wy = ra[1, 0] * ax + ra[1, 1] * ay + ra[1, 2] * az
+            wz = ra[2, 0] * ax + ra[2, 1] * ay + ra[2, 2] * az
+            hinge_w[k, 0], hinge_w[k, 1], hinge_w[k, 2] = wx, wy, wz
+            th = amount[k]
+            if hinge_translation[k]:
+                hinge_c[k, 0], hinge_c[k, 1], hinge_c[k, 2] = ta[0], ta[1], ta[2]
+                for j in range(n_dof):
+                    g = grad[k, j]
+                    vjac[s, 0, j] += wx * g
+                    vjac[s, 1, j] += wy * g
+                    vjac[s, 2, j] += wz * g
+                ta[0] += wx * th
+                ta[1] += wy * th
+                ta[2] += wz * th
+                continue
+            px, py, pz = hinge_point[k, 0], hinge_point[k, 1], hinge_point[k, 2]
+            cx = ra[0, 0] * px + ra[0, 1] * py + ra[0, 2] * pz + ta[0]
+            cy = ra[1, 0] * px + ra[1, 1] * py + ra[1, 2] * pz + ta[1]
+            cz = ra[2, 0] * px + ra[2, 1] * py + ra[2, 2] * pz + ta[2]
+            hinge_c[k, 0], hinge_c[k, 1], hinge_c[k, 2] = cx, cy, cz
+            mx, my, mz = wy * cz - wz * cy, wz * cx - wx * cz, wx * cy - wy * cx
+            for j in range(n_dof):
+                g = grad[k, j]
+                if g != 0.0:
+                    wjac[s, 0, j] += wx * g
+                    wjac[s, 1, j] += wy * g
+                    wjac[s, 2, j] += wz * g
+                    vjac[s, 0, j] -= mx * g
+                    vjac[s, 1, j] -= my * g
+                    vjac[s, 2, j] -= mz * g
+            sn, cs = math.sin(th), math.cos(th)
+            vc = 1.0 - cs
+            rk[0, 0] = cs + ax * ax * vc
+            rk[0, 1] = ax * ay * vc - az * sn
+            rk[0, 2] = ax * az * vc + ay * sn
+            rk[1, 0] = ay * ax * vc + az * sn
+            rk[1, 1] = cs + ay * ay * vc
+            rk[1, 2] = ay * az * vc - ax * sn
+            rk[2, 0] = az * ax * vc - ay * sn
+            rk[2, 1] = az * ay * vc + ax * sn
+            rk[2, 2] = cs + az * az * vc
+            # t_a += R_a (p - R_k p); R_a = R_a R_k
+            qx = px - (rk[0, 0] * px + rk[0, 1] * py + rk[0, 2] * pz)
+            qy = py - (rk[1, 0] * px + rk[1, 1] * py + rk[1, 2] * pz)
+            qz = pz - (rk[2, 0] * px + rk[2, 1] * py + rk[2, 2] * pz)
+            for i in range(3):
+                ta[i] += ra[i, 0] * qx + ra[i, 1] * qy + ra[i, 2] * qz
+            for i in range(3):
+                for j in range(3):
+                    tmp[i, j] = ra[i, 0] * rk[0, j] + ra[i, 1] * rk[1, j] + ra[i, 2] * rk[2, j]
+            for i in range(3):
+                for j in range(3):
+                    ra[i, j] = tmp[i, j]
+        ox, oy, oz = seg_off[s, 0], seg_off[s, 1], seg_off[s, 2]
+        for i in range(3):
+            trans[s, i] = ra[i, 0] * ox + ra[i, 1] * oy + ra[i, 2] * oz + ta[i]
+            for j in range(3):
+                rot[s, i, j] = (ra[i, 0] * seg_rot[s, 0, j] + ra[i, 1] * seg_rot[s, 1, j]
+                                + ra[i, 2] * seg_rot[s, 2, j])
 
 
 @njit(cache=True)

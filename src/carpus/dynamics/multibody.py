@@ -1,0 +1,352 @@
+"""Multibody dynamics of a model's chain: mass matrix, bias and gravity forces.
+
+The equations of motion in the independent coordinates ``q`` are
+
+    M(q) q̈ + h(q, q̇) = τ,      h = C(q, q̇) q̇ − G(q)
+
+with, over the segments ``s`` (mass ``m_s``, centre of mass ``p_s``, inertia ``I_s``
+about it, all in the world frame) and their point Jacobian ``J_c`` and angular
+Jacobian ``J_ω``:
+
+    M = Σ_s m_s J_cᵀ J_c + J_ωᵀ I_s J_ω
+    h = Σ_s J_cᵀ m_s (a_c,bias − g) + J_ωᵀ (I_s α_bias + ω × I_s ω)
+
+The velocity-product accelerations ``a_c,bias`` and ``α_bias`` are exact: each
+hinge's spatial axis ``ξ_k`` (world frame) moves with the twist ``V`` of the body
+it is fixed on, so ``ξ̇_k = [V, ξ_k]`` (the spatial cross product), and a segment's
+bias acceleration is ``Σ_k ξ̇_k θ̇_k`` along its chain (Featherstone 2008, ch. 2-3,
+in the spatial-frame form of the product of exponentials, Murray, Li & Sastry 1994).
+Coupled coordinates enter through the hinge amounts, which must be *affine* in
+``q`` (OpenSim's LinearFunction couplers and joint functions); the model is
+checked once by :func:`skeleton` and refused with a named error otherwise.
+
+This is the same balance that :func:`carpus.dynamics.inverse.inverse_dynamics`
+evaluates with finite-difference Jacobian rates; the tests hold the two against
+each other and against OpenSim's forward dynamics.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+from numpy.typing import NDArray
+
+from carpus.errors import SpecError
+from carpus.geometry._kernels import chain_pose
+from carpus.geometry.kinematics import _hinge_amounts, expand_coordinates
+from carpus.model import Model
+
+__all__ = ["Skeleton", "skeleton", "mass_matrix", "bias_forces"]
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+#: Largest departure (rad or m) from an affine map that a joint or coupler function may
+#: have over the coordinate ranges. OpenSim files often store linear couplers as
+#: SimmSplines through rounded points (wrist.osim: slopes 0.5 and 0.4999992), which
+#: are linear to ~1e-7.
+AFFINE_TOLERANCE = 1e-6
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class Skeleton:
+    """A model's chain as the compiled dynamics kernels take it.
+
+    Attributes
+    ----------
+    parent, hinge_first, hinge_count : (n_seg,) int
+    hinge_axis, hinge_point : (n_h, 3); hinge_translation : (n_h,) bool
+    segment_rotation (n_seg, 3, 3), segment_offset (n_seg, 3) m
+    hinge_offset : (n_h,) rad or m, hinge amount at q = 0.
+    hinge_gradient : (n_h, n_dof), d(amount)/dq (constant: affine hinges).
+    all_offset : (n_all,), all_gradient : (n_all, n_dof): every coordinate (coupled
+        ones included) as an affine function of q.
+    mass : (n_seg,) kg; com : (n_seg, 3) m; inertia : (n_seg, 3, 3) kg m^2 (segment frames).
+    free : (n_free,) int, the unlocked coordinates (the dynamic ones).
+    """
+
+    parent: IntArray
+    hinge_first: IntArray
+    hinge_count: IntArray
+    hinge_axis: FloatArray
+    hinge_point: FloatArray
+    hinge_translation: NDArray[np.bool_]
+    segment_rotation: FloatArray
+    segment_offset: FloatArray
+    hinge_offset: FloatArray
+    hinge_gradient: FloatArray
+    all_offset: FloatArray
+    all_gradient: FloatArray
+    mass: FloatArray
+    com: FloatArray
+    inertia: FloatArray
+    free: IntArray
+
+    def arrays(self) -> tuple:
+        """The geometry arrays in the order of :func:`pose_dynamics`'s first arguments."""
+        return (self.parent, self.hinge_first, self.hinge_count, self.hinge_axis,
+                self.hinge_point, self.hinge_translation, self.segment_rotation,
+                self.segment_offset, self.hinge_offset, self.hinge_gradient)
+
+
+def _describe_hinge(model: Model, k: int) -> str:
+    seg = model.segment_names[int(model.hinge_segment[k])]
+    c = int(model.hinge_coordinate[k])
+    coord = model.all_coordinate_names[c] if c >= 0 else "no coordinate"
+    fn = model.hinge_function[k]
+    what = type(fn).__name__ if fn is not None else "linear"
+    return f"hinge {k} of segment {seg!r} ({what} of {coord})"
+
+
+def skeleton(model: Model, *, q_probe: FloatArray | None = None) -> Skeleton:
+    """Compile a model's chain for the dynamics kernels.
+
+    The hinge amounts and coupled coordinates are fitted by an affine map of ``q``
+    over the coordinate ranges (17 poses, least squares).
+
+    Raises
+    ------
+    SpecError
+        When a hinge amount or a coupled coordinate departs from that map by more than
+        :data:`AFFINE_TOLERANCE` (a curved SimmSpline joint function, say): forward
+        dynamics supports linear joint and coupler functions only; the error names the
+        hinge or the coupler.
+
+    Departures
+    ----------
+    A function that is linear only to within :data:`AFFINE_TOLERANCE` is replaced by
+    its affine fit (wrist.osim's carpal couplers: ~1e-7 rad).
+    """
+    n_dof = model.n_dof
+    rng = np.random.default_rng(0)
+    lo = np.where(np.isfinite(model.coordinate_range[:, 0]), model.coordinate_range[:, 0], -1.0)
+    hi = np.where(np.isfinite(model.coordinate_range[:, 1]), model.coordinate_range[:, 1], 1.0)
+    probes = lo + (hi - lo) * rng.random((16, n_dof)) if q_probe is None else np.atleast_2d(q_probe)
+    qs = np.vstack([np.zeros((1, n_dof)), probes])
+    design = np.hstack([np.ones((len(qs), 1)), qs])
+    q_all, dq_all = expand_coordinates(model, qs)
+    amounts, _ = _hinge_amounts(model, q_all, dq_all)
+    n_h = len(model.hinge_segment)
+    a = np.stack([np.broadcast_to(x, (len(qs),)) for x in amounts], axis=-1) if n_h else \
+        np.zeros((len(qs), 0))
+    fit_h = np.linalg.lstsq(design, a, rcond=None)[0]
+    bad = np.flatnonzero(np.max(np.abs(design @ fit_h - a), axis=0) > AFFINE_TOLERANCE)
+    if bad.size:
+        raise SpecError(
+            f"model {model.name!r}: {_describe_hinge(model, int(bad[0]))} is not linear in the "
+            "coordinates; forward dynamics supports joints and couplers whose functions are "
+            f"linear (to {AFFINE_TOLERANCE:g} rad or m over the coordinate ranges)")
+    offset, gradient = fit_h[0].copy(), np.ascontiguousarray(fit_h[1:].T)
+    fit_all = np.linalg.lstsq(design, q_all, rcond=None)[0]
+    bad = np.flatnonzero(np.max(np.abs(design @ fit_all - q_all), axis=0) > AFFINE_TOLERANCE)
+    if bad.size:
+        name = model.all_coordinate_names[int(bad[0])]
+        raise SpecError(f"model {model.name!r}: coupled coordinate {name!r} is not a linear "
+                        "function of the independent coordinates; forward dynamics supports "
+                        "linear couplers only")
+    all_offset, all_gradient = fit_all[0].copy(), np.ascontiguousarray(fit_all[1:].T)
+    n_seg = model.n_segments
+    first = np.searchsorted(model.hinge_segment, np.arange(n_seg)).astype(np.int64)
+    count = np.bincount(model.hinge_segment, minlength=n_seg).astype(np.int64)
+    return Skeleton(
+        parent=np.ascontiguousarray(model.segment_parent, np.int64), hinge_first=first,
+        hinge_count=count, hinge_axis=np.ascontiguousarray(model.hinge_axis, np.float64),
+        hinge_point=np.ascontiguousarray(model.hinge_point, np.float64),
+        hinge_translation=np.ascontiguousarray(model.hinge_translation, np.bool_),
+        segment_rotation=np.ascontiguousarray(model.segment_rotation, np.float64),
+        segment_offset=np.ascontiguousarray(model.segment_offset, np.float64),
+        hinge_offset=offset, hinge_gradient=gradient, all_offset=all_offset,
+        all_gradient=all_gradient,
+        mass=np.ascontiguousarray(model.segment_mass, np.float64),
+        com=np.ascontiguousarray(model.segment_com, np.float64),
+        inertia=np.ascontiguousarray(model.segment_inertia, np.float64),
+        free=np.flatnonzero(~np.asarray(model.coordinate_locked, bool)).astype(np.int64),
+    )
+
+
+@numba.njit(cache=True)
+def pose_dynamics(parent, hinge_first, hinge_count, hinge_axis, hinge_point, hinge_translation,
+                  seg_rot, seg_off, hinge_offset, hinge_grad, mass, com, inertia, gravity, q, qd,
+                  amount, rot, trans, wjac, vjac, hinge_w, hinge_c, mm, h):  # pragma: no cover
+    """Kinematics, mass matrix ``mm`` (n_dof, n_dof) and ``h`` (n_dof,) at one pose.
+
+    ``amount`` (n_h,), ``rot`` (n_seg, 3, 3), ``trans`` (n_seg, 3), ``wjac``/``vjac``
+    (n_seg, 3, n_dof), ``hinge_w``/``hinge_c`` (n_h, 3) are work arrays that hold the
+    pose's kinematics on return (for the muscle paths).
+    """
+    n_seg = parent.shape[0]
+    n_dof = q.shape[0]
+    n_h = hinge_axis.shape[0]
+    for k in range(n_h):
+        s = hinge_offset[k]
+        for j in range(n_dof):
+            s += hinge_grad[k, j] * q[j]
+        amount[k] = s
+    chain_pose(parent, hinge_first, hinge_count, hinge_axis, hinge_point, hinge_translation,
+               amount, hinge_grad, seg_rot, seg_off, rot, trans, wjac, vjac, hinge_w, hinge_c)
+    for i in range(n_dof):
+        h[i] = 0.0
+        for j in range(n_dof):
+            mm[i, j] = 0.0
+    vel = np.zeros((n_seg, 6))    # spatial twist (omega, nu) of each segment
+    bias = np.zeros((n_seg, 6))   # velocity-product spatial acceleration
+    jc = np.empty((3, n_dof))
+    iw = np.empty((3, 3))
+    for s in range(n_seg):
+        p = parent[s]
+        v = np.zeros(6)
+        b = np.zeros(6)
+        if p >= 0:
+            for i in range(6):
+                v[i] = vel[p, i]
+                b[i] = bias[p, i]
+        for k in range(hinge_first[s], hinge_first[s] + hinge_count[s]):
+            rate = 0.0
+            for j in range(n_dof):
+                rate += hinge_grad[k, j] * qd[j]
+            if rate == 0.0:
+                continue
+            wx, wy, wz = hinge_w[k, 0], hinge_w[k, 1], hinge_w[k, 2]
+            if hinge_translation[k]:
+                xw0, xw1, xw2 = 0.0, 0.0, 0.0
+                xv0, xv1, xv2 = wx, wy, wz
+            else:
+                cx, cy, cz = hinge_c[k, 0], hinge_c[k, 1], hinge_c[k, 2]
+                xw0, xw1, xw2 = wx, wy, wz
+                xv0, xv1, xv2 = cy * wz - cz * wy, cz * wx - cx * wz, cx * wy - cy * wx
+            # [V, xi] = (omega x w, omega x v + nu x w)
+            o0, o1, o2, n0, n1, n2 = v[0], v[1], v[2], v[3], v[4], v[5]
+            b[0] += (o1 * xw2 - o2 * xw1) * rate
+            b[1] += (o2 * xw0 - o0 * xw2) * rate
+            b[2] += (o0 * xw1 - o1 * xw0) * rate
+            b[3] += (o1 * xv2 - o2 * xv1 + n1 * xw2 - n2 * xw1) * rate
+            b[4] += (o2 * xv0 - o0 * xv2 + n2 * xw0 - n0 * xw2) * rate
+            b[5] += (o0 * xv1 - o1 * xv0 + n0 * xw1 - n1 * xw0) * rate
+            v[0] += xw0 * rate
+            v[1] += xw1 * rate
+            v[2] += xw2 * rate
+            v[3] += xv0 * rate
+            v[4] += xv1 * rate
+            v[5] += xv2 * rate
+        for i in range(6):
+            vel[s, i] = v[i]
+            bias[s, i] = b[i]
+        m = mass[s]
+        # world centre of mass and inertia
+        px = rot[s, 0, 0] * com[s, 0] + rot[s, 0, 1] * com[s, 1] + rot[s, 0, 2] * com[s, 2] + trans[s, 0]
+        py = rot[s, 1, 0] * com[s, 0] + rot[s, 1, 1] * com[s, 1] + rot[s, 1, 2] * com[s, 2] + trans[s, 1]
+        pz = rot[s, 2, 0] * com[s, 0] + rot[s, 2, 1] * com[s, 1] + rot[s, 2, 2] * com[s, 2] + trans[s, 2]
+        for i in range(3):
+            for j in range(3):
+                acc = 0.0
+                for a in range(3):
+                    for c in range(3):
+                        acc += rot[s, i, a] * inertia[s, a, c] * rot[s, j, c]
+                iw[i, j] = acc
+        for j in range(n_dof):
+            wx, wy, wz = wjac[s, 0, j], wjac[s, 1, j], wjac[s, 2, j]
+            jc[0, j] = wy * pz - wz * py + vjac[s, 0, j]
+            jc[1, j] = wz * px - wx * pz + vjac[s, 1, j]
+            jc[2, j] = wx * py - wy * px + vjac[s, 2, j]
+        om0, om1, om2 = v[0], v[1], v[2]
+        vp0 = v[3] + om1 * pz - om2 * py
+        vp1 = v[4] + om2 * px - om0 * pz
+        vp2 = v[5] + om0 * py - om1 * px
+        ab0 = b[3] + b[1] * pz - b[2] * py + om1 * vp2 - om2 * vp1
+        ab1 = b[4] + b[2] * px - b[0] * pz + om2 * vp0 - om0 * vp2
+        ab2 = b[5] + b[0] * py - b[1] * px + om0 * vp1 - om1 * vp0
+        f0, f1, f2 = m * (ab0 - gravity[0]), m * (ab1 - gravity[1]), m * (ab2 - gravity[2])
+        io0 = iw[0, 0] * om0 + iw[0, 1] * om1 + iw[0, 2] * om2
+        io1 = iw[1, 0] * om0 + iw[1, 1] * om1 + iw[1, 2] * om2
+        io2 = iw[2, 0] * om0 + iw[2, 1] * om1 + iw[2, 2] * om2
+        t0 = iw[0, 0] * b[0] + iw[0, 1] * b[1] + iw[0, 2] * b[2] + om1 * io2 - om2 * io1
+        t1 = iw[1, 0] * b[0] + iw[1, 1] * b[1] + iw[1, 2] * b[2] + om2 * io0 - om0 * io2
+        t2 = iw[2, 0] * b[0] + iw[2, 1] * b[1] + iw[2, 2] * b[2] + om0 * io1 - om1 * io0
+        for i in range(n_dof):
+            h[i] += (jc[0, i] * f0 + jc[1, i] * f1 + jc[2, i] * f2
+                     + wjac[s, 0, i] * t0 + wjac[s, 1, i] * t1 + wjac[s, 2, i] * t2)
+            if m == 0.0 and iw[0, 0] == 0.0 and iw[1, 1] == 0.0 and iw[2, 2] == 0.0:
+                continue
+            for j in range(i, n_dof):
+                acc = m * (jc[0, i] * jc[0, j] + jc[1, i] * jc[1, j] + jc[2, i] * jc[2, j])
+                for a in range(3):
+                    acc += wjac[s, a, i] * (iw[a, 0] * wjac[s, 0, j] + iw[a, 1] * wjac[s, 1, j]
+                                            + iw[a, 2] * wjac[s, 2, j])
+                mm[i, j] += acc
+    for i in range(n_dof):
+        for j in range(i + 1, n_dof):
+            mm[j, i] = mm[i, j]
+
+
+@numba.njit(cache=True)
+def _many(parent, hinge_first, hinge_count, hinge_axis, hinge_point, hinge_translation, seg_rot,
+          seg_off, hinge_offset, hinge_grad, mass, com, inertia, gravity, q, qd, mm_out,
+          h_out):  # pragma: no cover
+    n_pose, n_dof = q.shape
+    n_seg = parent.shape[0]
+    n_h = hinge_axis.shape[0]
+    amount = np.empty(n_h)
+    rot = np.empty((n_seg, 3, 3))
+    trans = np.empty((n_seg, 3))
+    wjac = np.empty((n_seg, 3, n_dof))
+    vjac = np.empty((n_seg, 3, n_dof))
+    hw = np.empty((n_h, 3))
+    hc = np.empty((n_h, 3))
+    for n in range(n_pose):
+        pose_dynamics(parent, hinge_first, hinge_count, hinge_axis, hinge_point,
+                      hinge_translation, seg_rot, seg_off, hinge_offset, hinge_grad, mass, com,
+                      inertia, gravity, q[n], qd[n], amount, rot, trans, wjac, vjac, hw, hc,
+                      mm_out[n], h_out[n])
+
+
+def _evaluate(model: Model, q: FloatArray, qdot: FloatArray | None,
+              gravity: FloatArray | None) -> tuple[FloatArray, FloatArray]:
+    q = model.check_q(q)
+    qd = np.zeros_like(q) if qdot is None else model.check_q(qdot, "qdot")
+    q, qd = np.broadcast_arrays(q, qd)
+    batch = q.shape[:-1]
+    n_dof = model.n_dof
+    g = np.asarray(model.gravity if gravity is None else gravity, dtype=np.float64)
+    if g.shape != (3,) or not np.all(np.isfinite(g)):
+        raise SpecError(f"gravity must be 3 finite numbers (m/s^2); got {g.tolist()}")
+    sk = skeleton(model)
+    qf = np.ascontiguousarray(q.reshape(-1, n_dof))
+    qdf = np.ascontiguousarray(qd.reshape(-1, n_dof))
+    mm = np.empty((len(qf), n_dof, n_dof))
+    h = np.empty((len(qf), n_dof))
+    _many(*sk.arrays(), sk.mass, sk.com, sk.inertia, g, qf, qdf, mm, h)
+    return mm.reshape(batch + (n_dof, n_dof)), h.reshape(batch + (n_dof,))
+
+
+def mass_matrix(model: Model, q: FloatArray) -> FloatArray:
+    """Joint-space mass matrix ``M(q)``.
+
+    Parameters
+    ----------
+    model : Model
+    q : (..., n_dof) rad (m for sliding coordinates)
+
+    Returns
+    -------
+    (..., n_dof, n_dof) kg m^2 (kg for sliding coordinates), symmetric, over every
+    coordinate (locked ones included; forward dynamics uses the free block).
+    """
+    return _evaluate(model, q, None, None)[0]
+
+
+def bias_forces(model: Model, q: FloatArray, qdot: FloatArray,
+                gravity: FloatArray | None = None) -> FloatArray:
+    """``h(q, q̇) = C(q, q̇) q̇ − G(q)``: what ``M q̈ + h = τ`` leaves besides the inertia.
+
+    Parameters
+    ----------
+    q, qdot : (..., n_dof) rad, rad/s
+    gravity : (3,) m/s^2, default ``model.gravity``.
+
+    Returns
+    -------
+    (..., n_dof) N m (N for sliding coordinates).
+    """
+    return _evaluate(model, q, qdot, gravity)[1]
