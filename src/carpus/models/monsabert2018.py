@@ -262,8 +262,10 @@ def monsabert2018_spec(options: Monsabert2018Options | None = None) -> ModelSpec
     curve set (the paper bounds forces by σ_max·PCSA and uses no force-length
     curves); the fit itself uses none, and the checks use ``thelen2003``, the family
     of the ``Thelen2003Muscle`` the ``.osim`` export writes. The fit was made on the
-    default geometry; other geometry options keep the same ``l_ts``
-    (:func:`fit_tendon_slack_lengths` refits for them).
+    default geometry; other geometry options keep the same ``l_ts``, and still meet
+    those bounds (measured with Thelen 2003: passive <= 4.9 % of F_max, full activation
+    <= 0.96 F_max for ``wrap_rule`` "switch" and "opensim", ``rud_through_joint_centre``
+    and the other hinge order); :func:`fit_tendon_slack_lengths` refits for them.
     """
     opt = options or Monsabert2018Options()
     lm = _landmarks()
