@@ -33,11 +33,11 @@ from carpus.errors import CarpusError
 
 __all__ = [
     "AbstractActivation",
-    "FirstOrderActivation",
+    "ActivationTrajectory",
     "DeGrooteActivation",
+    "FirstOrderActivation",
     "OpenSimFirstOrderActivation",
     "Schutte1993Activation",
-    "ActivationTrajectory",
     "activation_derivative",
     "integrate_activation",
 ]

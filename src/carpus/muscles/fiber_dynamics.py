@@ -32,21 +32,35 @@ Units: lengths m, speeds m/s, forces N, activation unit-free.
 from __future__ import annotations
 
 import abc
+import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
+from numba import njit
 from numpy.typing import NDArray
 
-from carpus.errors import SpecError
+from carpus.errors import CarpusError, SpecError
+from carpus.muscles import _kernels as K
 from carpus.muscles.curves import MillardForceVelocity, MillardForceVelocityInverse
+from carpus.muscles.params import MuscleTendonParameters
 
 __all__ = [
+    "STATUS_CLAMPED",
+    "STATUS_INVALID",
+    "STATUS_NOT_CONVERGED",
+    "STATUS_OK",
+    "STATUS_UNKNOWN_RULE",
     "AbstractFiberVelocity",
     "InverseForceVelocity",
-    "Thelen2003FiberVelocity",
     "Millard2012FiberVelocity",
-    "Schutte1993FiberVelocity",
     "RigidTendon",
+    "Schutte1993FiberVelocity",
+    "Thelen2003FiberVelocity",
+    "fiber_state",
+    "fiber_state_many",
+    "fiber_velocity",
+    "pack_rules",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -59,9 +73,27 @@ RULE_MILLARD = 2  # fp = [fiber_damping, minimum_activation, max_pennation,
 RULE_SCHUTTE = 3  # fp = [damping, time_scale]
 RULE_RIGID = 4  # fp = []
 
-# column indices of each rule's fp
+# column indices of the Millard rule's fp
 M_DAMPING, M_AMIN, M_MAXPEN, M_LMIN_ACTIVE, M_INV_KIND = range(5)
 M_INV_PARAMS = 5
+
+# status codes of :func:`fiber_state`
+STATUS_OK = 0
+"""The derivative and force are valid."""
+STATUS_CLAMPED = 1
+"""Valid, and the fibre sits at its minimum length (OpenSim sets dl_m/dt = 0 when it
+would shorten further), or a rigid tendon is slack (l_MT <= l_ts)."""
+STATUS_INVALID = 2
+"""Invalid state: non-finite input, l_m <= 0, or (rules without a clamp) l_m <= the
+fibre height l_opt sin φ0, or a singular undamped Millard balance."""
+STATUS_NOT_CONVERGED = 3
+"""Millard's damped Newton iteration did not converge (OpenSim throws)."""
+STATUS_UNKNOWN_RULE = 4
+"""The rule code is not one of this module's."""
+
+EPS = 2.220446049250313e-16  # SimTK::Eps
+SIGNIFICANT_REAL = EPS ** 0.875  # SimTK::SignificantReal
+ROUNDOFF_ERROR = 2e-13  # OpenSim SimmMacros.h, used by EQUAL_WITHIN_ERROR
 
 
 def _finite(obj: object, name: str) -> float:
@@ -341,3 +373,367 @@ class RigidTendon(AbstractFiberVelocity):
     @property
     def has_fiber_state(self) -> bool:
         return False
+
+
+# ----------------------------------------------------------------------------------------
+# Compiled kernels
+# ----------------------------------------------------------------------------------------
+@njit(cache=True)
+def _pennation_minimum(h, lopt, maxpen):
+    """Minimum fibre length (m) of OpenSim's ``MuscleFixedWidthPennationModel``."""
+    if maxpen > SIGNIFICANT_REAL:
+        return h / math.sin(maxpen)
+    return 0.01 * lopt
+
+
+@njit(cache=True)
+def _pennation(h, lopt, maxpen, lmin, lm):
+    """``MuscleFixedWidthPennationModel::calcPennationAngle`` (rad)."""
+    if math.asin(min(h / lopt, 1.0)) > EPS:
+        if lm > lmin:
+            sphi = h / lm
+            return math.asin(sphi) if sphi < math.sin(maxpen) else maxpen
+        return maxpen
+    return 0.0
+
+
+@njit(cache=True)
+def _thelen_dlcen(a, fal, fm, af, flen, thr):
+    """``Thelen2003Muscle::calcdlceN``: normalised velocity from ``F = a f_L f_V``."""
+    afl = a * fal
+    asy_e = afl * flen
+    scale = 0.25 + 0.75 * a
+    if fm > 0.0 and fm < asy_e * thr:
+        if fm <= afl:
+            b = afl + fm / af
+        else:
+            b = ((2.0 + 2.0 / af) * (afl * flen - fm)) / (flen - 1.0)
+        return scale * (fm - afl) / b
+    if fm <= 0.0:
+        fm0 = 0.0
+        b = afl + fm0 / af
+        db = 1.0 / af
+    else:
+        fm0 = thr * asy_e
+        b = ((2.0 + 2.0 / af) * (afl * flen - fm0)) / (flen - 1.0)
+        db = ((2.0 + 2.0 / af) * (-1.0)) / (flen - 1.0)
+    dlce0 = scale * (fm0 - afl) / b
+    dlce_dfm = scale / b - (scale * (fm0 - afl) / (b * b)) * db
+    return dlce0 + dlce_dfm * (fm - fm0)
+
+
+@njit(cache=True)
+def _schutte_velocity(a, active, vdf, d):
+    """``Schutte1993Muscle_Deprecated::calcFiberVelocity`` (normalised, per time scale)."""
+    kv = 0.15
+    slope_k = 0.13
+    fmax = 1.4
+    if vdf < -d:
+        return vdf / d
+    if vdf < a * active:
+        c = kv * (vdf - a * active) / d
+        b = -kv * (vdf / kv + a * active + d) / d
+        return (-b - math.sqrt(b * b - 4.0 * c)) / 2.0
+    c = -(slope_k * kv / (d * (kv + 1.0))) * (vdf - a * active)
+    b = -(vdf / d - fmax * a * active / d - slope_k * kv / (kv + 1.0))
+    return (-b + math.sqrt(b * b - 4.0 * c)) / 2.0
+
+
+@njit(cache=True)
+def _inverse_fv(kinds, cp, mp, damp, lm, lmt, a):
+    h = mp[K.HEIGHT]
+    lopt = mp[K.L_OPT]
+    lts = mp[K.L_TS]
+    sf = mp[K.STRENGTH] * mp[K.F_MAX]
+    if not lm > h:
+        return 0.0, 0.0, STATUS_INVALID
+    along = math.sqrt(lm * lm - h * h)
+    cphi = along / lm
+    eps = (lmt - along - lts) / lts
+    ft, _ = K.curve_eval(kinds[K.TENDON], cp[K.TENDON], eps)
+    lopt_a = lopt * (mp[K.GAMMA] * (1.0 - a) + 1.0)
+    fa, _ = K.curve_eval(kinds[K.ACTIVE], cp[K.ACTIVE], lm / lopt_a)
+    fp, _ = K.curve_eval(kinds[K.PASSIVE], cp[K.PASSIVE], lm / lopt)
+    target = (ft / cphi - fp) if cphi > 1e-12 else math.inf
+    v = K._fv_invert(kinds, cp, a * fa, target, damp, 200)
+    return v * lopt * mp[K.V_MAX], sf * ft, STATUS_OK
+
+
+@njit(cache=True)
+def _thelen(fp, kinds, cp, mp, lm, lmt, a):
+    af = fp[0]
+    flen = fp[1]
+    thr = fp[2]
+    amin = fp[3]
+    maxpen = fp[4]
+    h = mp[K.HEIGHT]
+    lopt = mp[K.L_OPT]
+    lts = mp[K.L_TS]
+    sf = mp[K.STRENGTH] * mp[K.F_MAX]
+    lmin = _pennation_minimum(h, lopt, maxpen)
+    lmc = max(lm, lmin)
+    cphi = math.cos(_pennation(h, lopt, maxpen, lmin, lmc))
+    lt = lmt - lmc * cphi
+    fse, _ = K.curve_eval(kinds[K.TENDON], cp[K.TENDON], lt / lts - 1.0)
+    ac = min(max(a, amin), 1.0)
+    lopt_a = lopt * (mp[K.GAMMA] * (1.0 - ac) + 1.0)
+    fal, _ = K.curve_eval(kinds[K.ACTIVE], cp[K.ACTIVE], lmc / lopt_a)
+    fpe, _ = K.curve_eval(kinds[K.PASSIVE], cp[K.PASSIVE], lmc / lopt)
+    dlcen = _thelen_dlcen(ac, fal, fse / cphi - fpe, af, flen, thr)
+    if lm <= lmin and dlcen <= 0.0:
+        return 0.0, sf * fse, STATUS_CLAMPED
+    return dlcen * mp[K.V_MAX] * lopt, sf * fse, STATUS_OK
+
+
+@njit(cache=True)
+def _millard(fp, kinds, cp, mp, lm, lmt, a):
+    beta = fp[M_DAMPING]
+    amin = fp[M_AMIN]
+    maxpen = fp[M_MAXPEN]
+    inv_kind = int(fp[M_INV_KIND])
+    inv_p = fp[M_INV_PARAMS:]
+    h = mp[K.HEIGHT]
+    lopt = mp[K.L_OPT]
+    lts = mp[K.L_TS]
+    fiso = mp[K.STRENGTH] * mp[K.F_MAX]
+    penmin = _pennation_minimum(h, lopt, maxpen)
+    lmin = max(SIGNIFICANT_REAL, max(fp[M_LMIN_ACTIVE] * lopt, penmin))
+    lmc = max(lm, lmin)
+    cphi = math.cos(_pennation(h, lopt, maxpen, penmin, lmc))
+    lt = lmt - lmc * cphi
+    fse, _ = K.curve_eval(kinds[K.TENDON], cp[K.TENDON], lt / lts - 1.0)
+    ac = min(max(a, amin), 1.0)
+    lopt_a = lopt * (mp[K.GAMMA] * (1.0 - ac) + 1.0)
+    fal, _ = K.curve_eval(kinds[K.ACTIVE], cp[K.ACTIVE], lmc / lopt_a)
+    fpe, _ = K.curve_eval(kinds[K.PASSIVE], cp[K.PASSIVE], lmc / lopt)
+    status = STATUS_OK
+    if beta == 0.0:
+        # classic Hill model: the inverse force-velocity curve (Millard 2013 eq. 6)
+        if not (cphi > SIGNIFICANT_REAL and ac > SIGNIFICANT_REAL and fal > SIGNIFICANT_REAL):
+            return 0.0, fiso * fse, STATUS_INVALID
+        fv = (fse / cphi - fpe) / (ac * fal)
+        v, _ = K.curve_eval(inv_kind, inv_p, fv)
+    else:
+        # damped model: calcDampedNormFiberVelocity (eq. 8), Newton from the inverse curve
+        tol = max(1.0e-10 * fiso, SIGNIFICANT_REAL * 100.0)
+        fv0 = (fse / max(cphi, 0.01) - fpe) / (max(ac, 0.01) * max(fal, 0.01))
+        v, _ = K.curve_eval(inv_kind, inv_p, fv0)
+        v = min(max(v, -1.0), 1.0)
+        err = 1.0e10
+        it = 0
+        while abs(err) > tol and it < 20:
+            fvv, dfv = K.curve_eval(kinds[K.VELOCITY], cp[K.VELOCITY], v)
+            err = fiso * (ac * fal * fvv + fpe + beta * v) * cphi - fse * fiso
+            derr = fiso * (ac * fal * dfv + beta) * cphi
+            if abs(err) > tol and abs(derr) > SIGNIFICANT_REAL:
+                v = v - err / derr
+            elif abs(derr) < SIGNIFICANT_REAL:
+                # OpenSim perturbs randomly here; it cannot happen for beta > 0
+                break
+            it += 1
+        if not abs(err) <= tol:
+            v = -1.0
+            status = STATUS_NOT_CONVERGED
+    dlce = v * lopt * mp[K.V_MAX]
+    if lmc <= lmin and dlce <= 0.0:
+        return 0.0, fiso * fse, STATUS_CLAMPED if status == STATUS_OK else status
+    return dlce, fiso * fse, status
+
+
+@njit(cache=True)
+def _schutte_pennation(lmn, sin0):
+    """``ActivationFiberLengthMuscle_Deprecated::calcPennation`` with l_opt = 1."""
+    if lmn < EPS:
+        return 0.0
+    value = sin0 / lmn
+    if value <= 0.0:
+        return 0.0
+    if value >= 1.0:
+        return math.pi / 2.0
+    return math.asin(value)
+
+
+@njit(cache=True)
+def _schutte(fp, kinds, cp, mp, lm, lmt, vmt, a):
+    d = fp[0]
+    ts = fp[1]
+    lopt = mp[K.L_OPT]
+    lts = mp[K.L_TS]
+    h = mp[K.HEIGHT]
+    sf = mp[K.STRENGTH] * mp[K.F_MAX]
+    sin0 = h / lopt
+    lmn = lm / lopt
+    ca = math.cos(_schutte_pennation(lmn, sin0))
+    nmtl = lmt / lopt
+    ntl = nmtl - lmn * ca
+    nrest = lts / lopt
+    strain = (ntl - nrest) / nrest
+    tf = 0.0
+    if strain >= 0.0:
+        tf, _ = K.curve_eval(kinds[K.TENDON], cp[K.TENDON], strain)
+    passive, _ = K.curve_eval(kinds[K.PASSIVE], cp[K.PASSIVE], lmn)
+    active, _ = K.curve_eval(kinds[K.ACTIVE], cp[K.ACTIVE], lmn)
+    active = max(active, 0.0)
+    if abs(ca) <= ROUNDOFF_ERROR:
+        if abs(tf) <= ROUNDOFF_ERROR:
+            dv = 0.0
+        else:
+            # OpenSim's stiff-tendon estimate; it subtracts l_ts (m) from l_MT / l_opt
+            hh = nmtl - lts
+            new_length = math.sqrt(hh * hh + h * h) / lopt
+            new_ca = math.cos(_schutte_pennation(new_length, sin0))
+            dv = vmt * ts / lopt * new_ca
+    else:
+        vdf = max(tf / ca - passive, 0.0)
+        dv = _schutte_velocity(a, active, vdf, d)
+    return dv * lopt / ts, sf * tf, STATUS_OK
+
+
+@njit(cache=True)
+def fiber_state(code, fp, kinds, cp, mp, lm, lmt, vmt, a):
+    """Fibre-length derivative, tendon force and status of ONE muscle.
+
+    Parameters
+    ----------
+    code, fp : a rule's :attr:`AbstractFiberVelocity.kernel`.
+    kinds : (4,) int, cp : (4, w), mp : (N_PARAM,) — one row of
+        :attr:`MuscleTendonParameters._packed`.
+    lm : fibre length (m), the state (ignored by :class:`RigidTendon`).
+    lmt : MTU length (m).
+    vmt : MTU lengthening speed (m/s), used by :class:`RigidTendon` (and by
+        Schutte's stiff-tendon branch at 90° pennation) only.
+    a : activation (1).
+
+    Returns
+    -------
+    (dl_m/dt in m/s, tendon force in N, status): status is :data:`STATUS_OK`,
+    :data:`STATUS_CLAMPED` (valid, see there) or an error code >= 2, with the
+    derivative then 0.
+    """
+    if not (math.isfinite(lm) and math.isfinite(lmt) and math.isfinite(vmt)
+            and math.isfinite(a)):
+        return 0.0, 0.0, STATUS_INVALID
+    if code == RULE_RIGID:
+        out = np.empty(K.N_OUT)
+        if not lmt > 0.0:
+            return 0.0, 0.0, STATUS_INVALID
+        K._one(kinds, cp, mp, lmt, vmt, a, False, True, 0.0, 0.0, 0.0, 0, out)
+        return 0.0, out[K.O_FT], STATUS_OK if out[K.O_OK] > 0.5 else STATUS_CLAMPED
+    if not lm > 0.0:
+        return 0.0, 0.0, STATUS_INVALID
+    if code == RULE_INVERSE_FV:
+        return _inverse_fv(kinds, cp, mp, fp[0], lm, lmt, a)
+    if code == RULE_THELEN:
+        return _thelen(fp, kinds, cp, mp, lm, lmt, a)
+    if code == RULE_MILLARD:
+        return _millard(fp, kinds, cp, mp, lm, lmt, a)
+    if code == RULE_SCHUTTE:
+        return _schutte(fp, kinds, cp, mp, lm, lmt, vmt, a)
+    return 0.0, 0.0, STATUS_UNKNOWN_RULE
+
+
+@njit(cache=True)
+def fiber_state_many(codes, fps, kinds, cp, mp, lm, lmt, vmt, act, dlm, ft, status):
+    """:func:`fiber_state` over ``(n_rows, n_mus)`` arrays.
+
+    ``codes`` (n_mus,) int and ``fps`` (n_mus, w) from :func:`pack_rules`;
+    ``kinds, cp, mp`` the full packed tables; ``lm, lmt, vmt, act`` inputs and
+    ``dlm`` (m/s), ``ft`` (N), ``status`` (int) outputs, all (n_rows, n_mus).
+    """
+    n_rows, n_mus = lm.shape
+    for r in range(n_rows):
+        for m in range(n_mus):
+            dlm[r, m], ft[r, m], status[r, m] = fiber_state(
+                codes[m], fps[m], kinds[m], cp[m], mp[m], lm[r, m], lmt[r, m], vmt[r, m],
+                act[r, m])
+
+
+def pack_rules(rules: AbstractFiberVelocity | Sequence[AbstractFiberVelocity],
+               n_muscles: int) -> tuple[NDArray[np.int64], FloatArray]:
+    """``(codes (n_mus,) int, fps (n_mus, w))``: one rule per muscle, zero-padded.
+
+    ``rules`` is one rule for every muscle or a sequence of ``n_muscles`` rules.
+    """
+    if isinstance(rules, AbstractFiberVelocity):
+        rules = (rules,) * n_muscles
+    rules = tuple(rules)
+    if len(rules) != n_muscles or not all(isinstance(r, AbstractFiberVelocity) for r in rules):
+        raise CarpusError(f"rules must be one AbstractFiberVelocity or {n_muscles} of them; "
+                          f"got {len(rules)} item(s)")
+    packed = [r.kernel for r in rules]
+    width = max(1, max(p.size for _, p in packed))
+    codes = np.array([c for c, _ in packed], dtype=np.int64)
+    fps = np.zeros((n_muscles, width))
+    for i, (_, p) in enumerate(packed):
+        fps[i, :p.size] = p
+    return codes, fps
+
+
+_STATUS_TEXT = {
+    STATUS_INVALID: "invalid state (non-finite input, fibre length <= 0 or <= its height "
+                    "l_opt sin(phi0), or a singular undamped balance)",
+    STATUS_NOT_CONVERGED: "the damped fibre-velocity Newton iteration did not converge",
+    STATUS_UNKNOWN_RULE: "unknown rule code",
+}
+
+
+def fiber_velocity(rule: AbstractFiberVelocity | Sequence[AbstractFiberVelocity],
+                   params: MuscleTendonParameters, lm: FloatArray, lmt: FloatArray,
+                   a: FloatArray, vmt: FloatArray | float = 0.0,
+                   ) -> tuple[FloatArray, FloatArray]:
+    """Fibre-length derivative and tendon force of each muscle, vectorised.
+
+    Parameters
+    ----------
+    rule : one rule for every muscle, or a sequence of ``n_mus`` rules.
+    params : the muscles (curves and the packed parameter table).
+    lm : (..., n_mus) m, fibre length (ignored by :class:`RigidTendon`).
+    lmt : (..., n_mus) m, MTU length.
+    a : (..., n_mus) activation, in [0, 1].
+    vmt : (..., n_mus) m/s, MTU lengthening speed (used by :class:`RigidTendon`).
+
+    Returns
+    -------
+    dlm_dt : (..., n_mus) m/s, 0 where there is no fibre state or the fibre is
+        clamped at its minimum length.
+    tendon_force : (..., n_mus) N.
+
+    Raises
+    ------
+    CarpusError
+        Inputs that do not broadcast to ``(..., n_mus)``, an activation outside
+        [0, 1], or any element whose status is an error (>= 2), naming the muscle
+        and the element.
+    """
+    if not isinstance(params, MuscleTendonParameters):
+        raise CarpusError(f"params must be MuscleTendonParameters; got {type(params).__name__}")
+    n = params.n_muscles
+    codes, fps = pack_rules(rule, n)
+    arrays = [np.asarray(x, dtype=np.float64) for x in (lm, lmt, vmt, a)]
+    try:
+        shape = np.broadcast_shapes(*(x.shape for x in arrays), (n,))
+    except ValueError:
+        raise CarpusError(f"lm, lmt, vmt, a must broadcast to (..., {n}); got shapes "
+                          f"{[x.shape for x in arrays]}") from None
+    if shape[-1] != n:
+        raise CarpusError(f"the last axis must be n_mus = {n}; got shape {shape}")
+    act = arrays[3]
+    if np.any(~(act >= 0.0) | ~(act <= 1.0)):
+        raise CarpusError("a (activation) must lie in [0, 1]")
+    rows = int(np.prod(shape[:-1], dtype=np.int64))
+    flat = [np.ascontiguousarray(np.broadcast_to(x, shape)).reshape(rows, n) for x in arrays]
+    kinds, cp, mp = params._packed
+    dlm = np.empty((rows, n))
+    ft = np.empty((rows, n))
+    status = np.empty((rows, n), dtype=np.int64)
+    fiber_state_many(codes, fps, kinds, cp, mp, flat[0], flat[1], flat[2], flat[3], dlm, ft,
+                     status)
+    bad = status >= STATUS_INVALID
+    if np.any(bad):
+        r, m = (int(i) for i in np.argwhere(bad)[0])
+        idx = np.unravel_index(r, shape[:-1]) if shape[:-1] else ()
+        raise CarpusError(
+            f"fiber_velocity: muscle {params.names[m]!r} at element {tuple(map(int, idx))}: "
+            f"{_STATUS_TEXT.get(int(status[r, m]), 'error')} (lm = {flat[0][r, m]!r} m, "
+            f"lmt = {flat[1][r, m]!r} m, a = {flat[3][r, m]!r}, rule code {int(codes[m])})")
+    return dlm.reshape(shape), ft.reshape(shape)
