@@ -3,7 +3,7 @@
 A one-DoF slider model (ground origin, body insertion, so the MTU length is the
 coordinate), one muscle, a PrescribedController with a Constant excitation. For
 each (fibre length, tendon strain, activation) the fibre-length and activation
-states are set, the model is realised to Acceleration and OpenSim's
+states and the slider speed (0.25 m/s) are set, the model is realised to Acceleration and OpenSim's
 ``fiber_length`` derivative and tendon force are compared with
 :func:`carpus.muscles.fiber_dynamics.fiber_velocity`.
 
@@ -58,6 +58,7 @@ F_MAX, L_OPT, L_TS, PHI0, V_MAX = 300.0, 0.06, 0.24, 0.15, 10.0
 NORM_LENGTHS = np.array([0.3, 0.4441, 0.6, 0.75, 0.9, 1.0, 1.1, 1.25, 1.4, 1.5])
 STRAINS = np.array([-0.005, 0.0, 0.004, 0.012, 0.025, 0.04])
 ACTIVATIONS = np.array([0.02, 0.1, 0.4, 0.7, 1.0])
+VMT = 0.25  # m/s, MTU lengthening speed: only Schutte's stiff-tendon branch reads it
 
 
 def _slider(mus, u: float):
@@ -89,7 +90,8 @@ def _mtu_lengths(lm: np.ndarray, strains: np.ndarray) -> np.ndarray:
     return L_TS * (1.0 + strains[None, :]) + along[:, None]
 
 
-def _opensim_states(mus, lm: np.ndarray, lmt: np.ndarray, act: np.ndarray, u: float):
+def _opensim_states(mus, lm: np.ndarray, lmt: np.ndarray, act: np.ndarray, u: float,
+                    vmt: float = VMT):
     """OpenSim's fibre-length derivative, tendon force and activation derivative.
 
     ``lm`` (n_lm,), ``lmt`` (n_lm, n_s), ``act`` (n_a,): returns three arrays
@@ -101,7 +103,7 @@ def _opensim_states(mus, lm: np.ndarray, lmt: np.ndarray, act: np.ndarray, u: fl
         for i, x in enumerate(lm):
             for j in range(lmt.shape[1]):
                 coord.setValue(state, float(lmt[i, j]), False)
-                coord.setSpeedValue(state, 0.0)
+                coord.setSpeedValue(state, vmt)
                 m.setStateVariableValue(state, "activation", float(a))
                 m.setStateVariableValue(state, "fiber_length", float(x))
                 try:
@@ -120,7 +122,7 @@ def _params(curves: CurveSet) -> MuscleTendonParameters:
                                   max_contraction_velocity=V_MAX, curves=(curves,))
 
 
-def _carpus(rule, curves: CurveSet, lm, lmt, act):
+def _carpus(rule, curves: CurveSet, lm, lmt, act, vmt: float = VMT):
     """carpus's (dl_m/dt, F_tendon, status) on the grid of :func:`_opensim_states`."""
     kinds, cp, mp = _params(curves)._packed
     code, fp = rule.kernel
@@ -129,7 +131,7 @@ def _carpus(rule, curves: CurveSet, lm, lmt, act):
         for i, x in enumerate(lm):
             for j in range(lmt.shape[1]):
                 out[:, k, i, j] = FD.fiber_state(code, fp, kinds[0], cp[0], mp[0], float(x),
-                                                 float(lmt[i, j]), 0.0, float(a))
+                                                 float(lmt[i, j]), vmt, float(a))
     return out
 
 

@@ -27,6 +27,28 @@ together with that muscle's row of :attr:`MuscleTendonParameters._packed`
 :func:`fiber_velocity` is the vectorised Python wrapper.
 
 Units: lengths m, speeds m/s, forces N, activation unit-free.
+
+The rules read from the packed table what OpenSim's classes read from their own
+properties: ``F_MAX`` times ``STRENGTH`` is OpenSim's ``max_isometric_force``,
+``HEIGHT`` = ``l_opt sin φ0`` is the parallelogram height of
+``MuscleFixedWidthPennationModel``, ``V_MAX`` its ``max_contraction_velocity``;
+the curves are the muscle's :class:`~carpus.muscles.CurveSet`. Fibre damping is
+a field of each rule (OpenSim's ``fiber_damping``, Schutte's ``damping``); the
+``damping`` column of the table is not read here.
+
+Departures from OpenSim
+-----------------------
+* Where OpenSim throws (Millard's damped Newton iteration not converging, the
+  undamped Millard balance singular), :func:`fiber_state` returns an error
+  status (:data:`STATUS_NOT_CONVERGED`, :data:`STATUS_INVALID`) with a zero
+  derivative, and :func:`fiber_velocity` raises :class:`~carpus.CarpusError`.
+* carpus's activation-dependent optimal length ``l_opt(a) = l_opt (γ (1 - a) + 1)``
+  (CEINMS) enters the active force-length argument of every rule; with the
+  default γ = 0 the rules are OpenSim's.
+* :class:`RigidTendon` is carpus's rigid tendon (:class:`~carpus.muscles.RigidTendonModel`),
+  not the ``ignore_tendon_compliance`` branch of each OpenSim class (Millard's,
+  for instance, zeroes the fibre velocity of a buckled tendon and saturates
+  compressive damping forces).
 """
 
 from __future__ import annotations
@@ -339,10 +361,24 @@ class Schutte1993FiberVelocity(AbstractFiberVelocity):
     cos φ = 0 (fibre no longer than its height) OpenSim switches to a stiff-tendon
     estimate, reproduced here.
 
+    The muscle's :class:`CurveSet` must hold Schutte's curves: the active
+    force-length and tendon force-strain SimmSplines of the muscle (the rule sets
+    the tendon force to 0 below zero strain and floors ``f_A`` at 0, as OpenSim),
+    and as passive curve either the muscle's ``passive_force_length_curve`` or,
+    when that property is left at its default, OpenSim's replacement
+    ``exp(8 (l~ - 1)) / exp(4)`` (packed curve kind ``EXP_PASSIVE`` with
+    parameters ``[4, 0.5, 0, -inf]``). The force-velocity curve is not used.
+
     Attributes
     ----------
     damping : d (1), > 0, OpenSim default 0.1.
     time_scale : (s), > 0, OpenSim default 0.1.
+
+    Departures from the published model
+    -----------------------------------
+    None from OpenSim 4.6, including its stiff-tendon branch at 90° pennation,
+    which subtracts the tendon slack length in metres from the normalised MTU
+    length (reproduced as written).
     """
 
     damping: float = 0.1
