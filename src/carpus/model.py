@@ -17,7 +17,8 @@ from numpy.typing import NDArray
 
 from carpus._readonly import frozen
 from carpus.errors import SpecError, unknown
-from carpus.spec import ModelSpec, PointPathSpec, PolynomialPathSpec
+from carpus.physiology import MusclePhysiology
+from carpus.spec import ModelSpec, MuscleSpec, PointPathSpec, PolynomialPathSpec
 
 if TYPE_CHECKING:
     from carpus.geometry.paths import AbstractPathSet
@@ -71,6 +72,9 @@ class Model:
     marker_segment : (n_mark,) int; marker_position : (n_mark, 3) m.
     paths : tuple of path sets, each answering for some of the muscles.
     gravity : (3,) m/s^2, world frame.
+    physiology : the muscles' OpenSim class, own curves, fibre-velocity rule,
+        activation dynamics, rigid-tendon flags and fibre damping
+        (:class:`carpus.physiology.MusclePhysiology`).
     """
 
     name: str
@@ -122,6 +126,7 @@ class Model:
     paths: tuple[AbstractPathSet, ...]
     passive_moments: tuple[Any, ...]
     gravity: FloatArray
+    physiology: MusclePhysiology
 
     @property
     def n_dof(self) -> int:
@@ -300,7 +305,46 @@ def _positive(value: float, what: str) -> float:
     return v
 
 
-def compile(spec: ModelSpec) -> Model:  # noqa: A001 - the public verb of the design
+def _physiology(muscles: list[MuscleSpec], names: tuple[str, ...]) -> MusclePhysiology:
+    """The compiled :class:`MusclePhysiology` of ``muscles``, their objects' types checked."""
+    from carpus.activation.dynamics import AbstractActivation
+    from carpus.muscles.curves import CurveSet
+
+    try:
+        from carpus.muscles.fiber_dynamics import AbstractFiberVelocity
+    except ImportError:  # the fibre-velocity rules are optional
+        AbstractFiberVelocity = None  # type: ignore[assignment,misc]
+    for m in muscles:
+        if m.curves is not None and not isinstance(m.curves, CurveSet):
+            raise SpecError(f"muscle {m.name!r}: curves must be a CurveSet or None; "
+                            f"got {type(m.curves).__name__}")
+        if m.activation is not None and not isinstance(m.activation, AbstractActivation):
+            raise SpecError(f"muscle {m.name!r}: activation must be an AbstractActivation or "
+                            f"None; got {type(m.activation).__name__}")
+        if m.fiber_velocity is not None and (
+                AbstractFiberVelocity is None or not isinstance(m.fiber_velocity,
+                                                               AbstractFiberVelocity)):
+            raise SpecError(f"muscle {m.name!r}: fiber_velocity must be an "
+                            f"AbstractFiberVelocity or None; got {type(m.fiber_velocity).__name__}")
+        if not isinstance(m.rigid_tendon, bool | np.bool_):
+            raise SpecError(f"muscle {m.name!r}: rigid_tendon must be a bool; "
+                            f"got {m.rigid_tendon!r}")
+        if not isinstance(m.osim_class, str):
+            raise SpecError(f"muscle {m.name!r}: osim_class must be a str; got {m.osim_class!r}")
+        _nonnegative(m.fiber_damping, f"muscle {m.name!r} fiber_damping")
+    phys = MusclePhysiology(
+        names=names,
+        osim_class=tuple(m.osim_class for m in muscles),
+        curves=tuple(m.curves for m in muscles),
+        fiber_velocity=tuple(m.fiber_velocity for m in muscles),
+        activation=tuple(m.activation for m in muscles),
+        rigid_tendon=np.array([bool(m.rigid_tendon) for m in muscles], bool),
+        fiber_damping=np.array([float(m.fiber_damping) for m in muscles]),
+    )
+    return phys
+
+
+def compile(spec: ModelSpec) -> Model:
     """Validate ``spec`` and build a frozen :class:`Model`.
 
     Parameters
@@ -479,4 +523,5 @@ def compile(spec: ModelSpec) -> Model:  # noqa: A001 - the public verb of the de
         paths=paths,
         passive_moments=tuple(spec.passive_moments),
         gravity=frozen(_vec(spec.gravity, "gravity")),
+        physiology=_physiology(spec.muscles, muscle_names),
     )

@@ -23,25 +23,25 @@ from typing import Any
 import numpy as np
 
 __all__ = [
-    "Vec3",
     "CoordinateSpec",
-    "HingeSpec",
     "CouplerSpec",
-    "SegmentSpec",
+    "HingeSpec",
     "MarkerSpec",
-    "PathCondition",
-    "PathPointSpec",
+    "ModelSpec",
     "MovingPathPointSpec",
-    "WrapCylinderSpec",
-    "WrapSpec",
+    "MuscleSpec",
+    "OsimPathWrapSpec",
     "OsimWrapCylinderSpec",
     "OsimWrapEllipsoidSpec",
     "OsimWrapSphereSpec",
-    "OsimPathWrapSpec",
+    "PathCondition",
+    "PathPointSpec",
     "PointPathSpec",
     "PolynomialPathSpec",
-    "MuscleSpec",
-    "ModelSpec",
+    "SegmentSpec",
+    "Vec3",
+    "WrapCylinderSpec",
+    "WrapSpec",
 ]
 
 Vec3 = tuple[float, float, float]
@@ -379,6 +379,26 @@ class MuscleSpec:
         Tag of the force-length-velocity curves this muscle was published with.
     min_activation, max_activation : float
         Activation (control) limits, OpenSim's ``min_control``/``max_control``.
+    curves : CurveSet or None
+        The muscle's own force-length-velocity and tendon curves
+        (:class:`carpus.muscles.curves.CurveSet`), e.g. as an ``.osim`` file defines
+        them; None (built-in models): the set of the ``curve_family`` tag.
+    fiber_velocity : AbstractFiberVelocity or None
+        The rule giving the fibre velocity of the elastic-tendon state equation
+        (:mod:`carpus.muscles.fiber_dynamics`); None: not specified.
+    activation : AbstractActivation or None
+        The muscle's activation dynamics (:mod:`carpus.activation`); None: not specified.
+    rigid_tendon : bool
+        True for a tendon of constant length (OpenSim ``RigidTendonMuscle`` or
+        ``ignore_tendon_compliance``).
+    fiber_damping : float
+        Normalised fibre damping (1, >= 0): force ``F_max d v~`` along the fibre
+        (OpenSim ``fiber_damping``; Schutte 1993's ``damping``).
+    osim_class : str
+        The OpenSim class the muscle was read as ("" if not read from a file).
+    osim_properties : dict of str to str
+        What :func:`carpus.io.osim_write.write_osim` needs to write the muscle
+        back exactly: the file's property elements as XML text, by tag.
     """
 
     name: str
@@ -392,6 +412,13 @@ class MuscleSpec:
     curve_family: str = "generic"
     min_activation: float = 0.0
     max_activation: float = 1.0
+    curves: Any = None
+    fiber_velocity: Any = None
+    activation: Any = None
+    rigid_tendon: bool = False
+    fiber_damping: float = 0.0
+    osim_class: str = ""
+    osim_properties: dict[str, str] = field(default_factory=dict)
 
 
 @dataclass

@@ -12,7 +12,9 @@ import math
 
 import numpy as np
 import pytest
+from lxml import etree
 
+from carpus.io.osim_muscles import opensim_muscle
 from carpus.muscles import (
     MuscleTendonParameters,
     degroote2016_curves,
@@ -30,7 +32,16 @@ KT = 35.0
 
 
 def _opensim_muscle(kind: str):
-    if kind == "thelen2003":
+    if kind.endswith("_defaults"):  # every property at OpenSim 4.6's default
+        cls = {"thelen2003": "Thelen2003Muscle", "millard2012": "Millard2012EquilibriumMuscle",
+               "degroote2016": "DeGrooteFregly2016Muscle"}[kind[:-len("_defaults")]]
+        mus = getattr(osim, cls)()
+        mus.setName("m")
+        mus.set_max_isometric_force(F_MAX)
+        mus.set_optimal_fiber_length(L_OPT)
+        mus.set_tendon_slack_length(L_TS)
+        mus.set_pennation_angle_at_optimal(PHI0)
+    elif kind == "thelen2003":
         mus = osim.Thelen2003Muscle("m", F_MAX, L_OPT, L_TS, PHI0)
         # the Thelen 2003 paper's constants (OpenSim's defaults differ)
         mus.set_FmaxTendonStrain(0.04)
@@ -105,15 +116,28 @@ def _relative_error(ours: np.ndarray, ref: np.ndarray) -> float:
     return float(max(err_l.max(), err_f.max()))
 
 
-@pytest.mark.parametrize(("kind", "curves"), [
-    ("thelen2003", thelen2003_curves()),
-    ("degroote2016", degroote2016_curves("opensim")),
-    ("millard2012", millard2012_curves()),
-    ("millard2012_damped", millard2012_curves("damped")),
+def _defaults(cls: str):
+    """The curves :mod:`carpus.io.osim_muscles` gives a muscle whose file omits every property."""
+    def fail(el, msg):
+        return AssertionError(msg)
+    return opensim_muscle(etree.Element(cls), fail).curves
+
+
+# bounds: 10x the measured relative error, at most 1e-6 (measured: Thelen 2.3e-8,
+# De Groote 1.6e-9, Millard 1.05e-7 undamped and damped; with OpenSim's defaults
+# Thelen 2.2e-8, De Groote 9.6e-10, Millard (damped) 1.05e-7)
+@pytest.mark.parametrize(("kind", "curves", "bound"), [
+    ("thelen2003", thelen2003_curves(), 2.3e-7),
+    ("degroote2016", degroote2016_curves("opensim"), 1.6e-8),
+    ("millard2012", millard2012_curves(), 1e-6),
+    ("millard2012_damped", millard2012_curves("damped"), 1e-6),
+    ("thelen2003_defaults", _defaults("Thelen2003Muscle"), 2.2e-7),
+    ("degroote2016_defaults", _defaults("DeGrooteFregly2016Muscle"), 9.6e-9),
+    ("millard2012_defaults", _defaults("Millard2012EquilibriumMuscle"), 1e-6),
 ])
-def test_matches_opensim(kind, curves):
+def test_matches_opensim(kind, curves, bound):
     err = _relative_error(_carpus_grid(curves), _opensim_grid(kind))
-    assert err <= 1e-3, f"{kind}: max relative error {err:.2e}"
+    assert err <= bound, f"{kind}: max relative error {err:.2e}"
 
 
 def test_millard2012_curve_set_is_the_muscles_own():

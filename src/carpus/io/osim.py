@@ -9,7 +9,9 @@ functions ``Constant``, ``LinearFunction``, ``SimmSpline``, ``NaturalCubicSpline
 with their ``PhysicalOffsetFrame``\\ s; coordinates (range, default, locked,
 clamped); ``CoordinateCouplerConstraint``; ``PathPoint``, ``ConditionalPathPoint`` and
 ``MovingPathPoint`` (as :class:`~carpus.spec.MovingPathPointSpec`);
-muscles of the types in :data:`MUSCLE_TYPES`; wrap objects ``WrapCylinder``,
+muscles of the types in :data:`MUSCLE_TYPES`, each with the properties that change
+its force and activation (:func:`carpus.io.osim_muscles.opensim_muscle`; another
+muscle class is an error naming it and its line); wrap objects ``WrapCylinder``,
 ``WrapEllipsoid`` and ``WrapSphere`` and the ``PathWrap``\\ s that use them, computed
 with OpenSim's own wrapping rules (:mod:`carpus.geometry.osim_wrap`).
 
@@ -41,6 +43,7 @@ from numpy.typing import NDArray
 
 from carpus.errors import FileFormatError
 from carpus.geometry import functions as fn
+from carpus.io.osim_muscles import SUPPORTED, opensim_muscle
 from carpus.io.osim_names import DEFAULT_MIN_CONTROL, SIMPLE_JOINTS
 from carpus.io.osim_upgrade import upgrade_to_4
 from carpus.spec import (
@@ -60,19 +63,16 @@ from carpus.spec import (
     SegmentSpec,
 )
 
-__all__ = ["read_osim", "OsimWarning", "MUSCLE_TYPES"]
+__all__ = ["MUSCLE_TYPES", "OsimWarning", "read_osim"]
 
 FloatArray = NDArray[np.float64]
 StrPath = str | os.PathLike[str]
 
-MUSCLE_TYPES = (
-    "Schutte1993Muscle_Deprecated",
-    "Thelen2003Muscle",
-    "Millard2012EquilibriumMuscle",
-    "Millard2012AccelerationMuscle",
-    "DeGrooteFregly2016Muscle",
-    "RigidTendonMuscle",
-)
+MUSCLE_TYPES = SUPPORTED  # the muscle classes read (carpus.io.osim_muscles)
+#: Core properties every muscle class has; they are MuscleSpec fields, not kept as text.
+_CORE_PROPERTIES = ("appliesForce", "min_control", "max_control", "GeometryPath",
+                    "max_isometric_force", "optimal_fiber_length", "tendon_slack_length",
+                    "pennation_angle_at_optimal", "max_contraction_velocity")
 WRAP_TYPES = ("WrapCylinder", "WrapEllipsoid", "WrapSphere", "WrapTorus")
 
 
@@ -284,6 +284,8 @@ class _Reader:
         for force in model.iterfind("ForceSet/objects/*"):
             if force.tag in MUSCLE_TYPES:
                 muscles.append(self.muscle(force))
+            elif "Muscle" in force.tag:  # a muscle class carpus cannot compute: refused
+                opensim_muscle(force, self.fail)
             else:
                 self.warn(force, "force type not represented; ignored")
         wrap_objects = self.wrap_objects(model)
@@ -409,6 +411,16 @@ class _Reader:
             if method not in ("hybrid", "midpoint", "axial"):
                 raise self.fail(w, f"unknown wrap method {method!r} (hybrid, midpoint or axial)")
             wraps.append((OsimPathWrapSpec(obj, (int(rng[0]), int(rng[1])), method), w))
+        phys = opensim_muscle(el, self.fail)
+        kept = {}
+        for child in el:
+            if not isinstance(child.tag, str) or child.tag in _CORE_PROPERTIES:
+                continue
+            if child.tag == "optimal_force" and (child.text or "").strip() in ("1", "1.0"):
+                continue  # OpenSim's default for every muscle: nothing to keep
+            key = child.get("name") if child.tag in ("SimmSpline",) and child.get("name") \
+                else child.tag
+            kept[key] = etree.tostring(child, encoding="unicode", with_tail=False)
         return MuscleSpec(
             name=el.get("name"),
             path=PointPathSpec(points, osim_wraps=wraps),  # type: ignore[arg-type]
@@ -421,6 +433,13 @@ class _Reader:
             min_activation=min(max(self.number(el, "min_control", DEFAULT_MIN_CONTROL.get(el.tag, 0.0)),
                                    0.0), 1.0),
             max_activation=min(max(self.number(el, "max_control", 1.0), 0.0), 1.0),
+            curves=phys.curves,
+            fiber_velocity=phys.fiber_velocity,
+            activation=phys.activation,
+            rigid_tendon=phys.rigid_tendon,
+            fiber_damping=phys.fiber_damping,
+            osim_class=el.tag,
+            osim_properties=kept,
         )
 
     def moving_point(self, pt: Any, frame: _Frame) -> MovingPathPointSpec:

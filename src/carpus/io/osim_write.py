@@ -43,8 +43,12 @@ Departures (each reported with an :class:`OsimExportWarning`)
   coordinate range; OpenSim applies the ``PathWrap``\\ s one after the other and
   has no conditions. The measured difference is in ``docs/osim_export.md``.
 * Polynomial (surrogate) paths and passive joint moments are not written.
-* Muscle curve parameters other than F_max, l_opt, l_ts, pennation, v_max and
-  the control limits take OpenSim's defaults.
+* A muscle read from a file is written back as the class it was read as, with every
+  property the file gave (``MuscleSpec.osim_properties``; fibre damping from
+  ``fiber_damping``); edits to its curve objects, fibre-velocity rule or activation
+  are not written. Other muscles: curve parameters other than F_max, l_opt, l_ts,
+  pennation, v_max, the control limits, the fibre damping and Schutte / rigid-tendon
+  SimmSpline curves take OpenSim's defaults.
 """
 
 from __future__ import annotations
@@ -63,7 +67,9 @@ from carpus.errors import SpecError
 from carpus.geometry import functions as fn
 from carpus.io.atomic import atomic_path
 from carpus.io.osim import MUSCLE_TYPES
+from carpus.io.osim_muscles import RIGID_TENDON_DEFAULT_CURVES, SCHUTTE_DEFAULT_CURVES
 from carpus.models.opensim_rules import CYLINDER_LENGTH, with_opensim_wraps
+from carpus.muscles.curves import SimmSplineCurve
 from carpus.spec import (
     HingeSpec,
     ModelSpec,
@@ -75,7 +81,7 @@ from carpus.spec import (
     SegmentSpec,
 )
 
-__all__ = ["write_osim", "OsimExportWarning", "CYLINDER_LENGTH", "DEFAULT_MUSCLE_TYPE"]
+__all__ = ["CYLINDER_LENGTH", "DEFAULT_MUSCLE_TYPE", "OsimExportWarning", "write_osim"]
 
 FloatArray = NDArray[np.float64]
 StrPath = str | os.PathLike[str]
@@ -513,7 +519,8 @@ class _Writer:
             _sub(p, f"socket_{axis}_coordinate", self.coordinate_path(c or fallback))
 
     def muscle(self, forces: Any, m: Any) -> None:
-        tag = m.curve_family if m.curve_family in MUSCLE_TYPES else DEFAULT_MUSCLE_TYPE
+        tag = (m.osim_class if m.osim_class in MUSCLE_TYPES else
+               m.curve_family if m.curve_family in MUSCLE_TYPES else DEFAULT_MUSCLE_TYPE)
         el = _sub(forces, tag, name=m.name)
         _sub(el, "appliesForce", "true")
         a_min = m.min_activation
@@ -554,8 +561,50 @@ class _Writer:
         _sub(el, "tendon_slack_length", _num(m.tendon_slack_length))
         _sub(el, "pennation_angle_at_optimal", _num(m.pennation_angle))
         _sub(el, "max_contraction_velocity", _num(m.max_contraction_velocity))
-        if tag in _MIN_ACTIVATION_TYPES:  # their min_control may not go below it
-            _sub(el, "minimum_activation", _num(a_min))
+        kept = m.osim_properties if m.osim_class == tag else {}
+        self.muscle_properties(el, m, tag, kept)
+        if tag in _MIN_ACTIVATION_TYPES and "minimum_activation" not in kept:
+            _sub(el, "minimum_activation", _num(a_min))  # their min_control may not go below it
+
+    def muscle_properties(self, el: Any, m: Any, tag: str, kept: dict[str, str]) -> None:
+        """The class's own properties: the file's, as read, with carpus's edits.
+
+        Every property element the reader kept (``MuscleSpec.osim_properties``) is
+        written back as it was, except the fibre damping, written from
+        ``fiber_damping`` when that was edited. A ``SimmSpline`` curve
+        (Schutte 1993, ``RigidTendonMuscle``) that the file did not hold is
+        written from the muscle's own :class:`~carpus.muscles.curves.SimmSplineCurve`.
+        """
+        damping_tag = {"Schutte1993Muscle_Deprecated": "damping",
+                       "Millard2012EquilibriumMuscle": "fiber_damping",
+                       "DeGrooteFregly2016Muscle": "fiber_damping"}.get(tag)
+        for xml in kept.values():
+            prop = etree.fromstring(xml)
+            if prop.tag == damping_tag:
+                raw = float(prop.text or "nan")
+                as_read = 0.0 if tag == "Millard2012EquilibriumMuscle" and raw < 0.001 else raw
+                if as_read != m.fiber_damping:
+                    prop.text = _num(m.fiber_damping)
+            el.append(prop)
+        default = {"damping": 0.1, "fiber_damping": 0.0 if tag == "DeGrooteFregly2016Muscle"
+                   else 0.1}.get(damping_tag or "", 0.0)
+        if (damping_tag is not None and m.osim_class == tag and m.fiber_damping != default
+                and damping_tag not in {etree.fromstring(x).tag for x in kept.values()}):
+            _sub(el, damping_tag, _num(m.fiber_damping))  # a read muscle's edited damping
+        if m.curves is None or tag not in ("Schutte1993Muscle_Deprecated", "RigidTendonMuscle"):
+            return
+        roles = {"active_force_length_curve": m.curves.active_force_length,
+                 "passive_force_length_curve": m.curves.passive_force_length}
+        if tag == "Schutte1993Muscle_Deprecated":
+            roles["tendon_force_length_curve"] = m.curves.tendon_force_strain
+        else:
+            roles["force_velocity_curve"] = m.curves.force_velocity
+        defaults = (SCHUTTE_DEFAULT_CURVES if tag == "Schutte1993Muscle_Deprecated"
+                    else RIGID_TENDON_DEFAULT_CURVES)
+        for name, curve in roles.items():
+            if (name not in kept and isinstance(curve, SimmSplineCurve)
+                    and defaults.get(name) != (curve.x, curve.y)):  # OpenSim's default: omitted
+                _function(el, fn.SimmSpline(x=curve.x, y=curve.y), name=name)
 
 
 def osim_document(spec: ModelSpec) -> tuple[bytes, list[str]]:

@@ -41,9 +41,10 @@ from __future__ import annotations
 
 import abc
 import csv
+import itertools
 import math
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from importlib import resources
 from types import MappingProxyType
 
@@ -52,35 +53,36 @@ from numpy.typing import NDArray
 from scipy.interpolate import CubicSpline
 
 from carpus.errors import SpecError, unknown
+from carpus.geometry.functions import SimmSpline
 from carpus.muscles import _kernels as K
 
 __all__ = [
+    "CURVE_FAMILIES",
     "AbstractCurve",
-    "ConstantCurve",
-    "GaussianForceLength",
     "ArctanForceVelocity",
-    "NaturalSplineCurve",
-    "ThelenActiveForceLength",
-    "ThelenPassiveForceLength",
-    "ThelenForceVelocity",
-    "ThelenTendonForceStrain",
+    "ConstantCurve",
+    "CurveSet",
     "DeGrooteActiveForceLength",
-    "DeGrootePassiveForceLength",
     "DeGrooteForceVelocity",
+    "DeGrootePassiveForceLength",
     "DeGrooteTendonForceStrain",
+    "GaussianForceLength",
     "MillardActiveForceLength",
-    "MillardPassiveForceLength",
     "MillardForceVelocity",
     "MillardForceVelocityInverse",
+    "MillardPassiveForceLength",
     "MillardTendonForceStrain",
-    "CurveSet",
-    "CURVE_FAMILIES",
-    "curve_set",
-    "yao2012_curves",
+    "NaturalSplineCurve",
+    "ThelenActiveForceLength",
+    "ThelenForceVelocity",
+    "ThelenPassiveForceLength",
+    "ThelenTendonForceStrain",
     "ceinms_curves",
-    "thelen2003_curves",
+    "curve_set",
     "degroote2016_curves",
     "millard2012_curves",
+    "thelen2003_curves",
+    "yao2012_curves",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -254,6 +256,153 @@ class NaturalSplineCurve(AbstractCurve):
 
 
 # ----------------------------------------------------------------------------------------
+# OpenSim SimmSpline curves (Schutte 1993, RigidTendonMuscle)
+# ----------------------------------------------------------------------------------------
+def _cubic_roots(y: float, b: float, c: float, d: float, h: float) -> list[float]:
+    """Real roots in (0, h) of ``y + b t + c t^2 + d t^3``, polished by Newton's method."""
+    scale = max(abs(y), abs(b) * h, abs(c) * h * h, abs(d) * h ** 3)
+    if scale == 0.0:
+        return []
+    coef = np.array([d, c, b, y]) / scale
+    nz = np.flatnonzero(np.abs(coef) > 1e-300)
+    if nz.size == 0 or nz[0] == 3:
+        return []
+    raw = np.roots(coef[nz[0]:])
+    out: list[float] = []
+    for r in raw:
+        if abs(r.imag) > 1e-7 * max(h, 1.0):
+            continue
+        t = float(r.real)
+        for _ in range(4):  # Newton polish on the unscaled cubic
+            f = y + t * (b + t * (c + t * d))
+            df = b + t * (2.0 * c + 3.0 * t * d)
+            if df == 0.0:
+                break
+            t -= f / df
+        if 0.0 < t < h:
+            out.append(t)
+    return sorted(set(out))
+
+
+def _clip_pieces(pieces: list[tuple[float, float, float, float, float, float]],
+                 level: float, keep_above: bool) -> list[tuple[float, ...]]:
+    """Replace, in ``pieces`` (x0, x1, y, b, c, d), the parts on the wrong side of ``level``.
+
+    ``keep_above``: the result is ``max(f, level)``; otherwise ``min(f, level)``. Each
+    piece is cut at the roots of ``f - level`` and re-expanded about the cut (Taylor
+    shift); the parts beyond ``level`` become the constant ``level``.
+    """
+    out: list[tuple[float, ...]] = []
+    for x0, x1, y, b, c, d in pieces:
+        h = x1 - x0
+        cuts = [0.0, *_cubic_roots(y - level, b, c, d, h), h]
+        for t0, t1 in itertools.pairwise(cuts):
+            if t1 - t0 <= 0.0:
+                continue
+            tm = 0.5 * (t0 + t1)
+            fm = y + tm * (b + tm * (c + tm * d))
+            wrong = fm < level if keep_above else fm > level
+            if wrong:
+                out.append((x0 + t0, x0 + t1, level, 0.0, 0.0, 0.0))
+                continue
+            ys = y + t0 * (b + t0 * (c + t0 * d))
+            if t0 > 0.0:
+                ys = level  # a cut: the value is the level exactly
+            bs = b + t0 * (2.0 * c + 3.0 * t0 * d)
+            cs = c + 3.0 * d * t0
+            out.append((x0 + t0, x0 + t1, ys, bs, cs, d))
+    return out
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class SimmSplineCurve(AbstractCurve):
+    """OpenSim's ``SimmSpline`` through ``(x, y)`` as a muscle curve (Schutte 1993).
+
+    The Forsythe-Malcolm-Moler cubic spline of :class:`carpus.geometry.functions.SimmSpline`
+    (OpenSim ``SimmSpline.cpp``: end conditions from the third divided differences of
+    the first and last four points, two points give a line), continued linearly
+    with the end slopes outside ``[x[0], x[-1]]``, as OpenSim evaluates it. The
+    coefficients are packed into the compiled piecewise cubic (``SPLINE``) in power
+    form about each knot, evaluated with the same Horner scheme as OpenSim, so the
+    value agrees with OpenSim's to rounding (measured <= 4e-16 absolute on the
+    ``wrist.osim`` curves, ``tests/io/test_osim_muscles.py``).
+
+    Attributes
+    ----------
+    x, y : knots (strictly increasing x), at least 2.
+    zero_below : f = 0 at or below this abscissa (None: never). Schutte's tendon
+        force is zero for negative strain (``calcTendonForce``): 0.0 there.
+    floor, ceiling : clip the curve to ``max(f, floor)`` / ``min(f, ceiling)``
+        (None: no clip). Schutte's isometric equilibrium clips its active and
+        passive forces at 0 (``computeIsometricForce``), ``RigidTendonMuscle`` its
+        passive multiplier to [0, 10]. The clip is exact: each cubic piece is cut
+        at the roots of ``f - floor`` (``f - ceiling``) and the outer parts replaced
+        by the constant, so the packed curve holds more pieces than knots.
+    name : the OpenSim property the curve came from (information only).
+    """
+
+    x: tuple[float, ...]
+    y: tuple[float, ...]
+    zero_below: float | None = None
+    floor: float | None = None
+    ceiling: float | None = None
+    name: str = ""
+    _packed: FloatArray = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        try:
+            spline = SimmSpline(x=tuple(self.x), y=tuple(self.y))
+        except SpecError as exc:
+            raise SpecError(f"SimmSplineCurve {self.name!r}: {exc}") from None
+        xs = np.asarray(spline.x, dtype=np.float64)
+        ys = np.asarray(spline.y, dtype=np.float64)
+        object.__setattr__(self, "x", tuple(float(v) for v in xs))
+        object.__setattr__(self, "y", tuple(float(v) for v in ys))
+        for fname in ("zero_below", "floor", "ceiling"):
+            v = getattr(self, fname)
+            if v is not None and not math.isfinite(v):
+                raise SpecError(f"SimmSplineCurve {self.name!r}: {fname} must be finite; got {v}")
+        if self.floor is not None and self.ceiling is not None and not self.floor < self.ceiling:
+            raise SpecError(f"SimmSplineCurve {self.name!r}: need floor < ceiling; got "
+                            f"{self.floor}, {self.ceiling}")
+        b, c, d = spline._coef
+        pieces = [(xs[i], xs[i + 1], ys[i], b[i], c[i], d[i]) for i in range(xs.size - 1)]
+        if self.floor is not None or self.ceiling is not None:
+            pieces = self._extended(pieces, xs, ys, b)
+            if self.floor is not None:
+                pieces = _clip_pieces(pieces, float(self.floor), keep_above=True)
+            if self.ceiling is not None:
+                pieces = _clip_pieces(pieces, float(self.ceiling), keep_above=False)
+        knots = np.array([p[0] for p in pieces] + [pieces[-1][1]])
+        coef = np.array([[p[5], p[4], p[3], p[2]] for p in pieces])  # highest power first
+        below = -np.inf if self.zero_below is None else float(self.zero_below)
+        packed = np.concatenate([[float(knots.size), below], knots, coef.reshape(-1)])
+        packed.setflags(write=False)
+        object.__setattr__(self, "_packed", packed)
+
+    def _extended(self, pieces: list[tuple[float, ...]], xs: FloatArray, ys: FloatArray,
+                  b: FloatArray) -> list[tuple[float, ...]]:
+        """``pieces`` with the two linear extrapolations added as pieces wide enough to
+        hold every crossing of the clip levels (so the packed curve's own linear
+        continuation of its outer pieces is the clipped extrapolation)."""
+        span = float(xs[-1] - xs[0])
+        width = span
+        for level in (self.floor, self.ceiling):
+            if level is None:
+                continue
+            for x_end, y_end, slope in ((xs[0], ys[0], b[0]), (xs[-1], ys[-1], b[-1])):
+                if slope != 0.0:
+                    width = max(width, 2.0 * abs((level - y_end) / slope))
+        left = (xs[0] - width, xs[0], ys[0] - width * b[0], b[0], 0.0, 0.0)
+        right = (xs[-1], xs[-1] + width, ys[-1], b[-1], 0.0, 0.0)
+        return [left, *pieces, right]
+
+    @property
+    def kernel(self) -> tuple[int, FloatArray]:
+        return K.SPLINE, self._packed
+
+
+# ----------------------------------------------------------------------------------------
 # Thelen 2003
 # ----------------------------------------------------------------------------------------
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -405,24 +554,41 @@ class DeGrooteActiveForceLength(AbstractCurve):
     b23: float = 1.000
     b33: float = 0.354
     b43: float = 0.000
+    width_scale: float = 1.0
 
     def __post_init__(self) -> None:
         _require(self, positive=("b11", "b12", "b13"),
                  finite=("b21", "b31", "b41", "b22", "b32", "b42", "b23", "b33", "b43"))
+        if not (math.isfinite(self.width_scale) and self.width_scale >= 1.0):
+            raise SpecError(f"DeGrooteActiveForceLength: width_scale must be >= 1 (OpenSim's "
+                            f"active_force_width_scale); got {self.width_scale}")
 
     @classmethod
-    def opensim(cls) -> DeGrooteActiveForceLength:
-        """The coefficients of OpenSim 4's ``DeGrooteFregly2016Muscle``."""
+    def opensim(cls, width_scale: float = 1.0) -> DeGrooteActiveForceLength:
+        """The coefficients of OpenSim 4's ``DeGrooteFregly2016Muscle``.
+
+        ``width_scale`` is OpenSim's ``active_force_width_scale``: the curve is
+        evaluated at ``1 + (l~ - 1) / width_scale`` (``calcActiveForceLengthMultiplier``).
+        """
         return cls(b11=0.8150671134243542, b21=1.055033428970575, b31=0.162384573599574,
                    b41=0.063303448465465, b12=0.433004984392647, b22=0.716775413397760,
                    b32=-0.029947116970696, b42=0.200356847296188, b13=0.1, b23=1.0,
-                   b33=0.353553390593274, b43=0.0)
+                   b33=0.353553390593274, b43=0.0, width_scale=width_scale)
 
     @property
     def kernel(self) -> tuple[int, FloatArray]:
-        return K.DEGROOTE_ACTIVE, np.array([
-            self.b11, self.b21, self.b31, self.b41, self.b12, self.b22, self.b32, self.b42,
-            self.b13, self.b23, self.b33, self.b43])
+        # the width scale s enters as 1 + (l - 1)/s; each term's ratio
+        # (x' - b2)/(b3 + b4 x') equals (l - b2')/(b3' + b4 l) with
+        # b2' = 1 + s (b2 - 1), b3' = s b3 + b4 (s - 1)
+        sc = self.width_scale
+        rows = ((self.b11, self.b21, self.b31, self.b41), (self.b12, self.b22, self.b32, self.b42),
+                (self.b13, self.b23, self.b33, self.b43))
+        p = []
+        for b1, b2, b3, b4 in rows:
+            if sc != 1.0:
+                b2, b3 = 1.0 + sc * (b2 - 1.0), sc * b3 + b4 * (sc - 1.0)
+            p.extend((b1, b2, b3, b4))
+        return K.DEGROOTE_ACTIVE, np.array(p)
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -1149,16 +1315,35 @@ def ceinms_curves(source: str = "ceinms_manual") -> CurveSet:
     return CurveSet(**curves, family="ceinms")
 
 
-def thelen2003_curves(*, tendon_strain_at_one: float = 0.04) -> CurveSet:
-    """Thelen 2003 curves (J Biomech Eng 125:70-77) with the paper's constants."""
-    return CurveSet(active_force_length=ThelenActiveForceLength(),
-                    passive_force_length=ThelenPassiveForceLength(),
-                    force_velocity=ThelenForceVelocity(),
+def thelen2003_curves(*, tendon_strain_at_one: float = 0.04, active_shape: float = 0.45,
+                      passive_shape: float = 4.0, passive_strain_at_one: float = 0.6,
+                      af: float = 0.25, flen: float = 1.4) -> CurveSet:
+    """Thelen 2003 curves (J Biomech Eng 125:70-77); the defaults are the paper's constants.
+
+    Parameters
+    ----------
+    tendon_strain_at_one : ε0T (1), OpenSim ``FmaxTendonStrain``.
+    active_shape : γ (1), OpenSim ``KshapeActive``.
+    passive_shape : k_PE (1), OpenSim ``KshapePassive`` (OpenSim 4.6's default is 5,
+        the paper's 4).
+    passive_strain_at_one : ε0M (1), OpenSim ``FmaxMuscleStrain``.
+    af, flen : A_f and F_len of the force-velocity curve, OpenSim ``Af``, ``Flen``.
+
+    :func:`carpus.io.osim_muscles.thelen2003_opensim` builds the set with OpenSim
+    4.6's defaults for the properties a file omits.
+    """
+    return CurveSet(active_force_length=ThelenActiveForceLength(shape=active_shape),
+                    passive_force_length=ThelenPassiveForceLength(
+                        shape=passive_shape, strain_at_one=passive_strain_at_one),
+                    force_velocity=ThelenForceVelocity(af=af, flen=flen),
                     tendon_force_strain=ThelenTendonForceStrain(strain_at_one=tendon_strain_at_one),
                     family="thelen2003")
 
 
-def degroote2016_curves(variant: str = "paper") -> CurveSet:
+def degroote2016_curves(variant: str = "paper", *, active_force_width_scale: float = 1.0,
+                        passive_fiber_strain_at_one_norm_force: float = 0.6,
+                        tendon_strain_at_one_norm_force: float | None = None,
+                        ignore_passive_fiber_force: bool = False) -> CurveSet:
     """De Groote et al. 2016 curves.
 
     Parameters
@@ -1167,44 +1352,69 @@ def degroote2016_curves(variant: str = "paper") -> CurveSet:
         ``DeGrooteFregly2016Muscle``: refined b, d coefficients, c2 = 1, c3 = 0.2,
         passive force zero at l~ = 0.2, and kT = 35 here; OpenSim's own default
         strain at unit force 0.049 corresponds to kT = 36.6).
+    active_force_width_scale : OpenSim's ``active_force_width_scale`` (>= 1): the
+        active curve is evaluated at ``1 + (l~ - 1)/scale``.
+    passive_fiber_strain_at_one_norm_force : e0 of the passive curve (1).
+    tendon_strain_at_one_norm_force : strain at unit tendon force (1); None keeps
+        the variant's kT (35). With the "paper" variant it sets kT = ln((1 + c3)/c1)/ε.
+    ignore_passive_fiber_force : a zero passive curve (OpenSim's property of that name).
     """
     if variant == "paper":
-        return CurveSet(active_force_length=DeGrooteActiveForceLength(),
-                        passive_force_length=DeGrootePassiveForceLength(),
-                        force_velocity=DeGrooteForceVelocity(),
-                        tendon_force_strain=DeGrooteTendonForceStrain(),
-                        family="degroote2016")
-    if variant == "opensim":
-        return CurveSet(active_force_length=DeGrooteActiveForceLength.opensim(),
-                        passive_force_length=DeGrootePassiveForceLength(zero_length=0.2),
-                        force_velocity=DeGrooteForceVelocity.opensim(),
-                        tendon_force_strain=DeGrooteTendonForceStrain.opensim(
-                            strain_at_one=math.log(6.0) / 35.0),
-                        family="degroote2016")
-    raise unknown("De Groote 2016 variant", variant, ("paper", "opensim"))
+        fal = DeGrooteActiveForceLength(width_scale=active_force_width_scale)
+        fpe = DeGrootePassiveForceLength(strain_at_one=passive_fiber_strain_at_one_norm_force)
+        fv = DeGrooteForceVelocity()
+        ft = DeGrooteTendonForceStrain()
+        if tendon_strain_at_one_norm_force is not None:
+            _positive(ft, "tendon_strain_at_one_norm_force", tendon_strain_at_one_norm_force)
+            ft = DeGrooteTendonForceStrain(stiffness=math.log((1.0 + ft.c3) / ft.c1)
+                                           / tendon_strain_at_one_norm_force)
+    elif variant == "opensim":
+        fal = DeGrooteActiveForceLength.opensim(width_scale=active_force_width_scale)
+        fpe = DeGrootePassiveForceLength(strain_at_one=passive_fiber_strain_at_one_norm_force,
+                                         zero_length=0.2)
+        fv = DeGrooteForceVelocity.opensim()
+        ft = DeGrooteTendonForceStrain.opensim(
+            strain_at_one=math.log(6.0) / 35.0 if tendon_strain_at_one_norm_force is None
+            else tendon_strain_at_one_norm_force)
+    else:
+        raise unknown("De Groote 2016 variant", variant, ("paper", "opensim"))
+    if ignore_passive_fiber_force:
+        fpe = ConstantCurve(level=0.0)
+    return CurveSet(active_force_length=fal, passive_force_length=fpe, force_velocity=fv,
+                    tendon_force_strain=ft, family="degroote2016")
 
 
 def millard2012_curves(variant: str = "classic", *,
-                       tendon_strain_at_one: float = 0.049) -> CurveSet:
+                       tendon_strain_at_one: float = 0.049,
+                       active_force_length: MillardActiveForceLength | None = None,
+                       force_velocity: MillardForceVelocity | None = None,
+                       fiber_force_length: MillardPassiveForceLength | None = None,
+                       tendon_force_length: MillardTendonForceStrain | None = None) -> CurveSet:
     """Millard 2012 curves as OpenSim 4's ``Millard2012EquilibriumMuscle`` uses them.
 
     OpenSim adjusts two curves to the muscle's formulation when the model is
     finalised (``Millard2012EquilibriumMuscle::extendFinalizeFromProperties``):
 
-    * "classic" (default; ``fiber_damping`` = 0, elastic tendon, carpus's default
-      ``damping`` = 0): the active force-length minimum is at least 0.1 and the
-      force-velocity slopes at ±v_max are raised to half the slopes near v_max
-      (0.125 concentric, 0.075 eccentric), so the classic Hill state equation
-      stays invertible;
-    * "damped" (OpenSim's default ``fiber_damping`` = 0.1; use with
-      ``MuscleTendonParameters(damping=0.1)``): active force-length minimum 0
-      and force-velocity slopes at ±v_max 0.
+    * "classic" (``fiber_damping`` < 0.001 with an elastic tendon, carpus's
+      default ``damping`` = 0): the active force-length minimum is raised to at
+      least 0.1 and the force-velocity slopes at ±v_max to at least half the slopes
+      near v_max (0.125 concentric, 0.075 eccentric with the defaults), so the
+      classic Hill state equation stays invertible;
+    * "damped" (OpenSim's default ``fiber_damping`` = 0.1, or a rigid tendon; use
+      with ``MuscleTendonParameters(damping=...)``): active force-length minimum
+      lowered to 0 and force-velocity slopes at ±v_max to 0.
 
     Parameters
     ----------
     variant : "classic" or "damped".
     tendon_strain_at_one : tendon strain at unit force (1), OpenSim's
-        ``strain_at_one_norm_force``, default 0.049.
+        ``strain_at_one_norm_force``, default 0.049; used when
+        ``tendon_force_length`` is None.
+    active_force_length, force_velocity, fiber_force_length, tendon_force_length :
+        the four curves as a file defines them (OpenSim's ``ActiveForceLengthCurve``,
+        ``ForceVelocityCurve``, ``FiberForceLengthCurve``, ``TendonForceLengthCurve``
+        properties); None gives OpenSim's defaults. The variant's adjustment is
+        applied to the given active and force-velocity curves.
 
     Departures from the published model
     -----------------------------------
@@ -1214,23 +1424,25 @@ def millard2012_curves(variant: str = "classic", *,
     Fibre damping is a muscle parameter in carpus (``damping``), not part of the
     curves; at zero fibre velocity it has no effect.
     """
+    fal = active_force_length or MillardActiveForceLength()
+    fv = force_velocity or MillardForceVelocity()
     if variant == "classic":
-        fal = MillardActiveForceLength(minimum_value=0.1)
-        base = MillardForceVelocity()
-        fv = MillardForceVelocity(
-            concentric_slope_at_vmax=max(base.concentric_slope_at_vmax,
-                                         0.5 * base.concentric_slope_near_vmax),
-            eccentric_slope_at_vmax=max(base.eccentric_slope_at_vmax,
-                                        0.5 * base.eccentric_slope_near_vmax))
+        fal = replace(fal, minimum_value=max(fal.minimum_value, 0.1))
+        fv = replace(fv,
+                     concentric_slope_at_vmax=max(fv.concentric_slope_at_vmax,
+                                                  0.5 * fv.concentric_slope_near_vmax),
+                     eccentric_slope_at_vmax=max(fv.eccentric_slope_at_vmax,
+                                                 0.5 * fv.eccentric_slope_near_vmax))
     elif variant == "damped":
-        fal = MillardActiveForceLength(minimum_value=0.0)
-        fv = MillardForceVelocity(concentric_slope_at_vmax=0.0, eccentric_slope_at_vmax=0.0)
+        fal = replace(fal, minimum_value=min(fal.minimum_value, 0.0))
+        fv = replace(fv, concentric_slope_at_vmax=min(fv.concentric_slope_at_vmax, 0.0),
+                     eccentric_slope_at_vmax=min(fv.eccentric_slope_at_vmax, 0.0))
     else:
         raise unknown("Millard 2012 variant", variant, ("classic", "damped"))
     return CurveSet(active_force_length=fal,
-                    passive_force_length=MillardPassiveForceLength(),
+                    passive_force_length=fiber_force_length or MillardPassiveForceLength(),
                     force_velocity=fv,
-                    tendon_force_strain=MillardTendonForceStrain(
+                    tendon_force_strain=tendon_force_length or MillardTendonForceStrain(
                         strain_at_one_norm_force=tendon_strain_at_one),
                     family="millard2012")
 

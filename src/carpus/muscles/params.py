@@ -134,7 +134,7 @@ class MuscleTendonParameters:
         curves: CurveSet | str | Sequence[CurveSet] | None = None,
         strength: float | FloatArray = 1.0,
         gamma: float | FloatArray = 0.0,
-        damping: float | FloatArray = 0.0,
+        damping: float | FloatArray | None = None,
     ) -> MuscleTendonParameters:
         """Parameters of the muscles of a compiled model.
 
@@ -142,20 +142,34 @@ class MuscleTendonParameters:
         ----------
         model : the compiled model (F_max, l_opt, l_ts, φ0, v_max are taken from it).
         curves : one CurveSet or family tag for every muscle, or one CurveSet per
-            muscle; by default each muscle's ``model.curve_family`` tag, which must
-            then be one of :data:`~carpus.muscles.curves.CURVE_FAMILIES`.
-        strength, gamma, damping : scalars or (n_mus,) arrays (see the class).
+            muscle. By default each muscle's own curves (``model.physiology.curves``,
+            e.g. the curves of an ``.osim`` file), and where it has none its
+            ``model.curve_family`` tag, which must then be one of
+            :data:`~carpus.muscles.curves.CURVE_FAMILIES`.
+        strength, gamma : scalars or (n_mus,) arrays (see the class).
+        damping : scalar or (n_mus,) array; by default the model's own fibre damping
+            (``model.physiology.fiber_damping``, 0 for the built-in models).
+
+        Departures
+        ----------
+        The damping multiplies ``v~ = v_m / (v_max l_opt)``. Schutte 1993's
+        ``damping`` multiplies ``v_m time_scale / l_opt``: the two agree when
+        ``v_max time_scale = 1`` (``wrist.osim``: 10 l_opt/s and 0.1 s); at zero
+        fibre velocity (static equilibrium) damping has no effect at all.
         """
         n = model.n_muscles
+        own = model.physiology.curves
         if curves is None:
-            bad = sorted({t for t in model.curve_family if t not in CURVE_FAMILIES})
+            tags = [t for t, c in zip(model.curve_family, own, strict=True) if c is None]
+            bad = sorted({t for t in tags if t not in CURVE_FAMILIES})
             if bad:
                 raise SpecError(
                     f"MuscleTendonParameters.from_model: model {model.name!r} has curve family "
                     f"tag(s) {', '.join(bad)} that name no curve set; pass curves= one of "
                     f"{', '.join(sorted(CURVE_FAMILIES))} or CurveSet objects")
-            cache = {t: curve_set(t) for t in set(model.curve_family)}
-            sets = tuple(cache[t] for t in model.curve_family)
+            cache = {t: curve_set(t) for t in set(tags)}
+            sets = tuple(c if c is not None else cache[t]
+                         for t, c in zip(model.curve_family, own, strict=True))
         elif isinstance(curves, str):
             sets = (curve_set(curves),) * n
         elif isinstance(curves, CurveSet):
@@ -170,7 +184,7 @@ class MuscleTendonParameters:
             max_contraction_velocity=model.max_contraction_velocity,
             strength=strength,
             gamma=gamma,
-            damping=damping,
+            damping=model.physiology.fiber_damping if damping is None else damping,
             curves=sets,
             names=model.muscle_names,
         )
