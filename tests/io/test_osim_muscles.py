@@ -39,7 +39,12 @@ from carpus.activation.dynamics import (
 from carpus.errors import FileFormatError, SpecError
 from carpus.io.osim import OsimWarning, read_osim
 from carpus.io.osim_write import OsimExportWarning, write_osim
-from carpus.muscles import MuscleTendonParameters, equilibrium_elastic_tendon, rigid_tendon
+from carpus.muscles import (
+    MuscleTendonParameters,
+    equilibrium_elastic_tendon,
+    rigid_tendon,
+    thelen2003_curves,
+)
 from carpus.muscles.curves import (
     ConstantCurve,
     MillardActiveForceLength,
@@ -497,3 +502,15 @@ def test_compile_checks_the_physiology():
         muscles = [dataclasses.replace(spec.muscles[0], **{field: value}), *spec.muscles[1:]]
         with pytest.raises(SpecError, match=message):
             carpus.compile(dataclasses.replace(spec, muscles=muscles))
+
+
+def test_edits_the_file_cannot_hold_are_reported(opensim_dir, tmp_path):
+    """write_osim writes a read muscle's file properties; an edited curve set is named."""
+    spec = read(opensim_dir / "arm26.osim")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", OsimExportWarning)  # unedited: nothing to report
+        write_osim(spec, tmp_path / "same.osim")
+    edited = dataclasses.replace(spec.muscles[0], curves=thelen2003_curves(passive_shape=3.0))
+    spec = dataclasses.replace(spec, muscles=[edited, *spec.muscles[1:]])
+    with pytest.warns(OsimExportWarning, match=rf"muscle '{edited.name}': curves differ"):
+        write_osim(spec, tmp_path / "edited.osim")

@@ -46,7 +46,7 @@ Departures (each reported with an :class:`OsimExportWarning`)
 * A muscle read from a file is written back as the class it was read as, with every
   property the file gave (``MuscleSpec.osim_properties``; fibre damping from
   ``fiber_damping``); edits to its curve objects, fibre-velocity rule or activation
-  are not written. Other muscles: curve parameters other than F_max, l_opt, l_ts,
+  are not written (an :class:`OsimExportWarning` names them). Other muscles: curve parameters other than F_max, l_opt, l_ts,
   pennation, v_max, the control limits, the fibre damping and Schutte / rigid-tendon
   SimmSpline curves take OpenSim's defaults.
 """
@@ -67,7 +67,11 @@ from carpus.errors import SpecError
 from carpus.geometry import functions as fn
 from carpus.io.atomic import atomic_path
 from carpus.io.osim import MUSCLE_TYPES
-from carpus.io.osim_muscles import RIGID_TENDON_DEFAULT_CURVES, SCHUTTE_DEFAULT_CURVES
+from carpus.io.osim_muscles import (
+    RIGID_TENDON_DEFAULT_CURVES,
+    SCHUTTE_DEFAULT_CURVES,
+    opensim_muscle,
+)
 from carpus.models.opensim_rules import CYLINDER_LENGTH, with_opensim_wraps
 from carpus.muscles.curves import SimmSplineCurve
 from carpus.spec import (
@@ -565,6 +569,31 @@ class _Writer:
         self.muscle_properties(el, m, tag, kept)
         if tag in _MIN_ACTIVATION_TYPES and "minimum_activation" not in kept:
             _sub(el, "minimum_activation", _num(a_min))  # their min_control may not go below it
+        self.check_physiology(el, m)
+
+    def check_physiology(self, el: Any, m: Any) -> None:
+        """Report a muscle whose own objects differ from what OpenSim will read.
+
+        The written element is read back with :func:`carpus.io.osim_muscles.opensim_muscle`;
+        where the muscle's curves, fibre-velocity rule, activation or tendon flag
+        (when set) differ from that, the difference is not expressed in the file.
+        """
+        own = {"curves": m.curves, "fiber_velocity": m.fiber_velocity,
+               "activation": m.activation}
+        if all(v is None for v in own.values()):
+            return
+        try:
+            back = opensim_muscle(el, lambda _e, msg: SpecError(msg))
+        except SpecError as exc:
+            self.notes.append(f"muscle {m.name!r}: its physiology cannot be written as "
+                              f"{el.tag} ({exc}); OpenSim uses the written properties")
+            return
+        lost = [k for k, v in own.items() if v is not None and getattr(back, k) != v]
+        if m.osim_class and bool(m.rigid_tendon) != back.rigid_tendon:
+            lost.append("rigid_tendon")
+        if lost:
+            self.notes.append(f"muscle {m.name!r}: {', '.join(lost)} differ from what the written "
+                              f"{el.tag} properties give; OpenSim uses the written properties")
 
     def muscle_properties(self, el: Any, m: Any, tag: str, kept: dict[str, str]) -> None:
         """The class's own properties: the file's, as read, with carpus's edits.

@@ -1329,8 +1329,9 @@ def thelen2003_curves(*, tendon_strain_at_one: float = 0.04, active_shape: float
     passive_strain_at_one : ε0M (1), OpenSim ``FmaxMuscleStrain``.
     af, flen : A_f and F_len of the force-velocity curve, OpenSim ``Af``, ``Flen``.
 
-    :func:`carpus.io.osim_muscles.thelen2003_opensim` builds the set with OpenSim
-    4.6's defaults for the properties a file omits.
+    :func:`carpus.io.osim_muscles.opensim_muscle` builds the set of a
+    ``Thelen2003Muscle`` element, with OpenSim 4.6's defaults (``KshapePassive`` 5,
+    ``FmaxTendonStrain`` 0.04, ``Flen`` 1.4) for the properties a file omits.
     """
     return CurveSet(active_force_length=ThelenActiveForceLength(shape=active_shape),
                     passive_force_length=ThelenPassiveForceLength(
