@@ -1,0 +1,1170 @@
+"""Compiled ODE integrators: explicit Dormand-Prince 5(4) and implicit Radau IIA order 5.
+
+One place for the integrators of carpus. Both are numba functions that take the
+right-hand side as an argument, so every model's compiled ``rhs`` can use them::
+
+    status, n_steps, n_rejected, n_rhs, t_reached = dopri5(
+        rhs, data, y0, t_out, breakpoints, rtol, atol, h0, max_step, max_steps, out, y_end,
+        detect_stiffness=True, fixed_step=False)
+    status, n_steps, n_rejected, n_rhs, t_reached = radau5(
+        rhs, data, y0, t_out, breakpoints, rtol, atol, h0, max_step, max_steps, out, y_end,
+        fixed_step=False)
+
+The right-hand side is a numba-compiled function ``rhs(t, y, dy, data) -> int``: it
+writes dy/dt into ``dy`` (n,) and returns 0, or a nonzero code when it cannot be
+evaluated (the integration then stops with status 1). ``data`` is any tuple of arrays,
+passed through untouched. The integrators are compiled once per ``rhs`` (plain
+``@numba.njit``: numba would write a new cache entry per process for functions taking a
+dispatcher argument); every helper that does not take ``rhs`` is cached.
+
+Common arguments
+----------------
+y0 : (n,)
+    State at ``t_out[0]``.
+t_out : (n_t,) s
+    Strictly increasing output times; the integration runs from ``t_out[0]`` to
+    ``t_out[-1]`` and ``out`` (n_t, n) receives the dense output at these times.
+breakpoints : (n_b,) s
+    Sorted times at which the right-hand side is discontinuous (control steps,
+    stimulation edges). No step crosses one: a step ends exactly on it and the next one
+    starts there afresh. Inside a step, the stages that fall on the step's ends are
+    evaluated one floating-point number inside the step (``nextafter``), so a rhs that
+    switches at ``t >= t_b`` (or at ``t > t_b``) sees the branch of the step it belongs
+    to. Breakpoints outside ``(t_out[0], t_out[-1])`` are ignored.
+rtol : float; atol : (n,)
+    Error per component ``err_i / (atol_i + rtol max(|y_i|, |y_new_i|))``, RMS over the
+    components (Hairer, Norsett & Wanner 1993, II.4), accepted when <= 1.
+h0 : float
+    s; first step, ``<= 0``: Hairer's automatic choice (HNW 1993, II.4, "starting step
+    size").
+max_step : float
+    s; ``<= 0``: no limit other than the span.
+max_steps : int
+    Cap on attempted (accepted + rejected) steps.
+out : (n_t, n); y_end : (n,)
+    Filled in place: ``out`` is set to NaN first, then each row reached is written;
+    ``y_end`` is the state at ``t_reached`` (the last accepted time).
+fixed_step : bool
+    Steps of ``h0`` (or ``max_step`` when ``h0 <= 0``) without error control, shortened
+    only at breakpoints and at the end (for convergence studies). For Radau the
+    tolerances then only set the stopping test of the Newton iteration, so give tight
+    ones (e.g. ``rtol = 1e-13``).
+
+Returns ``(status, n_steps, n_rejected, n_rhs, t_reached)``; status codes are the
+``STATUS_*`` constants, described in :data:`STATUS_MESSAGES`.
+
+Dormand-Prince 5(4)
+-------------------
+Dormand & Prince (1980) with the FSAL property, the free 4th-order continuous extension
+of Shampine (1986) (as in scipy's ``RK45``), the step-size controller with Lund
+stabilisation (beta = 0.04) and the stiffness detection of Hairer's DOPRI5 (HNW 1993,
+II.4 and IV.2): after each accepted step ``h |f(y7) - f(y6)| / |y7 - y6|`` (both stages
+at ``t + h``) estimates ``h |lambda|``; when it exceeds 3.25 on 15 accepted steps
+without 6 consecutive non-stiff ones in between, the integration stops with status 4.
+Departure: DOPRI5 tests only every 1000th step until it first sees stiffness; here every
+accepted step is tested (one pass over the state).
+
+Radau IIA of order 5
+--------------------
+The 3-stage collocation method of Hairer & Wanner's RADAU5 (HW 1996, IV.8): simplified
+Newton iteration on the collocation system with a forward-difference Jacobian
+(increments ``sqrt(eps max(1e-5, |y_i|))``, computed in the kernel), decoupled by the
+eigen-decomposition of ``A^-1`` into one real n x n system ``(gamma/h I - J)`` and one
+complex n x n system ``((alpha - i beta)/h I - J)``, each LU-factored (partial
+pivoting, carpus's own kernel) once per Jacobian and step size; starting values from
+the previous step's collocation polynomial; the embedded 3rd-order error estimate
+filtered by ``(gamma/h I - J)^-1`` (with the refined estimate after a rejection);
+Gustafsson's predictive step-size controller; the Jacobian kept across steps while
+Newton converges fast (contraction rate <= 1e-3 or at most 2 iterations), and the LU
+kept while the step size would change by a factor in [1, 1.2]. Dense output is the
+collocation polynomial (local error O(h^4)). The transformation matrices, the error
+weights and the interpolation matrix are computed at import from the Butcher tableau
+(the tests compare them with Hairer's closed forms).
+Departures: the tolerances are used as given (RADAU5 maps them to
+``0.1 rtol^(2/3)``); the Newton tolerance is ``max(10 eps / rtol, min(0.03, sqrt(rtol)))``
+as in scipy's ``Radau``; the Newton iteration always takes at least two iterations (so
+that its contraction rate is measured); a failed Newton iteration first refreshes the
+Jacobian, then halves the step; 30 failures in a row stop with status 5.
+
+References
+----------
+Dormand, J. R. & Prince, P. J. (1980) J Comput Appl Math 6:19-26.
+Shampine, L. F. (1986) Math Comp 46:135-150.
+Hairer, E., Norsett, S. P. & Wanner, G. (1993) Solving ODEs I, 2nd ed., Springer.
+Hairer, E. & Wanner, G. (1996) Solving ODEs II, 2nd ed., Springer.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+import numba
+import numpy as np
+from numpy.typing import NDArray
+
+from carpus._readonly import frozen
+from carpus.errors import CarpusError, SpecError
+
+__all__ = [
+    "STATUS_OK",
+    "STATUS_RHS_FAILED",
+    "STATUS_STEP_UNDERFLOW",
+    "STATUS_TOO_MANY_STEPS",
+    "STATUS_STIFF",
+    "STATUS_NEWTON_FAILED",
+    "STATUS_MESSAGES",
+    "dopri5",
+    "radau5",
+    "ExplicitSettings",
+    "ImplicitSettings",
+    "integrator_function",
+    "Solution",
+    "solve_ivp_compiled",
+]
+
+FloatArray = NDArray[np.float64]
+
+STATUS_OK = 0
+STATUS_RHS_FAILED = 1
+STATUS_STEP_UNDERFLOW = 2
+STATUS_TOO_MANY_STEPS = 3
+STATUS_STIFF = 4
+STATUS_NEWTON_FAILED = 5
+
+#: Integrator status code -> message.
+STATUS_MESSAGES: dict[int, str] = {
+    STATUS_OK: "ok",
+    STATUS_RHS_FAILED: "the right-hand side could not be evaluated (it returned a nonzero code)",
+    STATUS_STEP_UNDERFLOW: "step size underflow (the solution became non-finite, or the "
+                           "problem is too stiff or singular)",
+    STATUS_TOO_MANY_STEPS: "too many steps (max_steps reached)",
+    STATUS_STIFF: "the problem is stiff: the explicit method is stability-limited; use the "
+                  "implicit integrator (ImplicitSettings, radau5)",
+    STATUS_NEWTON_FAILED: "the Newton iteration of the implicit method failed repeatedly",
+}
+
+_EPS = float(np.finfo(np.float64).eps)
+
+# ----------------------------------------------------------------------------- Dormand-Prince
+_DP_C = np.array([0.0, 1 / 5, 3 / 10, 4 / 5, 8 / 9, 1.0, 1.0])
+_DP_A = np.array([
+    [0, 0, 0, 0, 0, 0],
+    [1 / 5, 0, 0, 0, 0, 0],
+    [3 / 40, 9 / 40, 0, 0, 0, 0],
+    [44 / 45, -56 / 15, 32 / 9, 0, 0, 0],
+    [19372 / 6561, -25360 / 2187, 64448 / 6561, -212 / 729, 0, 0],
+    [9017 / 3168, -355 / 33, 46732 / 5247, 49 / 176, -5103 / 18656, 0],
+    [35 / 384, 0, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84],
+], dtype=np.float64)
+_DP_B = np.array([35 / 384, 0, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84, 0.0])
+# 5th minus 4th order weights (stage 7 is f(t + h, y_new), FSAL)
+_DP_E = np.array([71 / 57600, 0, -71 / 16695, 71 / 1920, -17253 / 339200, 22 / 525, -1 / 40])
+# Shampine's continuous extension: y(t + th h) = y + h sum_r K_r sum_k P[r, k] th^(k+1)
+_DP_P = np.array([
+    [1, -8048581381 / 2820520608, 8663915743 / 2820520608, -12715105075 / 11282082432],
+    [0, 0, 0, 0],
+    [0, 131558114200 / 32700410799, -68118460800 / 10900136933, 87487479700 / 32700410799],
+    [0, -1754552775 / 470086768, 14199869525 / 1410260304, -10690763975 / 1880347072],
+    [0, 127303824393 / 49829197408, -318862633887 / 49829197408, 701980252875 / 199316789632],
+    [0, -282668133 / 205662961, 2019193451 / 616988883, -1453857185 / 822651844],
+    [0, 40617522 / 29380423, -110615467 / 29380423, 69997945 / 29380423],
+], dtype=np.float64)
+
+
+# ----------------------------------------------------------------------------- Radau IIA
+def _radau_constants() -> dict[str, Any]:
+    """Tableau, eigen-decomposition of A^-1, embedded error weights and interpolation.
+
+    Radau IIA, s = 3 (HW 1996, Table IV.5.6). ``A^-1 = T diag(gamma, [[alpha, beta],
+    [-beta, alpha]]) T^-1``; the embedded method ``y_hat = y0 + h (gamma0 f(t0, y0) +
+    sum_i b_hat_i f(Y_i))`` with ``gamma0 = 1/gamma`` has order 3 (HW 1996, IV.8, eq. 8.19),
+    so ``y_hat - y1 = gamma0 (h f0 + sum_j e_j Z_j)`` with ``e = gamma A^-T (b_hat - b)``.
+    The collocation polynomial is ``y0 + sum_k Q_k theta^k`` (k = 1..3), ``Q = PI Z``.
+    """
+    s6 = math.sqrt(6.0)
+    a = np.array([
+        [(88 - 7 * s6) / 360, (296 - 169 * s6) / 1800, (-2 + 3 * s6) / 225],
+        [(296 + 169 * s6) / 1800, (88 + 7 * s6) / 360, (-2 - 3 * s6) / 225],
+        [(16 - s6) / 36, (16 + s6) / 36, 1 / 9],
+    ])
+    c = np.array([(4 - s6) / 10, (4 + s6) / 10, 1.0])
+    a_inv = np.linalg.inv(a)
+    lam, vec = np.linalg.eig(a_inv)
+    ir = int(np.argmin(np.abs(lam.imag)))
+    ic = int(np.argmax(lam.imag))
+    gamma = float(lam[ir].real)
+    alpha = float(lam[ic].real)
+    beta = float(lam[ic].imag)
+    v_r = vec[:, ir] / vec[2, ir]  # scaled so that the last row of T is (1, 1, 0)
+    v_c = vec[:, ic] / vec[2, ic]
+    t = np.column_stack([v_r.real, v_c.real, v_c.imag])
+    ti = np.linalg.inv(t)
+    b = a[2]
+    vander = np.vstack([c ** 0, c, c ** 2])
+    b_hat = np.linalg.solve(vander, np.array([1.0 - 1.0 / gamma, 0.5, 1.0 / 3.0]))
+    e = gamma * (a_inv.T @ (b_hat - b))
+    pi = np.linalg.inv(c[:, None] ** np.arange(1, 4)[None, :])
+    return {"A": a, "C": c, "gamma": gamma, "alpha": alpha, "beta": beta, "T": t, "TI": ti,
+            "E": e, "PI": pi}
+
+
+_RADAU = _radau_constants()
+_RA_C = np.ascontiguousarray(_RADAU["C"])
+_RA_T = np.ascontiguousarray(_RADAU["T"])
+_RA_TI = np.ascontiguousarray(_RADAU["TI"])
+_RA_E = np.ascontiguousarray(_RADAU["E"])
+_RA_PI = np.ascontiguousarray(_RADAU["PI"])
+_RA_GAMMA = _RADAU["gamma"]
+_RA_ALPHA = _RADAU["alpha"]
+_RA_BETA = _RADAU["beta"]
+_NEWTON_MAXITER = 7
+_NEWTON_MAXITER_FIXED = 20
+_MAX_NEWTON_FAILURES = 30
+
+
+# ----------------------------------------------------------------------------- helpers (cached)
+@numba.njit(cache=True)
+def _scaled_rms(err: Any, y: Any, y_new: Any, atol: Any, rtol: float) -> float:  # pragma: no cover
+    """RMS of ``err_i / (atol_i + rtol max(|y_i|, |y_new_i|))``."""
+    n = err.shape[0]
+    s = 0.0
+    for i in range(n):
+        sc = atol[i] + rtol * max(abs(y[i]), abs(y_new[i]))
+        q = err[i] / sc
+        s += q * q
+    return math.sqrt(s / n)
+
+
+@numba.njit(cache=True)
+def _all_finite(x: Any) -> bool:  # pragma: no cover
+    for i in range(x.shape[0]):
+        if not math.isfinite(x[i]):
+            return False
+    return True
+
+
+@numba.njit(cache=True)
+def _clamp(ts: float, lo: float, hi: float) -> float:  # pragma: no cover
+    if ts < lo:
+        return lo
+    if ts > hi:
+        return hi
+    return ts
+
+
+@numba.njit(cache=True)
+def _lu_factor(a: Any, piv: Any) -> int:  # pragma: no cover
+    """In-place LU with partial pivoting of a square real or complex matrix; 1 if singular."""
+    n = a.shape[0]
+    for k in range(n):
+        p = k
+        amax = abs(a[k, k])
+        for i in range(k + 1, n):
+            v = abs(a[i, k])
+            if v > amax:
+                amax = v
+                p = i
+        piv[k] = p
+        if amax == 0.0 or not math.isfinite(amax):
+            return 1
+        if p != k:
+            for j in range(n):
+                tmp = a[k, j]
+                a[k, j] = a[p, j]
+                a[p, j] = tmp
+        inv = 1.0 / a[k, k]
+        for i in range(k + 1, n):
+            m = a[i, k] * inv
+            a[i, k] = m
+            if m != 0.0:
+                for j in range(k + 1, n):
+                    a[i, j] -= m * a[k, j]
+    return 0
+
+
+@numba.njit(cache=True)
+def _lu_solve(lu: Any, piv: Any, b: Any) -> None:  # pragma: no cover
+    """Solve ``A x = b`` in place from :func:`_lu_factor`'s output."""
+    n = lu.shape[0]
+    for k in range(n):
+        p = piv[k]
+        if p != k:
+            tmp = b[k]
+            b[k] = b[p]
+            b[p] = tmp
+    for i in range(n):
+        s = b[i]
+        for j in range(i):
+            s -= lu[i, j] * b[j]
+        b[i] = s
+    for i in range(n - 1, -1, -1):
+        s = b[i]
+        for j in range(i + 1, n):
+            s -= lu[i, j] * b[j]
+        b[i] = s / lu[i, i]
+
+
+@numba.njit(cache=True)
+def _radau_matrices(jac: Any, h: float, lu_r: Any, piv_r: Any, lu_c: Any,
+                    piv_c: Any) -> int:  # pragma: no cover
+    """Factor ``gamma/h I - J`` and ``(alpha - i beta)/h I - J``; nonzero if singular."""
+    n = jac.shape[0]
+    fr = _RA_GAMMA / h
+    fc = complex(_RA_ALPHA / h, -_RA_BETA / h)
+    for i in range(n):
+        for j in range(n):
+            lu_r[i, j] = -jac[i, j]
+            lu_c[i, j] = -jac[i, j]
+        lu_r[i, i] += fr
+        lu_c[i, i] += fc
+    return _lu_factor(lu_r, piv_r) + _lu_factor(lu_c, piv_c)
+
+
+@numba.njit(cache=True)
+def _next_stop(t: float, t_end: float, breakpoints: Any, ib: int) -> tuple[float, bool]:  # pragma: no cover
+    if ib < breakpoints.shape[0] and breakpoints[ib] < t_end:
+        return breakpoints[ib], True
+    return t_end, False
+
+
+@numba.njit(cache=True)
+def _skip_breakpoints(t: float, breakpoints: Any, ib: int) -> int:  # pragma: no cover
+    while ib < breakpoints.shape[0] and breakpoints[ib] <= t:
+        ib += 1
+    return ib
+
+
+# ----------------------------------------------------------------------------- helpers (with rhs)
+@numba.njit
+def _initial_step(rhs: Any, data: Any, t: float, y: Any, f0: Any, inv_order: float, rtol: float,
+                  atol: Any, h_max: float, t_hi: float, ytmp: Any, ftmp: Any) -> float:  # pragma: no cover
+    """Hairer's starting step (HNW 1993, II.4): ``h ~ (0.01 / max(|f|, |f'|))^(1/order)``.
+
+    ``inv_order`` is 1/order as a float (one compiled specialisation for both methods).
+    """
+    n = y.shape[0]
+    d0 = 0.0
+    d1 = 0.0
+    for i in range(n):
+        sk = atol[i] + rtol * abs(y[i])
+        d0 += (y[i] / sk) ** 2
+        d1 += (f0[i] / sk) ** 2
+    d0 = math.sqrt(d0 / n)
+    d1 = math.sqrt(d1 / n)
+    h = 1e-6 if (d0 < 1e-10 or d1 < 1e-10) else 0.01 * d0 / d1
+    h = min(h, h_max)
+    for i in range(n):
+        ytmp[i] = y[i] + h * f0[i]
+    if rhs(min(t + h, t_hi), ytmp, ftmp, data) != 0 or not _all_finite(ftmp):
+        return 0.01 * h
+    d2 = 0.0
+    for i in range(n):
+        sk = atol[i] + rtol * abs(y[i])
+        d2 += ((ftmp[i] - f0[i]) / sk) ** 2
+    d2 = math.sqrt(d2 / n) / h
+    der = max(d1, d2)
+    h1 = max(1e-6, 1e-3 * h) if der <= 1e-15 else (0.01 / der) ** inv_order
+    return min(100.0 * h, h1, h_max)
+
+
+@numba.njit
+def _fd_jacobian(rhs: Any, data: Any, t: float, y: Any, f0: Any, jac: Any, ytmp: Any,
+                 ftmp: Any) -> int:  # pragma: no cover
+    """Forward differences, column j with increment ``sqrt(eps max(1e-5, |y_j|))``."""
+    n = y.shape[0]
+    for j in range(n):
+        ytmp[j] = y[j]
+    for j in range(n):
+        ytmp[j] = y[j] + math.sqrt(_EPS * max(1e-5, abs(y[j])))
+        delta = ytmp[j] - y[j]
+        st = rhs(t, ytmp, ftmp, data)
+        ytmp[j] = y[j]
+        if st != 0:
+            return st
+        for i in range(n):
+            jac[i, j] = (ftmp[i] - f0[i]) / delta
+    return 0
+
+
+# ----------------------------------------------------------------------------- kernel pieces (cached)
+# The integrators below take ``rhs`` and are compiled once per right-hand side; all their
+# arithmetic lives in these cached pieces, so that the per-rhs compilation stays short.
+@numba.njit(cache=True)
+def _up(x: float) -> float:  # pragma: no cover
+    return np.nextafter(x, np.inf)
+
+
+@numba.njit(cache=True)
+def _down(x: float) -> float:  # pragma: no cover
+    return np.nextafter(x, -np.inf)
+
+
+@numba.njit(cache=True)
+def _start(y0: Any, out: Any, y_end: Any) -> None:  # pragma: no cover
+    out[:, :] = np.nan
+    for c in range(y0.shape[0]):
+        out[0, c] = y0[c]
+        y_end[c] = y0[c]
+
+
+@numba.njit(cache=True)
+def _copy(src: Any, dst: Any) -> None:  # pragma: no cover
+    for c in range(src.shape[0]):
+        dst[c] = src[c]
+
+
+@numba.njit(cache=True)
+def _step_plan(t: float, h: float, t_end: float, breakpoints: Any, ib: int, on_bp: bool,
+               max_step: float) -> tuple[float, float, float, float, float, bool, bool, bool]:  # pragma: no cover
+    """``(h, h_try, t_new, t_lo, t_hi, last, stop_bp, underflow)`` of the next step.
+
+    A step within 1 % of the next stop (breakpoint or end) is stretched to it (as in
+    DOPRI5); stages at the ends of a step adjacent to a breakpoint are evaluated at
+    ``t_lo``/``t_hi``, one floating-point number inside the step.
+    """
+    t_stop, stop_bp = _next_stop(t, t_end, breakpoints, ib)
+    if max_step > 0 and h > max_step:
+        h = max_step
+    h_try = h
+    last = False
+    if t + 1.01 * h >= t_stop:
+        h = t_stop - t
+        last = True
+    underflow = h <= 16.0 * _EPS * abs(t) or h < 1e-300
+    t_new = t_stop if last else t + h
+    t_lo = _up(t) if on_bp else t
+    t_hi = _down(t_new) if (last and stop_bp) else t_new
+    return h, h_try, t_new, t_lo, t_hi, last, stop_bp, underflow
+
+
+@numba.njit(cache=True)
+def _dp_stage_state(y: Any, K: Any, s: int, h: float, y_st: Any) -> None:  # pragma: no cover
+    """``y_st = y + h sum_{r<s} a_sr K_r`` (stage ``s`` = 6 gives ``y_new``)."""
+    for c in range(y.shape[0]):
+        acc = 0.0
+        for r in range(s):
+            acc += _DP_A[s, r] * K[r, c]
+        y_st[c] = y[c] + h * acc
+
+
+@numba.njit(cache=True)
+def _dp_error(y: Any, y_new: Any, K: Any, h: float, atol: Any, rtol: float,
+              err: Any) -> float:  # pragma: no cover
+    """Scaled RMS of the embedded error ``h sum_r e_r K_r``; inf when non-finite."""
+    if not (_all_finite(y_new) and _all_finite(K[6])):
+        return np.inf
+    for c in range(y.shape[0]):
+        e = 0.0
+        for r in range(7):
+            e += _DP_E[r] * K[r, c]
+        err[c] = h * e
+    return _scaled_rms(err, y, y_new, atol, rtol)
+
+
+@numba.njit(cache=True)
+def _dp_stiffness(K: Any, y_new: Any, y_six: Any, h: float, n_stiff: int,
+                  n_nonstiff: int) -> tuple[int, int]:  # pragma: no cover
+    """Hairer's test: ``h |f(y7) - f(y6)| / |y7 - y6| > 3.25`` counts as a stiff step."""
+    num = 0.0
+    den = 0.0
+    for c in range(y_new.shape[0]):
+        num += (K[6, c] - K[5, c]) ** 2
+        den += (y_new[c] - y_six[c]) ** 2
+    if den > 0.0:
+        if h * math.sqrt(num / den) > 3.25:
+            return n_stiff + 1, 0
+        n_nonstiff += 1
+        if n_nonstiff == 6:
+            return 0, n_nonstiff
+    return n_stiff, n_nonstiff
+
+
+@numba.njit(cache=True)
+def _dp_dense(out: Any, io: int, t_out: Any, t: float, t_new: float, h: float, y: Any,
+              K: Any) -> int:  # pragma: no cover
+    """Shampine's interpolant at the output times in ``(t, t_new]``; the next row index."""
+    n = y.shape[0]
+    while io < t_out.shape[0] and t_out[io] <= t_new:
+        th = (t_out[io] - t) / h
+        for c in range(n):
+            acc = 0.0
+            for r in range(7):
+                acc += K[r, c] * th * (_DP_P[r, 0] + th * (_DP_P[r, 1] + th * (
+                    _DP_P[r, 2] + th * _DP_P[r, 3])))
+            out[io, c] = y[c] + h * acc
+        io += 1
+    return io
+
+
+@numba.njit(cache=True)
+def _radau_predict(Q: Any, have_poly: bool, h: float, h_prev: float, Z: Any,
+                   W: Any) -> None:  # pragma: no cover
+    """Starting values ``Z_i = u(t + c_i h) - y`` from the last collocation polynomial."""
+    n = Z.shape[1]
+    for i in range(3):
+        th = 1.0 + _RA_C[i] * h / h_prev
+        for c in range(n):
+            if have_poly:
+                Z[i, c] = Q[0, c] * (th - 1.0) + Q[1, c] * (th * th - 1.0) + Q[2, c] * (
+                    th * th * th - 1.0)
+            else:
+                Z[i, c] = 0.0
+    for i in range(3):
+        for c in range(n):
+            W[i, c] = _RA_TI[i, 0] * Z[0, c] + _RA_TI[i, 1] * Z[1, c] + _RA_TI[i, 2] * Z[2, c]
+
+
+@numba.njit(cache=True)
+def _radau_increment(F: Any, W: Any, dW: Any, h: float, lu_r: Any, piv_r: Any, lu_c: Any,
+                     piv_c: Any, scale: Any, v_r: Any, v_c: Any) -> float:  # pragma: no cover
+    """One simplified-Newton increment ``dW`` of the transformed system; its scaled RMS."""
+    n = W.shape[1]
+    if not (_all_finite(F[0]) and _all_finite(F[1]) and _all_finite(F[2])):
+        return np.inf
+    fr = _RA_GAMMA / h
+    fc = complex(_RA_ALPHA / h, -_RA_BETA / h)
+    for c in range(n):
+        v_r[c] = (_RA_TI[0, 0] * F[0, c] + _RA_TI[0, 1] * F[1, c] + _RA_TI[0, 2] * F[2, c]
+                  - fr * W[0, c])
+        v_c[c] = (complex(_RA_TI[1, 0] * F[0, c] + _RA_TI[1, 1] * F[1, c] + _RA_TI[1, 2] * F[2, c],
+                          _RA_TI[2, 0] * F[0, c] + _RA_TI[2, 1] * F[1, c] + _RA_TI[2, 2] * F[2, c])
+                  - fc * complex(W[1, c], W[2, c]))
+    _lu_solve(lu_r, piv_r, v_r)
+    _lu_solve(lu_c, piv_c, v_c)
+    dw = 0.0
+    for c in range(n):
+        dW[0, c] = v_r[c]
+        dW[1, c] = v_c[c].real
+        dW[2, c] = v_c[c].imag
+        for i in range(3):
+            q = dW[i, c] / scale[c]
+            dw += q * q
+    dw = math.sqrt(dw / (3 * n))
+    return dw if math.isfinite(dw) else np.inf
+
+
+@numba.njit(cache=True)
+def _radau_apply(W: Any, dW: Any, Z: Any) -> None:  # pragma: no cover
+    """``W += dW``, ``Z = T W``."""
+    n = W.shape[1]
+    for i in range(3):
+        for c in range(n):
+            W[i, c] += dW[i, c]
+    for i in range(3):
+        for c in range(n):
+            Z[i, c] = _RA_T[i, 0] * W[0, c] + _RA_T[i, 1] * W[1, c] + _RA_T[i, 2] * W[2, c]
+
+
+@numba.njit(cache=True)
+def _radau_stage_state(y: Any, Z: Any, i: int, ytmp: Any) -> None:  # pragma: no cover
+    for c in range(y.shape[0]):
+        ytmp[c] = y[c] + Z[i, c]
+
+
+@numba.njit(cache=True)
+def _radau_error(y: Any, Z: Any, f: Any, h: float, lu_r: Any, piv_r: Any, atol: Any,
+                 rtol: float, y_new: Any, ze: Any, err: Any, fresh: bool) -> float:  # pragma: no cover
+    """``err = (gamma/h I - J)^-1 (f + sum_i e_i Z_i / h)``, scaled RMS (HW 1996, eq. 8.20).
+
+    ``fresh``: also form ``y_new`` and ``ze``; otherwise ``f`` is ``rhs(y + err_old)`` of
+    the refined estimate.
+    """
+    n = y.shape[0]
+    if fresh:
+        for c in range(n):
+            y_new[c] = y[c] + Z[2, c]
+            ze[c] = (_RA_E[0] * Z[0, c] + _RA_E[1] * Z[1, c] + _RA_E[2] * Z[2, c]) / h
+    if not _all_finite(f):
+        return np.inf
+    for c in range(n):
+        err[c] = f[c] + ze[c]
+    _lu_solve(lu_r, piv_r, err)
+    if not (_all_finite(y_new) and _all_finite(err)):
+        return np.inf
+    e = _scaled_rms(err, y, y_new, atol, rtol)
+    return e if math.isfinite(e) else np.inf
+
+
+@numba.njit(cache=True)
+def _radau_dense(out: Any, io: int, t_out: Any, t: float, t_new: float, h: float, y: Any,
+                 Z: Any, Q: Any) -> int:  # pragma: no cover
+    """Collocation polynomial ``Q = PI Z``, written at the output times in ``(t, t_new]``."""
+    n = y.shape[0]
+    for k in range(3):
+        for c in range(n):
+            Q[k, c] = _RA_PI[k, 0] * Z[0, c] + _RA_PI[k, 1] * Z[1, c] + _RA_PI[k, 2] * Z[2, c]
+    while io < t_out.shape[0] and t_out[io] <= t_new:
+        th = (t_out[io] - t) / h
+        for c in range(n):
+            out[io, c] = y[c] + th * (Q[0, c] + th * (Q[1, c] + th * Q[2, c]))
+        io += 1
+    return io
+
+
+@numba.njit(cache=True)
+def _radau_accept_factor(h: float, err_norm: float, safety: float, h_acc: float,
+                         err_acc: float) -> float:  # pragma: no cover
+    """Step-size factor after an accepted step, with Gustafsson's predictive controller."""
+    e = max(err_norm, 1e-10)
+    fac = min(8.0, max(0.2, safety * e ** -0.25))
+    if h_acc > 0.0:
+        fac_g = (h / h_acc) * (err_acc / (e * e)) ** 0.25 * safety
+        fac = min(fac, min(8.0, max(0.2, fac_g)))
+    return fac
+
+
+# ----------------------------------------------------------------------------- Dormand-Prince
+@numba.njit
+def dopri5(rhs: Any, data: Any, y0: Any, t_out: Any, breakpoints: Any, rtol: float, atol: Any,
+           h0: float, max_step: float, max_steps: int, out: Any, y_end: Any,
+           detect_stiffness: bool = True,
+           fixed_step: bool = False) -> tuple[int, int, int, int, float]:  # pragma: no cover
+    """Dormand-Prince 5(4) with dense output; see the module docstring for the arguments.
+
+    Returns
+    -------
+    status, n_steps, n_rejected, n_rhs : int
+    t_reached : float
+        s, the last accepted time (``t_out[-1]`` when status is 0).
+    """
+    n = y0.shape[0]
+    t = t_out[0]
+    t_end = t_out[t_out.shape[0] - 1]
+    K = np.empty((7, n))
+    y = np.empty(n)
+    y_new = np.empty(n)
+    y_st = np.empty(n)
+    y_six = np.empty(n)
+    err = np.empty(n)
+    _copy(y0, y)
+    _start(y0, out, y_end)
+    io = 1
+    ib = _skip_breakpoints(t, breakpoints, 0)
+    on_bp = ib > 0 and breakpoints[ib - 1] == t
+    n_steps = 0
+    n_rej = 0
+    n_rhs = 1
+    if rhs(_up(t) if on_bp else t, y, K[0], data) != 0:
+        return STATUS_RHS_FAILED, 0, 0, n_rhs, t
+    if fixed_step:
+        h = h0 if h0 > 0 else (max_step if max_step > 0 else t_end - t)
+    elif h0 > 0:
+        h = h0
+    else:
+        hp, _, _, t_lo, t_hi, _, _, _ = _step_plan(t, t_end - t, t_end, breakpoints, ib, on_bp,
+                                                   max_step)
+        h = _initial_step(rhs, data, t_lo, y, K[0], 0.2, rtol, atol, hp, t_hi, y_st, err)
+        n_rhs += 1
+    fac_old = 1e-4
+    rejected = False
+    n_stiff = 0
+    n_nonstiff = 0
+    status = STATUS_OK
+    while t < t_end:
+        if n_steps + n_rej >= max_steps:
+            status = STATUS_TOO_MANY_STEPS
+            break
+        h, h_try, t_new, t_lo, t_hi, last, stop_bp, underflow = _step_plan(
+            t, h, t_end, breakpoints, ib, on_bp, max_step)
+        if underflow:
+            status = STATUS_STEP_UNDERFLOW
+            break
+        failed = False
+        for s in range(1, 6):
+            _dp_stage_state(y, K, s, h, y_st)
+            if s == 5:
+                _copy(y_st, y_six)
+            if rhs(_clamp(t + _DP_C[s] * h, t_lo, t_hi), y_st, K[s], data) != 0:
+                failed = True
+                break
+        if not failed:
+            _dp_stage_state(y, K, 6, h, y_new)
+            failed = rhs(t_hi, y_new, K[6], data) != 0
+        n_rhs += 6
+        if failed:
+            status = STATUS_RHS_FAILED
+            break
+        err_norm = _dp_error(y, y_new, K, h, atol, rtol, err)
+        if fixed_step:
+            if not math.isfinite(err_norm):
+                status = STATUS_STEP_UNDERFLOW
+                break
+            h_new = h_try
+        else:
+            if not math.isfinite(err_norm):
+                n_rej += 1
+                rejected = True
+                h = 0.2 * h
+                continue
+            fac11 = err_norm ** 0.17
+            if err_norm > 1.0:
+                n_rej += 1
+                rejected = True
+                h = h / min(5.0, fac11 / 0.9)
+                continue
+            # Lund stabilisation (beta = 0.04), growth <= 10, decrease >= 0.2
+            fac = max(0.1, min(5.0, fac11 / fac_old ** 0.04 / 0.9))
+            fac_old = max(err_norm, 1e-4)
+            h_new = h / fac
+            if rejected:
+                h_new = min(h_new, h)
+            elif last and h_try > h_new:
+                h_new = min(h_try, 10.0 * h_new)
+        n_steps += 1
+        if detect_stiffness:
+            n_stiff, n_nonstiff = _dp_stiffness(K, y_new, y_six, h, n_stiff, n_nonstiff)
+        io = _dp_dense(out, io, t_out, t, t_new, h, y, K)
+        t = t_new
+        _copy(y_new, y)
+        rejected = False
+        if last and stop_bp:
+            ib = _skip_breakpoints(t, breakpoints, ib)
+            on_bp = True
+            n_rhs += 1
+            if rhs(_up(t), y, K[0], data) != 0:
+                status = STATUS_RHS_FAILED
+                break
+        else:
+            on_bp = False
+            _copy(K[6], K[0])
+        if n_stiff >= 15:
+            status = STATUS_STIFF
+            break
+        h = h_new
+    _copy(y, y_end)
+    return status, n_steps, n_rej, n_rhs, t
+
+
+# ----------------------------------------------------------------------------- Radau IIA
+@numba.njit
+def radau5(rhs: Any, data: Any, y0: Any, t_out: Any, breakpoints: Any, rtol: float, atol: Any,
+           h0: float, max_step: float, max_steps: int, out: Any, y_end: Any,
+           fixed_step: bool = False) -> tuple[int, int, int, int, float]:  # pragma: no cover
+    """Radau IIA order 5 (RADAU5 of Hairer & Wanner); see the module docstring.
+
+    Linear algebra: one real and one complex n x n LU (the transformed systems of
+    RADAU5), refactored only when the Jacobian or the step size changes.
+
+    Returns
+    -------
+    status, n_steps, n_rejected, n_rhs : int
+    t_reached : float
+        s, the last accepted time (``t_out[-1]`` when status is 0).
+    """
+    n = y0.shape[0]
+    t = t_out[0]
+    t_end = t_out[t_out.shape[0] - 1]
+    y = np.empty(n)
+    y_new = np.empty(n)
+    f0 = np.empty(n)
+    ytmp = np.empty(n)
+    ftmp = np.empty(n)
+    err = np.empty(n)
+    scale = np.empty(n)
+    ze = np.empty(n)
+    jac = np.empty((n, n))
+    lu_r = np.empty((n, n))
+    lu_c = np.empty((n, n), dtype=np.complex128)
+    piv_r = np.empty(n, dtype=np.int64)
+    piv_c = np.empty(n, dtype=np.int64)
+    v_r = np.empty(n)
+    v_c = np.empty(n, dtype=np.complex128)
+    Z = np.zeros((3, n))
+    W = np.zeros((3, n))
+    dW = np.zeros((3, n))
+    F = np.empty((3, n))
+    Q = np.zeros((3, n))
+    _copy(y0, y)
+    _start(y0, out, y_end)
+    io = 1
+    ib = _skip_breakpoints(t, breakpoints, 0)
+    on_bp = ib > 0 and breakpoints[ib - 1] == t
+    n_steps = 0
+    n_rej = 0
+    n_rhs = 1
+    if rhs(_up(t) if on_bp else t, y, f0, data) != 0:
+        return STATUS_RHS_FAILED, 0, 0, n_rhs, t
+    if fixed_step:
+        h = h0 if h0 > 0 else (max_step if max_step > 0 else t_end - t)
+    elif h0 > 0:
+        h = h0
+    else:
+        hp, _, _, t_lo, t_hi, _, _, _ = _step_plan(t, t_end - t, t_end, breakpoints, ib, on_bp,
+                                                   max_step)
+        h = _initial_step(rhs, data, t_lo, y, f0, 1.0 / 3.0, rtol, atol, hp, t_hi, ytmp, ftmp)
+        n_rhs += 1
+    newton_tol = max(10.0 * _EPS / rtol, min(0.03, math.sqrt(rtol)))
+    max_iter = _NEWTON_MAXITER_FIXED if fixed_step else _NEWTON_MAXITER
+    need_jac = True
+    jac_current = False
+    lu_h = -1.0
+    have_poly = False
+    h_prev = 1.0
+    h_acc = 0.0
+    err_acc = 1e-2
+    rejected = False
+    first = True
+    n_newton_fail = 0
+    status = STATUS_OK
+    while t < t_end:
+        if n_steps + n_rej >= max_steps:
+            status = STATUS_TOO_MANY_STEPS
+            break
+        h, h_try, t_new, t_lo, t_hi, last, stop_bp, underflow = _step_plan(
+            t, h, t_end, breakpoints, ib, on_bp, max_step)
+        if underflow:
+            status = STATUS_STEP_UNDERFLOW
+            break
+        if need_jac:
+            n_rhs += n
+            if _fd_jacobian(rhs, data, t_lo, y, f0, jac, ytmp, ftmp) != 0:
+                status = STATUS_RHS_FAILED
+                break
+            need_jac = False
+            jac_current = True
+            lu_h = -1.0
+        singular = False
+        if h != lu_h:
+            singular = _radau_matrices(jac, h, lu_r, piv_r, lu_c, piv_c) != 0
+            lu_h = -1.0 if singular else h
+        _radau_predict(Q, have_poly, h, h_prev, Z, W)
+        for c in range(n):
+            scale[c] = atol[c] + rtol * abs(y[c])
+        converged = False
+        rhs_failed = False
+        rate = 0.0
+        dw_old = 0.0
+        n_iter = 0
+        for k in range(0 if singular else max_iter):
+            n_iter = k + 1
+            for i in range(3):
+                _radau_stage_state(y, Z, i, ytmp)
+                if rhs(t_hi if i == 2 else t + _RA_C[i] * h, ytmp, F[i], data) != 0:
+                    rhs_failed = True
+                    break
+            n_rhs += 3
+            if rhs_failed:
+                break
+            dw = _radau_increment(F, W, dW, h, lu_r, piv_r, lu_c, piv_c, scale, v_r, v_c)
+            if not math.isfinite(dw):
+                break
+            if k > 0:
+                rate = dw / dw_old
+                if rate >= 1.0 or rate ** (max_iter - k) / (1.0 - rate) * dw > newton_tol:
+                    break
+            _radau_apply(W, dW, Z)
+            if dw == 0.0 or (k > 0 and rate / (1.0 - rate) * dw < newton_tol):
+                converged = True
+                break
+            dw_old = dw
+        if rhs_failed:
+            status = STATUS_RHS_FAILED
+            break
+        if not converged:
+            if not jac_current:
+                need_jac = True
+                continue
+            if fixed_step:
+                status = STATUS_NEWTON_FAILED
+                break
+            n_newton_fail += 1
+            n_rej += 1
+            if n_newton_fail >= _MAX_NEWTON_FAILURES:
+                status = STATUS_NEWTON_FAILED
+                break
+            h = 0.5 * h
+            rejected = True
+            continue
+        err_norm = _radau_error(y, Z, f0, h, lu_r, piv_r, atol, rtol, y_new, ze, err, True)
+        if (not fixed_step and (first or rejected) and err_norm > 1.0
+                and math.isfinite(err_norm)):
+            # refined estimate (HW 1996, IV.8): one more filtering by (I - h gamma0 J)^-1
+            for c in range(n):
+                ytmp[c] = y[c] + err[c]
+            n_rhs += 1
+            if rhs(t_lo, ytmp, ftmp, data) == 0:
+                err_norm = _radau_error(y, Z, ftmp, h, lu_r, piv_r, atol, rtol, y_new, ze,
+                                        err, False)
+        safety = 0.9 * (2 * max_iter + 1) / (2 * max_iter + n_iter)
+        if fixed_step:
+            if not math.isfinite(err_norm):
+                status = STATUS_STEP_UNDERFLOW
+                break
+            fac = 1.0
+        else:
+            if err_norm > 1.0:
+                n_rej += 1
+                rejected = True
+                first = False
+                h *= 0.2 if not math.isfinite(err_norm) else max(0.2, safety * err_norm ** -0.25)
+                continue
+            fac = _radau_accept_factor(h, err_norm, safety, h_acc, err_acc)
+            h_acc = h
+            err_acc = max(1e-2, err_norm)
+        n_steps += 1
+        n_newton_fail = 0
+        first = False
+        io = _radau_dense(out, io, t_out, t, t_new, h, y, Z, Q)
+        t = t_new
+        _copy(y_new, y)
+        h_prev = h
+        have_poly = True
+        if last and stop_bp:
+            # restart after a discontinuity: no extrapolated starting values, no step history
+            ib = _skip_breakpoints(t, breakpoints, ib)
+            on_bp = True
+            have_poly = False
+            h_acc = 0.0
+        else:
+            on_bp = False
+        n_rhs += 1
+        if rhs(_up(t) if on_bp else t, y, f0, data) != 0:
+            status = STATUS_RHS_FAILED
+            break
+        recompute_jac = n_iter > 2 and rate > 1e-3
+        need_jac = recompute_jac
+        jac_current = False
+        if fixed_step:
+            h_new = h_try
+        else:
+            h_new = h * fac
+            if rejected:
+                h_new = min(h_new, h)
+            elif not recompute_jac and 1.0 <= fac <= 1.2:
+                h_new = h  # keep the LU factors
+            elif last and h_try > h_new:
+                h_new = min(h_try, 10.0 * h_new)
+        rejected = False
+        h = h_new
+    _copy(y, y_end)
+    return status, n_steps, n_rej, n_rhs, t
+
+
+# ----------------------------------------------------------------------------- Python side
+def _positive(owner: str, name: str, value: Any, *, zero_ok: bool = False) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        raise SpecError(f"{owner}.{name} must be a finite number; got {value!r}")
+    if value < 0 or (value == 0 and not zero_ok):
+        raise SpecError(f"{owner}.{name} must be {'>= 0' if zero_ok else '> 0'}; got {value!r}")
+    return float(value)
+
+
+def _check_atol(owner: str, atol: Any) -> None:
+    if isinstance(atol, tuple):
+        if not atol:
+            raise SpecError(f"{owner}.atol must not be an empty tuple")
+        for k, a in enumerate(atol):
+            _positive(owner, f"atol[{k}]", a)
+    else:
+        _positive(owner, "atol", atol)
+
+
+def _check_common(owner: str, s: Any) -> None:
+    _positive(owner, "rtol", s.rtol)
+    if s.rtol < 10 * _EPS:
+        raise SpecError(f"{owner}.rtol must be >= {10 * _EPS:.3g} (10 eps); got {s.rtol!r}")
+    _check_atol(owner, s.atol)
+    _positive(owner, "max_step", s.max_step, zero_ok=True)
+    _positive(owner, "h0", s.h0, zero_ok=True)
+    if isinstance(s.max_steps, bool) or not isinstance(s.max_steps, int) or s.max_steps < 1:
+        raise SpecError(f"{owner}.max_steps must be a positive integer; got {s.max_steps!r}")
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class ExplicitSettings:
+    """Settings of the explicit Dormand-Prince 5(4) integrator (:func:`dopri5`).
+
+    Attributes
+    ----------
+    rtol : float
+        Relative tolerance (unit-free), >= 10 eps.
+    atol : float or tuple of float
+        Absolute tolerance, in the units of each state component (> 0); a tuple gives
+        one per component.
+    max_step : float
+        s, largest step; 0: no limit.
+    max_steps : int
+        Cap on attempted steps.
+    h0 : float
+        s, first step; 0: automatic (Hairer).
+    detect_stiffness : bool
+        Stop with status 4 when the problem turns out stiff (Hairer's test).
+    """
+
+    method: ClassVar[str] = "dopri5"
+    rtol: float = 1e-8
+    atol: float | tuple[float, ...] = 1e-10
+    max_step: float = 0.0
+    max_steps: int = 1_000_000
+    h0: float = 0.0
+    detect_stiffness: bool = True
+
+    def __post_init__(self) -> None:
+        _check_common("ExplicitSettings", self)
+        if not isinstance(self.detect_stiffness, bool):
+            raise SpecError("ExplicitSettings.detect_stiffness must be a bool; got "
+                            f"{self.detect_stiffness!r}")
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class ImplicitSettings:
+    """Settings of the implicit Radau IIA order-5 integrator (:func:`radau5`).
+
+    Attributes
+    ----------
+    rtol : float
+        Relative tolerance (unit-free), >= 10 eps.
+    atol : float or tuple of float
+        Absolute tolerance per state component (> 0).
+    max_step : float
+        s; 0: no limit.
+    max_steps : int
+        Cap on attempted steps.
+    h0 : float
+        s; 0: automatic.
+    """
+
+    method: ClassVar[str] = "radau5"
+    rtol: float = 1e-8
+    atol: float | tuple[float, ...] = 1e-10
+    max_step: float = 0.0
+    max_steps: int = 200_000
+    h0: float = 0.0
+
+    def __post_init__(self) -> None:
+        _check_common("ImplicitSettings", self)
+
+
+def integrator_function(settings: ExplicitSettings | ImplicitSettings) -> Any:
+    """The numba kernel for ``settings``: :func:`dopri5` or :func:`radau5`.
+
+    Both take ``(rhs, data, y0, t_out, breakpoints, rtol, atol, h0, max_step, max_steps,
+    out, y_end)``; :func:`dopri5` also takes ``detect_stiffness`` after ``y_end``.
+    """
+    if isinstance(settings, ExplicitSettings):
+        return dopri5
+    if isinstance(settings, ImplicitSettings):
+        return radau5
+    raise CarpusError("integrator_function: settings must be ExplicitSettings or "
+                      f"ImplicitSettings; got {type(settings).__name__}")
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class Solution:
+    """The result of :func:`solve_ivp_compiled`.
+
+    Attributes
+    ----------
+    t : (n_t,) s
+        Output times.
+    y : (n_t, n)
+        State at ``t``; rows not reached (on failure) are NaN.
+    y_end : (n,)
+        State at ``t_reached``.
+    status : int
+        0 on success, else one of the ``STATUS_*`` codes.
+    message : str
+        :data:`STATUS_MESSAGES` of ``status`` (with the time reached on failure).
+    n_steps, n_rejected, n_rhs : int
+        Accepted steps, rejected steps, right-hand-side evaluations (including those of
+        the finite-difference Jacobians).
+    t_reached : float
+        s, the last accepted time.
+    method : str
+        "dopri5" or "radau5".
+    """
+
+    t: FloatArray
+    y: FloatArray
+    y_end: FloatArray
+    status: int
+    message: str
+    n_steps: int
+    n_rejected: int
+    n_rhs: int
+    t_reached: float
+    method: str
+
+    @property
+    def ok(self) -> bool:
+        """True when the integration reached ``t[-1]``."""
+        return self.status == STATUS_OK
+
+
+def _as_atol(atol: float | tuple[float, ...], n: int) -> FloatArray:
+    a = np.asarray(atol, dtype=np.float64).reshape(-1)
+    if a.size == 1:
+        return np.full(n, float(a[0]))
+    if a.size != n:
+        raise CarpusError(f"solve_ivp_compiled: atol has {a.size} components, the state {n}")
+    return np.ascontiguousarray(a)
+
+
+def solve_ivp_compiled(rhs: Any, data: tuple[Any, ...], y0: Any, t_out: Any,
+                       settings: ExplicitSettings | ImplicitSettings,
+                       breakpoints: Sequence[float] | FloatArray = ()) -> Solution:
+    """Integrate ``dy/dt = rhs(t, y)`` once with a compiled integrator.
+
+    Parameters
+    ----------
+    rhs : numba dispatcher
+        ``rhs(t, y, dy, data) -> int`` (see the module docstring).
+    data : tuple
+        Passed to ``rhs`` untouched.
+    y0 : (n,)
+        Initial state at ``t_out[0]``, finite.
+    t_out : (n_t,) s
+        Strictly increasing output times, at least two.
+    settings : ExplicitSettings or ImplicitSettings
+        Chooses the method.
+    breakpoints : (n_b,) s
+        Sorted times of discontinuities of ``rhs``.
+
+    Returns
+    -------
+    Solution
+        Failures are reported in ``status``/``message``, not raised.
+
+    Raises
+    ------
+    CarpusError
+        Invalid input (non-finite state, non-increasing times, wrong shapes).
+    """
+    if not hasattr(rhs, "py_func"):
+        raise CarpusError("solve_ivp_compiled: rhs must be a numba-compiled function "
+                          f"(numba.njit); got {type(rhs).__name__}")
+    if not isinstance(data, tuple):
+        raise CarpusError(f"solve_ivp_compiled: data must be a tuple; got {type(data).__name__}")
+    y0a = np.ascontiguousarray(np.asarray(y0, dtype=np.float64))
+    if y0a.ndim != 1 or y0a.size == 0 or not np.all(np.isfinite(y0a)):
+        raise CarpusError(f"solve_ivp_compiled: y0 must be a finite, non-empty 1-D array; "
+                          f"got shape {y0a.shape}")
+    ta = np.ascontiguousarray(np.asarray(t_out, dtype=np.float64))
+    if ta.ndim != 1 or ta.size < 2 or not np.all(np.isfinite(ta)) or np.any(np.diff(ta) <= 0):
+        raise CarpusError("solve_ivp_compiled: t_out must be finite and strictly increasing, "
+                          "with at least two times")
+    bp = np.ascontiguousarray(np.asarray(breakpoints, dtype=np.float64).reshape(-1))
+    if not np.all(np.isfinite(bp)) or np.any(np.diff(bp) < 0):
+        raise CarpusError("solve_ivp_compiled: breakpoints must be finite and sorted")
+    kernel = integrator_function(settings)
+    n = y0a.size
+    atol = _as_atol(settings.atol, n)
+    out = np.empty((ta.size, n))
+    y_end = np.empty(n)
+    args = (rhs, data, y0a, ta, bp, float(settings.rtol), atol, float(settings.h0),
+            float(settings.max_step), int(settings.max_steps), out, y_end)
+    # all arguments given explicitly: one compiled specialisation per rhs, shared with callers
+    if isinstance(settings, ExplicitSettings):
+        res = kernel(*args, bool(settings.detect_stiffness), False)
+    else:
+        res = kernel(*args, False)
+    status, n_steps, n_rej, n_rhs, t_reached = res
+    message = STATUS_MESSAGES[int(status)]
+    if status != STATUS_OK:
+        message = f"{message} (stopped at t = {t_reached:.9g} s)"
+    return Solution(t=frozen(ta), y=frozen(out), y_end=frozen(y_end), status=int(status),
+                    message=message, n_steps=int(n_steps), n_rejected=int(n_rej),
+                    n_rhs=int(n_rhs), t_reached=float(t_reached), method=settings.method)
