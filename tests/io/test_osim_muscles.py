@@ -41,14 +41,16 @@ from carpus.io.osim import OsimWarning, read_osim
 from carpus.io.osim_write import OsimExportWarning, write_osim
 from carpus.muscles import (
     MuscleTendonParameters,
+    ceinms_curves,
     equilibrium_elastic_tendon,
     rigid_tendon,
-    thelen2003_curves,
 )
 from carpus.muscles.curves import (
     ConstantCurve,
     MillardActiveForceLength,
     SimmSplineCurve,
+    ThelenPassiveForceLength,
+    ThelenTendonForceStrain,
 )
 from carpus.muscles.fiber_dynamics import (
     InverseForceVelocity,
@@ -504,13 +506,51 @@ def test_compile_checks_the_physiology():
             carpus.compile(dataclasses.replace(spec, muscles=muscles))
 
 
-def test_edits_the_file_cannot_hold_are_reported(opensim_dir, tmp_path):
-    """write_osim writes a read muscle's file properties; an edited curve set is named."""
+def test_edited_physiology_is_written_or_reported(opensim_dir, tmp_path):
+    """write_osim writes a read muscle's file properties; edited objects are written as
+    the class's properties when the class can hold them, else named in a warning."""
     spec = read(opensim_dir / "arm26.osim")
     with warnings.catch_warnings():
         warnings.simplefilter("error", OsimExportWarning)  # unedited: nothing to report
         write_osim(spec, tmp_path / "same.osim")
-    edited = dataclasses.replace(spec.muscles[0], curves=thelen2003_curves(passive_shape=3.0))
-    spec = dataclasses.replace(spec, muscles=[edited, *spec.muscles[1:]])
-    with pytest.warns(OsimExportWarning, match=rf"muscle '{edited.name}': curves differ"):
-        write_osim(spec, tmp_path / "edited.osim")
+    own = spec.muscles[0].curves
+    first = dataclasses.replace(spec.muscles[0], curves=dataclasses.replace(
+        own, passive_force_length=ThelenPassiveForceLength(shape=3.0),
+        tendon_force_strain=ThelenTendonForceStrain(strain_at_one=0.045)))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", OsimExportWarning)
+        write_osim(dataclasses.replace(spec, muscles=[first, *spec.muscles[1:]]),
+                   tmp_path / "edited.osim")
+    assert read(tmp_path / "edited.osim").muscles[0].curves == first.curves
+    el = etree.parse(str(tmp_path / "edited.osim")).find(f".//*[@name='{first.name}']")
+    assert (float(el.findtext("KshapePassive")), float(el.findtext("FmaxTendonStrain"))) == (3.0,
+                                                                                           0.045)
+    other = dataclasses.replace(spec.muscles[1], curves=ceinms_curves())
+    with pytest.warns(OsimExportWarning, match=rf"muscle '{other.name}': curves cannot be "
+                                               r"written as Thelen2003Muscle"):
+        write_osim(dataclasses.replace(spec, muscles=[other, *spec.muscles[1:]]),
+                   tmp_path / "ceinms.osim")
+
+
+def test_muscles_written_from_their_objects_alone(osim, others_path, schutte_path, tmp_path):
+    """With the file's property texts dropped, write_osim derives every property from the
+    muscles' objects (``opensim_properties``): OpenSim computes the same forces as on the
+    original file (measured: equal to rounding, 1e-12 bound) and reading gives the objects."""
+    for path in (others_path, schutte_path):
+        spec = read(path)
+        bare = dataclasses.replace(spec, muscles=[dataclasses.replace(m, osim_properties={})
+                                                  for m in spec.muscles])
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", OsimExportWarning)
+            out = write_osim(bare, tmp_path / f"bare_{path.name}")
+        for a, b in zip(spec.muscles, read(out).muscles, strict=True):
+            for f in ("curves", "fiber_velocity", "activation", "rigid_tendon", "fiber_damping"):
+                assert getattr(a, f) == getattr(b, f), (a.name, f)
+        model = carpus.compile(spec)
+        p = MuscleTendonParameters.from_model(model)
+        lmt = _grid(p, 3)
+        act = np.array([0.1, 0.7])
+        rigid = tuple(int(i) for i in np.flatnonzero(model.physiology.rigid_tendon))
+        f1 = _opensim_equilibrium(osim, path, lmt, act, controls=rigid)
+        f2 = _opensim_equilibrium(osim, out, lmt, act, controls=rigid)
+        np.testing.assert_allclose(f2, f1, rtol=1e-12, atol=1e-12)

@@ -56,6 +56,8 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
+from lxml import etree
+
 from carpus.activation.dynamics import (
     AbstractActivation,
     DeGrooteActivation,
@@ -392,3 +394,124 @@ def opensim_muscle(el: Any, fail: Fail) -> OsimMuscle:
         raise
     except CarpusError as exc:
         raise fail(el, str(exc)) from None
+
+
+# --- the inverse: carpus objects -> OpenSim property elements ----------------------------
+def _text(v: float | bool) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    return format(float(v), ".17g")
+
+
+def _leaf(tag: str, value: float | bool, name: str | None = None) -> Any:
+    el = etree.Element(tag, **({"name": name} if name else {}))
+    el.text = _text(value)
+    return el
+
+
+def _spline_el(name: str, curve: Any) -> Any:
+    el = etree.Element("SimmSpline", name=name)
+    etree.SubElement(el, "x").text = " ".join(_text(v) for v in curve.x)
+    etree.SubElement(el, "y").text = " ".join(_text(v) for v in curve.y)
+    return el
+
+
+def _activation_props(activation: AbstractActivation | None, make: type) -> list[Any]:
+    if activation is None:
+        return [_leaf("ignore_activation_dynamics", True)]
+    if not isinstance(activation, make):
+        return []
+    out = [_leaf("ignore_activation_dynamics", False),
+           _leaf("activation_time_constant", activation.tau_act),
+           _leaf("deactivation_time_constant", activation.tau_deact)]
+    if isinstance(activation, OpenSimFirstOrderActivation):
+        out.append(_leaf("minimum_activation", activation.min_activation))
+    if isinstance(activation, DeGrooteActivation):
+        out.append(_leaf("activation_dynamics_smoothing", activation.b))
+    return out
+
+
+def opensim_properties(osim_class: str, *, curves: C.CurveSet | None, fiber_velocity: Any,
+                       activation: AbstractActivation | None, rigid_tendon: bool,
+                       fiber_damping: float) -> list[Any]:
+    """OpenSim property elements (lxml) expressing carpus's objects for ``osim_class``.
+
+    The inverse of :func:`opensim_muscle`, best effort: an object of a type the class
+    cannot hold contributes nothing (the caller reads the written element back with
+    :func:`opensim_muscle` to see what OpenSim will use). Millard curves are written
+    as carpus holds them, i.e. after OpenSim's classic / damped adjustment, which
+    OpenSim applies again identically.
+    """
+    props: list[Any] = [_leaf("ignore_tendon_compliance", bool(rigid_tendon))]
+    if osim_class in ("Thelen2003Muscle", "Millard2012EquilibriumMuscle"):
+        props += _activation_props(activation, OpenSimFirstOrderActivation)
+    elif osim_class == "DeGrooteFregly2016Muscle":
+        props += _activation_props(activation, DeGrooteActivation)
+    fv = fiber_velocity
+    if osim_class == "Thelen2003Muscle":
+        if curves is not None:
+            fal, fpe, fvc, fse = (curves.active_force_length, curves.passive_force_length,
+                                  curves.force_velocity, curves.tendon_force_strain)
+            if isinstance(fal, C.ThelenActiveForceLength):
+                props.append(_leaf("KshapeActive", fal.shape))
+            if isinstance(fpe, C.ThelenPassiveForceLength):
+                props += [_leaf("KshapePassive", fpe.shape),
+                          _leaf("FmaxMuscleStrain", fpe.strain_at_one)]
+            if isinstance(fse, C.ThelenTendonForceStrain):
+                props.append(_leaf("FmaxTendonStrain", fse.strain_at_one))
+            if isinstance(fvc, C.ThelenForceVelocity):
+                props += [_leaf("Af", fvc.af), _leaf("Flen", fvc.flen)]
+        if isinstance(fv, Thelen2003FiberVelocity):
+            props += [_leaf("fv_linear_extrap_threshold", fv.fv_linear_extrap_threshold),
+                      _leaf("maximum_pennation_angle", fv.maximum_pennation_angle)]
+    elif osim_class == "Millard2012EquilibriumMuscle":
+        props.append(_leaf("fiber_damping", fiber_damping))
+        if isinstance(fv, Millard2012FiberVelocity):
+            props.append(_leaf("maximum_pennation_angle", fv.maximum_pennation_angle))
+        if curves is not None:
+            objs = {"ActiveForceLengthCurve": curves.active_force_length,
+                    "ForceVelocityCurve": curves.force_velocity,
+                    "FiberForceLengthCurve": curves.passive_force_length,
+                    "TendonForceLengthCurve": curves.tendon_force_strain}
+            for tag, obj in objs.items():
+                cls, names = _MILLARD_CURVES[tag]
+                if type(obj) is not cls:
+                    continue
+                el = etree.Element(tag, name=tag)
+                for n in names:
+                    v = getattr(obj, n)
+                    if v is not None:
+                        el.append(_leaf(n, v))
+                props.append(el)
+    elif osim_class == "DeGrooteFregly2016Muscle":
+        props.append(_leaf("fiber_damping", fiber_damping))
+        if curves is not None:
+            fal, fpe, fse = (curves.active_force_length, curves.passive_force_length,
+                             curves.tendon_force_strain)
+            if isinstance(fal, C.DeGrooteActiveForceLength):
+                props.append(_leaf("active_force_width_scale", fal.width_scale))
+            if isinstance(fpe, C.ConstantCurve) and fpe.level == 0.0:
+                props.append(_leaf("ignore_passive_fiber_force", True))
+            elif isinstance(fpe, C.DeGrootePassiveForceLength):
+                props += [_leaf("ignore_passive_fiber_force", False),
+                          _leaf("passive_fiber_strain_at_one_norm_force", fpe.strain_at_one)]
+            if isinstance(fse, C.DeGrooteTendonForceStrain):
+                props.append(_leaf("tendon_strain_at_one_norm_force",
+                                   math.log((1.0 + fse.c3) / fse.c1) / fse.stiffness))
+    elif osim_class in ("Schutte1993Muscle_Deprecated", "RigidTendonMuscle"):
+        if osim_class == "Schutte1993Muscle_Deprecated":
+            props.append(_leaf("damping", fiber_damping))
+            if isinstance(activation, Schutte1993Activation):
+                props += [_leaf("activation1", activation.activation1),
+                          _leaf("activation2", activation.activation2),
+                          _leaf("time_scale", activation.time_scale)]
+        if curves is not None:
+            roles = {"active_force_length_curve": curves.active_force_length,
+                     "passive_force_length_curve": curves.passive_force_length}
+            if osim_class == "Schutte1993Muscle_Deprecated":
+                roles["tendon_force_length_curve"] = curves.tendon_force_strain
+            else:
+                roles["force_velocity_curve"] = curves.force_velocity
+            props += [_spline_el(n, c) for n, c in roles.items()
+                      if isinstance(c, C.SimmSplineCurve)]
+    return props

@@ -45,8 +45,11 @@ Departures (each reported with an :class:`OsimExportWarning`)
 * Polynomial (surrogate) paths and passive joint moments are not written.
 * A muscle read from a file is written back as the class it was read as, with every
   property the file gave (``MuscleSpec.osim_properties``; fibre damping from
-  ``fiber_damping``); edits to its curve objects, fibre-velocity rule or activation
-  are not written (an :class:`OsimExportWarning` names them). Other muscles: curve parameters other than F_max, l_opt, l_ts,
+  ``fiber_damping``). Where its own curves, fibre-velocity rule or activation
+  differ from what those properties give (edited, or a muscle built in carpus with
+  them), the properties derived from the objects
+  (:func:`carpus.io.osim_muscles.opensim_properties`) replace the file's; what
+  the class cannot hold is named in an :class:`OsimExportWarning`. Other muscles: curve parameters other than F_max, l_opt, l_ts,
   pennation, v_max, the control limits, the fibre damping and Schutte / rigid-tendon
   SimmSpline curves take OpenSim's defaults.
 """
@@ -71,6 +74,7 @@ from carpus.io.osim_muscles import (
     RIGID_TENDON_DEFAULT_CURVES,
     SCHUTTE_DEFAULT_CURVES,
     opensim_muscle,
+    opensim_properties,
 )
 from carpus.models.opensim_rules import CYLINDER_LENGTH, with_opensim_wraps
 from carpus.muscles.curves import SimmSplineCurve
@@ -572,28 +576,43 @@ class _Writer:
         self.check_physiology(el, m)
 
     def check_physiology(self, el: Any, m: Any) -> None:
-        """Report a muscle whose own objects differ from what OpenSim will read.
+        """Make the written element express the muscle's own objects, or report it.
 
-        The written element is read back with :func:`carpus.io.osim_muscles.opensim_muscle`;
-        where the muscle's curves, fibre-velocity rule, activation or tendon flag
-        (when set) differ from that, the difference is not expressed in the file.
+        The written element is read back with :func:`carpus.io.osim_muscles.opensim_muscle`.
+        Where the muscle's curves, fibre-velocity rule, activation or rigid-tendon
+        flag differ from what that gives (edited objects, or a muscle built in
+        carpus), the properties :func:`carpus.io.osim_muscles.opensim_properties`
+        derives from the objects replace the file's; what still differs is reported.
         """
         own = {"curves": m.curves, "fiber_velocity": m.fiber_velocity,
                "activation": m.activation}
         if all(v is None for v in own.values()):
             return
-        try:
-            back = opensim_muscle(el, lambda _e, msg: SpecError(msg))
-        except SpecError as exc:
-            self.notes.append(f"muscle {m.name!r}: its physiology cannot be written as "
-                              f"{el.tag} ({exc}); OpenSim uses the written properties")
+
+        def lost() -> list[str]:
+            try:
+                back = opensim_muscle(el, lambda _e, msg: SpecError(msg))
+            except SpecError as exc:
+                return [f"all ({exc})"]
+            out = [k for k, v in own.items() if v is not None and getattr(back, k) != v]
+            if m.osim_class and bool(m.rigid_tendon) != back.rigid_tendon:
+                out.append("rigid_tendon")
+            return out
+
+        if not lost():
             return
-        lost = [k for k, v in own.items() if v is not None and getattr(back, k) != v]
-        if m.osim_class and bool(m.rigid_tendon) != back.rigid_tendon:
-            lost.append("rigid_tendon")
-        if lost:
-            self.notes.append(f"muscle {m.name!r}: {', '.join(lost)} differ from what the written "
-                              f"{el.tag} properties give; OpenSim uses the written properties")
+        for prop in opensim_properties(el.tag, curves=m.curves, fiber_velocity=m.fiber_velocity,
+                                       activation=m.activation, rigid_tendon=m.rigid_tendon,
+                                       fiber_damping=m.fiber_damping):
+            old = [c for c in el if c.tag == prop.tag and c.get("name") == prop.get("name")]
+            if old:
+                el.replace(old[0], prop)
+            else:
+                el.append(prop)
+        still = lost()
+        if still:
+            self.notes.append(f"muscle {m.name!r}: {', '.join(still)} cannot be written as "
+                              f"{el.tag} properties; OpenSim uses the written ones")
 
     def muscle_properties(self, el: Any, m: Any, tag: str, kept: dict[str, str]) -> None:
         """The class's own properties: the file's, as read, with carpus's edits.
