@@ -53,6 +53,13 @@ fixed_step : bool
 Returns ``(status, n_steps, n_rejected, n_rhs, t_reached)``; status codes are the
 ``STATUS_*`` constants, described in :data:`STATUS_MESSAGES`.
 
+The kernels do not validate their input (the Python wrappers and settings records do):
+``atol_i > 0`` and ``rtol > 0`` are required, and arrays are float64, 1-D except ``out``.
+Pass every argument explicitly, with the same types (e.g. Python ``bool`` for the flags,
+int64 ``max_steps``), so that all callers share one compiled specialisation per ``rhs``:
+compiling costs about 3.5 s (dopri5) and 7 s (radau5) of CPU time per right-hand side
+and process.
+
 Dormand-Prince 5(4)
 -------------------
 Dormand & Prince (1980) with the FSAL property, the free 4th-order continuous extension
@@ -379,6 +386,8 @@ def _fd_jacobian(rhs: Any, data: Any, t: float, y: Any, f0: Any, jac: Any, ytmp:
         ytmp[j] = y[j]
     for j in range(n):
         ytmp[j] = y[j] + math.sqrt(_EPS * max(1e-5, abs(y[j])))
+        if ytmp[j] == y[j]:  # |y_j| > ~1e15: the absolute increment is below one ulp
+            ytmp[j] = y[j] + abs(y[j]) * 1.5e-8
         delta = ytmp[j] - y[j]
         st = rhs(t, ytmp, ftmp, data)
         ytmp[j] = y[j]
@@ -918,6 +927,7 @@ def radau5(rhs: Any, data: Any, y0: Any, t_out: Any, breakpoints: Any, rtol: flo
             on_bp = True
             have_poly = False
             h_acc = 0.0
+            first = True
         else:
             on_bp = False
         n_rhs += 1
@@ -933,10 +943,10 @@ def radau5(rhs: Any, data: Any, y0: Any, t_out: Any, breakpoints: Any, rtol: flo
             h_new = h * fac
             if rejected:
                 h_new = min(h_new, h)
-            elif not recompute_jac and 1.0 <= fac <= 1.2:
-                h_new = h  # keep the LU factors
             elif last and h_try > h_new:
                 h_new = min(h_try, 10.0 * h_new)
+            elif not recompute_jac and 1.0 <= fac <= 1.2:
+                h_new = h  # keep the LU factors
         rejected = False
         h = h_new
     _copy(y, y_end)
