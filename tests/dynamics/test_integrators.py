@@ -33,7 +33,7 @@ from carpus.dynamics.integrators import (
 )
 from carpus.errors import CarpusError, SpecError
 
-OSC, LOGISTIC, STEP, FAILS, VDP, LOTKA, BLOWUP, LINEAR = range(8)
+OSC, LOGISTIC, STEP, FAILS, VDP, LOTKA, BLOWUP, LINEAR, ROBERTSON = range(9)
 T_STEP = 0.3  # time of the step input of problem STEP
 
 
@@ -72,6 +72,10 @@ def _rhs(t, y, dy, data):  # pragma: no cover - compiled
             for j in range(m):
                 acc += p[2 + i * m + j] * y[j]
             dy[i] = acc
+    elif k == 8:  # Robertson's chemical kinetics (HW 1996, IV.1)
+        dy[0] = -0.04 * y[0] + 1e4 * y[1] * y[2]
+        dy[1] = 0.04 * y[0] - 1e4 * y[1] * y[2] - 3e7 * y[1] * y[1]
+        dy[2] = 3e7 * y[1] * y[1]
     return 0
 
 
@@ -291,6 +295,32 @@ def test_stiff_linear_system_against_the_matrix_exponential():
     assert np.abs(out - exact).max() < 1.5e-9
     res, _, _ = _run(dopri5, prob, y0, t_out, rtol=1e-8, atol=1e-10)
     assert res[0] == STATUS_STIFF
+
+
+def test_radau5_solves_robertson_with_per_component_atol():
+    # t = 0 ... 1e5 s; measured: 211 steps, 0 rejected; max |dy| against scipy's Radau at
+    # rtol 1e-10 is 1.8e-8 (y1, y3) and 8.9e-13 (y2 <= 3.7e-5); dopri5: stiff at t = 0.033
+    def f(t, y):
+        return [-0.04 * y[0] + 1e4 * y[1] * y[2],
+                0.04 * y[0] - 1e4 * y[1] * y[2] - 3e7 * y[1] ** 2, 3e7 * y[1] ** 2]
+
+    def jac(t, y):
+        return [[-0.04, 1e4 * y[2], 1e4 * y[1]],
+                [0.04, -1e4 * y[2] - 6e7 * y[1], -1e4 * y[1]], [0.0, 6e7 * y[1], 0.0]]
+
+    t_out = np.concatenate([[0.0], np.logspace(-5, 5, 11)])
+    ref = solve_ivp(f, (0.0, 1e5), [1.0, 0.0, 0.0], method="Radau", rtol=1e-10,
+                    atol=[1e-14, 1e-18, 1e-14], jac=jac, t_eval=t_out).y.T
+    data = (np.array([float(ROBERTSON)]), np.zeros(2))
+    atol = (1e-10, 1e-14, 1e-10)
+    sol = solve_ivp_compiled(_rhs, data, [1.0, 0.0, 0.0], t_out,
+                             ImplicitSettings(rtol=1e-6, atol=atol))
+    assert sol.ok and sol.n_steps < 1000
+    d = np.abs(sol.y - ref).max(axis=0)
+    assert d[0] < 2e-7 and d[2] < 2e-7 and d[1] < 1e-11, d
+    sol = solve_ivp_compiled(_rhs, data, [1.0, 0.0, 0.0], t_out,
+                             ExplicitSettings(rtol=1e-6, atol=atol))
+    assert sol.status == STATUS_STIFF and sol.t_reached < 1.0
 
 
 # ----------------------------------------------------------------------------- failures
