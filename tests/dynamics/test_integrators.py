@@ -341,7 +341,7 @@ def test_failed_rhs_stops_at_the_last_accepted_state(kernel):
 def test_blow_up_is_a_step_size_underflow(kernel):
     # y' = y^2 from 1: the solution leaves the floats near t = 1 (measured t = 1 + 5e-10)
     t_out = np.linspace(0.0, 2.0, 11)
-    res, out, y_end = _run(kernel, [BLOWUP], [1.0], t_out, rtol=1e-8, atol=1e-10)
+    res, out, _ = _run(kernel, [BLOWUP], [1.0], t_out, rtol=1e-8, atol=1e-10)
     assert res[0] == STATUS_STEP_UNDERFLOW
     assert res[4] == pytest.approx(1.0, abs=1e-6)
     assert np.all(np.isnan(out[t_out > 1.001]))

@@ -116,19 +116,19 @@ from carpus._readonly import frozen
 from carpus.errors import CarpusError, SpecError
 
 __all__ = [
+    "STATUS_MESSAGES",
+    "STATUS_NEWTON_FAILED",
     "STATUS_OK",
     "STATUS_RHS_FAILED",
     "STATUS_STEP_UNDERFLOW",
-    "STATUS_TOO_MANY_STEPS",
     "STATUS_STIFF",
-    "STATUS_NEWTON_FAILED",
-    "STATUS_MESSAGES",
-    "dopri5",
-    "radau5",
+    "STATUS_TOO_MANY_STEPS",
     "ExplicitSettings",
     "ImplicitSettings",
-    "integrator_function",
     "Solution",
+    "dopri5",
+    "integrator_function",
+    "radau5",
     "solve_ivp_compiled",
 ]
 
