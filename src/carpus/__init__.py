@@ -27,7 +27,7 @@ from carpus import activation, dynamics, io, muscles, optimization  # noqa: E402
 from carpus.dynamics import gravity_moments, gravity_vector, passive_moments  # noqa: E402
 from carpus.dynamics.inverse import inverse_dynamics  # noqa: E402
 from carpus.dynamics.motion import Motion, motion_from_table, sine_motion  # noqa: E402
-from carpus.dynamics.simulate import simulate  # noqa: E402
+from carpus.dynamics.forward import Simulation, simulate  # noqa: E402
 from carpus.io.osim import read_osim  # noqa: E402
 from carpus.io.osim_write import write_osim  # noqa: E402
 from carpus.models.scaling import scale  # noqa: E402
@@ -76,6 +76,7 @@ __all__ = [
     "write_osim",
     "scale",
     "simulate",
+    "Simulation",
     "JointReactionLimits",
     "StaticOptimizationProblem",
     "static_optimization",

@@ -21,10 +21,22 @@ FloatArray = NDArray[np.float64]
 
 @dataclass(frozen=True, slots=True, kw_only=True)
 class State:
-    """Coordinates ``q`` (..., n_dof) rad and speeds ``qdot`` (..., n_dof) rad/s."""
+    """What changes over time, for one instant (or a batch of them).
+
+    Attributes
+    ----------
+    q : (..., n_dof) rad (m for sliding coordinates).
+    qdot : (..., n_dof) rad/s (m/s).
+    activation : (..., n_mus) unit-free, or None (not part of this state).
+    fiber_length : (..., n_mus) m, NaN for a muscle without a fibre state, or None.
+    time : s, or None.
+    """
 
     q: FloatArray
     qdot: FloatArray
+    activation: FloatArray | None = None
+    fiber_length: FloatArray | None = None
+    time: float | None = None
 
     def __post_init__(self) -> None:
         q = np.array(self.q, dtype=np.float64)
@@ -35,6 +47,23 @@ class State:
         qd.setflags(write=False)
         object.__setattr__(self, "q", q)
         object.__setattr__(self, "qdot", qd)
+        shape = None
+        for name in ("activation", "fiber_length"):
+            val = getattr(self, name)
+            if val is None:
+                continue
+            a = np.array(val, dtype=np.float64)
+            if a.shape[:-1] != q.shape[:-1] or (shape is not None and a.shape != shape):
+                raise SpecError(f"State: {name} has shape {a.shape}, which does not match q "
+                                f"{q.shape} (leading axes) and the other muscle arrays")
+            shape = a.shape
+            a.setflags(write=False)
+            object.__setattr__(self, name, a)
+        if self.time is not None:
+            t = float(self.time)
+            if not np.isfinite(t):
+                raise SpecError(f"State: time must be finite; got {self.time!r}")
+            object.__setattr__(self, "time", t)
 
 
 def default_state(model: Model) -> State:

@@ -10,7 +10,8 @@ import pytest
 import carpus.activation as act
 from carpus.dynamics import EdrichPassiveMoment
 
-LAWS = [act.FirstOrderActivation(), act.DeGrooteActivation(), act.DeGrooteActivation(b=10.0)]
+LAWS = [act.FirstOrderActivation(), act.DeGrooteActivation(), act.DeGrooteActivation(b=10.0),
+        act.OpenSimFirstOrderActivation(), act.Schutte1993Activation()]
 NONLINEARITIES = [
     act.LinearNonlinearity(), act.ExponentialNonlinearity(), act.PiecewiseNonlinearity()
 ]

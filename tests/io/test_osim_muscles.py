@@ -219,7 +219,10 @@ def _opensim_equilibrium(osim, path: Path, lmt: np.ndarray, activations: np.ndar
 
 def _carpus_equilibrium(model: carpus.Model, lmt: np.ndarray, activations: np.ndarray):
     """The same grid by carpus: each muscle's own curves, rigid or elastic tendon."""
-    p = MuscleTendonParameters.from_model(model)
+    ph = model.physiology
+    p = MuscleTendonParameters.from_model(model, curves=[
+        r.equilibrium_curves(c) if r is not None else c
+        for r, c in zip(ph.fiber_velocity, ph.curves, strict=True)])
     rigid = model.physiology.rigid_tendon
     shape = (lmt.shape[0], activations.size, model.n_muscles)
     lm = np.broadcast_to(lmt[:, None, :], shape)
@@ -282,8 +285,9 @@ def test_schutte_wrist_muscles_match_opensim(osim, schutte_path):
 
     OpenSim's own dynamic equation (``computeActuation``) does not clip the passive
     curve, which rings below 0 between the knots 0.999 and 1.15 of wrist.osim's
-    passive curves (down to -0.003): its equilibrium there differs from
-    ``equilibrateMuscles``'s; carpus follows ``equilibrateMuscles``.
+    passive curves (down to -0.003): the model's curves are the dynamic ones, and the
+    equilibrium here uses the rule's clipped ``equilibrium_curves``, as
+    ``equilibrateMuscles`` does.
     """
     model = carpus.load_model(schutte_path)
     assert set(model.physiology.osim_class) == {"Schutte1993Muscle_Deprecated"}
@@ -462,7 +466,10 @@ def test_from_model_uses_the_files_curves(opensim_dir):
     k = model.muscle(first.get("name"))
     spline = first.find("SimmSpline[@name='active_force_length_curve']")
     fal = p.curves[k].active_force_length
-    assert isinstance(fal, SimmSplineCurve) and fal.floor == 0.0
+    # the dynamic curve, as computeActuation; equilibrateMuscles' clip is the rule's
+    assert isinstance(fal, SimmSplineCurve) and fal.floor is None
+    rule = model.physiology.fiber_velocity[k]
+    assert rule.equilibrium_curves(p.curves[k]).active_force_length.floor == 0.0
     assert fal.x == tuple(float(v) for v in spline.findtext("x").split())
     assert isinstance(p.curves[k].force_velocity, ConstantCurve)
     assert p.curves[k].tendon_force_strain.zero_below == 0.0

@@ -30,6 +30,7 @@ SETS = [curve_set(f) for f in FAMILIES] + [ceinms_curves("ceinms2"),
 CURVES = [getattr(cs, f) for cs in SETS for f in
           ("active_force_length", "passive_force_length", "force_velocity", "tendon_force_strain")]
 CURVES.append(C.MillardForceVelocityInverse())  # a curve outside every CurveSet
+CURVES.append(C.SimmSplineCurve(x=(0.0, 0.5, 1.0, 1.5), y=(0.0, 0.2, 1.0, 0.3), floor=0.0))
 CURVE_CLASSES = sorted({type(c) for c in CURVES}, key=lambda t: t.__name__)
 MODELS = [RigidTendonModel(), EquilibriumTendonModel(), EquilibriumTendonModel(velocity="zero")]
 

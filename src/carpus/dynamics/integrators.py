@@ -103,7 +103,9 @@ Hairer, E. & Wanner, G. (1996) Solving ODEs II, 2nd ed., Springer.
 
 from __future__ import annotations
 
+import inspect
 import math
+import re
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, ClassVar
@@ -117,6 +119,8 @@ from carpus.errors import CarpusError, SpecError
 
 __all__ = [
     "STATUS_MESSAGES",
+    "BoundIntegrators",
+    "bind",
     "STATUS_NEWTON_FAILED",
     "STATUS_OK",
     "STATUS_RHS_FAILED",
@@ -1178,3 +1182,66 @@ def solve_ivp_compiled(rhs: Any, data: tuple[Any, ...], y0: Any, t_out: Any,
     return Solution(t=frozen(ta), y=frozen(out), y_end=frozen(y_end), status=int(status),
                     message=message, n_steps=int(n_steps), n_rejected=int(n_rej),
                     n_rhs=int(n_rhs), t_reached=float(t_reached), method=settings.method)
+
+
+# ----------------------------------------------------------------------------- cached binding
+_BOUND_TEMPLATES = ("_initial_step", "_fd_jacobian", "dopri5", "radau5")
+_DEF_WITH_RHS = re.compile(r"^def (\w+)\(rhs: Any, ", re.MULTILINE)
+_HELPER_CALL = re.compile(r"\b(_initial_step|_fd_jacobian)\(rhs, ")
+
+
+@dataclass(frozen=True, slots=True)
+class BoundIntegrators:
+    """:func:`dopri5` and :func:`radau5` compiled for one right-hand side (cached).
+
+    Same arguments as the free functions, without ``rhs``.
+    """
+
+    dopri5: Any
+    radau5: Any
+
+
+def _bound_source(fn: Any) -> tuple[str, int]:
+    lines, first = inspect.getsourcelines(fn.py_func)
+    body = [ln for ln in lines if not ln.lstrip().startswith("@numba.njit")]
+    skipped = len(lines) - len(body)
+    src = "".join(body)
+    src, n_def = _DEF_WITH_RHS.subn(r"def \1(", src)
+    src = _HELPER_CALL.sub(r"\1(", src)
+    if n_def != 1 or "(rhs," in src or "rhs: Any" in src:
+        raise RuntimeError(f"integrators.bind: cannot specialise {fn.__name__}: its signature "
+                           "no longer starts with 'rhs: Any, '")
+    return src, first + skipped
+
+
+def bind(rhs: Any, tag: str) -> BoundIntegrators:
+    """Compile :func:`dopri5` and :func:`radau5` for ``rhs``, with numba's on-disk cache.
+
+    The free functions take ``rhs`` as an argument, which numba cannot cache (a new
+    compilation in every process, several seconds). Here each template is compiled
+    from this file's own source with ``rhs`` as a global instead, under the name
+    ``<template>_<tag>``; numba then caches it like any function of this file.
+
+    Parameters
+    ----------
+    rhs : numba dispatcher ``rhs(t, y, dy, data) -> int``.
+    tag : identifier naming this right-hand side; change it when the right-hand side's
+        source changes (e.g. a hash of its files), since numba does not see changes in
+        called functions of other files.
+    """
+    if not tag.isidentifier():
+        raise CarpusError(f"integrators.bind: tag must be an identifier; got {tag!r}")
+    namespace = dict(globals())
+    namespace["rhs"] = rhs
+    compiled: dict[str, Any] = {}
+    for name in _BOUND_TEMPLATES:
+        src, first = _bound_source(globals()[name])
+        code = compile("\n" * (first - 1) + src, __file__, "exec")
+        local: dict[str, Any] = {}
+        exec(code, namespace, local)  # noqa: S102 - this file's own source
+        fn = local[name]
+        fn.__qualname__ = f"{name}_{tag}"
+        fn.__name__ = f"{name}_{tag}"
+        compiled[name] = numba.njit(cache=True, nogil=True)(fn)
+        namespace[name] = compiled[name]
+    return BoundIntegrators(dopri5=compiled["dopri5"], radau5=compiled["radau5"])

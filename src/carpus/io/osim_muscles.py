@@ -10,8 +10,10 @@ file omits takes OpenSim 4.6's default (which is not always the paper's: e.g.
 Classes (OpenSim 4.6 sources in ``OpenSim/Actuators``):
 
 * ``Schutte1993Muscle_Deprecated``: the three ``SimmSpline`` curves as
-  :class:`~carpus.muscles.curves.SimmSplineCurve` (active and passive clipped at
-  0 and the tendon zero for negative strain, as ``computeIsometricForce``), a
+  :class:`~carpus.muscles.curves.SimmSplineCurve` as its dynamic equation
+  (``computeActuation``) evaluates them (the tendon zero for negative strain;
+  active and passive not clipped: the equilibrium's clipping at 0 is
+  :meth:`Schutte1993FiberVelocity.equilibrium_curves`), a
   constant force-velocity curve 1 (OpenSim's isometric equilibrium has none; the
   velocity is :class:`Schutte1993FiberVelocity`'s), ``damping``, and
   :class:`Schutte1993Activation` (``activation1``, ``activation2``, ``time_scale``).
@@ -245,8 +247,8 @@ def _schutte(p: _Props) -> OsimMuscle:
     d = SCHUTTE_DEFAULT_CURVES
     curves = C.CurveSet(
         active_force_length=p.spline("active_force_length_curve",
-                                     d["active_force_length_curve"], floor=0.0),
-        passive_force_length=p.spline("passive_force_length_curve", None, floor=0.0),
+                                     d["active_force_length_curve"]),
+        passive_force_length=p.spline("passive_force_length_curve", None),
         force_velocity=C.ConstantCurve(level=1.0),
         tendon_force_strain=p.spline("tendon_force_length_curve",
                                      d["tendon_force_length_curve"], zero_below=0.0),

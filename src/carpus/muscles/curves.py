@@ -68,6 +68,7 @@ __all__ = [
     "DeGrooteTendonForceStrain",
     "GaussianForceLength",
     "MillardActiveForceLength",
+    "SimmSplineCurve",
     "MillardForceVelocity",
     "MillardForceVelocityInverse",
     "MillardPassiveForceLength",

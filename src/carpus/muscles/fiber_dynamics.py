@@ -54,6 +54,7 @@ Departures from OpenSim
 from __future__ import annotations
 
 import abc
+import dataclasses
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -152,6 +153,14 @@ class AbstractFiberVelocity(abc.ABC):
     def has_fiber_state(self) -> bool:
         """True when the fibre length is a state of the muscle (elastic tendon)."""
         return True
+
+    def equilibrium_curves(self, curves: Any) -> Any:
+        """The curves this muscle class uses for its initial static equilibrium.
+
+        The same as its dynamic curves, except where the OpenSim class solves its
+        equilibrium with other ones (see :class:`Schutte1993FiberVelocity`).
+        """
+        return curves
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -391,6 +400,19 @@ class Schutte1993FiberVelocity(AbstractFiberVelocity):
     @property
     def kernel(self) -> tuple[int, FloatArray]:
         return RULE_SCHUTTE, np.array([self.damping, self.time_scale], dtype=np.float64)
+
+    def equilibrium_curves(self, curves: Any) -> Any:
+        """Active and passive curves clipped at 0, as ``computeIsometricForce``.
+
+        OpenSim's ``equilibrateMuscles`` clips them (its dynamic equation does not);
+        a curve without a ``floor`` field is returned unchanged.
+        """
+        out = {}
+        for name in ("active_force_length", "passive_force_length"):
+            c = getattr(curves, name)
+            if hasattr(c, "floor") and c.floor is None:
+                out[name] = dataclasses.replace(c, floor=0.0)
+        return dataclasses.replace(curves, **out) if out else curves
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)

@@ -1,0 +1,83 @@
+"""Forward dynamics against OpenSim 4.6's Manager on wrist_hand_wrist6.osim (needs opensim)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import carpus
+from carpus.dynamics import integrators as I
+from carpus.dynamics.controls import ConstantControls
+from carpus.dynamics.forward import simulate
+
+TIGHT = I.ExplicitSettings(rtol=1e-10, atol=1e-12)
+TIGHT_IMPLICIT = I.ImplicitSettings(rtol=1e-10, atol=1e-12)
+JOB = {"ECRB": 0.2, "FCU": 0.2}  # the issue's reference job; 0.01 on the other muscles
+
+osim = pytest.importorskip("opensim", reason="opensim is not installed")
+
+
+@pytest.fixture(scope="module")
+def wrist6(opensim_dir):
+    return opensim_dir / "wrist_hand_wrist6.osim"
+
+
+def _flexion_deviation(model, run, ref_names):
+    return np.rad2deg(run.q[0][:, [model.coordinate(n) for n in ref_names]])
+
+
+def test_skeleton_matches_opensim_manager(wrist6):
+    from dynamics.opensim_forward import opensim_forward
+    ref = opensim_forward(wrist6, excitations={}, remove_muscles=True,
+                          q0_deg={"flexion": 30, "deviation": 10}, accuracy=1e-10)
+    spec = carpus.read_osim(wrist6)
+    spec.muscles = []
+    model = carpus.compile(spec)
+    q0 = np.array(model.coordinate_default)
+    q0[model.coordinate("flexion")] = np.deg2rad(30)
+    q0[model.coordinate("deviation")] = np.deg2rad(10)
+    r = simulate(model, None, (0.0, 1.0), carpus.State(q=q0, qdot=np.zeros(model.n_dof)),
+                 settings=TIGHT)
+    err = np.abs(_flexion_deviation(model, r, ref.coordinate_names) - ref.q).max()
+    assert np.ptp(ref.q[:, 1]) > 40  # a real swing
+    assert err < 5e-5  # measured 4.1e-6 deg (the carpal couplers' SimmSplines, linear to 1e-7)
+
+
+@pytest.mark.parametrize("muscle_class", ["Thelen2003Muscle", "Millard2012EquilibriumMuscle"])
+def test_muscle_driven_wrist_matches_opensim_manager(wrist6, muscle_class, tmp_path):
+    """The issue's job: 0.2 on ECRB and FCU, 0.01 elsewhere, 1 s from rest, equilibrated."""
+    from dynamics.opensim_forward import opensim_forward
+    ref = opensim_forward(wrist6, excitations=JOB, accuracy=1e-8, muscle_class=muscle_class,
+                          workdir=tmp_path)
+    model = carpus.load_model(str(ref.model_file))
+    ctl = ConstantControls(values=JOB, default=0.01)
+    runs = [simulate(model, ctl, (0.0, 1.0), settings=s) for s in (TIGHT, TIGHT_IMPLICIT)]
+    for r in runs:
+        assert r.ok, r.message
+        err = np.abs(_flexion_deviation(model, r, ref.coordinate_names) - ref.q).max()
+        # measured 3.2e-6 (Thelen) and 1.7e-6 deg (Millard) against OpenSim at 1e-10; the
+        # issue's bound is 0.05 deg against OpenSim at accuracy 1e-8
+        assert err < 5e-3, f"{muscle_class} {r.method}: {err:.2e} deg"
+    np.testing.assert_allclose(runs[0].q, runs[1].q, rtol=0, atol=1e-6)  # integrators agree
+
+
+
+
+def test_schutte_wrist_matches_opensim_manager(wrist6):
+    """The file's own Schutte1993 muscles (dynamic curves unclipped, as computeActuation).
+
+    OpenSim's equilibrateMuscles stops at a 0.01 N force error, so its initial fibres
+    differ from carpus's exact equilibrium by up to 9e-6 m: that alone sets the
+    measured 1.0e-3 deg (with OpenSim's own initial fibres: 5.7e-6 deg).
+    """
+    from dynamics.opensim_forward import opensim_forward
+    ref = opensim_forward(wrist6, excitations=JOB, accuracy=1e-8)
+    model = carpus.load_model(str(wrist6))
+    ctl = ConstantControls(values=JOB, default=0.01)
+    r = simulate(model, ctl, (0.0, 1.0), settings=TIGHT)
+    assert r.ok, r.message
+    assert np.abs(_flexion_deviation(model, r, ref.coordinate_names) - ref.q).max() < 0.01
+    x0 = carpus.State(q=np.array(model.coordinate_default), qdot=np.zeros(model.n_dof),
+                      activation=ref.activation[0], fiber_length=ref.fiber_length[0])
+    r = simulate(model, ctl, (0.0, 1.0), x0, settings=TIGHT)
+    assert np.abs(_flexion_deviation(model, r, ref.coordinate_names) - ref.q).max() < 5e-4
