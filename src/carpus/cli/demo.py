@@ -3,7 +3,8 @@
 The Monsabert 2018 wrist geometry (FE and RUD sweeps) checked against the paper,
 then every workflow's own demo part: the model exported as OpenSim ``.osim`` (and what the
 file computes, in carpus and, if installed, in OpenSim), static optimisation (both
-postures and a dataset comparison), the Yao 2012 tremor simulation, the EMG-driven
+postures and a dataset comparison), forward dynamics under constant excitations, the
+Yao 2012 tremor simulation, the EMG-driven
 pipeline and HD-EMG decomposition.
 """
 
@@ -118,7 +119,7 @@ def run_demo(output: Path) -> Iterator[str]:
 def _workflow_parts():
     """(name, demo_part) of every workflow whose CLI module is installed."""
     parts = []
-    for name in ("osim", "static_opt", "tremor", "emg", "hdemg"):
+    for name in ("osim", "static_opt", "simulate", "tremor", "emg", "hdemg"):
         try:
             module = __import__(f"carpus.cli.{name}", fromlist=["demo_part"])
         except ImportError:

@@ -1,0 +1,233 @@
+"""``carpus simulate``: forward dynamics of any model under constant or tabulated excitations."""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Iterator, Sequence
+from pathlib import Path
+from typing import Annotated, Any
+
+import numpy as np
+import typer
+
+from carpus.cli.parsing import MODEL_OPTION_HELP
+from carpus.errors import CarpusError
+
+__all__ = ["run_simulate", "register", "parse_excitations"]
+
+_LONG_RUN_S = 5.0
+
+
+def parse_excitations(items: Sequence[str]) -> dict[str, float]:
+    """``["ECRB=0.2,FCU=0.2", "PL=0.1"]`` → ``{"ECRB": 0.2, "FCU": 0.2, "PL": 0.1}``."""
+    out: dict[str, float] = {}
+    for item in items:
+        for part in item.split(","):
+            name, sep, value = part.partition("=")
+            name = name.strip()
+            if not sep or not name:
+                raise CarpusError(f"invalid --excitation {part!r}: expected MUSCLE=VALUE, "
+                                  "e.g. ECRB=0.2")
+            try:
+                v = float(value)
+            except ValueError:
+                raise CarpusError(f"invalid --excitation {part!r}: {value!r} is not a number") \
+                    from None
+            if not math.isfinite(v):
+                raise CarpusError(f"invalid --excitation {part!r}: the value must be finite")
+            if name in out:
+                raise CarpusError(f"invalid --excitation: {name!r} is given twice")
+            out[name] = v
+    return out
+
+
+def _controls_from_file(path: Path, model: Any) -> Any:
+    from carpus.dynamics.controls import TableControls
+    from carpus.io import read_table
+
+    table = read_table(path)
+    if "time" not in table.labels:
+        raise CarpusError(f"--controls {path}: no 'time' column")
+    names, cols = [], []
+    for j, label in enumerate(table.labels):
+        if label == "time":
+            continue
+        # OpenSim writes actuator paths or names (e.g. /forceset/ECRB)
+        names.append(label.rstrip("/").split("/")[-1])
+        cols.append(j)
+    return TableControls(time=table.data[:, table.labels.index("time")],
+                         values=table.data[:, cols], names=tuple(names), source=f"--controls {path}")
+
+
+def run_simulate(
+    model_name: str,
+    output: Path,
+    *,
+    excitations: Sequence[str] = (),
+    default_excitation: float = 0.0,
+    controls: Path | None = None,
+    duration: float = 1.0,
+    integrator: str = "explicit",
+    rtol: float = 1e-8,
+    atol: float = 1e-10,
+    tendon: str = "model",
+    curves: str | None = None,
+    report_interval: float = 0.001,
+    options: Sequence[str] = (),
+    initial: Sequence[str] = (),
+    progress: bool = False,
+) -> Iterator[Path]:
+    """Simulate, then write ``states.sto``, ``forces.sto``, ``summary.json``, ``angles.png``.
+
+    Nothing is written before the simulation has succeeded.
+    """
+    import warnings
+
+    from carpus.cli.main import _load
+    from carpus.cli.parsing import parse_assignments_deg
+    from carpus.dynamics import integrators as I
+    from carpus.dynamics.controls import ConstantControls
+    from carpus.dynamics.forward import ControlClampWarning, simulate
+    from carpus.io import ensure_writable_dir, save_figure, table_from_arrays, write_json, write_table
+    from carpus.plot.forward import SimulationDisplay
+    from carpus.state import State
+
+    if controls is not None and excitations:
+        raise CarpusError("give either --excitation or --controls, not both")
+    if not (math.isfinite(duration) and 0 < duration <= 3600):
+        raise CarpusError(f"--duration must be in (0, 3600] s; got {duration:g}")
+    if integrator not in ("explicit", "implicit"):
+        raise CarpusError(f"--integrator {integrator!r}: use explicit or implicit")
+    model = _load(model_name, list(options))
+    ctl = _controls_from_file(controls, model) if controls is not None else \
+        ConstantControls(values=parse_excitations(excitations), default=default_excitation)
+    try:
+        settings = (I.ExplicitSettings(rtol=rtol, atol=atol) if integrator == "explicit"
+                    else I.ImplicitSettings(rtol=rtol, atol=atol))
+    except CarpusError as exc:
+        raise CarpusError(f"--rtol/--atol: {exc}") from None
+    x0 = None
+    if initial:
+        q = np.array(model.coordinate_default, dtype=np.float64)
+        for name, value in parse_assignments_deg(model, list(initial), "--initial").items():
+            q[model.coordinate(name)] = value
+        x0 = State(q=q, qdot=np.zeros(model.n_dof))
+    t0 = time.perf_counter()
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", ControlClampWarning)
+        if progress and duration > _LONG_RUN_S:
+            from rich.progress import Progress
+
+            with Progress(transient=True) as bar:
+                task = bar.add_task("simulating", total=None)
+                sim = simulate(model, ctl, (0.0, duration), x0, settings=settings,
+                               report_interval=report_interval, tendon=tendon, curves=curves,
+                               progress=lambda d, n, info: bar.update(task, completed=d, total=n))
+        else:
+            sim = simulate(model, ctl, (0.0, duration), x0, settings=settings,
+                           report_interval=report_interval, tendon=tendon, curves=curves)
+    wall = time.perf_counter() - t0
+    for w in caught:
+        import sys
+        print(f"carpus: warning: {w.message}", file=sys.stderr)
+    if not sim.ok:
+        raise CarpusError(f"simulation failed: {sim.message[0]}")
+
+    free = [j for j in range(model.n_dof) if not model.coordinate_locked[j]]
+    states: dict[str, Any] = {}
+    q_disp = model.to_display(sim.q[0])
+    qd_disp = model.to_display(sim.qdot[0])
+    for j in free:
+        states[model.coordinate_names[j]] = q_disp[:, j]
+    for j in free:
+        states[f"{model.coordinate_names[j]}_speed"] = qd_disp[:, j]
+    for i, m in enumerate(model.muscle_names):
+        states[f"{m}_activation"] = sim.activation[0, :, i]
+    for i, m in enumerate(model.muscle_names):
+        states[f"{m}_fiber_length"] = sim.fiber_length[0, :, i]
+    forces: dict[str, Any] = {}
+    for i, m in enumerate(model.muscle_names):
+        forces[m] = sim.tendon_force[0, :, i]
+    for i, m in enumerate(model.muscle_names):
+        forces[f"{m}_excitation"] = sim.excitation[0, :, i]
+    for i, m in enumerate(model.muscle_names):
+        forces[f"{m}_mtu_length"] = sim.mtu_length[0, :, i]
+    final = {model.coordinate_names[j]: float(states[model.coordinate_names[j]][-1]) for j in free}
+    summary = {
+        "model": model.name,
+        "source": model_name,
+        "final_deg": final,
+        "range_deg": {model.coordinate_names[j]: [float(np.min(states[model.coordinate_names[j]])),
+                                                  float(np.max(states[model.coordinate_names[j]]))]
+                      for j in free},
+        "status": "ok",
+        "message": sim.message[0],
+        "steps": int(sim.n_steps[0]),
+        "rejected_steps": int(sim.n_rejected[0]),
+        "rhs_evaluations": int(sim.n_rhs[0]),
+        "integrator": sim.method,
+        "wall_time_s": wall,
+        "integration_time_s": sim.wall_time,
+        "real_time_factor": duration / sim.wall_time if sim.wall_time > 0 else None,
+        "settings": {"duration_s": duration, "rtol": rtol, "atol": atol, "tendon": tendon,
+                     "curves": curves, "report_interval_s": report_interval,
+                     "controls": str(controls) if controls is not None else None,
+                     "excitations": parse_excitations(excitations),
+                     "default_excitation": default_excitation,
+                     "initial_deg": list(initial)},
+        "units": {"coordinates": "deg (m for sliders)", "forces": "N", "lengths": "m"},
+    }
+    display = SimulationDisplay(sim, model.coordinate_rotational)
+    ensure_writable_dir(output)
+    yield write_table(table_from_arrays(sim.t, states, name="states", in_degrees=True),
+                      output / "states.sto")
+    yield write_table(table_from_arrays(sim.t, forces, name="forces", in_degrees=False),
+                      output / "forces.sto")
+    yield write_json(summary, output / "summary.json")
+    yield save_figure(display.plot_angles(), output / "angles.png")
+
+
+def register(app: typer.Typer) -> None:
+    """Add the ``simulate`` command to ``app``."""
+
+    @app.command("simulate")
+    def simulate_command(
+        model: Annotated[str, typer.Argument(help="Built-in model name or path to an .osim file.")],
+        output: Annotated[Path, typer.Option("--output", "-o", help="Folder for states.sto, forces.sto, summary.json, angles.png.")],
+        excitation: Annotated[list[str] | None, typer.Option("--excitation", "-e", help="Constant excitations, MUSCLE=VALUE[,MUSCLE=VALUE...] (repeatable).")] = None,
+        default_excitation: Annotated[float, typer.Option("--default-excitation", help="Excitation of the muscles not named.")] = 0.0,
+        controls: Annotated[Path | None, typer.Option("--controls", help="OpenSim controls table (.sto/.mot/.csv): time and one column per muscle, interpolated linearly.")] = None,
+        duration: Annotated[float, typer.Option("--duration", help="Simulated time (s).")] = 1.0,
+        integrator: Annotated[str, typer.Option("--integrator", help="explicit (Dormand-Prince 5(4)) or implicit (Radau IIA 5, for stiff tendons and large damping).")] = "explicit",
+        rtol: Annotated[float, typer.Option("--rtol", help="Relative tolerance.")] = 1e-8,
+        atol: Annotated[float, typer.Option("--atol", help="Absolute tolerance.")] = 1e-10,
+        tendon: Annotated[str, typer.Option("--tendon", help="model (each muscle as its class defines), rigid or equilibrium.")] = "model",
+        curves: Annotated[str | None, typer.Option("--curves", help="Force curves for muscles without their own (thelen2003, millard2012, degroote2016, ceinms, yao2012).")] = None,
+        report_interval: Annotated[float, typer.Option("--report-interval", help="Output step (s).")] = 0.001,
+        initial: Annotated[list[str] | None, typer.Option("--initial", help="Initial coordinate, NAME=DEGREES (repeatable); at rest.")] = None,
+        option: Annotated[list[str] | None, typer.Option("--option", help=MODEL_OPTION_HELP)] = None,
+    ) -> None:
+        """Forward dynamics of MODEL under constant or tabulated muscle excitations."""
+        from rich.console import Console
+
+        written = list(run_simulate(model, output, excitations=excitation or [],
+                                    default_excitation=default_excitation, controls=controls,
+                                    duration=duration, integrator=integrator, rtol=rtol,
+                                    atol=atol, tendon=tendon, curves=curves,
+                                    report_interval=report_interval, options=option or [],
+                                    initial=initial or [], progress=True))
+        Console().print("wrote " + ", ".join(str(p) for p in written))
+
+
+def demo_part(output: Path) -> Iterator[str]:
+    """The forward-dynamics job on the built-in Monsabert wrist into ``output / "simulate"``.
+
+    ECRB and FCU at 0.2, the other muscles at 0.01, 1 s from rest at neutral, palm down
+    (the model's gravity), Thelen 2003 curves on rigid tendons (the paper gives no
+    tendon model).
+    """
+    for path in run_simulate("monsabert2018", Path(output) / "simulate",
+                             excitations=["ECRB=0.2,FCU=0.2"], default_excitation=0.01,
+                             duration=1.0, curves="thelen2003"):
+        yield f"simulate: wrote {path}"

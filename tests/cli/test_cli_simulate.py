@@ -1,0 +1,74 @@
+"""``carpus simulate``: files, units, and clean failures (exit 2, nothing written)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+import carpus
+from carpus.cli.main import main
+from carpus.dynamics.controls import ConstantControls
+from carpus.io import read_table, table_from_arrays, write_table
+
+BASE = ["simulate", "monsabert2018", "--curves", "thelen2003", "--duration", "0.2"]
+
+
+def test_writes_states_forces_summary_and_plot(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert main(BASE + ["-e", "ECRB=0.2,FCU=0.2", "--default-excitation", "0.01",
+                        "-o", str(out)]) == 0
+    for name in ("states.sto", "forces.sto", "summary.json", "angles.png"):
+        assert (out / name).is_file()
+    states = read_table(out / "states.sto")
+    assert states.labels[:3] == ("time", "flexion", "deviation")
+    assert states.labels[3:5] == ("flexion_speed", "deviation_speed")
+    assert "ECRB_activation" in states.labels and "ECRB_fiber_length" in states.labels
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "ok" and summary["steps"] > 0
+    # the files hold what the library computes, in degrees
+    model = carpus.load_model("monsabert2018")
+    ref = carpus.simulate(model, ConstantControls(values={"ECRB": 0.2, "FCU": 0.2}, default=0.01),
+                          (0.0, 0.2), curves="thelen2003")
+    flex = states.data[:, states.labels.index("flexion")]
+    np.testing.assert_allclose(flex, np.rad2deg(ref.q[0, :, 0]), rtol=0, atol=1e-9)
+    assert summary["final_deg"]["flexion"] == pytest.approx(flex[-1], abs=1e-12)
+    forces = read_table(out / "forces.sto")
+    np.testing.assert_allclose(forces.data[:, forces.labels.index("FCU")],
+                               ref.tendon_force[0, :, model.muscle("FCU")], rtol=1e-12)
+
+
+def test_controls_table(tmp_path):
+    path = tmp_path / "controls.sto"
+    t = np.linspace(0.0, 0.2, 5)
+    write_table(table_from_arrays(t, {"/forceset/ECRB": 0.1 + t, "FCU": 0.2 + 0 * t},
+                                  name="controls"), path)
+    out = tmp_path / "run"
+    assert main(BASE + ["--controls", str(path), "-o", str(out)]) == 0
+    forces = read_table(out / "forces.sto")
+    np.testing.assert_allclose(forces.data[-1, forces.labels.index("ECRB_excitation")], 0.3)
+
+
+@pytest.mark.parametrize(("extra", "message"), [
+    (["-e", "XYZ=0.1"], "unknown muscle 'XYZ'"),
+    (["-e", "ECRB"], "expected MUSCLE=VALUE"),
+    (["--integrator", "euler"], "explicit or implicit"),
+    (["--tendon", "springy"], "tendon must be one of"),
+    (["--rtol", "-1"], "rtol"),
+])
+def test_bad_input_exits_2_and_writes_nothing(tmp_path, capsys, extra, message):
+    out = tmp_path / "run"
+    assert main(BASE + extra + ["-o", str(out)]) == 2
+    assert message in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_uncovered_controls_table_and_massless_model(tmp_path, capsys, opensim_dir):
+    path = tmp_path / "short.sto"
+    write_table(table_from_arrays([0.0, 0.1], {"ECRB": [0.1, 0.1]}, name="controls"), path)
+    assert main(BASE + ["--controls", str(path), "-o", str(tmp_path / "a")]) == 2
+    assert "covers t = 0..0.1 s" in capsys.readouterr().err
+    assert main(["simulate", str(opensim_dir / "wrist.osim"), "-o", str(tmp_path / "b")]) == 2
+    assert "massless" in capsys.readouterr().err
+    assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()
