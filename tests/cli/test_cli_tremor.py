@@ -65,7 +65,7 @@ def test_runner_and_pw_file(app, tmp_path):
     (["--duration", "-1"], "--duration must be a positive number"),
     (["--pw", "ECRB=1200"], r"pulse width must be in \[0, 1000\] us"),
     (["--set", "nonsense=3"], "unknown parameter 'nonsense'; valid names: J_FE, J_RUD"),
-    (["--model", "monsabert2018"], "needs one of yao2012"),
+    (["--model", "monsabert2018"], "has no force curves"),
     (["--set", "Fmax_ECRB=1e6", "--set", "k1_FE=-700", "--set", "k3_FE=-700",
       "--set", "eps_FL=100", "--pw", "ECRB=500"], r"diverged .* at t = "),
 ])
@@ -80,3 +80,18 @@ def test_demo_part(tmp_path):
     lines = list(demo_part(tmp_path))
     assert len(lines) == 4 and all(line.startswith("tremor: wrote") for line in lines)
     assert (tmp_path / "tremor" / "summary.json").is_file()
+
+
+def test_tremor_on_an_opensim_model_through_the_core(tmp_path, opensim_dir):
+    """Yao's protocol on wrist_hand_wrist6.osim with its own Schutte muscles: 5-Hz tremor."""
+    import json
+
+    from carpus.cli.main import main
+
+    out = tmp_path / "t"
+    assert main(["tremor", "--model", str(opensim_dir / "wrist_hand_wrist6.osim"),
+                 "--pw", "ECRB=300,FCU=400", "--duration", "2", "-o", str(out)]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["flexion"]["dominant_frequency_hz"] == pytest.approx(5.0, abs=0.1)
+    assert summary["settings"]["fatigue"] is False
+    assert (out / "tremor.sto").is_file() and (out / "angles.png").is_file()

@@ -26,6 +26,7 @@ from carpus.activation.dynamics import FirstOrderActivation, _time_grid
 from carpus.errors import CarpusError, SpecError, unknown
 
 __all__ = [
+    "train_edges",
     "RecruitmentCurve",
     "ForceFrequencyCurve",
     "FatigueModel",
@@ -273,6 +274,28 @@ class SampledTrain(AbstractPulseWidthTrain):
             idx = np.clip(np.searchsorted(ts, t, side="right") - 1, 0, ts.size - 1)
             out = pw[idx]
         return np.where(inside, out, 0.0)
+
+
+def train_edges(train: AbstractPulseWidthTrain, t0: float, t1: float,
+                fallback_step: float = 1e-3) -> FloatArray:
+    """Times in about ``[t0, t1]`` (s) where a train's pulse width may jump or kink.
+
+    None for a constant train; the burst edges of a square train; the samples of a
+    sampled train; a uniform grid of ``fallback_step`` for any other train.
+    """
+    if isinstance(train, ConstantTrain):
+        return np.zeros(0)
+    if isinstance(train, SquareBurstTrain):
+        f = train.burst_frequency
+        shift = train.phase / (2.0 * math.pi)
+        k0 = math.floor(f * t0 - shift) - 1
+        k1 = math.ceil(f * t1 - shift) + 1
+        ks = np.arange(k0, k1 + 1, dtype=np.float64)
+        return np.concatenate([(ks + shift) / f, (ks + shift + train.duty_cycle) / f])
+    if isinstance(train, SampledTrain):
+        return np.asarray(train.times, dtype=np.float64)
+    n = max(1, int(math.ceil((t1 - t0) / fallback_step)))
+    return np.linspace(t0, t1, n + 1)
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)

@@ -140,8 +140,14 @@ def run_tremor(
     from carpus.plot.tremor import TremorDisplay
 
     if model not in _MODELS:
-        raise CarpusError(f"--model {model!r}: the tremor simulation needs one of "
-                          f"{', '.join(_MODELS)}")
+        if overrides or moment_arms != "constant":
+            raise CarpusError(f"--model {model}: --set and --moment-arms apply to the yao2012 "
+                              "model only")
+        yield from _run_tremor_core(output, model=model, duration=duration,
+                                    burst_frequency=burst_frequency,
+                                    pulse_frequency=pulse_frequency, pw=pw, pw_file=pw_file,
+                                    rtol=rtol, atol=atol)
+        return
     if moment_arms not in _MOMENT_ARMS and not moment_arms.lower().endswith(".osim"):
         raise CarpusError(f"--moment-arms {moment_arms!r}: use one of {', '.join(_MOMENT_ARMS)}")
     for name, v in (("--duration", duration), ("--burst-frequency", burst_frequency)):
@@ -209,13 +215,84 @@ def run_tremor(
     yield save_figure(display.plot_acceleration(), output / "acceleration.png")
 
 
+class _CoreTrajectory:
+    """The view of one :class:`carpus.Simulation` member that ``tremor_metrics`` reads."""
+
+    def __init__(self, sim: Any, columns: list[int]) -> None:
+        self.time = sim.t
+        self.angles = sim.q[0][:, columns]
+        self.accelerations = sim.qddot[0][:, columns]
+        self.coordinate_names = tuple(sim.coordinate_names[j] for j in columns)
+
+
+def _run_tremor_core(output: Path, *, model: str, duration: float, burst_frequency: float,
+                     pulse_frequency: float, pw: str, pw_file: Path | None, rtol: float,
+                     atol: float) -> Iterator[Path]:
+    """Yao's FES protocol on any model (an .osim file with a hand mass, say), through the
+    forward-dynamics core: the file's own muscles and activation dynamics, excitations
+    ``u = a_r(PW) a_f(f)`` from Yao's FES model; no fatigue."""
+    from carpus.cli.main import _load
+    from carpus.dynamics import integrators as I
+    from carpus.dynamics.controls import FESControls
+    from carpus.dynamics.forward import simulate
+    from carpus.dynamics.tremor import tremor_metrics
+    from carpus.io import ensure_writable_dir, save_figure, table_from_arrays, write_json, write_table
+    from carpus.plot.forward import SimulationDisplay
+
+    m = _load(model)
+    prot = _protocol(parse_pw(pw, m.muscle_names), m.muscle_names,
+                     burst_frequency=burst_frequency, pulse_frequency=pulse_frequency,
+                     duration=duration, pw_file=pw_file)
+    settings = I.ExplicitSettings(rtol=rtol, atol=atol)
+    t0 = time.perf_counter()
+    sim = simulate(m, FESControls(protocol=prot), (0.0, duration), settings=settings)
+    wall = time.perf_counter() - t0
+    if not sim.ok:
+        raise CarpusError(f"tremor simulation on {model} failed: {sim.message[0]}")
+    free = [j for j in range(m.n_dof) if not m.coordinate_locked[j]]
+    traj = _CoreTrajectory(sim, free)
+    metrics = tremor_metrics(traj, start=min(0.5, 0.2 * duration))
+    cols: dict[str, Any] = {}
+    for key, arr in (("", sim.q[0]), ("_speed", sim.qdot[0]), ("_acceleration", sim.qddot[0])):
+        disp = m.to_display(arr)
+        for j in free:
+            cols[f"{m.coordinate_names[j]}{key}"] = disp[:, j]
+    pws = prot.pulse_width(sim.t)
+    for i, name in enumerate(m.muscle_names):
+        cols[f"{name}_activation"] = sim.activation[0, :, i]
+        cols[f"{name}_force"] = sim.tendon_force[0, :, i]
+        if name in prot.muscle_names:
+            cols[f"{name}_pulse_width_us"] = np.round(pws[:, prot.muscle(name)] * 1e6, 9)
+    summary: dict[str, Any] = metrics.summary()
+    for j in free:
+        c = m.coordinate_names[j]
+        summary[c]["range_deg"] = [float(np.min(cols[c])), float(np.max(cols[c]))]
+    summary["settings"] = {"model": model, "duration_s": duration,
+                           "burst_frequency_hz": burst_frequency,
+                           "pulse_frequency_hz": pulse_frequency,
+                           "pulse_width_us": {k: round(v * 1e6, 9) for k, v in
+                                              parse_pw(pw, m.muscle_names).items()},
+                           "pw_file": None if pw_file is None else str(pw_file),
+                           "rtol": rtol, "atol": atol, "fatigue": False,
+                           "muscles": "the model's own (class, curves, activation dynamics)"}
+    summary["run"] = {"steps": int(sim.n_steps[0]), "rejected_steps": int(sim.n_rejected[0]),
+                      "rhs_evaluations": int(sim.n_rhs[0]), "wall_time_s": wall,
+                      "real_time_factor": duration / wall if wall > 0 else None}
+    ensure_writable_dir(output)
+    yield write_table(table_from_arrays(sim.t, cols, name="tremor", in_degrees=True),
+                      output / "tremor.sto")
+    yield write_json(summary, output / "summary.json")
+    yield save_figure(SimulationDisplay(sim, m.coordinate_rotational).plot_angles(),
+                      output / "angles.png")
+
+
 def register(app: typer.Typer) -> None:
     """Add the ``tremor`` command to ``app``."""
 
     @app.command("tremor")
     def tremor_command(
         output: Annotated[Path, typer.Option("--output", "-o", help="Folder for tremor.sto, summary.json, angles.png, acceleration.png.")],
-        model: Annotated[str, typer.Option("--model", help="Tremor model (yao2012).")] = "yao2012",
+        model: Annotated[str, typer.Option("--model", help="yao2012 (Yao's 3-DoF model with fatigue), or any model with mass (an .osim path, e.g. wrist_hand_wrist6.osim) run by the forward-dynamics core with its own muscles.")] = "yao2012",
         moment_arms: Annotated[str, typer.Option("--moment-arms", help="constant (Yao), monsabert2018 (posture-dependent FE/RUD) or a path to wrist.osim.")] = "constant",
         duration: Annotated[float, typer.Option("--duration", help="Simulated time (s).")] = 5.0,
         burst_frequency: Annotated[float, typer.Option("--burst-frequency", help="Tremor burst frequency (Hz).")] = 5.0,

@@ -197,7 +197,7 @@ def evaluate(t, y, dy, shared, member, work, want_outputs, fout):  # pragma: no 
             k = n_y0 + n_mus + state_index[i]
             lm = y[k]
             dlm, ft, st = fiber_state(fcode[i], fp[i], kinds[i], cp[i], mp[i], lm, lmt, vmt, a)
-            if st != 0:
+            if st >= 2:  # 1 = clamped at the minimum fibre length: valid (OpenSim too)
                 status = FIBER_COLLAPSED
             dy[k] = dlm
         else:

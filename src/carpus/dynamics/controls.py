@@ -31,6 +31,7 @@ __all__ = [
     "ConstantControls",
     "TableControls",
     "CallbackControls",
+    "FESControls",
     "as_controls",
 ]
 
@@ -188,6 +189,67 @@ class CallbackControls(AbstractControls):
             raise CarpusError(f"CallbackControls: the function returned a non-finite excitation "
                               f"at t={t:g} s")
         return np.ascontiguousarray(out)
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class FESControls(AbstractControls):
+    """Excitations from an FES protocol through Yao's FES activation model.
+
+    ``u = a_r(PW) a_f(f)`` (Yao 2012 eqs. 5-6; spec 1.5) per stimulated muscle, held
+    between the protocol's edges (burst onsets and offsets, samples), and
+    ``default`` for the muscles the protocol does not stimulate. The muscle's own
+    activation dynamics then turn ``u`` into activation (for Yao's muscles, the
+    calcium dynamics of ``fes.calcium``; for an OpenSim file's, its class's).
+
+    Attributes
+    ----------
+    protocol : :class:`carpus.activation.fes.StimulationProtocol`
+    fes : :class:`carpus.activation.fes.FESActivation` (recruitment and force-frequency
+        curves; its fatigue is not applied here).
+    default : excitation of the unstimulated muscles; None (default): each muscle's
+        lower control limit (``min_activation``, OpenSim's ``min_control``). The
+        excitations are raised to that limit, as OpenSim would clamp them.
+
+    Departures
+    ----------
+    No fatigue: the fitness state of Yao's model is not part of the core's muscles
+    yet (``carpus tremor`` on the ``yao2012`` model keeps it). Sampled trains are
+    held at each sample's value (zero-order hold), not interpolated.
+    """
+
+    protocol: Any
+    fes: Any = None
+    default: float | None = None
+
+    def knots(self, model: Model, t_span: tuple[float, float]) -> tuple[FloatArray, FloatArray, int]:
+        from carpus.activation.fes import FESActivation, train_edges
+
+        fes = FESActivation() if self.fes is None else self.fes
+        t0, t1 = t_span
+        edges = [np.array([t0])]
+        if self.protocol.duration is not None:
+            edges.append(np.array([0.0, self.protocol.duration]))
+        for tr in self.protocol.trains:
+            edges.append(train_edges(tr, t0, t1, 1e-3))
+        k = np.unique(np.concatenate(edges))
+        k = k[(k >= t0) & (k < t1)]
+        keep = np.concatenate([[True], np.diff(k) > 1e-9])
+        k = k[keep]
+        k[0] = t0
+        mid = np.append(0.5 * (k[:-1] + k[1:]), 0.5 * (k[-1] + t1))
+        stim = self.protocol(mid)
+        floor = np.asarray(model.min_activation, dtype=np.float64)
+        base = floor if self.default is None else \
+            _muscle_values(model, {}, self.default, "FESControls")
+        u = np.tile(base, (k.size, 1))
+        exc = fes.excitation(stim.pulse_width, stim.frequency)
+        for c, name in enumerate(self.protocol.muscle_names):
+            if name not in model.muscle_index:
+                raise CarpusError(f"FESControls: the protocol stimulates {name!r}, which model "
+                                  f"{model.name!r} does not have ({', '.join(model.muscle_names)})")
+            i = model.muscle_index[name]
+            u[:, i] = exc[:, c] if self.default is not None else np.maximum(exc[:, c], floor[i])
+        return k, u, HOLD
 
 
 def as_controls(controls: Any) -> AbstractControls:

@@ -103,8 +103,8 @@ class Simulation:
     Attributes
     ----------
     t : (n_t,) s
-    q, qdot : (N, n_t, n_dof) rad (m for sliders), rad/s; every coordinate of the
-        model, locked ones at their held values.
+    q, qdot, qddot : (N, n_t, n_dof) rad (m for sliders), rad/s, rad/s^2; every
+        coordinate of the model, locked ones at their held values.
     activation, excitation : (N, n_t, n_mus) unit-free; the excitation after clamping.
     fiber_length : (N, n_t, n_mus) m (the equilibrium or rigid-tendon fibre when the
         fibre is not a state).
@@ -120,6 +120,7 @@ class Simulation:
     t: FloatArray
     q: FloatArray
     qdot: FloatArray
+    qddot: FloatArray
     activation: FloatArray
     excitation: FloatArray
     fiber_length: FloatArray
@@ -577,6 +578,7 @@ def _integrate_member(method: int, packed: _Packed, member: tuple, work: tuple, 
 def _outputs(packed: _Packed, member: tuple, work: tuple, t: FloatArray, ys: FloatArray,
              n_mus: int) -> FloatArray:
     res = np.full((t.size, 4, n_mus), np.nan)
+    acc = np.full((t.size, packed.n_free), np.nan)
     dy = np.empty(ys.shape[1])
     fout = np.zeros((4, n_mus))
     mode = int(packed.shared[-1])
@@ -587,7 +589,8 @@ def _outputs(packed: _Packed, member: tuple, work: tuple, t: FloatArray, ys: Flo
             member[15][0] = max(int(np.searchsorted(member[13], t[k], side="right") - 1), 0)
         FK.evaluate(float(t[k]), ys[k], dy, packed.shared, member, work, True, fout)
         res[k] = fout
-    return res
+        acc[k] = dy[packed.n_free:2 * packed.n_free]
+    return res, acc
 
 
 def _as_list(value: Any, kind: type | tuple, n: int | None = None) -> list:
@@ -806,6 +809,7 @@ def _assemble(model: Model, packed: _Packed, members, works, times, results, met
     n_f, n_mus, n_dof = packed.n_free, model.n_muscles, model.n_dof
     q = np.tile(packed.q_fixed, (n, times.size, 1))
     qd = np.zeros((n, times.size, n_dof))
+    qdd = np.zeros((n, times.size, n_dof))
     act = np.empty((n, times.size, n_mus))
     exc = np.empty_like(act)
     lm = np.empty_like(act)
@@ -821,17 +825,19 @@ def _assemble(model: Model, packed: _Packed, members, works, times, results, met
         bad = ~np.all(np.isfinite(out), axis=1)
         q[i][bad] = np.nan
         qd[i][bad] = np.nan
+        qdd[i][bad] = np.nan
         act[i] = out[:, 2 * n_f:2 * n_f + n_mus]
-        o = _outputs(packed, members[i], works[i], times, out, n_mus)
+        o, acc = _outputs(packed, members[i], works[i], times, out, n_mus)
+        qdd[i][:, packed.free] = acc
         lmt[i], ft[i], exc[i], lm[i] = o[:, 0], o[:, 1], o[:, 2], o[:, 3]
         lm[i][:, packed.fiber_muscles] = out[:, 2 * n_f + n_mus:]
         status[i], t_reached[i], stats[i] = st, tr, tot
         messages.append("ok" if st == 0 else _describe_failure(model, packed, st, tr, y_end))
-    for a in (q, qd, act, exc, lm, lmt, ft, status, t_reached, stats):
+    for a in (q, qd, qdd, act, exc, lm, lmt, ft, status, t_reached, stats):
         a.setflags(write=False)
     t = times.copy()
     t.setflags(write=False)
-    return Simulation(t=t, q=q, qdot=qd, activation=act, excitation=exc, fiber_length=lm,
+    return Simulation(t=t, q=q, qdot=qd, qddot=qdd, activation=act, excitation=exc, fiber_length=lm,
                       mtu_length=lmt, tendon_force=ft, status=status, message=tuple(messages),
                       t_reached=t_reached, n_steps=stats[:, 0], n_rejected=stats[:, 1],
                       n_rhs=stats[:, 2], coordinate_names=model.coordinate_names,

@@ -12,7 +12,11 @@ right-hand side as an argument, so every model's compiled ``rhs`` can use them::
 
 The right-hand side is a numba-compiled function ``rhs(t, y, dy, data) -> int``: it
 writes dy/dt into ``dy`` (n,) and returns 0, or a nonzero code when it cannot be
-evaluated (the integration then stops with status 1). ``data`` is any tuple of arrays,
+evaluated. A failed evaluation inside a trial step rejects the step and retries a
+quarter of it (a trial state may leave the model's domain, e.g. a fibre shorter than
+its pennation height, where the accepted states do not); the integration stops with
+status 1 when the step size underflows that way, or at once with ``fixed_step``, or
+when the evaluation at an accepted state fails. ``data`` is any tuple of arrays,
 passed through untouched. The integrators are compiled once per ``rhs`` (plain
 ``@numba.njit``: numba would write a new cache entry per process for functions taking a
 dispatcher argument); every helper that does not take ``rhs`` is cached.
@@ -673,6 +677,7 @@ def dopri5(rhs: Any, data: Any, y0: Any, t_out: Any, breakpoints: Any, rtol: flo
         n_rhs += 1
     fac_old = 1e-4
     rejected = False
+    rhs_failed_last = False
     n_stiff = 0
     n_nonstiff = 0
     status = STATUS_OK
@@ -683,7 +688,7 @@ def dopri5(rhs: Any, data: Any, y0: Any, t_out: Any, breakpoints: Any, rtol: flo
         h, h_try, t_new, t_lo, t_hi, last, stop_bp, underflow = _step_plan(
             t, h, t_end, breakpoints, ib, on_bp, max_step)
         if underflow:
-            status = STATUS_STEP_UNDERFLOW
+            status = STATUS_RHS_FAILED if rhs_failed_last else STATUS_STEP_UNDERFLOW
             break
         failed = False
         for s in range(1, 6):
@@ -698,8 +703,16 @@ def dopri5(rhs: Any, data: Any, y0: Any, t_out: Any, breakpoints: Any, rtol: flo
             failed = rhs(t_hi, y_new, K[6], data) != 0
         n_rhs += 6
         if failed:
-            status = STATUS_RHS_FAILED
-            break
+            # a trial state the model cannot evaluate: a smaller step, as for a large error
+            if fixed_step:
+                status = STATUS_RHS_FAILED
+                break
+            rhs_failed_last = True
+            n_rej += 1
+            rejected = True
+            h = 0.25 * h
+            continue
+        rhs_failed_last = False
         err_norm = _dp_error(y, y_new, K, h, atol, rtol, err)
         if fixed_step:
             if not math.isfinite(err_norm):
@@ -873,9 +886,14 @@ def radau5(rhs: Any, data: Any, y0: Any, t_out: Any, breakpoints: Any, rtol: flo
                 converged = True
                 break
             dw_old = dw
-        if rhs_failed:
+        if rhs_failed and (fixed_step or h <= 1e-14 * max(1.0, abs(t))):
             status = STATUS_RHS_FAILED
             break
+        if rhs_failed:  # a trial state the model cannot evaluate: a smaller step
+            n_rej += 1
+            h = 0.25 * h
+            rejected = True
+            continue
         if not converged:
             if not jac_current:
                 need_jac = True

@@ -54,6 +54,7 @@ from carpus.activation.fes import (
     SampledTrain,
     SquareBurstTrain,
     StimulationProtocol,
+    train_edges,
 )
 from carpus.dynamics.passive import EdrichPassiveMoment
 from carpus.errors import CarpusError, unknown
@@ -570,21 +571,7 @@ def _from_model(model: Model, p: Any) -> _Member:
 # ----------------------------------------------------------------------------- stimulation
 def _train_knots(train: AbstractPulseWidthTrain, t0: float, t1: float,
                  fallback_step: float) -> FloatArray:
-    if isinstance(train, ConstantTrain):
-        return np.zeros(0)
-    if isinstance(train, SquareBurstTrain):
-        f = train.burst_frequency
-        shift = train.phase / (2.0 * math.pi)
-        k0 = math.floor(f * t0 - shift) - 1
-        k1 = math.ceil(f * t1 - shift) + 1
-        ks = np.arange(k0, k1 + 1, dtype=np.float64)
-        edges = np.concatenate([(ks + shift) / f, (ks + shift + train.duty_cycle) / f])
-        return edges
-    if isinstance(train, SampledTrain):
-        return np.asarray(train.times, dtype=np.float64)
-    # Unknown train: sample-and-hold on a fine grid (documented in simulate()).
-    n = max(1, int(math.ceil((t1 - t0) / fallback_step)))
-    return np.linspace(t0, t1, n + 1)
+    return train_edges(train, t0, t1, fallback_step)
 
 
 def _stimulation_arrays(protocol: StimulationProtocol | None, muscle_names: tuple[str, ...],
