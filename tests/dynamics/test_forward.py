@@ -121,3 +121,18 @@ def test_closed_loop_callback_holds_a_posture(monsabert):
                  curves="thelen2003")
     assert r.ok
     assert abs(np.rad2deg(r.q[0, -1, flex] - target)) < 3.0
+
+
+def test_a_failing_member_is_reported_and_the_others_go_on(monsabert):
+    """Member 1 is pushed by 5 kN m into its passive stop: it needs ~9,000 steps, more
+    than the 1,000 allowed; member 0 finishes in ~50."""
+    gen = np.array([[0.0, 0.0], [5000.0, 0.0]])
+    r = simulate([monsabert, monsabert], {"ECRB": 0.1}, (0.0, 0.5), curves="thelen2003",
+                 generalized_forces=gen,
+                 settings=I.ExplicitSettings(rtol=1e-6, atol=1e-8, max_steps=1000))
+    assert r.status.tolist() == [0, 3]
+    assert r.message[0] == "ok" and "too many steps" in r.message[1] and "flexion=" in r.message[1]
+    assert 0 < r.t_reached[1] < 0.5
+    assert np.all(np.isfinite(r.q[0])) and np.isnan(r.q[1, -1]).all()
+    after = r.t > r.t_reached[1]
+    assert np.isnan(r.tendon_force[1, after]).all()
