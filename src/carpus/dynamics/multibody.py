@@ -174,7 +174,32 @@ def pose_dynamics(parent, hinge_first, hinge_count, hinge_axis, hinge_point, hin
 
     ``amount`` (n_h,), ``rot`` (n_seg, 3, 3), ``trans`` (n_seg, 3), ``wjac``/``vjac``
     (n_seg, 3, n_dof), ``hinge_w``/``hinge_c`` (n_h, 3) are work arrays that hold the
-    pose's kinematics on return (for the muscle paths).
+    pose's kinematics on return (for the muscle paths). Two small scratch arrays are
+    allocated per call (see :func:`pose_dynamics_into` to pass them instead).
+    """
+    vb = np.empty((parent.shape[0], 12))
+    jcw = np.empty((6, q.shape[0]))
+    pose_dynamics_into(parent, hinge_first, hinge_count, hinge_axis, hinge_point,
+                       hinge_translation, seg_rot, seg_off, hinge_offset, hinge_grad, mass, com,
+                       inertia, gravity, q, qd, amount, rot, trans, wjac, vjac, hinge_w, hinge_c,
+                       mm, h, vb, jcw)
+
+
+@numba.njit(cache=True)
+def pose_dynamics_into(parent, hinge_first, hinge_count, hinge_axis, hinge_point,
+                       hinge_translation, seg_rot, seg_off, hinge_offset, hinge_grad, mass, com,
+                       inertia, gravity, q, qd, amount, rot, trans, wjac, vjac, hinge_w, hinge_c,
+                       mm, h, vb, jcw):  # pragma: no cover
+    """:func:`pose_dynamics` with its scratch passed in (nothing allocated).
+
+    ``vb`` (n_seg, 12) receives each segment's spatial twist (ω, ν) (rad/s, m/s) and
+    velocity-product acceleration (rad/s^2, m/s^2); ``jcw`` (6, n_dof) is scratch
+    (a segment's centre-of-mass Jacobian and ``I_w J_ω``).
+
+    Work skipped, exactly (each skipped term is an exact zero): a segment whose
+    Jacobian is zero (no free hinge up its chain) adds nothing to ``M`` or ``h``; a
+    massless segment (mass 0, zero inertia) adds nothing either, and its world
+    inertia is not formed when its inertia is zero.
     """
     n_seg = parent.shape[0]
     n_dof = q.shape[0]
@@ -190,18 +215,16 @@ def pose_dynamics(parent, hinge_first, hinge_count, hinge_axis, hinge_point, hin
         h[i] = 0.0
         for j in range(n_dof):
             mm[i, j] = 0.0
-    vel = np.zeros((n_seg, 6))    # spatial twist (omega, nu) of each segment
-    bias = np.zeros((n_seg, 6))   # velocity-product spatial acceleration
-    jc = np.empty((3, n_dof))
-    iw = np.empty((3, 3))
+    g0, g1, g2 = gravity[0], gravity[1], gravity[2]
     for s in range(n_seg):
         p = parent[s]
-        v = np.zeros(6)
-        b = np.zeros(6)
+        # spatial twist V = (omega, nu) and velocity-product acceleration of the segment
         if p >= 0:
-            for i in range(6):
-                v[i] = vel[p, i]
-                b[i] = bias[p, i]
+            v0, v1, v2, v3, v4, v5 = vb[p, 0], vb[p, 1], vb[p, 2], vb[p, 3], vb[p, 4], vb[p, 5]
+            b0, b1, b2, b3, b4, b5 = vb[p, 6], vb[p, 7], vb[p, 8], vb[p, 9], vb[p, 10], vb[p, 11]
+        else:
+            v0, v1, v2, v3, v4, v5 = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+            b0, b1, b2, b3, b4, b5 = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
         for k in range(hinge_first[s], hinge_first[s] + hinge_count[s]):
             rate = 0.0
             for j in range(n_dof):
@@ -217,64 +240,88 @@ def pose_dynamics(parent, hinge_first, hinge_count, hinge_axis, hinge_point, hin
                 xw0, xw1, xw2 = wx, wy, wz
                 xv0, xv1, xv2 = cy * wz - cz * wy, cz * wx - cx * wz, cx * wy - cy * wx
             # [V, xi] = (omega x w, omega x v + nu x w)
-            o0, o1, o2, n0, n1, n2 = v[0], v[1], v[2], v[3], v[4], v[5]
-            b[0] += (o1 * xw2 - o2 * xw1) * rate
-            b[1] += (o2 * xw0 - o0 * xw2) * rate
-            b[2] += (o0 * xw1 - o1 * xw0) * rate
-            b[3] += (o1 * xv2 - o2 * xv1 + n1 * xw2 - n2 * xw1) * rate
-            b[4] += (o2 * xv0 - o0 * xv2 + n2 * xw0 - n0 * xw2) * rate
-            b[5] += (o0 * xv1 - o1 * xv0 + n0 * xw1 - n1 * xw0) * rate
-            v[0] += xw0 * rate
-            v[1] += xw1 * rate
-            v[2] += xw2 * rate
-            v[3] += xv0 * rate
-            v[4] += xv1 * rate
-            v[5] += xv2 * rate
-        for i in range(6):
-            vel[s, i] = v[i]
-            bias[s, i] = b[i]
+            b0 += (v1 * xw2 - v2 * xw1) * rate
+            b1 += (v2 * xw0 - v0 * xw2) * rate
+            b2 += (v0 * xw1 - v1 * xw0) * rate
+            b3 += (v1 * xv2 - v2 * xv1 + v4 * xw2 - v5 * xw1) * rate
+            b4 += (v2 * xv0 - v0 * xv2 + v5 * xw0 - v3 * xw2) * rate
+            b5 += (v0 * xv1 - v1 * xv0 + v3 * xw1 - v4 * xw0) * rate
+            v0 += xw0 * rate
+            v1 += xw1 * rate
+            v2 += xw2 * rate
+            v3 += xv0 * rate
+            v4 += xv1 * rate
+            v5 += xv2 * rate
+        vb[s, 0], vb[s, 1], vb[s, 2], vb[s, 3], vb[s, 4], vb[s, 5] = v0, v1, v2, v3, v4, v5
+        vb[s, 6], vb[s, 7], vb[s, 8], vb[s, 9], vb[s, 10], vb[s, 11] = b0, b1, b2, b3, b4, b5
         m = mass[s]
-        # world centre of mass and inertia
+        has_inertia = False
+        for a in range(3):
+            for c in range(3):
+                if inertia[s, a, c] != 0.0:
+                    has_inertia = True
+        if m == 0.0 and not has_inertia:
+            continue
+        moves = False
+        for a in range(3):
+            for j in range(n_dof):
+                if wjac[s, a, j] != 0.0 or vjac[s, a, j] != 0.0:
+                    moves = True
+        if not moves:
+            continue
+        # world centre of mass and inertia R I R^T (symmetric)
         px = rot[s, 0, 0] * com[s, 0] + rot[s, 0, 1] * com[s, 1] + rot[s, 0, 2] * com[s, 2] + trans[s, 0]
         py = rot[s, 1, 0] * com[s, 0] + rot[s, 1, 1] * com[s, 1] + rot[s, 1, 2] * com[s, 2] + trans[s, 1]
         pz = rot[s, 2, 0] * com[s, 0] + rot[s, 2, 1] * com[s, 1] + rot[s, 2, 2] * com[s, 2] + trans[s, 2]
-        for i in range(3):
-            for j in range(3):
-                acc = 0.0
-                for a in range(3):
-                    for c in range(3):
-                        acc += rot[s, i, a] * inertia[s, a, c] * rot[s, j, c]
-                iw[i, j] = acc
+        i00, i01, i02, i11, i12, i22 = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+        if has_inertia:
+            r00, r01, r02 = rot[s, 0, 0], rot[s, 0, 1], rot[s, 0, 2]
+            r10, r11, r12 = rot[s, 1, 0], rot[s, 1, 1], rot[s, 1, 2]
+            r20, r21, r22 = rot[s, 2, 0], rot[s, 2, 1], rot[s, 2, 2]
+            # rows of A = R I
+            a00 = r00 * inertia[s, 0, 0] + r01 * inertia[s, 1, 0] + r02 * inertia[s, 2, 0]
+            a01 = r00 * inertia[s, 0, 1] + r01 * inertia[s, 1, 1] + r02 * inertia[s, 2, 1]
+            a02 = r00 * inertia[s, 0, 2] + r01 * inertia[s, 1, 2] + r02 * inertia[s, 2, 2]
+            a10 = r10 * inertia[s, 0, 0] + r11 * inertia[s, 1, 0] + r12 * inertia[s, 2, 0]
+            a11 = r10 * inertia[s, 0, 1] + r11 * inertia[s, 1, 1] + r12 * inertia[s, 2, 1]
+            a12 = r10 * inertia[s, 0, 2] + r11 * inertia[s, 1, 2] + r12 * inertia[s, 2, 2]
+            a20 = r20 * inertia[s, 0, 0] + r21 * inertia[s, 1, 0] + r22 * inertia[s, 2, 0]
+            a21 = r20 * inertia[s, 0, 1] + r21 * inertia[s, 1, 1] + r22 * inertia[s, 2, 1]
+            a22 = r20 * inertia[s, 0, 2] + r21 * inertia[s, 1, 2] + r22 * inertia[s, 2, 2]
+            i00 = a00 * r00 + a01 * r01 + a02 * r02
+            i01 = a00 * r10 + a01 * r11 + a02 * r12
+            i02 = a00 * r20 + a01 * r21 + a02 * r22
+            i11 = a10 * r10 + a11 * r11 + a12 * r12
+            i12 = a10 * r20 + a11 * r21 + a12 * r22
+            i22 = a20 * r20 + a21 * r21 + a22 * r22
         for j in range(n_dof):
             wx, wy, wz = wjac[s, 0, j], wjac[s, 1, j], wjac[s, 2, j]
-            jc[0, j] = wy * pz - wz * py + vjac[s, 0, j]
-            jc[1, j] = wz * px - wx * pz + vjac[s, 1, j]
-            jc[2, j] = wx * py - wy * px + vjac[s, 2, j]
-        om0, om1, om2 = v[0], v[1], v[2]
-        vp0 = v[3] + om1 * pz - om2 * py
-        vp1 = v[4] + om2 * px - om0 * pz
-        vp2 = v[5] + om0 * py - om1 * px
-        ab0 = b[3] + b[1] * pz - b[2] * py + om1 * vp2 - om2 * vp1
-        ab1 = b[4] + b[2] * px - b[0] * pz + om2 * vp0 - om0 * vp2
-        ab2 = b[5] + b[0] * py - b[1] * px + om0 * vp1 - om1 * vp0
-        f0, f1, f2 = m * (ab0 - gravity[0]), m * (ab1 - gravity[1]), m * (ab2 - gravity[2])
-        io0 = iw[0, 0] * om0 + iw[0, 1] * om1 + iw[0, 2] * om2
-        io1 = iw[1, 0] * om0 + iw[1, 1] * om1 + iw[1, 2] * om2
-        io2 = iw[2, 0] * om0 + iw[2, 1] * om1 + iw[2, 2] * om2
-        t0 = iw[0, 0] * b[0] + iw[0, 1] * b[1] + iw[0, 2] * b[2] + om1 * io2 - om2 * io1
-        t1 = iw[1, 0] * b[0] + iw[1, 1] * b[1] + iw[1, 2] * b[2] + om2 * io0 - om0 * io2
-        t2 = iw[2, 0] * b[0] + iw[2, 1] * b[1] + iw[2, 2] * b[2] + om0 * io1 - om1 * io0
+            jcw[0, j] = wy * pz - wz * py + vjac[s, 0, j]
+            jcw[1, j] = wz * px - wx * pz + vjac[s, 1, j]
+            jcw[2, j] = wx * py - wy * px + vjac[s, 2, j]
+            jcw[3, j] = i00 * wx + i01 * wy + i02 * wz
+            jcw[4, j] = i01 * wx + i11 * wy + i12 * wz
+            jcw[5, j] = i02 * wx + i12 * wy + i22 * wz
+        vp0 = v3 + v1 * pz - v2 * py
+        vp1 = v4 + v2 * px - v0 * pz
+        vp2 = v5 + v0 * py - v1 * px
+        ab0 = b3 + b1 * pz - b2 * py + v1 * vp2 - v2 * vp1
+        ab1 = b4 + b2 * px - b0 * pz + v2 * vp0 - v0 * vp2
+        ab2 = b5 + b0 * py - b1 * px + v0 * vp1 - v1 * vp0
+        f0, f1, f2 = m * (ab0 - g0), m * (ab1 - g1), m * (ab2 - g2)
+        io0 = i00 * v0 + i01 * v1 + i02 * v2
+        io1 = i01 * v0 + i11 * v1 + i12 * v2
+        io2 = i02 * v0 + i12 * v1 + i22 * v2
+        t0 = i00 * b0 + i01 * b1 + i02 * b2 + v1 * io2 - v2 * io1
+        t1 = i01 * b0 + i11 * b1 + i12 * b2 + v2 * io0 - v0 * io2
+        t2 = i02 * b0 + i12 * b1 + i22 * b2 + v0 * io1 - v1 * io0
         for i in range(n_dof):
-            h[i] += (jc[0, i] * f0 + jc[1, i] * f1 + jc[2, i] * f2
-                     + wjac[s, 0, i] * t0 + wjac[s, 1, i] * t1 + wjac[s, 2, i] * t2)
-            if m == 0.0 and iw[0, 0] == 0.0 and iw[1, 1] == 0.0 and iw[2, 2] == 0.0:
-                continue
+            wx, wy, wz = wjac[s, 0, i], wjac[s, 1, i], wjac[s, 2, i]
+            cx, cy, cz = jcw[0, i], jcw[1, i], jcw[2, i]
+            h[i] += cx * f0 + cy * f1 + cz * f2 + wx * t0 + wy * t1 + wz * t2
             for j in range(i, n_dof):
-                acc = m * (jc[0, i] * jc[0, j] + jc[1, i] * jc[1, j] + jc[2, i] * jc[2, j])
-                for a in range(3):
-                    acc += wjac[s, a, i] * (iw[a, 0] * wjac[s, 0, j] + iw[a, 1] * wjac[s, 1, j]
-                                            + iw[a, 2] * wjac[s, 2, j])
-                mm[i, j] += acc
+                mm[i, j] += (m * (cx * jcw[0, j] + cy * jcw[1, j] + cz * jcw[2, j])
+                             + wx * jcw[3, j] + wy * jcw[4, j] + wz * jcw[5, j])
     for i in range(n_dof):
         for j in range(i + 1, n_dof):
             mm[j, i] = mm[i, j]

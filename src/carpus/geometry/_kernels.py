@@ -265,53 +265,56 @@ def chain_pose(parent, hinge_first, hinge_count, hinge_axis, hinge_point, hinge_
 
     Also writes each hinge's world axis ``hinge_w`` (n_h, 3) and a world point on
     it ``hinge_c`` (n_h, 3) (for a sliding axis, the point is unused).
+
+    The running rotation ``R_a`` and translation ``t_a`` of the segment being composed
+    are held in scalars (no work arrays: this runs inside the forward-dynamics
+    right-hand side); the arithmetic, and so every result bit, is that of the
+    array form it replaced.
     """
     n_seg = parent.shape[0]
     n_dof = grad.shape[1]
-    ra = np.empty((3, 3))
-    rk = np.empty((3, 3))
-    tmp = np.empty((3, 3))
-    ta = np.empty(3)
     for s in range(n_seg):
         p = parent[s]
         if p < 0:
+            r00, r01, r02 = 1.0, 0.0, 0.0
+            r10, r11, r12 = 0.0, 1.0, 0.0
+            r20, r21, r22 = 0.0, 0.0, 1.0
+            t0, t1, t2 = 0.0, 0.0, 0.0
             for i in range(3):
-                for j in range(3):
-                    ra[i, j] = 1.0 if i == j else 0.0
-                ta[i] = 0.0
                 for j in range(n_dof):
                     wjac[s, i, j] = 0.0
                     vjac[s, i, j] = 0.0
         else:
+            r00, r01, r02 = rot[p, 0, 0], rot[p, 0, 1], rot[p, 0, 2]
+            r10, r11, r12 = rot[p, 1, 0], rot[p, 1, 1], rot[p, 1, 2]
+            r20, r21, r22 = rot[p, 2, 0], rot[p, 2, 1], rot[p, 2, 2]
+            t0, t1, t2 = trans[p, 0], trans[p, 1], trans[p, 2]
             for i in range(3):
-                for j in range(3):
-                    ra[i, j] = rot[p, i, j]
-                ta[i] = trans[p, i]
                 for j in range(n_dof):
                     wjac[s, i, j] = wjac[p, i, j]
                     vjac[s, i, j] = vjac[p, i, j]
         for k in range(hinge_first[s], hinge_first[s] + hinge_count[s]):
             ax, ay, az = hinge_axis[k, 0], hinge_axis[k, 1], hinge_axis[k, 2]
-            wx = ra[0, 0] * ax + ra[0, 1] * ay + ra[0, 2] * az
-            wy = ra[1, 0] * ax + ra[1, 1] * ay + ra[1, 2] * az
-            wz = ra[2, 0] * ax + ra[2, 1] * ay + ra[2, 2] * az
+            wx = r00 * ax + r01 * ay + r02 * az
+            wy = r10 * ax + r11 * ay + r12 * az
+            wz = r20 * ax + r21 * ay + r22 * az
             hinge_w[k, 0], hinge_w[k, 1], hinge_w[k, 2] = wx, wy, wz
             th = amount[k]
             if hinge_translation[k]:
-                hinge_c[k, 0], hinge_c[k, 1], hinge_c[k, 2] = ta[0], ta[1], ta[2]
+                hinge_c[k, 0], hinge_c[k, 1], hinge_c[k, 2] = t0, t1, t2
                 for j in range(n_dof):
                     g = grad[k, j]
                     vjac[s, 0, j] += wx * g
                     vjac[s, 1, j] += wy * g
                     vjac[s, 2, j] += wz * g
-                ta[0] += wx * th
-                ta[1] += wy * th
-                ta[2] += wz * th
+                t0 += wx * th
+                t1 += wy * th
+                t2 += wz * th
                 continue
             px, py, pz = hinge_point[k, 0], hinge_point[k, 1], hinge_point[k, 2]
-            cx = ra[0, 0] * px + ra[0, 1] * py + ra[0, 2] * pz + ta[0]
-            cy = ra[1, 0] * px + ra[1, 1] * py + ra[1, 2] * pz + ta[1]
-            cz = ra[2, 0] * px + ra[2, 1] * py + ra[2, 2] * pz + ta[2]
+            cx = r00 * px + r01 * py + r02 * pz + t0
+            cy = r10 * px + r11 * py + r12 * pz + t1
+            cz = r20 * px + r21 * py + r22 * pz + t2
             hinge_c[k, 0], hinge_c[k, 1], hinge_c[k, 2] = cx, cy, cz
             mx, my, mz = wy * cz - wz * cy, wz * cx - wx * cz, wx * cy - wy * cx
             for j in range(n_dof):
@@ -325,33 +328,37 @@ def chain_pose(parent, hinge_first, hinge_count, hinge_axis, hinge_point, hinge_
                     vjac[s, 2, j] -= mz * g
             sn, cs = math.sin(th), math.cos(th)
             vc = 1.0 - cs
-            rk[0, 0] = cs + ax * ax * vc
-            rk[0, 1] = ax * ay * vc - az * sn
-            rk[0, 2] = ax * az * vc + ay * sn
-            rk[1, 0] = ay * ax * vc + az * sn
-            rk[1, 1] = cs + ay * ay * vc
-            rk[1, 2] = ay * az * vc - ax * sn
-            rk[2, 0] = az * ax * vc - ay * sn
-            rk[2, 1] = az * ay * vc + ax * sn
-            rk[2, 2] = cs + az * az * vc
+            k00 = cs + ax * ax * vc
+            k01 = ax * ay * vc - az * sn
+            k02 = ax * az * vc + ay * sn
+            k10 = ay * ax * vc + az * sn
+            k11 = cs + ay * ay * vc
+            k12 = ay * az * vc - ax * sn
+            k20 = az * ax * vc - ay * sn
+            k21 = az * ay * vc + ax * sn
+            k22 = cs + az * az * vc
             # t_a += R_a (p - R_k p); R_a = R_a R_k
-            qx = px - (rk[0, 0] * px + rk[0, 1] * py + rk[0, 2] * pz)
-            qy = py - (rk[1, 0] * px + rk[1, 1] * py + rk[1, 2] * pz)
-            qz = pz - (rk[2, 0] * px + rk[2, 1] * py + rk[2, 2] * pz)
-            for i in range(3):
-                ta[i] += ra[i, 0] * qx + ra[i, 1] * qy + ra[i, 2] * qz
-            for i in range(3):
-                for j in range(3):
-                    tmp[i, j] = ra[i, 0] * rk[0, j] + ra[i, 1] * rk[1, j] + ra[i, 2] * rk[2, j]
-            for i in range(3):
-                for j in range(3):
-                    ra[i, j] = tmp[i, j]
+            qx = px - (k00 * px + k01 * py + k02 * pz)
+            qy = py - (k10 * px + k11 * py + k12 * pz)
+            qz = pz - (k20 * px + k21 * py + k22 * pz)
+            t0 += r00 * qx + r01 * qy + r02 * qz
+            t1 += r10 * qx + r11 * qy + r12 * qz
+            t2 += r20 * qx + r21 * qy + r22 * qz
+            r00, r01, r02 = (r00 * k00 + r01 * k10 + r02 * k20, r00 * k01 + r01 * k11 + r02 * k21,
+                             r00 * k02 + r01 * k12 + r02 * k22)
+            r10, r11, r12 = (r10 * k00 + r11 * k10 + r12 * k20, r10 * k01 + r11 * k11 + r12 * k21,
+                             r10 * k02 + r11 * k12 + r12 * k22)
+            r20, r21, r22 = (r20 * k00 + r21 * k10 + r22 * k20, r20 * k01 + r21 * k11 + r22 * k21,
+                             r20 * k02 + r21 * k12 + r22 * k22)
         ox, oy, oz = seg_off[s, 0], seg_off[s, 1], seg_off[s, 2]
-        for i in range(3):
-            trans[s, i] = ra[i, 0] * ox + ra[i, 1] * oy + ra[i, 2] * oz + ta[i]
-            for j in range(3):
-                rot[s, i, j] = (ra[i, 0] * seg_rot[s, 0, j] + ra[i, 1] * seg_rot[s, 1, j]
-                                + ra[i, 2] * seg_rot[s, 2, j])
+        trans[s, 0] = r00 * ox + r01 * oy + r02 * oz + t0
+        trans[s, 1] = r10 * ox + r11 * oy + r12 * oz + t1
+        trans[s, 2] = r20 * ox + r21 * oy + r22 * oz + t2
+        for j in range(3):
+            a0, a1, a2 = seg_rot[s, 0, j], seg_rot[s, 1, j], seg_rot[s, 2, j]
+            rot[s, 0, j] = r00 * a0 + r01 * a1 + r02 * a2
+            rot[s, 1, j] = r10 * a0 + r11 * a1 + r12 * a2
+            rot[s, 2, j] = r20 * a0 + r21 * a1 + r22 * a2
 
 
 @njit(cache=True)
