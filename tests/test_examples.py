@@ -40,3 +40,13 @@ def test_opensim_export_example_numbers(capsys):
     gaps = module.main()
     assert gaps["file_vs_opensim_rule_mm"] < 1e-9
     assert gaps["file_vs_paper_rule_mm"] > 1.0
+
+
+def test_closed_loop_example_tracks_better_with_gain(capsys):
+    path = next(p for p in EXAMPLES if p.stem == "closed_loop_posture")
+    spec = importlib.util.spec_from_file_location("ex3", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    final = module.main()
+    errors = [abs(final[g] - module.TARGET_DEG) for g in module.GAINS]
+    assert errors[0] > errors[1] >= errors[2] and errors[2] < 2.0  # measured 5.2, 1.3, 1.05 deg
