@@ -7,7 +7,7 @@ import pytest
 
 import carpus
 from carpus.dynamics import integrators as I
-from carpus.dynamics.controls import ConstantControls
+from carpus.dynamics.controls import ConstantControls, TableControls
 from carpus.dynamics.forward import simulate
 
 TIGHT = I.ExplicitSettings(rtol=1e-10, atol=1e-12)
@@ -81,3 +81,54 @@ def test_schutte_wrist_matches_opensim_manager(wrist6):
                       activation=ref.activation[0], fiber_length=ref.fiber_length[0])
     r = simulate(model, ctl, (0.0, 1.0), x0, settings=TIGHT)
     assert np.abs(_flexion_deviation(model, r, ref.coordinate_names) - ref.q).max() < 5e-4
+
+
+@pytest.mark.parametrize("muscle_class", ["Thelen2003Muscle", "Millard2012EquilibriumMuscle"])
+def test_activation_dynamics_over_an_excitation_ramp(wrist6, muscle_class, tmp_path):
+    """ECRB's excitation ramps 0.01 -> 0.6 over 0.10-0.12 s (a PiecewiseLinearFunction in
+    OpenSim, a linear TableControls in carpus): activations and angles against OpenSim's
+    Manager at accuracy 1e-10, sampled every 50 ms by continuing the integration."""
+    from dynamics.opensim_forward import write_muscle_variant
+    path = write_muscle_variant(wrist6, muscle_class, tmp_path / "variant.osim")
+    knots_t = [0.0, 0.10, 0.12, 0.4]
+    knots_u = [0.01, 0.01, 0.6, 0.6]
+    om = osim.Model(str(path))
+    ctrl = osim.PrescribedController()
+    muscles = [om.getMuscles().get(i) for i in range(om.getMuscles().getSize())]
+    for mus in muscles:
+        ctrl.addActuator(mus)
+        if mus.getName() == "ECRB":
+            f = osim.PiecewiseLinearFunction()
+            for t, u in zip(knots_t, knots_u, strict=True):
+                f.addPoint(t, u)
+            ctrl.prescribeControlForActuator("ECRB", f)
+        else:
+            ctrl.prescribeControlForActuator(mus.getName(), osim.Constant(0.01))
+    om.addController(ctrl)
+    state = om.initSystem()
+    for mus in muscles:
+        mus.setActivation(state, 0.01)
+    om.equilibrateMuscles(state)
+    manager = osim.Manager(om)
+    manager.setIntegratorAccuracy(1e-10)
+    manager.initialize(state)
+    times = np.arange(1, 9) * 0.05
+    ref_act, ref_q = [], []
+    flex = om.getCoordinateSet().get("flexion")
+    for t in times:
+        state = manager.integrate(float(t))
+        om.realizeVelocity(state)
+        ref_act.append([m.getActivation(state) for m in muscles])
+        ref_q.append(np.rad2deg(flex.getValue(state)))
+    model = carpus.load_model(str(path))
+    table = TableControls(time=knots_t, values=np.array(knots_u)[:, None], names=("ECRB",),
+                          default=0.01)
+    r = simulate(model, table, (0.0, 0.4), settings=TIGHT, t_out=np.concatenate([[0], times]))
+    assert r.ok, r.message
+    act = r.activation[0, 1:]
+    assert np.ptp(act[:, model.muscle("ECRB")]) > 0.5  # the ramp is followed
+    # measured 8.6e-11 / 9.0e-11 (activations) and 5.3e-7 / 7.8e-7 deg (flexion), Thelen /
+    # Millard (OpenSim restarts its integrator at each 50 ms sample)
+    np.testing.assert_allclose(act, np.array(ref_act), rtol=0, atol=1e-9)
+    np.testing.assert_allclose(np.rad2deg(r.q[0, 1:, model.coordinate("flexion")]), ref_q,
+                               rtol=0, atol=1e-5)
