@@ -5,7 +5,8 @@ The doc is docs/forward_opensim_reference.md.
 The runs of ``tests/dynamics/opensim_forward.py`` are the oracle for carpus's forward
 dynamics on ``wrist_hand_wrist6.osim``; these tests check the oracle itself against
 OpenSim's own behaviour and against physics (energy conservation without muscles,
-convergence in the integrator accuracy), never against carpus. About 10 s on 2 cores.
+convergence in the integrator accuracy), never against carpus. 10 s on this machine (12 s of
+CPU; 33 s of wall time when other jobs load both cores).
 """
 
 from __future__ import annotations
