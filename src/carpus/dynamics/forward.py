@@ -572,24 +572,40 @@ def _integrate_member(method: int, packed: _Packed, member: tuple, work: tuple, 
         y = y_end
         if status != 0:
             break
-    return out, y, int(status), float(t_reached), total
+    res, acc = _outputs(packed, member, work, t_out, out, n_mus)
+    return out, y, int(status), float(t_reached), total, res, acc
+
+
+@numba.njit(cache=True, nogil=True)
+def _outputs_kernel(t, ys, shared, member, work, hold, n_f, res, acc):  # pragma: no cover
+    """MTU length, tendon force, excitation, fibre length (res (n_t, 4, n_mus)) and the
+    free accelerations (acc (n_t, n_f)) at each output row that was reached."""
+    dy = np.empty(ys.shape[1])
+    fout = np.zeros((res.shape[1], res.shape[2]))
+    knots = member[13]
+    seg = member[15]
+    for k in range(t.shape[0]):
+        reached = True
+        for c in range(ys.shape[1]):
+            if not np.isfinite(ys[k, c]):
+                reached = False
+                break
+        if not reached:
+            continue
+        if hold:
+            seg[0] = max(np.searchsorted(knots, t[k], side="right") - 1, 0)
+        FK.evaluate(t[k], ys[k], dy, shared, member, work, True, fout)
+        res[k] = fout
+        for j in range(n_f):
+            acc[k, j] = dy[n_f + j]
 
 
 def _outputs(packed: _Packed, member: tuple, work: tuple, t: FloatArray, ys: FloatArray,
-             n_mus: int) -> FloatArray:
+             n_mus: int) -> tuple[FloatArray, FloatArray]:
     res = np.full((t.size, 4, n_mus), np.nan)
     acc = np.full((t.size, packed.n_free), np.nan)
-    dy = np.empty(ys.shape[1])
-    fout = np.zeros((4, n_mus))
-    mode = int(packed.shared[-1])
-    for k in range(t.size):
-        if not np.all(np.isfinite(ys[k])):
-            continue
-        if mode == HOLD:
-            member[15][0] = max(int(np.searchsorted(member[13], t[k], side="right") - 1), 0)
-        FK.evaluate(float(t[k]), ys[k], dy, packed.shared, member, work, True, fout)
-        res[k] = fout
-        acc[k] = dy[packed.n_free:2 * packed.n_free]
+    _outputs_kernel(np.ascontiguousarray(t, np.float64), np.ascontiguousarray(ys), packed.shared,
+                    member, work, int(packed.shared[-1]) == HOLD, packed.n_free, res, acc)
     return res, acc
 
 
@@ -753,6 +769,9 @@ def _closed_loop(ctl: CallbackControls, models, packed, members, works, y0s, tim
         edges = np.append(edges, t1)
     n_y = y0s[0].size
     outs = [np.full((times.size, n_y), np.nan) for _ in range(n)]
+    n_mus = base.n_muscles
+    ress = [np.full((times.size, 4, n_mus), np.nan) for _ in range(n)]
+    accs = [np.full((times.size, packed.n_free), np.nan) for _ in range(n)]
     ys = [y.copy() for y in y0s]
     status = [0] * n
     t_reached = [t0] * n
@@ -766,16 +785,22 @@ def _closed_loop(ctl: CallbackControls, models, packed, members, works, y0s, tim
         for i in range(n):
             if status[i] != 0:
                 continue
-            out, y, st, tr, tot = _integrate_member(method, packed, members[i], works[i], ys[i],
-                                                    seg_t, settings, base.n_muscles)
+            out, y, st, tr, tot, res, acc = _integrate_member(
+                method, packed, members[i], works[i], ys[i], seg_t, settings, base.n_muscles)
             idx = np.searchsorted(times, seg_t)
+            # each period's outputs with that period's excitations; a period's end is the
+            # next one's start, which overwrites it
             keep = (idx < times.size) & (times[np.minimum(idx, times.size - 1)] == seg_t)
+            keep[-1] = keep[-1] and b >= float(times[-1])
             outs[i][idx[keep]] = out[keep]
+            ress[i][idx[keep]] = res[keep]
+            accs[i][idx[keep]] = acc[keep]
             ys[i], status[i], t_reached[i] = y, st, tr
             totals[i] += tot
         if progress is not None:
             progress(k + 1, len(edges) - 1, {"t": b})
-    return [(outs[i], ys[i], status[i], t_reached[i], totals[i]) for i in range(n)]
+    return [(outs[i], ys[i], status[i], t_reached[i], totals[i], ress[i], accs[i])
+            for i in range(n)]
 
 
 def _member_states(model: Model, packed: _Packed, ys: list, t: float) -> MemberStates:
@@ -819,7 +844,7 @@ def _assemble(model: Model, packed: _Packed, members, works, times, results, met
     t_reached = np.empty(n)
     stats = np.empty((n, 3), np.int64)
     messages = []
-    for i, (out, y_end, st, tr, tot) in enumerate(results):
+    for i, (out, y_end, st, tr, tot, o, acc) in enumerate(results):
         q[i][:, packed.free] = out[:, :n_f]
         qd[i][:, packed.free] = out[:, n_f:2 * n_f]
         bad = ~np.all(np.isfinite(out), axis=1)
@@ -827,7 +852,6 @@ def _assemble(model: Model, packed: _Packed, members, works, times, results, met
         qd[i][bad] = np.nan
         qdd[i][bad] = np.nan
         act[i] = out[:, 2 * n_f:2 * n_f + n_mus]
-        o, acc = _outputs(packed, members[i], works[i], times, out, n_mus)
         qdd[i][:, packed.free] = acc
         lmt[i], ft[i], exc[i], lm[i] = o[:, 0], o[:, 1], o[:, 2], o[:, 3]
         lm[i][:, packed.fiber_muscles] = out[:, 2 * n_f + n_mus:]
