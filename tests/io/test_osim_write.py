@@ -201,7 +201,7 @@ def test_monsabert_without_wraps_matches_opensim(in_tmp):
     poses = wrist_grid(model)
     lengths, arms = opensim_geometry(in_tmp / "monsabert2018.osim", model, poses, ["flexion", "deviation"])
     dl, da = gap(model, poses, lengths, arms, ["flexion", "deviation"])
-    assert dl <= 1e-7 and da <= 1e-7, (dl, da)
+    assert dl <= 1e-12 and da <= 1e-12, (dl, da)  # measured 1.1e-16 m and 3e-17 m
 
 
 def test_wrist_osim_round_trip(opensim_dir, in_tmp):
@@ -216,7 +216,8 @@ def test_wrist_osim_round_trip(opensim_dir, in_tmp):
     assert np.max(np.abs(g1.moment_arms - g2.moment_arms)) <= 1e-10
     lengths, arms = opensim_geometry(path, m1, poses, ["flexion", "deviation"])
     dl, da = gap(m1, poses, lengths, arms, ["flexion", "deviation"])
-    assert dl <= 1e-7 and da <= 1e-7, (dl, da)
+    # measured 1.2e-11 m (lengths and arms): wrist.osim's own rounding of OpenSim's splines
+    assert dl <= 1e-10 and da <= 1e-10, (dl, da)
 
 
 @pytest.mark.parametrize(("variant", "max_length", "max_arm"), [

@@ -63,4 +63,5 @@ def test_matches_opensim_static_optimization(opensim_dir, tmp_path, monkeypatch)
     for name in reference.labels[1:]:
         ref = reference.column(name)
         got = ours.forces[:, model.muscle(name)]
-        assert np.abs(got - ref)[inner].max() <= 0.01 * ref.max(), name
+        # measured 0.9e-4 (FCR) ... 3.3e-4 (ECU) of each muscle's peak over 5-95 %
+        assert np.abs(got - ref)[inner].max() <= 2e-3 * ref.max(), name
