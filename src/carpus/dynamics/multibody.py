@@ -177,7 +177,7 @@ def pose_dynamics(parent, hinge_first, hinge_count, hinge_axis, hinge_point, hin
     pose's kinematics on return (for the muscle paths). Two small scratch arrays are
     allocated per call (see :func:`pose_dynamics_into` to pass them instead).
     """
-    vb = np.empty((parent.shape[0], 12))
+    vb = np.empty((parent.shape[0], 25))
     jcw = np.empty((6, q.shape[0]))
     pose_dynamics_into(parent, hinge_first, hinge_count, hinge_axis, hinge_point,
                        hinge_translation, seg_rot, seg_off, hinge_offset, hinge_grad, mass, com,
@@ -192,14 +192,29 @@ def pose_dynamics_into(parent, hinge_first, hinge_count, hinge_axis, hinge_point
                        mm, h, vb, jcw):  # pragma: no cover
     """:func:`pose_dynamics` with its scratch passed in (nothing allocated).
 
-    ``vb`` (n_seg, 12) receives each segment's spatial twist (ω, ν) (rad/s, m/s) and
-    velocity-product acceleration (rad/s^2, m/s^2); ``jcw`` (6, n_dof) is scratch
-    (a segment's centre-of-mass Jacobian and ``I_w J_ω``).
+    ``vb`` (n_seg, 25) receives per segment its spatial twist ``V = (ω, ν)``
+    (rad/s, m/s; ``ν`` is the velocity of the material point at the world origin),
+    its velocity-product spatial acceleration (rad/s^2, m/s^2), in columns 12-21 the
+    spatial inertia of the segment and of every segment welded to it (no hinge in
+    between) about a reference point ``r_0``: mass (kg), first moment ``m (c − r_0)``
+    (kg m) and rotational inertia ``I_0`` (xx, xy, xz, yy, yz, zz; kg m^2), and in
+    columns 22-24 ``r_0`` (m): the world origin of the group's first segment (near
+    its mass, so that no digits are lost to the parallel-axis terms).
+    ``jcw`` (6, n_dof) is scratch: each column's spatial momentum ``Φ ξ_j``.
 
-    Work skipped, exactly (each skipped term is an exact zero): a segment whose
-    Jacobian is zero (no free hinge up its chain) adds nothing to ``M`` or ``h``; a
-    massless segment (mass 0, zero inertia) adds nothing either, and its world
-    inertia is not formed when its inertia is zero.
+    Every segment welded to its parent shares the parent's Jacobian, twist and
+    bias, so its inertia is summed into the parent's before the one product
+    ``M += Jᵀ Φ J``, ``h += Jᵀ (Φ (A − g) + V ×* Φ V)`` (Featherstone 2008,
+    eqs. 2.72, 2.92, with gravity as a fictitious base acceleration). Work skipped,
+    exactly: a group whose Jacobian is zero (no free hinge up its chain) or whose
+    inertia is zero adds nothing; a segment's world inertia is not formed when its
+    inertia is zero.
+
+    Departures
+    ----------
+    The same balance as the per-segment sum ``Σ m J_cᵀ J_c + J_ωᵀ I J_ω`` evaluated
+    about one point per welded group instead of each centre of mass: results agree
+    to rounding.
     """
     n_seg = parent.shape[0]
     n_dof = q.shape[0]
@@ -215,10 +230,9 @@ def pose_dynamics_into(parent, hinge_first, hinge_count, hinge_axis, hinge_point
         h[i] = 0.0
         for j in range(n_dof):
             mm[i, j] = 0.0
-    g0, g1, g2 = gravity[0], gravity[1], gravity[2]
+    # forward pass: twists, bias accelerations, each segment's own spatial inertia
     for s in range(n_seg):
         p = parent[s]
-        # spatial twist V = (omega, nu) and velocity-product acceleration of the segment
         if p >= 0:
             v0, v1, v2, v3, v4, v5 = vb[p, 0], vb[p, 1], vb[p, 2], vb[p, 3], vb[p, 4], vb[p, 5]
             b0, b1, b2, b3, b4, b5 = vb[p, 6], vb[p, 7], vb[p, 8], vb[p, 9], vb[p, 10], vb[p, 11]
@@ -254,6 +268,13 @@ def pose_dynamics_into(parent, hinge_first, hinge_count, hinge_axis, hinge_point
             v5 += xv2 * rate
         vb[s, 0], vb[s, 1], vb[s, 2], vb[s, 3], vb[s, 4], vb[s, 5] = v0, v1, v2, v3, v4, v5
         vb[s, 6], vb[s, 7], vb[s, 8], vb[s, 9], vb[s, 10], vb[s, 11] = b0, b1, b2, b3, b4, b5
+        for c in range(12, 22):
+            vb[s, c] = 0.0
+        if p >= 0 and hinge_count[s] == 0:
+            ox, oy, oz = vb[p, 22], vb[p, 23], vb[p, 24]
+        else:
+            ox, oy, oz = trans[s, 0], trans[s, 1], trans[s, 2]
+        vb[s, 22], vb[s, 23], vb[s, 24] = ox, oy, oz
         m = mass[s]
         has_inertia = False
         for a in range(3):
@@ -262,17 +283,10 @@ def pose_dynamics_into(parent, hinge_first, hinge_count, hinge_axis, hinge_point
                     has_inertia = True
         if m == 0.0 and not has_inertia:
             continue
-        moves = False
-        for a in range(3):
-            for j in range(n_dof):
-                if wjac[s, a, j] != 0.0 or vjac[s, a, j] != 0.0:
-                    moves = True
-        if not moves:
-            continue
-        # world centre of mass and inertia R I R^T (symmetric)
-        px = rot[s, 0, 0] * com[s, 0] + rot[s, 0, 1] * com[s, 1] + rot[s, 0, 2] * com[s, 2] + trans[s, 0]
-        py = rot[s, 1, 0] * com[s, 0] + rot[s, 1, 1] * com[s, 1] + rot[s, 1, 2] * com[s, 2] + trans[s, 1]
-        pz = rot[s, 2, 0] * com[s, 0] + rot[s, 2, 1] * com[s, 1] + rot[s, 2, 2] * com[s, 2] + trans[s, 2]
+        # world centre of mass and inertia R I R^T (symmetric), moved to the origin
+        px = rot[s, 0, 0] * com[s, 0] + rot[s, 0, 1] * com[s, 1] + rot[s, 0, 2] * com[s, 2] + (trans[s, 0] - ox)
+        py = rot[s, 1, 0] * com[s, 0] + rot[s, 1, 1] * com[s, 1] + rot[s, 1, 2] * com[s, 2] + (trans[s, 1] - oy)
+        pz = rot[s, 2, 0] * com[s, 0] + rot[s, 2, 1] * com[s, 1] + rot[s, 2, 2] * com[s, 2] + (trans[s, 2] - oz)
         i00, i01, i02, i11, i12, i22 = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
         if has_inertia:
             r00, r01, r02 = rot[s, 0, 0], rot[s, 0, 1], rot[s, 0, 2]
@@ -294,34 +308,92 @@ def pose_dynamics_into(parent, hinge_first, hinge_count, hinge_axis, hinge_point
             i11 = a10 * r10 + a11 * r11 + a12 * r12
             i12 = a10 * r20 + a11 * r21 + a12 * r22
             i22 = a20 * r20 + a21 * r21 + a22 * r22
+        hx, hy, hz = m * px, m * py, m * pz
+        vb[s, 12] = m
+        vb[s, 13], vb[s, 14], vb[s, 15] = hx, hy, hz
+        vb[s, 16] = i00 + (hy * py + hz * pz)
+        vb[s, 17] = i01 - hx * py
+        vb[s, 18] = i02 - hx * pz
+        vb[s, 19] = i11 + (hx * px + hz * pz)
+        vb[s, 20] = i12 - hy * pz
+        vb[s, 21] = i22 + (hx * px + hy * py)
+    g0, g1, g2 = gravity[0], gravity[1], gravity[2]
+    # backward pass: welded segments into their parents, then one product per group
+    for s in range(n_seg - 1, -1, -1):
+        p = parent[s]
+        if p >= 0 and hinge_count[s] == 0:
+            for c in range(12, 22):
+                vb[p, c] += vb[s, c]
+            continue
+        m = vb[s, 12]
+        empty = True
+        for c in range(12, 22):
+            if vb[s, c] != 0.0:
+                empty = False
+        if empty:
+            continue
+        moves = False
+        for a in range(3):
+            for j in range(n_dof):
+                if wjac[s, a, j] != 0.0 or vjac[s, a, j] != 0.0:
+                    moves = True
+        if not moves:
+            continue
+        hx, hy, hz = vb[s, 13], vb[s, 14], vb[s, 15]
+        o00, o01, o02, o11, o12, o22 = (vb[s, 16], vb[s, 17], vb[s, 18], vb[s, 19], vb[s, 20],
+                                        vb[s, 21])
+        ox, oy, oz = vb[s, 22], vb[s, 23], vb[s, 24]
+        # spatial momentum of each Jacobian column about r_0 (u: velocity of the point
+        # at r_0): L = I_0 w + h x u, P = m u + w x h
         for j in range(n_dof):
             wx, wy, wz = wjac[s, 0, j], wjac[s, 1, j], wjac[s, 2, j]
-            jcw[0, j] = wy * pz - wz * py + vjac[s, 0, j]
-            jcw[1, j] = wz * px - wx * pz + vjac[s, 1, j]
-            jcw[2, j] = wx * py - wy * px + vjac[s, 2, j]
-            jcw[3, j] = i00 * wx + i01 * wy + i02 * wz
-            jcw[4, j] = i01 * wx + i11 * wy + i12 * wz
-            jcw[5, j] = i02 * wx + i12 * wy + i22 * wz
-        vp0 = v3 + v1 * pz - v2 * py
-        vp1 = v4 + v2 * px - v0 * pz
-        vp2 = v5 + v0 * py - v1 * px
-        ab0 = b3 + b1 * pz - b2 * py + v1 * vp2 - v2 * vp1
-        ab1 = b4 + b2 * px - b0 * pz + v2 * vp0 - v0 * vp2
-        ab2 = b5 + b0 * py - b1 * px + v0 * vp1 - v1 * vp0
-        f0, f1, f2 = m * (ab0 - g0), m * (ab1 - g1), m * (ab2 - g2)
-        io0 = i00 * v0 + i01 * v1 + i02 * v2
-        io1 = i01 * v0 + i11 * v1 + i12 * v2
-        io2 = i02 * v0 + i12 * v1 + i22 * v2
-        t0 = i00 * b0 + i01 * b1 + i02 * b2 + v1 * io2 - v2 * io1
-        t1 = i01 * b0 + i11 * b1 + i12 * b2 + v2 * io0 - v0 * io2
-        t2 = i02 * b0 + i12 * b1 + i22 * b2 + v0 * io1 - v1 * io0
+            ux = vjac[s, 0, j] + (wy * oz - wz * oy)
+            uy = vjac[s, 1, j] + (wz * ox - wx * oz)
+            uz = vjac[s, 2, j] + (wx * oy - wy * ox)
+            jcw[0, j] = o00 * wx + o01 * wy + o02 * wz + (hy * uz - hz * uy)
+            jcw[1, j] = o01 * wx + o11 * wy + o12 * wz + (hz * ux - hx * uz)
+            jcw[2, j] = o02 * wx + o12 * wy + o22 * wz + (hx * uy - hy * ux)
+            jcw[3, j] = m * ux + (wy * hz - wz * hy)
+            jcw[4, j] = m * uy + (wz * hx - wx * hz)
+            jcw[5, j] = m * uz + (wx * hy - wy * hx)
+        # twist and bias acceleration referred to r_0
+        v0, v1, v2 = vb[s, 0], vb[s, 1], vb[s, 2]
+        v3 = vb[s, 3] + (v1 * oz - v2 * oy)
+        v4 = vb[s, 4] + (v2 * ox - v0 * oz)
+        v5 = vb[s, 5] + (v0 * oy - v1 * ox)
+        b0, b1, b2 = vb[s, 6], vb[s, 7], vb[s, 8]
+        a0 = vb[s, 9] + (b1 * oz - b2 * oy) - g0
+        a1 = vb[s, 10] + (b2 * ox - b0 * oz) - g1
+        a2 = vb[s, 11] + (b0 * oy - b1 * ox) - g2
+        # momentum of the twist, and Φ (A - g)
+        lv0 = o00 * v0 + o01 * v1 + o02 * v2 + (hy * v5 - hz * v4)
+        lv1 = o01 * v0 + o11 * v1 + o12 * v2 + (hz * v3 - hx * v5)
+        lv2 = o02 * v0 + o12 * v1 + o22 * v2 + (hx * v4 - hy * v3)
+        pv0 = m * v3 + (v1 * hz - v2 * hy)
+        pv1 = m * v4 + (v2 * hx - v0 * hz)
+        pv2 = m * v5 + (v0 * hy - v1 * hx)
+        la0 = o00 * b0 + o01 * b1 + o02 * b2 + (hy * a2 - hz * a1)
+        la1 = o01 * b0 + o11 * b1 + o12 * b2 + (hz * a0 - hx * a2)
+        la2 = o02 * b0 + o12 * b1 + o22 * b2 + (hx * a1 - hy * a0)
+        pa0 = m * a0 + (b1 * hz - b2 * hy)
+        pa1 = m * a1 + (b2 * hx - b0 * hz)
+        pa2 = m * a2 + (b0 * hy - b1 * hx)
+        # F = Φ A + V x* Φ V: (ω x L + ν x P, ω x P)
+        n0 = la0 + (v1 * lv2 - v2 * lv1) + (v4 * pv2 - v5 * pv1)
+        n1 = la1 + (v2 * lv0 - v0 * lv2) + (v5 * pv0 - v3 * pv2)
+        n2 = la2 + (v0 * lv1 - v1 * lv0) + (v3 * pv1 - v4 * pv0)
+        f0 = pa0 + (v1 * pv2 - v2 * pv1)
+        f1 = pa1 + (v2 * pv0 - v0 * pv2)
+        f2 = pa2 + (v0 * pv1 - v1 * pv0)
         for i in range(n_dof):
             wx, wy, wz = wjac[s, 0, i], wjac[s, 1, i], wjac[s, 2, i]
-            cx, cy, cz = jcw[0, i], jcw[1, i], jcw[2, i]
-            h[i] += cx * f0 + cy * f1 + cz * f2 + wx * t0 + wy * t1 + wz * t2
+            ux = vjac[s, 0, i] + (wy * oz - wz * oy)
+            uy = vjac[s, 1, i] + (wz * ox - wx * oz)
+            uz = vjac[s, 2, i] + (wx * oy - wy * ox)
+            h[i] += wx * n0 + wy * n1 + wz * n2 + ux * f0 + uy * f1 + uz * f2
             for j in range(i, n_dof):
-                mm[i, j] += (m * (cx * jcw[0, j] + cy * jcw[1, j] + cz * jcw[2, j])
-                             + wx * jcw[3, j] + wy * jcw[4, j] + wz * jcw[5, j])
+                mm[i, j] += (wx * jcw[0, j] + wy * jcw[1, j] + wz * jcw[2, j]
+                             + ux * jcw[3, j] + uy * jcw[4, j] + uz * jcw[5, j])
     for i in range(n_dof):
         for j in range(i + 1, n_dof):
             mm[j, i] = mm[i, j]
