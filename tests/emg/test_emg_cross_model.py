@@ -43,6 +43,10 @@ arms (8 s) and the fit (15-19 s).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
 import numpy as np
 import pytest
 from emg_helpers import small_subject
@@ -63,9 +67,12 @@ NOISE_CUTOFF = 4.0     # Hz
 OFFSET = 0.02          # constant torque offset, fraction of peak-to-peak torque
 CALIBRATION = (2, 3)   # trial indices used for calibration; the others are held out
 SEED = 11
+#: wrist.osim's (F_max N, l_opt m, l_ts m, φ0 rad) of one muscle.
+MuscleParams = tuple[float, float, float, float]
 
 
-def _wrist_kinematics(path, angles: list[np.ndarray]):
+def _wrist_kinematics(path: Path, angles: Sequence[np.ndarray]
+                      ) -> tuple[list[tuple[np.ndarray, np.ndarray]], list[MuscleParams]]:
     """OpenSim MTU lengths (m) and flexion moment arms (m), each (n_t, 6), per trial,
     and the wrist.osim (F_max, l_opt, l_ts, φ0) of the six muscles."""
     model = osim.Model(str(path))
@@ -94,7 +101,7 @@ def _wrist_kinematics(path, angles: list[np.ndarray]):
 class _ThelenSliders:
     """Six OpenSim ``Thelen2003Muscle``s, each between ground and a body on its own slider."""
 
-    def __init__(self, params) -> None:
+    def __init__(self, params: Sequence[MuscleParams]) -> None:
         model = osim.Model()
         model.setGravity(osim.Vec3(0))
         self.muscles = []
@@ -153,7 +160,7 @@ class _ThelenSliders:
 
 
 @pytest.fixture(scope="module")
-def cross(opensim_dir):
+def cross(opensim_dir: Path) -> dict[str, Any]:
     sub = small_subject()
     mapping = GroupMapping()
     kin, params = _wrist_kinematics(opensim_dir / "wrist.osim",
@@ -180,10 +187,11 @@ def cross(opensim_dir):
     init = default_parameters().replace(max_isometric_force=p[:, 0], optimal_fiber_length=p[:, 1],
                                         tendon_slack_length=p[:, 2], pennation_angle=p[:, 3])
     model = EMGDrivenModel(parameters=init, n_starts=1).fit([trials[i] for i in CALIBRATION])
-    return dict(trials=trials, clean=clean, forces=forces, params=params, model=model)
+    return {"trials": trials, "clean": clean, "forces": forces, "params": params,
+            "model": model}
 
 
-def test_the_opensim_participant_is_physical(cross):
+def test_the_opensim_participant_is_physical(cross: dict[str, Any]) -> None:
     """OpenSim's forces are finite and within F_max; flexor arms +, extensor arms − at
     neutral; the activation lags the excitation (delay + first-order dynamics)."""
     fmax = np.array([p[0] for p in cross["params"]])
@@ -197,7 +205,7 @@ def test_the_opensim_participant_is_physical(cross):
         assert tau.max() > 1.0 and tau.min() < -1.5  # measured 1.46..1.94 and -2.1..-2.7 N m
 
 
-def test_held_out_torque_of_another_model_family(cross):
+def test_held_out_torque_of_another_model_family(cross: dict[str, Any]) -> None:
     """Held-out R and RMSE on OpenSim-made torque: high, but not the same-model 1.000.
 
     Measured: R 0.9954 (trial1), 0.9976 (trial2); RMSE 0.125, 0.091 N m (peak-to-peak
@@ -216,7 +224,8 @@ def test_held_out_torque_of_another_model_family(cross):
         assert ev.rmse < 0.1 * np.ptp(tr.torque)  # measured 2.5-3.4 % of the range
 
 
-def test_the_held_out_error_is_the_model_mismatch_not_the_noise(cross):
+def test_the_held_out_error_is_the_model_mismatch_not_the_noise(cross: dict[str, Any]
+                                                               ) -> None:
     """Against the noise-free OpenSim torque the prediction scores about as on the
     measured one, while a perfect model would score R >= 0.998 on the measured torque.
 
