@@ -133,10 +133,9 @@ def run_tremor(
 
     Nothing is written before the simulation has succeeded.
     """
-    from carpus.dynamics.simulate import simulate
     from carpus.dynamics.tremor import tremor_metrics
     from carpus.io import ensure_writable_dir, save_figure, table_from_arrays, write_json, write_table
-    from carpus.models.yao2012 import MUSCLES, Yao2012Parameters, with_overrides
+    from carpus.models.yao2012 import MUSCLES, Yao2012Parameters, simulate_yao2012, with_overrides
     from carpus.plot.tremor import TremorDisplay
 
     if model not in _MODELS:
@@ -161,17 +160,10 @@ def run_tremor(
     prot = _protocol(parse_pw(pw, MUSCLES), MUSCLES, burst_frequency=burst_frequency,
                      pulse_frequency=pulse_frequency, duration=duration, pw_file=pw_file)
     t0 = time.perf_counter()
-    if progress and duration > _LONG_RUN_S:
-        from rich.progress import Progress
-
-        with Progress(transient=True) as bar:
-            task = bar.add_task("simulating", total=None)
-            traj = simulate(params, prot, (0.0, duration), rtol=rtol, atol=atol,
-                            moment_arms=moment_arms,  # type: ignore[arg-type]
-                            progress=lambda d, n: bar.update(task, completed=d, total=n))
-    else:
-        traj = simulate(params, prot, (0.0, duration), rtol=rtol, atol=atol,
-                        moment_arms=moment_arms)  # type: ignore[arg-type]
+    # Yao's model as a configuration of the forward-dynamics core (equal to the dedicated
+    # right-hand side of carpus.dynamics.simulate to 1.2e-7 of the angles)
+    traj = simulate_yao2012(params, prot, (0.0, duration), rtol=rtol, atol=atol,
+                            moment_arms=moment_arms)
     wall = time.perf_counter() - t0
     metrics = tremor_metrics(traj, start=min(0.5, 0.2 * duration), hand_point=params.d,
                              gravity=params.g if params.g > 0 else 9.81)

@@ -31,7 +31,7 @@ from carpus.muscles import _kernels as K
 # muscle modes
 RIGID, EQUILIBRIUM, FIBER_STATE = 0, 1, 2
 # passive-moment codes
-PASSIVE_MONSABERT, PASSIVE_EDRICH = 0, 1
+PASSIVE_MONSABERT, PASSIVE_EDRICH, PASSIVE_LINEAR, PASSIVE_COSINE = 0, 1, 2, 3
 # control interpolation
 LINEAR, HOLD = 0, 1
 # evaluation status
@@ -54,6 +54,10 @@ def passive_moment(code, p, theta, omega):  # pragma: no cover
     if code == PASSIVE_MONSABERT:
         m = _branch(p, 0, theta) if theta > 0.0 else _branch(p, 4, theta)
         return m - p[8] * omega
+    if code == PASSIVE_LINEAR:  # p = [stiffness, rest, damping]
+        return -p[0] * (theta - p[1]) - p[2] * omega
+    if code == PASSIVE_COSINE:  # p = [amplitude, phase]
+        return p[0] * math.cos(theta + p[1])
     deg = theta * _RAD2DEG
     e1 = math.exp(min(p[0] + p[1] * deg, _EXP_CAP))
     e2 = math.exp(min(p[2] + p[3] * deg, _EXP_CAP))
@@ -110,7 +114,9 @@ def _cholesky_solve(a, b, n):  # pragma: no cover
     return True
 
 
-@numba.njit(cache=True)
+# inlined (numba IR) into rhs, its one compiled caller: the three data tuples are
+# then not passed through a second call (wrist6: 11.4 -> 10.6 us per rhs call)
+@numba.njit(cache=True, inline="always")
 def evaluate(t, y, dy, shared, member, work, want_outputs, fout):  # pragma: no cover
     """State derivative ``dy`` of one member at ``t``; returns a status code (0 ok).
 
@@ -121,9 +127,9 @@ def evaluate(t, y, dy, shared, member, work, want_outputs, fout):  # pragma: no 
      all_grad, free, q_fixed, pp_muscles, pt_seg, pt_local, n_points, cond_coord, cond_lo,
      cond_hi, slot_row, slot_after, slot_cyl, slot_cc, slot_lo, slot_hi, cyl_seg, cyl_point,
      cyl_axis, cyl_side, cyl_radius, poly_muscles, poly_exps, poly_coefs, mode, state_index,
-     fcode, acode, pm_code, pm_free, cmode) = shared
+     fcode, acode, pm_code, pm_free, fat_index, cmode) = shared
     (mass, com, inertia, gravity, kinds, cp, mp, fp, ap, umin, umax, pm_params, tau_ext, tk, uk,
-     seg) = member
+     seg, fat) = member
     (amount, rot, trans, wjac, vjac, hw, hc, mm, h, q, qd, qall, out_len, out_arm, out_cyl,
      out_slot, x, jac, jc_p, jc_q, buf, best, frame, seg_on, eff, out_wrench, lengths, arms,
      tau, qfull, res) = work
@@ -205,6 +211,12 @@ def evaluate(t, y, dy, shared, member, work, want_outputs, fout):  # pragma: no 
                    1e-9, 60, res)
             ft = res[K.O_FT]
             lm = res[K.O_LM]
+            kp = fat_index[i]
+            if kp >= 0:  # FES fatigue (Yao 2012): fitness p scales the active force
+                pf = y[kp]
+                ft -= (1.0 - pf) * res[K.O_FACT] * math.cos(res[K.O_PHI])
+                x = min(max(a * fat[i, 3], 0.0), 1.0)
+                dy[kp] = (fat[i, 0] - pf) * x / fat[i, 1] + (1.0 - pf) * (1.0 - x) / fat[i, 2]
         for j in range(n_f):
             tau[j] += arms[i, j] * ft
         if want_outputs:

@@ -9,8 +9,9 @@ coordinates, locked coordinates held) driven by its muscles and passive moments:
     da_i/dt  = the muscle's activation law (its OpenSim class's, or the model's)
     dl_m,i/dt = the muscle's fibre-velocity rule (elastic tendon with a fibre state)
 
-State layout per member: ``[q_free (n_f), q̇_free (n_f), a (n_mus), l_m (n_fib)]``
-(rad or m, per s, unit-free, m), where ``n_fib`` counts the muscles whose fibre
+State layout per member: ``[q_free (n_f), q̇_free (n_f), a (n_mus), l_m (n_fib), p (n_fat)]``
+(rad or m, per s, unit-free, m, unit-free), where ``n_fat`` counts the muscles with
+Yao's FES fatigue (fitness ``p``, which scales the active force) and ``n_fib`` the muscles whose fibre
 length is a state. Tendon modes: ``"model"`` (each muscle as its class defines:
 a fibre state for an elastic tendon, none for a rigid one), ``"rigid"``, or
 ``"equilibrium"`` (elastic tendon in static equilibrium at every instant, with the
@@ -46,9 +47,20 @@ from numpy.typing import NDArray
 from carpus.activation.dynamics import AbstractActivation, FirstOrderActivation
 from carpus.dynamics import _forward_kernels as FK
 from carpus.dynamics import integrators as I
-from carpus.dynamics.controls import HOLD, AbstractControls, CallbackControls, as_controls
+from carpus.dynamics.controls import (
+    HOLD,
+    AbstractControls,
+    CallbackControls,
+    FESControls,
+    as_controls,
+)
 from carpus.dynamics.multibody import Skeleton, skeleton
-from carpus.dynamics.passive import EdrichPassiveMoment, MonsabertPassiveMoment
+from carpus.dynamics.passive import (
+    CosineMoment,
+    EdrichPassiveMoment,
+    LinearSpringMoment,
+    MonsabertPassiveMoment,
+)
 from carpus.errors import CarpusError, SpecError
 from carpus.geometry._kernels import N_WRAP_OUT
 from carpus.geometry.paths import CONDITION_TOLERANCE, PointPathSet, PolynomialPathSet
@@ -106,6 +118,8 @@ class Simulation:
     q, qdot, qddot : (N, n_t, n_dof) rad (m for sliders), rad/s, rad/s^2; every
         coordinate of the model, locked ones at their held values.
     activation, excitation : (N, n_t, n_mus) unit-free; the excitation after clamping.
+    fitness : (N, n_t, n_mus) Yao's FES fatigue state ``p`` (1 where the muscle does not
+        fatigue: only the muscles an ``FESControls`` with ``fes.fatigue`` stimulates).
     fiber_length : (N, n_t, n_mus) m (the equilibrium or rigid-tendon fibre when the
         fibre is not a state).
     mtu_length : (N, n_t, n_mus) m; tendon_force : (N, n_t, n_mus) N.
@@ -122,6 +136,7 @@ class Simulation:
     qdot: FloatArray
     qddot: FloatArray
     activation: FloatArray
+    fitness: FloatArray
     excitation: FloatArray
     fiber_length: FloatArray
     mtu_length: FloatArray
@@ -267,10 +282,16 @@ def _passive_arrays(model: Model, free: IntArray) -> tuple[IntArray, IntArray, F
         elif isinstance(pm, EdrichPassiveMoment):
             codes.append(FK.PASSIVE_EDRICH)
             params.append([pm.k1, pm.k2, pm.k3, pm.k4, pm.k5, pm.damping])
+        elif isinstance(pm, LinearSpringMoment) and hasattr(FK, "PASSIVE_LINEAR"):
+            codes.append(FK.PASSIVE_LINEAR)
+            params.append([pm.stiffness, pm.rest, pm.damping])
+        elif isinstance(pm, CosineMoment) and hasattr(FK, "PASSIVE_COSINE"):
+            codes.append(FK.PASSIVE_COSINE)
+            params.append([pm.amplitude, pm.phase])
         else:
             raise SpecError(f"simulate: passive moment {type(pm).__name__} on {pm.coordinate!r} "
                             "has no compiled form (supported: MonsabertPassiveMoment, "
-                            "EdrichPassiveMoment)")
+                            "EdrichPassiveMoment, LinearSpringMoment, CosineMoment)")
         coords.append(j)
     return (np.array(codes, np.int64), np.array(coords, np.int64),
             _pad([np.asarray(p, float) for p in params]) if params else np.zeros((0, 1)))
@@ -292,6 +313,7 @@ class _Packed:
     mp: FloatArray
     knots: list[tuple[FloatArray, FloatArray, int]]
     equilibrium: list[tuple]
+    fatigue_muscles: IntArray
 
 
 def _writeable(a: Any) -> Any:
@@ -367,9 +389,11 @@ def _pack(models: Sequence[Model], controls: Sequence[AbstractControls], t_span:
     fkern = [f.kernel for f in fibre_rules]
     pm_code, pm_free, _ = _passive_arrays(base, free)
     cmodes = {c[2] for c in (ctl.knots(base, t_span) for ctl in controls)}
+    fat_index, fat_muscles, fat_rows = _fatigue_layout(base, controls, mode, n_f,
+                                                       len(fiber_muscles))
     shared = (geo + (all_off, all_grad, free, q_fixed) + ppa + polya
               + (mode, state_index, np.array([k[0] for k in fkern], np.int64),
-                 np.array([k[0] for k in akern], np.int64), pm_code, pm_free,
+                 np.array([k[0] for k in akern], np.int64), pm_code, pm_free, fat_index,
                  np.int64(HOLD if HOLD in cmodes else FK.LINEAR)))
     members = []
     knots = []
@@ -418,12 +442,48 @@ def _pack(models: Sequence[Model], controls: Sequence[AbstractControls], t_span:
         tau_ext = np.zeros(n_f) if loads[n] is None else np.asarray(loads[n], float)[free]
         members.append(cache[id(model)] + (tau_ext, np.ascontiguousarray(tk),
                                            np.array(uk, dtype=np.float64, order="C"),
-                                           np.zeros(1, np.int64)))
+                                           np.zeros(1, np.int64),
+                                           fat_rows[n if len(fat_rows) > 1 else 0]))
     return _Packed(shared=tuple(_writeable(a) for a in shared),
                    members=[tuple(_writeable(a) for a in mem) for mem in members], n_free=n_f, n_fib=len(fiber_muscles),
                    fiber_muscles=fiber_muscles, free=free, q_fixed=q_fixed, dims=dims + (n_mus,),
                    mode=mode, kinds=first[0], cp=first[1], mp=first[2], knots=knots,
-                   equilibrium=[eq_tables[id(m)] for m in models])
+                   equilibrium=[eq_tables[id(m)] for m in models],
+                   fatigue_muscles=fat_muscles)
+
+
+def _fatigue_layout(model: Model, controls: Sequence[AbstractControls], mode: IntArray,
+                    n_f: int, n_fib: int) -> tuple[IntArray, IntArray, list[FloatArray]]:
+    """Fitness states of Yao's FES fatigue: the stimulated muscles of FESControls whose
+    ``fes.fatigue`` is set. Returns each muscle's state index (-1: none), the fatigued
+    muscles, and per controls record the (n_mus, 4) rows [p_min, T_fat, T_rec, lambda]."""
+    n_mus = model.n_muscles
+    index = np.full(n_mus, -1, np.int64)
+    sets, rows = [], []
+    for ctl in controls:
+        fes = getattr(ctl, "fes", None)
+        fatigue = getattr(fes, "fatigue", None) if isinstance(ctl, FESControls) else None
+        row = np.zeros((n_mus, 4))
+        row[:, 1:3] = 1.0
+        names: tuple[str, ...] = ()
+        if fatigue is not None:
+            names = tuple(ctl.protocol.muscle_names)
+            lam = fatigue.frequency_factor(np.asarray(ctl.protocol.frequency, dtype=np.float64))
+            for c, name in enumerate(names):
+                i = model.muscle(name)
+                row[i] = (fatigue.p_min, fatigue.t_fat, fatigue.t_rec, float(lam[c]))
+        sets.append(names)
+        rows.append(row)
+    if len(set(sets)) > 1:
+        raise SpecError("simulate: members must fatigue the same muscles (one FES protocol's "
+                        "muscle set for every member)")
+    muscles = np.array([model.muscle(nm) for nm in sets[0]], np.int64)
+    for k, i in enumerate(muscles):
+        if mode[i] == FK.FIBER_STATE:
+            raise SpecError(f"simulate: FES fatigue of muscle {model.muscle_names[i]!r} needs a "
+                            "rigid or equilibrium tendon (tendon='rigid' or 'equilibrium')")
+        index[i] = 2 * n_f + n_mus + n_fib + k
+    return index, muscles, rows
 
 
 def _work(packed: _Packed, base: Model) -> tuple:
@@ -447,7 +507,8 @@ def _work(packed: _Packed, base: Model) -> tuple:
 def _initial(model: Model, packed: _Packed, member: tuple, x0: State | None, t0: float,
              work: tuple, tables: tuple) -> FloatArray:
     n_f, n_mus, n_fib = packed.n_free, model.n_muscles, packed.n_fib
-    y = np.zeros(2 * n_f + n_mus + n_fib)
+    y = np.zeros(2 * n_f + n_mus + n_fib + len(packed.fatigue_muscles))
+    y[2 * n_f + n_mus + n_fib:] = 1.0  # fitness (Yao's p): fresh muscles
     q = np.array(model.coordinate_default, dtype=np.float64) if x0 is None else \
         model.check_q(x0.q, "x0.q")
     qd = np.zeros(model.n_dof) if x0 is None else model.check_q(x0.qdot, "x0.qdot")
@@ -813,7 +874,7 @@ def _member_states(model: Model, packed: _Packed, ys: list, t: float) -> MemberS
         q[i, packed.free] = y[:n_f]
         qd[i, packed.free] = y[n_f:2 * n_f]
         act[i] = y[2 * n_f:2 * n_f + n_mus]
-        lm[i, packed.fiber_muscles] = y[2 * n_f + n_mus:]
+        lm[i, packed.fiber_muscles] = y[2 * n_f + n_mus:2 * n_f + n_mus + packed.n_fib]
     for a in (q, qd, act, lm):
         a.setflags(write=False)
     return MemberStates(t=t, q=q, qdot=qd, activation=act, fiber_length=lm)
@@ -836,6 +897,7 @@ def _assemble(model: Model, packed: _Packed, members, works, times, results, met
     qd = np.zeros((n, times.size, n_dof))
     qdd = np.zeros((n, times.size, n_dof))
     act = np.empty((n, times.size, n_mus))
+    fit = np.ones((n, times.size, n_mus))
     exc = np.empty_like(act)
     lm = np.empty_like(act)
     lmt = np.empty_like(act)
@@ -854,14 +916,17 @@ def _assemble(model: Model, packed: _Packed, members, works, times, results, met
         act[i] = out[:, 2 * n_f:2 * n_f + n_mus]
         qdd[i][:, packed.free] = acc
         lmt[i], ft[i], exc[i], lm[i] = o[:, 0], o[:, 1], o[:, 2], o[:, 3]
-        lm[i][:, packed.fiber_muscles] = out[:, 2 * n_f + n_mus:]
+        lm[i][:, packed.fiber_muscles] = out[:, 2 * n_f + n_mus:2 * n_f + n_mus + packed.n_fib]
+        fit[i][:, packed.fatigue_muscles] = out[:, 2 * n_f + n_mus + packed.n_fib:]
         status[i], t_reached[i], stats[i] = st, tr, tot
         messages.append("ok" if st == 0 else _describe_failure(model, packed, st, tr, y_end))
-    for a in (q, qd, qdd, act, exc, lm, lmt, ft, status, t_reached, stats):
+    for i, (out, *_rest) in enumerate(results):
+        fit[i][~np.all(np.isfinite(out), axis=1)] = np.nan
+    for a in (q, qd, qdd, act, fit, exc, lm, lmt, ft, status, t_reached, stats):
         a.setflags(write=False)
     t = times.copy()
     t.setflags(write=False)
-    return Simulation(t=t, q=q, qdot=qd, qddot=qdd, activation=act, excitation=exc, fiber_length=lm,
+    return Simulation(t=t, q=q, qdot=qd, qddot=qdd, activation=act, fitness=fit, excitation=exc, fiber_length=lm,
                       mtu_length=lmt, tendon_force=ft, status=status, message=tuple(messages),
                       t_reached=t_reached, n_steps=stats[:, 0], n_rejected=stats[:, 1],
                       n_rhs=stats[:, 2], coordinate_names=model.coordinate_names,

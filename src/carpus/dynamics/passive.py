@@ -26,6 +26,8 @@ __all__ = [
     "ExponentialBranch",
     "MonsabertPassiveMoment",
     "EdrichPassiveMoment",
+    "LinearSpringMoment",
+    "CosineMoment",
     "YAO2012_EDRICH_CONSTANTS",
     "passive_moments",
 ]
@@ -206,6 +208,76 @@ class EdrichPassiveMoment(AbstractPassiveMoment):
         if theta_dot is not None and self.damping:
             m = m - self.damping * np.asarray(theta_dot, dtype=np.float64)
         return m
+
+
+def _finite_fields(obj: object, names: tuple[str, ...]) -> None:
+    for f in names:
+        val = getattr(obj, f)
+        if not isinstance(val, numbers.Real) or not np.isfinite(val):
+            raise SpecError(f"{type(obj).__name__}.{f} must be a finite number; got {val!r}")
+    if not isinstance(obj.coordinate, str) or not obj.coordinate:  # type: ignore[attr-defined]
+        raise SpecError(f"{type(obj).__name__}.coordinate must be a non-empty name; got "
+                        f"{obj.coordinate!r}")  # type: ignore[attr-defined]
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class LinearSpringMoment(AbstractPassiveMoment):
+    """A linear torsional spring and damper: ``M = -k (θ - θ_rest) - B θdot`` (N m).
+
+    Yao 2012's joint stiffness ``K_j θ_j`` (spec 1.1) is one with ``θ_rest = 0``.
+
+    Attributes
+    ----------
+    coordinate : str
+    stiffness : N m/rad, >= 0.
+    damping : N m s/rad, >= 0.
+    rest : rad, the angle of zero moment.
+    """
+
+    coordinate: str
+    stiffness: float
+    damping: float = 0.0
+    rest: float = 0.0
+
+    def __post_init__(self) -> None:
+        _finite_fields(self, ("stiffness", "damping", "rest"))
+        for f in ("stiffness", "damping"):
+            if getattr(self, f) < 0:
+                raise SpecError(f"LinearSpringMoment.{f} must be >= 0; got {getattr(self, f)!r}")
+
+    def moment(self, theta: FloatArray, theta_dot: FloatArray | None = None) -> FloatArray:
+        """Moment (N m) at ``theta`` (rad) and ``theta_dot`` (rad/s), broadcast."""
+        m = -self.stiffness * (np.asarray(theta, dtype=np.float64) - self.rest)
+        if theta_dot is not None and self.damping:
+            m = m - self.damping * np.asarray(theta_dot, dtype=np.float64)
+        return m
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class CosineMoment(AbstractPassiveMoment):
+    """``M = amplitude cos(θ + phase)`` (N m): a gravity moment written in joint space.
+
+    Yao 2012 (spec 1.1) adds ``m g d cos θ_RUD`` to the RUD balance of a hinge whose
+    inertia ``J_RUD`` does not include ``m d^2``; no rigid body has both, so that term
+    is a moment of its own here.
+
+    Attributes
+    ----------
+    coordinate : str
+    amplitude : N m.
+    phase : rad.
+    """
+
+    coordinate: str
+    amplitude: float
+    phase: float = 0.0
+
+    def __post_init__(self) -> None:
+        _finite_fields(self, ("amplitude", "phase"))
+
+    def moment(self, theta: FloatArray, theta_dot: FloatArray | None = None) -> FloatArray:
+        """Moment (N m) at ``theta`` (rad); independent of the speed."""
+        return self.amplitude * np.cos(np.asarray(theta, dtype=np.float64) + self.phase)
 
 
 def passive_moments(model: Model, q: FloatArray, qdot: FloatArray | None = None) -> FloatArray:

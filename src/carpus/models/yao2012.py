@@ -46,7 +46,9 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from carpus.dynamics.passive import EdrichPassiveMoment
+from carpus.activation.dynamics import FirstOrderActivation
+from carpus.dynamics.passive import CosineMoment, EdrichPassiveMoment, LinearSpringMoment
+from carpus.muscles.fiber_dynamics import RigidTendon
 from carpus.errors import CarpusError, SpecError, unknown
 from carpus.spec import (
     CoordinateSpec,
@@ -375,6 +377,7 @@ def yao2012_spec(
     params: Yao2012Parameters | None = None,
     *,
     moment_arms: str = "constant",
+    skeleton: str = "chain",
 ) -> ModelSpec:
     """The editable spec of the Yao 2012 wrist (SI units, radians).
 
@@ -394,6 +397,20 @@ def yao2012_spec(
         all three moment arms become posture dependent, from a degree-4 polynomial
         of that model's ECRB, ECU_pre-surgery, FCR and FCU lengths over FE -60..60,
         RUD -20..25 and PS -60..60 deg (neutral length still ``l0``).
+    skeleton : "chain" or "decoupled"
+        ``"chain"``: the hand on a PS-FE-RUD hinge chain (for drawing, gravity checks
+        and the Yao simulator, which uses its own uncoupled inertias). ``"decoupled"``:
+        Yao's equations as a model of the forward-dynamics core
+        (:func:`carpus.simulate`): three massless rotors on the forearm, one per
+        coordinate, with the axial inertias ``J_FE``, ``J_RUD``, ``J_PS`` (no inertial
+        coupling, as Yao), the hand kept massless for drawing, the joint stiffness
+        ``K_j`` as :class:`~carpus.dynamics.passive.LinearSpringMoment` objects and the
+        gravity term ``m g d cos θ_RUD`` as a
+        :class:`~carpus.dynamics.passive.CosineMoment` (Yao's ``J_RUD`` excludes
+        ``m d^2``, so no rigid hand carries both). The muscles get Yao's curves
+        (``eps_FL``, ``fv_*``), rigid tendons (``l_ts`` = 1 nm: ``l~ = L / l_opt``)
+        and Yao's calcium dynamics (``tau_act``, ``tau_deact``). Fatigue is not
+        part of it.
 
     Returns
     -------
@@ -408,6 +425,9 @@ def yao2012_spec(
     p = params or Yao2012Parameters()
     if not isinstance(p, Yao2012Parameters):
         raise SpecError(f"yao2012: params must be a Yao2012Parameters; got {type(p).__name__}")
+    if skeleton not in ("chain", "decoupled"):
+        raise SpecError(f"yao2012: skeleton must be 'chain' or 'decoupled'; got {skeleton!r}")
+    decoupled = skeleton == "decoupled"
     osim = str(moment_arms).lower().endswith(".osim")
     if moment_arms not in ("constant", "monsabert2018") and not osim:
         raise SpecError(f"yao2012: moment_arms must be 'constant', 'monsabert2018' or a path to "
@@ -430,6 +450,13 @@ def yao2012_spec(
             c[0] = l0  # keep the Yao neutral fibre length
             path = PolynomialPathSpec(list(COORDINATES), [list(e) for e in exps] + [[0, 0, 1]],
                                       c + [-r[2, i]])
+        if decoupled:
+            muscles.append(MuscleSpec(
+                m, path, getattr(p, f"Fmax_{m}"), getattr(p, f"lopt_{m}"), 1e-9,
+                max_contraction_velocity=p.vmax, curve_family="yao2012",
+                curves=_yao_curves(p), fiber_velocity=RigidTendon(), rigid_tendon=True,
+                activation=FirstOrderActivation(tau_act=p.tau_act, tau_deact=p.tau_deact)))
+            continue
         muscles.append(MuscleSpec(m, path, getattr(p, f"Fmax_{m}"), getattr(p, f"lopt_{m}"), 0.0,
                                   max_contraction_velocity=p.vmax, curve_family="yao2012"))
     # Hand frame: +x palmar, +y distal, +z ulnar (forearm frame the same at q = 0).
@@ -440,14 +467,28 @@ def yao2012_spec(
         CoordinateSpec("deviation", (-np.deg2rad(30), np.deg2rad(40)), description="+ = ulnar deviation"),
         CoordinateSpec("pro_sup", (-np.deg2rad(90), np.deg2rad(90)), description="+ = pronation"),
     ]
+    segments = [SegmentSpec("forearm"),
+                SegmentSpec("hand", "forearm", hinges, mass=0.0 if decoupled else p.m,
+                            com=(0.0, p.d, 0.0))]
+    passive: list[Any] = [p.passive_moment(dof) for dof in DOFS]
+    if decoupled:
+        inertias = dict(zip(COORDINATES, p.inertia(), strict=True))
+        for hinge in hinges:
+            inertia = inertias[hinge.coordinate]
+            axis = np.abs(np.asarray(hinge.axis, dtype=np.float64))
+            segments.append(SegmentSpec(f"rotor_{hinge.coordinate}", "forearm",
+                                        [HingeSpec(hinge.coordinate, hinge.axis)],
+                                        inertia=tuple(map(tuple, np.diag(axis * inertia)))))
+        for name, k in zip(COORDINATES, (p.K_FE, p.K_RUD, p.K_PS), strict=True):
+            passive.append(LinearSpringMoment(coordinate=name, stiffness=k))
+        passive.append(CosineMoment(coordinate="deviation", amplitude=p.m * p.g * p.d))
     return ModelSpec(
         name="yao2012",
         coordinates=coords,
-        segments=[SegmentSpec("forearm"),
-                  SegmentSpec("hand", "forearm", hinges, mass=p.m, com=(0.0, p.d, 0.0))],
+        segments=segments,
         muscles=muscles,
         markers=[MarkerSpec("hand_point", "hand", (0.0, p.d, 0.0))],
-        passive_moments=[p.passive_moment(dof) for dof in DOFS],
+        passive_moments=passive,
         gravity=(0.0, 0.0, p.g),  # thumb up: gravity towards ulnar (+z), spec 1.1
         description=("Yao 2012 FES wrist: 3 uncoupled DoF, 4 muscles, constant moment arms"
                      if moment_arms == "constant" else
@@ -456,6 +497,41 @@ def yao2012_spec(
                      f"Yao 2012 FES wrist with moment arms of {moment_arms}"),
         citation="Yao, Zhang, Hayashibe 2012, EMBC pp. 4823-4826",
     )
+
+
+def _yao_curves(p: Yao2012Parameters) -> Any:
+    from carpus.muscles.curves import (
+        ArctanForceVelocity,
+        ConstantCurve,
+        CurveSet,
+        GaussianForceLength,
+        ThelenTendonForceStrain,
+    )
+
+    return CurveSet(active_force_length=GaussianForceLength(width=p.eps_FL),
+                    passive_force_length=ConstantCurve(level=0.0),
+                    force_velocity=ArctanForceVelocity(gain=p.fv_a, slope=p.fv_b,
+                                                       offset=p.fv_c, shift=p.fv_d),
+                    tendon_force_strain=ThelenTendonForceStrain(), family="yao2012")
+
+
+def fes_activation(p: Yao2012Parameters) -> Any:
+    """Yao's FES model with these parameters: recruitment, force-frequency, calcium
+    dynamics and (unless ``p.fatigue`` is 0) fatigue; for
+    :class:`carpus.dynamics.controls.FESControls` on the ``skeleton="decoupled"`` model."""
+    from carpus.activation.fes import (
+        FatigueModel,
+        FESActivation,
+        ForceFrequencyCurve,
+        RecruitmentCurve,
+    )
+
+    fatigue = FatigueModel(beta=p.beta, p_min=p.p_min, t_fat=p.T_fat, t_rec=p.T_rec,
+                           f_ref=p.f_ref) if p.fatigue else None
+    return FESActivation(recruitment=RecruitmentCurve(pw_threshold=p.PWd, pw_saturation=p.PWs),
+                         force_frequency=ForceFrequencyCurve(q=p.q),
+                         calcium=FirstOrderActivation(tau_act=p.tau_act, tau_deact=p.tau_deact),
+                         fatigue=fatigue)
 
 
 def yao2012_model(params: Yao2012Parameters | None = None, **options: Any) -> Any:
@@ -474,3 +550,75 @@ def _check_table() -> None:  # used by the tests: defaults equal the parameter t
         if f.name in rows and len(rows[f.name].values) == 1:
             if not math.isclose(rows[f.name].values[0], getattr(default, f.name), rel_tol=1e-12):
                 raise CarpusError(f"{f.name}: {getattr(default, f.name)} != table")
+
+
+def simulate_yao2012(
+    params: Yao2012Parameters | None,
+    protocol: Any,
+    t_span: tuple[float, float],
+    *,
+    rtol: float = 1e-6,
+    atol: float = 1e-6,
+    moment_arms: str = "constant",
+    output_step: float = 1e-3,
+    max_step: float = 0.02,
+    max_angle: float = 2.0 * math.pi,
+) -> Any:
+    """Yao 2012's FES tremor run by the forward-dynamics core (:func:`carpus.simulate`).
+
+    The ``skeleton="decoupled"`` model of :func:`yao2012_spec` under
+    :class:`~carpus.dynamics.controls.FESControls` with Yao's FES model
+    (:func:`fes_activation`, fatigue included unless ``params.fatigue`` is 0), from rest
+    at q = 0 with activations 0 and fitness 1, explicit Dormand-Prince at ``rtol``,
+    ``atol``. Returns a :class:`carpus.dynamics.simulate.TremorTrajectory` (single run).
+
+    Equal to the dedicated Yao right-hand side (``carpus.dynamics.simulate.simulate``)
+    to 7e-8 of the angles over the paper's 5-s protocol at tight tolerances
+    (tests/models/test_yao2012_core.py).
+    """
+    from carpus.dynamics import integrators as I
+    from carpus.dynamics.controls import FESControls
+    from carpus.dynamics.forward import simulate
+    from carpus.dynamics.simulate import TremorTrajectory
+    from carpus.geometry.paths import moment_arms as arms_of
+    from carpus.model import compile
+    from carpus.state import State
+
+    p = params or Yao2012Parameters()
+    model = compile(yao2012_spec(p, moment_arms=moment_arms, skeleton="decoupled"))
+    t0, t1 = (float(v) for v in t_span)
+    n = int(math.floor((t1 - t0) / output_step + 1e-9))
+    t_out = t0 + output_step * np.arange(n + 1)
+    if t_out[-1] < t1 - 1e-12:
+        t_out = np.append(t_out, t1)
+    x0 = State(q=np.zeros(3), qdot=np.zeros(3), activation=np.zeros(model.n_muscles))
+    sim = simulate(model, FESControls(protocol=protocol, fes=fes_activation(p), default=0.0),
+                   (t0, t1), x0, t_out=t_out,
+                   settings=I.ExplicitSettings(rtol=rtol, atol=atol, max_step=max_step))
+    if not sim.ok:
+        raise CarpusError(f"yao2012 simulation diverged ({sim.message[0]}) at t = "
+                          f"{float(sim.t_reached[0]):.6g} s")
+    q, qd = sim.q[0], sim.qdot[0]
+    beyond = np.flatnonzero(np.any(np.abs(q) > max_angle, axis=1))
+    if beyond.size:
+        k = int(beyond[0])
+        raise CarpusError(f"yao2012 simulation diverged (an angle beyond {max_angle:g} rad) at "
+                          f"t = {float(sim.t[k]):.6g} s: {np.rad2deg(q[k]).round(1).tolist()} deg")
+    forces = sim.tendon_force[0]
+    active = np.einsum("tmj,tm->tj", arms_of(model, q), forces)
+    passive = np.zeros_like(q)
+    gravity = np.zeros_like(q)
+    for pm in model.passive_moments:
+        j = model.coordinate(pm.coordinate)
+        target = gravity if isinstance(pm, CosineMoment) else passive
+        target[:, j] += pm.moment(q[:, j], qd[:, j])
+    pw = np.zeros_like(forces)
+    stim = protocol.pulse_width(sim.t)
+    for c, name in enumerate(protocol.muscle_names):
+        pw[:, model.muscle(name)] = stim[:, c]
+    return TremorTrajectory(
+        time=sim.t, coordinate_names=model.coordinate_names, muscle_names=model.muscle_names,
+        angles=q, velocities=qd, accelerations=sim.qddot[0], activations=sim.activation[0],
+        fatigue=sim.fitness[0], pulse_width=pw, forces=forces, active_moments=active,
+        passive_moments=passive, gravity_moments=gravity, n_steps=sim.n_steps[0],
+        n_rejected=sim.n_rejected[0], n_rhs=sim.n_rhs[0])
