@@ -69,7 +69,7 @@ def main() -> None:
           f"{sa.fit_time_ / fast.fit_time_:.1f})")
     for tr in sub.trials:
         if tr not in cal:
-            print(f"  held-out {tr.name}: R fast {fast.score(tr):.4f}, annealing {sa.score(tr):.4f}")
+            print(f"  held-out {tr.name} (same-model data, optimiser check): R fast {fast.score(tr):.4f}, annealing {sa.score(tr):.4f}")
     print("not identifiable (fast, SE > 10 % of range):", ", ".join(fast.not_identifiable()))
 
 

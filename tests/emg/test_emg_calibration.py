@@ -1,4 +1,6 @@
-"""Calibration on the synthetic participant: held-out R, parameter recovery, optimisers."""
+"""Calibration on the synthetic participant whose torque the same forward() made: a test of
+the optimiser (held-out R, parameter recovery), not of the model; see
+test_emg_cross_model.py for data another model family made."""
 
 from __future__ import annotations
 
@@ -17,7 +19,7 @@ def fitted():
     return sub, model.fit(sub.trials[2:4])
 
 
-def test_fast_calibration_recovers_held_out_torque(fitted):
+def test_optimiser_recovers_held_out_same_model_torque(fitted):
     sub, model = fitted
     assert model.objective_ < 0.05 * model.initial_objective_
     for tr in sub.trials[:2]:  # held out
