@@ -7,7 +7,7 @@ import pytest
 
 import carpus
 from carpus.dynamics import integrators as I
-from carpus.dynamics.controls import CallbackControls, ConstantControls, TableControls
+from carpus.dynamics.controls import CallbackControls, TableControls
 from carpus.dynamics.forward import ControlClampWarning, simulate
 from carpus.dynamics.gravity import gravity_potential
 from carpus.dynamics.multibody import mass_matrix

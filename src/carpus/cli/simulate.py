@@ -14,7 +14,7 @@ import typer
 from carpus.cli.parsing import MODEL_OPTION_HELP
 from carpus.errors import CarpusError
 
-__all__ = ["run_simulate", "register", "parse_excitations"]
+__all__ = ["parse_excitations", "register", "run_simulate"]
 
 _LONG_RUN_S = 5.0
 
@@ -89,7 +89,13 @@ def run_simulate(
     from carpus.dynamics import integrators as I
     from carpus.dynamics.controls import ConstantControls
     from carpus.dynamics.forward import ControlClampWarning, simulate
-    from carpus.io import ensure_writable_dir, save_figure, table_from_arrays, write_json, write_table
+    from carpus.io import (
+        ensure_writable_dir,
+        save_figure,
+        table_from_arrays,
+        write_json,
+        write_table,
+    )
     from carpus.plot.forward import SimulationDisplay
     from carpus.state import State
 

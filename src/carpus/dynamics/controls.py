@@ -28,10 +28,10 @@ from carpus.model import Model
 
 __all__ = [
     "AbstractControls",
-    "ConstantControls",
-    "TableControls",
     "CallbackControls",
+    "ConstantControls",
     "FESControls",
+    "TableControls",
     "as_controls",
 ]
 

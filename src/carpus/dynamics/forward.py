@@ -61,18 +61,24 @@ from carpus.dynamics.passive import (
     LinearSpringMoment,
     MonsabertPassiveMoment,
 )
-from carpus.errors import CarpusError, SpecError
+from carpus.errors import SpecError
 from carpus.geometry._kernels import N_WRAP_OUT
 from carpus.geometry.paths import CONDITION_TOLERANCE, PointPathSet, PolynomialPathSet
 from carpus.model import Model
 from carpus.muscles import _kernels as MK
 from carpus.muscles.curves import CURVE_FAMILIES, CurveSet, curve_set
-from carpus.muscles.fiber_dynamics import AbstractFiberVelocity, InverseForceVelocity, RigidTendon
+from carpus.muscles.fiber_dynamics import AbstractFiberVelocity, RigidTendon
 from carpus.muscles.params import MuscleTendonParameters
 from carpus.state import State
 
-__all__ = ["Simulation", "MemberStates", "simulate", "STATUS_MESSAGES", "TENDON_MODES",
-           "ControlClampWarning"]
+__all__ = [
+    "STATUS_MESSAGES",
+    "TENDON_MODES",
+    "ControlClampWarning",
+    "MemberStates",
+    "Simulation",
+    "simulate",
+]
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -521,7 +527,7 @@ def _initial(model: Model, packed: _Packed, member: tuple, x0: State | None, t0:
                         f"({q[j]!r} rad; it is held at {packed.q_fixed[j]!r})")
     y[:n_f] = q[packed.free]
     y[n_f:2 * n_f] = qd[packed.free]
-    tk, uk = member[13], member[14]
+    uk = member[14]
     u0 = np.clip(uk[0], model.min_activation, model.max_activation)
     act = u0 if x0 is None or x0.activation is None else np.asarray(x0.activation, float)
     if act.shape != (n_mus,) or not np.all(np.isfinite(act)):

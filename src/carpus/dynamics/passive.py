@@ -22,13 +22,13 @@ from carpus.errors import SpecError, unknown
 from carpus.model import Model
 
 __all__ = [
-    "AbstractPassiveMoment",
-    "ExponentialBranch",
-    "MonsabertPassiveMoment",
-    "EdrichPassiveMoment",
-    "LinearSpringMoment",
-    "CosineMoment",
     "YAO2012_EDRICH_CONSTANTS",
+    "AbstractPassiveMoment",
+    "CosineMoment",
+    "EdrichPassiveMoment",
+    "ExponentialBranch",
+    "LinearSpringMoment",
+    "MonsabertPassiveMoment",
     "passive_moments",
 ]
 
