@@ -117,3 +117,40 @@ def test_edrich_moments_plug_into_a_model():
 
 def test_monsabert_model_still_uses_its_own_law(monsabert):
     assert all(isinstance(p, MonsabertPassiveMoment) for p in monsabert.passive_moments)
+
+
+def test_linear_spring_and_cosine_moments():
+    import numpy as np
+    import pytest
+
+    from carpus.dynamics.passive import CosineMoment, LinearSpringMoment
+    from carpus.errors import SpecError
+
+    spring = LinearSpringMoment(coordinate="flexion", stiffness=2.0, damping=0.5, rest=0.1)
+    assert spring.moment(np.array([0.3]), np.array([1.0]))[0] == pytest.approx(-0.9)
+    cos = CosineMoment(coordinate="deviation", amplitude=0.4, phase=0.2)
+    assert cos.moment(np.array([0.3]))[0] == pytest.approx(0.4 * np.cos(0.5))
+    with pytest.raises(SpecError, match="stiffness must be >= 0"):
+        LinearSpringMoment(coordinate="flexion", stiffness=-1.0)
+    with pytest.raises(SpecError, match="amplitude must be a finite number"):
+        CosineMoment(coordinate="deviation", amplitude=float("nan"))
+
+
+def test_compiled_passive_moments_equal_the_classes():
+    """The forward-dynamics kernel evaluates every passive class as its moment() does."""
+    import numpy as np
+
+    import carpus
+    from carpus.dynamics import _forward_kernels as FK
+    from carpus.dynamics.forward import _passive_arrays
+    from carpus.dynamics.passive import CosineMoment, LinearSpringMoment
+
+    spec = carpus.model_spec("yao2012")
+    spec.passive_moments += [LinearSpringMoment(coordinate="flexion", stiffness=0.3, damping=0.1),
+                             CosineMoment(coordinate="deviation", amplitude=0.37, phase=0.1)]
+    model = carpus.compile(spec)
+    codes, where, params = _passive_arrays(model, np.arange(model.n_dof))
+    for th, om in ((0.4, -1.2), (-0.7, 2.0)):
+        for k, pm in enumerate(model.passive_moments):
+            got = FK.passive_moment(codes[k], params[k], th, om)
+            assert got == pytest.approx(float(pm.moment(np.array(th), np.array(om))), rel=1e-12)
