@@ -1,6 +1,6 @@
 """carpus vs MuJoCo on the same job: tendon lengths and moment arms of the Monsabert wrist.
 
-Run ``python benchmarks/bench_mujoco.py [--poses 10000] [--repeats 15]``.
+Run ``python benchmarks/bench_mujoco.py [--poses 10000] [--repeats 40]``.
 
 The model is ``monsabert2018`` with one wrapping cylinder per muscle (C_flex; MuJoCo wraps
 one geom between two sites), written for MuJoCo by :func:`carpus.io.mjcf_write.mjcf_document`
@@ -332,7 +332,7 @@ def main(argv: list[str] | None = None) -> int:
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--poses", type=int, default=10_000)
-    parser.add_argument("--repeats", type=int, default=15)
+    parser.add_argument("--repeats", type=int, default=40)
     parser.add_argument("-o", "--output", type=Path, default=RESULTS)
     args = parser.parse_args(argv)
     t_start = time.perf_counter()
@@ -437,6 +437,9 @@ def main(argv: list[str] | None = None) -> int:
             "carpus_vs_old_baseline": times["mujoco_path_geometry"] / times["carpus"],
         },
         "gil_probe": gil,
+        "not_timed": {"mujoco.rollout": "steps trajectories in time (mj_step per step, states and "
+                                        "sensordata out); no tendon Jacobian output; not a "
+                                        "pose-evaluation path (Batch.forward is)"},
         "agreement_bound_m": AGREEMENT_M,
         "agreement_worst_m": worst,
     }
