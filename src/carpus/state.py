@@ -29,6 +29,7 @@ class State:
     qdot : (..., n_dof) rad/s (m/s).
     activation : (..., n_mus) unit-free, or None (not part of this state).
     fiber_length : (..., n_mus) m, NaN for a muscle without a fibre state, or None.
+    fitness : (..., n_mus) Yao's FES fatigue state ``p`` (1: fresh), or None.
     time : s, or None.
     """
 
@@ -36,6 +37,7 @@ class State:
     qdot: FloatArray
     activation: FloatArray | None = None
     fiber_length: FloatArray | None = None
+    fitness: FloatArray | None = None
     time: float | None = None
 
     def __post_init__(self) -> None:
@@ -48,7 +50,7 @@ class State:
         object.__setattr__(self, "q", q)
         object.__setattr__(self, "qdot", qd)
         shape = None
-        for name in ("activation", "fiber_length"):
+        for name in ("activation", "fiber_length", "fitness"):
             val = getattr(self, name)
             if val is None:
                 continue

@@ -43,3 +43,23 @@ def test_decoupled_skeleton_is_yaos_inertia():
     p = Yao2012Parameters()
     mm = mass_matrix(model, np.deg2rad([[30.0, 10.0, -20.0]]))[0]
     np.testing.assert_allclose(mm, np.diag(p.inertia()), rtol=0, atol=1e-15)
+
+
+def test_a_run_continues_from_its_final_state_with_fatigue():
+    """Two halves, the second from the first's final State (fitness included), equal one run."""
+    from carpus.dynamics import integrators as I
+    from carpus.dynamics.controls import FESControls
+    from carpus.models.yao2012 import fes_activation
+
+    p = Yao2012Parameters()
+    model = carpus.compile(yao2012_spec(p, skeleton="decoupled"))
+    prot = StimulationProtocol.yao2012(duration=2.0)
+    ctl = FESControls(protocol=prot, fes=fes_activation(p), default=0.0)
+    x0 = carpus.State(q=np.zeros(3), qdot=np.zeros(3), activation=np.zeros(4))
+    tight = I.ExplicitSettings(rtol=1e-10, atol=1e-12)
+    whole = carpus.simulate(model, ctl, (0.0, 2.0), x0, settings=tight)
+    first = carpus.simulate(model, ctl, (0.0, 1.0), x0, settings=tight)
+    assert first.fitness[0, -1].min() < 0.999  # fatigue is under way
+    second = carpus.simulate(model, ctl, (1.0, 2.0), first.state(-1), settings=tight)
+    np.testing.assert_allclose(second.q[0, -1], whole.q[0, -1], rtol=0, atol=1e-8)
+    np.testing.assert_allclose(second.fitness[0, -1], whole.fitness[0, -1], rtol=0, atol=1e-10)

@@ -172,7 +172,8 @@ class Simulation:
         """The :class:`carpus.State` of ``member`` at output ``index``."""
         return State(q=self.q[member, index], qdot=self.qdot[member, index],
                      activation=self.activation[member, index],
-                     fiber_length=self.fiber_length[member, index], time=float(self.t[index]))
+                     fiber_length=self.fiber_length[member, index],
+                     fitness=self.fitness[member, index], time=float(self.t[index]))
 
 
 # ----------------------------------------------------------------------------- physiology
@@ -515,6 +516,12 @@ def _initial(model: Model, packed: _Packed, member: tuple, x0: State | None, t0:
     n_f, n_mus, n_fib = packed.n_free, model.n_muscles, packed.n_fib
     y = np.zeros(2 * n_f + n_mus + n_fib + len(packed.fatigue_muscles))
     y[2 * n_f + n_mus + n_fib:] = 1.0  # fitness (Yao's p): fresh muscles
+    if x0 is not None and x0.fitness is not None and len(packed.fatigue_muscles):
+        fit0 = np.asarray(x0.fitness, dtype=np.float64)
+        if fit0.shape != (n_mus,) or not np.all((fit0 > 0) & (fit0 <= 1)):
+            raise SpecError(f"simulate: x0.fitness must hold {n_mus} values in (0, 1]; "
+                            f"got {fit0!r:.80}")
+        y[2 * n_f + n_mus + n_fib:] = fit0[packed.fatigue_muscles]
     q = np.array(model.coordinate_default, dtype=np.float64) if x0 is None else \
         model.check_q(x0.q, "x0.q")
     qd = np.zeros(model.n_dof) if x0 is None else model.check_q(x0.qdot, "x0.qdot")
