@@ -36,3 +36,13 @@ def opensim_dir() -> Path:
     if not OPENSIM_DIR.is_dir():
         pytest.skip(f"OpenSim reference models not found at {OPENSIM_DIR}")
     return OPENSIM_DIR
+
+
+@pytest.fixture(scope="session")
+def demo_run(tmp_path_factory):
+    """``carpus demo`` run once per test session: (output folder, printed lines)."""
+    from carpus.cli.demo import run_demo
+
+    out = tmp_path_factory.mktemp("demo") / "demo"
+    lines = list(run_demo(out))
+    return out, lines

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
+from pathlib import Path
 import subprocess
 import sys
 
@@ -66,15 +67,32 @@ def test_unwritable_output_folder(tmp_path, capsys):
     assert "cannot write to folder" in err and str(blocker) in err and "Traceback" not in err
 
 
-def test_demo_writes_figures_and_summary(tmp_path):
-    assert main(["demo", "-o", str(tmp_path / "demo")]) == 0
-    summary = json.loads((tmp_path / "demo" / "summary.json").read_text())
+def test_demo_writes_figures_and_summary(demo_run):
+    out, _ = demo_run
+    summary = json.loads((out / "summary.json").read_text())
     for name in summary["files"].values():
-        assert (tmp_path / "demo" / name).stat().st_size > 0
+        assert (out / name).stat().st_size > 0
     fe = summary["geometry_vs_paper"]["fe_excursion_min"]
     assert fe["carpus_muscle"] == fe["paper_muscle"] == "ECU"
     assert summary["workflows"]["osim"]["file_vs_wrap_rule_opensim"]["length_m"] <= 1e-12
-    assert not [p for p in (tmp_path / "demo").iterdir() if p.name.endswith(".tmp")]
+    assert not [p for p in out.rglob("*") if p.name.endswith(".tmp")]
+
+
+def test_demo_figures_are_the_readmes(demo_run):
+    """The README quotes these demo figures; they must be what the demo computes."""
+    out, _ = demo_run
+    readme = (Path(__file__).resolve().parents[2] / "README.md").read_text(encoding="utf-8")
+    w = json.loads((out / "summary.json").read_text())["workflows"]
+    palm = w["static_opt/palm-down"]["muscles"]
+    thumb = w["static_opt/thumb-up"]["muscles"]
+    for text, value in (("FCU co-contracts at 0.75 s", palm["FCU"]["peak_time_s"] == 0.75),
+                        (f"({palm['FCU']['peak_force_N']:.1f} N; paper 62.6 N)", True),
+                        (f"ECRL peaks at {palm['ECRL']['peak_force_N']:.1f} N", True),
+                        (f"thumb-up: FCU {thumb['FCU']['peak_force_N']:.1f} N", True),
+                        (f"dominant frequency {w['tremor']['flexion']['dominant_frequency_hz']:.2f} Hz",
+                         True)):
+        assert value and text in readme, text
+    assert w["simulate"]["status"] == "ok"
 
 
 def test_console_script_runs_as_a_process(tmp_path):

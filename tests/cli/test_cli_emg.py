@@ -7,7 +7,7 @@ import json
 import pytest
 import typer
 
-from carpus.cli.emg import demo_part, register
+from carpus.cli.emg import register
 from carpus.errors import CarpusError
 
 
@@ -58,7 +58,7 @@ def test_user_errors(tmp_path):
     assert not (tmp_path / "p.json").exists()
 
 
-def test_demo_part(tmp_path):
-    lines = list(demo_part(tmp_path))
-    assert any("summary.json" in line for line in lines)
-    assert (tmp_path / "emg" / "params.json").exists()
+def test_demo_part(demo_run):
+    out, lines = demo_run  # the whole demo, run once per session, holds this part
+    assert any("emg" in line and "summary.json" in line for line in lines)
+    assert (out / "emg" / "params.json").exists()

@@ -9,7 +9,7 @@ import pytest
 import typer
 from typer.testing import CliRunner
 
-from carpus.cli.tremor import demo_part, register
+from carpus.cli.tremor import register
 from carpus.errors import CarpusError
 from carpus.io import read_table
 
@@ -76,10 +76,10 @@ def test_user_errors_write_nothing(app, tmp_path, args, message):
     assert not out.exists()
 
 
-def test_demo_part(tmp_path):
-    lines = list(demo_part(tmp_path))
-    assert len(lines) == 4 and all(line.startswith("tremor: wrote") for line in lines)
-    assert (tmp_path / "tremor" / "summary.json").is_file()
+def test_demo_part(demo_run):
+    out, lines = demo_run  # the whole demo, run once per session, holds this part
+    assert len([ln for ln in lines if ln.startswith("tremor: wrote")]) == 4
+    assert (out / "tremor" / "summary.json").is_file()
 
 
 def test_tremor_on_an_opensim_model_through_the_core(tmp_path, opensim_dir):
