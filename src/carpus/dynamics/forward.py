@@ -314,10 +314,6 @@ class _Packed:
     free: IntArray
     q_fixed: FloatArray
     dims: tuple[int, ...]
-    mode: IntArray
-    kinds: FloatArray
-    cp: FloatArray
-    mp: FloatArray
     knots: list[tuple[FloatArray, FloatArray, int]]
     equilibrium: list[tuple]
     fatigue_muscles: IntArray
@@ -395,7 +391,9 @@ def _pack(models: Sequence[Model], controls: Sequence[AbstractControls], t_span:
         akern.append(k)
     fkern = [f.kernel for f in fibre_rules]
     pm_code, pm_free, _ = _passive_arrays(base, free)
-    cmodes = {c[2] for c in (ctl.knots(base, t_span) for ctl in controls)}
+    knot_cache: dict[tuple[int, int], tuple] = {
+        (id(ctl), id(base)): ctl.knots(base, t_span) for ctl in controls}
+    cmodes = {k[2] for k in knot_cache.values()}
     fat_index, fat_muscles, fat_rows = _fatigue_layout(base, controls, mode, n_f,
                                                        len(fiber_muscles))
     shared = (geo + (all_off, all_grad, free, q_fixed) + ppa + polya
@@ -407,7 +405,6 @@ def _pack(models: Sequence[Model], controls: Sequence[AbstractControls], t_span:
     first = None
     cache: dict[int, tuple] = {}
     eq_tables: dict[int, tuple] = {}
-    knot_cache: dict[tuple[int, int], tuple] = {}
     for n, model in enumerate(models):
         if n and (model.n_muscles != n_mus or model.n_dof != base.n_dof
                   or model.n_segments != base.n_segments):
@@ -430,10 +427,10 @@ def _pack(models: Sequence[Model], controls: Sequence[AbstractControls], t_span:
             ac = acts if model is base else _per_muscle(
                 model, activation, "activation", FirstOrderActivation(), AbstractActivation)
             msk = skeleton(model) if model is not base else sk
-            eq_curves = [r.equilibrium_curves(c) for r, c in zip(fr, cs, strict=True)] \
-                if n_mus else []
-            eq_tables[id(model)] = (MuscleTendonParameters.from_model(model, curves=eq_curves)._packed
-                                    if n_mus else (kinds, cp, mp))
+            eq_curves = [r.equilibrium_curves(c) for r, c in zip(fr, cs, strict=True)]
+            same = all(e is c for e, c in zip(eq_curves, cs, strict=True))
+            eq_tables[id(model)] = ((kinds, cp, mp) if same else
+                                    MuscleTendonParameters.from_model(model, curves=eq_curves)._packed)
             cache[id(model)] = (msk.mass, msk.com, msk.inertia,
                                 np.ascontiguousarray(model.gravity, np.float64), kinds, cp, mp,
                                 _pad([f.kernel[1] for f in fr]), _pad([a.kernel[1] for a in ac]),
@@ -454,7 +451,7 @@ def _pack(models: Sequence[Model], controls: Sequence[AbstractControls], t_span:
     return _Packed(shared=tuple(_writeable(a) for a in shared),
                    members=[tuple(_writeable(a) for a in mem) for mem in members], n_free=n_f, n_fib=len(fiber_muscles),
                    fiber_muscles=fiber_muscles, free=free, q_fixed=q_fixed, dims=dims + (n_mus,),
-                   mode=mode, kinds=first[0], cp=first[1], mp=first[2], knots=knots,
+                   knots=knots,
                    equilibrium=[eq_tables[id(m)] for m in models],
                    fatigue_muscles=fat_muscles)
 
@@ -603,10 +600,10 @@ def _run(method: int, shared: tuple, member: tuple, work: tuple, y0: FloatArray,
                          y_end, False)
 
 
-def _segments(t_out: FloatArray, knots: FloatArray, mode: int) -> list[tuple[int, FloatArray, int]]:
-    """Control segments ``(knot index, times, first output index)`` for held controls."""
+def _segments(t_out: FloatArray, knots: FloatArray, mode: int) -> list[tuple[int, FloatArray]]:
+    """Control segments ``(knot index, times)`` for held controls."""
     if mode != HOLD or knots.size == 1:
-        return [(0, t_out, 0)]
+        return [(0, t_out)]
     t0, t1 = t_out[0], t_out[-1]
     edges = [t0] + [float(k) for k in knots if t0 < k < t1] + [t1]
     segs = []
@@ -614,7 +611,7 @@ def _segments(t_out: FloatArray, knots: FloatArray, mode: int) -> list[tuple[int
         inside = t_out[(t_out > a) & (t_out < b)]
         times = np.concatenate([[a], inside, [b]])
         j = int(np.searchsorted(knots, a, side="right") - 1)
-        segs.append((max(j, 0), times, int(np.searchsorted(t_out, a))))
+        segs.append((max(j, 0), times))
     return segs
 
 
@@ -629,7 +626,7 @@ def _integrate_member(method: int, packed: _Packed, member: tuple, work: tuple, 
     y = y0.copy()
     status, t_reached = 0, float(t_out[0])
     detect = bool(getattr(settings, "detect_stiffness", False))
-    for j, times, first in _segments(t_out, member[13], mode):
+    for j, times in _segments(t_out, member[13], mode):
         member[15][0] = j
         seg_out = np.full((times.size, n_y), np.nan)
         y_end = np.empty(n_y)
@@ -683,7 +680,7 @@ def _outputs(packed: _Packed, member: tuple, work: tuple, t: FloatArray, ys: Flo
     return res, acc
 
 
-def _as_list(value: Any, kind: type | tuple, n: int | None = None) -> list:
+def _as_list(value: Any, kind: type | tuple) -> list:
     if value is None or isinstance(value, kind):
         return [value]
     vals = list(value)
