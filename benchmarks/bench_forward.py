@@ -65,7 +65,6 @@ Run ``python benchmarks/bench_forward.py [--quick]``. Like for like, in one run:
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import os
 import platform
@@ -78,7 +77,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from _timing import best_of  # benchmarks/ is on sys.path when a script runs
+from _timing import best_of, skipped, write_json  # benchmarks/ is on sys.path when a script runs
 
 import carpus
 from carpus.dynamics import forward as F
@@ -109,22 +108,8 @@ MUJOCO_RTOL, MUJOCO_ATOL = 1e-6, 1e-8
 GOALS = {"single_vs_opensim": 100.0, "batch_sim_s_per_wall_s": 20_000.0, "rigid_vs_mujoco": 2.0}
 
 
-def skipped(reason: str) -> dict[str, str]:
-    """The JSON value of a figure that could not be measured."""
-    return {"status": "skipped", "reason": reason}
 
 
-def _finite(obj: Any) -> Any:
-    """``obj`` with every non-finite float replaced by a skipped record (strict JSON)."""
-    if isinstance(obj, dict):
-        return {k: _finite(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [_finite(v) for v in obj]
-    if isinstance(obj, np.generic):
-        obj = obj.item()
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return skipped(f"not finite ({obj})")
-    return obj
 
 
 def machine() -> dict[str, Any]:
@@ -518,18 +503,6 @@ def _goals(results: dict[str, Any]) -> dict[str, str]:
     return out
 
 
-def write_json(results: dict[str, Any], path: Path) -> None:
-    """Strict JSON, atomically (temporary file in the same folder, then rename)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    text = json.dumps(_finite(results), indent=2, allow_nan=False)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as fh:
-            fh.write(text + "\n")
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def main(argv: list[str] | None = None) -> int:

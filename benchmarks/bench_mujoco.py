@@ -54,13 +54,11 @@ machine, versions, sizes, every time, rate, ratio and difference.
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import os
 import platform
 import subprocess
 import sys
-import tempfile
 import threading
 import time
 from collections.abc import Callable
@@ -68,6 +66,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from _timing import write_json  # benchmarks/ is on sys.path when a script runs
 
 import carpus
 from carpus.io.mjcf_write import mjcf_document, mujoco_path_geometry
@@ -85,17 +84,6 @@ Result = tuple[np.ndarray, np.ndarray]
 
 
 # ----------------------------------------------------------------------------- records
-def _finite(obj: Any) -> Any:
-    """``obj`` with numpy scalars made Python ones and non-finite floats made records."""
-    if isinstance(obj, dict):
-        return {k: _finite(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [_finite(v) for v in obj]
-    if isinstance(obj, np.generic):
-        obj = obj.item()
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return {"status": "skipped", "reason": f"not finite ({obj})"}
-    return obj
 
 
 def machine() -> dict[str, Any]:
@@ -123,18 +111,6 @@ def machine() -> dict[str, Any]:
     return info
 
 
-def write_json(results: dict[str, Any], path: Path) -> None:
-    """Strict JSON, atomically (temporary file in the same folder, then rename)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    text = json.dumps(_finite(results), indent=2, allow_nan=False)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as fh:
-            fh.write(text + "\n")
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 # ----------------------------------------------------------------------------- MuJoCo
