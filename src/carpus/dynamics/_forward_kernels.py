@@ -5,7 +5,7 @@ derivative and, on request, the outputs (MTU lengths, tendon forces, excitations
 
 1. coordinates: the free ones from the state, locked ones held (``q_full``);
 2. the chain: poses, Jacobians, mass matrix and bias forces
-   (:func:`carpus.dynamics.multibody.pose_dynamics`, free coordinates only);
+   (:func:`carpus.dynamics.multibody.pose_dynamics_into`, free coordinates only);
 3. the muscle paths (the compiled via-point/cylinder kernel, or polynomials);
 4. each muscle: excitation (interpolated, clamped to its control limits),
    activation derivative, tendon force (rigid, equilibrium, or fibre-length state
@@ -24,7 +24,7 @@ import numba
 import numpy as np
 
 from carpus.activation.dynamics import activation_derivative
-from carpus.dynamics.multibody import pose_dynamics
+from carpus.dynamics.multibody import pose_dynamics_into
 from carpus.geometry._kernels import _one_pose
 from carpus.muscles import _kernels as K
 
@@ -132,15 +132,15 @@ def evaluate(t, y, dy, shared, member, work, want_outputs, fout):  # pragma: no 
      seg, fat) = member
     (amount, rot, trans, wjac, vjac, hw, hc, mm, h, q, qd, qall, out_len, out_arm, out_cyl,
      out_slot, x, jac, jc_p, jc_q, buf, best, frame, seg_on, eff, out_wrench, lengths, arms,
-     tau, qfull, res) = work
+     tau, qfull, res, vb, jcw) = work
     n_f = free.shape[0]
     n_mus = mode.shape[0]
     for j in range(n_f):
         q[j] = y[j]
         qd[j] = y[n_f + j]
-    pose_dynamics(parent, hfirst, hcount, haxis, hpoint, htrans, seg_rot, seg_off, hoff, hgrad,
-                  mass, com, inertia, gravity, q, qd, amount, rot[0], trans[0], wjac[0], vjac[0],
-                  hw, hc, mm, h)
+    pose_dynamics_into(parent, hfirst, hcount, haxis, hpoint, htrans, seg_rot, seg_off, hoff,
+                       hgrad, mass, com, inertia, gravity, q, qd, amount, rot[0], trans[0],
+                       wjac[0], vjac[0], hw, hc, mm, h, vb, jcw)
     # every coordinate (coupled ones too) for the path conditions and polynomials
     for c in range(all_off.shape[0]):
         s = all_off[c]

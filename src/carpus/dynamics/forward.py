@@ -504,7 +504,7 @@ def _work(packed: _Packed, base: Model) -> tuple:
             np.empty((3, n_f)), np.empty((3, n_f)), np.empty(N_WRAP_OUT), np.empty(N_WRAP_OUT),
             np.empty(9), np.zeros(n_seg, np.bool_), np.empty(n_p, np.int64), np.zeros((1, 1, 6)),
             np.zeros(n_mus), np.zeros((n_mus, n_f)), np.empty(n_f), np.empty(base.n_dof),
-            np.empty(MK.N_OUT))
+            np.empty(MK.N_OUT), np.empty((n_seg, 25)), np.empty((6, n_f)))
 
 
 # ----------------------------------------------------------------------------- initial state
