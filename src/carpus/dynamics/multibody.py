@@ -413,11 +413,13 @@ def _many(parent, hinge_first, hinge_count, hinge_axis, hinge_point, hinge_trans
     vjac = np.empty((n_seg, 3, n_dof))
     hw = np.empty((n_h, 3))
     hc = np.empty((n_h, 3))
+    vb = np.empty((n_seg, 25))
+    jcw = np.empty((6, n_dof))
     for n in range(n_pose):
-        pose_dynamics(parent, hinge_first, hinge_count, hinge_axis, hinge_point,
-                      hinge_translation, seg_rot, seg_off, hinge_offset, hinge_grad, mass, com,
-                      inertia, gravity, q[n], qd[n], amount, rot, trans, wjac, vjac, hw, hc,
-                      mm_out[n], h_out[n])
+        pose_dynamics_into(parent, hinge_first, hinge_count, hinge_axis, hinge_point,
+                           hinge_translation, seg_rot, seg_off, hinge_offset, hinge_grad, mass,
+                           com, inertia, gravity, q[n], qd[n], amount, rot, trans, wjac, vjac, hw,
+                           hc, mm_out[n], h_out[n], vb, jcw)
 
 
 def _evaluate(model: Model, q: FloatArray, qdot: FloatArray | None,
