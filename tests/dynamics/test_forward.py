@@ -38,7 +38,7 @@ def test_energy_is_conserved_without_muscles(skeleton_only, settings):
     e = _energy(skeleton_only, r.q[0], r.qdot[0])
     assert np.ptp(r.q[0, :, 0]) > 1.0  # it swings
     # measured drift 9e-11 J (dopri5) and 8e-12 J (radau5) on ~0.6 J of motion
-    assert np.abs(e - e[0]).max() < 1e-9
+    assert np.abs(e - e[0]).max() < 9e-10
 
 
 def test_batch_equals_single_runs(skeleton_only):

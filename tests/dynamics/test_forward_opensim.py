@@ -40,7 +40,7 @@ def test_skeleton_matches_opensim_manager(wrist6):
                  settings=TIGHT)
     err = np.abs(_flexion_deviation(model, r, ref.coordinate_names) - ref.q).max()
     assert np.ptp(ref.q[:, 1]) > 40  # a real swing
-    assert err < 5e-5  # measured 4.1e-6 deg (the carpal couplers' SimmSplines, linear to 1e-7)
+    assert err < 4e-5  # measured 4.1e-6 deg (the carpal couplers' SimmSplines, linear to 1e-7)
 
 
 @pytest.mark.parametrize("muscle_class", ["Thelen2003Muscle", "Millard2012EquilibriumMuscle"])
@@ -55,9 +55,9 @@ def test_muscle_driven_wrist_matches_opensim_manager(wrist6, muscle_class, tmp_p
     for r in runs:
         assert r.ok, r.message
         err = np.abs(_flexion_deviation(model, r, ref.coordinate_names) - ref.q).max()
-        # measured 3.2e-6 (Thelen) and 1.7e-6 deg (Millard) against OpenSim at 1e-10; the
-        # issue's bound is 0.05 deg against OpenSim at accuracy 1e-8
-        assert err < 5e-3, f"{muscle_class} {r.method}: {err:.2e} deg"
+        # measured 5.2e-6 (Thelen) and 1.5e-6 deg (Millard) against OpenSim at accuracy 1e-8
+        # (its own error there: 5e-6 and 2e-7); the issue asks for 0.05 deg
+        assert err < 5e-5, f"{muscle_class} {r.method}: {err:.2e} deg"
     np.testing.assert_allclose(runs[0].q, runs[1].q, rtol=0, atol=1e-6)  # integrators agree
 
 
@@ -80,7 +80,8 @@ def test_schutte_wrist_matches_opensim_manager(wrist6):
     x0 = carpus.State(q=np.array(model.coordinate_default), qdot=np.zeros(model.n_dof),
                       activation=ref.activation[0], fiber_length=ref.fiber_length[0])
     r = simulate(model, ctl, (0.0, 1.0), x0, settings=TIGHT)
-    assert np.abs(_flexion_deviation(model, r, ref.coordinate_names) - ref.q).max() < 5e-4
+    # measured 1.2e-5 deg (OpenSim's own error at accuracy 1e-8 is 1.3e-5 deg)
+    assert np.abs(_flexion_deviation(model, r, ref.coordinate_names) - ref.q).max() < 1.2e-4
 
 
 @pytest.mark.parametrize("muscle_class", ["Thelen2003Muscle", "Millard2012EquilibriumMuscle"])
@@ -131,4 +132,4 @@ def test_activation_dynamics_over_an_excitation_ramp(wrist6, muscle_class, tmp_p
     # Millard (OpenSim restarts its integrator at each 50 ms sample)
     np.testing.assert_allclose(act, np.array(ref_act), rtol=0, atol=1e-9)
     np.testing.assert_allclose(np.rad2deg(r.q[0, 1:, model.coordinate("flexion")]), ref_q,
-                               rtol=0, atol=1e-5)
+                               rtol=0, atol=7e-6)
