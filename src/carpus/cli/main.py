@@ -187,7 +187,7 @@ def _register_workflows() -> None:
     from carpus.cli import static_opt
 
     static_opt.register(app)
-    for module in ("tremor", "simulate", "emg", "hdemg", "osim", "study"):
+    for module in ("tremor", "simulate", "emg", "hdemg", "osim", "study", "view", "report"):
         try:
             mod = __import__(f"carpus.cli.{module}", fromlist=["register"])
         except ImportError:
