@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import functools
+from pathlib import Path
 
 import numpy as np
 
@@ -30,3 +31,18 @@ def short(duration: float = 4.0, seed: int = 1):
                                           seed=seed))
     finally:
         np.seterr(**old)
+
+
+#: The real recording of issue 19 (OTBioLab+ 1.5.8 export shipped with openhdemg 0.1.2;
+#: see ../shared/data/README.md). Tests skip when it is absent.
+REAL_FILE = (Path(__file__).resolve().parents[3].parent / "shared" / "data" / "hdemg"
+             / "openhdemg_otb_testfile.mat")
+
+
+def real_file() -> Path:
+    """The real recording's path, or skip the calling test."""
+    import pytest
+
+    if not REAL_FILE.is_file():
+        pytest.skip(f"real HD-EMG recording not found at {REAL_FILE}")
+    return REAL_FILE

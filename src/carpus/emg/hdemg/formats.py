@@ -109,6 +109,8 @@ def _load_array(path: Path, variable: str | None) -> np.ndarray:
                                       f"({', '.join(arrays)}); name one with 'variable' "
                                       "in the sidecar")
             return next(iter(arrays.values()))
+    except FileFormatError:
+        raise                       # already names the file (FileFormatError is a ValueError)
     except (OSError, ValueError) as exc:
         raise FileFormatError(f"{path}: cannot read HD-EMG data ({exc})") from None
     raise FileFormatError(f"{path}: unsupported HD-EMG file type {suffix!r}; use .npy, .csv, "
@@ -116,7 +118,12 @@ def _load_array(path: Path, variable: str | None) -> np.ndarray:
 
 
 def read_hdemg(path: str | Path) -> HDEMGRecording:
-    """Read an HD-EMG recording (``.otb+``, or ``.npy``/``.csv``/``.mat`` + sidecar).
+    """Read an HD-EMG recording (``.otb+``, an OTBioLab+ ``.mat`` export, or
+    ``.npy``/``.csv``/``.mat`` + sidecar).
+
+    A ``.mat`` without a sidecar is read as an OTBioLab+ export
+    (:func:`carpus.emg.hdemg.otb_mat.read_otb_mat`) when it holds ``Data`` and
+    ``Description``.
 
     Raises
     ------
@@ -130,8 +137,14 @@ def read_hdemg(path: str | Path) -> HDEMGRecording:
     if not p.is_file():
         raise FileFormatError(f"{p}: no such file")
     side = sidecar_of(p)
+    if p.suffix.lower() == ".mat" and not side.is_file():
+        from carpus.emg.hdemg.otb_mat import is_otb_mat, read_otb_mat
+
+        if is_otb_mat(p):
+            return read_otb_mat(p).recording
     if not side.is_file():
-        raise FileFormatError(f"{p}: no sidecar {side.name} giving sample_rate_hz and grids")
+        raise FileFormatError(f"{p}: no sidecar {side.name} giving sample_rate_hz and grids "
+                              "(or an OTBioLab+ export with 'Data' and 'Description')")
     try:
         meta = json.loads(side.read_text(encoding="utf-8"))
     except (OSError, ValueError) as exc:
