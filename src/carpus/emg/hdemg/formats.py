@@ -36,7 +36,6 @@ buffer, ramp and load-cell channels are skipped.
 from __future__ import annotations
 
 import io
-import json
 import math
 import re
 import tarfile
@@ -145,19 +144,16 @@ def read_hdemg(path: str | Path) -> HDEMGRecording:
     if not side.is_file():
         raise FileFormatError(f"{p}: no sidecar {side.name} giving sample_rate_hz and grids "
                               "(or an OTBioLab+ export with 'Data' and 'Description')")
-    try:
-        meta = json.loads(side.read_text(encoding="utf-8"))
-    except (OSError, ValueError) as exc:
-        raise FileFormatError(f"{side}: invalid JSON ({exc})") from None
-    try:
-        fs = float(meta["sample_rate_hz"])
-    except (KeyError, TypeError, ValueError):
-        raise FileFormatError(f"{side}: needs a numeric 'sample_rate_hz'") from None
+    from carpus.io.validate import HDEMGSidecar, check_numeric_array, load_json, validated
+
+    meta = load_json(side, "sidecar")  # UTF-8, strict JSON, then the declared schema
+    validated(HDEMGSidecar, meta, side)
+    fs = float(meta["sample_rate_hz"])
     names, lays = _layouts(meta.get("grids"), side)
     unit = str(meta.get("units", "V")).lower()
     if unit not in _UNITS:
         raise FileFormatError(f"{side}: units {meta.get('units')!r}; use V, mV or uV")
-    x = np.asarray(_load_array(p, meta.get("variable")), dtype=np.float64)
+    x = check_numeric_array(_load_array(p, meta.get("variable")), p)
     n_ch = sum(lay.n_channels for lay in lays)
     if x.ndim != 2:
         raise FileFormatError(f"{p}: expected a 2-D array; got shape {x.shape}")
@@ -251,6 +247,11 @@ def read_otb_plus(path: str | Path, *, grids: Sequence[str] | None = None) -> HD
         bits = int(root.attrib["ad_bits"])
     except (KeyError, ValueError) as exc:
         raise FileFormatError(f"{p}: <Device> attribute missing or invalid ({exc})") from None
+    if n_chan < 1:
+        raise FileFormatError(f"{p}: <Device> DeviceTotalChannels={n_chan}; need at least 1")
+    if not (math.isfinite(fs) and 100.0 <= fs <= 1e6):
+        raise FileFormatError(f"{p}: <Device> SampleFrequency={fs!r}; need a rate in "
+                              "[100, 1e6] Hz")
     data = _decode(raw, bits, n_chan, p)
     columns: list[np.ndarray] = []
     layouts: list[GridLayout] = []
