@@ -62,3 +62,46 @@ def test_demo_part(demo_run):
     out, lines = demo_run  # the whole demo, run once per session, holds this part
     assert any("emg" in line and "summary.json" in line for line in lines)
     assert (out / "emg" / "params.json").exists()
+
+
+def _strict(path):
+    def fail(token):
+        raise AssertionError(f"{path}: non-strict JSON token {token}")
+
+    return json.loads(path.read_text(), parse_constant=fail)
+
+
+def test_issue_nan_reproduction_gives_exclusions_and_strict_json(tmp_path, capsys):
+    """The issue's sequence (synth 5 trials of 2 cycles, calibrate on 4,5, predict): trials
+    with no complete cycle are excluded with a reason and no cycle figure; the average
+    holds only held-out trials; every JSON written parses strictly. (--max-evaluations 5
+    keeps the calibration at ~2 s; the outcome does not depend on the fit.)"""
+    from carpus.cli.main import main
+
+    s, p, o = tmp_path / "S", tmp_path / "p.json", tmp_path / "O"
+    assert main(["emg", "synth", "-o", str(s), "--n-trials", "5", "--cycles", "2"]) == 0
+    assert main(["emg", "calibrate", str(s), "--trials", "4,5", "-o", str(p),
+                 "--max-evaluations", "5"]) == 0
+    assert main(["emg", "predict", str(s), "--params", str(p), "-o", str(o)]) == 0
+    err = capsys.readouterr().err
+    files = sorted(tmp_path.rglob("*.json"))
+    assert len(files) >= 3
+    docs = {f.relative_to(tmp_path).as_posix(): _strict(f) for f in files}
+    assert docs["p.json"]["calibration"]["trials"] == ["trial4", "trial5"]
+    summary = docs["O/summary.json"]
+    by = {t["trial"]: t for t in summary["trials"]}
+    excluded = [n for n, t in by.items() if t["status"] == "excluded"]
+    assert excluded, "the 2-cycle trials should include some without a complete cycle"
+    for n in excluded:
+        t = by[n]
+        assert t["n_cycles"] == 0 and t["r"] is None and "no complete cycle" in t["r_status"]
+        assert not (o / f"{n}_cycles.png").exists()  # no empty "R nan" figure
+        assert f"trial {n} excluded" in err and summary["excluded"][n] == t["reason"]
+    avg = summary["participant_average"]
+    assert set(avg["trials"]).isdisjoint({"trial4", "trial5"})
+    assert avg["left_out"]["trial5"].startswith("calibration trial")
+    assert by["trial5"]["role"] == "calibration" and by["trial1"]["role"] == "held-out"
+    assert main(["emg", "predict", str(s), "--params", str(p), "-o", str(o),
+                 "--include-calibration"]) == 0
+    avg = _strict(o / "summary.json")["participant_average"]
+    assert "trial5" in avg["trials"] and avg["include_calibration"] is True

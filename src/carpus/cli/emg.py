@@ -2,10 +2,17 @@
 
 ``register(app)`` adds the sub-app; ``demo_part(output)`` runs synth → calibrate →
 predict for ``carpus demo``. User errors raise :class:`carpus.errors.CarpusError`.
+
+``calibrate`` records the calibration trials in the parameters file
+(``calibration.trials``); ``predict`` scores every trial but averages only the
+held-out ones (``--include-calibration`` to average all), reports a trial without a
+complete cycle as excluded with its reason (one warning line on stderr, no cycle
+figure), and writes strict JSON (``null`` plus a ``*_status`` reason, never ``NaN``).
 """
 
 from __future__ import annotations
 
+import sys
 import time
 import warnings
 from collections.abc import Iterator
@@ -82,12 +89,43 @@ def calibrate(folder: Path, trials: list[str], output: Path, *, optimizer: str =
                            optimizer=optimizer, tendon=tendon, progress=progress, **kwargs)
     model.fit(cal)
     model.save(output)
+    _record_trials(output, [tr.name for tr in cal])
     return model
 
 
+def _record_trials(path: Path, names: list[str]) -> None:
+    """Add ``calibration.trials`` to a parameters file written by ``EMGDrivenModel.save``."""
+    import json
+
+    from carpus.io import write_json
+
+    d = json.loads(path.read_text(encoding="utf-8"))
+    d.setdefault("calibration", {})["trials"] = names
+    write_json(d, path)
+
+
+def _calibration_trials(params: Path) -> list[str]:
+    """The calibration trials recorded in ``params`` ([] for files without the record)."""
+    import json
+
+    try:
+        d = json.loads(Path(params).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return []  # load_parameters reports the unreadable file
+    trials = d.get("calibration", {}).get("trials", []) if isinstance(d, dict) else []
+    return [str(t) for t in trials] if isinstance(trials, list) else []
+
+
 def predict(folder: Path, params: Path, output: Path, *, tendon: str = "elastic",
-            figures: bool = True) -> list[Path]:
-    """Open-loop prediction on every trial; per-trial .sto, summary.json and figures."""
+            figures: bool = True, include_calibration: bool = False,
+            warn: Any = None) -> list[Path]:
+    """Open-loop prediction on every trial; per-trial .sto, summary.json and figures.
+
+    The participant average uses the held-out trials (those not named in the
+    parameters file's ``calibration.trials``) unless ``include_calibration``. A trial
+    without a complete cycle is listed as excluded with its reason, gets no cycle
+    figure, and ``warn(message)`` (default: print to stderr) is called once for it.
+    """
     from carpus.emg.calibration import EMGDrivenModel
     from carpus.emg.evaluation import evaluate_trial, participant_summary
     from carpus.emg.subject import load_subject
@@ -97,6 +135,7 @@ def predict(folder: Path, params: Path, output: Path, *, tendon: str = "elastic"
     if tendon not in ("elastic", "rigid"):
         raise CarpusError(f"invalid --tendon {tendon!r}: choose elastic or rigid")
     model = EMGDrivenModel.load(params, tendon=tendon)
+    calibration_trials = _calibration_trials(params)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         subject = load_subject(folder)
@@ -130,18 +169,29 @@ def predict(folder: Path, params: Path, output: Path, *, tendon: str = "elastic"
         written.append(write_table(table_from_arrays(tr.time, cols, name=f"{tr.name}_estimation",
                                                      in_degrees=False),
                                    output / f"{tr.name}_estimation.sto"))
-        if figures:
+        if figures and not ev.excluded:  # an excluded trial has no cycle to draw
             written.append(save_figure(CycleTorqueDisplay(ev).plot(), output / f"{tr.name}_cycles.png"))
+        if figures:
             written.append(save_figure(PipelineDisplay(res, tr.torque, tr.name).plot(),
                                        output / f"{tr.name}_pipeline.png"))
             written.append(save_figure(StiffnessDisplay(res).plot(),
                                        output / f"{tr.name}_stiffness.png"))
+    say = warn if warn is not None else (lambda msg: print(f"carpus: warning: {msg}", file=sys.stderr))
+    for _, _, ev in results:
+        if ev.excluded:
+            excluded[ev.name] = ev.reason
+            say(f"trial {ev.name} excluded from the cycle scores: {ev.reason}")
     summary = {
         "participant": subject.name, "parameters": str(params), "tendon": tendon,
-        "trials": [dict(ev.to_dict(), joint_stiffness_mean_Nm_per_rad=(
-            None if res.joint_stiffness is None else float(res.joint_stiffness.mean())))
-            for _, res, ev in results],
-        "participant_average": participant_summary([ev for _, _, ev in results]),
+        "calibration_trials": calibration_trials,
+        "trials": [dict(ev.to_dict(),
+                        role="calibration" if ev.name in calibration_trials else "held-out",
+                        joint_stiffness_mean_Nm_per_rad=(
+                            None if res.joint_stiffness is None else float(res.joint_stiffness.mean())))
+                   for _, res, ev in results],
+        "participant_average": participant_summary(
+            [ev for _, _, ev in results], calibration_trials=calibration_trials,
+            include_calibration=include_calibration),
         "excluded": excluded, "warnings": notes,
     }
     written.append(write_json(summary, output / "summary.json"))
@@ -195,9 +245,10 @@ def predict_command(
     params: Annotated[Path, typer.Option("--params", help="Calibrated parameters (.json).")],
     output: Annotated[Path, typer.Option("--output", "-o", help="Output folder.")] = Path("emg-predict"),
     tendon: Annotated[str, typer.Option("--tendon", help="elastic (EET) or rigid.")] = "elastic",
+    include_calibration: Annotated[bool, typer.Option("--include-calibration", help="Average the calibration trials too (default: held-out trials only).")] = False,
 ) -> None:
     """Run the calibrated model open-loop on every trial; write .sto, summary.json, figures."""
-    files = predict(folder, params, output, tendon=tendon)
+    files = predict(folder, params, output, tendon=tendon, include_calibration=include_calibration)
     typer.echo(f"wrote {len(files)} files to {output}")
 
 

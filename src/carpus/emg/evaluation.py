@@ -4,6 +4,17 @@ Paper: cycles run from one torque minimum to the next; each cycle is
 time-normalised with cubic splines ([DEFAULT] 101 samples); per trial the
 measured and estimated cycle means are compared by Pearson R and RMSE; per
 participant the trial values are averaged.
+
+No silent NaN: a trial whose measured torque holds no complete cycle (fewer than two
+prominent minima) is *excluded*, with its reason in :attr:`TrialEvaluation.reason`;
+its cycle scores are NaN in the record and ``null`` with a ``"r_status"`` reason in
+:meth:`TrialEvaluation.to_dict`. :func:`participant_summary` averages the held-out
+trials only (the paper's validation: calibration trials are not scored) unless asked,
+and lists the trials it left out and why.
+
+Departures: the paper averages over its participants' held-out trials and gives no rule
+for a trial without a cycle; excluding it (rather than scoring the raw series) is
+carpus's choice [DEFAULT].
 """
 
 from __future__ import annotations
@@ -90,10 +101,11 @@ class TrialEvaluation:
     ----------
     name : trial.   n_cycles : cycles found in the measured torque.
     r, rmse : Pearson R (1) and RMSE (N m) between the cycle means (the paper's
-        measures); NaN with fewer than 1 cycle.
+        measures); NaN when the trial is excluded (no complete cycle).
     r_raw, rmse_raw : the same on the whole time series.
     measured_mean, measured_sd, estimated_mean, estimated_sd : (101,) N m.
     cycles : (start, stop) indices.
+    reason : why the trial is excluded from cycle scores; "" when it is scored.
     """
 
     name: str
@@ -107,11 +119,35 @@ class TrialEvaluation:
     estimated_mean: FloatArray
     estimated_sd: FloatArray
     cycles: tuple[tuple[int, int], ...]
+    reason: str = ""
+
+    def __post_init__(self) -> None:
+        if self.n_cycles != len(self.cycles):
+            raise CarpusError(f"TrialEvaluation {self.name!r}: n_cycles={self.n_cycles} but "
+                              f"{len(self.cycles)} cycles given")
+        if self.n_cycles == 0 and not self.reason:
+            raise CarpusError(f"TrialEvaluation {self.name!r}: a trial without cycles needs a "
+                              "reason (field 'reason')")
+
+    @property
+    def excluded(self) -> bool:
+        """True when the trial has no cycle scores (see :attr:`reason`)."""
+        return self.n_cycles == 0
 
     def to_dict(self) -> dict:
-        """JSON-ready summary (no arrays)."""
-        return {"trial": self.name, "n_cycles": self.n_cycles, "r": self.r, "rmse_Nm": self.rmse,
-                "r_time_series": self.r_raw, "rmse_time_series_Nm": self.rmse_raw}
+        """JSON-ready summary (no arrays): NaN scores are None with a ``*_status`` reason."""
+        d: dict = {"trial": self.name, "status": "excluded" if self.excluded else "scored",
+                   "n_cycles": self.n_cycles}
+        if self.excluded:
+            d["reason"] = self.reason
+        for key, value in (("r", self.r), ("rmse_Nm", self.rmse),
+                           ("r_time_series", self.r_raw), ("rmse_time_series_Nm", self.rmse_raw)):
+            finite = bool(np.isfinite(value))
+            d[key] = float(value) if finite else None
+            if not finite:
+                d[f"{key}_status"] = (self.reason if self.excluded and key in ("r", "rmse_Nm")
+                                      else "not computed: a signal is constant")
+        return d
 
 
 def evaluate_trial(time: ArrayLike, measured: ArrayLike, estimated: ArrayLike, *,
@@ -127,20 +163,62 @@ def evaluate_trial(time: ArrayLike, measured: ArrayLike, estimated: ArrayLike, *
         _, mm, ms = cycle_average(t, m, cycles, n)
         _, em, es = cycle_average(t, e, cycles, n)
         r, err = pearson_r(mm, em), rmse(mm, em)
+        reason = ""
     else:
         mm = ms = em = es = np.full(n, np.nan)
         r = err = float("nan")
+        n_min = len(find_peaks(-m, prominence=prominence * float(np.ptp(m)))[0]) if np.ptp(m) > 0 else 0
+        reason = (f"no complete cycle: the measured torque has {n_min} prominent minim"
+                  f"{'um' if n_min == 1 else 'a'} (a cycle runs from one minimum to the next; "
+                  f"prominence {prominence} of the range, at least 5 samples)")
     return TrialEvaluation(name=name, n_cycles=len(cycles), r=r, rmse=err, r_raw=pearson_r(m, e),
                            rmse_raw=rmse(m, e), measured_mean=mm, measured_sd=ms,
-                           estimated_mean=em, estimated_sd=es, cycles=tuple(cycles))
+                           estimated_mean=em, estimated_sd=es, cycles=tuple(cycles), reason=reason)
 
 
-def participant_summary(evaluations: Sequence[TrialEvaluation]) -> dict:
-    """Mean and SD of R and RMSE over trials (trials without cycles are skipped)."""
-    ok = [e for e in evaluations if e.n_cycles > 0]
+def participant_summary(evaluations: Sequence[TrialEvaluation], *,
+                        calibration_trials: Sequence[str] = (),
+                        include_calibration: bool = False) -> dict:
+    """Mean and SD (population, ddof 0) of R and RMSE over the scored held-out trials.
+
+    Parameters
+    ----------
+    evaluations : the trials' evaluations.
+    calibration_trials : names of the trials the model was calibrated on; they are left
+        out of the means (the paper scores held-out trials) unless ``include_calibration``.
+    include_calibration : average the calibration trials too.
+
+    Returns
+    -------
+    dict
+        ``n_trials`` and ``trials`` (the names averaged), ``r_mean``, ``r_sd``,
+        ``rmse_mean_Nm``, ``rmse_sd_Nm`` (None with an ``r_mean_status`` etc. reason
+        when no trial is left) and ``left_out``: ``{trial: reason}``.
+    """
+    cal = set(calibration_trials)
+    left_out: dict[str, str] = {}
+    ok = []
+    for e in evaluations:
+        if e.excluded:
+            left_out[e.name] = e.reason
+        elif e.name in cal and not include_calibration:
+            left_out[e.name] = "calibration trial (not held out; include_calibration=False)"
+        elif not np.isfinite(e.r):
+            left_out[e.name] = "R not computed: a cycle-mean signal is constant"
+        else:
+            ok.append(e)
+    out: dict = {"n_trials": len(ok), "trials": [e.name for e in ok],
+                 "include_calibration": bool(include_calibration)}
     if not ok:
-        return {"n_trials": 0}
-    r = np.array([e.r for e in ok])
-    er = np.array([e.rmse for e in ok])
-    return {"n_trials": len(ok), "r_mean": float(r.mean()), "r_sd": float(r.std()),
-            "rmse_mean_Nm": float(er.mean()), "rmse_sd_Nm": float(er.std())}
+        why = "no held-out trial with a complete cycle" if not include_calibration \
+            else "no trial with a complete cycle"
+        for k in ("r_mean", "r_sd", "rmse_mean_Nm", "rmse_sd_Nm"):
+            out[k] = None
+            out[f"{k}_status"] = why
+    else:
+        r = np.array([e.r for e in ok])
+        er = np.array([e.rmse for e in ok])
+        out.update({"r_mean": float(r.mean()), "r_sd": float(r.std()),
+                    "rmse_mean_Nm": float(er.mean()), "rmse_sd_Nm": float(er.std())})
+    out["left_out"] = left_out
+    return out

@@ -2,6 +2,12 @@
 
 All of them write atomically (temporary file, then rename) through
 :mod:`carpus.io.atomic`, so no output is ever left half-written.
+
+Every JSON file is strict JSON (RFC 8259): :func:`write_json` passes the object through
+:func:`strict_json`, which writes a non-finite float (NaN, ±inf, which Python's
+``json`` would write as the bare tokens ``NaN``/``Infinity`` that ``JSON.parse`` and
+jq reject) as ``null`` and adds a sibling ``"<key>_status"`` saying why, unless the
+caller already gave one. numpy scalars and arrays become plain numbers and lists.
 """
 
 from __future__ import annotations
@@ -9,8 +15,9 @@ from __future__ import annotations
 import csv
 import io
 import json
+import math
 import os
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -21,7 +28,7 @@ if TYPE_CHECKING:
 
     from carpus.geometry.sweep import CoordinateSweep
 
-__all__ = ["save_figure", "write_json", "write_records_csv", "write_sweep_csv", "sweep_rows"]
+__all__ = ["save_figure", "write_json", "strict_json", "json_text", "write_records_csv", "write_sweep_csv", "sweep_rows"]
 
 StrPath = str | os.PathLike[str]
 
@@ -39,9 +46,71 @@ def save_figure(fig: Figure, path: StrPath, dpi: int = 120) -> Path:
     return target
 
 
+def _describe(x: float) -> str:
+    return "not computed (NaN)" if math.isnan(x) else f"not finite ({'+' if x > 0 else '-'}inf)"
+
+
+def _clean(obj: Any) -> tuple[Any, str | None]:
+    """(strict copy of ``obj``, reason if ``obj`` or a list element was not finite)."""
+    import numpy as np
+
+    if isinstance(obj, np.ndarray):
+        obj = obj.tolist()
+    elif isinstance(obj, np.generic):
+        obj = obj.item()
+    if isinstance(obj, bool) or obj is None or isinstance(obj, (int, str)):
+        return obj, None
+    if isinstance(obj, float):
+        return (obj, None) if math.isfinite(obj) else (None, _describe(obj))
+    if isinstance(obj, Mapping):
+        return strict_json(obj), None
+    if isinstance(obj, (list, tuple)):
+        items = [_clean(v) for v in obj]
+        bad = [r for _, r in items if r is not None]
+        reason = None
+        if bad:
+            reason = f"{len(bad)} of {len(items)} values {bad[0]}, written as null"
+        return [v for v, _ in items], reason
+    if isinstance(obj, os.PathLike):
+        return os.fspath(obj), None
+    raise TypeError(f"write_json: {type(obj).__name__} is not JSON serialisable")
+
+
+def strict_json(obj: Mapping[str, Any]) -> dict[str, Any]:
+    """A copy of ``obj`` that is strict JSON: no NaN or infinity anywhere.
+
+    A non-finite float becomes ``None`` (JSON ``null``); in a mapping, the key gets a
+    sibling ``"<key>_status"`` with the reason (``"not computed (NaN)"``,
+    ``"not finite (+inf)"``, or for a list ``"2 of 5 values not computed (NaN), written
+    as null"``) unless ``obj`` already holds that key, in which case the caller's
+    reason is kept. numpy scalars and arrays become Python numbers and lists,
+    tuples become lists, paths become strings; keys must be strings.
+
+    Raises
+    ------
+    TypeError
+        A value that JSON cannot hold (as :func:`json.dumps` would).
+    """
+    out: dict[str, Any] = {}
+    for key, value in obj.items():
+        if not isinstance(key, str):
+            raise TypeError(f"write_json: keys must be strings; got {key!r}")
+        clean, reason = _clean(value)
+        out[key] = clean
+        if reason is not None and f"{key}_status" not in obj:
+            out[f"{key}_status"] = reason
+    return out
+
+
+def json_text(obj: Any) -> str:
+    """Indented strict JSON text of ``obj`` (see :func:`strict_json`), newline-terminated."""
+    clean = strict_json(obj) if isinstance(obj, Mapping) else _clean(obj)[0]
+    return json.dumps(clean, indent=2, sort_keys=False, allow_nan=False) + "\n"
+
+
 def write_json(obj: Any, path: StrPath) -> Path:
-    """Write ``obj`` as indented JSON atomically."""
-    return atomic_write_text(path, json.dumps(obj, indent=2, sort_keys=False) + "\n")
+    """Write ``obj`` as indented, strict JSON atomically (see :func:`strict_json`)."""
+    return atomic_write_text(path, json_text(obj))
 
 
 def write_records_csv(path: StrPath, header: Sequence[str], rows: Iterable[Sequence[Any]]) -> Path:

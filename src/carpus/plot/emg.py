@@ -53,7 +53,13 @@ class PipelineDisplay:
 
 @dataclass(frozen=True, slots=True)
 class CycleTorqueDisplay:
-    """Cycle-average measured and estimated torque ± SD (paper Figs. 8–9)."""
+    """Cycle-average measured and estimated torque ± SD (paper Figs. 8–9).
+
+    The measured mean is drawn on top (solid, blue) of the estimate (dashed, magenta);
+    the bands are ± 1 SD over the trial's cycles. A trial without a complete cycle has
+    nothing to draw: :meth:`plot` raises :class:`carpus.errors.CarpusError` with the
+    trial's exclusion reason rather than drawing an empty figure.
+    """
 
     evaluation: TrialEvaluation
 
@@ -61,20 +67,27 @@ class CycleTorqueDisplay:
         """One axis; returns the figure."""
         import matplotlib.pyplot as plt
 
+        from carpus.errors import CarpusError
+
+        if self.evaluation.n_cycles == 0:
+            raise CarpusError(f"trial {self.evaluation.name!r} has no cycle figure: "
+                              f"{self.evaluation.reason}")
         if ax is None:
             fig, ax = plt.subplots(figsize=(6, 4), constrained_layout=True)
         else:
             fig = ax.figure
         e = self.evaluation
         x = np.linspace(0, 100, e.measured_mean.size)
-        for mean, sd, col, lab in ((e.measured_mean, e.measured_sd, "b", "measured"),
-                                   (e.estimated_mean, e.estimated_sd, "m", "estimated")):
-            ax.plot(x, mean, color=col, label=lab)
-            ax.fill_between(x, mean - sd, mean + sd, color=col, alpha=0.2)
+        for mean, sd, col, lab, ls, z in (
+                (e.estimated_mean, e.estimated_sd, "m", "estimated", "--", 2),
+                (e.measured_mean, e.measured_sd, "b", "measured", "-", 3)):
+            ax.plot(x, mean, color=col, label=f"{lab} (mean)", ls=ls, lw=1.6, zorder=z)
+            ax.fill_between(x, mean - sd, mean + sd, color=col, alpha=0.15, lw=0,
+                            label=f"{lab} ± 1 SD over cycles", zorder=z - 1)
         ax.set_xlabel("cycle (%)")
         ax.set_ylabel("flexion torque (N m)")
         ax.set_title(f"{e.name}: R {e.r:.3f}, RMSE {e.rmse:.3f} N m, {e.n_cycles} cycles")
-        ax.legend()
+        ax.legend(fontsize="small")
         ax.grid(alpha=0.3)
         return fig
 
