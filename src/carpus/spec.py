@@ -34,6 +34,7 @@ __all__ = [
     "OsimWrapCylinderSpec",
     "OsimWrapEllipsoidSpec",
     "OsimWrapSphereSpec",
+    "OsimWrapTorusSpec",
     "PathCondition",
     "PathPointSpec",
     "PointPathSpec",
@@ -306,6 +307,25 @@ class OsimWrapSphereSpec:
     name: str
     segment: str
     radius: float
+    rotation: tuple[Vec3, Vec3, Vec3] = field(default_factory=_identity)
+    translation: Vec3 = ZERO3
+    quadrant: str = "all"
+    active: bool = True
+
+
+@dataclass
+class OsimWrapTorusSpec:
+    """An OpenSim ``WrapTorus``: a tube of radius ``inner_radius`` around a circle of radius
+    ``outer_radius`` (m, 0 < inner < outer) in the wrap frame's xy plane, centred on its z
+    axis. Paths wrap the inside of the ring, as OpenSim's ``WrapTorus`` does
+    (:func:`carpus.geometry.osim_wrap.wrap_torus`). Other attributes as
+    :class:`OsimWrapCylinderSpec`.
+    """
+
+    name: str
+    segment: str
+    inner_radius: float
+    outer_radius: float
     rotation: tuple[Vec3, Vec3, Vec3] = field(default_factory=_identity)
     translation: Vec3 = ZERO3
     quadrant: str = "all"

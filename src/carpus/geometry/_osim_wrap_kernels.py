@@ -37,11 +37,11 @@ from numba.extending import intrinsic
 
 from carpus._compiled import serial_and_parallel
 
-__all__ = ["osim_paths", "cylinder", "sphere", "ellipsoid", "PARALLEL_MIN_POSES",
+__all__ = ["osim_paths", "cylinder", "sphere", "ellipsoid", "torus", "PARALLEL_MIN_POSES",
            "LENGTHS", "ARMS", "PULLS", "HYBRID", "MIDPOINT", "AXIAL", "METHODS"]
 
 # The rules' constants, here for both implementations (``osim_wrap`` imports them).
-CYLINDER, SPHERE, ELLIPSOID = 0, 1, 2
+CYLINDER, SPHERE, ELLIPSOID, TORUS = 0, 1, 2, 3
 # result codes, in OpenSim's order
 NO_WRAP, INSIDE_RADIUS, WRAPPED, MANDATORY_WRAP = 0, 1, 2, 3
 HYBRID, MIDPOINT, AXIAL = 0, 1, 2  # ellipsoid methods
@@ -539,6 +539,285 @@ def cylinder(p1, p2, radius, length, axis, sign, single):
         r1 = r1_now
         r2 = new2 if moved2 else r2
     return code, r1, r2, wl
+
+
+# --- torus -------------------------------------------------------------------------------
+# OpenSim's WrapTorus (WrapTorus.cpp): the point of the torus's centre circle (radius
+# ``outer``, in the wrap frame's xy plane) nearest the segment is found by MINPACK's
+# Levenberg-Marquardt ``lmdif`` (OpenSim's C port, Lmdif.cpp), from each end in turn,
+# on one residual in one unknown; a cylinder of radius ``inner`` tangent to the circle
+# there is then wrapped with OpenSim's cylinder rules. The constants below are OpenSim's.
+TORUS_CYLINDER_LENGTH = 10000.0  # m, the tangent cylinder's length (CYL_LENGTH)
+LM_FTOL = 1e-4  # lmdif's ftol and xtol as WrapTorus sets them
+LM_XTOL = 1e-4
+LM_MAX_EVALUATIONS = 500
+LM_STEP_FACTOR = 0.2
+LM_JACOBIAN_STEP = 1e-5  # Lmdif.cpp's fixed forward-difference step
+LM_MACHEP = 1.2e-16
+LM_DWARF = 1.0e-38
+NAN3 = (math.nan, math.nan, math.nan)
+
+
+@_jit
+def _enorm1(x):
+    """MINPACK's ``enorm`` of one number (its three ranges, as Lmdif.cpp computes them)."""
+    a = abs(x)
+    if 3.834e-20 < a < 1.304e19:
+        return math.sqrt(a * a)
+    return a
+
+
+@_jit
+def _circle_residual(u, p1, p2, radius):
+    """WrapTorus's ``calcCircleResids``: d/du of the squared distance from the line
+    point ``p1 + u n`` to the circle, halved: its root is the nearest line point."""
+    dx, dy, dz = p2[0] - p1[0], p2[1] - p1[1], p2[2] - p1[2]
+    mag = math.sqrt(dx * dx + dy * dy + dz * dz)
+    nx, ny, nz = dx / mag, dy / mag, dz / mag
+    c2 = 2.0 * (p1[0] * nx + p1[1] * ny + p1[2] * nz)
+    c3 = p1[0] * nx + p1[1] * ny
+    c4 = nx * nx + ny * ny
+    c5 = p1[0] * p1[0] + p1[1] * p1[1]
+    return (c2 + 2.0 * u
+            - 2.0 * radius * (2.0 * c4 * u + 2.0 * c3) / math.sqrt(u * u * c4 + 2.0 * c3 * u + c5))
+
+
+@_jit
+def _lm_step(r, qtb, diag, delta, par):
+    """MINPACK's ``lmpar`` for one unknown: the step x and the new parameter par."""
+    nsing = 0 if r == 0.0 else 1
+    x = qtb / r if nsing == 1 else 0.0
+    wa2 = diag * x
+    dxnorm = _enorm1(wa2)
+    fp = dxnorm - delta
+    if fp <= 0.1 * delta:
+        return x, 0.0
+    parl = 0.0
+    if nsing == 1:
+        wa1 = diag * (wa2 / dxnorm)
+        wa1 = (wa1 - 0.0) / r
+        temp = _enorm1(wa1)
+        parl = ((fp / delta) / temp) / temp
+    s = 0.0 + r * qtb
+    gnorm = _enorm1(s / diag)
+    paru = gnorm / delta
+    if paru == 0.0:
+        paru = LM_DWARF / (delta if delta <= 0.1 else 0.1)
+    par = par if par >= parl else parl
+    par = par if par <= paru else paru
+    if par == 0.0:
+        par = gnorm / dxnorm
+    it = 0
+    while True:
+        it += 1
+        if par == 0.0:
+            v = 0.001 * paru
+            par = LM_DWARF if LM_DWARF >= v else v
+        d = math.sqrt(par) * diag
+        # qrsolv of the 1x1 system: a Givens rotation eliminates d
+        rr, wa, sdiag = r, qtb, d
+        if d != 0.0:
+            if abs(rr) < abs(d):
+                cotan = rr / d
+                sn = 0.5 / math.sqrt(0.25 + 0.25 * cotan * cotan)
+                cs = sn * cotan
+            else:
+                tn = d / rr
+                cs = 0.5 / math.sqrt(0.25 + 0.25 * tn * tn)
+                sn = cs * tn
+            rr = cs * rr + sn * d
+            wa = cs * wa + sn * 0.0
+            sdiag = rr
+        else:
+            sdiag = r
+        x = (wa - 0.0) / sdiag if sdiag != 0.0 else 0.0
+        wa2 = diag * x
+        dxnorm = _enorm1(wa2)
+        temp = fp
+        fp = dxnorm - delta
+        if abs(fp) <= 0.1 * delta or (parl == 0.0 and fp <= temp and temp < 0.0) or it == 10:
+            return x, par
+        wa1 = diag * (wa2 / dxnorm)
+        wa1 = wa1 / sdiag
+        temp = _enorm1(wa1)
+        parc = ((fp / delta) / temp) / temp
+        if fp > 0.0:
+            parl = parl if parl >= par else par
+        if fp < 0.0:
+            paru = paru if paru <= par else par
+        v = par + parc
+        par = parl if parl >= v else v
+
+
+@_jit
+def _lm_circle(p1, p2, radius):
+    """``lmdif_C`` as WrapTorus calls it (u from 0, ftol = xtol = 1e-4, gtol 0, 500
+    evaluations, mode 1, step factor 0.2): the distance u along p1 -> p2."""
+    x = 0.0
+    f = _circle_residual(x, p1, p2, radius)
+    nfev = 1
+    fnorm = _enorm1(f)
+    par = 0.0
+    it = 1
+    diag = 1.0
+    delta = 0.0
+    xnorm = 0.0
+    while True:  # outer loop (L30)
+        jac = (_circle_residual(x + LM_JACOBIAN_STEP, p1, p2, radius) - f) / LM_JACOBIAN_STEP
+        # qrfac of the 1x1 Jacobian: R = rdiag, column norm acnorm
+        acnorm = _enorm1(jac)
+        a = jac
+        ajnorm = _enorm1(a)
+        if ajnorm != 0.0:
+            if a < 0.0:
+                ajnorm = -ajnorm
+            a = a / ajnorm
+            a = a + 1.0
+        rdiag = -ajnorm
+        if it == 1:
+            diag = acnorm if acnorm != 0.0 else 1.0
+            xnorm = _enorm1(diag * x)
+            delta = LM_STEP_FACTOR * xnorm
+            if abs(delta) <= 1e-4:
+                delta = LM_STEP_FACTOR
+        wa4 = f
+        if a != 0.0:
+            s = 0.0 + a * wa4
+            temp = -s / a
+            wa4 = wa4 + a * temp
+        r = rdiag
+        qtf = wa4
+        gnorm = 0.0
+        if fnorm != 0.0 and acnorm != 0.0:
+            s = 0.0 + r * (qtf / fnorm)
+            g = abs(s / acnorm)
+            gnorm = gnorm if gnorm >= g else g
+        if gnorm <= 0.0:
+            return x  # info 4
+        diag = diag if diag >= acnorm else acnorm
+        while True:  # inner loop (L200)
+            step, par = _lm_step(r, qtf, diag, delta, par)
+            wa1 = -step
+            wa2 = x + wa1
+            pnorm = _enorm1(diag * wa1)
+            if it == 1:
+                delta = delta if delta <= pnorm else pnorm
+            f1 = _circle_residual(wa2, p1, p2, radius)
+            nfev += 1
+            fnorm1 = _enorm1(f1)
+            actred = -1.0
+            if 0.1 * fnorm1 < fnorm:
+                temp = fnorm1 / fnorm
+                actred = 1.0 - temp * temp
+            wa3 = 0.0 + r * wa1
+            temp1 = _enorm1(wa3) / fnorm
+            temp2 = (math.sqrt(par) * pnorm) / fnorm
+            prered = temp1 * temp1 + (temp2 * temp2) / 0.5
+            dirder = -(temp1 * temp1 + temp2 * temp2)
+            ratio = 0.0
+            if prered != 0.0:
+                ratio = actred / prered
+            if ratio <= 0.25:
+                if actred >= 0.0:
+                    temp = 0.5
+                else:
+                    temp = 0.5 * dirder / (dirder + 0.5 * actred)
+                if 0.1 * fnorm1 >= fnorm or temp < 0.1:
+                    temp = 0.1
+                v = pnorm / 0.1
+                delta = temp * (delta if delta <= v else v)
+                par = par / temp
+            elif par == 0.0 or ratio >= 0.75:
+                delta = pnorm / 0.5
+                par = 0.5 * par
+            if ratio >= 1e-4:
+                x = wa2
+                f = f1
+                xnorm = _enorm1(diag * x)
+                fnorm = fnorm1
+                it += 1
+            info = 0
+            if abs(actred) <= LM_FTOL and prered <= LM_FTOL and 0.5 * ratio <= 1.0:
+                info = 1
+            if delta <= LM_XTOL * xnorm:
+                info = 2
+            if info != 0:
+                return x
+            if nfev >= LM_MAX_EVALUATIONS:
+                info = 5
+            if abs(actred) <= LM_MACHEP and prered <= LM_MACHEP and 0.5 * ratio <= 1.0:
+                info = 6
+            if delta <= LM_MACHEP * xnorm:
+                info = 7
+            if gnorm <= LM_MACHEP:
+                info = 8
+            if info != 0:
+                return x
+            if ratio >= 1e-4:
+                break
+
+
+@_jit
+def _torus_circle_point(radius, p1, p2, axis, sign):
+    """WrapTorus's ``findClosestPoint``: (found, circle point) in the torus frame."""
+    dx, dy, dz = p2[0] - p1[0], p2[1] - p1[1], p2[2] - p1[2]
+    mag = math.sqrt(dx * dx + dy * dy + dz * dz)
+    u = _lm_circle(p1, p2, radius)
+    a1 = (p1[0] + u * (dx / mag), p1[1] + u * (dy / mag), p1[2] + u * (dz / mag))
+    d1 = math.sqrt(a1[0] * a1[0] + a1[1] * a1[1] + a1[2] * a1[2] + radius * radius
+                   - 2.0 * radius * math.sqrt(a1[0] * a1[0] + a1[1] * a1[1]))
+    u = _lm_circle(p2, p1, radius)
+    a2 = (p2[0] + u * ((p1[0] - p2[0]) / mag), p2[1] + u * ((p1[1] - p2[1]) / mag),
+          p2[2] + u * ((p1[2] - p2[2]) / mag))
+    d2 = math.sqrt(a2[0] * a2[0] + a2[1] * a2[1] + a2[2] * a2[2] + radius * radius
+                   - 2.0 * radius * math.sqrt(a2[0] * a2[0] + a2[1] * a2[1]))
+    if sign != 0:
+        ok1, ok2 = _sign(a1[axis]) == sign, _sign(a2[axis]) == sign
+        if ok1 and ok2:
+            first = d1 < d2
+        elif ok1:
+            first = True
+        elif ok2:
+            first = False
+        else:
+            return False, Z3
+    else:
+        first = d1 < d2
+    a = a1 if first else a2
+    m = math.sqrt(a[0] * a[0] + a[1] * a[1])
+    return True, (a[0] * radius / m, a[1] * radius / m, 0.0)
+
+
+@_jit
+def torus(p1, p2, inner, outer, axis, sign, single):
+    """OpenSim's ``WrapTorus::wrapLine``: (code, r1, r2, surface length) in the torus frame.
+
+    Codes as OpenSim's: NO_WRAP when no circle point is on the quadrant's side, else
+    WRAPPED, also when the tangent cylinder wraps nothing; then r1 and r2 are NaN
+    (OpenSim's unset result), so that the segment never counts as the best wrap.
+    """
+    found, c = _torus_circle_point(outer, p1, p2, axis, sign)
+    if not found:
+        return NO_WRAP, Z3, Z3, 0.0
+    # the cylinder frame: x from the circle point toward the torus axis, y = -z of
+    # the torus, z (the cylinder axis) = x cross y, tangent to the circle
+    nc = (-c[0], -c[1], -c[2])
+    ex = _normalized(nc)
+    ey = (0.0, 0.0, -1.0)
+    ez = _cross(ex, ey)
+    o = (-_dot(ex, c), -_dot(ey, c), -_dot(ez, c))  # the torus point c, in the cylinder frame
+    q1 = (_dot(ex, p1) + o[0], _dot(ey, p1) + o[1], _dot(ez, p1) + o[2])
+    q2 = (_dot(ex, p2) + o[0], _dot(ey, p2) + o[1], _dot(ez, p2) + o[2])
+    code, r1, r2, wl = cylinder(q1, q2, inner, TORUS_CYLINDER_LENGTH, 0, 1, single)
+    if code != WRAPPED and code != MANDATORY_WRAP:
+        return WRAPPED, NAN3, NAN3, 0.0
+    b1 = _sub(r1, o)
+    b2 = _sub(r2, o)
+    w1 = (ex[0] * b1[0] + ey[0] * b1[1] + ez[0] * b1[2], ex[1] * b1[0] + ey[1] * b1[1] + ez[1] * b1[2],
+          ex[2] * b1[0] + ey[2] * b1[1] + ez[2] * b1[2])
+    w2 = (ex[0] * b2[0] + ey[0] * b2[1] + ez[0] * b2[2], ex[1] * b2[0] + ey[1] * b2[1] + ez[1] * b2[2],
+          ex[2] * b2[0] + ey[2] * b2[1] + ez[2] * b2[2])
+    return WRAPPED, w1, w2, wl
 
 
 # --- sphere ------------------------------------------------------------------------------
@@ -1301,6 +1580,9 @@ def _build_path(m, n, rot, trans, q, mv_loc, pt0, pt_seg, pt_local, pt_cc, pt_lo
                     code, r1, r2, wl = ellipsoid(pa, pb, (obj_size[o, 0], obj_size[o, 1],
                                                           obj_size[o, 2]),
                                                  axis, sign, wr_method[w0 + slot], work, fan)
+                elif kind == TORUS:
+                    code, r1, r2, wl = torus(pa, pb, obj_size[o, 0], obj_size[o, 1], axis, sign,
+                                             n_w == 1)
                 else:
                     code, r1, r2, wl = sphere(pa, pb, obj_size[o, 0], axis, sign)
                 result[i] = code

@@ -73,6 +73,7 @@ from carpus.geometry._osim_wrap_kernels import (
     SPHERE,
     SURFACE_STEP,
     TANGENCY,
+    TORUS,
     WRAPPED,
 )
 from carpus.geometry.kinematics import Kinematics, expand_coordinates, kinematics
@@ -81,7 +82,8 @@ from carpus.geometry.paths import CONDITION_TOLERANCE, AbstractPathSet, PathGeom
 if TYPE_CHECKING:
     from carpus.model import Model
 
-__all__ = ["OsimWrappedPathSet", "OsimWrapArrays", "CYLINDER", "SPHERE", "ELLIPSOID", "QUADRANTS",
+__all__ = ["OsimWrappedPathSet", "OsimWrapArrays", "CYLINDER", "SPHERE", "ELLIPSOID", "TORUS",
+           "QUADRANTS", "wrap_torus",
            "BACKENDS"]
 
 FloatArray = NDArray[np.float64]
@@ -828,6 +830,33 @@ def wrap_ellipsoid(p1, p2, dims, axis, sign, method="hybrid"):
             (r2[0] / factor, r2[1] / factor, r2[2] / factor), length / factor)
 
 
+def wrap_torus(p1, p2, inner, outer, axis, sign, single):
+    """OpenSim's ``WrapTorus`` rules for the segment p1 -> p2 (torus frame, m).
+
+    The torus lies in its frame's xy plane: a tube of radius ``inner`` (m) around a
+    circle of radius ``outer`` (m) centred on the z axis. As OpenSim 4.6
+    (``WrapTorus::wrapLine`` and ``findClosestPoint``, WrapTorus.cpp): the line point
+    nearest the circle is sought by MINPACK's ``lmdif`` from each end (OpenSim's
+    tolerances 1e-4, so the point is OpenSim's approximate one, not the exact
+    nearest), the quadrant picks one of the two (or none: no wrap), and a cylinder of
+    radius ``inner`` tangent to the circle at the matching circle point, its +x side
+    toward the torus axis, is wrapped with OpenSim's cylinder rules
+    (:func:`wrap_cylinder`'s, length 10 km). The result is always ``WRAPPED`` once
+    a circle point is found, with NaN tangent points if the cylinder wraps nothing
+    (OpenSim's unset result), which never wins the path's choice of segment.
+
+    Returns (code, r1 (3,), r2 (3,), surface length m). This is the compiled scalar
+    rule (:func:`carpus.geometry._osim_wrap_kernels.torus`), the same in both backends.
+
+    Departures: OpenSim builds the cylinder frame's rotation through a quaternion
+    (SimTK's ``Rotation(Mat33)``); here the orthonormal matrix is used as it is, a
+    difference of about 1e-16 in the rotation.
+    """
+    code, r1, r2, wl = _k.torus(tuple(map(float, p1)), tuple(map(float, p2)), float(inner),
+                                float(outer), int(axis), int(sign), bool(single))
+    return int(code), r1, r2, float(wl)
+
+
 # --- path --------------------------------------------------------------------------------
 BACKENDS = ("compiled", "serial", "parallel", "python")
 
@@ -1133,6 +1162,8 @@ class OsimWrappedPathSet(AbstractPathSet):
         axis, sign = int(self.object_axis[o]), int(self.object_sign[o])
         if kind == CYLINDER:
             return wrap_cylinder(p1, p2, float(size[0]), float(size[1]), axis, sign, single)
+        if kind == TORUS:
+            return wrap_torus(p1, p2, float(size[0]), float(size[1]), axis, sign, single)
         if kind == ELLIPSOID:
             return wrap_ellipsoid(p1, p2, (float(size[0]), float(size[1]), float(size[2])),
                                   axis, sign, method)
@@ -1387,6 +1418,7 @@ def compile_osim_wrapped_paths(spec, rows, coord_index, seg_index) -> OsimWrappe
         OsimWrapCylinderSpec,
         OsimWrapEllipsoidSpec,
         OsimWrapSphereSpec,
+        OsimWrapTorusSpec,
     )
 
     objects = {}
@@ -1462,6 +1494,12 @@ def compile_osim_wrapped_paths(spec, rows, coord_index, seg_index) -> OsimWrappe
         elif isinstance(w, OsimWrapSphereSpec):
             kinds.append(SPHERE)
             size = (w.radius, 0.0, 0.0)
+        elif isinstance(w, OsimWrapTorusSpec):
+            kinds.append(TORUS)
+            size = (float(w.inner_radius), float(w.outer_radius), 0.0)
+            if not (np.isfinite(size[0]) and np.isfinite(size[1]) and 0 < size[0] < size[1]):
+                raise SpecError(f"OpenSim wrap object {name!r}: a torus needs 0 < inner_radius < "
+                                f"outer_radius (finite, m); got {size[0]!r}, {size[1]!r}")
         elif isinstance(w, OsimWrapEllipsoidSpec):
             kinds.append(ELLIPSOID)
             size = tuple(float(x) for x in _vec(w.dimensions, f"OpenSim wrap object {name!r} dimensions"))

@@ -57,6 +57,7 @@ from carpus.spec import (
     OsimWrapCylinderSpec,
     OsimWrapEllipsoidSpec,
     OsimWrapSphereSpec,
+    OsimWrapTorusSpec,
     PathCondition,
     PathPointSpec,
     PointPathSpec,
@@ -494,9 +495,6 @@ class _Reader:
             else:
                 self.warn(el, f"wrap object on an unknown frame {name!r}; ignored")
                 continue
-            if el.tag == "WrapTorus":
-                self.warn(el, f"{el.tag} is not represented yet; paths ignore it")
-                continue
             r = frame.rotation @ self.rotation(self.numbers(el, "xyz_body_rotation", 3, [0, 0, 0]))
             t = frame.rotation @ self.numbers(el, "translation", 3, [0, 0, 0]) + frame.offset
             quadrant = (el.findtext("quadrant") or "all").strip()
@@ -511,6 +509,13 @@ class _Reader:
                 if not (radius > 0 and length >= 0):
                     raise self.fail(el, f"radius must be > 0 and length >= 0; got {radius}, {length}")
                 out.append(OsimWrapCylinderSpec(el.get("name"), frame.body, radius, length, **common))
+            elif el.tag == "WrapTorus":
+                inner = self.number(el, "inner_radius", 0.01)  # OpenSim's defaults
+                outer = self.number(el, "outer_radius", 0.05)
+                if not (np.isfinite(inner) and np.isfinite(outer) and 0 < inner < outer):
+                    raise self.fail(el, "a WrapTorus needs 0 < inner_radius < outer_radius "
+                                        f"(as OpenSim 4.6); got {inner}, {outer}")
+                out.append(OsimWrapTorusSpec(el.get("name"), frame.body, inner, outer, **common))
             elif el.tag == "WrapSphere":
                 radius = self.number(el, "radius", 1.0)
                 if not radius > 0:

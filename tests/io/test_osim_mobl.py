@@ -1,0 +1,133 @@
+"""MoBL-ARMS 4.1 (Saul et al. 2015) against OpenSim 4.6: tori, couplers, moving points.
+
+Every muscle's length agrees with OpenSim's at random poses inside the coordinate
+ranges (the 13 coordinate couplers evaluated as OpenSim evaluates them: its own
+coupler functions, set without assembly). Moment arms agree with
+``computeMomentArm`` wherever OpenSim's formula is exact, i.e. for the 33 muscles
+without a ``MovingPathPoint``, tori included. For the 17 with one, OpenSim's
+``computeMomentArm`` leaves out a moving point's sliding on pieces whose two ends
+are on one body, so it is not ``-dL/dq`` there (up to 2.4 cm off, measured); carpus
+gives ``-dL/dq``, checked here by central differences on the muscles whose paths
+have no wrap (a wrap's tangency iteration makes the length only piecewise smooth).
+
+Measured (seed 0, 100 poses for lengths, 24 for moment arms): lengths within
+2.3e-11 m of OpenSim (TMIN; the torus muscles within 6e-14 m); moment arms of the
+muscles without moving points within 3.3e-14 m; moving-point muscles without wraps
+within 1.8e-10 m of the central difference (h = 1e-6 rad).
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+
+import carpus
+from carpus.geometry.osim_wrap import TORUS, OsimWrappedPathSet
+from carpus.io.osim import OsimWarning, read_osim
+from carpus.spec import MovingPathPointSpec
+
+N_LENGTH_POSES = 100
+N_ARM_POSES = 24
+
+
+@pytest.fixture(scope="module")
+def mobl(opensim_dir):
+    path = opensim_dir / "MOBL_ARMS_41.osim"
+    if not path.exists():
+        pytest.skip(f"{path} not present")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", OsimWarning)
+        spec = read_osim(path)
+    return path, spec, carpus.compile(spec)
+
+
+def _poses(model, n, seed=0):
+    lo, hi = model.coordinate_range[:, 0], model.coordinate_range[:, 1]
+    return lo + (hi - lo) * np.random.default_rng(seed).random((n, model.n_dof))
+
+
+def _opensim(path, model, poses, with_arms):
+    osim = pytest.importorskip("opensim")
+    osim.Logger.setLevelString("error")
+    om = osim.Model(str(path))
+    state = om.initSystem()
+    cs, ms = om.getCoordinateSet(), om.getMuscles()
+    couplers = []
+    for k in range(om.getConstraintSet().getSize()):
+        c = osim.CoordinateCouplerConstraint.safeDownCast(om.getConstraintSet().get(k))
+        if c is None:
+            continue
+        ind = c.getIndependentCoordinateNames()
+        scale = osim.PropertyHelper.getValueDouble(c.getPropertyByName("scale_factor"))
+        couplers.append((c.getDependentCoordinateName(), [ind.get(i) for i in range(ind.getSize())],
+                         c.getFunction(), scale))
+    names = model.coordinate_names
+    lengths = np.empty((len(poses), model.n_muscles))
+    arms = np.empty((len(poses), model.n_muscles, model.n_dof))
+    for k, q in enumerate(poses):
+        values = dict(zip(names, map(float, q), strict=True))
+        for n, v in values.items():
+            cs.get(n).setValue(state, v, False)
+        pending = list(couplers)
+        while pending:  # the couplers' own functions, chains in order
+            for dep, ind, f, scale in list(pending):
+                if all(i in values for i in ind):
+                    values[dep] = scale * f.calcValue(osim.Vector([values[i] for i in ind]))
+                    cs.get(dep).setValue(state, values[dep], False)
+                    pending.remove((dep, ind, f, scale))
+        om.realizePosition(state)
+        for i, name in enumerate(model.muscle_names):
+            mus = ms.get(name)
+            lengths[k, i] = mus.getLength(state)
+            if with_arms:
+                arms[k, i] = [mus.computeMomentArm(state, cs.get(n)) for n in names]
+    return lengths, arms
+
+
+def test_mobl_reads_its_tori(mobl):
+    _, spec, model = mobl
+    tori = [w for w in spec.osim_wrap_objects if type(w).__name__ == "OsimWrapTorusSpec"]
+    assert len(tori) == 11
+    s = [p for p in model.paths if isinstance(p, OsimWrappedPathSet)][0]
+    assert int(np.sum(s.object_kind == TORUS)) == 11
+
+
+def test_mobl_lengths_match_opensim_for_every_muscle(mobl, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    path, _, model = mobl
+    poses = _poses(model, N_LENGTH_POSES)
+    ref, _ = _opensim(path, model, poses, with_arms=False)
+    got = carpus.length(model, poses)
+    assert np.max(np.abs(got - ref)) <= 1e-9  # measured 2.3e-11 (TMIN)
+
+
+def test_mobl_moment_arms_match_opensim_where_its_formula_is_exact(mobl, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    path, spec, model = mobl
+    poses = _poses(model, N_ARM_POSES, seed=1)
+    ref_len, ref_arm = _opensim(path, model, poses, with_arms=True)
+    g = carpus.path_geometry(model, poses)
+    assert np.max(np.abs(g.length - ref_len)) <= 1e-9
+    moving = {m.name for m in spec.muscles
+              if any(isinstance(p, MovingPathPointSpec) for p in m.path.points)}
+    assert len(moving) == 17
+    exact = [model.muscle(n) for n in model.muscle_names if n not in moving]
+    # measured 3.3e-14 m, the torus muscles (ECRL, ECRB, ECU, FCR, DELT3, INFSP) included
+    assert np.max(np.abs(g.moment_arms[:, exact] - ref_arm[:, exact])) <= 1e-12
+    # moving points: OpenSim's formula misses their sliding on same-body pieces
+    rows = [model.muscle(n) for n in sorted(moving)]
+    assert np.max(np.abs(g.moment_arms[:, rows] - ref_arm[:, rows])) > 1e-3
+    plain = [model.muscle(m.name) for m in spec.muscles
+             if m.name in moving and not m.path.osim_wraps]
+    assert plain
+    h = 1e-6
+    fd = np.empty((len(poses), len(plain), model.n_dof))
+    for j in range(model.n_dof):
+        dq = np.zeros(model.n_dof)
+        dq[j] = h
+        fd[..., j] = -(carpus.length(model, poses + dq)[:, plain]
+                       - carpus.length(model, poses - dq)[:, plain]) / (2 * h)
+    err = np.max(np.abs(g.moment_arms[:, plain] - fd))
+    assert err <= 1.8e-9, err  # measured 1.8e-10
