@@ -11,7 +11,7 @@ import typer
 from carpus.cli.parsing import MODEL_OPTION_HELP
 from carpus.errors import CarpusError
 
-__all__ = ["register", "run_static_opt", "run_comparison", "demo_part"]
+__all__ = ["demo_part", "register", "run_comparison", "run_static_opt"]
 
 
 def _task_coordinate(model: Any, coordinate: str | None) -> str:
@@ -23,15 +23,119 @@ def _task_coordinate(model: Any, coordinate: str | None) -> str:
     return "flexion" if "flexion" in model.coordinate_index else model.coordinate_names[0]
 
 
-def _motion(model: Any, motion_file: Path | None, sine: float, rate: float, coordinate: str | None = None):
+#: Working memory of the batched QP per frame and per (muscle + coordinate), bytes: an
+#: upper estimate; measured 21 KB per frame on monsabert2018 (7 muscles, 2 coordinates,
+#: 14 cylinders: peak RSS 263 MB at 1001 frames, 327 MB at 4001), i.e. 2.3 KB per unit.
+_WORK_BYTES = 4096
+#: Most frames solved at once; longer motions are solved in chunks of this many frames.
+CHUNK_FRAMES = 20_000
+
+
+def _kept_bytes(n_frames: int, model: Any) -> float:
+    """Bytes held for the whole run: the motion, the result and the tables written."""
+    return 8.0 * n_frames * (6 * model.n_muscles + 10 * model.n_dof + 24)
+
+
+def _work_bytes(n_frames: int, model: Any) -> float:
+    return float(_WORK_BYTES * min(n_frames, CHUNK_FRAMES) * (model.n_muscles + model.n_dof))
+
+
+def _check_size(n_frames: int, model: Any, max_memory: str | None, hint: str) -> None:
+    """Refuse a run whose memory estimate exceeds the limit, before allocating it."""
+    from carpus.io.validate import check_memory
+
+    check_memory(_kept_bytes(n_frames, model) + _work_bytes(n_frames, model),
+                 f"static-opt: {n_frames} frames", limit=max_memory, hint=hint)
+
+
+def _motion(model: Any, motion_file: Path | None, sine: float, rate: float, coordinate: str | None = None,
+            degrees: bool | None = None, max_memory: str | None = None):
+    """The motion of the run: a file (its unit stated, its angles within the coordinates'
+    ranges plus a margin) or the 1-s sine task; sizes are checked before allocating."""
+    import math
+
     from carpus.dynamics.motion import motion_from_table, sine_motion
     from carpus.io import read_table
+    from carpus.io.validate import check_range, checked_motion
 
     if motion_file is not None:
-        return motion_from_table(model, read_table(motion_file), str(motion_file))
+        if not math.isfinite(rate) or rate <= 0:
+            raise CarpusError(f"--rate must be a positive number of Hz; got {rate!r}")
+        table = read_table(motion_file)
+        _check_size(table.n_rows, model, max_memory, "use a shorter motion file")
+        table = checked_motion(table, model, source=str(motion_file), degrees=degrees)
+        return motion_from_table(model, table, str(motion_file))
+    if degrees is not None:
+        raise CarpusError("--degrees/--radians apply to a --motion file; the --sine amplitude "
+                          "is in degrees")
     if not np.isfinite(sine):
         raise CarpusError(f"--sine must be a number of degrees; got {sine!r}")
-    return sine_motion(model, _task_coordinate(model, coordinate), amplitude=np.deg2rad(sine), rate=rate)
+    if math.isfinite(rate) and 0 < rate < 1:
+        raise CarpusError(f"--rate {rate:g} Hz gives fewer than 2 frames over the 1-s task; use "
+                          "at least 1 Hz")
+    if math.isfinite(rate) and rate > 0:
+        _check_size(int(min(round(rate), 2**62)) + 1, model, max_memory, "lower --rate")
+    name = _task_coordinate(model, coordinate)
+    check_range(model, np.array([[sine], [-sine]]), [model.coordinate(name)],
+                source=f"--sine {sine:g}", degrees=True, rows=False)
+    return sine_motion(model, name, amplitude=np.deg2rad(sine), rate=rate)
+
+
+def _solve(problem: Any, qp: Any) -> Any:
+    """:func:`static_optimization` in chunks of :data:`CHUNK_FRAMES` frames (frames are
+    independent QPs, so the result equals one batch)."""
+    import dataclasses
+
+    from carpus.dynamics.motion import Motion
+    from carpus.optimization import static_optimization
+
+    mo = problem.motion
+    n = len(mo.t)
+    if n <= CHUNK_FRAMES:
+        return static_optimization(problem, qp)
+    parts = []
+    for a in range(0, n, CHUNK_FRAMES):
+        sl = slice(a, min(n, a + CHUNK_FRAMES))
+        chunk = Motion(t=mo.t[sl], q=mo.q[sl], qdot=mo.qdot[sl], qddot=mo.qddot[sl])
+        parts.append(static_optimization(dataclasses.replace(problem, motion=chunk), qp))
+    first = parts[0]
+    joined = {}
+    for f in dataclasses.fields(first):
+        v = getattr(first, f.name)
+        if isinstance(v, np.ndarray) and v.ndim >= 1 and v.shape[0] == len(first.t):
+            joined[f.name] = np.concatenate([getattr(p, f.name) for p in parts], axis=0)
+    return dataclasses.replace(first, **joined)
+
+
+def _infeasible(result: Any, model: Any, motion: Any, problem: Any) -> str | None:
+    """The reason static optimisation failed where it did, or None when every frame
+    is solved. Raises when nothing useful came out (every frame infeasible, or a
+    coordinate that the muscles can move one way only)."""
+    import carpus
+
+    bad = ~result.solved
+    n_bad, n = int(bad.sum()), len(result.t)
+    if n_bad == 0:
+        return None
+    where = f"static-opt: {n_bad}/{n} frames infeasible"
+    if problem.reserve_weight is None:
+        q = motion.q[bad][:1000]
+        arms = np.asarray(carpus.moment_arms(model, q))  # (k, n_mus, n_dof) m
+        for name in result.coordinate_names:
+            r = arms[:, :, model.coordinate(name)]
+            sign = ">= 0" if np.all(r >= -1e-12) else ("<= 0" if np.all(r <= 1e-12) else None)
+            if sign is not None:
+                others = [c for c in result.coordinate_names if c != name]
+                fix = (f"balance the others only with --coordinates {','.join(others)}, or "
+                       if others else "")
+                raise CarpusError(
+                    f"{where}: every muscle's moment arm about {name!r} is {sign}, so the "
+                    f"muscles of {model.name} cannot produce the opposite moment that the task "
+                    f"needs there; {fix}add reserve actuators with --reserves WEIGHT")
+    if n_bad == n:
+        raise CarpusError(f"{where}: nothing to write (every QP failed; try --no-jrf, "
+                          "--reserves WEIGHT or a smaller motion)")
+    return f"{where}; their forces are NaN, flagged by the status column of jrf.sto"
 
 
 def _angle_range(text: str | None, option: str) -> dict[str, tuple[float, float]]:
@@ -131,26 +235,55 @@ def run_static_opt(model_name: str, posture: str, motion_file: Path | None, sine
                    jrf: bool | None, solver: str, output: Path, *, coordinate: str | None = None,
                    objective: str = "auto", jrf_segment: str | None = None, jrf_frame: str | None = None,
                    jrf_alpha: str | None = None, jrf_beta: str | None = None,
-                   options: list[str] | None = None) -> list[Path]:
+                   options: list[str] | None = None, degrees: bool | None = None,
+                   coordinates: str | None = None, reserves: float | None = None,
+                   max_memory: str | None = None) -> list[Path]:
     """Static optimisation to ``output``: forces.sto, jrf.sto, summary.json, forces.png.
 
     ``jrf=None`` applies the joint-reaction limits where they are known (``monsabert2018``,
     or ``jrf_segment`` and ``jrf_frame`` given); ``objective="auto"`` is the paper's stress
     objective when every muscle has a PCSA, else OpenSim's activation objective.
+    ``degrees``: the unit of a motion file without ``inDegrees`` (``--degrees``/
+    ``--radians``); ``coordinates``: comma list of the coordinates to balance (default all
+    unlocked ones); ``reserves``: weight (per (N m)²) of one reserve actuator per balanced
+    coordinate; ``max_memory``: size limit (default half the RAM). Motions longer than
+    :data:`CHUNK_FRAMES` frames are solved in chunks. Frames that stay infeasible are
+    reported on stderr; the run is refused when nothing useful came out.
     """
+    import math
+    import sys
+
     from carpus.cli.main import _load
     from carpus.io import ensure_writable_dir
-    from carpus.optimization import solver_by_name, static_optimization
+    from carpus.io.validate import memory_limit
+    from carpus.optimization import solver_by_name
 
+    if max_memory is not None:
+        memory_limit(max_memory)  # a bad size is refused before the model is loaded
+    if reserves is not None and not (math.isfinite(reserves) and reserves > 0):
+        raise CarpusError(f"--reserves must be a positive weight per (N m)^2; got {reserves!r}")
     model = _load(model_name, options)
-    motion = _motion(model, motion_file, sine, rate, coordinate)
+    names = None
+    if coordinates is not None:
+        names = [c.strip() for c in coordinates.split(",") if c.strip()]
+        if not names or len(set(names)) != len(names):
+            raise CarpusError(f"invalid --coordinates {coordinates!r}: give distinct names, "
+                              "e.g. flexion,deviation")
+        for c in names:
+            model.coordinate(c)
+    motion = _motion(model, motion_file, sine, rate, coordinate, degrees, max_memory)
     qp = solver_by_name(solver)
     problem = _problem(model, motion, posture, jrf, jrf_segment=jrf_segment, jrf_frame=jrf_frame,
-                       jrf_alpha=jrf_alpha, jrf_beta=jrf_beta, objective=objective)
+                       jrf_alpha=jrf_alpha, jrf_beta=jrf_beta, objective=objective,
+                       coordinates=names, reserve_weight=reserves)
     problem.cost_weights()  # validate before creating the folder
+    result = _solve(problem, qp)
+    note = _infeasible(result, model, motion, problem)
     ensure_writable_dir(output)
-    result = static_optimization(problem, qp)
-    return _write_result(result, motion, model, output, coordinate=coordinate, problem=problem)
+    paths = _write_result(result, motion, model, output, coordinate=coordinate, problem=problem)
+    if note:
+        print(f"carpus: warning: {note}", file=sys.stderr)
+    return paths
 
 
 def _variant(base_spec: Any, base: Any, text: str):
@@ -177,8 +310,8 @@ def run_comparison(model_name: str, posture: str, variant_texts: list[str], rate
                    output: Path) -> list[Path]:
     """Base model vs each variant: per-variant result files, comparison.json and figures."""
     from carpus.io import ensure_writable_dir, save_figure, write_json, write_records_csv
-    from carpus.models import model_spec
     from carpus.model import compile
+    from carpus.models import model_spec
     from carpus.optimization import static_optimization
     from carpus.optimization.compare import compare_forces
     from carpus.plot.static_opt import StaticOptimizationDisplay
@@ -237,12 +370,17 @@ def register(app: typer.Typer) -> None:
         objective: Annotated[str, typer.Option("--objective", help="auto (stress with PCSAs, else activation), stress or activation.")] = "auto",
         solver: Annotated[str, typer.Option("--solver", help="proxsuite, clarabel or osqp.")] = "proxsuite",
         option: Annotated[list[str] | None, typer.Option("--option", help=MODEL_OPTION_HELP)] = None,
+        degrees: Annotated[bool | None, typer.Option("--degrees/--radians", help="Angle unit of a --motion file that does not state inDegrees.")] = None,
+        coordinates: Annotated[str | None, typer.Option("--coordinates", help="Coordinates to balance, comma list (default: all unlocked).")] = None,
+        reserves: Annotated[float | None, typer.Option("--reserves", help="Add a reserve actuator per coordinate with this cost weight per (N m)^2.")] = None,
+        max_memory: Annotated[str | None, typer.Option("--max-memory", help="Refuse runs estimated above this size, e.g. 4G (default: half the RAM).")] = None,
         output: Annotated[Path, typer.Option("--output", "-o", help="Output folder.")] = Path("static-opt"),
     ) -> None:
         """Muscle forces by static optimisation with JRF direction limits (Monsabert 2018)."""
         for p in run_static_opt(model, posture, motion, sine, rate, jrf, solver, output, coordinate=coordinate,
                                 objective=objective, jrf_segment=jrf_segment, jrf_frame=jrf_frame,
-                                jrf_alpha=jrf_alpha, jrf_beta=jrf_beta, options=option):
+                                jrf_alpha=jrf_alpha, jrf_beta=jrf_beta, options=option, degrees=degrees,
+                                coordinates=coordinates, reserves=reserves, max_memory=max_memory):
             console.print(f"wrote {p}")
 
     @app.command("compare-datasets")

@@ -27,7 +27,7 @@ import csv
 import os
 import re
 from collections.abc import Callable, Iterable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, NoReturn
 
@@ -37,7 +37,7 @@ from numpy.typing import ArrayLike, NDArray
 from carpus.errors import CarpusError, FileFormatError, unknown
 from carpus.io.atomic import atomic_path
 
-__all__ = ["Table", "read_table", "write_table", "table_from_arrays"]
+__all__ = ["Table", "read_table", "table_from_arrays", "write_table"]
 
 FloatArray = NDArray[np.float64]
 StrPath = str | os.PathLike[str]
@@ -251,17 +251,17 @@ def read_table(path: StrPath) -> Table:
     CarpusError
         If the file cannot be read.
     """
+    from carpus.io.validate import check_memory, read_text
+
     p = Path(path)
     suffix = _suffix(p, "read")
     try:
-        raw = p.read_bytes()
+        size = p.stat().st_size
     except OSError as exc:
-        raise CarpusError(f"cannot read {p}: {exc.strerror or exc}") from exc
-    try:
-        text = raw.decode("utf-8")
-    except UnicodeDecodeError:
-        text = raw.decode("latin-1")
-    lines = text.splitlines()
+        raise CarpusError(f"cannot read {p}: {exc.strerror or exc}") from None
+    # parsing holds the text, its lines and one Python float per cell (~ 15x the file, measured on a 32-MB .mot)
+    check_memory(20.0 * size, f"reading {p} ({size} bytes)")
+    lines = read_text(p, "table").splitlines()
     if suffix in _OPENSIM_SUFFIXES:
         return _parse_opensim(p, lines)
     return _parse_csv(p, lines)
@@ -306,7 +306,13 @@ class _Header:
                 raise FileFormatError(
                     f"{self.path}: line {lineno}: header {key}={value!r} must be 'yes' or 'no'"
                 )
-            self.in_degrees = value.lower() == "yes"
+            flag = value.lower() == "yes"
+            if self.in_degrees is not None and self.in_degrees != flag:
+                raise FileFormatError(
+                    f"{self.path}: line {lineno}: header {key}={value!r} contradicts an "
+                    f"earlier inDegrees={'yes' if self.in_degrees else 'no'}"
+                )
+            self.in_degrees = flag
         else:
             self.metadata.append((key, value))
 
@@ -333,9 +339,16 @@ class _Header:
 
 
 def _check_labels(path: Path, lineno: int, labels: list[str]) -> None:
+    seen: dict[str, int] = {}
     for j, label in enumerate(labels, 1):
         if not label:
             raise FileFormatError(f"{path}: line {lineno}: column label {j} is empty")
+        if label in seen:
+            raise FileFormatError(
+                f"{path}: line {lineno}: column {label!r} appears twice (columns {seen[label]} "
+                f"and {j})"
+            )
+        seen[label] = j
 
 
 def _split_tabs_or_spaces(line: str) -> list[str]:
@@ -423,7 +436,7 @@ def _parse_csv(path: Path, lines: list[str]) -> Table:
     for i, line in enumerate(lines):
         if line.startswith("#"):
             body = line[1:]
-            header.add(i + 1, body[1:] if body.startswith(" ") else body, name_key=True)
+            header.add(i + 1, body.removeprefix(" "), name_key=True)
         elif line.strip():
             label_index = i
             break

@@ -56,6 +56,7 @@ __all__ = [
     "StrictSchema",
     "check_memory",
     "check_numeric_array",
+    "check_range",
     "check_time",
     "checked_motion",
     "format_bytes",
@@ -75,9 +76,9 @@ S = TypeVar("S", bound=BaseModel)
 #: Smallest time step accepted in a motion or signal file (s), issue 17.
 MIN_TIME_STEP_S = 1e-9
 #: How far (rad) a rotational coordinate of a motion file may go beyond the model's
-#: range before the file is refused [DEFAULT]: 30°, well above what a lab's marker
+#: range before the file is refused [DEFAULT]: 45°, well above what a lab's marker
 #: noise gives, well below what degrees read as radians give (70° → 4011°).
-RANGE_MARGIN_RAD = math.radians(30.0)
+RANGE_MARGIN_RAD = math.radians(45.0)
 #: The same for sliding coordinates (m) [DEFAULT].
 RANGE_MARGIN_M = 0.05
 
@@ -357,6 +358,52 @@ def check_time(t: np.ndarray, source: str, column: str = "time") -> None:
                                   f"({t[i]!r} then {t[i + 1]!r})")
 
 
+def check_range(model: Any, values: np.ndarray, coordinates: Sequence[int], *, source: str,
+                degrees: bool = False, margin: float = RANGE_MARGIN_RAD,
+                margin_m: float = RANGE_MARGIN_M, rows: bool = True) -> None:
+    """Refuse coordinate values beyond the model's range by more than a margin.
+
+    Parameters
+    ----------
+    model : the compiled model (``coordinate_range`` (n_dof, 2) rad or m).
+    values : (n, len(coordinates)) the values, degrees for rotational coordinates when
+        ``degrees`` else rad; m for sliders.
+    coordinates : the model index of each column.
+    source : named in the message (a file, or ``"--sine 1e+06"``).
+    rows : name the row (1-based) in the message.
+
+    Raises
+    ------
+    FileFormatError
+        ``"<source>: column 'flexion' row 3: 4011 rad is beyond the coordinate's range
+        [-90, 90] deg by more than 45 deg; degrees read as radians?"``.
+    """
+    values = np.asarray(values, dtype=np.float64).reshape(-1, len(coordinates))
+    rng = np.asarray(model.coordinate_range, dtype=np.float64)
+    for k, j in enumerate(coordinates):
+        col = values[:, k]
+        rot = bool(model.coordinate_rotational[j])
+        value = np.deg2rad(col) if (rot and degrees) else col
+        lo, hi = float(rng[j, 0]), float(rng[j, 1])
+        pad = margin if rot else margin_m
+        out = np.flatnonzero(~((value >= lo - pad) & (value <= hi + pad)))
+        if not out.size:
+            continue
+        i = int(out[0])
+        name = model.coordinate_names[j]
+        if rot:
+            shown = f"{col[i]:.6g} {'deg' if degrees else 'rad'}"
+            span = f"[{math.degrees(lo):.6g}, {math.degrees(hi):.6g}] deg"
+            tip = "; degrees read as radians?" if not degrees and abs(col[i]) > 2 * math.pi \
+                else ""
+            tol = f"{math.degrees(pad):g} deg"
+        else:
+            shown, span, tip, tol = f"{col[i]:.6g} m", f"[{lo:.6g}, {hi:.6g}] m", "", f"{pad:g} m"
+        at = f"column {name!r} row {i + 1}" if rows else f"coordinate {name!r}"
+        raise FileFormatError(f"{source}: {at}: {shown} is beyond the coordinate's range "
+                              f"{span} by more than {tol}{tip}")
+
+
 def checked_motion(table: Any, model: Any, *, source: str, degrees: bool | None = None,
                    margin: float = RANGE_MARGIN_RAD, margin_m: float = RANGE_MARGIN_M) -> Any:
     """``table`` (a :class:`carpus.io.Table`) checked as a motion of ``model``.
@@ -364,7 +411,7 @@ def checked_motion(table: Any, model: Any, *, source: str, degrees: bool | None 
     Parameters
     ----------
     table : the motion; ``time`` (s) and coordinate columns.
-    model : the compiled model; its ``coordinate_range`` (2, n_dof) rad (m for sliders).
+    model : the compiled model; its ``coordinate_range`` (n_dof, 2) rad (m for sliders).
     source : the file, for the messages.
     degrees : the unit given on the command line (``--degrees``: True, ``--radians``:
         False, None: the file's ``inDegrees``).
@@ -405,28 +452,16 @@ def checked_motion(table: Any, model: Any, *, source: str, degrees: bool | None 
         raise FileFormatError(
             f"{source}: the angle unit is not stated (columns {', '.join(rotational)}); add "
             "'inDegrees=yes' (or no) to the header, or pass --degrees or --radians")
-    for j, c in used:
+    q = np.zeros((table.n_rows, len(used)))
+    for k, (_, c) in enumerate(used):
         col = np.asarray(table.column(c), dtype=np.float64)
         bad = np.flatnonzero(~np.isfinite(col))
         if bad.size:
             raise FileFormatError(f"{source}: column {c!r} row {bad[0] + 1}: {col[bad[0]]!r} is "
                                   "not finite")
-        rot = bool(model.coordinate_rotational[j])
-        value = np.deg2rad(col) if (rot and unit) else col
-        lo, hi = (float(v) for v in np.asarray(model.coordinate_range)[:, j])
-        pad = margin if rot else margin_m
-        out = np.flatnonzero((value < lo - pad) | (value > hi + pad))
-        if out.size:
-            k = int(out[0])
-            if rot:
-                shown = f"{col[k]:.6g} {'deg' if unit else 'rad'}"
-                rng = f"[{math.degrees(lo):.6g}, {math.degrees(hi):.6g}] deg"
-                tip = "; degrees read as radians?" if not unit else ""
-                tol = f"{math.degrees(pad):g} deg"
-            else:
-                shown, rng, tip, tol = f"{col[k]:.6g} m", f"[{lo:.6g}, {hi:.6g}] m", "", f"{pad:g} m"
-            raise FileFormatError(f"{source}: column {c!r} row {k + 1}: {shown} is beyond the "
-                                  f"coordinate's range {rng} by more than {tol}{tip}")
+        q[:, k] = col
+    check_range(model, q, [j for j, _ in used], source=source, degrees=bool(unit),
+                margin=margin, margin_m=margin_m)
     if unit is not table.in_degrees and unit is not None:
         table = dataclasses.replace(table, in_degrees=unit)
     return table
