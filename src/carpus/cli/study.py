@@ -5,17 +5,36 @@
 with a progress bar and, on Dask, the dashboard link; ``status`` prints the
 progress of a folder; ``report`` writes ``report/report.json``, ``histograms.png``
 and one ``tornado_<output>.png`` per output.
+
+Every user error is one line (exit code 2, through :func:`carpus.cli.main.main`):
+the definition is validated and the run's memory estimated (``--max-memory``,
+default half the RAM) before any file or folder is created; a folder used by
+another run, or a study folder with a corrupt chunk or a garbled manifest, is named
+with what to do. Repairs made on resume (a stale lock, a corrupt chunk) are one
+``carpus: warning:`` line each on stderr.
 """
 
 from __future__ import annotations
 
+import os
 import re
+import sys
 from pathlib import Path
 from typing import Annotated, Any
 
 import typer
 
-__all__ = ["register", "study_app", "run_command", "status_command", "report_command", "write_report"]
+__all__ = [
+    "register",
+    "report_command",
+    "run_command",
+    "status_command",
+    "study_app",
+    "write_report",
+]
+
+def _warn(message: str) -> None:
+    print(f"carpus: warning: {message}", file=sys.stderr)
 
 study_app = typer.Typer(no_args_is_help=True, pretty_exceptions_enable=False,
                         help="Sensitivity and population studies (TOML definition, Parquet results).")
@@ -35,16 +54,35 @@ def run_command(
     scheduler: Annotated[str | None, typer.Option("--scheduler", help="Dask scheduler address, e.g. tcp://host:8786.")] = None,
     dask_local: Annotated[bool, typer.Option("--dask-local", help="Run on a Dask LocalCluster started for this run.")] = False,
     timeout: Annotated[float, typer.Option("--timeout", help="Seconds to wait for the Dask scheduler.")] = 10.0,
+    max_memory: Annotated[str | None, typer.Option("--max-memory", help="Refuse a run whose estimated memory exceeds this (e.g. 8G; default: half the RAM).")] = None,
 ) -> None:
     """Run or resume a study; every finished chunk is written at once."""
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+    import math
 
-    from carpus.study.definition import read_study
-    from carpus.study.runner import run_study
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeRemainingColumn,
+    )
 
-    study = read_study(definition)
+    from carpus.errors import CarpusError
+    from carpus.study.definition import read_study_text
+    from carpus.study.runner import check_resources, run_study
+
+    if not (math.isfinite(timeout) and timeout > 0):
+        raise CarpusError(f"--timeout must be a positive number of seconds; got {timeout!r}")
+    if workers is not None and workers < 1:
+        raise CarpusError(f"--workers must be an integer >= 1; got {workers}")
+    from carpus.io.validate import memory_limit
+
+    memory_limit(max_memory)  # a bad size is an error before anything runs
+    limit = max_memory
+    study, text = read_study_text(definition)
+    n_local = (workers or os.cpu_count() or 1) if scheduler is None else 1
+    check_resources(study, n_local, limit, output)  # before the progress bar and any file
     console = _console()
-    text = definition.read_text(encoding="utf-8")
     with Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
                   TextColumn("chunks"), TimeRemainingColumn(), console=console,
                   transient=False) as bar:
@@ -60,7 +98,8 @@ def run_command(
 
         summary = run_study(study, output, workers=workers, scheduler=scheduler,
                             dask_local=dask_local, timeout=timeout, progress=progress,
-                            on_start=started, source_text=text)
+                            on_start=started, source_text=text, max_memory=limit,
+                            on_warning=_warn)
     if summary.chunks_computed == 0:
         console.print(f"{output}: study already complete ({summary.chunks_total} chunks); nothing to do")
     else:
@@ -78,6 +117,9 @@ def status_command(
 
     s = StudyStore.open(folder).status()
     state = "complete" if s["complete"] else "incomplete (run again to resume)"
+    if s["running"] is not None:
+        r = s["running"]
+        state = f"running (PID {r['pid']} on {r['host']}, started {r['started']})"
     _console().print(
         f"{s['name']} ({s['workflow']}, fingerprint {s['fingerprint'][:12]}): {state}\n"
         f"chunks {s['chunks_done']}/{s['chunks']}, samples {s['samples_done']}/{s['samples']}, "
@@ -115,8 +157,10 @@ def report_command(
     from carpus.study.analysis import analyse
     from carpus.study.store import StudyStore
 
+    store = StudyStore.open(folder)
+    store.check()
     paths = write_report(folder)
-    report = analyse(StudyStore.open(folder))
+    report = analyse(store)
     console = _console()
     table = Table("output", "q5", "median", "q95", "most influential", title=f"{report.name} "
                   f"({report.n_samples} samples, {report.sensitivity_method})")

@@ -49,18 +49,23 @@ import tomllib
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError, model_validator
 
 from carpus.errors import CarpusError
 
 __all__ = [
+    "METHODS",
+    "WORKFLOWS",
     "Distribution",
     "Parameter",
     "StudyDefinition",
-    "read_study",
+    "decode_study_text",
     "parse_study",
-    "WORKFLOWS",
-    "METHODS",
+    "parse_study_text",
+    "read_study",
+    "read_study_text",
 ]
 
 WORKFLOWS = ("tremor", "static-opt", "emg")
@@ -68,21 +73,226 @@ WORKFLOWS = ("tremor", "static-opt", "emg")
 DEFAULT_MODEL = {"tremor": "yao2012", "static-opt": "monsabert2018", "emg": ""}
 METHODS = ("lhs", "sobol", "saltelli")
 DISTRIBUTIONS = ("uniform", "normal", "lognormal", "choice")
-_KEYS = {
-    "uniform": ({"low", "high"}, set()),
-    "normal": ({"mean", "sd"}, {"low", "high"}),
-    "lognormal": ({"median", "sigma"}, set()),
-    "choice": ({"values"}, set()),
+#: Largest study file read (bytes): a definition is a few hundred bytes.
+MAX_FILE_BYTES = 1 << 20
+#: Smallest relative tolerance accepted (below it the integrator cannot progress).
+MIN_RTOL = 1e-13
+
+# ----------------------------------------------------------------------------- schema
+# The document is validated with pydantic in strict mode (no str -> number coercion,
+# no NaN or infinity) before any record is built; `_one_line` turns the first error
+# into one line naming the file, the field and the value.
+_CFG = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False, frozen=True)
+
+
+class _Schema(BaseModel):
+    model_config = _CFG
+
+
+class _Document(_Schema):
+    study: dict[str, Any]
+    model: dict[str, Any] = Field(default_factory=dict)
+    settings: dict[str, Any] = Field(default_factory=dict)
+    parameters: dict[str, Any] = Field(min_length=1)
+    outputs: dict[str, Any] = Field(default_factory=dict)
+
+
+class _Study(_Schema):
+    name: str | None = Field(default=None, min_length=1, max_length=200)
+    workflow: Literal["tremor", "static-opt", "emg"]
+    samples: int = Field(ge=1)
+    method: Literal["lhs", "sobol", "saltelli"] = "lhs"
+    seed: int = Field(default=0, ge=0, lt=2**64)
+    chunk_size: int = Field(default=64, ge=1)
+
+    @model_validator(mode="after")
+    def _sobol_power_of_two(self) -> _Study:
+        if self.method == "sobol" and self.samples & (self.samples - 1):
+            raise ValueError("method 'sobol' needs samples to be a power of 2 (balance of Sobol' "
+                             f"points); got samples = {self.samples}")
+        return self
+
+
+class _Model(_Schema):
+    model_config = ConfigDict(extra="allow", strict=True, allow_inf_nan=False, frozen=True)
+    name: str | None = Field(default=None, min_length=1)
+
+
+class _Outputs(_Schema):
+    names: list[Annotated[str, Field(min_length=1)]] | None = Field(default=None, min_length=1)
+
+    @model_validator(mode="after")
+    def _unique(self) -> _Outputs:
+        if self.names is not None and len(set(self.names)) != len(self.names):
+            raise ValueError(f"names lists an output twice: {self.names}")
+        return self
+
+
+class _Uniform(_Schema):
+    dist: Literal["uniform"]
+    low: float
+    high: float
+
+    @model_validator(mode="after")
+    def _order(self) -> _Uniform:
+        if not self.low < self.high:
+            raise ValueError(f"uniform needs low < high; got low = {self.low:g}, high = {self.high:g}")
+        return self
+
+
+class _Normal(_Schema):
+    dist: Literal["normal"]
+    mean: float
+    sd: float
+    low: float | None = None
+    high: float | None = None
+
+    @model_validator(mode="after")
+    def _order(self) -> _Normal:
+        if not self.sd > 0:
+            raise ValueError(f"normal needs sd > 0; got {self.sd:g}")
+        if self.low is not None and self.high is not None and not self.low < self.high:
+            raise ValueError(f"normal truncation needs low < high; got low = {self.low:g}, "
+                             f"high = {self.high:g}")
+        return self
+
+
+class _Lognormal(_Schema):
+    dist: Literal["lognormal"]
+    median: float
+    sigma: float
+
+    @model_validator(mode="after")
+    def _positive(self) -> _Lognormal:
+        if not self.median > 0:
+            raise ValueError(f"lognormal needs median > 0; got {self.median:g}")
+        if not self.sigma > 0:
+            raise ValueError(f"lognormal needs sigma > 0; got {self.sigma:g}")
+        if not math.isfinite(self.median * math.exp(30.0 * self.sigma)):
+            raise ValueError(f"lognormal median {self.median:g} with sigma {self.sigma:g} draws "
+                             "values that overflow")
+        return self
+
+
+class _Choice(_Schema):
+    dist: Literal["choice"]
+    values: list[Annotated[str, Field(min_length=1)] | float] = Field(min_length=1)
+
+    @model_validator(mode="after")
+    def _homogeneous(self) -> _Choice:
+        names = [isinstance(v, str) for v in self.values]
+        if any(names) and not all(names):
+            raise ValueError(f"choice values must be all numbers or all names; got {self.values}")
+        if all(names) and len(set(self.values)) != len(self.values):
+            raise ValueError(f"choice lists a name twice: {self.values}")
+        return self
+
+
+_DIST_ADAPTER: TypeAdapter[Any] = TypeAdapter(
+    Annotated[_Uniform | _Normal | _Lognormal | _Choice, Field(discriminator="dist")])
+
+_Positive = Annotated[float, Field(gt=0)]
+
+
+class _TremorSettings(_Schema):
+    duration: _Positive = 5.0
+    output_step: _Positive = 0.002
+    rtol: Annotated[float, Field(ge=MIN_RTOL, le=0.1)] = 1e-6
+    atol: Annotated[float, Field(gt=0, le=1.0)] = 1e-6
+    moment_arms: Literal["constant", "monsabert2018"] = "constant"
+    start: Annotated[float, Field(ge=0)] = 0.5
+    band: tuple[_Positive, _Positive] = (2.0, 15.0)
+
+    @model_validator(mode="after")
+    def _consistent(self) -> _TremorSettings:
+        if not self.start < self.duration:
+            raise ValueError(f"duration ({self.duration:g} s) must exceed the analysis start "
+                             f"({self.start:g} s)")
+        if (self.duration - self.start) / self.output_step < 8:
+            raise ValueError(f"fewer than 8 output steps of {self.output_step:g} s between the "
+                             f"analysis start ({self.start:g} s) and the duration "
+                             f"({self.duration:g} s)")
+        lo, hi = self.band
+        if not lo < hi:
+            raise ValueError(f"band needs low < high; got {list(self.band)}")
+        return self
+
+
+class _StaticSettings(_Schema):
+    posture: str = "palm-down"
+    amplitude_deg: Annotated[float, Field(ge=-180.0, le=180.0)] = 70.0
+    rate: Annotated[float, Field(ge=1.0)] = 20.0
+    jrf: bool = True
+    tolerance: Annotated[float, Field(ge=1e-14, le=0.1)] = 1e-8
+    batch: Literal["samples", "loop"] = "samples"
+
+
+_SETTINGS: dict[str, type[_Schema]] = {"tremor": _TremorSettings, "static-opt": _StaticSettings}
+
+_PHRASES = {
+    "missing": "is required",
+    "int_type": "must be an integer",
+    "float_type": "must be a number",
+    "finite_number": "must be finite",
+    "string_type": "must be a string",
+    "bool_type": "must be true or false",
+    "dict_type": "must be a table",
+    "model_type": "must be a table",
+    "model_attributes_type": "must be a table like { dist = \"uniform\", low = 0, high = 1 }",
+    "list_type": "must be a list",
+    "tuple_type": "must be a list",
+    "too_long": "has too many items",
 }
 
 
-def _num(where: str, key: str, value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise CarpusError(f"{where}: {key} must be a number; got {value!r}")
-    v = float(value)
-    if not math.isfinite(v):
-        raise CarpusError(f"{where}: {key} must be finite; got {value!r}")
-    return v
+def _field_name(loc: tuple[Any, ...]) -> str:
+    # a discriminated union adds its tag to the location: drop it
+    parts = [str(p) for p in loc if p not in DISTRIBUTIONS and "[" not in str(p)]
+    return ".".join(parts)
+
+
+def _describe(err: Mapping[str, Any]) -> str:
+    kind, ctx, value = err["type"], err.get("ctx") or {}, err.get("input")
+    isint = isinstance(value, int) and not isinstance(value, bool)
+    if kind == "value_error":
+        return str(ctx.get("error", err["msg"]))
+    if kind == "literal_error":
+        return f"must be one of {ctx.get('expected')}; got {value!r}"
+    if kind == "union_tag_invalid":
+        return (f"unknown distribution {ctx.get('tag')!r}; available: {', '.join(DISTRIBUTIONS)}")
+    if kind == "union_tag_not_found":
+        return f"needs dist, one of {', '.join(DISTRIBUTIONS)}"
+    if kind in ("greater_than", "greater_than_equal", "less_than", "less_than_equal"):
+        op = {"greater_than": ">", "greater_than_equal": ">=", "less_than": "<",
+              "less_than_equal": "<="}[kind]
+        bound = next(iter(ctx.values()), "?")
+        whole = isint and isinstance(bound, int)
+        return f"must be {'an integer ' if whole else ''}{op} {bound}; got {value!r}"
+    if kind == "too_short":
+        return f"must be non-empty; got {value!r}"
+    phrase = _PHRASES.get(kind)
+    if phrase is None:
+        return f"{err['msg'].rstrip('.')}; got {value!r}"
+    return phrase if kind == "missing" else f"{phrase}; got {value!r}"
+
+
+def _one_line(where: str, exc: ValidationError, section: str = "") -> str:
+    """The first error of ``exc`` as ``where: [section] field message; got value``;
+    unknown keys are gathered into one sentence."""
+    errors = exc.errors(include_url=False)
+    extra = [e for e in errors if e["type"] == "extra_forbidden"]
+    head = f"{where}: {section}".rstrip()
+    if extra:
+        names = ", ".join(_field_name(e["loc"]) or "?" for e in extra)
+        return f"{head}: unknown key(s) {names}"
+    err = errors[0]
+    name = _field_name(err["loc"])
+    msg = _describe(err)
+    if err["type"] == "missing" and err["loc"] and err["loc"][0] in DISTRIBUTIONS:
+        return f"{head} {err['loc'][0]} needs {name}"
+    if err["type"] == "missing":
+        return f"{head} {name} {msg}".replace("  ", " ")
+    return f"{head} {name} {msg}".replace("  ", " ") if name else f"{head} {msg}"
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -140,46 +350,14 @@ class Distribution:
 
     @classmethod
     def from_table(cls, where: str, table: Any) -> Distribution:
-        """Parse and check ``{dist = ..., ...}``; bad keys or bounds name ``where``."""
-        if not isinstance(table, Mapping):
-            raise CarpusError(f"{where}: expected a table like {{ dist = \"uniform\", low = 0, "
-                              f"high = 1 }}; got {table!r}")
-        kind = table.get("dist")
-        if kind not in DISTRIBUTIONS:
-            raise CarpusError(f"{where}: unknown distribution {kind!r}; available: "
-                              f"{', '.join(DISTRIBUTIONS)}")
-        required, optional = _KEYS[kind]
-        keys = set(table) - {"dist"}
-        missing = sorted(required - keys)
-        extra = sorted(keys - required - optional)
-        if missing:
-            raise CarpusError(f"{where}: {kind} needs {', '.join(missing)}")
-        if extra:
-            raise CarpusError(f"{where}: unknown key(s) {', '.join(extra)} for {kind}; expected "
-                              f"{', '.join(sorted(required | optional))}")
-        if kind == "choice":
-            vals = table["values"]
-            if not isinstance(vals, list) or not vals:
-                raise CarpusError(f"{where}: choice needs a non-empty list of values")
-            if all(isinstance(v, str) for v in vals):
-                return cls(kind=kind, values=tuple(vals))
-            return cls(kind=kind, values=tuple(_num(where, "values", v) for v in vals))
-        nums = {k: _num(where, k, table[k]) for k in keys}
-        d = cls(kind=kind, **nums)
-        if kind == "uniform" and not d.low < d.high:  # type: ignore[operator]
-            raise CarpusError(f"{where}: uniform needs low < high; got low = {d.low:g}, high = {d.high:g}")
-        if kind == "normal":
-            if not d.sd > 0:  # type: ignore[operator]
-                raise CarpusError(f"{where}: normal needs sd > 0; got {d.sd:g}")
-            if d.low is not None and d.high is not None and not d.low < d.high:
-                raise CarpusError(f"{where}: normal truncation needs low < high; got low = "
-                                  f"{d.low:g}, high = {d.high:g}")
-        if kind == "lognormal":
-            if not d.median > 0:  # type: ignore[operator]
-                raise CarpusError(f"{where}: lognormal needs median > 0; got {d.median:g}")
-            if not d.sigma > 0:  # type: ignore[operator]
-                raise CarpusError(f"{where}: lognormal needs sigma > 0; got {d.sigma:g}")
-        return d
+        """Parse and check ``{dist = ..., ...}`` against the schema; an error names ``where``."""
+        try:
+            t = _DIST_ADAPTER.validate_python(table)
+        except ValidationError as exc:
+            raise CarpusError(_one_line(where, exc)) from None
+        if isinstance(t, _Choice):
+            return cls(kind="choice", values=tuple(t.values))  # type: ignore[arg-type]
+        return cls(**t.model_dump(exclude_none=True, exclude={"dist"}), kind=t.dist)
 
     def support(self) -> tuple[float, float]:
         """(lowest, highest) value that can be drawn (quantiles 1e-12 for unbounded tails)."""
@@ -276,89 +454,113 @@ class StudyDefinition:
         return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
 
-def _int(where: str, value: Any, minimum: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
-        raise CarpusError(f"{where} must be an integer >= {minimum}; got {value!r}")
-    return int(value)
+def _validate(model: type[_Schema], data: Any, where: str, section: str) -> Any:
+    try:
+        return model.model_validate(data)
+    except ValidationError as exc:
+        raise CarpusError(_one_line(where, exc, section)) from None
 
 
 def parse_study(data: Mapping[str, Any], source: str = "study") -> StudyDefinition:
-    """Check a decoded TOML document and build a :class:`StudyDefinition`.
+    """Check a decoded TOML document against the schema and build a :class:`StudyDefinition`.
+
+    The sections are validated with pydantic (strict types, finite numbers, ranges,
+    unknown keys), then the workflow checks its paths, outputs and parameter supports
+    (:func:`carpus.study.workflows.check_definition`). Nothing is written.
 
     Raises
     ------
     CarpusError
-        Missing or unknown keys, an unknown workflow, method, distribution or
-        parameter path (the message lists the valid ones), invalid bounds.
+        One line naming ``source``, the section, the field and the value: missing or
+        unknown keys, a wrong type, a non-finite or out-of-range number, an unknown
+        workflow, method, distribution or parameter path (the message lists the valid
+        ones), invalid bounds, a tremor duration not beyond the analysis start.
     """
     from carpus.study.workflows import check_definition
 
-    known = {"study", "model", "settings", "parameters", "outputs"}
-    extra = sorted(set(data) - known)
-    if extra:
-        raise CarpusError(f"{source}: unknown section(s) {', '.join(extra)}; expected "
-                          f"{', '.join(sorted(known))}")
-    st = data.get("study")
-    if not isinstance(st, Mapping):
-        raise CarpusError(f"{source}: missing [study] section")
-    st_keys = {"name", "workflow", "samples", "method", "seed", "chunk_size"}
-    extra = sorted(set(st) - st_keys)
-    if extra:
-        raise CarpusError(f"{source}: [study]: unknown key(s) {', '.join(extra)}; expected "
-                          f"{', '.join(sorted(st_keys))}")
-    workflow = st.get("workflow")
-    if workflow not in WORKFLOWS:
-        raise CarpusError(f"{source}: [study] workflow must be one of {', '.join(WORKFLOWS)}; "
-                          f"got {workflow!r}")
-    method = st.get("method", "lhs")
-    if method not in METHODS:
-        raise CarpusError(f"{source}: [study] method must be one of {', '.join(METHODS)}; got {method!r}")
-    if "samples" not in st:
-        raise CarpusError(f"{source}: [study] needs samples")
-    samples = _int(f"{source}: [study] samples", st["samples"], 1)
-    seed = _int(f"{source}: [study] seed", st.get("seed", 0), 0)
-    chunk = _int(f"{source}: [study] chunk_size", st.get("chunk_size", 64), 1)
-    if method == "sobol" and samples & (samples - 1):
-        raise CarpusError(f"{source}: [study] method 'sobol' needs samples to be a power of 2 "
-                          f"(balance of Sobol' points); got {samples}")
-    model = data.get("model", {})
-    if not isinstance(model, Mapping):
-        raise CarpusError(f"{source}: [model] must be a table")
-    model = dict(model)
-    model_name = str(model.pop("name", DEFAULT_MODEL[workflow]))
-    settings = data.get("settings", {})
-    if not isinstance(settings, Mapping):
-        raise CarpusError(f"{source}: [settings] must be a table")
-    params = data.get("parameters", {})
-    if not isinstance(params, Mapping) or not params:
-        raise CarpusError(f"{source}: [parameters] must list at least one parameter")
+    if not isinstance(data, Mapping):
+        raise CarpusError(f"{source}: expected a TOML document; got {type(data).__name__}")
+    doc = _validate(_Document, dict(data), source, "")
+    st = _validate(_Study, doc.study, source, "[study]")
+    model = _validate(_Model, doc.model, source, "[model]")
+    workflow = st.workflow
+    schema = _SETTINGS.get(workflow)
+    settings = dict(doc.settings)
+    if schema is not None:
+        try:
+            schema.model_validate(settings)
+        except ValidationError as exc:
+            msg = _one_line(source, exc, "[settings]")
+            if "unknown key(s)" in msg:
+                msg += (f" for workflow {workflow!r}; available: "
+                        f"{', '.join(sorted(schema.model_fields))}")
+            raise CarpusError(msg) from None
+    outputs = _validate(_Outputs, doc.outputs, source, "[outputs]")
     parameters = tuple(Parameter(path=str(k), distribution=Distribution.from_table(
-        f"{source}: parameter {k!r}", v)) for k, v in params.items())
-    outputs = data.get("outputs", {})
-    if not isinstance(outputs, Mapping) or set(outputs) - {"names"}:
-        raise CarpusError(f"{source}: [outputs] must be a table with the key names")
-    names = outputs.get("names")
-    if names is not None and (not isinstance(names, list) or not names
-                              or not all(isinstance(n, str) for n in names)):
-        raise CarpusError(f"{source}: [outputs] names must be a non-empty list of strings")
+        f"{source}: parameter {k!r}", v)) for k, v in doc.parameters.items())
+    options = {k: v for k, v in doc.model.items() if k != "name"}
     definition = StudyDefinition(
-        name=str(st.get("name", Path(source).stem)), workflow=workflow, samples=samples,
-        method=method, seed=seed, chunk_size=chunk, model=model_name, model_options=model,
-        settings=dict(settings), parameters=parameters,
-        outputs=None if names is None else tuple(names))
+        name=st.name if st.name is not None else Path(source).stem or "study",
+        workflow=workflow, samples=st.samples, method=st.method, seed=st.seed,
+        chunk_size=st.chunk_size, model=model.name if model.name is not None else DEFAULT_MODEL[workflow],
+        model_options=options, settings=settings, parameters=parameters,
+        outputs=None if outputs.names is None else tuple(outputs.names))
     check_definition(definition, source)
     return definition
 
 
-def read_study(path: str | Path) -> StudyDefinition:
-    """Read and check a study TOML file (see the module docstring for the format)."""
-    p = Path(path)
+def decode_study_text(raw: bytes, source: str) -> str:
+    """The text of a study file: UTF-8 without NUL bytes, at most :data:`MAX_FILE_BYTES`.
+
+    Raises
+    ------
+    CarpusError
+        Too large, binary, or not UTF-8 (the message gives the byte offset).
+    """
+    if len(raw) > MAX_FILE_BYTES:
+        raise CarpusError(f"{source}: {len(raw)} bytes is too large for a study definition "
+                          f"(at most {MAX_FILE_BYTES})")
+    nul = raw.find(b"\x00")
+    if nul >= 0:
+        raise CarpusError(f"{source}: a binary file (NUL byte at offset {nul}), "
+                          "not a TOML study definition")
     try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise CarpusError(f"{p}: cannot read: {exc.strerror or exc}") from None
+        return raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise CarpusError(f"{source}: not UTF-8 text (byte 0x{raw[exc.start]:02x} at offset "
+                          f"{exc.start}); save the study definition as UTF-8") from None
+
+
+def parse_study_text(text: str, source: str = "study") -> StudyDefinition:
+    """Parse the TOML ``text`` of a study definition (see :func:`parse_study`)."""
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise CarpusError(f"{p}: invalid TOML: {exc}") from None
-    return parse_study(data, str(p))
+        raise CarpusError(f"{source}: invalid TOML: {exc}") from None
+    except RecursionError:
+        raise CarpusError(f"{source}: invalid TOML: nested too deeply") from None
+    return parse_study(data, source)
+
+
+def read_study_text(path: str | Path) -> tuple[StudyDefinition, str]:
+    """Read and check a study TOML file; returns the definition and the file's text.
+
+    Raises
+    ------
+    CarpusError
+        The file cannot be read, is binary, not UTF-8 or not valid TOML, or fails the
+        checks of :func:`parse_study`; one line naming the file.
+    """
+    p = Path(path)
+    try:
+        with p.open("rb") as fh:
+            raw = fh.read(MAX_FILE_BYTES + 1)
+    except OSError as exc:
+        raise CarpusError(f"{p}: cannot read: {exc.strerror or exc}") from None
+    text = decode_study_text(raw, str(p))
+    return parse_study_text(text, str(p)), text
+
+
+def read_study(path: str | Path) -> StudyDefinition:
+    """Read and check a study TOML file (see the module docstring for the format)."""
+    return read_study_text(path)[0]

@@ -13,18 +13,37 @@ Backends (no scheduler of our own: tasks go to :mod:`concurrent.futures` or to
   :class:`distributed.LocalCluster` of ``N`` worker processes for the run.
   Tasks use one thread each; the Dask workers' thread count sets the parallelism.
 
-Either way the process that calls :func:`run_study` owns the output folder: each
-finished chunk comes back as plain arrays and is written there immediately (so
+Either way the process that calls :func:`run_study` owns the output folder: it
+holds the folder's lock (:class:`~carpus.study.store.StudyLock`) for the whole run,
+each finished chunk comes back as plain arrays and is written there immediately (so
 remote workers need no shared file system), at most ``2 N`` chunks are in flight,
-and an interrupted run resumes from the chunk files present.
+and an interrupted run, killed at any moment, resumes from the chunks the manifest
+records (see :mod:`carpus.study.store`).
+
+Before anything is created, the run's memory and disk use are estimated
+(:func:`estimate_resources`) and a run above the limit (default: half of the
+machine's RAM, or of the cgroup's limit when lower) is refused with the estimate.
+
+Local pool workers exit when the process that started them dies (SIGKILL
+included): on Linux each worker asks the kernel for SIGKILL at its parent's death
+(``prctl(PR_SET_PDEATHSIG)``), and everywhere a watchdog thread exits the worker
+when its parent PID changes (checked every 0.5 s). Without it a killed run's
+workers would wait on their task queue for ever (they hold its write end too), and
+so would the multiprocessing resource tracker.
 """
 
 from __future__ import annotations
 
 import concurrent.futures as cf
+import ctypes
+import ctypes.util
 import multiprocessing
 import os
 import secrets
+import shutil
+import signal
+import sys
+import threading
 import time
 from collections.abc import Callable, Iterator
 from contextlib import ExitStack, contextmanager
@@ -34,10 +53,164 @@ from typing import Any
 
 from carpus.errors import CarpusError
 from carpus.study.definition import StudyDefinition
-from carpus.study.store import StudyStore
+from carpus.study.store import StudyLock, StudyStore
 from carpus.study.workflows import evaluate_chunk, threads_per_task
 
-__all__ = ["RunSummary", "run_study", "dask_client"]
+__all__ = [
+    "ResourceEstimate",
+    "RunSummary",
+    "check_resources",
+    "dask_client",
+    "estimate_resources",
+    "memory_limit",
+    "run_study",
+]
+
+#: Bytes per sample of a tremor chunk: fixed part and per output step (measured with
+#: tracemalloc on yao2012: 4.9 MB + 0.46 kB per step; x1.2 and x2 margins).
+_TREMOR_SAMPLE, _TREMOR_STEP = 6.0e6, 1.0e3
+#: Bytes per sample and frame of a static-opt chunk (measured 2.7-3.0 kB; x1.3).
+_STATIC_FRAME = 4.0e3
+#: Bytes per sample and stacked frame of an emg chunk (measured 1.5 kB; x1.3).
+_EMG_FRAME = 2.0e3
+#: Resident size of one more worker process (Python, numpy, numba, carpus imported).
+_PROCESS = 2.0e8
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class ResourceEstimate:
+    """Memory and disk a run needs, estimated before anything is allocated.
+
+    Attributes
+    ----------
+    design_bytes : int
+        The design in the main process (unit samples, mapped values, the Parquet
+        copy): ``6 * 8 * n_runs * (d + 1)``.
+    chunk_bytes : int
+        One chunk's evaluation (workflow constants measured with tracemalloc).
+    concurrent_chunks : int
+        Chunks evaluated at once (1 serial; N for N processes or Dask workers).
+    process_bytes : int
+        Extra worker processes (about 200 MB each).
+    disk_bytes : int
+        Parquet files: samples and chunks (8 bytes a value, 4 kB a file).
+    """
+
+    design_bytes: int
+    chunk_bytes: int
+    concurrent_chunks: int
+    process_bytes: int
+    disk_bytes: int
+
+    @property
+    def memory_bytes(self) -> int:
+        """Total memory: design + concurrent chunks + worker processes."""
+        return self.design_bytes + self.concurrent_chunks * self.chunk_bytes + self.process_bytes
+
+
+def memory_limit(max_memory: str | int | None = None) -> int:
+    """The memory limit (bytes): ``max_memory`` (bytes or a size such as ``"8G"``), else
+    ``CARPUS_MAX_MEMORY``, else half the machine's RAM or of the cgroup limit
+    (:func:`carpus.io.validate.memory_limit`)."""
+    from carpus.io.validate import memory_limit as limit
+
+    return limit(max_memory)
+
+
+def estimate_resources(definition: StudyDefinition, workers: int = 1) -> ResourceEstimate:
+    """Estimate the memory and disk of running ``definition`` on ``workers`` processes.
+
+    Per-sample constants were measured with :mod:`tracemalloc` (peak of one
+    :func:`~carpus.study.workflows.evaluate` call, see the module constants) and carry
+    a margin; the estimate is an upper bound for planning, not an exact figure.
+    """
+    from carpus.study.workflows import _settings, output_names
+
+    n, d, c = definition.n_runs, len(definition.parameters), definition.chunk_size
+    chunk = min(c, n)
+    s = _settings(definition)
+    if definition.workflow == "tremor":
+        steps = float(s["duration"]) / float(s["output_step"]) + 1.0
+        per = _TREMOR_SAMPLE + _TREMOR_STEP * steps
+    elif definition.workflow == "static-opt":
+        per = _STATIC_FRAME * (round(float(s["rate"])) + 1)
+    else:
+        from carpus.study import emg
+
+        per = _EMG_FRAME * emg.base(definition).length.shape[0]
+    n_out = len(definition.outputs or output_names(definition))
+    design = 6 * 8 * n * (d + 1)
+    disk = 8 * n * (2 * d + n_out + 3) + 4096 * (definition.n_chunks + 1)
+    return ResourceEstimate(design_bytes=int(design), chunk_bytes=int(min(per * chunk, 1e30)),
+                            concurrent_chunks=max(1, workers),
+                            process_bytes=int(_PROCESS * workers) if workers > 1 else 0,
+                            disk_bytes=int(disk))
+
+
+def check_resources(definition: StudyDefinition, workers: int = 1,
+                    max_memory: str | int | None = None,
+                    directory: str | os.PathLike[str] | None = None) -> ResourceEstimate:
+    """:func:`estimate_resources`, refused above the memory limit (``max_memory``, see
+    :func:`memory_limit`) or above the free space of ``directory``'s file system.
+
+    Raises
+    ------
+    carpus.io.validate.MemoryLimitError
+        One line with the estimate, its parts, the limit and what to change.
+    CarpusError
+        Not enough free disk space, or an invalid ``max_memory``.
+    """
+    from carpus.io.validate import check_memory, format_bytes
+
+    est = estimate_resources(definition, workers)
+    procs = f", {format_bytes(est.process_bytes)} for {workers} worker processes" \
+        if est.process_bytes else ""
+    check_memory(
+        est.memory_bytes,
+        f"study {definition.name!r} ({format_bytes(est.design_bytes)} for the design of "
+        f"{definition.n_runs:,} runs x {len(definition.parameters)} parameters, "
+        f"{format_bytes(est.chunk_bytes)} per chunk of "
+        f"{min(definition.chunk_size, definition.n_runs):,} samples x "
+        f"{est.concurrent_chunks} at once{procs})",
+        limit=max_memory,
+        hint="use fewer samples, a smaller chunk_size, a shorter duration or fewer workers")
+    if directory is not None:
+        probe = Path(directory).absolute()
+        while not probe.exists() and probe != probe.parent:
+            probe = probe.parent
+        try:
+            free: int | None = shutil.disk_usage(probe).free
+        except OSError:  # pragma: no cover
+            free = None
+        if free is not None and est.disk_bytes > free:
+            raise CarpusError(f"study {definition.name!r} would write about "
+                              f"{format_bytes(est.disk_bytes)} of Parquet files; {probe} has "
+                              f"{format_bytes(free)} free")
+    return est
+
+
+_PR_SET_PDEATHSIG = 1
+
+
+def _watch_parent(parent: int) -> None:
+    while True:
+        time.sleep(0.5)
+        if os.getppid() != parent:
+            os._exit(1)
+
+
+def _worker_init(parent: int) -> None:
+    """Pool-worker initializer: exit when the parent process dies (module docstring)."""
+    if sys.platform.startswith("linux"):
+        try:
+            libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6", use_errno=True)
+            libc.prctl(_PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0)
+        except (OSError, AttributeError):  # pragma: no cover
+            pass
+    if os.getppid() != parent:  # the parent died before the request took effect
+        os._exit(1)
+    threading.Thread(target=_watch_parent, args=(parent,), daemon=True,
+                     name="carpus-parent-watch").start()
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -134,6 +307,8 @@ def run_study(
     on_chunk: Callable[[int, Path], None] | None = None,
     on_start: Callable[[str, str | None], None] | None = None,
     source_text: str | None = None,
+    max_memory: str | int | None = None,
+    on_warning: Callable[[str], None] | None = None,
 ) -> RunSummary:
     """Run (or resume) ``definition`` into the study folder ``directory``.
 
@@ -162,10 +337,25 @@ def run_study(
         Called once the backend is up.
     source_text : str, optional
         The definition file's text, copied to ``study.toml``.
+    max_memory : int or str, optional
+        Bytes, or a size such as ``"8G"``; a run whose estimate
+        (:func:`check_resources`) exceeds it is refused before anything is created.
+        Default :func:`memory_limit` (half the RAM).
+    on_warning : callable(message), optional
+        Told of repairs (a stale lock taken over, a corrupt chunk recomputed);
+        default :func:`warnings.warn` with :class:`~carpus.study.store.StudyWarning`.
 
     Returns
     -------
     RunSummary
+
+    Raises
+    ------
+    CarpusError
+        Invalid options, a run above the memory limit, an unreachable scheduler, a
+        folder in use by another run (its lock names the PID) or holding another
+        study. A folder this call created is removed again when the run fails before
+        its first chunk is recorded.
     """
     if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
         raise CarpusError(f"workers must be an integer >= 1; got {workers!r}")
@@ -174,51 +364,73 @@ def run_study(
     n_workers = workers or os.cpu_count() or 1
     use_dask = client is not None or scheduler is not None or dask_local
     backend = "dask" if use_dask else ("serial" if n_workers == 1 else "process-pool")
+    local = backend == "process-pool" or (backend == "dask" and dask_local)
+    check_resources(definition, n_workers if local else 1, max_memory, directory)
     with ExitStack() as stack:
         if backend == "dask" and client is None:  # connect first: no folder for a dead scheduler
             client = stack.enter_context(dask_client(scheduler, local_workers=n_workers,
                                                      timeout=timeout))
-        store = StudyStore.create_or_open(directory, definition, source_text)
-        pending = store.pending()
-        total = definition.n_chunks
-        counts = {"done": total - len(pending), "computed": 0, "samples": 0}
-        dashboard = getattr(client, "dashboard_link", None) if client is not None else None
+        lock = StudyLock.acquire(directory, on_warning)
+        stack.callback(lock.release)
+        store: StudyStore | None = None
+        try:
+            store = StudyStore.create_or_open(directory, definition, source_text, on_warning)
+            summary = _run(store, backend, n_workers, client, progress, on_chunk, on_start)
+        except BaseException:
+            if lock.created_directory and (store is None or not store.records):
+                lock.release()
+                shutil.rmtree(directory, ignore_errors=True)  # nothing of value in it yet
+            raise
+    return summary
+
+
+def _run(store: StudyStore, backend: str, n_workers: int, client: Any,
+         progress: Callable[[int, int], None] | None,
+         on_chunk: Callable[[int, Path], None] | None,
+         on_start: Callable[[str, str | None], None] | None) -> RunSummary:
+    definition = store.definition
+    pending = store.pending()
+    total = definition.n_chunks
+    counts = {"done": total - len(pending), "computed": 0, "samples": 0}
+    dashboard = getattr(client, "dashboard_link", None) if client is not None else None
+    if progress is not None:
+        progress(counts["done"], total)
+
+    def finish(result: dict[str, Any]) -> None:
+        path = store.write_chunk(result)
+        counts["computed"] += 1
+        counts["done"] += 1
+        counts["samples"] += len(result["sample_id"])
         if progress is not None:
             progress(counts["done"], total)
+        if on_chunk is not None:
+            on_chunk(int(result["chunk"]), path)
 
-        def finish(result: dict[str, Any]) -> None:
-            path = store.write_chunk(result)
-            counts["computed"] += 1
-            counts["done"] += 1
-            counts["samples"] += len(result["sample_id"])
-            if progress is not None:
-                progress(counts["done"], total)
-            if on_chunk is not None:
-                on_chunk(int(result["chunk"]), path)
-
+    t0 = time.perf_counter()
+    if pending and backend == "serial":
+        if on_start is not None:
+            on_start(backend, None)
         t0 = time.perf_counter()
-        if pending and backend == "serial":
+        for args in _pending_args(store, pending, threads_per_task(1)):
+            finish(evaluate_chunk(*args))
+    elif pending and backend == "process-pool":
+        ctx = multiprocessing.get_context("spawn")
+        with cf.ProcessPoolExecutor(max_workers=n_workers, mp_context=ctx,
+                                    initializer=_worker_init,
+                                    initargs=(os.getpid(),)) as pool:
             if on_start is not None:
                 on_start(backend, None)
             t0 = time.perf_counter()
-            for args in _pending_args(store, pending, threads_per_task(1)):
-                finish(evaluate_chunk(*args))
-        elif pending and backend == "process-pool":
-            ctx = multiprocessing.get_context("spawn")
-            with cf.ProcessPoolExecutor(max_workers=n_workers, mp_context=ctx) as pool:
-                if on_start is not None:
-                    on_start(backend, None)
-                t0 = time.perf_counter()
-                _drive_pool(pool, _pending_args(store, pending, threads_per_task(n_workers)),
-                            2 * n_workers, finish)
-        elif pending:
-            if on_start is not None:
-                on_start(backend, dashboard)
-            n_dask = len(client.scheduler_info().get("workers", {})) or n_workers
-            t0 = time.perf_counter()
-            _drive_dask(client, store, pending, 2 * n_dask, finish)
-        elapsed = time.perf_counter() - t0 if pending else 0.0
-    return RunSummary(directory=Path(directory), backend=backend, workers=n_workers,
+            _drive_pool(pool, _pending_args(store, pending, threads_per_task(n_workers)),
+                        2 * n_workers, finish)
+    elif pending:
+        if on_start is not None:
+            on_start(backend, dashboard)
+        n_dask = len(client.scheduler_info().get("workers", {})) or n_workers
+        t0 = time.perf_counter()
+        _drive_dask(client, store, pending, 2 * n_dask, finish)
+    elapsed = time.perf_counter() - t0 if pending else 0.0
+    return RunSummary(directory=store.directory, backend=backend, workers=n_workers,
                       chunks_total=total, chunks_computed=counts["computed"],
                       chunks_skipped=total - len(pending), samples_computed=counts["samples"],
                       elapsed=elapsed, dashboard=dashboard)
