@@ -1,144 +1,90 @@
-"""Speed of the Yao 2012 tremor simulation: single run, 1,000-member batch, OpenSim baseline.
+"""Speed of the Yao 2012 FES tremor on the forward-dynamics core: one run, and a batch.
 
-Run ``python benchmarks/bench_tremor.py``. Prints
+Run ``python benchmarks/bench_tremor.py [--members N] [-o FILE]``. Prints, and writes
+to ``benchmarks/results/tremor.json`` (strict JSON):
 
-1. one 5-s run of the paper's protocol (1-kHz output), against real time;
-2. a 1,000-member batch with randomised parameters (+-20 % on F_max, inertia,
-   damping, l~0, tau_act/deact; 100-Hz output), in simulations per second;
-3. the same 4-muscle wrist in OpenSim 4.6 (``wrist_hand_wrist6.osim`` with ECRB,
-   ECU, FCR, FCU as Millard2012EquilibriumMuscle on their wrist.osim paths, other
-   muscles removed, fingers, thumb and elbow locked, excitations prescribed as the
-   carpus excitations ``u = a_r(PW) a_f(f)`` of the same protocol), as the baseline.
-   If OpenSim cannot run it, the reason is printed and the carpus numbers stand.
+1. one 5-s run of the paper's protocol (1-kHz output, DP5 at rtol = atol = 1e-6, the
+   CLI's settings), against real time;
+2. an N-member batch (default 1,000; +-20 % on F_max, inertia, damping and
+   tau_act/deact; 100-Hz output) in one ``simulate_yao2012`` call, against the same
+   members run one call each in the same process (the baseline: the same model,
+   protocol, tolerances and outputs; only the batching differs).
+
+The like-for-like comparison with OpenSim (the same OpenSim wrist, muscles, tolerance
+and duration in both) is ``bench_forward.py``; the tremor baseline used before compared
+two different models and is withdrawn.
+
+Departure: ``ltilde0_*`` (the neutral fibre lengths) are not randomised: they move the
+path's constant term, so members with other values have other geometry, which one core
+call does not share (they would run as separate calls).
 """
 
 from __future__ import annotations
 
+import argparse
 import os
+import platform
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
+from _timing import best_of, write_json  # benchmarks/ is on sys.path when a script runs
 
 from carpus.activation import StimulationProtocol
-from carpus.dynamics.simulate import simulate
 from carpus.models.yao2012 import MUSCLES, Yao2012Parameters
+from carpus.models.yao2012_tremor import simulate_yao2012
 
 DURATION = 5.0
-OSIM = Path(__file__).resolve().parents[2] / "shared" / "data" / "opensim" / "wrist_hand_wrist6.osim"
-_LOCKED = ("elbow_flexion", "MCP2_lateral", "MCP2_flex", "PIP_flex", "DIP_flex", "thumb_abd",
-           "thumb_flex")  # the auxiliary carpal coordinates follow flexion/deviation
-_OSIM_NAMES = {"ECRB": "ECRB", "ECU": "ECU_pre-surgery", "FCR": "FCR", "FCU": "FCU"}
+RESULTS = Path(__file__).parent / "results" / "tremor.json"
+RANDOMISED = [f"Fmax_{m}" for m in MUSCLES] + ["J_FE", "J_RUD", "J_PS", "B_FE", "B_RUD", "B_PS",
+                                                "tau_act", "tau_deact"]
 
 
-def _best(fn, repeat: int = 5) -> float:
-    fn()
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return min(times)
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--members", type=int, default=1000)
+    parser.add_argument("-o", "--output", type=Path, default=RESULTS)
+    args = parser.parse_args(argv)
+    p, prot = Yao2012Parameters(), StimulationProtocol.yao2012(duration=DURATION)
+    info = {"python": sys.version.split()[0], "platform": platform.platform(),
+            "cores": os.cpu_count(), "duration_s": DURATION, "rtol": 1e-6, "atol": 1e-6}
+    print(f"python {info['python']}, {info['cores']} cores, {info['platform']}")
 
+    simulate_yao2012(p, prot, (0.0, DURATION))  # compile / load the kernels once
+    single = best_of(lambda: simulate_yao2012(p, prot, (0.0, DURATION)), 10)
+    print(f"single {DURATION:g} s run: {single * 1e3:.2f} ms wall, "
+          f"{DURATION / single:,.0f}x real time")
 
-def bench_single() -> float:
-    p, prot = Yao2012Parameters(), StimulationProtocol.yao2012()
-    wall = _best(lambda: simulate(p, prot, (0.0, DURATION)), repeat=10)
-    print(f"single {DURATION:g} s run: {wall * 1e3:.2f} ms wall, {DURATION / wall:,.0f}x real time")
-    return wall
-
-
-def bench_batch(n: int = 1000) -> float:
     rng = np.random.default_rng(0)
-    names = [f"Fmax_{m}" for m in MUSCLES] + [f"ltilde0_{m}" for m in MUSCLES] + [
-        "J_FE", "J_RUD", "J_PS", "B_FE", "B_RUD", "B_PS", "tau_act", "tau_deact"]
-    base = Yao2012Parameters()
-    batch = [{k: getattr(base, k) * rng.uniform(0.8, 1.2) for k in names} for _ in range(n)]
-    prot = StimulationProtocol.yao2012()
-    simulate(base, prot, (0.0, DURATION), batch=batch[:4], output_step=0.01)
+    batch = [{k: getattr(p, k) * rng.uniform(0.8, 1.2) for k in RANDOMISED}
+             for _ in range(args.members)]
+    simulate_yao2012(p, prot, (0.0, DURATION), batch=batch[:4], output_step=0.01)
     t0 = time.perf_counter()
-    tr = simulate(base, prot, (0.0, DURATION), batch=batch, output_step=0.01)
-    wall = time.perf_counter() - t0
-    print(f"batch of {n} x {DURATION:g} s (randomised parameters): {wall:.2f} s wall, "
-          f"{n / wall:,.0f} simulations/s, {int(tr.n_steps.sum()):,} steps")
-    return wall
-
-
-def bench_opensim() -> float | None:
-    try:
-        import opensim as osim
-    except ImportError as exc:
-        print(f"OpenSim baseline skipped: {exc}")
-        return None
-    if not OSIM.is_file():
-        print(f"OpenSim baseline skipped: {OSIM} not found")
-        return None
-    try:
-        osim.Logger.setLevelString("error")
-        model = osim.Model(str(OSIM))
-        forces = model.updForceSet()
-        keep = set(_OSIM_NAMES.values())
-        for i in reversed(range(forces.getSize())):
-            if forces.get(i).getName() not in keep:
-                forces.remove(i)
-        for ours, theirs in _OSIM_NAMES.items():
-            old = osim.Muscle.safeDownCast(forces.get(theirs))
-            new = osim.Millard2012EquilibriumMuscle(
-                ours, old.getMaxIsometricForce(), old.getOptimalFiberLength(),
-                old.getTendonSlackLength(), old.getPennationAngleAtOptimalFiberLength())
-            new.set_path(old.get_path())
-            new.set_max_contraction_velocity(10.0)
-            new.set_activation_time_constant(0.04)
-            new.set_deactivation_time_constant(0.07)
-            forces.remove(forces.getIndex(old))
-            model.addForce(new)
-        for c in range(model.getCoordinateSet().getSize()):
-            coord = model.getCoordinateSet().get(c)
-            if coord.getName() in _LOCKED:
-                coord.set_locked(True)
-        p, prot = Yao2012Parameters(), StimulationProtocol.yao2012()
-        t = np.arange(0.0, DURATION + 1e-9, 1e-3)
-        pw = prot.pulse_width(t)
-        ar = np.clip((pw - p.PWd) / (p.PWs - p.PWd), 0, 1)
-        u = ar * (p.q * 20.0) ** 2 / (1 + (p.q * 20.0) ** 2)
-        ctrl = osim.PrescribedController()
-        for i, name in enumerate(MUSCLES):
-            ctrl.addActuator(osim.Muscle.safeDownCast(model.getForceSet().get(name)))
-            fn = osim.PiecewiseConstantFunction()
-            for k in range(0, t.size, 10):
-                fn.addPoint(float(t[k]), float(max(u[k, prot.muscle_names.index(name)], 0.01)))
-            ctrl.prescribeControlForActuator(name, fn)
-        model.addController(ctrl)
-        state = model.initSystem()
-        model.equilibrateMuscles(state)
-        manager = osim.Manager(model)
-        manager.setIntegratorAccuracy(1e-4)
-        manager.initialize(state)
-        t0 = time.perf_counter()
-        manager.integrate(DURATION)
-        wall = time.perf_counter() - t0
-        fe = model.getCoordinateSet().get("flexion").getValue(manager.getState())
-    except Exception as exc:  # noqa: BLE001 - report any OpenSim failure and go on
-        print(f"OpenSim baseline could not run: {type(exc).__name__}: {exc}")
-        return None
-    print(f"OpenSim 4.6 ({DURATION:g} s, 4 Millard muscles, 3 free DoF, accuracy 1e-4): "
-          f"{wall:.2f} s wall, {DURATION / wall:,.1f}x real time (final FE {np.rad2deg(fe):.1f} deg)")
-    return wall
-
-
-def main() -> int:
-    print(f"python {sys.version.split()[0]}, {os.cpu_count()} cores")
-    single = bench_single()
-    batch = bench_batch()
-    ref = bench_opensim()
-    goals = [f"single >= 1000x real time: {'met' if DURATION / single >= 1000 else 'MISSED'}",
-             f"1000-member batch < 10 s: {'met' if batch < 10 else 'MISSED'}"]
-    if ref is not None:
-        print(f"carpus / OpenSim speed ratio (single run): {ref / single:,.0f}x")
-    print("goals: " + "; ".join(goals))
+    tr = simulate_yao2012(p, prot, (0.0, DURATION), batch=batch, output_step=0.01,
+                          on_failure="report")
+    batch_s = time.perf_counter() - t0
+    n_bad = int(np.sum(np.asarray(tr.status) != 0))
+    n_seq = min(args.members, 100)
+    t0 = time.perf_counter()
+    for ov in batch[:n_seq]:
+        simulate_yao2012(p, prot, (0.0, DURATION), batch=[ov], output_step=0.01,
+                         on_failure="report")
+    seq_s = (time.perf_counter() - t0) * args.members / n_seq
+    print(f"batch of {args.members} x {DURATION:g} s: {batch_s:.2f} s wall "
+          f"({args.members * DURATION / batch_s:,.0f} simulated s per s; {n_bad} diverged); "
+          f"one call per member: {seq_s:.2f} s (from {n_seq} members); "
+          f"batch / one-by-one speed ratio {seq_s / batch_s:.2f}x")
+    write_json({"machine": info, "single_run": {"wall_s": single,
+                                                "real_time_factor": DURATION / single},
+                "batch": {"members": args.members, "wall_s": batch_s, "diverged": n_bad,
+                          "simulated_s_per_s": args.members * DURATION / batch_s,
+                          "one_call_per_member_s": seq_s, "one_by_one_from": n_seq,
+                          "ratio_one_by_one_over_batch": seq_s / batch_s,
+                          "randomised": RANDOMISED}}, args.output)
+    print(f"wrote {args.output}")
     return 0
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    sys.exit(main())

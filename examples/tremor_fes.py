@@ -8,9 +8,9 @@ from __future__ import annotations
 import numpy as np
 
 from carpus.activation import StimulationProtocol
-from carpus.dynamics.simulate import simulate
 from carpus.dynamics.tremor import tremor_metrics
 from carpus.models.yao2012 import Yao2012Parameters
+from carpus.models.yao2012_tremor import simulate_yao2012 as simulate
 
 
 def main() -> dict[str, float]:
@@ -20,7 +20,7 @@ def main() -> dict[str, float]:
     print(f"FE tremor: {flexion['dominant_frequency_hz']:.2f} Hz, RMS {flexion['rms_deg']:.1f} deg")
     dampings = (0.3, 1.0, 3.0)  # N m s/rad; the paper's value was lost (a documented default)
     batch = simulate(params, protocol, (0.0, 2.0), batch=[{"B_FE": b} for b in dampings])
-    rms = np.rad2deg(tremor_metrics(batch).rms[:, 0])  # (3 members, flexion), one compiled call
+    rms = np.rad2deg(tremor_metrics(batch).rms[:, 0])  # (3 members, flexion), one core call
     for b, r in zip(dampings, rms, strict=True):
         print(f"  B_FE = {b:3.1f} N m s/rad: RMS {r:5.1f} deg")
     return flexion

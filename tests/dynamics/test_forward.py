@@ -136,3 +136,17 @@ def test_a_failing_member_is_reported_and_the_others_go_on(monsabert):
     assert np.all(np.isfinite(r.q[0])) and np.isnan(r.q[1, -1]).all()
     after = r.t > r.t_reached[1]
     assert np.isnan(r.tendon_force[1, after]).all()
+
+
+def test_members_with_other_geometry_are_refused():
+    """Members share member 0's paths and joints: another geometry is an error, not
+    a silent run on member 0's."""
+    from carpus.models.yao2012 import Yao2012Parameters, yao2012_spec
+
+    a = carpus.compile(yao2012_spec(Yao2012Parameters(), skeleton="decoupled"))
+    b = carpus.compile(yao2012_spec(Yao2012Parameters(r_FE_FCU=0.012), skeleton="decoupled"))
+    heavier = carpus.compile(yao2012_spec(Yao2012Parameters(J_FE=2e-3), skeleton="decoupled"))
+    with pytest.raises(SpecError, match="member 1's model 'yao2012' has other muscle paths"):
+        simulate([a, b], {"FCU": 0.3}, (0.0, 0.05))
+    sim = simulate([a, heavier], {"FCU": 0.3}, (0.0, 0.05))  # inertia may differ
+    assert sim.ok and abs(sim.q[1, -1, 0]) < abs(sim.q[0, -1, 0])

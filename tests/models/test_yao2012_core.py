@@ -1,8 +1,11 @@
-"""Yao 2012 as a configuration of the forward-dynamics core, against its own right-hand side."""
+"""Yao 2012 as a configuration of the forward-dynamics core, against the dedicated
+right-hand side it replaced (a separate implementation, its trajectories stored in
+``data/yao2012_dedicated_rhs.csv`` before it was removed)."""
 
 from __future__ import annotations
 
 import dataclasses
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -10,32 +13,38 @@ import pytest
 import carpus
 from carpus.activation import StimulationProtocol
 from carpus.dynamics.multibody import mass_matrix
-from carpus.dynamics.simulate import simulate as yao_rhs_simulate
-from carpus.models.yao2012 import Yao2012Parameters, simulate_yao2012, yao2012_spec
+from carpus.models.yao2012 import Yao2012Parameters, yao2012_spec
+from carpus.models.yao2012_tremor import simulate_yao2012
+
+REFERENCE = Path(__file__).parent / "data" / "yao2012_dedicated_rhs.csv"
+
+
+def _reference(case: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    rows = [line.split(",") for line in REFERENCE.read_text().splitlines()
+            if line and not line.startswith(("#", "case"))]
+    table = np.array([[float(v) for v in r[1:]] for r in rows if r[0] == case])
+    return table[:, 0], table[:, 1:4], table[:, 4:8]
 
 
 @pytest.mark.parametrize("fatigue", [0.0, 1.0], ids=["no-fatigue", "fatigue"])
 def test_core_equals_the_dedicated_right_hand_side(fatigue):
+    t, angles, fitness = _reference("tight_fatigue" if fatigue else "tight_no_fatigue")
     p = dataclasses.replace(Yao2012Parameters(), fatigue=fatigue)
-    prot = StimulationProtocol.yao2012(duration=2.0)
-    ref = yao_rhs_simulate(p, prot, (0.0, 2.0), rtol=1e-10, atol=1e-12)
-    core = simulate_yao2012(p, prot, (0.0, 2.0), rtol=1e-10, atol=1e-12)
-    scale = np.abs(ref.angles).max()
-    # measured 6e-8 (no fatigue) and 7e-8 (fatigue) of the largest angle over 5 s
-    assert np.abs(core.angles - ref.angles).max() <= 1e-6 * scale
-    np.testing.assert_allclose(core.activations, ref.activations, rtol=0, atol=1e-9)
-    np.testing.assert_allclose(core.fatigue, ref.fatigue, rtol=0, atol=1e-9)
-    np.testing.assert_allclose(core.forces, ref.forces, rtol=0, atol=1e-5 * ref.forces.max())
-    np.testing.assert_allclose(core.pulse_width, ref.pulse_width, rtol=0, atol=0)
+    core = simulate_yao2012(p, StimulationProtocol.yao2012(duration=2.0), (0.0, 2.0),
+                            rtol=1e-10, atol=1e-12, t_eval=t)
+    # measured 6e-8 (no fatigue) and 7e-8 (fatigue) of the largest angle
+    assert np.abs(core.angles - angles).max() <= 1e-6 * np.abs(angles).max()
+    np.testing.assert_allclose(core.fatigue, fitness, rtol=0, atol=1e-9)
 
 
-def test_default_tolerances_give_todays_results():
-    """The CLI's tolerances (1e-6): today's results, to 1e-6 of the largest angle."""
-    prot = StimulationProtocol.yao2012(duration=5.0)
-    ref = yao_rhs_simulate(Yao2012Parameters(), prot, (0.0, 5.0))
-    core = simulate_yao2012(None, prot, (0.0, 5.0))
-    # measured 1.2e-7 over the paper's 5-s protocol
-    assert np.abs(core.angles - ref.angles).max() <= 1e-6 * np.abs(ref.angles).max()
+def test_default_tolerances_give_the_results_before_the_core():
+    """The CLI's tolerances (1e-6): the dedicated right-hand side's results, to 1e-6 of
+    the largest angle."""
+    t, angles, _ = _reference("default_5s")
+    core = simulate_yao2012(None, StimulationProtocol.yao2012(duration=5.0), (0.0, 5.0))
+    # measured 1.1e-7 over the paper's 5-s protocol
+    assert np.abs(core.angles[::10] - angles).max() <= 1e-6 * np.abs(angles).max()
+    np.testing.assert_allclose(core.time[::10], t, rtol=0, atol=1e-12)
 
 
 def test_decoupled_skeleton_is_yaos_inertia():

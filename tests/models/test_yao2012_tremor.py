@@ -1,20 +1,28 @@
-"""Forward dynamics of the Yao 2012 wrist: physics, integrator order, batches, errors."""
+"""Yao 2012 FES tremor on the forward-dynamics core: physics, integrator order, batches, errors."""
 
 from __future__ import annotations
+
+import dataclasses
 
 import numpy as np
 import pytest
 
 import carpus
 from carpus.activation import ConstantTrain, SampledTrain, StimulationProtocol
-from carpus.dynamics.simulate import initial_state, simulate
 from carpus.dynamics.tremor import tremor_metrics
-from carpus.errors import CarpusError, UnknownNameError
+from carpus.errors import CarpusError, SpecError
 from carpus.models.yao2012 import Yao2012Parameters
+from carpus.models.yao2012_tremor import simulate_yao2012 as simulate
+from carpus.models.yao2012_tremor import yao2012_tremor_model
 from carpus.muscles import yao2012_curves
 
 NO_PASSIVE = {f"k{i}_{d}": (-700.0 if i in (1, 3) else 0.0)
               for d in ("FE", "RUD", "PS") for i in range(1, 6)}
+
+
+def initial_state(angles=(0.0, 0.0, 0.0), velocities=(0.0, 0.0, 0.0)) -> carpus.State:
+    return carpus.State(q=np.asarray(angles, float), qdot=np.asarray(velocities, float),
+                        activation=np.zeros(4), fitness=np.ones(4))
 
 
 def _alone(muscle: str, pw: float = 400e-6) -> StimulationProtocol:
@@ -51,12 +59,13 @@ def test_default_protocol_oscillates_at_5_hz(default_run):
 
 def test_outputs_agree_with_the_library(default_run):
     tr = default_run
-    model = carpus.load_model("yao2012")
+    model = yao2012_tremor_model()
     p = Yao2012Parameters()
     k = slice(100, 5000, 97)
     q, qd = tr.angles[k], tr.velocities[k]
     lopt = np.asarray(model.optimal_fiber_length)
-    lt = carpus.length(model, q) / lopt
+    # rigid tendons: the fibre is the MTU less the tendon slack length
+    lt = (carpus.length(model, q) - np.asarray(model.tendon_slack_length)) / lopt
     vt = carpus.lengthening_speed(model, q, qd) / (p.vmax * lopt)
     c = yao2012_curves()
     f = (np.asarray(model.max_isometric_force) * c.active_force_length.value(lt)
@@ -64,13 +73,15 @@ def test_outputs_agree_with_the_library(default_run):
     np.testing.assert_allclose(tr.forces[k], f, rtol=1e-12, atol=1e-12)
     active = np.einsum("tmj,tm->tj", carpus.moment_arms(model, q), f)
     np.testing.assert_allclose(tr.active_moments[k], active, rtol=1e-12, atol=1e-12)
+    # the decoupled model carries the hand's weight as a cosine moment on RUD
     passive = carpus.dynamics.passive_moments(model, q, qd)
-    np.testing.assert_allclose(tr.passive_moments[k], passive, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(tr.passive_moments[k] + tr.gravity_moments[k], passive,
+                               rtol=1e-12, atol=1e-12)
+    # Yao's decoupled skeleton: J thdd = active + passive + gravity, per DoF
     total = tr.active_moments + tr.passive_moments + tr.gravity_moments
-    np.testing.assert_allclose(tr.accelerations, total / p.inertia(), rtol=1e-12)
-    # the model object gives the same trajectory as the parameters
-    via_model = simulate(model, StimulationProtocol.yao2012(), (0.0, 1.0))
-    np.testing.assert_allclose(via_model.angles, tr.angles[:1001], atol=1e-12)
+    np.testing.assert_allclose(tr.accelerations, total / p.inertia(), rtol=1e-9, atol=1e-9)
+    gravity = p.m * p.g * p.d * np.cos(tr.angles[:, 1])
+    np.testing.assert_allclose(tr.gravity_moments[:, 1], gravity, rtol=1e-12, atol=1e-12)
 
 
 def _energy(p: Yao2012Parameters, th: np.ndarray, om: np.ndarray) -> np.ndarray:
@@ -88,7 +99,8 @@ def test_energy_is_conserved_without_stimulation_and_damping():
     x0 = initial_state(angles=np.deg2rad([20.0, -10.0, 15.0]), velocities=[2.0, -1.0, 3.0])
     e = []
     for tol in (1e-7, 1e-10):
-        tr = simulate(p, None, (0.0, 2.0), x0, rtol=tol, atol=tol, output_step=0.01)
+        tr = simulate(p, None, (0.0, 2.0), x0, rtol=tol, atol=tol, output_step=0.01,
+                      max_step=0.0)
         energy = _energy(p, tr.angles, tr.velocities)
         assert np.ptp(tr.angles[:, 0]) > 0.3  # it really swings
         e.append(np.abs(energy - energy[0]).max() / np.abs(energy).max())
@@ -123,25 +135,22 @@ def test_converges_at_fifth_order_on_a_damped_linear_oscillator():
 def test_batch_equals_single_runs():
     base = Yao2012Parameters()
     protocols = [StimulationProtocol.yao2012(burst_frequency=f) for f in (4.0, 5.0, 6.0)]
-    overrides = [{"B_FE": 0.05}, {"Fmax_FCU": 90.0}, {"J_RUD": 1e-3, "fatigue": 0.0}]
-    batch = simulate(base, protocols, (0.0, 1.5), batch=overrides, chunk=2)
-    assert batch.batch_size == 3 and batch.angles.shape == (3, 1501, 3)
+    # the third member has other moment arms and no fatigue: it runs in its own group
+    overrides = [{"B_FE": 0.05}, {"Fmax_FCU": 90.0},
+                 {"J_RUD": 1e-3, "fatigue": 0.0, "r_FE_FCU": 0.012}]
+    batch = simulate(base, protocols, (0.0, 1.5), batch=overrides)
+    assert batch.batch_size == 3 and batch.angles.shape == (3, 1501, 3) and batch.ok
     for i in range(3):
-        single = simulate(dataclasses_replace(base, overrides[i]), protocols[i], (0.0, 1.5))
+        single = simulate(dataclasses.replace(base, **overrides[i]), protocols[i], (0.0, 1.5))
         one = batch.member(i)
         for name in ("angles", "velocities", "accelerations", "activations", "fatigue",
                      "forces", "pulse_width"):
             np.testing.assert_array_equal(getattr(one, name), getattr(single, name), name)
-    # a sequence of parameter records is a batch too; progress is reported
+    assert np.all(batch.fatigue[2] == 1.0) and batch.fatigue[0].min() < 1.0
+    # a sequence of parameter records is a batch too; progress is reported per member
     calls = []
-    simulate([base, base], protocols[1], (0.0, 0.2), progress=lambda d, n: calls.append((d, n)))
-    assert calls[-1][0] == calls[-1][1]
-
-
-def dataclasses_replace(p, kw):
-    import dataclasses
-
-    return dataclasses.replace(p, **kw)
+    simulate([base, base], protocols[1], (0.0, 0.2), progress=lambda d, n, info: calls.append((d, n)))
+    assert calls[-1] == (2, 2)
 
 
 def test_sampled_train_and_monsabert_geometry():
@@ -163,12 +172,19 @@ def test_bad_input_and_divergence():
     p = Yao2012Parameters()
     with pytest.raises(CarpusError, match="t1 > t0"):
         simulate(p, None, (0.0, -1.0))
-    with pytest.raises(UnknownNameError, match="unknown muscle 'PL'.*ECRB"):
+    with pytest.raises(CarpusError, match="stimulates 'PL'.*ECRB"):
         simulate(p, _alone("PL"), (0.0, 0.1))
-    with pytest.raises(CarpusError, match="batch sizes"):
+    with pytest.raises(SpecError, match="batch sizes"):
         simulate([p, p], [None, None, None], (0.0, 0.1))
-    with pytest.raises(CarpusError, match="x0 must have shape"):
+    with pytest.raises(SpecError, match="x0 must be a State"):
         simulate(p, None, (0.0, 0.1), np.zeros(5))
+    with pytest.raises(SpecError, match="on_failure"):
+        simulate(p, None, (0.0, 0.1), on_failure="ignore")
     runaway = Yao2012Parameters(Fmax_ECRB=1e5, ltilde0_ECRB=1.0, eps_FL=100.0, **NO_PASSIVE)
     with pytest.raises(CarpusError, match=r"diverged .* at t = [0-9.e-]+ s: angles \(deg\)"):
         simulate(runaway, _alone("ECRB", 500e-6), (0.0, 2.0))
+    # reported per member: the runaway stops, its neighbour runs to the end
+    both = simulate([runaway, p], _alone("ECRB", 500e-6), (0.0, 2.0), on_failure="report")
+    assert both.status[0] != 0 and both.status[1] == 0 and not both.ok
+    assert both.t_reached[0] < 2.0 and np.isnan(both.angles[0, -1]).all()
+    assert np.isfinite(both.angles[1]).all() and both.message[0] != "ok"

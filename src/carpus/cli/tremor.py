@@ -135,7 +135,8 @@ def run_tremor(
     """
     from carpus.dynamics.tremor import tremor_metrics
     from carpus.io import ensure_writable_dir, save_figure, table_from_arrays, write_json, write_table
-    from carpus.models.yao2012 import MUSCLES, Yao2012Parameters, simulate_yao2012, with_overrides
+    from carpus.models.yao2012 import MUSCLES, Yao2012Parameters, with_overrides
+    from carpus.models.yao2012_tremor import simulate_yao2012
     from carpus.plot.tremor import TremorDisplay
 
     if model not in _MODELS:
@@ -161,7 +162,7 @@ def run_tremor(
                      pulse_frequency=pulse_frequency, duration=duration, pw_file=pw_file)
     t0 = time.perf_counter()
     # Yao's model as a configuration of the forward-dynamics core (equal to the dedicated
-    # right-hand side of carpus.dynamics.simulate to 1.2e-7 of the angles)
+    # right-hand side it replaced to 1.1e-7 of the angles: tests/models/test_yao2012_core.py)
     traj = simulate_yao2012(params, prot, (0.0, duration), rtol=rtol, atol=atol,
                             moment_arms=moment_arms)
     wall = time.perf_counter() - t0

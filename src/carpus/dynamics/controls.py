@@ -205,16 +205,17 @@ class FESControls(AbstractControls):
     ----------
     protocol : :class:`carpus.activation.fes.StimulationProtocol`
     fes : :class:`carpus.activation.fes.FESActivation` (recruitment and force-frequency
-        curves; its fatigue is not applied here).
+        curves; with its ``fatigue`` set, :func:`carpus.simulate` integrates Yao's
+        fitness ``p`` of each stimulated muscle, which scales its active force).
     default : excitation of the unstimulated muscles; None (default): each muscle's
         lower control limit (``min_activation``, OpenSim's ``min_control``). The
         excitations are raised to that limit, as OpenSim would clamp them.
 
     Departures
     ----------
-    No fatigue: the fitness state of Yao's model is not part of the core's muscles
-    yet (``carpus tremor`` on the ``yao2012`` model keeps it). Sampled trains are
-    held at each sample's value (zero-order hold), not interpolated.
+    Sampled trains are held at each sample's value (zero-order hold), not
+    interpolated. The pulses themselves are not resolved: only the pulse frequency
+    enters, through ``a_f(f)`` and the fatigue's ``lambda(f)`` (as in Yao 2012).
     """
 
     protocol: Any

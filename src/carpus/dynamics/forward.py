@@ -276,6 +276,29 @@ def _path_arrays(model: Model, n_free: int) -> tuple:
     return ppa, polya, (n_m, n_p, n_s)
 
 
+_KINEMATIC_FIELDS = ("parent", "hinge_first", "hinge_count", "hinge_axis", "hinge_point",
+                     "hinge_translation", "segment_rotation", "segment_offset", "hinge_offset",
+                     "hinge_gradient", "all_offset", "all_gradient", "free")
+
+
+def _check_same_geometry(n: int, model: Model, base: Model, msk: Any, sk: Any, n_f: int) -> None:
+    """Members share member 0's paths and joints (only their mass properties, muscles,
+    passive moments and gravity are their own): refuse a member whose geometry differs
+    rather than integrate it silently on member 0's."""
+    for name in _KINEMATIC_FIELDS:
+        if not np.array_equal(getattr(msk, name), getattr(sk, name)):
+            raise SpecError(f"simulate: member {n}'s model {model.name!r} has other joints than "
+                            f"member 0's ({name} differs); run models with different joints "
+                            "in separate calls")
+    mine, theirs = _path_arrays(model, n_f), _path_arrays(base, n_f)
+    for a_set, b_set in zip(mine[:2], theirs[:2], strict=True):
+        for a, b in zip(a_set, b_set, strict=True):
+            if a.shape != b.shape or not np.array_equal(a, b):
+                raise SpecError(f"simulate: member {n}'s model {model.name!r} has other muscle "
+                                "paths than member 0's; members of one call share their "
+                                "geometry (run models with different paths in separate calls)")
+
+
 def _passive_arrays(model: Model, free: IntArray) -> tuple[IntArray, IntArray, FloatArray]:
     codes, coords, params = [], [], []
     where = {int(c): k for k, c in enumerate(free)}
@@ -427,6 +450,8 @@ def _pack(models: Sequence[Model], controls: Sequence[AbstractControls], t_span:
             ac = acts if model is base else _per_muscle(
                 model, activation, "activation", FirstOrderActivation(), AbstractActivation)
             msk = skeleton(model) if model is not base else sk
+            if model is not base:
+                _check_same_geometry(n, model, base, msk, sk, n_f)
             eq_curves = [r.equilibrium_curves(c) for r, c in zip(fr, cs, strict=True)]
             same = all(e is c for e, c in zip(eq_curves, cs, strict=True))
             eq_tables[id(model)] = ((kinds, cp, mp) if same else
@@ -591,9 +616,12 @@ _BOUND = I.bind(FK.rhs, _source_tag())
 def _run(method: int, shared: tuple, member: tuple, work: tuple, y0: FloatArray,
          t_out: FloatArray, breaks: FloatArray, rtol: float, atol: FloatArray, h0: float,
          max_step: float, max_steps: int, detect: bool, out: FloatArray, y_end: FloatArray,
-         fout: FloatArray) -> tuple:
+         fout: FloatArray, fixed_step: float = 0.0) -> tuple:
     data = (shared, member, work, fout)
     if method == 0:
+        if fixed_step > 0.0:
+            return _BOUND.dopri5(data, y0, t_out, breaks, rtol, atol, fixed_step, fixed_step,
+                                 max_steps, out, y_end, False, True)
         return _BOUND.dopri5(data, y0, t_out, breaks, rtol, atol, h0, max_step, max_steps,
                              out, y_end, detect, False)
     return _BOUND.radau5(data, y0, t_out, breaks, rtol, atol, h0, max_step, max_steps, out,
@@ -635,7 +663,8 @@ def _integrate_member(method: int, packed: _Packed, member: tuple, work: tuple, 
         status, ns, nr, nf, t_reached = _run(method, packed.shared, member, work, y, times, breaks,
                                              float(settings.rtol), atol, float(settings.h0),
                                              float(settings.max_step), int(settings.max_steps),
-                                             detect, seg_out, y_end, fout)
+                                             detect, seg_out, y_end, fout,
+                                             float(getattr(settings, "fixed_step", 0.0)))
         total += (ns, nr, nf)
         k = np.searchsorted(t_out, times)
         keep = (k < t_out.size) & (t_out[np.minimum(k, t_out.size - 1)] == times)

@@ -1024,6 +1024,10 @@ class ExplicitSettings:
         s, first step; 0: automatic (Hairer).
     detect_stiffness : bool
         Stop with status 4 when the problem turns out stiff (Hairer's test).
+    fixed_step : float
+        s; > 0: steps of this size without error control (shortened only at control
+        breakpoints and output ends), for convergence studies and like-for-like
+        comparisons with fixed-step engines; 0 (default): error-controlled.
     """
 
     method: ClassVar[str] = "dopri5"
@@ -1033,9 +1037,11 @@ class ExplicitSettings:
     max_steps: int = 1_000_000
     h0: float = 0.0
     detect_stiffness: bool = True
+    fixed_step: float = 0.0
 
     def __post_init__(self) -> None:
         _check_common("ExplicitSettings", self)
+        _positive("ExplicitSettings", "fixed_step", self.fixed_step, zero_ok=True)
         if not isinstance(self.detect_stiffness, bool):
             raise SpecError("ExplicitSettings.detect_stiffness must be a bool; got "
                             f"{self.detect_stiffness!r}")

@@ -18,9 +18,85 @@ from scipy import signal
 
 from carpus.errors import CarpusError
 
-__all__ = ["TremorMetrics", "tremor_metrics"]
+__all__ = ["TremorMetrics", "TremorTrajectory", "tremor_metrics"]
 
 FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class TremorTrajectory:
+    """An FES tremor run (:func:`carpus.models.yao2012.simulate_yao2012`), one run or a batch.
+
+    ``...`` is ``()`` for one run and ``(N,)`` for a batch.
+
+    Attributes
+    ----------
+    time : (n_t,) s
+    coordinate_names : tuple of str, the ``n_dof`` coordinates (Yao: flexion, deviation,
+        pro_sup)
+    muscle_names : tuple of str, ``n_mus`` names
+    angles, velocities, accelerations : (..., n_t, n_dof) rad, rad/s, rad/s^2
+    activations : (..., n_t, n_mus) calcium activation ``a`` (unit-free)
+    fatigue : (..., n_t, n_mus) fitness ``p`` in ``[p_min, 1]``
+    pulse_width : (..., n_t, n_mus) s, the stimulation at ``time``
+    forces : (..., n_t, n_mus) N, muscle (tendon) forces
+    active_moments : (..., n_t, n_dof) N m, ``R(q) F``
+    passive_moments : (..., n_t, n_dof) N m, elastic + damping (+ extra linear stiffness)
+    gravity_moments : (..., n_t, n_dof) N m, the hand's weight (Yao: ``m g d cos th_RUD``)
+    n_steps, n_rejected, n_rhs : (...,) int, accepted steps, rejected steps and
+        right-hand-side evaluations.
+    status : (...,) int, 0 for a member that reached the end; otherwise the integrator's
+        status (see :data:`carpus.dynamics.integrators.STATUS_MESSAGES`) or -1 for an
+        angle beyond the run's ``max_angle``; its rows after ``t_reached`` are NaN.
+    message : tuple of str per member: "ok" or what went wrong.
+    t_reached : (...,) s, the last time each member reached.
+    """
+
+    time: FloatArray
+    coordinate_names: tuple[str, ...]
+    muscle_names: tuple[str, ...]
+    angles: FloatArray
+    velocities: FloatArray
+    accelerations: FloatArray
+    activations: FloatArray
+    fatigue: FloatArray
+    pulse_width: FloatArray
+    forces: FloatArray
+    active_moments: FloatArray
+    passive_moments: FloatArray
+    gravity_moments: FloatArray
+    n_steps: IntArray
+    n_rejected: IntArray
+    n_rhs: IntArray
+    status: IntArray
+    message: tuple[str, ...]
+    t_reached: FloatArray
+
+    @property
+    def batch_size(self) -> int | None:
+        """``N`` for a batch, None for a single run."""
+        return None if self.angles.ndim == 2 else int(self.angles.shape[0])
+
+    @property
+    def ok(self) -> bool:
+        """True when every member reached the end of the run."""
+        return bool(np.all(np.asarray(self.status) == 0))
+
+    def member(self, i: int) -> TremorTrajectory:
+        """Member ``i`` of a batch as a single-run trajectory."""
+        if self.batch_size is None:
+            raise CarpusError("member(): this trajectory is a single run, not a batch")
+        if not -self.batch_size <= i < self.batch_size:
+            raise CarpusError(f"member(): index {i} out of range for a batch of {self.batch_size}")
+        kw = {f: getattr(self, f)[i] for f in TRAJECTORY_BATCHED}
+        return TremorTrajectory(time=self.time, coordinate_names=self.coordinate_names,
+                                muscle_names=self.muscle_names, message=(self.message[i],), **kw)
+
+
+TRAJECTORY_BATCHED = ("angles", "velocities", "accelerations", "activations", "fatigue",
+                      "pulse_width", "forces", "active_moments", "passive_moments",
+                      "gravity_moments", "n_steps", "n_rejected", "n_rhs", "status", "t_reached")
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -77,7 +153,7 @@ def tremor_metrics(
     segment: float = 4.0,
     resolution: float = 0.01,
 ) -> TremorMetrics:
-    """Tremor measures of a :class:`~carpus.dynamics.simulate.TremorTrajectory`.
+    """Tremor measures of a :class:`TremorTrajectory`.
 
     Parameters
     ----------

@@ -11,8 +11,8 @@ defaults equal that table and each field's metadata carries unit, status
 (``paper``, ``default``, ``guess``, ``placeholder``) and a description.
 :func:`yao2012_spec` turns a parameter record into a :class:`carpus.spec.ModelSpec`
 (coordinates, segments, muscles with polynomial paths, passive moments), and
-:func:`carpus.dynamics.simulate.simulate` reads the same record for the skeletal,
-contraction and FES parts.
+:func:`carpus.models.yao2012_tremor.simulate_yao2012` runs it (the ``decoupled``
+skeleton with Yao's FES model) on the forward-dynamics core, :func:`carpus.simulate`.
 
 Coordinates: ``flexion`` (+ = palmar flexion), ``deviation`` (+ = ulnar deviation),
 ``pro_sup`` (+ = pronation); the three DoFs are uncoupled (Yao: no coupling
@@ -41,7 +41,7 @@ import math
 from dataclasses import dataclass, field
 from functools import lru_cache
 from importlib import resources
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -550,75 +550,3 @@ def _check_table() -> None:  # used by the tests: defaults equal the parameter t
         if f.name in rows and len(rows[f.name].values) == 1:
             if not math.isclose(rows[f.name].values[0], getattr(default, f.name), rel_tol=1e-12):
                 raise CarpusError(f"{f.name}: {getattr(default, f.name)} != table")
-
-
-def simulate_yao2012(
-    params: Yao2012Parameters | None,
-    protocol: Any,
-    t_span: tuple[float, float],
-    *,
-    rtol: float = 1e-6,
-    atol: float = 1e-6,
-    moment_arms: str = "constant",
-    output_step: float = 1e-3,
-    max_step: float = 0.02,
-    max_angle: float = 2.0 * math.pi,
-) -> Any:
-    """Yao 2012's FES tremor run by the forward-dynamics core (:func:`carpus.simulate`).
-
-    The ``skeleton="decoupled"`` model of :func:`yao2012_spec` under
-    :class:`~carpus.dynamics.controls.FESControls` with Yao's FES model
-    (:func:`fes_activation`, fatigue included unless ``params.fatigue`` is 0), from rest
-    at q = 0 with activations 0 and fitness 1, explicit Dormand-Prince at ``rtol``,
-    ``atol``. Returns a :class:`carpus.dynamics.simulate.TremorTrajectory` (single run).
-
-    Equal to the dedicated Yao right-hand side (``carpus.dynamics.simulate.simulate``)
-    to 7e-8 of the angles over the paper's 5-s protocol at tight tolerances
-    (tests/models/test_yao2012_core.py).
-    """
-    from carpus.dynamics import integrators as I
-    from carpus.dynamics.controls import FESControls
-    from carpus.dynamics.forward import simulate
-    from carpus.dynamics.simulate import TremorTrajectory
-    from carpus.geometry.paths import moment_arms as arms_of
-    from carpus.model import compile
-    from carpus.state import State
-
-    p = params or Yao2012Parameters()
-    model = compile(yao2012_spec(p, moment_arms=moment_arms, skeleton="decoupled"))
-    t0, t1 = (float(v) for v in t_span)
-    n = int(math.floor((t1 - t0) / output_step + 1e-9))
-    t_out = t0 + output_step * np.arange(n + 1)
-    if t_out[-1] < t1 - 1e-12:
-        t_out = np.append(t_out, t1)
-    x0 = State(q=np.zeros(3), qdot=np.zeros(3), activation=np.zeros(model.n_muscles))
-    sim = simulate(model, FESControls(protocol=protocol, fes=fes_activation(p), default=0.0),
-                   (t0, t1), x0, t_out=t_out,
-                   settings=I.ExplicitSettings(rtol=rtol, atol=atol, max_step=max_step))
-    if not sim.ok:
-        raise CarpusError(f"yao2012 simulation diverged ({sim.message[0]}) at t = "
-                          f"{float(sim.t_reached[0]):.6g} s")
-    q, qd = sim.q[0], sim.qdot[0]
-    beyond = np.flatnonzero(np.any(np.abs(q) > max_angle, axis=1))
-    if beyond.size:
-        k = int(beyond[0])
-        raise CarpusError(f"yao2012 simulation diverged (an angle beyond {max_angle:g} rad) at "
-                          f"t = {float(sim.t[k]):.6g} s: {np.rad2deg(q[k]).round(1).tolist()} deg")
-    forces = sim.tendon_force[0]
-    active = np.einsum("tmj,tm->tj", arms_of(model, q), forces)
-    passive = np.zeros_like(q)
-    gravity = np.zeros_like(q)
-    for pm in model.passive_moments:
-        j = model.coordinate(pm.coordinate)
-        target = gravity if isinstance(pm, CosineMoment) else passive
-        target[:, j] += pm.moment(q[:, j], qd[:, j])
-    pw = np.zeros_like(forces)
-    stim = protocol.pulse_width(sim.t)
-    for c, name in enumerate(protocol.muscle_names):
-        pw[:, model.muscle(name)] = stim[:, c]
-    return TremorTrajectory(
-        time=sim.t, coordinate_names=model.coordinate_names, muscle_names=model.muscle_names,
-        angles=q, velocities=qd, accelerations=sim.qddot[0], activations=sim.activation[0],
-        fatigue=sim.fitness[0], pulse_width=pw, forces=forces, active_moments=active,
-        passive_moments=passive, gravity_moments=gravity, n_steps=sim.n_steps[0],
-        n_rejected=sim.n_rejected[0], n_rhs=sim.n_rhs[0])

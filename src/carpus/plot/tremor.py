@@ -22,7 +22,7 @@ _LABELS = {"flexion": "flexion-extension", "deviation": "radial-ulnar deviation"
 class TremorDisplay:
     """Pulse widths and angles (Fig. 3), angular accelerations (Fig. 4), in degrees.
 
-    ``trajectory`` is a single-run :class:`~carpus.dynamics.simulate.TremorTrajectory`.
+    ``trajectory`` is a single-run :class:`~carpus.dynamics.tremor.TremorTrajectory`.
     """
 
     trajectory: Any

@@ -7,7 +7,7 @@ outputs of a failed sample are NaN, so one bad sample never loses a chunk.
 
 Parameter paths (values in SI units and radians, as in the compiled model)
 --------------------------------------------------------------------------
-``tremor`` (Yao 2012, :func:`carpus.dynamics.simulate.simulate`):
+``tremor`` (Yao 2012 on the forward-dynamics core, :func:`carpus.models.yao2012_tremor.simulate_yao2012`):
 
 * ``tremor.<field>``: any field of :class:`carpus.models.yao2012.Yao2012Parameters`
   (``tremor.B_FE``, ``tremor.Fmax_FCU``, ``tremor.tau_act``, ``tremor.k2_FE``, ...).
@@ -281,41 +281,34 @@ def _tremor_params(definition: Any, values: FloatArray) -> tuple[Any, list[dict[
 
 def _evaluate_tremor(definition: Any, values: FloatArray, threads: int) -> dict[str, FloatArray]:
     from carpus.activation import StimulationProtocol
-    from carpus.dynamics.simulate import simulate
     from carpus.dynamics.tremor import tremor_metrics
-    from carpus.models.yao2012 import COORDINATES, with_overrides
+    from carpus.models.yao2012 import COORDINATES
+    from carpus.models.yao2012_tremor import simulate_yao2012
 
     s = _settings(definition)
     base, overrides = _tremor_params(definition, values)
     n = len(overrides)
     out = {f"{k}.{c}": np.full(n, np.nan) for k in _TREMOR_METRICS for c in COORDINATES}
-    status = np.zeros(n, np.int64)
     protocol = StimulationProtocol.yao2012(duration=float(s["duration"]))
-    kw = dict(output_step=float(s["output_step"]), rtol=float(s["rtol"]), atol=float(s["atol"]),
-              moment_arms=s["moment_arms"])
-    t_span = (0.0, float(s["duration"]))
-    try:
-        trajs = [simulate(base, protocol, t_span, batch=overrides, **kw)]
-        members = [np.arange(n)]
-    except CarpusError:  # a diverged member fails the whole batch: run them one by one
-        trajs, members = [], []
-        for i, ov in enumerate(overrides):
-            try:
-                trajs.append(simulate(with_overrides(base, ov), protocol, t_span,
-                                      batch=[{}], **kw))
-                members.append(np.array([i]))
-            except CarpusError:
-                status[i] = 1
-    for traj, idx in zip(trajs, members, strict=True):
-        met = tremor_metrics(traj, start=float(s["start"]), band=tuple(s["band"]))
-        ang = np.asarray(traj.angles)
-        rng = np.rad2deg(ang.max(axis=-2) - ang.min(axis=-2))
+    # one core call for the chunk; a diverged member gets a status, the others run on
+    traj = simulate_yao2012(base, protocol, (0.0, float(s["duration"])), batch=overrides,
+                            output_step=float(s["output_step"]), rtol=float(s["rtol"]),
+                            atol=float(s["atol"]), moment_arms=s["moment_arms"],
+                            threads=threads, on_failure="report")
+    status = (np.asarray(traj.status) != 0).astype(np.int64)
+    good = np.flatnonzero(status == 0)
+    if good.size:
+        angles = np.asarray(traj.angles)[good]
+        met = tremor_metrics(dataclasses.replace(
+            traj, angles=angles, accelerations=np.asarray(traj.accelerations)[good]),
+            start=float(s["start"]), band=tuple(s["band"]))
+        rng = np.rad2deg(angles.max(axis=-2) - angles.min(axis=-2))
         cols = {"dominant_frequency_hz": met.dominant_frequency, "rms_deg": np.rad2deg(met.rms),
                 "peak_to_peak_deg": np.rad2deg(met.peak_to_peak), "rms_acc_g": met.rms_acceleration_g,
                 "range_deg": rng}
         for k, arr in cols.items():
             for j, c in enumerate(COORDINATES):
-                out[f"{k}.{c}"][idx] = arr[:, j]
+                out[f"{k}.{c}"][good] = arr[:, j]
     out["status"] = status
     return out
 
