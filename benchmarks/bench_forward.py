@@ -53,10 +53,8 @@ Run ``python benchmarks/bench_forward.py [--quick]``. Like for like, in one run:
    error-controlled DP5). The trajectories therefore differ (both flex under gravity to
    50-65 deg); the figure is speed per simulated second.
 
-   Departure: the fixed-step carpus run is not reachable through the public settings
-   (``ExplicitSettings`` has no ``fixed_step`` field; the kernel's ``fixed_step`` flag is
-   always False in ``carpus.dynamics.forward._run``): the benchmark swaps ``_run`` for
-   one that passes ``fixed_step=True`` with ``h0 = max_step = timestep``, for that row only.
+   The fixed-step carpus row uses ``ExplicitSettings(fixed_step=timestep)``: DP5 at
+   MuJoCo's step, without error control.
 
 4. Everything goes to ``benchmarks/results/forward.json`` (strict JSON; what cannot be
    measured is ``{"status": "skipped", "reason": ...}``), written atomically.
@@ -314,17 +312,6 @@ def mujoco_model(spec: Any, model: carpus.Model) -> tuple[bytes, dict[str, Any]]
     return etree.tostring(root), params
 
 
-def _fixed_step_run(h: float) -> Callable[..., tuple]:
-    """A stand-in for ``forward._run``: DP5 at fixed steps of ``h`` s (the kernel's flag)."""
-    def run(method: int, shared: tuple, member: tuple, work: tuple, y0: np.ndarray,
-            t_out: np.ndarray, breaks: np.ndarray, rtol: float, atol: np.ndarray, h0: float,
-            max_step: float, max_steps: int, detect: bool, out: np.ndarray, y_end: np.ndarray,
-            fout: np.ndarray) -> tuple:
-        return F._BOUND.dopri5((shared, member, work, fout), y0, t_out, breaks, rtol, atol, h, h,
-                               max_steps, out, y_end, False, True)
-    return run
-
-
 def bench_mujoco(repeats: int, n_batch: int, threads: int) -> dict[str, Any]:
     """Part 3: MuJoCo's step loop vs carpus with rigid tendons on the same geometry."""
     try:
@@ -399,19 +386,16 @@ def bench_mujoco(repeats: int, n_batch: int, threads: int) -> dict[str, Any]:
     res["carpus_dp5"] = {"rtol": MUJOCO_RTOL, "atol": MUJOCO_ATOL, "ok": sim.ok,
                          "n_steps": int(sim.n_steps[0]), "n_rhs": int(sim.n_rhs[0]), **tm,
                          "final_q_deg": np.rad2deg(sim.q[0, -1]).tolist()}
-    saved = F._run
-    F._run = _fixed_step_run(h)
-    try:
-        fixed = simulate(model, ctl, (0.0, DURATION), settings=settings, report_interval=h, **kw)
-        tmf = _carpus_timing(lambda: simulate(model, ctl, (0.0, DURATION), settings=settings,
-                                              report_interval=h, **kw), repeats)
-    finally:
-        F._run = saved
+    fixed_settings = I.ExplicitSettings(rtol=MUJOCO_RTOL, atol=MUJOCO_ATOL, fixed_step=h)
+    fixed = simulate(model, ctl, (0.0, DURATION), settings=fixed_settings, report_interval=h,
+                     **kw)
+    tmf = _carpus_timing(lambda: simulate(model, ctl, (0.0, DURATION), settings=fixed_settings,
+                                          report_interval=h, **kw), repeats)
     res["carpus_dp5_fixed_step"] = {
         "step_s": h, "ok": fixed.ok, "n_steps": int(fixed.n_steps[0]), **tmf,
         "difference_vs_error_controlled_deg": _max_diff(np.rad2deg(fixed.q[0, -1]),
                                                         np.rad2deg(sim.q[0, -1])),
-        "note": "not in the public settings: forward._run swapped for one passing fixed_step=True"}
+        "note": "ExplicitSettings(fixed_step=MuJoCo's timestep)"}
     for key in ("mujoco_python_loop_s", "mujoco_nstep_s", "mujoco_rollout_s"):
         base = res[key]
         if isinstance(base, float):
