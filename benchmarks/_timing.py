@@ -6,6 +6,8 @@ from __future__ import annotations
 import json
 import math
 import os
+import platform
+import subprocess
 import tempfile
 import time
 from collections.abc import Callable
@@ -14,7 +16,9 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["best_of", "skipped", "strict_json", "write_json"]
+__all__ = ["best_of", "machine", "skipped", "strict_json", "write_json"]
+
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def best_of(fn: Callable[[], object], repeats: int) -> float:
@@ -57,3 +61,34 @@ def write_json(results: dict[str, Any], path: Path) -> None:
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+
+
+def machine(baselines: tuple[str, ...] = ("opensim", "mujoco")) -> dict[str, Any]:
+    """Platform, cores, library versions (numba, numpy and each baseline's) and the git
+    commit, with the files of ``src`` modified since it."""
+    import numba
+
+    info: dict[str, Any] = {
+        "platform": platform.platform(), "machine": platform.machine(),
+        "processor": platform.processor(), "cpu_count": os.cpu_count(),
+        "numba_threads": numba.get_num_threads(), "python": platform.python_version(),
+        "numpy": np.__version__, "numba": numba.__version__,
+        "load_average_start": list(os.getloadavg()),
+        "load_note": "1/5/15-min load averages: the 2 cores are shared with other jobs",
+    }
+    for name in baselines:
+        try:
+            mod = __import__(name)
+            info[name] = getattr(mod, "__version__", None) or mod.GetVersion()
+        except Exception as exc:  # noqa: BLE001 - a missing baseline is reported, not fatal
+            info[name] = skipped(f"{type(exc).__name__}: {exc}")
+    try:
+        head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, text=True,
+                              capture_output=True, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "src"],
+                               cwd=ROOT, text=True, capture_output=True, check=True).stdout.strip()
+        info["commit"] = head
+        info["src_modified_files"] = [ln[3:] for ln in dirty.splitlines()]
+    except (OSError, subprocess.CalledProcessError) as exc:
+        info["commit"] = skipped(f"git: {exc}")
+    return info

@@ -65,8 +65,6 @@ from __future__ import annotations
 import argparse
 import math
 import os
-import platform
-import subprocess
 import sys
 import tempfile
 import time
@@ -76,6 +74,7 @@ from typing import Any
 
 import numpy as np
 from _timing import best_of, skipped, write_json  # benchmarks/ is on sys.path when a script runs
+from _timing import machine as shared_machine
 
 import carpus
 from carpus.dynamics import forward as F
@@ -111,33 +110,8 @@ GOALS = {"single_vs_opensim": 100.0, "batch_sim_s_per_wall_s": 20_000.0, "rigid_
 
 
 def machine() -> dict[str, Any]:
-    """Platform, cores and library versions."""
-    import numba
-
-    info: dict[str, Any] = {
-        "platform": platform.platform(), "machine": platform.machine(),
-        "processor": platform.processor(), "cpu_count": os.cpu_count(),
-        "numba_threads": numba.get_num_threads(), "python": platform.python_version(),
-        "numpy": np.__version__, "numba": numba.__version__,
-        "load_average_start": list(os.getloadavg()),
-        "load_note": "1/5/15-min load averages: the 2 cores are shared with other jobs",
-    }
-    for name in ("opensim", "mujoco"):
-        try:
-            mod = __import__(name)
-            info[name] = getattr(mod, "__version__", None) or mod.GetVersion()
-        except Exception as exc:  # noqa: BLE001 - a missing baseline is reported, not fatal
-            info[name] = skipped(f"{type(exc).__name__}: {exc}")
-    try:
-        head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, text=True,
-                              capture_output=True, check=True).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "src"],
-                               cwd=ROOT, text=True, capture_output=True, check=True).stdout.strip()
-        info["commit"] = head
-        info["src_modified_files"] = [ln[3:] for ln in dirty.splitlines()]
-    except Exception as exc:  # noqa: BLE001
-        info["commit"] = skipped(f"git: {exc}")
-    return info
+    """Platform, cores, library versions and the git commit (``_timing.machine``)."""
+    return shared_machine(("opensim", "mujoco"))
 
 
 def _fe_dev(model: carpus.Model, sim: F.Simulation, names: tuple[str, ...]) -> np.ndarray:

@@ -56,8 +56,6 @@ from __future__ import annotations
 import argparse
 import math
 import os
-import platform
-import subprocess
 import sys
 import threading
 import time
@@ -67,6 +65,7 @@ from typing import Any
 
 import numpy as np
 from _timing import write_json  # benchmarks/ is on sys.path when a script runs
+from _timing import machine as shared_machine
 
 import carpus
 from carpus.io.mjcf_write import mjcf_document, mujoco_path_geometry
@@ -87,28 +86,8 @@ Result = tuple[np.ndarray, np.ndarray]
 
 
 def machine() -> dict[str, Any]:
-    """Platform, cores, library versions and the git commit."""
-    import mujoco
-    import numba
-
-    info: dict[str, Any] = {
-        "platform": platform.platform(), "machine": platform.machine(),
-        "processor": platform.processor(), "cpu_count": os.cpu_count(),
-        "numba_threads": numba.get_num_threads(), "python": platform.python_version(),
-        "numpy": np.__version__, "numba": numba.__version__, "mujoco": mujoco.__version__,
-        "load_average_start": list(os.getloadavg()),
-        "load_note": "1/5/15-min load averages: the 2 cores are shared with other jobs",
-    }
-    try:
-        head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, text=True,
-                              capture_output=True, check=True).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "src"],
-                               cwd=ROOT, text=True, capture_output=True, check=True).stdout.strip()
-        info["commit"] = head
-        info["src_modified_files"] = [ln[3:] for ln in dirty.splitlines()]
-    except (OSError, subprocess.CalledProcessError) as exc:
-        info["commit"] = {"status": "skipped", "reason": f"git: {exc}"}
-    return info
+    """Platform, cores, library versions and the git commit (``_timing.machine``)."""
+    return shared_machine(("mujoco",))
 
 
 

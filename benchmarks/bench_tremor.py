@@ -22,14 +22,12 @@ call does not share (they would run as separate calls).
 from __future__ import annotations
 
 import argparse
-import os
-import platform
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
-from _timing import best_of, write_json  # benchmarks/ is on sys.path when a script runs
+from _timing import best_of, machine, write_json  # benchmarks/ is on sys.path when a script runs
 
 from carpus.activation import StimulationProtocol
 from carpus.models.yao2012 import MUSCLES, Yao2012Parameters
@@ -47,9 +45,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("-o", "--output", type=Path, default=RESULTS)
     args = parser.parse_args(argv)
     p, prot = Yao2012Parameters(), StimulationProtocol.yao2012(duration=DURATION)
-    info = {"python": sys.version.split()[0], "platform": platform.platform(),
-            "cores": os.cpu_count(), "duration_s": DURATION, "rtol": 1e-6, "atol": 1e-6}
-    print(f"python {info['python']}, {info['cores']} cores, {info['platform']}")
+    info = machine(baselines=())
+    sizes = {"duration_s": DURATION, "rtol": 1e-6, "atol": 1e-6, "output_hz_single": 1000,
+             "output_hz_batch": 100}
+    print(f"python {info['python']}, {info['cpu_count']} cores, {info['platform']}, "
+          f"commit {info['commit']}")
 
     simulate_yao2012(p, prot, (0.0, DURATION))  # compile / load the kernels once
     single = best_of(lambda: simulate_yao2012(p, prot, (0.0, DURATION)), 10)
@@ -75,7 +75,7 @@ def main(argv: list[str] | None = None) -> int:
           f"({args.members * DURATION / batch_s:,.0f} simulated s per s; {n_bad} diverged); "
           f"one call per member: {seq_s:.2f} s (from {n_seq} members); "
           f"batch / one-by-one speed ratio {seq_s / batch_s:.2f}x")
-    write_json({"machine": info, "single_run": {"wall_s": single,
+    write_json({"machine": info, "sizes": sizes, "single_run": {"wall_s": single,
                                                 "real_time_factor": DURATION / single},
                 "batch": {"members": args.members, "wall_s": batch_s, "diverged": n_bad,
                           "simulated_s_per_s": args.members * DURATION / batch_s,

@@ -84,8 +84,25 @@ def mujoco_rows(d: dict[str, Any]) -> list[str]:
     ]
 
 
+def tremor_rows(d: dict[str, Any]) -> list[str]:
+    """The ``bench_tremor.py`` row."""
+    one, b = d["single_run"], d["batch"]
+    return [
+        f"| `bench_tremor.py`: Yao 2012 FES tremor on the forward-dynamics core, 5 s, paper "
+        f"protocol, rtol = atol = 1e-6 (`benchmarks/results/tremor.json`, commit "
+        f"{d['machine']['commit']}) | {one['wall_s'] * 1e3:.0f} ms per run, "
+        f"{one['real_time_factor']:.0f}× real time; {b['members']:,}-member batch "
+        f"(parameters ±20 %, 100-Hz output) {b['wall_s']:.1f} s, "
+        f"{b['simulated_s_per_s']:.0f} simulated s per s | "
+        f"{_x(b['ratio_one_by_one_over_batch'])} the same members one call each. The dedicated "
+        f"Yao integrator this replaced ran one 5-s run in 4–5 ms; the like-for-like OpenSim "
+        f"comparison is `bench_forward.py` |",
+    ]
+
+
 RENDERERS: dict[str, Callable[[dict[str, Any]], list[str]]] = {
     "forward": forward_rows,
+    "tremor": tremor_rows,
     "mujoco": mujoco_rows,
 }
 
