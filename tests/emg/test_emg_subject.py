@@ -113,7 +113,7 @@ def test_an_opensim_model_gives_the_mtu_kinematics(folder, opensim_dir, monkeypa
 @pytest.mark.parametrize(("mapping", "message"), [
     (None, r"no muscle for MTU\(s\) ECU \('ECU'\); map them with model_muscles"),
     ({"ECX": "FCR"}, "unknown MTU"),
-    ({"ECU": 3}, "model_muscles must map"),
+    ({"ECU": 3}, r"field model_muscles.ECU: Input should be a valid string; got 3"),
 ])
 def test_model_muscles_errors_name_the_file_and_field(folder, opensim_dir, mapping, message):
     _use_model(folder, opensim_dir / "wrist.osim", mapping)

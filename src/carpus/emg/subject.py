@@ -24,8 +24,8 @@ torque span are refused (unequal length); non-uniform sampling is refused.
 
 from __future__ import annotations
 
-import json
 import os
+import re
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -33,12 +33,15 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from pydantic import Field, field_validator
 
-from carpus.errors import CarpusError, FileFormatError
-from carpus.io import read_table
 from carpus.emg.forward import Trial, default_parameters
-from carpus.emg.mapping import GroupMapping
-from carpus.emg.mtu_kinematics import MONSABERT_SUBSTITUTES, kinematics_from_model, read_muscle_analysis
+from carpus.emg.mapping import MTU_NAMES, GroupMapping
+from carpus.emg.mtu_kinematics import (
+    MONSABERT_SUBSTITUTES,
+    kinematics_from_model,
+    read_muscle_analysis,
+)
 from carpus.emg.neural import read_discharges
 from carpus.emg.processing import (
     FlatExcitationWarning,
@@ -48,8 +51,11 @@ from carpus.emg.processing import (
     resample,
     sample_rate_of,
 )
+from carpus.errors import CarpusError, FileFormatError
+from carpus.io import read_table
+from carpus.io.validate import StrictSchema, check_memory, check_time, load_json, validated
 
-__all__ = ["Subject", "load_subject", "reference_lengths"]
+__all__ = ["Subject", "SubjectFile", "TrialEntry", "load_subject", "reference_lengths"]
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -85,19 +91,92 @@ def reference_lengths() -> dict[str, float]:
                      * np.cos(p.pennation_angle[i])) for i, n in enumerate(p.names)}
 
 
+_NAME = r"^[A-Za-z0-9_.\-]+$"  # a trial name is a file-name stem
+
+
+class TrialEntry(StrictSchema):
+    """One entry of ``subject.json``'s ``trials`` (an object; a bare name or number is
+    also accepted)."""
+
+    name: str = Field(min_length=1, max_length=200, pattern=_NAME)
+    emg_samples: int | None = Field(default=None, ge=3, le=10**10)
+    emg_t0: float | None = Field(default=None, ge=-1e6, le=1e6)
+
+
+class SubjectFile(StrictSchema):
+    """The declared schema of ``subject.json`` (see the module docstring).
+
+    Rates in Hz (``emg_rate_hz`` in [100, 1e6], ``model_rate_hz`` in [1, 1e4]
+    [DEFAULT: plausible lab rates]), ``posture_rad`` in rad within ±2π, ``torque_sign``
+    ±1, ``groups`` group → MTUs (known, each in one group), ``trials`` with unique names.
+    """
+
+    format: str | None = None
+    participant: str | None = Field(default=None, min_length=1, max_length=200)
+    emg_rate_hz: float = Field(default=2048.0, ge=100.0, le=1e6)
+    model_rate_hz: float = Field(default=100.0, ge=1.0, le=1e4)
+    coordinate: str = Field(default="flexion", min_length=1, max_length=200)
+    model: str = Field(default="monsabert2018", min_length=1)
+    model_muscles: dict[str, str] = Field(default_factory=dict)
+    posture_rad: dict[str, float] | None = None
+    torque_sign: float = 1.0
+    groups: dict[str, list[str]] = Field(min_length=1)
+    trials: list[TrialEntry | str | int] = Field(min_length=1, max_length=10_000)
+
+    @field_validator("posture_rad")
+    @classmethod
+    def _posture(cls, v: dict[str, float] | None) -> dict[str, float] | None:
+        for k, x in (v or {}).items():
+            if abs(x) > 2 * np.pi:
+                raise ValueError(f"{k!r}: {x} rad is beyond ±2π (degrees given as radians?)")
+        return v
+
+    @field_validator("torque_sign")
+    @classmethod
+    def _sign(cls, v: float) -> float:
+        if v not in (1.0, -1.0):
+            raise ValueError("must be 1 or -1")
+        return v
+
+    @field_validator("groups")
+    @classmethod
+    def _groups(cls, v: dict[str, list[str]]) -> dict[str, list[str]]:
+        seen: dict[str, str] = {}
+        for g, ms in v.items():
+            if not g or not ms:
+                raise ValueError(f"group {g!r} must be a name driving at least one MTU")
+            for m in ms:
+                if m not in MTU_NAMES:
+                    raise ValueError(f"group {g!r}: unknown MTU {m!r}; MTUs: "
+                                     f"{', '.join(MTU_NAMES)}")
+                if m in seen:
+                    raise ValueError(f"MTU {m!r} is in groups {seen[m]!r} and {g!r}")
+                seen[m] = g
+        return v
+
+    @field_validator("trials")
+    @classmethod
+    def _trials(cls, v: list[TrialEntry | str | int]) -> list[TrialEntry | str | int]:
+        names = [t.name if isinstance(t, TrialEntry) else str(t) for t in v]
+        for n in names:
+            if not re.match(_NAME, n):
+                raise ValueError(f"trial name {n!r} must be a file-name stem (letters, digits, "
+                                 "_ . -)")
+            if names.count(n) > 1:
+                raise ValueError(f"trial {n!r} appears twice")
+        return v
+
+
 def _info(folder: Path) -> dict[str, Any]:
+    """``subject.json``, decoded (UTF-8, strict JSON) and checked against
+    :class:`SubjectFile`."""
     path = folder / "subject.json"
     if not folder.is_dir():
         raise CarpusError(f"{folder}: not a folder")
-    try:
-        info = json.loads(path.read_text(encoding="utf-8"))
-    except OSError:
-        raise CarpusError(f"{folder}: no subject.json (write one with `carpus emg synth`)") from None
-    except json.JSONDecodeError as exc:
-        raise FileFormatError(f"{path}: not valid JSON ({exc.msg})") from None
-    for key in ("trials", "groups"):
-        if key not in info:
-            raise FileFormatError(f"{path}: missing {key!r}")
+    if not path.is_file():
+        raise CarpusError(f"{folder}: no subject.json (write one with `carpus emg synth`)")
+    info = load_json(path, "subject.json")
+    validated(SubjectFile, info, path)
     return info
 
 
@@ -147,6 +226,28 @@ def _model_muscles(info: dict[str, Any], path: Path, model: Any) -> dict[str, st
     return subs
 
 
+def _angle(table: Any, coord: str, path: Path) -> np.ndarray:
+    """The joint angle (n,) rad of an ``<trial>_angle.mot``: the unit must be stated
+    (``inDegrees``), values finite and within ±180° (a larger angle is degrees read as
+    radians, or a broken file)."""
+    if table.in_degrees is None:
+        raise FileFormatError(f"{path}: the angle unit is not stated; add 'inDegrees=yes' (or "
+                              "no) to the header")
+    col = np.asarray(table.column(coord), dtype=np.float64)
+    bad = np.flatnonzero(~np.isfinite(col))
+    if bad.size:
+        raise FileFormatError(f"{path}: column {coord!r} row {bad[0] + 1}: {col[bad[0]]!r} is "
+                              "not finite")
+    a = np.deg2rad(col) if table.in_degrees else col
+    far = np.flatnonzero(np.abs(a) > np.pi)
+    if far.size:
+        unit = "deg" if table.in_degrees else "rad"
+        raise FileFormatError(f"{path}: column {coord!r} row {far[0] + 1}: {col[far[0]]:.6g} "
+                              f"{unit} is beyond ±180 deg" +
+                              ("" if table.in_degrees else "; degrees read as radians?"))
+    return a
+
+
 def load_subject(folder: str | Path, trials: Sequence[str] | None = None, *,
                  settings: ProcessingSettings | None = None) -> Subject:
     """Read and process a participant folder (see the module docstring).
@@ -161,6 +262,7 @@ def load_subject(folder: str | Path, trials: Sequence[str] | None = None, *,
     groups = mapping.group_names
     coord = str(info.get("coordinate", "flexion"))
     entries = [t if isinstance(t, dict) else {"name": str(t)} for t in info["trials"]]
+    n_groups = len(groups)
     names = [e["name"] for e in entries]
     if trials is not None:
         for t in trials:
@@ -172,10 +274,14 @@ def load_subject(folder: str | Path, trials: Sequence[str] | None = None, *,
     fs_emg = float(info.get("emg_rate_hz", 2048.0))
     for e in entries:
         name = e["name"]
-        tq = read_table(folder / f"{name}_torque.sto")
-        if "torque" not in tq.labels:
-            raise FileFormatError(f"{folder / (name + '_torque.sto')}: no column 'torque'")
+        tq_path = folder / f"{name}_torque.sto"
+        tq = read_table(tq_path)
+        if "torque" not in tq.labels or "time" not in tq.labels:
+            raise FileFormatError(f"{tq_path}: needs the columns 'time' and 'torque'")
         t_tq = tq.time
+        check_time(t_tq, str(tq_path))
+        if t_tq.size < 2:
+            raise FileFormatError(f"{tq_path}: needs at least 2 rows; got {t_tq.size}")
         sample_rate_of(t_tq, f"{name} torque")
         n = int(np.floor((t_tq[-1] - t_tq[0]) * s.rate + 1e-6)) + 1
         t = t_tq[0] + np.arange(n) / s.rate
@@ -186,7 +292,10 @@ def load_subject(folder: str | Path, trials: Sequence[str] | None = None, *,
         exc_path = folder / f"{name}_excitation.sto"
         if dis_path.exists():
             d = read_discharges(dis_path)
-            n_emg = int(e.get("emg_samples", int(round((t[-1] - t[0] + 1.0 / s.rate) * fs_emg))))
+            n_emg = int(e.get("emg_samples", round((t[-1] - t[0] + 1.0 / s.rate) * fs_emg)))
+            # the CST, its envelope and the filter's work arrays (~ 8 copies of float64)
+            check_memory(64.0 * n_emg * n_groups, f"{folder / 'subject.json'}: trial {name}: "
+                         f"{n_emg} EMG samples")
             t0 = float(e.get("emg_t0", t[0]))
             t_emg = t0 + np.arange(n_emg) / fs_emg
             cst = np.stack([d.cst(g, fs_emg, n_emg, t0=t0) if g in d.groups else np.zeros(n_emg)
@@ -205,11 +314,12 @@ def load_subject(folder: str | Path, trials: Sequence[str] | None = None, *,
         else:
             raise CarpusError(f"{folder}: trial {name} has neither {dis_path.name} nor "
                               f"{exc_path.name}")
-        ang = read_table(folder / f"{name}_angle.mot")
-        if coord not in ang.labels:
-            raise FileFormatError(f"{folder / (name + '_angle.mot')}: no column {coord!r}")
-        a = ang.column(coord)
-        a = np.deg2rad(a) if ang.in_degrees else a
+        ang_path = folder / f"{name}_angle.mot"
+        ang = read_table(ang_path)
+        if coord not in ang.labels or "time" not in ang.labels:
+            raise FileFormatError(f"{ang_path}: needs the columns 'time' and {coord!r}")
+        check_time(ang.time, str(ang_path))
+        a = _angle(ang, coord, ang_path)
         raw[name]["angle"] = resample(ang.time, a, t, what=f"{name} angle", warn_rate=s.rate)
         raw[name]["torque"] = torque
         ma_len = folder / f"{name}_MuscleAnalysis_Length.sto"
@@ -255,8 +365,6 @@ def load_subject(folder: str | Path, trials: Sequence[str] | None = None, *,
                                 moment_arm_derivative=D, angle=ang)
         else:
             if model is None:
-                import carpus
-
                 model = _subject_model(info, folder)
                 substitutes = _model_muscles(info, folder / "subject.json", model)
             kin = kinematics_from_model(model, t, raw[name]["angle"], coordinate=coord,
