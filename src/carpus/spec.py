@@ -195,11 +195,17 @@ class MovingPathPointSpec(PathPointSpec):
     OpenSim offset frame; the default is the segment frame itself. Paths with a
     moving point are computed by the (compiled) path set of
     :mod:`carpus.geometry.osim_wrap`, with exact moment arms ``-dL/dq``.
+
+    With ``clamped`` (the default, OpenSim 4.6's ``MovingPathPoint`` rule) each
+    coordinate is clamped into its range before its function is evaluated, so the
+    point stops at the range's ends and contributes nothing to the moment arm beyond
+    them; ``clamped=False`` evaluates the functions at the coordinate itself.
     """
 
     functions: tuple[Any, Any, Any] = (None, None, None)
     coordinates: tuple[str | None, str | None, str | None] = (None, None, None)
     rotation: tuple[Vec3, Vec3, Vec3] = field(default_factory=_identity)
+    clamped: bool = True
 
 
 @dataclass

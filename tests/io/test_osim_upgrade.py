@@ -196,16 +196,16 @@ def line_of(text: str, needle: str) -> int:
         ('<OpenSimDocument Version="30000">', '<OpenSimDocument Version="20303">', "<OpenSimDocument",
          r"<OpenSimDocument>: document Version=20303: files older than OpenSim 3.0"),
         # errors of the 4.0 reader on upgraded elements still name the 3.x line
-        ('<PinJoint name="elbow">', '<BallJoint name="elbow">', '<BallJoint name="elbow">',
-         r"<BallJoint name='elbow'>: unsupported joint type 'BallJoint'"),
+        ('<PinJoint name="elbow">', '<EllipsoidJoint name="elbow">', '<EllipsoidJoint name="elbow">',
+         r"<EllipsoidJoint name='elbow'>: unsupported joint type 'EllipsoidJoint'"),
         ("<x> -1.6 -0.5 0 1 2 3.2</x>", "<x> -1.6 0.5 0 1 2 3.2</x>", "<x> -1.6 0.5",
          r"<SimmSpline>: SimmSpline: x must be strictly increasing"),
     ],
 )
 def test_what_cannot_be_upgraded_names_the_element_and_its_line(tmp_path, old, new, needle, message):
     path, text = edited(tmp_path, old, new)
-    if "BallJoint" in new:
-        text = text.replace("</PinJoint>", "</BallJoint>")
+    if "EllipsoidJoint" in new:
+        text = text.replace("</PinJoint>", "</EllipsoidJoint>")
         path.write_text(text)
     expected_line = line_of(text, needle) - (1 if "SimmSpline" in message else 0)
     with pytest.raises(carpus.CarpusError) as info:
@@ -219,13 +219,13 @@ def test_what_cannot_be_upgraded_names_the_element_and_its_line(tmp_path, old, n
 
 def test_reversed_joint_of_an_unsupported_type(tmp_path):
     text = V3.read_text().replace(ELBOW_REVERSE[0], ELBOW_REVERSE[1])
-    text = text.replace('<PinJoint name="elbow">', '<BallJoint name="elbow">')
-    text = text.replace("</PinJoint>", "</BallJoint>")
+    text = text.replace('<PinJoint name="elbow">', '<EllipsoidJoint name="elbow">')
+    text = text.replace("</PinJoint>", "</EllipsoidJoint>")
     path = tmp_path / "ball.osim"
     path.write_text(text)
     line = line_of(text, "<reverse>true")
     with pytest.raises(carpus.FileFormatError,
-                       match=rf"line {line}: <reverse>: <reverse>true</reverse> on a BallJoint is not"):
+                       match=rf"line {line}: <reverse>: <reverse>true</reverse> on a EllipsoidJoint is not"):
         read_osim(path)
 
 

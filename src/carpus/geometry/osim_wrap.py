@@ -883,8 +883,10 @@ class OsimWrapArrays:
     first and last point (0-based within the muscle), method (:data:`~._osim_wrap_kernels.METHODS`).
     Object arrays repeat the set's. Moving point ``k`` is flat point ``moving_point[k]``:
     location ``moving_position[k] + moving_rotation[k] @ f(q)``, its functions and
-    coordinate indices in ``moving_functions[k]`` / ``moving_coordinates[k]``; those
-    are evaluated in numpy before the kernel runs.
+    coordinate indices in ``moving_functions[k]`` / ``moving_coordinates[k]``, each
+    coordinate clamped into ``moving_lo[k]``..``moving_hi[k]`` (OpenSim's rule; +-inf:
+    not clamped) before its function is evaluated; those are evaluated in numpy before
+    the kernel runs.
     """
 
     point_start: IntArray
@@ -912,6 +914,8 @@ class OsimWrapArrays:
     moving_rotation: FloatArray
     moving_coordinates: IntArray
     moving_functions: tuple
+    moving_lo: FloatArray
+    moving_hi: FloatArray
 
     def kernel_args(self) -> tuple:
         """The set's arrays in the order :func:`~._osim_wrap_kernels.osim_paths` takes them."""
@@ -927,7 +931,7 @@ def _pack(paths: OsimWrappedPathSet) -> OsimWrapArrays:
     pt_start, wr_start = [0], [0]
     seg, local, cc, lo, hi, mv = [], [], [], [], [], []
     w_obj, w_lo, w_hi, w_method = [], [], [], []
-    mv_point, mv_pos, mv_rot, mv_coords, mv_funcs = [], [], [], [], []
+    mv_point, mv_pos, mv_rot, mv_coords, mv_funcs, mv_lo, mv_hi = [], [], [], [], [], [], []
     for row, pts in enumerate(paths.points):
         for s, loc, c, rng, motion in pts:
             seg.append(s)
@@ -944,6 +948,8 @@ def _pack(paths: OsimWrappedPathSet) -> OsimWrapArrays:
                 mv_rot.append(np.asarray(motion[0], np.float64))
                 mv_funcs.append(tuple(motion[1]))
                 mv_coords.append(tuple(motion[2]))
+                mv_lo.append(tuple(motion[3]))
+                mv_hi.append(tuple(motion[4]))
         pt_start.append(len(seg))
         for (o, first, last), method in zip(paths.wraps[row], paths.methods[row], strict=True):
             w_obj.append(o)
@@ -977,6 +983,8 @@ def _pack(paths: OsimWrappedPathSet) -> OsimWrapArrays:
         moving_rotation=_ro_view(np.reshape(mv_rot, (-1, 3, 3))),
         moving_coordinates=_ro_view(np.reshape(mv_coords, (-1, 3)), i64),
         moving_functions=tuple(mv_funcs),
+        moving_lo=_ro_view(np.reshape(mv_lo, (-1, 3))),
+        moving_hi=_ro_view(np.reshape(mv_hi, (-1, 3))),
     )
 
 
@@ -990,8 +998,9 @@ class OsimWrappedPathSet(AbstractPathSet):
     points : per muscle, a tuple of (segment, local position (3,), condition
         coordinate or -1, condition range (lo, hi) rad, motion). ``motion`` is None
         for a fixed point; for a moving one it is (rotation (3, 3), three functions
-        or None, three coordinate indices (-1: the function at 0)), and the local
-        position is ``position + rotation @ (f_x, f_y, f_z)``.
+        or None, three coordinate indices (-1: the function at 0), three lower and
+        three upper clamps of the coordinates (rad or m; +-inf: none)), and the local
+        position is ``position + rotation @ (f_x(clamp(q_x)), ...)``.
     wraps : per muscle, a tuple of (object index, first point, last point), the
         points 0-based indices into the muscle's points (OpenSim's range resolved).
     object_kind : (n_o,) int, :data:`CYLINDER`, :data:`SPHERE` or :data:`ELLIPSOID`.
@@ -1037,18 +1046,18 @@ class OsimWrappedPathSet(AbstractPathSet):
         loc, motion = pt[1], pt[4]
         if motion is None:
             return loc
-        r, funcs, coords = motion
-        f = [0.0 if g is None else float(g.value(q_all[c] if c >= 0 else 0.0))
-             for g, c in zip(funcs, coords, strict=True)]
+        r, funcs, coords, lo, hi = motion
+        f = [0.0 if g is None else float(g.value(min(max(q_all[c], a), b) if c >= 0 else 0.0))
+             for g, c, a, b in zip(funcs, coords, lo, hi, strict=True)]
         return np.add(loc, _apply(r, f))
 
     @staticmethod
     def _local_jacobian(pt, q_all, dq_all):
         """d(segment-frame location)/dq (3, n_dof) of a moving point (coupled motion included)."""
-        r, funcs, coords = pt[4]
+        r, funcs, coords, lo, hi = pt[4]
         jac = np.zeros((3, dq_all.shape[-1]))
-        for k, (g, c) in enumerate(zip(funcs, coords, strict=True)):
-            if g is not None and c >= 0:
+        for k, (g, c, a, b) in enumerate(zip(funcs, coords, lo, hi, strict=True)):
+            if g is not None and c >= 0 and a <= q_all[c] <= b:  # clamped: no motion past the range
                 jac[k] = float(g.derivative(q_all[c])) * dq_all[c]
         return r[:, 0, None] * jac[0] + r[:, 1, None] * jac[1] + r[:, 2, None] * jac[2]
 
@@ -1274,10 +1283,15 @@ class OsimWrappedPathSet(AbstractPathSet):
                                            strict=True)):
                 if g is None:
                     continue
-                x = q_all[:, c] if c >= 0 else np.zeros(n)
+                if c >= 0:
+                    raw = q_all[:, c]
+                    x = np.clip(raw, ar.moving_lo[k, i], ar.moving_hi[k, i])
+                else:
+                    x = np.zeros(n)
                 f[:, i] = g.value(x)
-                if with_jacobian and c >= 0:
-                    df[:, i] = g.derivative(x)[:, None] * dq_all[:, c]
+                if with_jacobian and c >= 0:  # clamped: no motion past the range
+                    inside = (raw >= ar.moving_lo[k, i]) & (raw <= ar.moving_hi[k, i])
+                    df[:, i] = np.where(inside, g.derivative(x), 0.0)[:, None] * dq_all[:, c]
             r = ar.moving_rotation[k]
             for i in range(3):
                 loc[:, k, i] = ar.moving_position[k, i] + (r[i, 0] * f[:, 0] + r[i, 1] * f[:, 1]
@@ -1421,6 +1435,7 @@ def compile_osim_wrapped_paths(spec, rows, coord_index, seg_index) -> OsimWrappe
         OsimWrapTorusSpec,
     )
 
+    ranges = {c.name: c.range for c in spec.coordinates}
     objects = {}
     for w in spec.osim_wrap_objects:
         if w.name in objects:
@@ -1451,7 +1466,7 @@ def compile_osim_wrapped_paths(spec, rows, coord_index, seg_index) -> OsimWrappe
             if isinstance(pt, MovingPathPointSpec):
                 if len(pt.functions) != 3 or len(pt.coordinates) != 3:
                     raise SpecError(f"{label}: a moving point needs 3 functions and 3 coordinates")
-                idx = []
+                idx, lo_c, hi_c = [], [], []
                 for f, c in zip(pt.functions, pt.coordinates, strict=True):
                     if f is not None and not isinstance(f, AbstractFunction):
                         raise SpecError(f"{label}: moving-point functions must be carpus "
@@ -1459,8 +1474,14 @@ def compile_osim_wrapped_paths(spec, rows, coord_index, seg_index) -> OsimWrappe
                     if c is not None and c not in coord_index:
                         raise SpecError(f"{label}: moving point uses unknown coordinate {c!r}")
                     idx.append(-1 if c is None else coord_index[c])
+                    if c is not None and pt.clamped:
+                        lo_, hi_ = _vec(ranges[c], f"coordinate {c!r} range", (2,))
+                    else:
+                        lo_, hi_ = -np.inf, np.inf
+                    lo_c.append(float(lo_))
+                    hi_c.append(float(hi_))
                 motion = (_vec(pt.rotation, f"{label} rotation", (3, 3)), tuple(pt.functions),
-                          tuple(idx))
+                          tuple(idx), tuple(lo_c), tuple(hi_c))
             row.append((seg_index[pt.segment], _vec(pt.position, f"{label} position"), cc, rng,
                         motion))
         points.append(tuple(row))

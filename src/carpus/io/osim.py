@@ -32,6 +32,7 @@ the element and line.
 from __future__ import annotations
 
 import os
+import re
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
@@ -61,6 +62,7 @@ from carpus.spec import (
     PathCondition,
     PathPointSpec,
     PointPathSpec,
+    PolynomialPathSpec,
     SegmentSpec,
 )
 
@@ -73,8 +75,25 @@ MUSCLE_TYPES = SUPPORTED  # the muscle classes read (carpus.io.osim_muscles)
 #: Core properties every muscle class has; they are MuscleSpec fields, not kept as text.
 _CORE_PROPERTIES = ("appliesForce", "min_control", "max_control", "GeometryPath",
                     "max_isometric_force", "optimal_fiber_length", "tendon_slack_length",
-                    "pennation_angle_at_optimal", "max_contraction_velocity")
+                    "pennation_angle_at_optimal", "max_contraction_velocity",
+                    "FunctionBasedPath")
 WRAP_TYPES = ("WrapCylinder", "WrapEllipsoid", "WrapSphere", "WrapTorus")
+#: Joint types whose translation follows their rotations (SimTK's ellipsoid mobilizer):
+#: a transform axis of several coordinates, which carpus's joints cannot express yet.
+_ELLIPSOID_JOINTS = ("EllipsoidJoint", "ScapulothoracicJoint")
+
+#: Stands for ``::`` in nested-class tags (``<HuntCrossleyForce::ContactParametersSet>``)
+#: while lxml parses the document: ``::`` is not allowed in an XML name with namespaces.
+NESTED = "__nested__"
+_NESTED_TAG = re.compile(rb"(</?[A-Za-z_][\w.\-]*)::")
+# Component path names of the model's sets, and the property elements that are not
+# components themselves (their children are the owner's subcomponents).
+_SET_NAMES = {"BodySet": "bodyset", "JointSet": "jointset", "ForceSet": "forceset",
+              "ConstraintSet": "constraintset", "MarkerSet": "markerset",
+              "ContactGeometrySet": "contactgeometryset", "ControllerSet": "controllerset",
+              "ProbeSet": "probeset"}
+_TRANSPARENT = {"objects", "groups", "frames", "components", "coordinates", "PathPointSet",
+                "PathWrapSet", "WrapObjectSet"}
 
 
 _QUADRANT_NAMES = {"all", "ALL", "All", "x", "+x", "X", "+X", "-x", "-X", "y", "+y", "Y", "+Y",
@@ -96,17 +115,24 @@ class _Reader:
     def __init__(self, path: Path) -> None:
         self.path = path
         try:
-            parser = etree.XMLParser(remove_comments=True)
-            self.root = etree.parse(str(path), parser).getroot()
+            raw = path.read_bytes()
         except OSError as exc:
             raise FileFormatError(f"{path}: cannot read: {exc}") from None
+        n = 1
+        while n:  # nested-class tags: '::' -> NESTED, the lines unchanged
+            raw, n = _NESTED_TAG.subn(rb"\1" + NESTED.encode(), raw)
+        try:
+            parser = etree.XMLParser(remove_comments=True, huge_tree=False)
+            self.root = etree.fromstring(raw, parser)
         except etree.XMLSyntaxError as exc:
             raise FileFormatError(f"{path}: malformed XML at line {exc.lineno}: {exc.msg}") from None
+        except ValueError as exc:
+            raise FileFormatError(f"{path}: cannot read: {exc}") from None
 
     # -- helpers ---------------------------------------------------------------------
     def where(self, el: Any) -> str:
         name = el.get("name")
-        label = f"<{el.tag}{' name=' + repr(name) if name else ''}>"
+        label = f"<{str(el.tag).replace(NESTED, '::')}{' name=' + repr(name) if name else ''}>"
         return f"{self.path}: line {el.sourceline}: {label}"
 
     def fail(self, el: Any, message: str) -> FileFormatError:
@@ -197,27 +223,69 @@ class _Reader:
             out = out @ axis_rotation(axis, np.float64(a))
         return out
 
-    def body_of(self, el: Any, ref: str, local: dict[str, _Frame]) -> _Frame:
+    def component_path(self, el: Any) -> str:
+        """OpenSim's absolute component path of element ``el`` (e.g. ``/forceset/m/path/p1``)."""
+        parts = []
+        node = el
+        while node is not None and node.tag != "Model":
+            tag = node.tag
+            if tag in _SET_NAMES:
+                parts.append(node.get("name") or _SET_NAMES[tag])
+            elif tag == "Ground":
+                parts.append("ground")
+            elif tag in ("GeometryPath", "FunctionBasedPath"):
+                parts.append(node.get("name") or "path")
+            elif tag not in _TRANSPARENT and node.get("name") is not None:
+                parts.append(node.get("name"))
+            node = node.getparent()
+        return "/" + "/".join(reversed(parts))
+
+    def resolve(self, owner: Any, ref: str) -> str:
+        """The absolute path of socket path ``ref`` of component ``owner``.
+
+        As OpenSim's ``ComponentPath``: an absolute path starts at the model; a
+        relative one at the component that owns the socket, ``..`` going to its
+        owner (``../../../bodyset/pelvis`` from ``/jointset/hip/pelvis_offset``).
+        """
         ref = ref.strip()
-        if ref in local:
-            return local[ref]
-        if ref in self.frames:
-            return self.frames[ref]
-        name = ref.rstrip("/").split("/")[-1]
-        if ref.startswith("/bodyset/") or ref in ("/ground", "ground") or ref in self.bodies:
+        parts = [] if ref.startswith("/") else [p for p in self.component_path(owner).split("/") if p]
+        for p in ref.split("/"):
+            if p in ("", "."):
+                continue
+            if p == "..":
+                if not parts:
+                    raise self.fail(owner, f"socket path {ref!r} goes above the model")
+                parts.pop()
+            else:
+                parts.append(p)
+        return "/" + "/".join(parts)
+
+    def frame(self, owner: Any, ref: str, stack: tuple[str, ...] = ()) -> _Frame:
+        """The frame named by socket path ``ref`` of ``owner``, in its body's coordinates."""
+        if not ref.strip():
+            raise self.fail(owner, "a frame socket is empty")
+        where = self.resolve(owner, ref)
+        if where in self.frame_at:
+            return self.frame_at[where]
+        el = self.frame_els.get(where)
+        if el is None and "/" not in ref.strip():  # a bare name (OpenSim 4.0 files)
+            name = ref.strip()
             if name == self.ground or name in self.bodies:
                 return _Frame(name, np.eye(3), np.zeros(3))
-        if name in local:
-            return local[name]
-        if name in self.frames:
-            return self.frames[name]
-        raise self.fail(el, f"unknown frame or body {ref!r}")
-
-    def offset_frame(self, el: Any, local: dict[str, _Frame]) -> _Frame:
-        parent = self.body_of(el, el.findtext("socket_parent") or "", local)
+            matches = [p for p in self.frame_els if p.rsplit("/", 1)[-1] == name]
+            if len(matches) == 1:
+                where, el = matches[0], self.frame_els[matches[0]]
+        if el is None:
+            raise self.fail(owner, f"unknown frame or body {ref.strip()!r}: the socket path "
+                                   f"resolves to {where!r}, which names no frame")
+        if where in stack:
+            raise self.fail(el, f"offset frames form a loop: {' -> '.join((*stack, where))}")
+        parent = self.frame(el, el.findtext("socket_parent") or "", (*stack, where))
         r = self.rotation(self.numbers(el, "orientation", 3, [0, 0, 0]))
         p = self.numbers(el, "translation", 3, [0, 0, 0])
-        return _Frame(parent.body, parent.rotation @ r, parent.rotation @ p + parent.offset)
+        self.frame_at[where] = _Frame(parent.body, parent.rotation @ r,
+                                      parent.rotation @ p + parent.offset)
+        return self.frame_at[where]
 
     # -- model -----------------------------------------------------------------------
     def read(self) -> ModelSpec:
@@ -237,12 +305,16 @@ class _Reader:
         self.ground = ground.get("name", "ground") if ground is not None else "ground"
         self.bodies: dict[str, Any] = {}
         for body in model.iterfind("BodySet/objects/Body"):
+            if body.get("name") in self.bodies:
+                raise self.fail(body, f"duplicate body name {body.get('name')!r} (OpenSim 4.6 "
+                                      "refuses it too)")
             self.bodies[body.get("name")] = body
-        self.frames: dict[str, _Frame] = {}
-        for body in [*self.bodies.values(), *([] if ground is None else [ground])]:
-            owner = {"..": _Frame(body.get("name", self.ground), np.eye(3), np.zeros(3))}
-            for comp in body.iterfind("components/PhysicalOffsetFrame"):
-                self.frames[comp.get("name")] = self.offset_frame(comp, owner)
+        self.frame_at: dict[str, _Frame] = {"/ground": _Frame(self.ground, np.eye(3), np.zeros(3))}
+        for name in self.bodies:
+            self.frame_at[f"/bodyset/{name}"] = _Frame(name, np.eye(3), np.zeros(3))
+        self.frame_els: dict[str, Any] = {}
+        for el in model.iter("PhysicalOffsetFrame"):
+            self.frame_els[self.component_path(el)] = el
 
         coordinates: list[CoordinateSpec] = []
         segments = {self.ground: SegmentSpec(self.ground, None)}
@@ -281,23 +353,51 @@ class _Reader:
             couplers.append(CouplerSpec(dep, ind[0], f if scale == 1.0 else fn.Multiplier(function=f, scale=scale)))
 
         self.coordinate_names = {c.name for c in coordinates}
+        self.coordinate_ranges = {c.name: c.range for c in coordinates}
         muscles = []
-        for force in model.iterfind("ForceSet/objects/*"):
+        nested: list[Any] = []
+        forces = [*model.iterfind("ForceSet/objects/*"), *model.iterfind("components/*")]
+        for force in forces:
+            if not isinstance(force.tag, str):
+                continue
+            inner = next((e for e in force.iter() if isinstance(e.tag, str) and NESTED in e.tag), None)
             if force.tag in MUSCLE_TYPES:
+                if inner is not None:
+                    raise self.fail(inner, "a nested-class ('::') element inside a muscle is not "
+                                           "supported")
                 muscles.append(self.muscle(force))
             elif "Muscle" in force.tag:  # a muscle class carpus cannot compute: refused
                 opensim_muscle(force, self.fail)
-            else:
+            elif inner is not None:
+                nested.append(force)
+            elif force.tag == "PhysicalOffsetFrame" and force.getparent().tag == "components":
+                continue  # a frame: read where a socket names it
+            elif force.getparent().getparent().tag == "ForceSet":
                 self.warn(force, "force type not represented; ignored")
-        wrap_objects = self.wrap_objects(model)
+            else:
+                self.warn(force, "component type not represented; ignored")
+        if nested:  # one report for every force holding a nested-class element
+            listed = ", ".join(f"<{str(f.tag).replace(NESTED, '::')} name={f.get('name')!r}> "
+                               f"(line {f.sourceline})" for f in nested)
+            warnings.warn(f"{self.path}: {len(nested)} force(s) with nested-class ('::') "
+                          f"elements are not represented; ignored: {listed}", OsimWarning,
+                          stacklevel=3)
+        wrap_objects, unrepresented = self.wrap_objects(model)
         known = {w.name for w in wrap_objects}
         for m in muscles:
+            if not isinstance(m.path, PointPathSpec):
+                continue
             kept = []
             for w, el in m.path.osim_wraps:
                 if w.object in known:
                     kept.append(w)
+                elif w.object in unrepresented:
+                    self.warn(el, f"path wrap over {w.object!r}: a {unrepresented[w.object]} is "
+                                  "not represented; ignored")
                 else:
-                    self.warn(el, f"path wrap over {w.object!r}: wrap object not represented; ignored")
+                    raise self.fail(el, f"path wrap over {w.object!r}: the model has no wrap "
+                                        "object of that name (OpenSim 4.6 cannot compute this "
+                                        "path either)")
             m.path.osim_wraps = kept
 
         driven: dict[str, set[str]] = {}
@@ -322,12 +422,12 @@ class _Reader:
         )
 
     def joint(self, joint: Any, coordinates: list[CoordinateSpec]) -> SegmentSpec:
-        local: dict[str, _Frame] = {}
-        for f in joint.iterfind("frames/PhysicalOffsetFrame"):
-            local[f.get("name")] = self.offset_frame(f, local)
-            self.frames[f"/jointset/{joint.get('name')}/{f.get('name')}"] = local[f.get("name")]
-        parent = self.body_of(joint, joint.findtext("socket_parent_frame") or "", local)
-        child = self.body_of(joint, joint.findtext("socket_child_frame") or "", local)
+        if joint.tag in _ELLIPSOID_JOINTS:
+            raise self.fail(joint, f"unsupported joint type {joint.tag!r}: its translation "
+                                   "follows all three of its rotations (SimTK's ellipsoid "
+                                   "mobilizer), which carpus's joints cannot express yet")
+        parent = self.frame(joint, joint.findtext("socket_parent_frame") or "")
+        child = self.frame(joint, joint.findtext("socket_child_frame") or "")
         names = []
         for c in joint.iterfind("coordinates/Coordinate"):
             names.append(c.get("name"))
@@ -362,6 +462,8 @@ class _Reader:
             if len(names) != len(spec_axes):
                 raise self.fail(joint, f"{joint.tag} needs {len(spec_axes)} coordinates; got {len(names)}")
             axes = [(k, np.asarray(a), n, None) for (k, a), n in zip(spec_axes, names, strict=True)]
+            # translations (along F's axes, as SimTK's Free and Planar mobilizers) first
+            axes = [a for a in axes if a[0] == "translation"] + [a for a in axes if a[0] == "rotation"]
         else:
             raise self.fail(joint, f"unsupported joint type {joint.tag!r}")
         r_pf, p_pf = parent.rotation, parent.offset
@@ -385,13 +487,16 @@ class _Reader:
             self.warn(el, "appliesForce is false: the muscle is kept (its path is OpenSim's) "
                           "but carpus models it as an active muscle; remove it to leave it out")
         path = el.find("GeometryPath")
-        if path is None:
+        fbp = el.find("FunctionBasedPath")
+        if path is None and fbp is None:
             raise self.fail(el, "missing <GeometryPath>")
+        if path is None:
+            return self._muscle(el, self.function_path(fbp))
         points = []
         for pt in path.iterfind("PathPointSet/objects/*"):
             if pt.tag not in ("PathPoint", "ConditionalPathPoint", "MovingPathPoint"):
                 raise self.fail(pt, f"{pt.tag} is not supported yet")
-            frame = self.body_of(pt, pt.findtext("socket_parent_frame") or "", {})
+            frame = self.frame(pt, pt.findtext("socket_parent_frame") or "")
             if pt.tag == "MovingPathPoint":
                 points.append(self.moving_point(pt, frame))
                 continue
@@ -412,6 +517,9 @@ class _Reader:
             if method not in ("hybrid", "midpoint", "axial"):
                 raise self.fail(w, f"unknown wrap method {method!r} (hybrid, midpoint or axial)")
             wraps.append((OsimPathWrapSpec(obj, (int(rng[0]), int(rng[1])), method), w))
+        return self._muscle(el, PointPathSpec(points, osim_wraps=wraps))  # type: ignore[arg-type]
+
+    def _muscle(self, el: Any, path: PointPathSpec | PolynomialPathSpec) -> MuscleSpec:
         phys = opensim_muscle(el, self.fail)
         kept = {}
         for child in el:
@@ -424,7 +532,7 @@ class _Reader:
             kept[key] = etree.tostring(child, encoding="unicode", with_tail=False)
         return MuscleSpec(
             name=el.get("name"),
-            path=PointPathSpec(points, osim_wraps=wraps),  # type: ignore[arg-type]
+            path=path,
             max_isometric_force=self.number(el, "max_isometric_force"),
             optimal_fiber_length=self._checked(el, "optimal_fiber_length"),
             tendon_slack_length=self._checked(el, "tendon_slack_length"),
@@ -442,6 +550,76 @@ class _Reader:
             osim_class=el.tag,
             osim_properties=kept,
         )
+
+    def function_path(self, el: Any) -> PolynomialPathSpec:
+        """A ``FunctionBasedPath`` (OpenSim 4.5+) as a polynomial path.
+
+        Its ``length_function`` (a ``MultivariatePolynomialFunction``, or a
+        ``PolynomialFunction``, ``LinearFunction`` or ``Constant`` of one coordinate)
+        becomes a :class:`~carpus.spec.PolynomialPathSpec` over ``coordinate_paths``;
+        the moment arms are its exact ``-dL/dq``, as OpenSim computes them when the
+        file gives no ``moment_arm_functions``. Given ones are reported and not used.
+        """
+        refs = (el.findtext("coordinate_paths") or "").split()
+        if not refs:
+            raise self.fail(el, "<coordinate_paths> names no coordinate")
+        names = []
+        for ref in refs:
+            name = ref.rstrip("/").split("/")[-1]
+            if name not in self.coordinate_names:
+                raise self.fail(el, f"<coordinate_paths>: unknown coordinate {ref!r}")
+            names.append(name)
+        holder = el.find("length_function")
+        funcs = [] if holder is None else [c for c in holder if isinstance(c.tag, str)]
+        if len(funcs) != 1:
+            raise self.fail(el if holder is None else holder,
+                            "<length_function> must hold exactly one function")
+        f = funcs[0]
+        n = len(names)
+        if f.tag == "MultivariatePolynomialFunction":
+            dim, order = self.number(f, "dimension"), self.number(f, "order")
+            if dim != round(dim) or order != round(order) or order < 0:
+                raise self.fail(f, f"<dimension> and <order> must be integers >= 0; got {dim}, {order}")
+            if int(dim) != n:
+                raise self.fail(f, f"the length function takes {int(dim)} arguments but "
+                                   f"<coordinate_paths> lists {n} coordinates")
+            exponents: list[list[int]] = []
+
+            def terms(prefix: list[int], left: int, k: int) -> None:
+                if k == n - 1:
+                    exponents.extend(prefix + [e] for e in range(left + 1))
+                    return
+                for e in range(left + 1):
+                    terms(prefix + [e], left - e, k + 1)
+
+            terms([], int(order), 0)
+            coefficients = self.numbers(f, "coefficients")
+            if len(coefficients) != len(exponents):
+                raise self.fail(f, f"a polynomial of {n} arguments and order {int(order)} has "
+                                   f"{len(exponents)} coefficients; got {len(coefficients)}")
+        elif f.tag in ("PolynomialFunction", "LinearFunction", "Constant"):
+            if n != 1:
+                raise self.fail(f, f"the length function {f.tag} takes 1 argument but "
+                                   f"<coordinate_paths> lists {n} coordinates")
+            if f.tag == "Constant":
+                coefficients = np.array([self.number(f, "value")])
+            elif f.tag == "LinearFunction":
+                coefficients = self.numbers(f, "coefficients", 2)
+            else:
+                coefficients = self.numbers(f, "coefficients")
+            exponents = [[len(coefficients) - 1 - k] for k in range(len(coefficients))]
+        else:
+            raise self.fail(f, f"length function {f.tag} is not supported (carpus reads "
+                               "polynomial length functions)")
+        if not np.all(np.isfinite(coefficients)):
+            raise self.fail(f, "the length function's coefficients must be finite")
+        for extra in ("moment_arm_functions", "lengthening_speed_function"):
+            given = el.find(extra)
+            if given is not None and any(isinstance(c.tag, str) for c in given):
+                self.warn(given, f"<{extra}> is not used: carpus takes the moment arms and "
+                                 "lengthening speed from the length function (-dL/dq)")
+        return PolynomialPathSpec(coordinates=names, exponents=exponents,
+                                  coefficients=[float(c) for c in coefficients])
 
     def moving_point(self, pt: Any, frame: _Frame) -> MovingPathPointSpec:
         """A ``MovingPathPoint``: location functions of one coordinate, in its parent frame.
@@ -482,18 +660,30 @@ class _Reader:
             rotation=tuple(map(tuple, frame.rotation)),
         )
 
-    def wrap_objects(self, model: Any) -> list[Any]:
-        """OpenSim wrap objects of every frame, in the frames' segment coordinates."""
+    def wrap_objects(self, model: Any) -> tuple[list[Any], dict[str, str]]:
+        """OpenSim wrap objects of every frame, in the frames' segment coordinates.
+
+        Also returns the wrap objects of types carpus does not represent (name -> type),
+        each reported with a warning.
+        """
         out: list[Any] = []
+        unrepresented: dict[str, str] = {}
+        for el in model.iter("WrapObjectSet"):
+            for other in el.iterfind("objects/*"):
+                if isinstance(other.tag, str) and other.tag not in WRAP_TYPES:
+                    self.warn(other, f"wrap type {other.tag} is not represented; path wraps "
+                                     "over it are ignored")
+                    unrepresented[other.get("name", "")] = other.tag
         for el in model.iter(*WRAP_TYPES):
             owner = el.getparent().getparent().getparent()
             name = owner.get("name", self.ground if owner.tag == "Ground" else "")
             if owner.tag in ("Body", "Ground"):
                 frame = _Frame(name, np.eye(3), np.zeros(3))
-            elif name in self.frames:
-                frame = self.frames[name]
+            elif owner.tag == "PhysicalOffsetFrame":
+                frame = self.frame(owner, self.component_path(owner))
             else:
                 self.warn(el, f"wrap object on an unknown frame {name!r}; ignored")
+                unrepresented[el.get("name", "")] = f"{el.tag} on a {owner.tag}"
                 continue
             r = frame.rotation @ self.rotation(self.numbers(el, "xyz_body_rotation", 3, [0, 0, 0]))
             t = frame.rotation @ self.numbers(el, "translation", 3, [0, 0, 0]) + frame.offset
@@ -526,7 +716,7 @@ class _Reader:
                 if not np.all(dims > 0):
                     raise self.fail(el, f"dimensions must be > 0; got {dims.tolist()}")
                 out.append(OsimWrapEllipsoidSpec(el.get("name"), frame.body, tuple(dims), **common))
-        return out
+        return out, unrepresented
 
     def _checked(self, el: Any, tag: str) -> float:
         v = self.number(el, tag)

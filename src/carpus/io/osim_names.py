@@ -5,7 +5,8 @@ from __future__ import annotations
 __all__ = ["SIMPLE_JOINTS", "DEFAULT_MIN_CONTROL"]
 
 #: Joint types with fixed axes: (kind, axis in the parent frame F) in OpenSim's order of
-#: coordinates, as the transform axes of the equivalent ``CustomJoint``.
+#: coordinates, as the transform axes of the equivalent ``CustomJoint`` (the reader
+#: applies the translations, along F's axes, before the rotations: X = [R1 R2 R3, t]).
 SIMPLE_JOINTS: dict[str, list[tuple[str, tuple[float, float, float]]]] = {
     "PinJoint": [("rotation", (0.0, 0.0, 1.0))],
     "SliderJoint": [("translation", (1.0, 0.0, 0.0))],
@@ -13,6 +14,16 @@ SIMPLE_JOINTS: dict[str, list[tuple[str, tuple[float, float, float]]]] = {
     "GimbalJoint": [("rotation", (1.0, 0.0, 0.0)), ("rotation", (0.0, 1.0, 0.0)),
                     ("rotation", (0.0, 0.0, 1.0))],
     "WeldJoint": [],
+    # SimTK's Ball mobilizer with Euler angles (OpenSim's default): body-fixed X-Y-Z
+    "BallJoint": [("rotation", (1.0, 0.0, 0.0)), ("rotation", (0.0, 1.0, 0.0)),
+                  ("rotation", (0.0, 0.0, 1.0))],
+    # Planar: rotation about z, then x and y translations along F's axes
+    "PlanarJoint": [("rotation", (0.0, 0.0, 1.0)), ("translation", (1.0, 0.0, 0.0)),
+                    ("translation", (0.0, 1.0, 0.0))],
+    # Free: body-fixed X-Y-Z rotations, then x, y and z translations along F's axes
+    "FreeJoint": [("rotation", (1.0, 0.0, 0.0)), ("rotation", (0.0, 1.0, 0.0)),
+                  ("rotation", (0.0, 0.0, 1.0)), ("translation", (1.0, 0.0, 0.0)),
+                  ("translation", (0.0, 1.0, 0.0)), ("translation", (0.0, 0.0, 1.0))],
 }
 
 #: OpenSim 4's own default ``min_control`` of the muscle types carpus reads, used when a
