@@ -259,6 +259,25 @@ class NaturalSplineCurve(AbstractCurve):
 # ----------------------------------------------------------------------------------------
 # OpenSim SimmSpline curves (Schutte 1993, RigidTendonMuscle)
 # ----------------------------------------------------------------------------------------
+def _polish(raw: Any, y: float, b: float, c: float, d: float, h: float) -> list[float]:
+    """The real ones of ``raw`` (complex roots) in (0, h), polished by Newton's method on
+    the unscaled cubic ``y + b t + c t^2 + d t^3``."""
+    out: list[float] = []
+    for r in raw:
+        if abs(r.imag) > 1e-7 * max(h, 1.0):
+            continue
+        t = float(r.real)
+        for _ in range(4):
+            f = y + t * (b + t * (c + t * d))
+            df = b + t * (2.0 * c + 3.0 * t * d)
+            if df == 0.0:
+                break
+            t -= f / df
+        if 0.0 < t < h:
+            out.append(t)
+    return sorted(set(out))
+
+
 def _cubic_roots(y: float, b: float, c: float, d: float, h: float) -> list[float]:
     """Real roots in (0, h) of ``y + b t + c t^2 + d t^3``, polished by Newton's method."""
     scale = max(abs(y), abs(b) * h, abs(c) * h * h, abs(d) * h ** 3)
@@ -268,21 +287,50 @@ def _cubic_roots(y: float, b: float, c: float, d: float, h: float) -> list[float
     nz = np.flatnonzero(np.abs(coef) > 1e-300)
     if nz.size == 0 or nz[0] == 3:
         return []
-    raw = np.roots(coef[nz[0]:])
-    out: list[float] = []
-    for r in raw:
-        if abs(r.imag) > 1e-7 * max(h, 1.0):
+    return _polish(np.roots(coef[nz[0]:]), y, b, c, d, h)
+
+
+def _cubic_roots_many(pieces: Any) -> list[list[float]]:
+    """:func:`_cubic_roots` of every row ``(y, b, c, d, h)`` of ``pieces`` (n, 5).
+
+    The roots come from batched eigenvalue calls on the companion matrices that
+    ``np.roots`` builds (one call per degree, 3, 2 or 1, after dropping vanishing
+    leading coefficients as :func:`_cubic_roots` does), then the same Newton polish,
+    for every root at once. Equal to :func:`_cubic_roots` row by row to 1 ulp.
+    """
+    pieces = np.asarray(pieces, dtype=np.float64).reshape(-1, 5)
+    y, b, c, d, h = pieces.T
+    scale = np.maximum.reduce([np.abs(y), np.abs(b) * h, np.abs(c) * h * h, np.abs(d) * h ** 3])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        coef = np.stack([d, c, b, y], axis=1) / scale[:, None]
+    big = np.abs(coef) > 1e-300
+    lead = np.where(big.any(axis=1), np.argmax(big, axis=1), 3)
+    lead[scale == 0.0] = 3
+    out: list[list[float]] = [[] for _ in range(len(pieces))]
+    for first in (0, 1, 2):  # degree 3 - first
+        idx = np.flatnonzero(lead == first)
+        if not idx.size:
             continue
-        t = float(r.real)
-        for _ in range(4):  # Newton polish on the unscaled cubic
-            f = y + t * (b + t * (c + t * d))
-            df = b + t * (2.0 * c + 3.0 * t * d)
-            if df == 0.0:
-                break
-            t -= f / df
-        if 0.0 < t < h:
-            out.append(t)
-    return sorted(set(out))
+        deg = 3 - first
+        comp = np.zeros((idx.size, deg, deg))
+        comp[:, 0, :] = -coef[idx, first + 1:] / coef[idx, first:first + 1]
+        for r in range(1, deg):
+            comp[:, r, r - 1] = 1.0
+        raw = np.linalg.eigvals(comp)  # (k, deg)
+        yy, bb, cc, dd, hh = (a[idx, None] for a in (y, b, c, d, h))
+        real = np.abs(raw.imag) <= 1e-7 * np.maximum(hh, 1.0)
+        t = raw.real.copy()
+        active = real.copy()
+        for _ in range(4):  # Newton polish on the unscaled cubic, as _polish
+            f = yy + t * (bb + t * (cc + t * dd))
+            df = bb + t * (2.0 * cc + 3.0 * t * dd)
+            active &= df != 0.0
+            with np.errstate(divide="ignore", invalid="ignore"):
+                t = np.where(active, t - f / np.where(active, df, 1.0), t)
+        keep = real & (t > 0.0) & (t < hh)
+        for k in np.flatnonzero(keep.any(axis=1)):
+            out[idx[k]] = sorted({float(v) for v in t[k][keep[k]]})
+    return out
 
 
 def _clip_pieces(pieces: list[tuple[float, float, float, float, float, float]],
@@ -294,9 +342,10 @@ def _clip_pieces(pieces: list[tuple[float, float, float, float, float, float]],
     shift); the parts beyond ``level`` become the constant ``level``.
     """
     out: list[tuple[float, ...]] = []
-    for x0, x1, y, b, c, d in pieces:
+    roots = _cubic_roots_many([(y - level, b, c, d, x1 - x0) for x0, x1, y, b, c, d in pieces])
+    for (x0, x1, y, b, c, d), found in zip(pieces, roots, strict=True):
         h = x1 - x0
-        cuts = [0.0, *_cubic_roots(y - level, b, c, d, h), h]
+        cuts = [0.0, *found, h]
         for t0, t1 in itertools.pairwise(cuts):
             if t1 - t0 <= 0.0:
                 continue
