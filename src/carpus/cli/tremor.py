@@ -18,7 +18,8 @@ import typer
 
 from carpus.errors import CarpusError
 
-__all__ = ["register", "demo_part", "run_tremor", "parse_pw", "parse_overrides", "PAPER_FIGURES"]
+__all__ = ["PAPER_FIGURES", "check_options", "demo_part", "parse_overrides", "parse_pw",
+           "register", "run_tremor"]
 
 #: Ranges read off Yao 2012 (axis limits of the figures; spec 4.1).
 PAPER_FIGURES = {
@@ -113,6 +114,55 @@ def _protocol(pw: dict[str, float], muscles: Sequence[str], *, burst_frequency: 
                                frequency=(pulse_frequency,) * len(names), duration=duration)
 
 
+#: Plausibility bounds of the FES options [DEFAULT]: a burst or pulse period shorter
+#: than the 1-ms output step cannot be resolved (tremor is 3-12 Hz, FES pulses 20-50 Hz).
+MAX_FREQUENCY_HZ = 1000.0
+#: Tolerances below this are below what float64 arithmetic can deliver.
+MIN_RTOL = 1e-13
+
+
+def check_options(*, duration: float, burst_frequency: float, pulse_frequency: float,
+                  rtol: float, atol: float, n_muscles: int = 4,
+                  max_memory: str | None = None) -> None:
+    """Refuse implausible or too large runs before anything is allocated.
+
+    The memory estimate counts the burst switching times of every muscle (the
+    integrator restarts at each), held several times over, and the 1-kHz output
+    table (about 80 columns).
+
+    Raises
+    ------
+    CarpusError
+        Naming the option and its value; :class:`~carpus.io.validate.MemoryLimitError`
+        with the estimate.
+    """
+    from carpus.io.validate import check_memory, memory_limit
+
+    if max_memory is not None:
+        memory_limit(max_memory)
+    for name, v in (("--duration", duration), ("--burst-frequency", burst_frequency)):
+        if not (math.isfinite(v) and v > 0):
+            raise CarpusError(f"{name} must be a positive number; got {v:g}")
+    if not (math.isfinite(pulse_frequency) and pulse_frequency >= 0):
+        raise CarpusError(f"--pulse-frequency must be >= 0 Hz; got {pulse_frequency:g}")
+    if duration > 3600:
+        raise CarpusError(f"--duration {duration:g} s is too long (limit 3600 s)")
+    switches = 2.0 * duration * burst_frequency * max(n_muscles, 1)
+    check_memory(8.0 * 16 * switches + 8.0 * 80 * (duration * 1000 + 1),
+                 f"tremor: {duration:g} s with {burst_frequency:g}-Hz bursts", limit=max_memory,
+                 hint="lower --duration or --burst-frequency")
+    for name, v in (("--burst-frequency", burst_frequency), ("--pulse-frequency", pulse_frequency)):
+        if v > MAX_FREQUENCY_HZ:
+            raise CarpusError(f"{name} {v:g} Hz is above {MAX_FREQUENCY_HZ:g} Hz: its period is "
+                              "shorter than the 1-ms output step (tremor bursts are 3-12 Hz)")
+    if not (math.isfinite(rtol) and MIN_RTOL <= rtol < 1):
+        raise CarpusError(f"--rtol {rtol:g}: " + ("below machine precision; use at least "
+                                                  f"{MIN_RTOL:g}" if rtol < MIN_RTOL
+                                                  else "must be a number in [1e-13, 1)"))
+    if not (math.isfinite(atol) and 0 < atol < 1):
+        raise CarpusError(f"--atol {atol:g}: must be a number in (0, 1)")
+
+
 def run_tremor(
     output: Path,
     *,
@@ -127,12 +177,16 @@ def run_tremor(
     rtol: float = 1e-6,
     atol: float = 1e-6,
     progress: bool = False,
+    max_memory: str | None = None,
 ) -> Iterator[Path]:
     """Validate, simulate, then write ``tremor.sto``, ``summary.json``, ``angles.png``,
     ``acceleration.png`` into ``output``; yields each path once written.
 
-    Nothing is written before the simulation has succeeded.
+    Nothing is written before the simulation has succeeded. Options are checked by
+    :func:`check_options` first.
     """
+    check_options(duration=duration, burst_frequency=burst_frequency,
+                  pulse_frequency=pulse_frequency, rtol=rtol, atol=atol, max_memory=max_memory)
     from carpus.dynamics.tremor import tremor_metrics
     from carpus.io import ensure_writable_dir, save_figure, table_from_arrays, write_json, write_table
     from carpus.models.yao2012 import MUSCLES, Yao2012Parameters, with_overrides
@@ -150,13 +204,6 @@ def run_tremor(
         return
     if moment_arms not in _MOMENT_ARMS and not moment_arms.lower().endswith(".osim"):
         raise CarpusError(f"--moment-arms {moment_arms!r}: use one of {', '.join(_MOMENT_ARMS)}")
-    for name, v in (("--duration", duration), ("--burst-frequency", burst_frequency)):
-        if not (math.isfinite(v) and v > 0):
-            raise CarpusError(f"{name} must be a positive number; got {v:g}")
-    if not (math.isfinite(pulse_frequency) and pulse_frequency >= 0):
-        raise CarpusError(f"--pulse-frequency must be >= 0 Hz; got {pulse_frequency:g}")
-    if duration > 3600:
-        raise CarpusError(f"--duration {duration:g} s is too long (limit 3600 s)")
     params = with_overrides(Yao2012Parameters(), parse_overrides(list(overrides)))
     prot = _protocol(parse_pw(pw, MUSCLES), MUSCLES, burst_frequency=burst_frequency,
                      pulse_frequency=pulse_frequency, duration=duration, pw_file=pw_file)
@@ -295,6 +342,7 @@ def register(app: typer.Typer) -> None:
         set_: Annotated[list[str] | None, typer.Option("--set", help="Override a model parameter, NAME=VALUE in SI units (repeatable).")] = None,
         rtol: Annotated[float, typer.Option("--rtol", help="Relative tolerance.")] = 1e-6,
         atol: Annotated[float, typer.Option("--atol", help="Absolute tolerance.")] = 1e-6,
+        max_memory: Annotated[str | None, typer.Option("--max-memory", help="Refuse runs estimated above this size, e.g. 4G (default: half the RAM).")] = None,
     ) -> None:
         """FES-driven 3-DoF wrist tremor (Yao 2012): simulate and analyse."""
         from rich.console import Console
@@ -303,7 +351,7 @@ def register(app: typer.Typer) -> None:
         written = list(run_tremor(output, model=model, moment_arms=moment_arms, duration=duration,
                                   burst_frequency=burst_frequency, pulse_frequency=pulse_frequency,
                                   pw=pw, pw_file=pw_file, overrides=set_ or [], rtol=rtol,
-                                  atol=atol, progress=True))
+                                  atol=atol, progress=True, max_memory=max_memory))
         console.print("wrote " + ", ".join(str(p) for p in written))
 
 
