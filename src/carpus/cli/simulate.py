@@ -77,10 +77,13 @@ def run_simulate(
     options: Sequence[str] = (),
     initial: Sequence[str] = (),
     progress: bool = False,
+    max_memory: str | None = None,
 ) -> Iterator[Path]:
     """Simulate, then write ``states.sto``, ``forces.sto``, ``summary.json``, ``angles.png``.
 
-    Nothing is written before the simulation has succeeded.
+    Nothing is written before the simulation has succeeded. The output's size
+    (``duration / report_interval`` rows) is checked against the memory limit
+    (``max_memory``, default half the RAM) before the run.
     """
     import warnings
 
@@ -105,7 +108,25 @@ def run_simulate(
         raise CarpusError(f"--duration must be in (0, 3600] s; got {duration:g}")
     if integrator not in ("explicit", "implicit"):
         raise CarpusError(f"--integrator {integrator!r}: use explicit or implicit")
+    if not (math.isfinite(report_interval) and 0 < report_interval <= duration):
+        raise CarpusError(f"--report-interval must be in (0, --duration] s; got {report_interval:g}")
+    if not math.isfinite(default_excitation):
+        raise CarpusError(f"--default-excitation must be a finite number; got {default_excitation!r}")
+    if not (math.isfinite(rtol) and rtol > 0 and math.isfinite(atol) and atol > 0):
+        raise CarpusError(f"--rtol/--atol must be positive finite numbers; got {rtol:g}, {atol:g}")
+    if rtol < 1e-13:
+        raise CarpusError(f"--rtol {rtol:g}: below machine precision; use at least 1e-13")
+    from carpus.io.validate import check_memory, memory_limit
+
+    if max_memory is not None:
+        memory_limit(max_memory)
     model = _load(model_name, list(options))
+    rows = duration / report_interval + 1
+    # every output column (n, per muscle and coordinate) about 4 times: the run, the tables,
+    # their text and the figure
+    check_memory(8.0 * 4 * rows * (6 * model.n_muscles + 4 * model.n_dof + 1),
+                 f"simulate: {rows:.0f} output rows", limit=max_memory,
+                 hint="raise --report-interval or lower --duration")
     ctl = _controls_from_file(controls, model) if controls is not None else \
         ConstantControls(values=parse_excitations(excitations), default=default_excitation)
     try:
@@ -213,6 +234,7 @@ def register(app: typer.Typer) -> None:
         report_interval: Annotated[float, typer.Option("--report-interval", help="Output step (s).")] = 0.001,
         initial: Annotated[list[str] | None, typer.Option("--initial", help="Initial coordinate, NAME=DEGREES (repeatable); at rest.")] = None,
         option: Annotated[list[str] | None, typer.Option("--option", help=MODEL_OPTION_HELP)] = None,
+        max_memory: Annotated[str | None, typer.Option("--max-memory", help="Refuse runs estimated above this size, e.g. 4G (default: half the RAM).")] = None,
     ) -> None:
         """Forward dynamics of MODEL under constant or tabulated muscle excitations."""
         from rich.console import Console
@@ -222,7 +244,8 @@ def register(app: typer.Typer) -> None:
                                     duration=duration, integrator=integrator, rtol=rtol,
                                     atol=atol, tendon=tendon, curves=curves,
                                     report_interval=report_interval, options=option or [],
-                                    initial=initial or [], progress=True))
+                                    initial=initial or [], progress=True,
+                                    max_memory=max_memory))
         Console().print("wrote " + ", ".join(str(p) for p in written))
 
 
