@@ -335,6 +335,7 @@ class _Reader:
             seg.inertia = ((i[0], i[3], i[4]), (i[3], i[1], i[5]), (i[4], i[5], i[2]))
 
         couplers = []
+        coupler_els: list[Any] = []
         for con in model.iterfind("ConstraintSet/objects/*"):
             if con.tag != "CoordinateCouplerConstraint":
                 self.warn(con, "constraint type not represented; ignored")
@@ -351,6 +352,8 @@ class _Reader:
             f = self.function(holder[0])
             scale = self.number(con, "scale_factor", 1.0)
             couplers.append(CouplerSpec(dep, ind[0], f if scale == 1.0 else fn.Multiplier(function=f, scale=scale)))
+            coupler_els.append(con)
+        self.check_couplers(couplers, coupler_els, {c.name for c in coordinates})
 
         self.coordinate_names = {c.name for c in coordinates}
         self.coordinate_ranges = {c.name: c.range for c in coordinates}
@@ -420,6 +423,28 @@ class _Reader:
             gravity=tuple(gravity),
             description=f"read from {self.path.name}",
         )
+
+    def check_couplers(self, couplers: list[CouplerSpec], els: list[Any], names: set[str]) -> None:
+        """Each coupler names known coordinates, no coordinate is coupled twice, no loop."""
+        deps: dict[str, tuple[str, Any]] = {}
+        for c, el in zip(couplers, els, strict=True):
+            for role, n in (("dependent", c.dependent), ("independent", c.independent)):
+                if n not in names:
+                    raise self.fail(el, f"unknown {role} coordinate {n!r}")
+            if c.dependent in deps:
+                raise self.fail(el, f"coordinate {c.dependent!r} is already coupled (line "
+                                    f"{deps[c.dependent][1].sourceline})")
+            deps[c.dependent] = (c.independent, el)
+        for start, (_, el) in deps.items():
+            chain, at = [start], deps[start][0]
+            while at in deps:
+                if at == start:
+                    raise self.fail(el, "coordinate couplers form a loop: "
+                                        + " <- ".join([*chain, start]))
+                chain.append(at)
+                if len(chain) > len(deps):
+                    break  # a loop elsewhere, reported from its own start
+                at = deps[at][0]
 
     def joint(self, joint: Any, coordinates: list[CoordinateSpec]) -> SegmentSpec:
         if joint.tag in _ELLIPSOID_JOINTS:
