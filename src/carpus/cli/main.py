@@ -199,24 +199,90 @@ _register_workflows()
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run the CLI on ``argv`` and return the exit code (2 for any user error)."""
-    try:
-        result = app(args=argv, prog_name="carpus", standalone_mode=False)
-    except CarpusError as exc:
-        print(f"carpus: error: {exc}", file=sys.stderr)
-        return 2
-    except typer.Exit as exc:
-        return int(exc.exit_code)
-    except typer.Abort:
-        print("carpus: aborted", file=sys.stderr)
-        return 1
-    except Exception as exc:  # usage errors of typer (or click, in older typer)
-        show, code = getattr(exc, "show", None), getattr(exc, "exit_code", None)
-        if callable(show) and isinstance(code, int):
-            show()
-            return code
-        raise
-    return int(result) if isinstance(result, int) else 0
+    """Run the CLI on ``argv`` and return the exit code.
+
+    Every user error is one line ``carpus: error: ...`` on stderr and exit code 2:
+    carpus errors, typer/click usage errors (unknown option, bad value; reformatted from
+    click's box), and memory exhaustion. Warnings raised by the libraries during the
+    run are collected and printed once each, after the run, as
+    ``carpus: warning: ...`` (numerical ones in plain words). Ctrl-C exits with 130.
+    """
+    import warnings
+
+    no_args, usage, click_error = _click_exceptions()
+    code = 0
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("default")
+        try:
+            result = app(args=argv, prog_name="carpus", standalone_mode=False)
+            code = int(result) if isinstance(result, int) else 0
+        except CarpusError as exc:
+            _error(str(exc))
+            code = 2
+        except typer.Exit as exc:
+            code = int(exc.exit_code)
+        except typer.Abort:
+            print("carpus: aborted", file=sys.stderr)
+            code = 1
+        except no_args as exc:  # the help text, as click shows it
+            exc.show()
+            code = 2
+        except usage as exc:
+            ctx = exc.ctx.command_path if exc.ctx is not None else "carpus"
+            _error(f"{exc.format_message()} (see '{ctx} --help')")
+            code = 2
+        except click_error as exc:
+            _error(exc.format_message())
+            code = exc.exit_code if exc.exit_code else 2
+        except MemoryError as exc:
+            _error(f"out of memory ({exc or 'allocation failed'}); lower the run's size or "
+                   "set --max-memory so that it is refused before it starts")
+            code = 2
+        except KeyboardInterrupt:
+            print("carpus: interrupted", file=sys.stderr)
+            code = 130
+    _report_warnings(caught)
+    return code
+
+
+def _click_exceptions() -> tuple[tuple[type, ...], tuple[type, ...], tuple[type, ...]]:
+    """(no-args-is-help, usage error, other click error) classes of click and of the
+    copy of click that recent typer versions vendor."""
+    import importlib
+
+    fams = []
+    for mod in ("typer._click.exceptions", "click.exceptions"):
+        try:
+            fams.append(importlib.import_module(mod))
+        except ImportError:
+            continue
+    return (tuple(m.NoArgsIsHelpError for m in fams if hasattr(m, "NoArgsIsHelpError")),
+            tuple(m.UsageError for m in fams), tuple(m.ClickException for m in fams))
+
+
+def _error(message: str) -> None:
+    """``carpus: error: <message>`` on one line."""
+    text = " ".join(str(message).split())
+    print(f"carpus: error: {text}", file=sys.stderr)
+
+
+def _report_warnings(caught: list) -> None:
+    """Each distinct warning once, on one line; numerical ones (RuntimeWarning from
+    numpy or scipy) say so in plain words."""
+    seen: set[tuple[str, str]] = set()
+    for w in caught:
+        text = " ".join(str(w.message).split())
+        key = (w.category.__name__, text)
+        if key in seen:
+            continue
+        seen.add(key)
+        if issubclass(w.category, RuntimeWarning):
+            where = Path(str(w.filename)).parts
+            lib = next((p for p in ("scipy", "numpy", "numba") if p in where), "a library")
+            text = f"a numerical step in {lib} reported '{text}'; check the outputs for NaN"
+        elif issubclass(w.category, DeprecationWarning | PendingDeprecationWarning):
+            continue  # for developers, not users
+        print(f"carpus: warning: {text}", file=sys.stderr)
 
 
 def run() -> None:
