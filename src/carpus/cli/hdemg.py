@@ -35,7 +35,8 @@ def register(app: typer.Typer) -> None:
 
 
 def synth(output: Path, *, snr: float = 20.0, duration: float = 30.0, n_units: int = 60,
-          seed: int = 0, groups: tuple[str, ...] = ("CST_FLE", "CST_EXT")) -> list[Path]:
+          seed: int = 0, groups: tuple[str, ...] = ("CST_FLE", "CST_EXT"),
+          max_memory: str | None = None) -> list[Path]:
     """Generate and write a synthetic recording: ``hdemg.npy`` + ``hdemg.json``,
     ``truth_discharges.csv``, ``truth.json``; returns the files written."""
     from carpus.emg.hdemg.formats import write_hdemg
@@ -43,8 +44,15 @@ def synth(output: Path, *, snr: float = 20.0, duration: float = 30.0, n_units: i
     from carpus.emg.neural import write_discharges
     from carpus.io import ensure_writable_dir, write_json
 
-    if not duration > 0:
+    from carpus.io.validate import check_memory
+
+    if not (np.isfinite(duration) and duration > 0):
         raise CarpusError(f"--duration must be > 0 s; got {duration}")
+    if seed < 0:
+        raise CarpusError(f"--seed must be a non-negative integer; got {seed}")
+    # 2 grids x 64 channels at 2048 Hz, float64, about 4 copies while generating
+    check_memory(8.0 * 4 * 128 * 2048 * duration, f"hdemg synth: {duration:g} s of 128 channels",
+                 limit=max_memory, hint="lower --duration")
     settings = GeneratorSettings(duration=duration, snr_db=snr, n_units=n_units, seed=seed,
                                  groups=groups)
     syn = generate(settings)
@@ -63,8 +71,8 @@ def synth(output: Path, *, snr: float = 20.0, duration: float = 30.0, n_units: i
 
 def decompose_file(path: Path, output: Path, *, iterations: int = 200, extension: int = 16,
                    sil: float = 0.9, figures: bool = True,
-                   progress: Callable[[int, int, int], None] | None = None
-                   ) -> tuple[Any, list[Path], list[str]]:
+                   progress: Callable[[int, int, int], None] | None = None,
+                   max_memory: str | None = None) -> tuple[Any, list[Path], list[str]]:
     """Decompose ``path`` and write the results into ``output``.
 
     Writes ``discharges.csv`` (group,unit,time_s), ``discharges.json``, ``cst.sto``
@@ -85,9 +93,19 @@ def decompose_file(path: Path, output: Path, *, iterations: int = 200, extension
     )
     from carpus.plot.hdemg import MUAPDisplay, RasterDisplay
 
-    rec = read_hdemg(path)
+    from carpus.io.validate import check_memory, memory_limit
+
+    if max_memory is not None:
+        memory_limit(max_memory)
+    # options first: a bad value is refused before the recording is read
     settings = DecompositionSettings(iterations=iterations, extension=extension,
                                      sil_threshold=sil)
+    rec = read_hdemg(path)
+    n, m = rec.data.shape[0], max(lay.n_channels for lay in rec.layouts)
+    # per grid: the extended (m R, n) float32 signal, whitened, about 3 copies
+    check_memory(12.0 * m * extension * n + 16.0 * rec.data.size,
+                 f"hdemg decompose: {n} samples x {m} channels x R = {extension}",
+                 limit=max_memory, hint="lower --extension or cut the recording")
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         dec = decompose(rec, settings, progress=progress)
@@ -141,9 +159,8 @@ def _truth_file(truth: Path) -> Path:
 
 def score(folder: Path, truth: Path) -> tuple[list[dict], Path]:
     """RoA, sensitivity and precision per decomposed unit; writes ``score.csv``."""
-    import json
-
     from carpus.emg.hdemg.accuracy import match_units
+    from carpus.io.validate import DecompositionInfo, load_json, validated
     from carpus.emg.neural import read_discharges
     from carpus.io import write_records_csv
 
@@ -152,7 +169,8 @@ def score(folder: Path, truth: Path) -> tuple[list[dict], Path]:
     if not info_path.is_file() or not dis_path.is_file():
         raise CarpusError(f"{folder}: not a decomposition folder (need decomposition.json "
                           "and discharges.csv from `carpus hdemg decompose`)")
-    fs = float(json.loads(info_path.read_text(encoding="utf-8"))["sample_rate_hz"])
+    fs = validated(DecompositionInfo, load_json(info_path, "decomposition summary"),
+                   info_path).sample_rate_hz
     found = read_discharges(dis_path)
     true = read_discharges(_truth_file(truth))
     rows: list[dict] = []
@@ -179,9 +197,11 @@ def synth_command(
     duration: Annotated[float, typer.Option("--duration", help="Duration (s).")] = 30.0,
     units: Annotated[int, typer.Option("--units", help="Motor units per pool.")] = 60,
     seed: Annotated[int, typer.Option("--seed", help="Random seed.")] = 0,
+    max_memory: Annotated[str | None, typer.Option("--max-memory", help="Refuse runs estimated above this size, e.g. 4G (default: half the RAM).")] = None,
 ) -> None:
     """Write a synthetic two-grid (2 × 64 channels, 2048 Hz) recording with its truth."""
-    files = synth(output, snr=snr, duration=duration, n_units=units, seed=seed)
+    files = synth(output, snr=snr, duration=duration, n_units=units, seed=seed,
+                  max_memory=max_memory)
     typer.echo(f"wrote {len(files)} files to {output}")
 
 
@@ -192,6 +212,7 @@ def decompose_command(
     iterations: Annotated[int, typer.Option("--iterations", help="Candidate sources per grid.")] = 200,
     extension: Annotated[int, typer.Option("--extension", help="Extension factor R.")] = 16,
     sil: Annotated[float, typer.Option("--sil", help="Accept units with SIL >= this.")] = 0.9,
+    max_memory: Annotated[str | None, typer.Option("--max-memory", help="Refuse runs estimated above this size, e.g. 4G (default: half the RAM).")] = None,
 ) -> None:
     """Decompose into motor units; write discharges, CSTs (.sto), quality table and figures."""
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
@@ -205,7 +226,8 @@ def decompose_command(
             bar.update(task, completed=done, total=total, found=found)
 
         dec, files, notes = decompose_file(file, output, iterations=iterations,
-                                           extension=extension, sil=sil, progress=progress)
+                                           extension=extension, sil=sil, progress=progress,
+                                           max_memory=max_memory)
     for n in notes:
         print(f"carpus: warning: {n}", file=sys.stderr)
     counts = ", ".join(f"{g}: {len(dec.grid_units(g))}" for g in dec.grids)
