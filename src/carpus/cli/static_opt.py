@@ -296,7 +296,10 @@ def _variant(base_spec: Any, base: Any, text: str):
         if value == "literature":
             raise CarpusError("--variant pcsa=literature: the literature PCSAs (Chao et al. 1989) are not "
                               "in the paper's text; give a CSV with columns muscle,pcsa_cm2")
-        return f"pcsa={Path(value).name}", variants.with_pcsa(base, variants.read_pcsa_csv(value, base))
+        from carpus.io.validate import read_pcsa_csv
+
+        # UTF-8, unique known muscles, finite positive cm² (carpus.io.validate)
+        return f"pcsa={Path(value).name}", variants.with_pcsa(base, read_pcsa_csv(value, base.muscle_names))
     if kind == "moment-arms":
         coefs = variants.lemay_crago_placeholder() if value == "regression" else \
             variants.read_moment_arm_csv(value, base)
