@@ -369,7 +369,10 @@ class StudyStore:
                     f"{d} holds a different study ({store.definition.name!r}, fingerprint "
                     f"{store.manifest['fingerprint'][:12]}; this one is {fp[:12]}): its results are "
                     "kept; choose another output folder")
+            from carpus.io import ensure_writable_dir
+
             store._clean_temporary()
+            ensure_writable_dir(d / "chunks")  # a kill right after the manifest leaves none
             store._repair(warn)
             if source_text is not None and not (d / "study.toml").exists():
                 from carpus.io.atomic import atomic_write_text
