@@ -73,3 +73,43 @@ def test_nonlinear_coupler_refused():
     hinge.function = SimmSpline(x=(-2.0, 0.0, 1.0, 2.0), y=(-1.0, 0.0, 2.0, 1.0))
     with pytest.raises(SpecError, match="not linear"):
         skeleton(carpus.compile(spec))
+
+
+def test_lumped_rigid_groups_give_the_same_dynamics(opensim_dir):
+    """Segments that move rigidly with a parent (locked fingers, welded carpals) lumped
+    into one body per moving group: the same mass matrix and bias forces."""
+    import warnings
+
+    from carpus.dynamics.multibody import lumped_mass_properties, pose_dynamics
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        model = carpus.load_model(str(opensim_dir / "wrist_hand_wrist6.osim"))
+    sk = skeleton(model)
+    free = sk.free
+    locked = np.setdiff1d(np.arange(model.n_dof), free)
+    q_fixed = np.asarray(model.coordinate_default, dtype=np.float64)
+    hoff = sk.hinge_offset + sk.hinge_gradient[:, locked] @ q_fixed[locked]
+    geo = (sk.parent, sk.hinge_first, sk.hinge_count, sk.hinge_axis, sk.hinge_point,
+           sk.hinge_translation, sk.segment_rotation, sk.segment_offset, hoff,
+           np.ascontiguousarray(sk.hinge_gradient[:, free]))
+    lumped = lumped_mass_properties(*geo, sk.mass, sk.com, sk.inertia)
+    assert (lumped[0] > 0).sum() < (sk.mass > 0).sum()  # 28 bodies -> 11 groups
+    assert lumped[0].sum() == pytest.approx(sk.mass.sum(), rel=1e-15)
+    n_f, n_seg, n_h = len(free), len(sk.parent), sk.hinge_axis.shape[0]
+
+    def dynamics(mass, com, inertia, q, qd):
+        mm, h = np.zeros((n_f, n_f)), np.zeros(n_f)
+        pose_dynamics(*geo, mass, com, inertia, np.asarray(model.gravity, float), q, qd,
+                      np.zeros(n_h), np.zeros((n_seg, 3, 3)), np.zeros((n_seg, 3)),
+                      np.zeros((n_seg, 3, n_f)), np.zeros((n_seg, 3, n_f)), np.zeros((n_h, 3)),
+                      np.zeros((n_h, 3)), mm, h)
+        return mm, h
+
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        q, qd = rng.uniform(-0.8, 0.8, n_f), rng.normal(size=n_f)
+        (m0, h0), (m1, h1) = dynamics(sk.mass, sk.com, sk.inertia, q, qd), dynamics(*lumped, q, qd)
+        # measured <= 6e-16 of the largest entry
+        np.testing.assert_allclose(m1, m0, rtol=0, atol=6e-15 * np.abs(m0).max())
+        np.testing.assert_allclose(h1, h0, rtol=0, atol=6e-15 * np.abs(h0).max())

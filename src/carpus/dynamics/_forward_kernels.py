@@ -21,7 +21,6 @@ from __future__ import annotations
 import math
 
 import numba
-import numpy as np
 
 from carpus.activation.dynamics import activation_derivative
 from carpus.dynamics.multibody import pose_dynamics_into
@@ -65,12 +64,16 @@ def passive_moment(code, p, theta, omega):  # pragma: no cover
 
 
 @numba.njit(cache=True)
-def excitation(tk, uk, mode, seg, t, i):  # pragma: no cover
-    """Excitation of muscle ``i`` at ``t`` from knots ``tk`` (n_k,), ``uk`` (n_k, n_mus)."""
+def excitation(tk, uk, mode, t, i):  # pragma: no cover
+    """Excitation of muscle ``i`` at ``t`` from knots ``tk`` (n_k,), ``uk`` (n_k, n_mus).
+
+    LINEAR: interpolated between knots. HOLD: the value of the last knot at or before
+    ``t`` (right-continuous); the integrators stop every step at the knots and
+    evaluate a step's end one float before a knot and its start one float after it,
+    so each step sees its own interval's value.
+    """
     n = tk.shape[0]
-    if mode == HOLD or n == 1:
-        return uk[seg, i]
-    if t <= tk[0]:
+    if n == 1 or t <= tk[0]:
         return uk[0, i]
     if t >= tk[n - 1]:
         return uk[n - 1, i]
@@ -81,6 +84,8 @@ def excitation(tk, uk, mode, seg, t, i):  # pragma: no cover
             lo = mid
         else:
             hi = mid
+    if mode == HOLD:
+        return uk[lo, i]
     s = (t - tk[lo]) / (tk[hi] - tk[lo])
     return uk[lo, i] + (uk[hi, i] - uk[lo, i]) * s
 
@@ -129,7 +134,7 @@ def evaluate(t, y, dy, shared, member, work, want_outputs, fout):  # pragma: no 
      cyl_axis, cyl_side, cyl_radius, poly_muscles, poly_exps, poly_coefs, mode, state_index,
      fcode, acode, pm_code, pm_free, fat_index, cmode) = shared
     (mass, com, inertia, gravity, kinds, cp, mp, fp, ap, umin, umax, pm_params, tau_ext, tk, uk,
-     seg, fat) = member
+     fat) = member
     (amount, rot, trans, wjac, vjac, hw, hc, mm, h, q, qd, qall, out_len, out_arm, out_cyl,
      out_slot, x, jac, jc_p, jc_q, buf, best, frame, seg_on, eff, out_wrench, lengths, arms,
      tau, qfull, res, vb, jcw) = work
@@ -193,7 +198,7 @@ def evaluate(t, y, dy, shared, member, work, want_outputs, fout):  # pragma: no 
         vmt = 0.0
         for j in range(n_f):
             vmt -= arms[i, j] * qd[j]
-        u = excitation(tk, uk, cmode, seg[0], t, i)
+        u = excitation(tk, uk, cmode, t, i)
         u = min(max(u, umin[i]), umax[i])
         a = y[n_y0 + i]
         dy[n_y0 + i] = activation_derivative(acode[i], ap[i], a, u)

@@ -54,7 +54,7 @@ from carpus.dynamics.controls import (
     FESControls,
     as_controls,
 )
-from carpus.dynamics.multibody import Skeleton, skeleton
+from carpus.dynamics.multibody import Skeleton, lumped_mass_properties, skeleton
 from carpus.dynamics.passive import (
     CosineMoment,
     EdrichPassiveMoment,
@@ -456,7 +456,8 @@ def _pack(models: Sequence[Model], controls: Sequence[AbstractControls], t_span:
             same = all(e is c for e, c in zip(eq_curves, cs, strict=True))
             eq_tables[id(model)] = ((kinds, cp, mp) if same else
                                     MuscleTendonParameters.from_model(model, curves=eq_curves)._packed)
-            cache[id(model)] = (msk.mass, msk.com, msk.inertia,
+            lumped = lumped_mass_properties(*geo, msk.mass, msk.com, msk.inertia)
+            cache[id(model)] = (*lumped,
                                 np.ascontiguousarray(model.gravity, np.float64), kinds, cp, mp,
                                 _pad([f.kernel[1] for f in fr]), _pad([a.kernel[1] for a in ac]),
                                 np.ascontiguousarray(model.min_activation, np.float64),
@@ -471,7 +472,6 @@ def _pack(models: Sequence[Model], controls: Sequence[AbstractControls], t_span:
         tau_ext = np.zeros(n_f) if loads[n] is None else np.asarray(loads[n], float)[free]
         members.append(cache[id(model)] + (tau_ext, np.ascontiguousarray(tk),
                                            np.array(uk, dtype=np.float64, order="C"),
-                                           np.zeros(1, np.int64),
                                            fat_rows[n if len(fat_rows) > 1 else 0]))
     return _Packed(shared=tuple(_writeable(a) for a in shared),
                    members=[tuple(_writeable(a) for a in mem) for mem in members], n_free=n_f, n_fib=len(fiber_muscles),
@@ -628,62 +628,34 @@ def _run(method: int, shared: tuple, member: tuple, work: tuple, y0: FloatArray,
                          y_end, False)
 
 
-def _segments(t_out: FloatArray, knots: FloatArray, mode: int) -> list[tuple[int, FloatArray]]:
-    """Control segments ``(knot index, times)`` for held controls."""
-    if mode != HOLD or knots.size == 1:
-        return [(0, t_out)]
-    t0, t1 = t_out[0], t_out[-1]
-    edges = [t0] + [float(k) for k in knots if t0 < k < t1] + [t1]
-    segs = []
-    for a, b in zip(edges[:-1], edges[1:], strict=True):
-        inside = t_out[(t_out > a) & (t_out < b)]
-        times = np.concatenate([[a], inside, [b]])
-        j = int(np.searchsorted(knots, a, side="right") - 1)
-        segs.append((max(j, 0), times))
-    return segs
-
-
 def _integrate_member(method: int, packed: _Packed, member: tuple, work: tuple, y0: FloatArray,
                       t_out: FloatArray, settings: Any, n_mus: int) -> tuple:
     n_y = y0.size
     out = np.full((t_out.size, n_y), np.nan)
     atol = np.broadcast_to(np.asarray(settings.atol, float), (n_y,)).copy()
     fout = np.zeros((4, n_mus))
-    mode = int(packed.shared[-1])
-    total = np.zeros(3, np.int64)
-    y = y0.copy()
-    status, t_reached = 0, float(t_out[0])
     detect = bool(getattr(settings, "detect_stiffness", False))
-    for j, times in _segments(t_out, member[13], mode):
-        member[15][0] = j
-        seg_out = np.full((times.size, n_y), np.nan)
-        y_end = np.empty(n_y)
-        breaks = np.ascontiguousarray(member[13][(member[13] > times[0]) & (member[13] < times[-1])]) \
-            if mode != HOLD else np.zeros(0)
-        status, ns, nr, nf, t_reached = _run(method, packed.shared, member, work, y, times, breaks,
-                                             float(settings.rtol), atol, float(settings.h0),
-                                             float(settings.max_step), int(settings.max_steps),
-                                             detect, seg_out, y_end, fout,
-                                             float(getattr(settings, "fixed_step", 0.0)))
-        total += (ns, nr, nf)
-        k = np.searchsorted(t_out, times)
-        keep = (k < t_out.size) & (t_out[np.minimum(k, t_out.size - 1)] == times)
-        out[k[keep]] = seg_out[keep]
-        y = y_end
-        if status != 0:
-            break
+    knots = member[13]
+    # every knot is a breakpoint: held controls jump there, interpolated ones kink
+    breaks = np.ascontiguousarray(knots[(knots > t_out[0]) & (knots < t_out[-1])])
+    y_end = np.empty(n_y)
+    status, ns, nr, nf, t_reached = _run(method, packed.shared, member, work, y0.copy(), t_out,
+                                         breaks, float(settings.rtol), atol, float(settings.h0),
+                                         float(settings.max_step), int(settings.max_steps),
+                                         detect, out, y_end, fout,
+                                         float(getattr(settings, "fixed_step", 0.0)))
+    total = np.array([ns, nr, nf], np.int64)
+    y = y_end
     res, acc = _outputs(packed, member, work, t_out, out, n_mus)
     return out, y, int(status), float(t_reached), total, res, acc
 
 
 @numba.njit(cache=True, nogil=True)
-def _outputs_kernel(t, ys, shared, member, work, hold, n_f, res, acc):  # pragma: no cover
+def _outputs_kernel(t, ys, shared, member, work, n_f, res, acc):  # pragma: no cover
     """MTU length, tendon force, excitation, fibre length (res (n_t, 4, n_mus)) and the
     free accelerations (acc (n_t, n_f)) at each output row that was reached."""
     dy = np.empty(ys.shape[1])
     fout = np.zeros((res.shape[1], res.shape[2]))
-    knots = member[13]
-    seg = member[15]
     for k in range(t.shape[0]):
         reached = True
         for c in range(ys.shape[1]):
@@ -692,8 +664,6 @@ def _outputs_kernel(t, ys, shared, member, work, hold, n_f, res, acc):  # pragma
                 break
         if not reached:
             continue
-        if hold:
-            seg[0] = max(np.searchsorted(knots, t[k], side="right") - 1, 0)
         FK.evaluate(t[k], ys[k], dy, shared, member, work, True, fout)
         res[k] = fout
         for j in range(n_f):
@@ -705,7 +675,7 @@ def _outputs(packed: _Packed, member: tuple, work: tuple, t: FloatArray, ys: Flo
     res = np.full((t.size, 4, n_mus), np.nan)
     acc = np.full((t.size, packed.n_free), np.nan)
     _outputs_kernel(np.ascontiguousarray(t, np.float64), np.ascontiguousarray(ys), packed.shared,
-                    member, work, int(packed.shared[-1]) == HOLD, packed.n_free, res, acc)
+                    member, work, packed.n_free, res, acc)
     return res, acc
 
 

@@ -166,6 +166,81 @@ def skeleton(model: Model, *, q_probe: FloatArray | None = None) -> Skeleton:
     )
 
 
+def lumped_mass_properties(parent: NDArray[np.int64], hinge_first: NDArray[np.int64],
+                           hinge_count: NDArray[np.int64], hinge_axis: FloatArray,
+                           hinge_point: FloatArray, hinge_translation: NDArray[np.bool_],
+                           seg_rot: FloatArray, seg_off: FloatArray, hinge_offset: FloatArray,
+                           hinge_grad: FloatArray, mass: FloatArray, com: FloatArray,
+                           inertia: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Mass properties with every rigidly attached segment lumped into its group's root.
+
+    A segment whose hinges all have constant amounts (no dependence on the free
+    coordinates ``q``, e.g. fingers whose coordinates are locked, or no hinge at all)
+    moves rigidly with its parent. Its mass, centre of mass and inertia are moved, once,
+    into the frame of the first segment up its chain that does move (the group's root),
+    so that :func:`pose_dynamics_into` forms one world inertia per moving group instead
+    of one per segment. The dynamics are unchanged (the same rigid body, summed in
+    another order: results agree to rounding).
+
+    Parameters
+    ----------
+    parent ... seg_off : the chain (as :class:`Skeleton`).
+    hinge_offset : (n_h,) rad or m, the hinge amounts at ``q = 0`` (locked coordinates
+        folded in); hinge_grad : (n_h, n_free) their gradient in the free coordinates.
+    mass : (n_seg,) kg; com : (n_seg, 3) m; inertia : (n_seg, 3, 3) kg m^2 about the
+        centre of mass, each in its segment's frame.
+
+    Returns
+    -------
+    mass, com, inertia
+        The lumped arrays (the same shapes): zero for every lumped segment, the group's
+        total on its root (centre of mass and inertia about it in the root's frame).
+    """
+    n_seg = parent.shape[0]
+    n_f = hinge_grad.shape[1]
+    moving = np.zeros(n_seg, bool)
+    for s_ in range(n_seg):
+        k0, k1 = hinge_first[s_], hinge_first[s_] + hinge_count[s_]
+        moving[s_] = bool(np.any(hinge_grad[k0:k1] != 0.0))
+    root = np.arange(n_seg)
+    for s_ in range(n_seg):  # parents come before their children
+        p = parent[s_]
+        if p >= 0 and not moving[s_]:
+            root[s_] = root[p]
+    mass_out = np.array(mass, dtype=np.float64)
+    com_out = np.array(com, dtype=np.float64)
+    inertia_out = np.array(inertia, dtype=np.float64)
+    if np.all(root == np.arange(n_seg)):
+        return mass_out, com_out, inertia_out
+    rot = np.zeros((n_seg, 3, 3))
+    trans = np.zeros((n_seg, 3))
+    wjac = np.zeros((n_seg, 3, n_f))
+    vjac = np.zeros((n_seg, 3, n_f))
+    n_h = hinge_axis.shape[0]
+    chain_pose(parent, hinge_first, hinge_count, hinge_axis, hinge_point, hinge_translation,
+               np.array(hinge_offset, dtype=np.float64), np.ascontiguousarray(hinge_grad),
+               seg_rot, seg_off, rot, trans, wjac, vjac, np.zeros((n_h, 3)), np.zeros((n_h, 3)))
+    for g in np.unique(root):
+        members = np.flatnonzero(root == g)
+        if members.size == 1:
+            continue
+        rg, tg = rot[g], trans[g]
+        rel_rot = np.einsum("ji,sjk->sik", rg, rot[members])          # R_g^T R_s
+        rel_com = np.einsum("ji,sj->si", rg, np.einsum("sij,sj->si", rot[members],
+                                                       com[members]) + trans[members] - tg)
+        m = mass[members]
+        total = float(m.sum())
+        centre = (m[:, None] * rel_com).sum(axis=0) / total if total > 0.0 else np.zeros(3)
+        d = rel_com - centre
+        spin = np.einsum("sij,sjk,slk->il", rel_rot, inertia[members], rel_rot)
+        shift = (m[:, None, None] * (np.einsum("si,si->s", d, d)[:, None, None] * np.eye(3)
+                                     - np.einsum("si,sj->sij", d, d))).sum(axis=0)
+        mass_out[members], com_out[members], inertia_out[members] = 0.0, 0.0, 0.0
+        mass_out[g], com_out[g] = total, centre
+        inertia_out[g] = 0.5 * ((spin + shift) + (spin + shift).T)
+    return mass_out, com_out, inertia_out
+
+
 @numba.njit(cache=True)
 def pose_dynamics(parent, hinge_first, hinge_count, hinge_axis, hinge_point, hinge_translation,
                   seg_rot, seg_off, hinge_offset, hinge_grad, mass, com, inertia, gravity, q, qd,

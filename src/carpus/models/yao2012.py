@@ -475,10 +475,14 @@ def yao2012_spec(
         inertias = dict(zip(COORDINATES, p.inertia(), strict=True))
         for hinge in hinges:
             inertia = inertias[hinge.coordinate]
-            axis = np.abs(np.asarray(hinge.axis, dtype=np.float64))
+            axis = np.asarray(hinge.axis, dtype=np.float64)
+            axis = axis / np.linalg.norm(axis)
+            # a thin disc: J about its axis, J/2 across it (a physical inertia, OpenSim's
+            # triangle rule holds); it spins about its axis only, so only J acts
+            disc = 0.5 * inertia * (np.eye(3) + np.outer(axis, axis))
             segments.append(SegmentSpec(f"rotor_{hinge.coordinate}", "forearm",
                                         [HingeSpec(hinge.coordinate, hinge.axis)],
-                                        inertia=tuple(map(tuple, np.diag(axis * inertia)))))
+                                        inertia=tuple(map(tuple, disc))))
         for name, k in zip(COORDINATES, (p.K_FE, p.K_RUD, p.K_PS), strict=True):
             passive.append(LinearSpringMoment(coordinate=name, stiffness=k))
         passive.append(CosineMoment(coordinate="deviation", amplitude=p.m * p.g * p.d))
