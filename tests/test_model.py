@@ -69,3 +69,77 @@ def test_state_is_frozen(monsabert):
     assert state.q.shape == (2,) and not state.q.flags.writeable
     with pytest.raises(carpus.SpecError):
         carpus.State(q=np.zeros(2), qdot=np.zeros(3))
+
+
+# --- no garbage models (issue 17 item 3) -------------------------------------------------
+def _set_point(s, k, **kw):
+    for key, v in kw.items():
+        setattr(s.muscles[0].path.points[k], key, v)
+
+
+@pytest.mark.parametrize(
+    ("edit", "message"),
+    [
+        (lambda s: setattr(s.coordinates[0], "default", float("nan")),
+         r"not finite: coordinates\['flexion'\]\.default = nan"),
+        (lambda s: setattr(s.segments[1].hinges[0], "ratio", float("inf")),
+         r"not finite: segments\['carpus'\]\.hinges\[0\]\.ratio = inf"),
+        (lambda s: _set_point(s, 1, position=(0.0, float("nan"), 0.0)),
+         r"not finite: muscles\['straight'\]\.path\.points\[1\]\.position\[1\] = nan"),
+        (lambda s: setattr(s.segments[2], "com", (0.0, 0.0, float("-inf"))),
+         r"not finite: segments\['hand'\]\.com\[2\] = -inf"),
+        (lambda s: setattr(s.wrap_cylinders[0], "point", (float("nan"), 0.0, 0.0)),
+         r"not finite: wrap_cylinders\['carpal'\]\.point\[0\] = nan"),
+        (lambda s: setattr(s.segments[2], "inertia", ((1e-3, 2e-3, 0), (2e-3, 1e-3, 0), (0, 0, 1e-3))),
+         r"segment 'hand': inertia has a negative principal moment -0\.001"),
+        (lambda s: setattr(s.segments[2], "inertia", ((1e-3, 1e-4, 0), (0, 1e-3, 0), (0, 0, 1e-3))),
+         r"segment 'hand': inertia must be symmetric"),
+        (lambda s: setattr(s.segments[2], "inertia", ((-1e-3, 0, 0), (0, 1e-3, 0), (0, 0, 1e-3))),
+         r"segment 'hand': inertia has a negative principal moment"),
+        (lambda s: _set_point(s, 1, name="p0") or _set_point(s, 0, name="p0"),
+         r"muscle 'straight': duplicate path point name 'p0'"),
+        (lambda s: setattr(s.markers[0] if s.markers else s, "name", s.markers[-1].name)
+         if len(s.markers) > 1 else s.coordinates.append(dataclasses.replace(s.coordinates[0])),
+         r"duplicate (marker|coordinate) name"),
+    ],
+)
+def test_compile_refuses_garbage(edit, message):
+    spec = two_link_spec()
+    edit(spec)
+    with pytest.raises(carpus.SpecError, match=message):
+        carpus.compile(spec)
+
+
+def test_compile_refuses_a_path_of_zero_length_and_keeps_a_zero_piece():
+    from carpus.spec import PathPointSpec
+
+    spec = two_link_spec()
+    pts = spec.muscles[0].path.points
+    pts.insert(1, PathPointSpec(pts[0].segment, pts[0].position, "twin"))  # a zero piece: kept
+    model = carpus.compile(spec)
+    q = np.full((4, model.n_dof), 0.2)
+    ref = carpus.compile(two_link_spec())
+    np.testing.assert_array_equal(carpus.length(model, q), carpus.length(ref, q))
+    np.testing.assert_array_equal(carpus.moment_arms(model, q), carpus.moment_arms(ref, q))
+    spec.muscles[0].path.points = [PathPointSpec("hand", (0.01, 0.0, 0.0), "a"),
+                                   PathPointSpec("hand", (0.01, 0.0, 0.0), "b")]
+    with pytest.raises(carpus.SpecError, match=r"muscle 'straight': the path has zero length "
+                                               r"at every pose: points 0 \(a\), 1 \(b\)"):
+        carpus.compile(spec)
+
+
+def test_duplicate_opensim_wrap_objects_are_refused():
+    from carpus.spec import OsimWrapSphereSpec
+
+    spec = two_link_spec()
+    spec.osim_wrap_objects = [OsimWrapSphereSpec("S", "hand", 0.01), OsimWrapSphereSpec("S", "hand", 0.02)]
+    with pytest.raises(carpus.SpecError, match=r"duplicate OpenSim wrap object name 'S'"):
+        carpus.compile(spec)
+
+
+def test_a_one_axis_rotor_inertia_still_compiles():
+    """yao2012's decoupled skeleton: inertia about one axis only (the triangle inequality
+    is the .osim reader's check, not compile's)."""
+    from carpus.models.yao2012 import Yao2012Parameters, yao2012_spec
+
+    carpus.compile(yao2012_spec(Yao2012Parameters(), skeleton="decoupled"))

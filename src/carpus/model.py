@@ -245,6 +245,118 @@ def _unique(names: list[str], kind: str) -> tuple[str, ...]:
     return tuple(names)
 
 
+#: SimTK's "significant" tolerance (eps^(7/8), ``NTraits<double>::getSignificant``), the
+#: slop of its inertia check.
+_INERTIA_SLOP = float(np.finfo(float).eps) ** 0.875
+
+
+def _check_inertia(name: str, inertia: Any, simtk: bool = False) -> None:
+    """Refuse an inertia that is not symmetric or has a negative principal moment.
+
+    With ``simtk``, also SimTK's own test (``Inertia::isValidInertiaMatrix``, which
+    OpenSim applies to every body): diagonal moments >= 0 and each at most the sum of
+    the other two, to an absolute slop of eps^(7/8). That test reads the diagonal, not
+    the principal moments: MoBL-ARMS's clavicle passes it although its principal
+    moments break the triangle inequality, so the principal moments are held to
+    ``>= 0`` only. :func:`compile` leaves the diagonal test out too: a carpus segment
+    may stand for a rotor with inertia about one axis only (``yao2012``'s decoupled
+    skeleton), which no rigid body has; the ``.osim`` reader applies it to a file's bodies.
+    """
+    i = _vec(inertia, f"segment {name!r} inertia", (3, 3))
+    slop = max(float(np.max(np.abs(i))), 1.0) * _INERTIA_SLOP
+    if np.max(np.abs(i - i.T)) > slop:
+        raise SpecError(f"segment {name!r}: inertia must be symmetric; got {i.tolist()}")
+    if simtk:
+        d = np.diag(i)
+        if np.any(d < 0):
+            raise SpecError(f"segment {name!r}: inertia has a negative moment: diagonal "
+                            f"{d.tolist()} kg m^2")
+        for k in range(3):
+            if d[(k + 1) % 3] + d[(k + 2) % 3] + _INERTIA_SLOP < d[k]:
+                raise SpecError(f"segment {name!r}: inertia breaks the triangle inequality: "
+                                f"diagonal {d.tolist()} kg m^2 (OpenSim refuses it)")
+    moments = np.linalg.eigvalsh(0.5 * (i + i.T))
+    if moments[0] < -slop:
+        raise SpecError(f"segment {name!r}: inertia has a negative principal moment "
+                        f"{float(moments[0])!r} kg m^2 (principal moments "
+                        f"{[float(x) for x in moments]})")
+
+
+def _non_finite(value: Any, where: str, seen: set[int]) -> str | None:
+    """The first non-finite number inside ``value`` (spec dataclasses, carpus functions,
+    sequences, arrays), as ``"where: value"``; None if all are finite."""
+    import dataclasses
+
+    if isinstance(value, bool | str | type(None)):
+        return None
+    if isinstance(value, int | float | np.integer | np.floating):
+        return None if np.isfinite(value) else f"{where} = {value!r}"
+    if isinstance(value, np.ndarray):
+        if value.dtype.kind in "fc" and not np.all(np.isfinite(value)):
+            k = tuple(np.argwhere(~np.isfinite(value))[0])
+            return f"{where}[{', '.join(map(str, k))}] = {value[k]!r}"
+        return None
+    if id(value) in seen:
+        return None
+    seen.add(id(value))
+    if isinstance(value, list | tuple):
+        for k, v in enumerate(value):
+            label = getattr(v, "name", None) if dataclasses.is_dataclass(v) else None
+            found = _non_finite(v, f"{where}[{label!r}]" if label else f"{where}[{k}]", seen)
+            if found:
+                return found
+        return None
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        module = type(value).__module__
+        if not (module.startswith("carpus.spec") or module.startswith("carpus.geometry")):
+            return None  # muscle curves, activation, passive moments: checked by their own classes
+        for f in dataclasses.fields(value):
+            if f.name in ("osim_properties", "description", "citation"):
+                continue
+            found = _non_finite(getattr(value, f.name), f"{where}.{f.name}".lstrip("."), seen)
+            if found:
+                return found
+    return None
+
+
+def _zero_length_pieces(spec: ModelSpec) -> None:
+    """Refuse a path of zero length whatever the pose: all its points fixed at one place
+    on one segment (its length, and so its fibre and tendon lengths, would be 0).
+
+    A zero-length piece inside a path (two neighbours at one place on one segment) is
+    kept: OpenSim keeps it too, with no length and no force (it skips pieces whose two
+    ends are on one body), and carpus gives the same lengths and moment arms.
+    """
+    from carpus.spec import MovingPathPointSpec
+
+    for m in spec.muscles:
+        if not isinstance(m.path, PointPathSpec) or len(m.path.points) < 2:
+            continue
+        pts = m.path.points
+        if any(isinstance(p, MovingPathPointSpec) for p in pts) or m.path.wraps or m.path.osim_wraps:
+            continue
+        first = np.asarray(pts[0].position, float)
+        if all(p.segment == pts[0].segment
+               and float(np.linalg.norm(np.asarray(p.position, float) - first)) < 1e-12
+               for p in pts):
+            names = ", ".join(f"{k} ({p.name or '-'})" for k, p in enumerate(pts))
+            raise SpecError(f"muscle {m.name!r}: the path has zero length at every pose: points "
+                            f"{names} are all at {tuple(map(float, first))} on {pts[0].segment!r}")
+
+
+def _all_unique(spec: ModelSpec) -> None:
+    """Names unique within every kind the spec holds (beyond those compiled below)."""
+    _unique([w.name for w in spec.osim_wrap_objects], "OpenSim wrap object")
+    for m in spec.muscles:
+        if isinstance(m.path, PointPathSpec):
+            named = [p.name for p in m.path.points if p.name]
+            seen: set[str] = set()
+            for n in named:
+                if n in seen:
+                    raise SpecError(f"muscle {m.name!r}: duplicate path point name {n!r}")
+                seen.add(n)
+
+
 def _segment_order(spec: ModelSpec) -> list[int]:
     """Indices of ``spec.segments`` with every parent before its children."""
     names = [s.name for s in spec.segments]
@@ -360,12 +472,23 @@ def compile(spec: ModelSpec) -> Model:
     Raises
     ------
     SpecError
-        Naming the offending item: unknown segment, coordinate, muscle or cylinder
-        name; zero-length axis; negative length, mass or force; a path with fewer
-        than two points; a loop in the segment tree.
+        Naming the offending item: a non-finite number anywhere in the spec (with
+        where it is); a duplicate name of any kind (coordinates, segments, muscles,
+        markers, wrap cylinders and OpenSim wrap objects, a path's point names);
+        unknown segment, coordinate, muscle or cylinder name; zero-length axis;
+        negative length, mass or force; an inertia that is not symmetric or has a
+        negative principal moment (OpenSim's triangle inequality is the ``.osim``
+        reader's check: a carpus segment may be a one-axis rotor); a path piece of zero length (two fixed points at one place on one
+        segment); a path with fewer than two points; a loop in the segment tree.
     """
     from carpus.geometry.paths import compile_paths
 
+    if not isinstance(spec, ModelSpec):
+        raise SpecError(f"compile takes a ModelSpec; got {type(spec).__name__}")
+    found = _non_finite(spec, "", set())
+    if found:
+        raise SpecError(f"model {spec.name!r}: a parameter is not finite: {found}")
+    _all_unique(spec)
     all_names = _unique([c.name for c in spec.coordinates], "coordinate")
     dependents = _coupler_order(spec, all_names)
     coord_specs = [c for c in spec.coordinates if c.name not in dependents] + [
@@ -399,6 +522,7 @@ def compile(spec: ModelSpec) -> Model:
     for si, s in enumerate(segs):
         if s.mass < 0 or not np.isfinite(s.mass):
             raise SpecError(f"segment {s.name!r}: mass must be >= 0; got {s.mass!r}")
+        _check_inertia(s.name, s.inertia)
         for h in s.hinges:
             if h.coordinate is not None and h.coordinate not in all_index:
                 raise SpecError(
@@ -451,6 +575,7 @@ def compile(spec: ModelSpec) -> Model:
         if not isinstance(m.path, PointPathSpec | PolynomialPathSpec):
             raise SpecError(f"muscle {m.name!r}: path must be a PointPathSpec or PolynomialPathSpec")
 
+    _zero_length_pieces(spec)
     cyl_names = _unique([c.name for c in spec.wrap_cylinders], "wrap cylinder")
     marker_names = _unique([k.name for k in spec.markers], "marker")
     for k in spec.markers:

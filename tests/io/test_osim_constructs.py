@@ -84,7 +84,8 @@ def test_torus_with_bad_radii_is_an_error_naming_the_element_and_line(tmp_path):
             <inner_radius>{inner}</inner_radius>
             <outer_radius>{outer}</outer_radius>
         </WrapTorus>"""))
-        with pytest.raises(FileFormatError, match=r"line \d+: <WrapTorus name='T'>.*inner_radius"):
+        with pytest.raises(FileFormatError,
+                           match=r"line \d+: <(WrapTorus name='T'|inner_radius)>.*inner_radius"):
             read_osim(p)
 
 

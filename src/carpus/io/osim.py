@@ -42,11 +42,12 @@ import numpy as np
 from lxml import etree
 from numpy.typing import NDArray
 
-from carpus.errors import FileFormatError
+from carpus.errors import FileFormatError, SpecError
 from carpus.geometry import functions as fn
 from carpus.io.osim_muscles import SUPPORTED, opensim_muscle
 from carpus.io.osim_names import DEFAULT_MIN_CONTROL, SIMPLE_JOINTS
 from carpus.io.osim_upgrade import upgrade_to_4
+from carpus.model import _check_inertia
 from carpus.spec import (
     CoordinateSpec,
     CouplerSpec,
@@ -141,7 +142,9 @@ class _Reader:
     def warn(self, el: Any, message: str) -> None:
         warnings.warn(f"{self.where(el)}: {message}", OsimWarning, stacklevel=4)
 
-    def numbers(self, el: Any, tag: str, n: int | None = None, default: Any = None) -> FloatArray:
+    def numbers(self, el: Any, tag: str, n: int | None = None, default: Any = None,
+                infinite: bool = False) -> FloatArray:
+        """The numbers of child ``<tag>``: never NaN, and finite unless ``infinite``."""
         child = el.find(tag)
         if child is None or child.text is None or not child.text.strip():
             if default is not None:
@@ -153,10 +156,13 @@ class _Reader:
             raise self.fail(child, f"<{tag}> must hold numbers; got {child.text.strip()!r}") from None
         if n is not None and len(values) != n:
             raise self.fail(child, f"<{tag}> must hold {n} numbers; got {len(values)}")
+        if np.any(np.isnan(values)) or not (infinite or np.all(np.isfinite(values))):
+            raise self.fail(child, f"<{tag}> must hold finite numbers; got {child.text.strip()!r}")
         return values
 
-    def number(self, el: Any, tag: str, default: float | None = None) -> float:
-        return float(self.numbers(el, tag, 1, None if default is None else [default])[0])
+    def number(self, el: Any, tag: str, default: float | None = None,
+               infinite: bool = False) -> float:
+        return float(self.numbers(el, tag, 1, None if default is None else [default], infinite)[0])
 
     def flag(self, el: Any, tag: str, default: bool = False) -> bool:
         text = el.findtext(tag)
@@ -222,6 +228,20 @@ class _Reader:
 
             out = out @ axis_rotation(axis, np.float64(a))
         return out
+
+    def unique(self, elements: Any, kind: str) -> None:
+        """Refuse two elements of one kind with one name (OpenSim would rename the second)."""
+        seen: dict[str, Any] = {}
+        for el in elements:
+            if not isinstance(el.tag, str):
+                continue
+            name = el.get("name")
+            if name is None:
+                continue
+            if name in seen:
+                raise self.fail(el, f"duplicate {kind} name {name!r} (first at line "
+                                    f"{seen[name].sourceline})")
+            seen[name] = el
 
     def component_path(self, el: Any) -> str:
         """OpenSim's absolute component path of element ``el`` (e.g. ``/forceset/m/path/p1``)."""
@@ -316,6 +336,12 @@ class _Reader:
         for el in model.iter("PhysicalOffsetFrame"):
             self.frame_els[self.component_path(el)] = el
 
+        self.unique(model.iterfind("JointSet/objects/*"), "joint")
+        self.unique(model.iter("Coordinate"), "coordinate")
+        self.unique(model.iter(*WRAP_TYPES), "wrap object")
+        self.unique(model.iterfind("ConstraintSet/objects/*"), "constraint")
+        self.unique([*model.iterfind("ForceSet/objects/*"), *model.iterfind("components/*")],
+                    "force or component")
         coordinates: list[CoordinateSpec] = []
         segments = {self.ground: SegmentSpec(self.ground, None)}
         for joint in model.iterfind("JointSet/objects/*"):
@@ -333,6 +359,11 @@ class _Reader:
             seg.com = tuple(self.numbers(body, "mass_center", 3, [0, 0, 0]))
             i = self.numbers(body, "inertia", 6, [0] * 6)
             seg.inertia = ((i[0], i[3], i[4]), (i[3], i[1], i[5]), (i[4], i[5], i[2]))
+            try:  # OpenSim's rule (SimTK's Inertia), triangle inequality included
+                _check_inertia(name, seg.inertia, simtk=True)
+            except SpecError as exc:
+                raise self.fail(body.find("inertia") if body.find("inertia") is not None else body,
+                                str(exc).split(": ", 1)[-1]) from None
 
         couplers = []
         coupler_els: list[Any] = []
@@ -359,6 +390,7 @@ class _Reader:
         self.coordinate_ranges = {c.name: c.range for c in coordinates}
         muscles = []
         nested: list[Any] = []
+        self.zero_pieces: list[str] = []
         forces = [*model.iterfind("ForceSet/objects/*"), *model.iterfind("components/*")]
         for force in forces:
             if not isinstance(force.tag, str):
@@ -379,6 +411,11 @@ class _Reader:
                 self.warn(force, "force type not represented; ignored")
             else:
                 self.warn(force, "component type not represented; ignored")
+        if self.zero_pieces:  # reported once for the file
+            warnings.warn(f"{self.path}: {len(self.zero_pieces)} zero-length path piece(s), two "
+                          "neighbouring points at one place on one body, kept as OpenSim keeps "
+                          "them (no length, no force): " + ", ".join(self.zero_pieces),
+                          OsimWarning, stacklevel=3)
         if nested:  # one report for every force holding a nested-class element
             listed = ", ".join(f"<{str(f.tag).replace(NESTED, '::')} name={f.get('name')!r}> "
                                f"(line {f.sourceline})" for f in nested)
@@ -518,12 +555,16 @@ class _Reader:
         if path is None:
             return self._muscle(el, self.function_path(fbp))
         points = []
+        self.unique(path.iterfind("PathPointSet/objects/*"), "path point")
+        self.unique(path.iterfind("PathWrapSet/objects/*"), "path wrap")
+        previous = None
         for pt in path.iterfind("PathPointSet/objects/*"):
             if pt.tag not in ("PathPoint", "ConditionalPathPoint", "MovingPathPoint"):
                 raise self.fail(pt, f"{pt.tag} is not supported yet")
             frame = self.frame(pt, pt.findtext("socket_parent_frame") or "")
             if pt.tag == "MovingPathPoint":
                 points.append(self.moving_point(pt, frame))
+                previous = None
                 continue
             loc = frame.rotation @ self.numbers(pt, "location", 3) + frame.offset
             cond = None
@@ -531,7 +572,12 @@ class _Reader:
                 coord = (pt.findtext("socket_coordinate") or "").strip().rstrip("/").split("/")[-1]
                 rng = self.numbers(pt, "range", 2)
                 cond = PathCondition(coord, (float(rng[0]), float(rng[1])))
+            if (previous is not None and previous[1].segment == frame.body
+                    and float(np.linalg.norm(np.subtract(previous[1].position, loc))) < 1e-12):
+                self.zero_pieces.append(f"{el.get('name')} {previous[0].get('name')!r}-"
+                                        f"{pt.get('name')!r} (line {pt.sourceline})")
             points.append(PathPointSpec(frame.body, tuple(loc), pt.get("name", ""), cond))
+            previous = (pt, points[-1])
         wraps = []
         for w in path.iterfind("PathWrapSet/objects/PathWrap"):
             obj = (w.findtext("wrap_object") or "").strip()
@@ -542,6 +588,12 @@ class _Reader:
             if method not in ("hybrid", "midpoint", "axial"):
                 raise self.fail(w, f"unknown wrap method {method!r} (hybrid, midpoint or axial)")
             wraps.append((OsimPathWrapSpec(obj, (int(rng[0]), int(rng[1])), method), w))
+        if (len(points) >= 2 and not any(isinstance(p, MovingPathPointSpec) for p in points)
+                and not wraps and all(p.segment == points[0].segment and float(np.linalg.norm(
+                    np.subtract(p.position, points[0].position))) < 1e-12 for p in points)):
+            raise self.fail(path, f"muscle {el.get('name')!r}: the path has zero length at every "
+                                  f"pose (all {len(points)} points at one place on "
+                                  f"{points[0].segment!r})")
         return self._muscle(el, PointPathSpec(points, osim_wraps=wraps))  # type: ignore[arg-type]
 
     def _muscle(self, el: Any, path: PointPathSpec | PolynomialPathSpec) -> MuscleSpec:
@@ -564,9 +616,9 @@ class _Reader:
             pennation_angle=self.number(el, "pennation_angle_at_optimal", 0.0),
             max_contraction_velocity=self.number(el, "max_contraction_velocity", 10.0),
             curve_family=el.tag,
-            min_activation=min(max(self.number(el, "min_control", DEFAULT_MIN_CONTROL.get(el.tag, 0.0)),
-                                   0.0), 1.0),
-            max_activation=min(max(self.number(el, "max_control", 1.0), 0.0), 1.0),
+            min_activation=min(max(self.number(el, "min_control", DEFAULT_MIN_CONTROL.get(el.tag, 0.0),
+                                               infinite=True), 0.0), 1.0),
+            max_activation=min(max(self.number(el, "max_control", 1.0, infinite=True), 0.0), 1.0),
             curves=phys.curves,
             fiber_velocity=phys.fiber_velocity,
             activation=phys.activation,
