@@ -25,7 +25,7 @@ def test_builtin_models_with_pose_and_png(tmp_path, capsys):
     assert main(["view", "monsabert2018", "--pose", "flexion=30,deviation=-5", "--steps", "5",
                  "--png", str(png), "-o", str(out)]) == 0
     html = _offline(out)
-    assert '"flexion (deg) = "' in html and "plotly_sliderchange" in html
+    assert '"flexion (deg) = "' in html and "var state = [" in html
     assert png.stat().st_size > 10_000
     assert main(["view", "yao2012", "--steps", "3", "-o", str(tmp_path / "y.html")]) == 0
     _offline(tmp_path / "y.html")

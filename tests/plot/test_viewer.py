@@ -109,7 +109,7 @@ def test_html_is_offline_and_holds_the_slider_grid(monsabert, tmp_path):
     html = path.read_text(encoding="utf-8")
     assert not re.search(r"<script[^>]+src=[\"']https?:", html)  # no network at view time
     assert "plotly.js" in html or "Plotly" in html
-    assert "plotly_sliderchange" in html  # 2 DoF: the sliders combine over a grid
+    assert "var state = [" in html  # 2 DoF: the sliders combine over a grid
     fig = model_figure(monsabert, steps=5)
     assert len(fig.layout.sliders) == 2
     n = len(fig.layout.sliders[0].steps)

@@ -5,7 +5,10 @@ then every workflow's own demo part: the model exported as OpenSim ``.osim`` (an
 file computes, in carpus and, if installed, in OpenSim), static optimisation (both
 postures and a dataset comparison), forward dynamics under constant excitations, the
 Yao 2012 tremor simulation, the EMG-driven
-pipeline and HD-EMG decomposition.
+pipeline and HD-EMG decomposition. The model is drawn as an interactive offline page
+(``model.html``, :mod:`carpus.plot.viewer`) and a PNG (``model.png``), and
+``index.html`` (:mod:`carpus.plot.report`) links every part: each folder's figures with
+their numbers, the papers' values beside carpus's, the settings and versions.
 """
 
 from __future__ import annotations
@@ -23,7 +26,7 @@ from carpus.geometry.sweep import sweep_coordinate
 from carpus.io import ensure_writable_dir, save_figure, write_json, write_sweep_csv
 from carpus.plot import MomentArmDisplay
 
-__all__ = ["run_demo", "geometry_summary", "PAPER_GEOMETRY"]
+__all__ = ["PAPER_GEOMETRY", "geometry_summary", "run_demo"]
 
 #: Monsabert 2018, Results: (muscle, value in mm) of the extremes it reports.
 PAPER_GEOMETRY = {
@@ -100,6 +103,15 @@ def run_demo(output: Path) -> Iterator[str]:
         summary["files"][f"{coord}_png"] = stem.with_suffix(".png").name
         yield f"wrote {stem.with_suffix('.png')} and .csv"
     summary["geometry_vs_paper"] = geometry_summary(model)
+    from carpus.plot.viewer import model_png, write_model_html
+
+    view_pose = np.deg2rad([30.0, 10.0])
+    write_model_html(model, output / "model.html", view_pose, steps=9,
+                     title="monsabert2018: paths, wrapping cylinders, joint axes")
+    model_png(model, output / "model.png", view_pose)
+    summary["files"]["model_html"] = "model.html"
+    summary["files"]["model_png"] = "model.png"
+    yield f"wrote {output / 'model.html'} and model.png"
     for name, part in _workflow_parts():
         for line in part(output):
             yield line
@@ -112,8 +124,13 @@ def run_demo(output: Path) -> Iterator[str]:
         for p in sorted(output.glob("*/**/summary.json"))
     }
     summary["elapsed_s"] = round(time.perf_counter() - t0, 3)
+    summary["files"]["index_html"] = "index.html"
     write_json(summary, output / "summary.json")
     yield f"wrote {output / 'summary.json'}"
+    from carpus.plot.report import write_report
+
+    write_report(output, output / "index.html", title="carpus demo")
+    yield f"wrote {output / 'index.html'}"
 
 
 def _workflow_parts():

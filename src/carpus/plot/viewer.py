@@ -608,16 +608,40 @@ def _fmt(model: Model, j: int, value: float) -> str:
     return f"{float(model.to_display(np.array([value if k == j else 0.0 for k in range(model.n_dof)]))[j]):.0f}"
 
 
-_COMBINE_JS = """
-var gd = document.getElementById('{plot_id}');
-var state = %s;
-gd.on('plotly_sliderchange', function (e) {
-  var v = String(e.step.value).split(':');
-  if (v.length !== 2 || v[0] === 't') { return; }
-  state[parseInt(v[0])] = parseInt(v[1]);
-  Plotly.animate(gd, ['g' + state.join('_')], {mode: 'immediate',
-    frame: {duration: 0, redraw: true}, transition: {duration: 0}});
-});
+_PAGE_JS = """
+(function () {
+  var gd = document.getElementById('{plot_id}');
+  var state = STATE;  // slider steps of a combined grid; null otherwise
+  function show(name) {
+    return Plotly.animate(gd, [name], {mode: 'immediate', frame: {duration: 0, redraw: true},
+                                       transition: {duration: 0}});
+  }
+  if (state !== null) {
+    gd.on('plotly_sliderchange', function (e) {
+      var v = String(e.step.value).split(':');
+      if (v.length !== 2 || v[0] === 't' || v[0] === 's') { return; }
+      state[parseInt(v[0], 10)] = parseInt(v[1], 10);
+      show('g' + state.join('_'));
+    });
+  }
+  // model.html#frame=NAME opens at that frame, its sliders moved there
+  var m = /frame=([A-Za-z0-9_]+)/.exec(window.location.hash);
+  if (m) {
+    var name = m[1], upd = {};
+    (gd.layout.sliders || []).forEach(function (sl, k) {
+      sl.steps.forEach(function (st, i) {
+        if (st.args && st.args[0] && st.args[0][0] === name) { upd['sliders[' + k + '].active'] = i; }
+      });
+    });
+    if (state !== null && name.charAt(0) === 'g') {
+      name.slice(1).split('_').forEach(function (v, k) {
+        state[k] = parseInt(v, 10);
+        upd['sliders[' + k + '].active'] = state[k];
+      });
+    }
+    Plotly.relayout(gd, upd).then(function () { return show(name); });
+  }
+})();
 """
 
 
@@ -687,7 +711,7 @@ def _build(model: Model, q: Any, *, color_by: str, coordinate: str | None,
                     frame_poses.append(qq)
                     frame_names.append("g" + "_".join(map(str, idx)))
                 state = [start[j] for j in js]
-                post = _COMBINE_JS % ("[" + ",".join(map(str, state)) + "]")
+                post = "[" + ",".join(map(str, state)) + "]"
                 base = base.copy()
                 for j in js:
                     base[j] = values[j][start[j]]
@@ -731,6 +755,7 @@ def _build(model: Model, q: Any, *, color_by: str, coordinate: str | None,
     values, colour = _colour_values(model, all_scenes, color_by, cj, fall)
     scale = _size(first)
     traces = _scene_traces(model, first, values[0], colour, scale)
+    lo, hi = _bounds(all_scenes, scale)
     moving = _moving_segments(model)
     n_fixed = len(traces) - len(first.surfaces)
     dynamic = list(range(n_fixed)) + [n_fixed + k for k, w in enumerate(first.surfaces)
@@ -771,8 +796,14 @@ def _build(model: Model, q: Any, *, color_by: str, coordinate: str | None,
         heading += f" (colour: {force_title})"
     layout = {
         "title": {"text": heading, "x": 0.02},
-        "scene": {"aspectmode": "data", "xaxis_title": "x (m)", "yaxis_title": "y (m)", "zaxis_title": "z (m)",
-                   "camera": {"up": {"x": 0, "y": 1, "z": 0}, "eye": {"x": 1.2, "y": 0.6, "z": 1.6}}},
+        "scene": {
+            "aspectmode": "manual",
+            "aspectratio": {a: float(v) for a, v in zip("xyz", (hi - lo) / np.max(hi - lo),
+                                                         strict=True)},
+            "xaxis": {"title": {"text": "x (m)"}, "range": [float(lo[0]), float(hi[0])], "autorange": False},
+            "yaxis": {"title": {"text": "y (m)"}, "range": [float(lo[1]), float(hi[1])], "autorange": False},
+            "zaxis": {"title": {"text": "z (m)"}, "range": [float(lo[2]), float(hi[2])], "autorange": False},
+            "camera": {"up": {"x": 0, "y": 1, "z": 0}, "eye": {"x": 0.95, "y": 0.5, "z": 1.25}}},
         "sliders": layout_sliders, "updatemenus": updatemenus,
         "margin": {"l": 0, "r": 0, "t": 40, "b": 20 + 90 * len(layout_sliders)},
         "height": 700 + 90 * len(layout_sliders),
@@ -782,7 +813,18 @@ def _build(model: Model, q: Any, *, color_by: str, coordinate: str | None,
     }
     # plain dicts, not validated trace by trace (the frames would take seconds)
     fig = go.Figure({"data": traces, "layout": layout, "frames": frames}, _validate=False)
-    return _Built(figure=fig, post_script=post)
+    return _Built(figure=fig, post_script=_PAGE_JS.replace("STATE", post or "null"))
+
+
+def _bounds(scenes: Sequence[Scene], scale: float) -> tuple[FloatArray, FloatArray]:
+    """Axis ranges (3,) that hold every frame (fixed, so the view does not jump)."""
+    pts = [s.origin for s in scenes] + [m.path for s in scenes for m in s.muscles if len(m.path)]
+    pts += [w.vertices for s in scenes for w in s.surfaces]
+    pts += [s.origin + 0.12 * scale * s.rotation[..., k] for s in scenes for k in range(3)]
+    allp = np.concatenate(pts)
+    lo, hi = allp.min(axis=0), allp.max(axis=0)
+    pad = 0.05 * max(float(np.max(hi - lo)), 1e-3)
+    return np.round(lo - pad, 4), np.round(hi + pad, 4)
 
 
 def _from_world(scene: Scene, w: WrapSurface) -> FloatArray:
@@ -826,8 +868,10 @@ def write_model_html(model: Model, path: str | Path, q: Any = None, **kwargs: An
     """Write :func:`model_figure` (same keywords) as one self-contained, offline HTML file.
 
     The plotly JavaScript is embedded (``include_plotlyjs=True``), so the page needs no
-    network. With combined sliders, a short script (``post_script``) shows the frame of
-    the sliders' current steps. Written atomically.
+    network. A short script (``post_script``) shows, with combined sliders, the frame of
+    the sliders' current steps, and opens ``model.html#frame=NAME`` at frame NAME (its
+    sliders moved there; names ``g<i>_<j>...`` on a grid, ``c<coordinate>_<step>``
+    one coordinate at a time, ``t<k>`` in playback). Written atomically.
     """
     from carpus.io import atomic_write_text
 

@@ -1,0 +1,56 @@
+"""The viewer in a real browser: headless Chromium loads model.html (offline), draws the
+muscle paths, moving a slider (``#frame=``, the sliders' own handler) changes the picture,
+and the page logs no JavaScript error. Skips when Debian's chromium is not installed."""
+
+from __future__ import annotations
+
+import re
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import carpus
+from carpus.plot.viewer import write_model_html
+
+CHROMIUM = Path("/usr/bin/chromium")
+pytestmark = pytest.mark.skipif(not CHROMIUM.exists(),
+                                reason="headless browser test: /usr/bin/chromium not installed "
+                                       "(apt-get install -y chromium)")
+ERRORS = re.compile(r"Uncaught|TypeError|ReferenceError|SyntaxError|RangeError|"
+                    r"Failed to load resource|net::ERR_")
+
+
+def _shot(url: str, png: Path) -> tuple[np.ndarray, str]:
+    cmd = [str(CHROMIUM), "--headless", "--no-sandbox", "--disable-gpu", "--use-angle=swiftshader",
+           "--enable-unsafe-swiftshader", "--enable-logging=stderr", "--v=0",
+           "--window-size=1000,800", "--virtual-time-budget=10000", f"--screenshot={png}", url]
+    run = subprocess.run(cmd, capture_output=True, text=True, timeout=120, check=False)
+    assert png.exists(), run.stderr[-2000:]
+    import matplotlib.image as mpimg
+
+    console = "\n".join(ln for ln in run.stderr.splitlines() if "CONSOLE" in ln)
+    return mpimg.imread(png)[..., :3], console
+
+
+def _coloured(img: np.ndarray) -> np.ndarray:
+    """Pixels with a saturated colour (muscles, axes, wraps; not the grey/white/blue-grey
+    background and grid)."""
+    mx, mn = img.max(axis=-1), img.min(axis=-1)
+    return (mx - mn) > 0.25
+
+
+def test_model_html_draws_the_paths_and_a_slider_moves_them(tmp_path):
+    page = write_model_html(carpus.load_model("monsabert2018"), tmp_path / "model.html", steps=5)
+    base, log0 = _shot(page.as_uri(), tmp_path / "base.png")
+    moved, log1 = _shot(page.as_uri() + "#frame=g0_0", tmp_path / "moved.png")
+    for log in (log0, log1):
+        bad = [ln for ln in log.splitlines() if ERRORS.search(ln)]
+        assert not bad, bad
+    scene = (slice(60, 700), slice(150, 850))  # the 3-D scene (rows, columns) of the window
+    c0 = _coloured(base[scene])
+    # measured: ~2 % of the scene's pixels are coloured (paths, legend swatches excluded)
+    assert c0.mean() > 0.002, c0.mean()
+    diff = np.abs(base[scene] - moved[scene]).max(axis=-1) > 0.2
+    assert diff.mean() > 0.002, diff.mean()  # flexion 0 -> -90 deg moves the hand's paths
