@@ -102,6 +102,19 @@ def test_hold_table_equals_piecewise_constant_runs(monsabert):
     np.testing.assert_allclose(whole.q[0, -1], second.q[0, -1], rtol=0, atol=1e-9)
 
 
+def test_each_member_keeps_its_own_control_interpolation(monsabert):
+    """An interpolated table and held constants in one batch: each member as alone."""
+    ramp = TableControls(time=[0.0, 0.1], values=[[0.0], [0.5]], names=("ECRB",))
+    kw = {"curves": "thelen2003", "settings": TIGHT}
+    batch = simulate(monsabert, [ramp, {"ECRB": 0.2}], (0.0, 0.1), **kw)
+    for i, ctl in enumerate((ramp, {"ECRB": 0.2})):
+        alone = simulate(monsabert, ctl, (0.0, 0.1), **kw)
+        np.testing.assert_array_equal(batch.q[i], alone.q[0])
+        np.testing.assert_array_equal(batch.excitation[i], alone.excitation[0])
+    e = batch.excitation[0, :, monsabert.muscle("ECRB")]
+    np.testing.assert_allclose(e, 5.0 * batch.t, rtol=0, atol=1e-12)  # interpolated, not held
+
+
 def test_closed_loop_callback_holds_a_posture(monsabert):
     """A PD law on the extensors and flexors brings flexion to a target."""
     target = np.deg2rad(-20.0)

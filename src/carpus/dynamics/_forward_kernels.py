@@ -132,9 +132,9 @@ def evaluate(t, y, dy, shared, member, work, want_outputs, fout):  # pragma: no 
      all_grad, free, q_fixed, pp_muscles, pt_seg, pt_local, n_points, cond_coord, cond_lo,
      cond_hi, slot_row, slot_after, slot_cyl, slot_cc, slot_lo, slot_hi, cyl_seg, cyl_point,
      cyl_axis, cyl_side, cyl_radius, poly_muscles, poly_exps, poly_coefs, mode, state_index,
-     fcode, acode, pm_code, pm_free, fat_index, cmode) = shared
+     fcode, acode, pm_code, pm_free, fat_index) = shared
     (mass, com, inertia, gravity, kinds, cp, mp, fp, ap, umin, umax, pm_params, tau_ext, tk, uk,
-     fat) = member
+     cmode, fat) = member
     (amount, rot, trans, wjac, vjac, hw, hc, mm, h, q, qd, qall, out_len, out_arm, out_cyl,
      out_slot, x, jac, jc_p, jc_q, buf, best, frame, seg_on, eff, out_wrench, lengths, arms,
      tau, qfull, res, vb, jcw) = work

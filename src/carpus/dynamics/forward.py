@@ -416,13 +416,11 @@ def _pack(models: Sequence[Model], controls: Sequence[AbstractControls], t_span:
     pm_code, pm_free, _ = _passive_arrays(base, free)
     knot_cache: dict[tuple[int, int], tuple] = {
         (id(ctl), id(base)): ctl.knots(base, t_span) for ctl in controls}
-    cmodes = {k[2] for k in knot_cache.values()}
     fat_index, fat_muscles, fat_rows = _fatigue_layout(base, controls, mode, n_f,
                                                        len(fiber_muscles))
     shared = (geo + (all_off, all_grad, free, q_fixed) + ppa + polya
               + (mode, state_index, np.array([k[0] for k in fkern], np.int64),
-                 np.array([k[0] for k in akern], np.int64), pm_code, pm_free, fat_index,
-                 np.int64(HOLD if HOLD in cmodes else FK.LINEAR)))
+                 np.array([k[0] for k in akern], np.int64), pm_code, pm_free, fat_index))
     members = []
     knots = []
     first = None
@@ -472,6 +470,7 @@ def _pack(models: Sequence[Model], controls: Sequence[AbstractControls], t_span:
         tau_ext = np.zeros(n_f) if loads[n] is None else np.asarray(loads[n], float)[free]
         members.append(cache[id(model)] + (tau_ext, np.ascontiguousarray(tk),
                                            np.array(uk, dtype=np.float64, order="C"),
+                                           np.int64(HOLD if cm == HOLD else FK.LINEAR),
                                            fat_rows[n if len(fat_rows) > 1 else 0]))
     return _Packed(shared=tuple(_writeable(a) for a in shared),
                    members=[tuple(_writeable(a) for a in mem) for mem in members], n_free=n_f, n_fib=len(fiber_muscles),
