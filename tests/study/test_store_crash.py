@@ -129,11 +129,11 @@ def zygote(tmp_path_factory):
 def _same(a: dict, b: dict) -> None:
     assert list(a) == list(b)
     assert list(a["sample_id"]) == list(range(len(b["sample_id"])))  # none lost, none twice
-    for k in a:
+    for k, v in a.items():
         if k in ("sample_id", "status") or k.startswith(("pcsa.", "passive.")):
-            np.testing.assert_array_equal(a[k], b[k], err_msg=k)
+            np.testing.assert_array_equal(v, b[k], err_msg=k)
         else:
-            np.testing.assert_allclose(a[k], b[k], rtol=1e-12, atol=1e-12, err_msg=k)
+            np.testing.assert_allclose(v, b[k], rtol=1e-12, atol=1e-12, err_msg=k)
 
 
 def _records(out: Path) -> int:
@@ -208,11 +208,11 @@ def test_sigkill_at_20_moments_then_resume_equals_uninterrupted_run(toml, refere
         elif kind == "folder":  # created just before the lock, the lock before the manifest
             _wait_for(out.exists, pid)
         elif kind == "lock":
-            _wait_for(lambda: _token(out) not in (None, before_tok), pid)
+            _wait_for(lambda t=before_tok: _token(out) not in (None, t), pid)
         elif kind == "tmp":
             _wait_for(lambda: _chunk_tmp(out), pid)
         else:
-            _wait_for(lambda: _records(out) >= before_rec + arg, pid)
+            _wait_for(lambda r=before_rec + arg: _records(out) >= r, pid)
         os.kill(pid, signal.SIGKILL)
         code = zygote.wait(pid)
         states.append("finished" if code == 0 else "no folder" if not out.exists() else

@@ -16,6 +16,7 @@ with what to do. Repairs made on resume (a stale lock, a corrupt chunk) are one
 
 from __future__ import annotations
 
+import math
 import os
 import re
 import sys
@@ -57,8 +58,6 @@ def run_command(
     max_memory: Annotated[str | None, typer.Option("--max-memory", help="Refuse a run whose estimated memory exceeds this (e.g. 8G; default: half the RAM).")] = None,
 ) -> None:
     """Run or resume a study; every finished chunk is written at once."""
-    import math
-
     from rich.progress import (
         BarColumn,
         MofNCompleteColumn,
@@ -131,20 +130,48 @@ def _safe(name: str) -> str:
 
 
 def write_report(folder: Path) -> list[Path]:
-    """Analyse a study folder into ``folder/report``; returns the files written."""
-    from carpus.io import ensure_writable_dir, save_figure, write_json
+    """Analyse a study folder into ``folder/report``; returns the files written.
+
+    The set is atomic: the files are written into a staging folder
+    ``folder/.report-staging-<hex>``, which then replaces ``report/`` (the old one is
+    renamed aside first and removed), so a reader never sees files of two reports;
+    staging folders left by a killed report are removed first.
+    """
+    import secrets
+    import shutil
+
+    from carpus.errors import CarpusError
+    from carpus.io import save_figure, write_json
     from carpus.plot.study import StudyDisplay
     from carpus.study.analysis import analyse
     from carpus.study.store import StudyStore
 
     report = analyse(StudyStore.open(folder))
-    out = ensure_writable_dir(folder / "report")
-    display = StudyDisplay(report)
-    paths = [write_json(report.to_json(), out / "report.json"),
-             save_figure(display.plot_histograms(), out / "histograms.png")]
-    for name in report.outputs:
-        paths.append(save_figure(display.plot_tornado(name), out / f"tornado_{_safe(name)}.png"))
-    return paths
+    for stale in folder.glob(".report-*"):
+        if re.fullmatch(r"\.report-(staging|old)-[0-9a-f]{12}", stale.name):
+            shutil.rmtree(stale, ignore_errors=True)
+    final = folder / "report"
+    stage = folder / f".report-staging-{secrets.token_hex(6)}"
+    try:
+        stage.mkdir()
+        display = StudyDisplay(report)
+        names = [write_json(report.to_json(), stage / "report.json").name,
+                 save_figure(display.plot_histograms(), stage / "histograms.png").name]
+        for name in report.outputs:
+            names.append(save_figure(display.plot_tornado(name),
+                                     stage / f"tornado_{_safe(name)}.png").name)
+        old = folder / f".report-old-{secrets.token_hex(6)}"
+        if final.exists():
+            os.rename(final, old)
+        os.rename(stage, final)
+    except OSError as exc:
+        shutil.rmtree(stage, ignore_errors=True)
+        raise CarpusError(f"cannot write {final}: {exc.strerror or exc}") from None
+    except BaseException:
+        shutil.rmtree(stage, ignore_errors=True)
+        raise
+    shutil.rmtree(old, ignore_errors=True)
+    return [final / n for n in names]
 
 
 @study_app.command("report")
@@ -168,7 +195,7 @@ def report_command(
         st = report.statistics[o]
         s = report.sensitivity[o]
         key = "total" if "total" in s else "prcc"
-        vals = [abs(v) if v == v else -1.0 for v in s[key]]
+        vals = [abs(v) if not math.isnan(v) else -1.0 for v in s[key]]
         k = max(range(len(vals)), key=vals.__getitem__)
         table.add_row(o, f"{st['q5']:.4g}", f"{st['q50']:.4g}", f"{st['q95']:.4g}",
                       f"{report.parameters[k]} ({key} {s[key][k]:.2f})")

@@ -445,9 +445,13 @@ class StudyStore:
         try:
             raw = path.read_bytes()
         except FileNotFoundError:
+            if (d / LOCK_NAME).exists() or (d / "chunks").is_dir():
+                raise CarpusError(f"{d} holds no manifest.json yet: a run is starting, or was "
+                                  "killed before writing it; run `carpus study run <definition> "
+                                  f"-o {d}` (again) to start it") from None
             raise CarpusError(f"{d} is not a study folder (no manifest.json)") from None
-        except OSError as exc:
-            raise CarpusError(f"{path}: cannot read: {exc.strerror or exc}") from None
+        except (OSError, ValueError) as exc:
+            raise CarpusError(f"{path}: cannot read: {getattr(exc, 'strerror', None) or exc}") from None
         try:
             data = json.loads(raw.decode("utf-8"))
         except (UnicodeDecodeError, ValueError, RecursionError):
@@ -500,7 +504,7 @@ class StudyStore:
     def _write_samples(self) -> None:
         from carpus.study.sampling import draw_samples
 
-        pa, pq = _pa()
+        pa, _ = _pa()
         values = draw_samples(self.definition)
         cols = {"sample_id": pa.array(np.arange(len(values), dtype=np.int64))}
         cols.update({p: pa.array(values[:, k]) for k, p in enumerate(self.definition.parameter_paths)})
