@@ -63,6 +63,25 @@ def test_muscle_driven_wrist_matches_opensim_manager(wrist6, muscle_class, tmp_p
 
 
 
+def test_degroote_wrist_matches_opensim_manager_to_the_issue_bound(wrist6, tmp_path):
+    """DeGrooteFregly2016Muscle (OpenSim's explicit tendon-compliance mode) on the same job.
+
+    The issue's bound, 0.05 deg, holds; the agreement is much looser than Thelen's and
+    Millard's (measured 1.3e-2 deg, peak near t = 0.1 s, tendon forces within 2.2e-4 of
+    OpenSim's): OpenSim integrates the normalised tendon force, carpus the fibre length,
+    and the source of the difference is not yet found (the static equilibrium agrees to
+    1.7e-7 of the force, tests/io/test_osim_muscles.py)."""
+    from dynamics.opensim_forward import opensim_forward
+    ref = opensim_forward(wrist6, excitations=JOB, accuracy=1e-8,
+                          muscle_class="DeGrooteFregly2016Muscle", workdir=tmp_path)
+    model = carpus.load_model(str(ref.model_file))
+    r = simulate(model, ConstantControls(values=JOB, default=0.01), (0.0, 1.0), settings=TIGHT)
+    assert r.ok, r.message
+    err = np.abs(_flexion_deviation(model, r, ref.coordinate_names) - ref.q).max()
+    assert np.ptp(ref.q, axis=0).min() > 10  # the wrist really moves
+    assert err < 0.05, f"{err:.2e} deg"
+
+
 def test_schutte_wrist_matches_opensim_manager(wrist6):
     """The file's own Schutte1993 muscles (dynamic curves unclipped, as computeActuation).
 
