@@ -90,7 +90,8 @@ def tremor_rows(d: dict[str, Any]) -> list[str]:
     return [
         f"| `bench_tremor.py`: Yao 2012 FES tremor on the forward-dynamics core, 5 s, paper "
         f"protocol, rtol = atol = 1e-6 (`benchmarks/results/tremor.json`, commit "
-        f"{d['machine']['commit']}) | {one['wall_s'] * 1e3:.0f} ms per run, "
+        f"{d['machine']['commit']}; 1-min load {d['machine']['load_average_start'][0]:.1f} on "
+        f"{d['machine']['cpu_count']} cores) | {one['wall_s'] * 1e3:.0f} ms per run, "
         f"{one['real_time_factor']:.0f}× real time; {b['members']:,}-member batch "
         f"(parameters ±20 %, 100-Hz output) {b['wall_s']:.1f} s, "
         f"{b['simulated_s_per_s']:.0f} simulated s per s | "
