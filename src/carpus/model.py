@@ -60,6 +60,10 @@ class Model:
     hinge_coordinate : (n_hinge,) int into the all-coordinates list, -1 for none.
     hinge_ratio : (n_hinge,) hinge amount per unit coordinate (without a function).
     hinge_function : (n_hinge,) functions of the coordinate, or None (linear).
+    hinge_arguments : (n_hinge,) tuples of indices into the all-coordinates list: for a
+        hinge driven by several coordinates (its function an
+        :class:`~carpus.geometry.functions.AbstractMultiFunction` of them; its
+        ``hinge_coordinate`` is the first of them), empty otherwise.
     hinge_translation : (n_hinge,) bool, True for a sliding axis (m).
     hinge_axis : (n_hinge, 3) unit, parent frame at q = 0.
     hinge_point : (n_hinge, 3) m, parent frame at q = 0.
@@ -103,6 +107,7 @@ class Model:
     hinge_coordinate: IntArray
     hinge_ratio: FloatArray
     hinge_function: tuple[Any, ...]
+    hinge_arguments: tuple[tuple[int, ...], ...] = ()
     hinge_translation: NDArray[np.bool_]
     hinge_axis: FloatArray
     hinge_point: FloatArray
@@ -357,6 +362,30 @@ def _all_unique(spec: ModelSpec) -> None:
                 seen.add(n)
 
 
+def _hinge_arguments(segment: str, h: Any, all_index: Mapping[str, int]) -> tuple[int, ...]:
+    """The coordinate indices of a hinge driven by several coordinates (empty: one or none)."""
+    from carpus.geometry.functions import AbstractMultiFunction
+
+    names = tuple(getattr(h, "coordinates", ()) or ())
+    if not names:
+        if isinstance(h.function, AbstractMultiFunction):
+            raise SpecError(f"segment {segment!r}: a hinge's function of several coordinates "
+                            "needs its coordinates (HingeSpec.coordinates)")
+        return ()
+    if h.coordinate is not None:
+        raise SpecError(f"segment {segment!r}: a hinge takes coordinate or coordinates, not both")
+    for n in names:
+        if n not in all_index:
+            raise SpecError(f"segment {segment!r}: hinge uses unknown coordinate {n!r}")
+    if not isinstance(h.function, AbstractMultiFunction):
+        raise SpecError(f"segment {segment!r}: a hinge of coordinates {names} needs a function of "
+                        f"several coordinates; got {type(h.function).__name__}")
+    if h.function.n_arguments != len(names):
+        raise SpecError(f"segment {segment!r}: the hinge function takes {h.function.n_arguments} "
+                        f"arguments but the hinge names {len(names)} coordinates {names}")
+    return tuple(all_index[n] for n in names)
+
+
 def _segment_order(spec: ModelSpec) -> list[int]:
     """Indices of ``spec.segments`` with every parent before its children."""
     names = [s.name for s in spec.segments]
@@ -524,6 +553,7 @@ def compile(spec: ModelSpec) -> Model:
             raise SpecError(f"segment {s.name!r}: mass must be >= 0; got {s.mass!r}")
         _check_inertia(s.name, s.inertia)
         for h in s.hinges:
+            arguments = _hinge_arguments(s.name, h, all_index)
             if h.coordinate is not None and h.coordinate not in all_index:
                 raise SpecError(
                     f"segment {s.name!r}: hinge uses unknown coordinate {h.coordinate!r}"
@@ -538,12 +568,14 @@ def compile(spec: ModelSpec) -> Model:
             hinge_rows.append(
                 (
                     si,
-                    -1 if h.coordinate is None else all_index[h.coordinate],
+                    arguments[0] if arguments else -1 if h.coordinate is None
+                    else all_index[h.coordinate],
                     float(h.ratio),
                     _unit(h.axis, f"segment {s.name!r} hinge axis ({h.coordinate})"),
                     _vec(h.point, f"segment {s.name!r} hinge point ({h.coordinate})"),
                     h.function,
                     h.kind == "translation",
+                    arguments,
                 )
             )
 
@@ -623,6 +655,7 @@ def compile(spec: ModelSpec) -> Model:
         hinge_coordinate=frozen([r[1] for r in h], np.int64),
         hinge_ratio=frozen([r[2] for r in h]),
         hinge_function=tuple(r[5] for r in h),
+        hinge_arguments=tuple(r[7] for r in h),
         hinge_translation=frozen([r[6] for r in h], bool),
         hinge_axis=frozen([r[3] for r in h]).reshape(len(h), 3),
         hinge_point=frozen([r[4] for r in h]).reshape(len(h), 3),

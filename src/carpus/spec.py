@@ -95,6 +95,10 @@ class HingeSpec:
     the function is evaluated at 0 (a fixed offset). ``axis`` (normalised at
     compile time) and ``point`` (m) are in the parent segment's frame at the
     reference pose; ``kind`` is ``"rotation"`` (rad) or ``"translation"`` (m).
+
+    With ``coordinates`` (two or more names, ``coordinate`` None), the amount is
+    ``function(q[coordinates])``, a :class:`~carpus.geometry.functions.AbstractMultiFunction`
+    of them in this order: OpenSim's ``TransformAxis`` driven by several coordinates.
     """
 
     coordinate: str | None
@@ -103,6 +107,7 @@ class HingeSpec:
     ratio: float = 1.0
     function: Any = None
     kind: str = "rotation"
+    coordinates: tuple[str, ...] = ()
 
 
 @dataclass

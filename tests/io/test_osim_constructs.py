@@ -231,38 +231,109 @@ def test_joint_types_match_opensim(tmp_path, monkeypatch, kind):
         assert np.max(np.abs(g.moment_arms[..., j] - fd)) <= 1e-8
 
 
-def test_ellipsoid_and_multi_coordinate_axes_are_errors_naming_the_line(tmp_path):
+def test_ellipsoid_joint_matches_opensim(tmp_path, monkeypatch):
+    """SimTK's ellipsoid mobilizer: body-fixed X-Y-Z rotations, the M origin on the
+    ellipsoid at M's z axis. OpenSim's speeds are the angular velocity in F, as for Ball.
+
+    Measured: lengths within 2.2e-16 m, moment arms within 7.7e-17 m."""
     osim = _osim()
-    m = _two_body(osim, lambda g, b: osim.EllipsoidJoint("j1", g, osim.Vec3(0), osim.Vec3(0), b,
-                                                         osim.Vec3(0), osim.Vec3(0),
-                                                         osim.Vec3(0.1, 0.05, 0.08)))
+    monkeypatch.chdir(tmp_path)
+    m = _two_body(osim, lambda g, b: osim.EllipsoidJoint("j1", g, osim.Vec3(0.02, 0.1, 0),
+                                                         osim.Vec3(0.1, 0.2, -0.3), b,
+                                                         osim.Vec3(0, -0.05, 0.01),
+                                                         osim.Vec3(0.2, 0, 0.1),
+                                                         osim.Vec3(0.07, 0.12, 0.05)))
     path = tmp_path / "ellipsoid.osim"
     m.printToXML(str(path))
-    with pytest.raises(FileFormatError, match=r"ellipsoid.osim: line \d+: <EllipsoidJoint "
-                                              r"name='j1'>: unsupported joint type"):
-        read_osim(path)
-    text = _model_xml().replace(
-        """      <PinJoint name="j">
+    model = _read(path)
+    poses = _random(model, 40, seed=9)
+    model, om, g, lengths, arms = _against_opensim(path, poses)
+    assert list(model.coordinate_rotational) == [True] * 4
+    assert np.max(np.abs(g.length - lengths)) <= 1e-12
+    from carpus.geometry.kinematics import axis_rotation
+
+    ex, ey, ez = np.eye(3)
+    expected = arms.copy()
+    for k, q in enumerate(poses):
+        rx = axis_rotation(ex, np.float64(q[0]))
+        e = np.stack([ex, rx @ ey, rx @ axis_rotation(ey, np.float64(q[1])) @ ez], axis=1)
+        expected[k, :, :3] = (e.T @ arms[k, :, :3].T).T
+    assert np.max(np.abs(g.moment_arms - expected)) <= 1e-12
+
+
+MULTI_AXIS = """      <CustomJoint name="j">
+        <socket_parent_frame>/ground</socket_parent_frame>
+        <socket_child_frame>/bodyset/b</socket_child_frame>
+        <coordinates><Coordinate name="q"><range>-1 1</range></Coordinate><Coordinate name="r"><range>-1 1</range></Coordinate></coordinates>
+        <SpatialTransform>
+          <TransformAxis name="rotation1"><coordinates>q</coordinates><axis>0 0 1</axis>
+            <LinearFunction name="function"><coefficients>1 0</coefficients></LinearFunction></TransformAxis>
+          <TransformAxis name="rotation2"><coordinates>q r</coordinates><axis>1 0 0</axis>
+            <MultivariatePolynomialFunction name="function"><coefficients>0.01 0.5 -0.2 0.3 0.1 0.4</coefficients>
+            <dimension>DIM</dimension><order>2</order></MultivariatePolynomialFunction>
+          </TransformAxis>
+          <TransformAxis name="rotation3"><coordinates></coordinates><axis>0 1 0</axis>
+            <Constant name="function"><value>0</value></Constant></TransformAxis>
+          <TransformAxis name="translation1"><coordinates></coordinates><axis>1 0 0</axis>
+            <Constant name="function"><value>0</value></Constant></TransformAxis>
+          <TransformAxis name="translation2"><coordinates>r q</coordinates><axis>0 1 0</axis>
+            <MultivariatePolynomialFunction name="function"><coefficients>0.0 0.02 0.01 -0.03 0.005 0.01</coefficients>
+            <dimension>2</dimension><order>2</order></MultivariatePolynomialFunction>
+          </TransformAxis>
+          <TransformAxis name="translation3"><coordinates></coordinates><axis>0 0 1</axis>
+            <Constant name="function"><value>0.01</value></Constant></TransformAxis>
+        </SpatialTransform>
+      </CustomJoint>"""
+PIN = """      <PinJoint name="j">
         <socket_parent_frame>/ground</socket_parent_frame>
         <socket_child_frame>/bodyset/b</socket_child_frame>
         <coordinates><Coordinate name="q"><range>-1 1</range></Coordinate></coordinates>
-      </PinJoint>""",
-        """      <CustomJoint name="j">
-        <socket_parent_frame>/ground</socket_parent_frame>
-        <socket_child_frame>/bodyset/b</socket_child_frame>
-        <coordinates><Coordinate name="q"/><Coordinate name="r"/></coordinates>
-        <SpatialTransform>
-          <TransformAxis name="rotation1"><coordinates>q r</coordinates><axis>0 0 1</axis>
-            <MultivariatePolynomialFunction name="function"><coefficients>0 1 1</coefficients>
-            <dimension>2</dimension><order>1</order></MultivariatePolynomialFunction>
-          </TransformAxis>
-        </SpatialTransform>
-      </CustomJoint>""")
+      </PinJoint>"""
+MUSCLE = """<Thelen2003Muscle name="m">
+        <GeometryPath name="path">
+          <PathPointSet><objects>
+            <PathPoint name="a"><socket_parent_frame>/ground</socket_parent_frame><location>0.1 0.02 0.03</location></PathPoint>
+            <PathPoint name="z"><socket_parent_frame>/bodyset/b</socket_parent_frame><location>0.05 0.1 -0.02</location></PathPoint>
+          </objects></PathPointSet>
+        </GeometryPath>
+        <max_isometric_force>100</max_isometric_force><optimal_fiber_length>0.1</optimal_fiber_length>
+        <tendon_slack_length>0.1</tendon_slack_length>
+      </Thelen2003Muscle>"""
+
+
+def test_multi_coordinate_transform_axes_match_opensim(tmp_path, monkeypatch):
+    """TransformAxes driven by two coordinates (MultivariatePolynomialFunction, by hand:
+    the API writes none). Measured: lengths within 5.6e-17 m, moment arms 9.8e-17 m."""
+    _osim()
+    monkeypatch.chdir(tmp_path)
+    text = _model_xml(extra_forces=MUSCLE).replace(PIN, MULTI_AXIS.replace("DIM", "2"))
     path = tmp_path / "multi.osim"
     path.write_text(text)
-    line = text[: text.index('<TransformAxis name="rotation1">')].count("\n") + 1
-    with pytest.raises(FileFormatError, match=rf"line {line}: <TransformAxis name='rotation1'>: "
-                                              r"TransformAxis driven by several coordinates"):
+    model = _read(path)
+    _, _, g, lengths, arms = _against_opensim(path, _random(model, 30, seed=10, rot=0.9))
+    assert np.max(np.abs(g.length - lengths)) <= 1e-12
+    assert np.max(np.abs(g.moment_arms - arms)) <= 1e-12
+    bad = text.replace("<dimension>2</dimension><order>2</order></MultivariatePolynomialFunction>\n"
+                       "          </TransformAxis>\n          <TransformAxis name=\"rotation3\">",
+                       "<dimension>3</dimension><order>2</order></MultivariatePolynomialFunction>\n"
+                       "          </TransformAxis>\n          <TransformAxis name=\"rotation3\">")
+    assert bad != text
+    (tmp_path / "bad.osim").write_text(bad)
+    line = bad[: bad.index('<MultivariatePolynomialFunction name="function"><coefficients>0.01')].count("\n") + 1
+    with pytest.raises(FileFormatError, match=rf"line {line}: <MultivariatePolynomialFunction "
+                                              r"name='function'>: the function takes 3 arguments "
+                                              r"but the TransformAxis names 2 coordinates"):
+        read_osim(tmp_path / "bad.osim")
+
+
+def test_scapulothoracic_joint_is_an_error_naming_the_line(tmp_path):
+    text = _model_xml().replace("<PinJoint", "<ScapulothoracicJoint").replace("</PinJoint>",
+                                                                            "</ScapulothoracicJoint>")
+    path = tmp_path / "st.osim"
+    path.write_text(text)
+    line = text[: text.index("<ScapulothoracicJoint")].count("\n") + 1
+    with pytest.raises(FileFormatError, match=rf"st.osim: line {line}: <ScapulothoracicJoint "
+                                              r"name='j'>: unsupported joint type"):
         read_osim(path)
 
 

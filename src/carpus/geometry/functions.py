@@ -1,7 +1,9 @@
 """Scalar functions of one coordinate, with exact derivatives (vectorised).
 
 They drive joint axes (OpenSim ``TransformAxis`` functions), coordinate couplers
-and moving path points. Each is a small frozen dataclass behind
+and moving path points. Functions of several coordinates (:class:`AbstractMultiFunction`)
+drive a joint axis that follows several coordinates (OpenSim's multi-coordinate
+``TransformAxis``, and the translations of ``EllipsoidJoint``). Each is a small frozen dataclass behind
 :class:`AbstractFunction`; ``value`` and ``derivative`` broadcast over any shape.
 
 ``SimmSpline`` is the Forsythe-Malcolm-Moler cubic spline (end conditions from
@@ -28,6 +30,10 @@ __all__ = [
     "SimmSpline",
     "NaturalCubicSpline",
     "Multiplier",
+    "AbstractMultiFunction",
+    "MultivariatePolynomial",
+    "EllipsoidTranslation",
+    "polynomial_exponents",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -244,3 +250,125 @@ class Multiplier(AbstractFunction):
 
     def derivative(self, x: FloatArray) -> FloatArray:
         return self.scale * self.function.derivative(x)
+
+
+class AbstractMultiFunction(abc.ABC):
+    """f(x_1, ..., x_k) with its gradient, broadcasting over the leading axes of ``x``."""
+
+    @property
+    @abc.abstractmethod
+    def n_arguments(self) -> int:
+        """k, the number of arguments."""
+
+    @abc.abstractmethod
+    def value(self, x: FloatArray) -> FloatArray:
+        """f at ``x`` of shape (..., k) -> (...)."""
+
+    @abc.abstractmethod
+    def gradient(self, x: FloatArray) -> FloatArray:
+        """df/dx_j at ``x`` (..., k) -> (..., k)."""
+
+
+def polynomial_exponents(dimension: int, order: int) -> list[list[int]]:
+    """The terms of OpenSim's ``MultivariatePolynomialFunction`` in its coefficient order.
+
+    All exponent tuples with sum <= ``order``, the first argument's exponent the most
+    significant digit, ascending (``MultivariatePolynomialFunction.h``: for 3 arguments,
+    (0,0,0), (0,0,1), ..., (0,0,order), (0,1,0), ...).
+    """
+    out: list[list[int]] = []
+
+    def terms(prefix: list[int], left: int) -> None:
+        if len(prefix) == dimension - 1:
+            out.extend(prefix + [e] for e in range(left + 1))
+            return
+        for e in range(left + 1):
+            terms(prefix + [e], left - e)
+
+    if dimension < 1 or order < 0:
+        raise SpecError(f"MultivariatePolynomial: need dimension >= 1 and order >= 0; got "
+                        f"{dimension}, {order}")
+    terms([], order)
+    return out
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class MultivariatePolynomial(AbstractMultiFunction):
+    """OpenSim's ``MultivariatePolynomialFunction``: sum_t c_t prod_j x_j^e_tj, the terms in
+    the order of :func:`polynomial_exponents`."""
+
+    dimension: int
+    order: int
+    coefficients: tuple[float, ...]
+    exponents: NDArray[np.int64] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        e = np.array(polynomial_exponents(int(self.dimension), int(self.order)), np.int64)
+        if len(self.coefficients) != len(e):
+            raise SpecError(f"MultivariatePolynomial: {self.dimension} arguments of order "
+                            f"{self.order} need {len(e)} coefficients; got {len(self.coefficients)}")
+        if not np.all(np.isfinite(np.asarray(self.coefficients, float))):
+            raise SpecError("MultivariatePolynomial: coefficients must be finite")
+        object.__setattr__(self, "exponents", e)
+
+    @property
+    def n_arguments(self) -> int:
+        return int(self.dimension)
+
+    def value(self, x: FloatArray) -> FloatArray:
+        x = np.asarray(x, dtype=np.float64)
+        c = np.asarray(self.coefficients, dtype=np.float64)
+        terms = np.prod(x[..., None, :] ** self.exponents, axis=-1)  # (..., n_terms)
+        return terms @ c
+
+    def gradient(self, x: FloatArray) -> FloatArray:
+        x = np.asarray(x, dtype=np.float64)
+        c = np.asarray(self.coefficients, dtype=np.float64)
+        out = np.empty(x.shape)
+        for j in range(x.shape[-1]):
+            e = self.exponents.copy()
+            k = e[:, j].astype(np.float64)
+            e[:, j] = np.maximum(e[:, j] - 1, 0)
+            out[..., j] = (np.prod(x[..., None, :] ** e, axis=-1) * k) @ c
+        return out
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class EllipsoidTranslation(AbstractMultiFunction):
+    """One component of SimTK's ellipsoid mobilizer's translation, of the first two
+    body-fixed X-Y-Z angles (q0, q1): ``semi * n[component]`` with n = Rx(q0) Ry(q1) z
+    = (sin q1, -sin q0 cos q1, cos q0 cos q1), the M frame's z axis in F (Simbody's
+    ``RBNodeEllipsoid::calcX_FM``; OpenSim's ``EllipsoidJoint``). ``semi`` in m."""
+
+    component: int
+    semi: float
+
+    def __post_init__(self) -> None:
+        if self.component not in (0, 1, 2):
+            raise SpecError(f"EllipsoidTranslation: component must be 0, 1 or 2; got {self.component!r}")
+        if not np.isfinite(self.semi):
+            raise SpecError(f"EllipsoidTranslation: semi must be finite; got {self.semi!r}")
+
+    @property
+    def n_arguments(self) -> int:
+        return 2
+
+    def value(self, x: FloatArray) -> FloatArray:
+        x = np.asarray(x, dtype=np.float64)
+        a, b = x[..., 0], x[..., 1]
+        if self.component == 0:
+            return self.semi * np.sin(b)
+        if self.component == 1:
+            return -self.semi * np.sin(a) * np.cos(b)
+        return self.semi * np.cos(a) * np.cos(b)
+
+    def gradient(self, x: FloatArray) -> FloatArray:
+        x = np.asarray(x, dtype=np.float64)
+        a, b = x[..., 0], x[..., 1]
+        if self.component == 0:
+            g = (np.zeros(a.shape), self.semi * np.cos(b))
+        elif self.component == 1:
+            g = (-self.semi * np.cos(a) * np.cos(b), self.semi * np.sin(a) * np.sin(b))
+        else:
+            g = (-self.semi * np.sin(a) * np.cos(b), -self.semi * np.cos(a) * np.sin(b))
+        return np.stack(g, axis=-1)

@@ -103,8 +103,16 @@ def _hinge_amounts(model: Model, q_all: FloatArray, dq_all: FloatArray) -> tuple
     """Per hinge: amount (...) and its gradient (..., n_dof) w.r.t. the independent q."""
     values, grads = [], []
     zero_grad = np.zeros(dq_all.shape[:-2] + (dq_all.shape[-1],))
+    multi = model.hinge_arguments
     for k in range(len(model.hinge_segment)):
         c, fn, ratio = int(model.hinge_coordinate[k]), model.hinge_function[k], model.hinge_ratio[k]
+        if multi and multi[k]:  # a function of several coordinates
+            idx = list(multi[k])
+            x = q_all[..., idx]
+            g = fn.gradient(x)
+            values.append(fn.value(x))
+            grads.append(np.einsum("...j,...jd->...d", g, dq_all[..., idx, :]))
+            continue
         if c < 0:
             values.append(fn.value(np.zeros(q_all.shape[:-1])))
             grads.append(zero_grad)

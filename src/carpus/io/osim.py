@@ -79,9 +79,6 @@ _CORE_PROPERTIES = ("appliesForce", "min_control", "max_control", "GeometryPath"
                     "pennation_angle_at_optimal", "max_contraction_velocity",
                     "FunctionBasedPath")
 WRAP_TYPES = ("WrapCylinder", "WrapEllipsoid", "WrapSphere", "WrapTorus")
-#: Joint types whose translation follows their rotations (SimTK's ellipsoid mobilizer):
-#: a transform axis of several coordinates, which carpus's joints cannot express yet.
-_ELLIPSOID_JOINTS = ("EllipsoidJoint", "ScapulothoracicJoint")
 
 #: Stands for ``::`` in nested-class tags (``<HuntCrossleyForce::ContactParametersSet>``)
 #: while lxml parses the document: ``::`` is not allowed in an XML name with namespaces.
@@ -202,6 +199,32 @@ class _Reader:
         except Exception as exc:  # SpecError from the function's own checks
             raise self.fail(el, str(exc)) from None
         raise self.fail(el, f"unsupported function type {tag!r}")
+
+    def multi_function(self, ta: Any, coords: list[str]) -> fn.AbstractMultiFunction:
+        """The function of a TransformAxis driven by several coordinates: OpenSim's
+        ``MultivariatePolynomialFunction`` of as many arguments."""
+        inner = [c for c in ta if isinstance(c.tag, str) and c.tag not in ("coordinates", "axis")]
+        inner = [g for c in inner for g in (list(c) if c.tag == "function" else [c])
+                 if isinstance(g.tag, str)]
+        if len(inner) != 1:
+            raise self.fail(ta, "missing function")
+        f = inner[0]
+        if f.tag != "MultivariatePolynomialFunction":
+            raise self.fail(f, f"TransformAxis driven by several coordinates {coords}: its "
+                               f"function must be a MultivariatePolynomialFunction; got {f.tag}")
+        dim, order = self.number(f, "dimension"), self.number(f, "order")
+        if dim != round(dim) or order != round(order):
+            raise self.fail(f, f"<dimension> and <order> must be integers; got {dim}, {order}")
+        if int(dim) != len(coords):
+            raise self.fail(f, f"the function takes {int(dim)} arguments but the TransformAxis "
+                               f"names {len(coords)} coordinates {coords}")
+        try:
+            return fn.MultivariatePolynomial(dimension=int(dim), order=int(order),
+                                             coefficients=tuple(self.numbers(f, "coefficients")))
+        except FileFormatError:
+            raise
+        except Exception as exc:  # SpecError from the function's own checks
+            raise self.fail(f, str(exc)) from None
 
     def child_function(self, el: Any) -> fn.AbstractFunction:
         """The function held by ``el``: a child named 'function' or in a <function> wrapper."""
@@ -443,8 +466,8 @@ class _Reader:
         driven: dict[str, set[str]] = {}
         for seg in segments.values():
             for h in seg.hinges:
-                if h.coordinate is not None:
-                    driven.setdefault(h.coordinate, set()).add(h.kind)
+                for c in ((h.coordinate,) if h.coordinate is not None else h.coordinates):
+                    driven.setdefault(c, set()).add(h.kind)
         for c in coordinates:
             if driven.get(c.name) == {"translation"}:
                 c.kind = "translational"
@@ -484,10 +507,9 @@ class _Reader:
                 at = deps[at][0]
 
     def joint(self, joint: Any, coordinates: list[CoordinateSpec]) -> SegmentSpec:
-        if joint.tag in _ELLIPSOID_JOINTS:
-            raise self.fail(joint, f"unsupported joint type {joint.tag!r}: its translation "
-                                   "follows all three of its rotations (SimTK's ellipsoid "
-                                   "mobilizer), which carpus's joints cannot express yet")
+        if joint.tag == "ScapulothoracicJoint":
+            raise self.fail(joint, f"unsupported joint type {joint.tag!r}: an ellipsoid "
+                                   "mobilizer, a massless body and a winging pin; not read yet")
         parent = self.frame(joint, joint.findtext("socket_parent_frame") or "")
         child = self.frame(joint, joint.findtext("socket_child_frame") or "")
         names = []
@@ -499,7 +521,7 @@ class _Reader:
                 locked=self.flag(c, "locked"),
                 description="clamped" if self.flag(c, "clamped") else "",
             ))
-        axes: list[tuple[str, FloatArray, str | None, fn.AbstractFunction | None]] = []
+        axes: list[tuple[str, FloatArray, Any, Any]] = []
         if joint.tag == "CustomJoint":
             st = joint.find("SpatialTransform")
             if st is None:
@@ -514,11 +536,23 @@ class _Reader:
                         continue
                     coords = (ta.findtext("coordinates") or "").split()
                     if len(coords) > 1:
-                        raise self.fail(ta, f"TransformAxis driven by several coordinates {coords} is not supported")
+                        axes.append((kind, self.numbers(ta, "axis", 3), tuple(coords),
+                                     self.multi_function(ta, coords)))
+                        continue
                     f = self.child_function(ta)
                     if not coords and isinstance(f, fn.Constant) and f.c == 0.0:
                         continue
                     axes.append((kind, self.numbers(ta, "axis", 3), coords[0] if coords else None, f))
+        elif joint.tag == "EllipsoidJoint":
+            if len(names) != 3:
+                raise self.fail(joint, f"EllipsoidJoint needs 3 coordinates; got {len(names)}")
+            semi = self.numbers(joint, "radii_x_y_z", 3)
+            if not np.all(semi >= 0):
+                raise self.fail(joint.find("radii_x_y_z"), f"<radii_x_y_z> must be >= 0; got {semi.tolist()}")
+            # SimTK's ellipsoid mobilizer: X_FM = [Rx Ry Rz, (a n_x, b n_y, c n_z)], n = M's z in F
+            axes = [("translation", np.eye(3)[k], (names[0], names[1]),
+                     fn.EllipsoidTranslation(component=k, semi=float(semi[k]))) for k in range(3)]
+            axes += [("rotation", np.eye(3)[k], names[k], None) for k in range(3)]
         elif joint.tag in SIMPLE_JOINTS:
             spec_axes = SIMPLE_JOINTS[joint.tag]
             if len(names) != len(spec_axes):
@@ -531,6 +565,8 @@ class _Reader:
         r_pf, p_pf = parent.rotation, parent.offset
         hinges = [
             HingeSpec(coord, tuple(r_pf @ axis), tuple(p_pf), function=f, kind=kind)
+            if not isinstance(coord, tuple) else
+            HingeSpec(None, tuple(r_pf @ axis), tuple(p_pf), function=f, kind=kind, coordinates=coord)
             for kind, axis, coord, f in axes
         ]
         # Child body frame at zero joint amounts: X_PF X_BM^-1 (in the parent body frame).
