@@ -74,3 +74,28 @@ def test_user_errors_are_one_line(tmp_path, capsys):
         assert main(argv) == 2
         err = capsys.readouterr().err
         assert msg in err and err.count("\n") == 1, err
+
+
+def test_demo_index_loads_in_a_browser(demo_run, tmp_path):
+    """Headless Chromium loads index.html: its figures render, no console error."""
+    import pytest
+
+    chromium = Path("/usr/bin/chromium")
+    if not chromium.exists():
+        pytest.skip("headless browser test: /usr/bin/chromium not installed")
+    import subprocess
+
+    import matplotlib.image as mpimg
+
+    out, _ = demo_run
+    png = tmp_path / "index.png"
+    run = subprocess.run([str(chromium), "--headless", "--no-sandbox", "--disable-gpu",
+                          "--enable-logging=stderr", "--v=0", "--window-size=1100,3000",
+                          "--virtual-time-budget=5000", f"--screenshot={png}",
+                          (out / "index.html").as_uri()],
+                         capture_output=True, text=True, timeout=120, check=False)
+    console = [ln for ln in run.stderr.splitlines() if "CONSOLE" in ln]
+    assert not [ln for ln in console if re.search(r"Uncaught|Error|Failed to load|ERR_", ln)]
+    img = mpimg.imread(png)[..., :3]
+    # measured: 0.56 % of the first 3000 px rows are coloured (figures); a blank page has 0
+    assert (img.max(axis=-1) - img.min(axis=-1) > 0.25).mean() > 0.001

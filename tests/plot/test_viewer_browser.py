@@ -50,7 +50,15 @@ def test_model_html_draws_the_paths_and_a_slider_moves_them(tmp_path):
         assert not bad, bad
     scene = (slice(60, 700), slice(150, 850))  # the 3-D scene (rows, columns) of the window
     c0 = _coloured(base[scene])
-    # measured: ~2 % of the scene's pixels are coloured (paths, legend swatches excluded)
+    # measured: 1.7 % of the scene's pixels are coloured (an empty scene has none)
     assert c0.mean() > 0.002, c0.mean()
     diff = np.abs(base[scene] - moved[scene]).max(axis=-1) > 0.2
-    assert diff.mean() > 0.002, diff.mean()  # flexion 0 -> -90 deg moves the hand's paths
+    assert diff.mean() > 0.002, diff.mean()  # flexion 0 -> -90 deg: measured 1.3 % changed
+
+
+def test_a_javascript_error_would_be_seen(tmp_path):
+    """The console check above is not vacuous: a page with an error shows it."""
+    page = tmp_path / "bad.html"
+    page.write_text("<html><body><script>notDefinedAnywhere();</script></body></html>")
+    _, log = _shot(page.as_uri(), tmp_path / "bad.png")
+    assert ERRORS.search(log), log
