@@ -67,8 +67,8 @@ def line_of(text: str, needle: str) -> int:
 @pytest.mark.parametrize(
     ("old", "new", "needle", "message"),
     [
-        ("<PinJoint name=\"midcarpal\">", "<ScapulothoracicJoint name=\"midcarpal\">", "<ScapulothoracicJoint",
-         r"<ScapulothoracicJoint name='midcarpal'>: unsupported joint type 'ScapulothoracicJoint'"),
+        ("<PinJoint name=\"midcarpal\">", "<ConstantCurvatureJoint name=\"midcarpal\">", "<ConstantCurvatureJoint",
+         r"<ConstantCurvatureJoint name='midcarpal'>: unsupported joint type 'ConstantCurvatureJoint'"),
         ("<x> -0.6 -0.2 0 0.3 0.6</x>", "<x> -0.6 0.2 0 0.3 0.6</x>", "<SimmSpline name=\"function\">",
          r"<SimmSpline name='function'>: SimmSpline: x must be strictly increasing"),
         ("<socket_parent_frame>/bodyset/thumb</socket_parent_frame>",
@@ -80,7 +80,7 @@ def line_of(text: str, needle: str) -> int:
     ],
 )
 def test_bad_input_names_the_element_and_its_line(tmp_path, old, new, needle, message):
-    text = (edit(old, new).replace("</PinJoint>", "</ScapulothoracicJoint>") if "Scapulothoracic" in new
+    text = (edit(old, new).replace("</PinJoint>", "</ConstantCurvatureJoint>") if "ConstantCurvature" in new
             else edit(old, new))
     path = write(tmp_path, text)
     with pytest.raises(carpus.FileFormatError) as info:

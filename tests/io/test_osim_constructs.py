@@ -326,13 +326,44 @@ def test_multi_coordinate_transform_axes_match_opensim(tmp_path, monkeypatch):
         read_osim(tmp_path / "bad.osim")
 
 
-def test_scapulothoracic_joint_is_an_error_naming_the_line(tmp_path):
-    text = _model_xml().replace("<PinJoint", "<ScapulothoracicJoint").replace("</PinJoint>",
-                                                                            "</ScapulothoracicJoint>")
+def test_scapulothoracic_joint_matches_opensim(tmp_path, monkeypatch):
+    """OpenSim's ScapulothoracicJoint (Seth et al. 2016): an ellipsoid mobilizer on the
+    parent frame turned 90 deg about z (radii y, x, z), then the winging pin about
+    (-sin w, cos w, 0) through (ox, oy, 0). Abduction, elevation and upward rotation have
+    OpenSim's angular-velocity speeds (as Ball); winging is a plain pin.
+
+    Measured: lengths within 2.2e-16 m, moment arms within 1.4e-16 m."""
+    osim = _osim()
+    monkeypatch.chdir(tmp_path)
+    m = _two_body(osim, lambda g, b: osim.ScapulothoracicJoint(
+        "j1", g, osim.Vec3(0.02, 0.1, 0), osim.Vec3(0.1, 0.2, -0.3), b,
+        osim.Vec3(0, -0.05, 0.01), osim.Vec3(0.2, 0, 0.1), osim.Vec3(0.07, 0.12, 0.05),
+        osim.Vec2(0.01, -0.02), 0.4))
     path = tmp_path / "st.osim"
+    m.printToXML(str(path))
+    model = _read(path)
+    poses = _random(model, 30, seed=9)
+    model, om, g, lengths, arms = _against_opensim(path, poses)
+    assert list(model.coordinate_rotational) == [True] * 5
+    assert np.max(np.abs(g.length - lengths)) <= 1e-12
+    from carpus.geometry.kinematics import axis_rotation
+
+    ex, ey, ez = np.eye(3)
+    expected = arms.copy()
+    for k, q in enumerate(poses):
+        rx = axis_rotation(ex, np.float64(q[0]))
+        e = np.stack([ex, rx @ ey, rx @ axis_rotation(ey, np.float64(q[1])) @ ez], axis=1)
+        expected[k, :, :3] = (e.T @ arms[k, :, :3].T).T
+    assert np.max(np.abs(g.moment_arms - expected)) <= 1e-12
+
+
+def test_an_unknown_joint_type_is_an_error_naming_the_line(tmp_path):
+    text = _model_xml().replace("<PinJoint", "<ConstantCurvatureJoint").replace(
+        "</PinJoint>", "</ConstantCurvatureJoint>")
+    path = tmp_path / "cc.osim"
     path.write_text(text)
-    line = text[: text.index("<ScapulothoracicJoint")].count("\n") + 1
-    with pytest.raises(FileFormatError, match=rf"st.osim: line {line}: <ScapulothoracicJoint "
+    line = text[: text.index("<ConstantCurvatureJoint")].count("\n") + 1
+    with pytest.raises(FileFormatError, match=rf"cc.osim: line {line}: <ConstantCurvatureJoint "
                                               r"name='j'>: unsupported joint type"):
         read_osim(path)
 

@@ -196,16 +196,16 @@ def line_of(text: str, needle: str) -> int:
         ('<OpenSimDocument Version="30000">', '<OpenSimDocument Version="20303">', "<OpenSimDocument",
          r"<OpenSimDocument>: document Version=20303: files older than OpenSim 3.0"),
         # errors of the 4.0 reader on upgraded elements still name the 3.x line
-        ('<PinJoint name="elbow">', '<ScapulothoracicJoint name="elbow">', '<ScapulothoracicJoint name="elbow">',
-         r"<ScapulothoracicJoint name='elbow'>: unsupported joint type 'ScapulothoracicJoint'"),
+        ('<PinJoint name="elbow">', '<ConstantCurvatureJoint name="elbow">', '<ConstantCurvatureJoint name="elbow">',
+         r"<ConstantCurvatureJoint name='elbow'>: unsupported joint type 'ConstantCurvatureJoint'"),
         ("<x> -1.6 -0.5 0 1 2 3.2</x>", "<x> -1.6 0.5 0 1 2 3.2</x>", "<x> -1.6 0.5",
          r"<SimmSpline>: SimmSpline: x must be strictly increasing"),
     ],
 )
 def test_what_cannot_be_upgraded_names_the_element_and_its_line(tmp_path, old, new, needle, message):
     path, text = edited(tmp_path, old, new)
-    if "ScapulothoracicJoint" in new:
-        text = text.replace("</PinJoint>", "</ScapulothoracicJoint>")
+    if "ConstantCurvatureJoint" in new:
+        text = text.replace("</PinJoint>", "</ConstantCurvatureJoint>")
         path.write_text(text)
     expected_line = line_of(text, needle) - (1 if "SimmSpline" in message else 0)
     with pytest.raises(carpus.CarpusError) as info:

@@ -2,31 +2,54 @@
 
 OpenSim 4 documents are read as they are; OpenSim 3.x documents (Version 30000 to
 39999) are first rewritten into the 4.0 layout as OpenSim 4 does on load
-(:mod:`carpus.io.osim_upgrade`, ``docs/osim_v3.md``). Supported: bodies (mass, mass centre, inertia); ``CustomJoint`` (TransformAxis
-functions ``Constant``, ``LinearFunction``, ``SimmSpline``, ``NaturalCubicSpline``,
-``PiecewiseLinearFunction``, ``PolynomialFunction``, ``MultiplierFunction``),
-``PinJoint``, ``SliderJoint``, ``UniversalJoint``, ``GimbalJoint`` and ``WeldJoint``
-with their ``PhysicalOffsetFrame``\\ s; coordinates (range, default, locked,
-clamped); ``CoordinateCouplerConstraint``; ``PathPoint``, ``ConditionalPathPoint`` and
-``MovingPathPoint`` (as :class:`~carpus.spec.MovingPathPointSpec`);
-muscles of the types in :data:`MUSCLE_TYPES`, each with the properties that change
-its force and activation (:func:`carpus.io.osim_muscles.opensim_muscle`; another
-muscle class is an error naming it and its line); wrap objects ``WrapCylinder``,
-``WrapEllipsoid`` and ``WrapSphere`` and the ``PathWrap``\\ s that use them, computed
-with OpenSim's own wrapping rules (:mod:`carpus.geometry.osim_wrap`).
+(:mod:`carpus.io.osim_upgrade`, ``docs/osim_v3.md``). Supported (``docs/opensim.md``):
+
+* bodies (mass, mass centre, inertia); ``CustomJoint`` (TransformAxis functions
+  ``Constant``, ``LinearFunction``, ``SimmSpline``, ``NaturalCubicSpline``,
+  ``PiecewiseLinearFunction``, ``PolynomialFunction``, ``MultiplierFunction``, and a
+  ``MultivariatePolynomialFunction`` for an axis driven by several coordinates),
+  ``PinJoint``, ``SliderJoint``, ``UniversalJoint``, ``GimbalJoint``, ``BallJoint``,
+  ``PlanarJoint``, ``FreeJoint``, ``EllipsoidJoint``, ``ScapulothoracicJoint`` and
+  ``WeldJoint``, with their ``PhysicalOffsetFrame``\ s; coordinates (range, default,
+  locked, clamped; rotational or translational as their axes make them);
+  ``CoordinateCouplerConstraint``;
+* socket paths as OpenSim's ``ComponentPath`` resolves them: absolute, or relative to
+  the component that owns the socket (``../../../bodyset/pelvis``);
+* ``PathPoint``, ``ConditionalPathPoint`` and ``MovingPathPoint`` (as
+  :class:`~carpus.spec.MovingPathPointSpec`, its coordinates clamped into their ranges
+  as OpenSim clamps them); ``FunctionBasedPath`` (OpenSim 4.5+) with a polynomial
+  length function, as a :class:`~carpus.spec.PolynomialPathSpec`;
+* muscles of the types in :data:`MUSCLE_TYPES`, under ``<ForceSet>`` or the model's
+  ``<components>``, each with the properties that change its force and activation
+  (:func:`carpus.io.osim_muscles.opensim_muscle`; another muscle class is an error
+  naming it and its line);
+* wrap objects ``WrapCylinder``, ``WrapEllipsoid``, ``WrapSphere`` and ``WrapTorus``
+  and the ``PathWrap``\ s that use them, computed with OpenSim's own wrapping rules
+  (:mod:`carpus.geometry.osim_wrap`).
+
+Nested-class tags (``<HuntCrossleyForce::ContactParametersSet>``) are parsed; the
+non-muscle forces holding them are skipped and reported in one :class:`OsimWarning`.
 
 Kinematics follow OpenSim: a joint places its child frame M in its parent frame F
 by ``X_FM = [R1(θ1) R2(θ2) R3(θ3), Σ t_k]`` (rotations in sequence about axes
 carried by the previous ones, translations along F's axes), and a body is at
 ``X_GP X_PF X_FM X_BM⁻¹``. Offset-frame orientations are body-fixed X-Y-Z angles.
+Ball, Free, Ellipsoid and Scapulothoracic joints take body-fixed X-Y-Z angles as
+OpenSim does (its Euler-angle mode); OpenSim's generalised speeds for those angles
+are the angular velocity in F, so its ``computeMomentArm`` about them is ``E⁻ᵀ``
+times carpus's ``-dL/dq`` (``E`` maps angle rates to angular velocity).
 
-Not yet represented, each reported with a :class:`OsimWarning` naming the element
-and its line (never dropped silently): ``WrapTorus`` and
-the path wraps that use them, non-muscle forces, and constraints other than coordinate
-couplers. A multi-coordinate TransformAxis, unknown joint types and a
-``MovingPathPoint`` that OpenSim 4.6 itself rejects (a location function without its
-coordinate socket, or x, y and z driven by different coordinates) are errors naming
-the element and line.
+Not represented, each reported with an :class:`OsimWarning` naming the element and its
+line (never dropped silently): non-muscle forces, constraints other than coordinate
+couplers, other components, wrap types other than the four above (path wraps over them
+are ignored). Errors naming the element and its line: malformed or non-finite numbers,
+duplicate names (bodies, joints, coordinates, forces, wrap objects, path points), an
+inertia SimTK refuses, a path of zero length, a socket path that resolves to nothing,
+coupler loops, a path wrap over a wrap object the model does not have, other joint
+types, a multi-coordinate axis whose function has the wrong number of arguments, a
+``FunctionBasedPath`` likewise, and a ``MovingPathPoint`` that OpenSim 4.6 itself
+rejects (a location function without its coordinate socket, or x, y and z driven by
+different coordinates).
 """
 
 from __future__ import annotations
@@ -507,9 +530,6 @@ class _Reader:
                 at = deps[at][0]
 
     def joint(self, joint: Any, coordinates: list[CoordinateSpec]) -> SegmentSpec:
-        if joint.tag == "ScapulothoracicJoint":
-            raise self.fail(joint, f"unsupported joint type {joint.tag!r}: an ellipsoid "
-                                   "mobilizer, a massless body and a winging pin; not read yet")
         parent = self.frame(joint, joint.findtext("socket_parent_frame") or "")
         child = self.frame(joint, joint.findtext("socket_child_frame") or "")
         names = []
@@ -522,6 +542,9 @@ class _Reader:
                 description="clamped" if self.flag(c, "clamped") else "",
             ))
         axes: list[tuple[str, FloatArray, Any, Any]] = []
+        # the F frame's extra rotation (in F) and the M frame's inverse, beyond X_PF X_BM^-1
+        f_extra, m_inverse = np.eye(3), np.eye(3)
+        pin: tuple[FloatArray, FloatArray, str] | None = None
         if joint.tag == "CustomJoint":
             st = joint.find("SpatialTransform")
             if st is None:
@@ -543,6 +566,27 @@ class _Reader:
                     if not coords and isinstance(f, fn.Constant) and f.c == 0.0:
                         continue
                     axes.append((kind, self.numbers(ta, "axis", 3), coords[0] if coords else None, f))
+        elif joint.tag == "ScapulothoracicJoint":
+            # OpenSim's ScapulothoracicJoint::extendAddToSystem: an ellipsoid mobilizer (F =
+            # the parent frame turned by +90 deg about its z, radii (y, x, z)) to a massless
+            # body whose M frame is turned +90 deg about z, then a pin (winging) about
+            # (-sin w, cos w, 0) through (ox, oy, 0) of that body, welded to the child frame
+            if len(names) != 4:
+                raise self.fail(joint, f"ScapulothoracicJoint needs 4 coordinates; got {len(names)}")
+            radii = self.numbers(joint, "thoracic_ellipsoid_radii_x_y_z", 3)
+            if not np.all(radii >= 0):
+                raise self.fail(joint.find("thoracic_ellipsoid_radii_x_y_z"),
+                                f"<thoracic_ellipsoid_radii_x_y_z> must be >= 0; got {radii.tolist()}")
+            origin = self.numbers(joint, "scapula_winging_axis_origin", 2, [0, 0])
+            w = self.number(joint, "scapula_winging_axis_direction", 0.0)
+            semi = (radii[1], radii[0], radii[2])
+            axes = [("translation", np.eye(3)[k], (names[0], names[1]),
+                     fn.EllipsoidTranslation(component=k, semi=float(semi[k]))) for k in range(3)]
+            axes += [("rotation", np.eye(3)[k], names[k], None) for k in range(3)]
+            quarter = self.rotation(np.array([0.0, 0.0, np.pi / 2]))
+            f_extra, m_inverse = quarter, quarter.T
+            direction = np.array([-np.sin(w), np.cos(w), 0.0])
+            pin = (m_inverse @ direction, m_inverse @ np.array([origin[0], origin[1], 0.0]), names[3])
         elif joint.tag == "EllipsoidJoint":
             if len(names) != 3:
                 raise self.fail(joint, f"EllipsoidJoint needs 3 coordinates; got {len(names)}")
@@ -562,15 +606,17 @@ class _Reader:
             axes = [a for a in axes if a[0] == "translation"] + [a for a in axes if a[0] == "rotation"]
         else:
             raise self.fail(joint, f"unsupported joint type {joint.tag!r}")
-        r_pf, p_pf = parent.rotation, parent.offset
+        r_pf, p_pf = parent.rotation @ f_extra, parent.offset
         hinges = [
             HingeSpec(coord, tuple(r_pf @ axis), tuple(p_pf), function=f, kind=kind)
             if not isinstance(coord, tuple) else
             HingeSpec(None, tuple(r_pf @ axis), tuple(p_pf), function=f, kind=kind, coordinates=coord)
             for kind, axis, coord, f in axes
         ]
-        # Child body frame at zero joint amounts: X_PF X_BM^-1 (in the parent body frame).
-        r_post = r_pf @ child.rotation.T
+        if pin is not None:  # a last rotation, about an axis through a point of M
+            hinges.append(HingeSpec(pin[2], tuple(r_pf @ pin[0]), tuple(p_pf + r_pf @ pin[1])))
+        # Child body frame at zero joint amounts: X_PF [X_M^-1] X_BM^-1 (parent body frame).
+        r_post = r_pf @ m_inverse @ child.rotation.T
         p_post = p_pf - r_post @ child.offset
         return SegmentSpec(
             child.body,
