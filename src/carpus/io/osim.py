@@ -10,7 +10,7 @@ OpenSim 4 documents are read as they are; OpenSim 3.x documents (Version 30000 t
   ``MultivariatePolynomialFunction`` for an axis driven by several coordinates),
   ``PinJoint``, ``SliderJoint``, ``UniversalJoint``, ``GimbalJoint``, ``BallJoint``,
   ``PlanarJoint``, ``FreeJoint``, ``EllipsoidJoint``, ``ScapulothoracicJoint`` and
-  ``WeldJoint``, with their ``PhysicalOffsetFrame``\ s; coordinates (range, default,
+  ``WeldJoint``, with their ``PhysicalOffsetFrame``\\ s; coordinates (range, default,
   locked, clamped; rotational or translational as their axes make them);
   ``CoordinateCouplerConstraint``;
 * socket paths as OpenSim's ``ComponentPath`` resolves them: absolute, or relative to
@@ -24,7 +24,7 @@ OpenSim 4 documents are read as they are; OpenSim 3.x documents (Version 30000 t
   (:func:`carpus.io.osim_muscles.opensim_muscle`; another muscle class is an error
   naming it and its line);
 * wrap objects ``WrapCylinder``, ``WrapEllipsoid``, ``WrapSphere`` and ``WrapTorus``
-  and the ``PathWrap``\ s that use them, computed with OpenSim's own wrapping rules
+  and the ``PathWrap``\\ s that use them, computed with OpenSim's own wrapping rules
   (:mod:`carpus.geometry.osim_wrap`).
 
 Nested-class tags (``<HuntCrossleyForce::ContactParametersSet>``) are parsed; the
