@@ -183,16 +183,17 @@ def demo_command(
         console.print(line)
 
 
-def _register_workflows() -> None:
-    from carpus.cli import static_opt
+#: The command modules under carpus.cli, each with ``register(app)``. A module that
+#: fails to import is an error, never a command that silently disappears.
+COMMAND_MODULES = ("static_opt", "tremor", "simulate", "emg", "hdemg", "osim", "study", "view",
+                   "report")
 
-    static_opt.register(app)
-    for module in ("tremor", "simulate", "emg", "hdemg", "osim", "study", "view", "report"):
-        try:
-            mod = __import__(f"carpus.cli.{module}", fromlist=["register"])
-        except ImportError:
-            continue
-        mod.register(app)
+
+def _register_workflows() -> None:
+    import importlib
+
+    for module in COMMAND_MODULES:
+        importlib.import_module(f"carpus.cli.{module}").register(app)
 
 
 _register_workflows()

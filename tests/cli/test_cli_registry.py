@@ -1,0 +1,28 @@
+"""Every command module registers its commands; a module that fails to import is an error."""
+
+from __future__ import annotations
+
+import importlib
+import sys
+
+import pytest
+import typer
+
+cli_main = importlib.import_module("carpus.cli.main")
+
+
+def test_every_command_module_registers_commands():
+    names = {c.name for c in cli_main.app.registered_commands}
+    names |= {g.name for g in cli_main.app.registered_groups}
+    for expected in ("static-opt", "tremor", "simulate", "emg", "hdemg", "study", "view",
+                     "report", "convert"):
+        assert expected in names, expected
+    for module in cli_main.COMMAND_MODULES:
+        assert callable(importlib.import_module(f"carpus.cli.{module}").register)
+
+
+def test_a_broken_command_module_is_not_dropped_silently(monkeypatch):
+    monkeypatch.setattr(cli_main, "app", typer.Typer())  # a scratch app, not the real one
+    monkeypatch.setitem(sys.modules, "carpus.cli.view", None)  # import fails
+    with pytest.raises(ImportError):
+        cli_main._register_workflows()
