@@ -39,6 +39,18 @@ from carpus.optimization import (  # noqa: E402
 
 __version__ = "0.1.0"
 
+#: Subpackages imported on first use (``carpus.emg``, ``carpus.study``, ...): their
+#: dependencies (dask, pyarrow, matplotlib) are not loaded by ``import carpus``.
+_LAZY_SUBPACKAGES = ("emg", "study", "plot", "models", "geometry", "cli")
+
+
+def __getattr__(name: str) -> object:
+    if name in _LAZY_SUBPACKAGES:
+        import importlib
+
+        return importlib.import_module(f"carpus.{name}")
+    raise AttributeError(f"module 'carpus' has no attribute {name!r}")
+
 __all__ = [
     "CarpusError",
     "FileFormatError",
@@ -65,6 +77,9 @@ __all__ = [
     "io",
     "muscles",
     "optimization",
+    "emg",
+    "study",
+    "plot",
     "gravity_moments",
     "gravity_vector",
     "passive_moments",
