@@ -15,6 +15,7 @@ from carpus.emg.calibration import (
     Bounds,
     EMGDrivenModel,
 )
+from carpus.emg.controls import excitation_controls
 from carpus.emg.evaluation import (
     TrialEvaluation,
     cycle_average,
@@ -69,7 +70,7 @@ from carpus.emg.synthetic import (
 __all__ = [
     "DEFAULT_FREE", "FAST_ANNEALING", "AnnealingSettings", "Bounds", "EMGDrivenModel",
     "TrialEvaluation", "cycle_average", "evaluate_trial", "extract_cycles",
-    "participant_summary", "pearson_r", "rmse", "time_normalise",
+    "participant_summary", "pearson_r", "rmse", "time_normalise", "excitation_controls",
     "ForwardResult", "SubjectParameters", "Trial", "default_parameters", "forward",
     "load_parameters", "save_parameters",
     "MTU_NAMES", "STRENGTH_GROUPS", "TABLE_I", "GroupMapping",
