@@ -7,13 +7,13 @@ coupler functions, set without assembly). Moment arms agree with
 without a ``MovingPathPoint``, tori included. For the 17 with one, OpenSim's
 ``computeMomentArm`` leaves out a moving point's sliding on pieces whose two ends
 are on one body, so it is not ``-dL/dq`` there (up to 2.4 cm off, measured); carpus
-gives ``-dL/dq``, checked here by central differences on the muscles whose paths
-have no wrap (a wrap's tangency iteration makes the length only piecewise smooth).
+gives ``-dL/dq``, checked here by central differences on the one whose path has no
+wrap (APL). Beside a wrap it does not yet (issue 18 item 2, ``docs/opensim.md``).
 
 Measured (seed 0, 100 poses for lengths, 24 for moment arms): lengths within
 2.3e-11 m of OpenSim (TMIN; the torus muscles within 6e-14 m); moment arms of the
-muscles without moving points within 3.3e-14 m; moving-point muscles without wraps
-within 1.8e-10 m of the central difference (h = 1e-6 rad).
+muscles without moving points within 3.3e-14 m; APL (moving points, no wrap) within
+1.8e-10 m of the central difference (h = 1e-6 rad).
 """
 
 from __future__ import annotations
