@@ -72,3 +72,29 @@ def test_uncovered_controls_table_and_massless_model(tmp_path, capsys, opensim_d
     assert main(["simulate", str(opensim_dir / "wrist.osim"), "-o", str(tmp_path / "b")]) == 2
     assert "massless" in capsys.readouterr().err
     assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()
+
+
+def test_emg_driven_run_from_a_participant_folder(tmp_path, capsys):
+    """``--emg SUBJECT --trial NAME``: the trial's excitations drive the model's muscles."""
+    from carpus.emg.synthetic import SyntheticSettings, synthetic_subject, write_subject
+
+    subject = synthetic_subject(SyntheticSettings(n_trials=1, n_cycles=1))
+    folder = tmp_path / "P1"
+    write_subject(subject, folder)
+    out = tmp_path / "run"
+    code = main(["simulate", "monsabert2018", "--emg", str(folder), "--trial", "trial1",
+                 "--duration", "0.5", "--curves", "thelen2003", "--tendon", "rigid",
+                 "--report-interval", "0.01", "-o", str(out)])
+    assert code == 0, capsys.readouterr().err
+    forces = read_table(out / "forces.sto")
+    trial = subject.trials[0]
+    ext = np.interp(forces.time, trial.time, trial.excitation[:, trial.groups.index("CST_EXT")])
+    np.testing.assert_allclose(forces.column("ECRB_excitation"), ext, rtol=0, atol=1e-9)
+    fle = np.interp(forces.time, trial.time, trial.excitation[:, trial.groups.index("CST_FLE")])
+    np.testing.assert_allclose(forces.column("PL_excitation"), fle, rtol=0, atol=1e-9)  # FDSR
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["settings"]["emg"] == {"subject": str(folder), "trial": "trial1"}
+    bad = main(["simulate", "monsabert2018", "--emg", str(folder), "-e", "FCU=0.1",
+                "--trial", "trial1", "-o", str(tmp_path / "x")])
+    assert bad == 2 and "give one of" in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()

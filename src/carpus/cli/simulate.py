@@ -60,6 +60,30 @@ def _controls_from_file(path: Path, model: Any) -> Any:
                          values=table.data[:, cols], names=tuple(names), source=f"--controls {path}")
 
 
+def _controls_from_emg(folder: Path, trial: str, default: float, model: Any) -> Any:
+    """A participant's trial (``subject.json`` folder) as EMG-driven excitations of
+    ``model``'s muscles: each MTU by its own name, else ``subject.json``'s
+    ``model_muscles``, else the Monsabert substitute (PL for FDSR)."""
+    from carpus.emg import excitation_controls
+    from carpus.emg.mtu_kinematics import MONSABERT_SUBSTITUTES
+    from carpus.emg.subject import load_subject
+
+    subject = load_subject(folder, [trial])
+    given = subject.info.get("model_muscles") or {}
+    rename = {}
+    for muscles in subject.mapping.groups.values():
+        for mtu in muscles:
+            for candidate in (mtu, given.get(mtu), MONSABERT_SUBSTITUTES.get(mtu)):
+                if candidate in model.muscle_index:
+                    rename[mtu] = candidate
+                    break
+            else:
+                raise CarpusError(f"--emg {folder}: model {model.name!r} has no muscle for MTU "
+                                  f"{mtu!r}; map it with model_muscles in subject.json")
+    return excitation_controls(subject.trial(trial), subject.mapping, model_muscles=rename,
+                               default=default)
+
+
 def run_simulate(
     model_name: str,
     output: Path,
@@ -78,6 +102,8 @@ def run_simulate(
     initial: Sequence[str] = (),
     progress: bool = False,
     max_memory: str | None = None,
+    emg: Path | None = None,
+    trial: str | None = None,
 ) -> Iterator[Path]:
     """Simulate, then write ``states.sto``, ``forces.sto``, ``summary.json``, ``angles.png``.
 
@@ -102,8 +128,13 @@ def run_simulate(
     from carpus.plot.forward import SimulationDisplay
     from carpus.state import State
 
-    if controls is not None and excitations:
-        raise CarpusError("give either --excitation or --controls, not both")
+    sources = [name for name, given in (("--excitation", bool(excitations)),
+                                        ("--controls", controls is not None),
+                                        ("--emg", emg is not None)) if given]
+    if len(sources) > 1:
+        raise CarpusError(f"give one of --excitation, --controls and --emg; got {' and '.join(sources)}")
+    if (emg is None) != (trial is None):
+        raise CarpusError("--emg SUBJECT_DIR and --trial NAME go together")
     if not (math.isfinite(duration) and 0 < duration <= 3600):
         raise CarpusError(f"--duration must be in (0, 3600] s; got {duration:g}")
     if integrator not in ("explicit", "implicit"):
@@ -127,8 +158,12 @@ def run_simulate(
     check_memory(8.0 * 4 * rows * (6 * model.n_muscles + 4 * model.n_dof + 1),
                  f"simulate: {rows:.0f} output rows", limit=max_memory,
                  hint="raise --report-interval or lower --duration")
-    ctl = _controls_from_file(controls, model) if controls is not None else \
-        ConstantControls(values=parse_excitations(excitations), default=default_excitation)
+    if emg is not None:
+        ctl = _controls_from_emg(emg, str(trial), default_excitation, model)
+    elif controls is not None:
+        ctl = _controls_from_file(controls, model)
+    else:
+        ctl = ConstantControls(values=parse_excitations(excitations), default=default_excitation)
     try:
         settings = (I.ExplicitSettings(rtol=rtol, atol=atol) if integrator == "explicit"
                     else I.ImplicitSettings(rtol=rtol, atol=atol))
@@ -200,6 +235,7 @@ def run_simulate(
         "settings": {"duration_s": duration, "rtol": rtol, "atol": atol, "tendon": tendon,
                      "curves": curves, "report_interval_s": report_interval,
                      "controls": str(controls) if controls is not None else None,
+                     "emg": None if emg is None else {"subject": str(emg), "trial": trial},
                      "excitations": parse_excitations(excitations),
                      "default_excitation": default_excitation,
                      "initial_deg": list(initial)},
@@ -235,6 +271,8 @@ def register(app: typer.Typer) -> None:
         initial: Annotated[list[str] | None, typer.Option("--initial", help="Initial coordinate, NAME=DEGREES (repeatable); at rest.")] = None,
         option: Annotated[list[str] | None, typer.Option("--option", help=MODEL_OPTION_HELP)] = None,
         max_memory: Annotated[str | None, typer.Option("--max-memory", help="Refuse runs estimated above this size, e.g. 4G (default: half the RAM).")] = None,
+        emg: Annotated[Path | None, typer.Option("--emg", help="Participant folder (subject.json): drive the muscles with a trial's EMG excitations.")] = None,
+        trial: Annotated[str | None, typer.Option("--trial", help="The trial of --emg.")] = None,
     ) -> None:
         """Forward dynamics of MODEL under constant or tabulated muscle excitations."""
         from rich.console import Console
@@ -245,7 +283,7 @@ def register(app: typer.Typer) -> None:
                                     atol=atol, tendon=tendon, curves=curves,
                                     report_interval=report_interval, options=option or [],
                                     initial=initial or [], progress=True,
-                                    max_memory=max_memory))
+                                    max_memory=max_memory, emg=emg, trial=trial))
         Console().print("wrote " + ", ".join(str(p) for p in written))
 
 
