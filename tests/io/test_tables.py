@@ -206,3 +206,75 @@ def test_ensure_writable_dir(tmp_path: Path) -> None:
     for bad in (blocker / "sub", blocker):
         with pytest.raises(CarpusError, match=f"cannot write to folder {bad}"):
             ensure_writable_dir(bad)
+
+
+# ----------------------------------------------------------------------------- issue 17
+
+
+def test_encoding_duplicates_and_contradictory_flags(tmp_path: Path) -> None:
+    bad = tmp_path / "latin.mot"
+    bad.write_bytes(b"m\nversion=1\ninDegrees=yes\n# caf\xe9\nendheader\ntime\ta\n0\t1\n")
+    with pytest.raises(FileFormatError, match=r"latin.mot: not UTF-8 text \(byte 0xe9 at offset 31\)"):
+        read_table(bad)
+    dup = tmp_path / "dup.csv"
+    dup.write_text("# inDegrees=yes\ntime,flexion,flexion\n0,1,2\n")
+    with pytest.raises(FileFormatError, match=r"line 2: column 'flexion' appears twice \(columns 2 and 3\)"):
+        read_table(dup)
+    two = tmp_path / "two.mot"
+    two.write_text("m\ninDegrees=yes\ninDegrees=no\nendheader\ntime\ta\n0\t1\n")
+    with pytest.raises(FileFormatError, match=r"line 3: header inDegrees='no' contradicts an earlier inDegrees=yes"):
+        read_table(two)
+    same = tmp_path / "same.mot"
+    same.write_text("m\ninDegrees=yes\ninDegrees=yes\nendheader\ntime\ta\n0\t1\n")
+    assert read_table(same).in_degrees is True
+
+
+def test_size_is_checked_before_parsing(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from carpus.io.validate import MemoryLimitError
+
+    path = write_table(table_from_arrays(np.arange(100.0), {"a": np.zeros(100)}), tmp_path / "t.sto")
+    monkeypatch.setenv("CARPUS_MAX_MEMORY", "1K")
+    with pytest.raises(MemoryLimitError, match=r"reading .*t.sto \(\d+ bytes\) needs about .* KiB, "
+                                                r"above the limit of 1.0 KiB \(CARPUS_MAX_MEMORY\)"):
+        read_table(path)
+    monkeypatch.delenv("CARPUS_MAX_MEMORY")
+    assert read_table(path).n_rows == 100
+
+
+def test_sizes_parse_and_print() -> None:
+    from carpus.io.validate import format_bytes, memory_limit, parse_bytes
+
+    assert parse_bytes("4G") == 4 * 2**30 and parse_bytes("512MiB") == 512 * 2**20
+    assert parse_bytes("1e9") == 10**9 and parse_bytes("1.5k") == 1536
+    for text in ("", "abc", "-1G", "0", "4X", "nan"):
+        with pytest.raises(CarpusError, match="invalid --max-memory"):
+            parse_bytes(text)
+    assert format_bytes(37.3 * 2**30) == "37.3 GiB" and format_bytes(512) == "512 B"
+    assert memory_limit("2M") == 2 * 2**20 and memory_limit() >= 2**20
+
+
+def test_time_and_motion_checks(monsabert) -> None:
+    from carpus.io.validate import check_time, checked_motion
+
+    check_time(np.array([0.0, 1e-9, 2e-9]), "m")
+    for t, msg in (([0, 1, 1], "does not increase at row 3"), ([0, 1e-12], "steps by 1e-12 s"),
+                   ([0, np.nan], "row 2: nan is not finite")):
+        with pytest.raises(FileFormatError, match=msg):
+            check_time(np.array(t, dtype=float), "m")
+    t = np.arange(3.0)
+
+    def motion(flex, in_degrees):
+        return table_from_arrays(t, {"flexion": np.full(3, flex), "deviation": np.zeros(3)},
+                                 in_degrees=in_degrees)
+
+    # range [-90, 90] deg plus the 45-deg margin: 134.9 passes, 135.1 does not
+    assert checked_motion(motion(134.9, True), monsabert, source="m").in_degrees is True
+    with pytest.raises(FileFormatError, match=r"135.1 deg is beyond the coordinate's range \[-90, 90\] deg"):
+        checked_motion(motion(135.1, True), monsabert, source="m")
+    with pytest.raises(FileFormatError, match="70 rad is beyond .*degrees read as radians"):
+        checked_motion(motion(70.0, False), monsabert, source="m")
+    with pytest.raises(FileFormatError, match="angle unit is not stated"):
+        checked_motion(motion(10.0, None), monsabert, source="m")
+    assert checked_motion(motion(10.0, None), monsabert, source="m", degrees=True).in_degrees
+    with pytest.raises(FileFormatError, match="the file says inDegrees=no but --degrees"):
+        checked_motion(motion(1.0, False), monsabert, source="m", degrees=True)

@@ -46,8 +46,8 @@ def synth(output: Path, *, snr: float = 20.0, duration: float = 30.0, n_units: i
 
     from carpus.io.validate import check_memory
 
-    if not (np.isfinite(duration) and duration > 0):
-        raise CarpusError(f"--duration must be > 0 s; got {duration}")
+    if not (np.isfinite(duration) and duration * 2048 >= 2):
+        raise CarpusError(f"--duration must be at least 2 samples (1/1024 s); got {duration}")
     if seed < 0:
         raise CarpusError(f"--seed must be a non-negative integer; got {seed}")
     # 2 grids x 64 channels at 2048 Hz, float64, about 4 copies while generating
@@ -72,12 +72,16 @@ def synth(output: Path, *, snr: float = 20.0, duration: float = 30.0, n_units: i
 def decompose_file(path: Path, output: Path, *, iterations: int = 200, extension: int = 16,
                    sil: float = 0.9, figures: bool = True,
                    progress: Callable[[int, int, int], None] | None = None,
-                   max_memory: str | None = None) -> tuple[Any, list[Path], list[str]]:
+                   max_memory: str | None = None, options: dict[str, Any] | None = None
+                   ) -> tuple[Any, list[Path], list[str]]:
     """Decompose ``path`` and write the results into ``output``.
 
     Writes ``discharges.csv`` (group,unit,time_s), ``discharges.json``, ``cst.sto``
     (one column per grid, counts per sample), ``quality.csv`` (SIL, PNR, rate, CoV per
     unit), ``decomposition.json``, ``raster.png`` and ``muap_<grid>_<k>.png``.
+    ``options`` are further :class:`~carpus.emg.hdemg.decompose.DecompositionSettings`
+    fields (``sil_method``, ``accept``, ``pnr_threshold``, ``restart``, ``patience``,
+    ``notch``, ``bad_channels``, ``seed``, ...).
     Returns (decomposition, files, warning messages).
     """
     from carpus.emg.hdemg.decompose import DecompositionSettings, decompose
@@ -98,8 +102,12 @@ def decompose_file(path: Path, output: Path, *, iterations: int = 200, extension
     if max_memory is not None:
         memory_limit(max_memory)
     # options first: a bad value is refused before the recording is read
+    opts = dict(options or {})
+    unknown_opts = sorted(set(opts) - set(DecompositionSettings.__dataclass_fields__))
+    if unknown_opts:
+        raise CarpusError(f"unknown decomposition setting(s) {', '.join(unknown_opts)}")
     settings = DecompositionSettings(iterations=iterations, extension=extension,
-                                     sil_threshold=sil)
+                                     sil_threshold=sil, **opts)
     rec = read_hdemg(path)
     n, m = rec.data.shape[0], max(lay.n_channels for lay in rec.layouts)
     # per grid: the extended (m R, n) float32 signal, whitened, about 3 copies
@@ -132,11 +140,13 @@ def decompose_file(path: Path, output: Path, *, iterations: int = 200, extension
         "input": str(path), "sample_rate_hz": dec.sample_rate, "n_samples": dec.n_samples,
         "grids": list(dec.grids), "n_units": {g: len(dec.grid_units(g)) for g in dec.grids},
         "excluded_channels": {g: list(v) for g, v in dec.excluded_channels.items()},
+        "bad_channels": {g: [{"channel": c, "reason": r} for c, r in v.items()]
+                         for g, v in dec.channel_flags.items()},
+        "mains_hz": dict(dec.mains),
         "elapsed_s": dict(dec.elapsed), "candidates": dict(dec.candidates),
-        "settings": {"extension": extension, "iterations": iterations, "sil_threshold": sil,
-                     "contrast": str(settings.contrast), "batch": settings.batch,
-                     "bandpass_hz": list(settings.bandpass or ())},
-        "definitions": {"sil": "Negro 2016: (D_b - D_w)/max(D_w, D_b) on |s| peak amplitudes",
+        "stop_reason": dict(dec.stop_reason),
+        "settings": _settings_record(settings),
+        "definitions": {"sil": _SIL_DEFINITION[str(settings.sil_method)],
                         "pnr_db": "Holobar 2014: 10 log10(mean s^2 at spikes / elsewhere)"},
         "warnings": notes,
     }, output / "decomposition.json"))
@@ -149,6 +159,28 @@ def decompose_file(path: Path, output: Path, *, iterations: int = 200, extension
     return dec, files, notes
 
 
+_SIL_DEFINITION = {
+    "squared": "Negro 2016 / openhdemg: 2-means on the peaks of s|s| over the whole source; "
+               "(B - W)/max(B, W), squared distances, noise = the other peaks",
+    "squared_all": "as 'squared', noise centroid over every non-spike sample (openhdemg < 0.2)",
+    "abs": "carpus's earlier variant: (D_b - D_w)/max(D_w, D_b) on |s| peak amplitudes",
+}
+
+
+def _settings_record(settings: Any) -> dict[str, Any]:
+    """JSON-ready copy of the decomposition settings (enums as strings)."""
+    import dataclasses
+
+    out: dict[str, Any] = {}
+    for f in dataclasses.fields(settings):
+        v = getattr(settings, f.name)
+        out[f.name] = (list(v) if isinstance(v, tuple) else
+                       v if v is None or isinstance(v, (bool, int, float)) else str(v))
+    out["bandpass_hz"] = out.pop("bandpass")
+    out["sil_threshold"] = settings.sil_threshold
+    return out
+
+
 def _truth_file(truth: Path) -> Path:
     if truth.is_dir():
         truth = truth / "truth_discharges.csv"
@@ -157,8 +189,25 @@ def _truth_file(truth: Path) -> Path:
     return truth
 
 
+def _read_truth(truth: Path) -> Any:
+    """Discharges of the truth: a discharge CSV, a synth folder, or an OTBioLab+ ``.mat``
+    export (its reference decomposition)."""
+    from carpus.emg.neural import read_discharges
+
+    if truth.suffix.lower() == ".mat" and truth.is_file():
+        from carpus.emg.hdemg.otb_mat import read_otb_mat
+
+        return read_otb_mat(truth).reference
+    return read_discharges(_truth_file(truth))
+
+
 def score(folder: Path, truth: Path) -> tuple[list[dict], Path]:
-    """RoA, sensitivity and precision per decomposed unit; writes ``score.csv``."""
+    """RoA, sensitivity and precision per decomposed unit; writes ``score.csv``.
+
+    ``truth`` is a discharge CSV, a ``carpus hdemg synth`` folder or an OTBioLab+
+    ``.mat`` export, whose reference decomposition (OTB's units) is then the truth:
+    the reference is a subset of the active units, so unmatched units are extras.
+    """
     from carpus.emg.hdemg.accuracy import match_units
     from carpus.io.validate import DecompositionInfo, load_json, validated
     from carpus.emg.neural import read_discharges
@@ -172,7 +221,7 @@ def score(folder: Path, truth: Path) -> tuple[list[dict], Path]:
     fs = validated(DecompositionInfo, load_json(info_path, "decomposition summary"),
                    info_path).sample_rate_hz
     found = read_discharges(dis_path)
-    true = read_discharges(_truth_file(truth))
+    true = _read_truth(truth)
     rows: list[dict] = []
     for g in found.groups:
         if g not in true.units:
@@ -207,11 +256,19 @@ def synth_command(
 
 @hdemg_app.command("decompose")
 def decompose_command(
-    file: Annotated[Path, typer.Argument(help="Recording: .otb+, or .npy/.csv/.mat with a .json sidecar.")],
+    file: Annotated[Path, typer.Argument(help="Recording: .otb+, an OTBioLab+ .mat export, or .npy/.csv/.mat with a .json sidecar.")],
     output: Annotated[Path, typer.Option("--output", "-o", help="Output folder.")],
     iterations: Annotated[int, typer.Option("--iterations", help="Candidate sources per grid.")] = 200,
     extension: Annotated[int, typer.Option("--extension", help="Extension factor R.")] = 16,
     sil: Annotated[float, typer.Option("--sil", help="Accept units with SIL >= this.")] = 0.9,
+    sil_method: Annotated[str, typer.Option("--sil-method", help="squared (Negro 2016, openhdemg), squared_all, or abs (carpus's earlier variant).")] = "squared",
+    accept: Annotated[str, typer.Option("--accept", help="Acceptance rule: sil, pnr, either, both.")] = "sil",
+    pnr: Annotated[float, typer.Option("--pnr", help="Accept units with PNR >= this (dB) under --accept pnr/either/both.")] = 30.0,
+    restart: Annotated[str, typer.Option("--restart", help="Start points: activity (ordered) or random (seeded).")] = "activity",
+    patience: Annotated[int, typer.Option("--patience", help="Stop after this many candidates without a new unit (0: never).")] = 48,
+    notch: Annotated[str, typer.Option("--notch", help="Mains notch: auto (detect 50/60 Hz), none, or a frequency in Hz.")] = "auto",
+    bad_channels: Annotated[bool, typer.Option("--bad-channels/--keep-all-channels", help="Flag and exclude bad channels (amplitude, correlation with neighbours).")] = True,
+    seed: Annotated[int, typer.Option("--seed", help="Random seed of the start points.")] = 0,
     max_memory: Annotated[str | None, typer.Option("--max-memory", help="Refuse runs estimated above this size, e.g. 4G (default: half the RAM).")] = None,
 ) -> None:
     """Decompose into motor units; write discharges, CSTs (.sto), quality table and figures."""
@@ -225,9 +282,12 @@ def decompose_command(
         def progress(done: int, total: int, found: int) -> None:
             bar.update(task, completed=done, total=total, found=found)
 
-        dec, files, notes = decompose_file(file, output, iterations=iterations,
-                                           extension=extension, sil=sil, progress=progress,
-                                           max_memory=max_memory)
+        dec, files, notes = decompose_file(
+            file, output, iterations=iterations, extension=extension, sil=sil,
+            progress=progress, max_memory=max_memory,
+            options={"sil_method": sil_method, "accept": accept, "pnr_threshold": pnr,
+                     "restart": restart, "patience": patience, "notch": notch,
+                     "bad_channels": bad_channels, "seed": seed})
     for n in notes:
         print(f"carpus: warning: {n}", file=sys.stderr)
     counts = ", ".join(f"{g}: {len(dec.grid_units(g))}" for g in dec.grids)
@@ -238,7 +298,7 @@ def decompose_command(
 @hdemg_app.command("score")
 def score_command(
     folder: Annotated[Path, typer.Argument(help="Output folder of `carpus hdemg decompose`.")],
-    truth: Annotated[Path, typer.Option("--truth", help="True discharges CSV or a synth folder.")],
+    truth: Annotated[Path, typer.Option("--truth", help="True discharges CSV, a synth folder, or an OTBioLab+ .mat export (its reference decomposition).")],
 ) -> None:
     """Rate of agreement (±0.5 ms after a lag search) of every unit with the truth."""
     from rich.console import Console

@@ -236,7 +236,7 @@ def _angle(table: Any, coord: str, path: Path) -> np.ndarray:
     col = np.asarray(table.column(coord), dtype=np.float64)
     bad = np.flatnonzero(~np.isfinite(col))
     if bad.size:
-        raise FileFormatError(f"{path}: column {coord!r} row {bad[0] + 1}: {col[bad[0]]!r} is "
+        raise FileFormatError(f"{path}: column {coord!r} row {bad[0] + 1}: {float(col[bad[0]])!r} is "
                               "not finite")
     a = np.deg2rad(col) if table.in_degrees else col
     far = np.flatnonzero(np.abs(a) > np.pi)

@@ -7,8 +7,9 @@ and exits with code 2):
 
 * :func:`read_text` — UTF-8 (an optional BOM) or ``FileFormatError`` naming the
   first invalid byte and its offset;
-* :func:`load_json` — strict JSON: UTF-8, no ``NaN``/``Infinity`` literals (Python's
-  ``json`` accepts them, RFC 8259 does not), no duplicate keys;
+* :func:`load_json` — JSON in UTF-8 without duplicate keys; the ``NaN``/``Infinity``
+  literals (which RFC 8259 does not allow) are decoded as floats so that the schema
+  names the field holding them (every schema here refuses non-finite floats);
 * :func:`validated` — a ``pydantic`` schema applied to a decoded document; the first
   error becomes ``"<file>: field <a.b[2]>: <reason>; got <value>"``;
 * :func:`memory_limit`, :func:`check_memory` — a run's memory is estimated before
@@ -129,10 +130,6 @@ def read_text(path: StrPath, what: str = "file") -> str:
     return text
 
 
-def _no_constant(name: str) -> Any:
-    raise ValueError(f"{name} is not a JSON number; write a finite number or null")
-
-
 def _unique_keys(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
     out: dict[str, Any] = {}
     for k, v in pairs:
@@ -143,17 +140,17 @@ def _unique_keys(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
 
 
 def load_json(path: StrPath, what: str = "JSON file") -> Any:
-    """Strict JSON from ``path`` (see the module docstring).
+    """JSON from ``path`` (see the module docstring); validate it with :func:`validated`.
 
     Raises
     ------
     FileFormatError
-        Encoding, syntax (with its line), ``NaN``/``Infinity`` or a duplicate key.
+        Encoding, syntax (with its line and column) or a duplicate key.
     """
     p = Path(path)
     text = read_text(p, what)
     try:
-        return json.loads(text, parse_constant=_no_constant, object_pairs_hook=_unique_keys)
+        return json.loads(text, object_pairs_hook=_unique_keys)
     except json.JSONDecodeError as exc:
         raise FileFormatError(f"{p}: not valid JSON ({exc.msg}, line {exc.lineno} column "
                               f"{exc.colno})") from None
@@ -328,7 +325,7 @@ def check_numeric_array(a: np.ndarray, path: StrPath, what: str = "data") -> np.
     out = np.asarray(arr, dtype=np.float64)
     if out.size and not np.all(np.isfinite(out)):
         idx = tuple(int(i) for i in np.argwhere(~np.isfinite(out))[0])
-        raise FileFormatError(f"{path}: {what}{list(idx)}: {out[idx]!r} is not finite")
+        raise FileFormatError(f"{path}: {what}{list(idx)}: {float(out[idx])!r} is not finite")
     return out
 
 
@@ -345,7 +342,7 @@ def check_time(t: np.ndarray, source: str, column: str = "time") -> None:
         raise FileFormatError(f"{source}: column {column!r} is empty")
     bad = np.flatnonzero(~np.isfinite(t))
     if bad.size:
-        raise FileFormatError(f"{source}: column {column!r} row {bad[0] + 1}: {t[bad[0]]!r} "
+        raise FileFormatError(f"{source}: column {column!r} row {bad[0] + 1}: {float(t[bad[0]])!r} "
                               "is not finite")
     if t.size > 1:
         step = np.diff(t)
@@ -355,7 +352,7 @@ def check_time(t: np.ndarray, source: str, column: str = "time") -> None:
             kind = "does not increase" if step[i] <= 0 else \
                 f"steps by {step[i]:.3g} s, below {MIN_TIME_STEP_S:g} s"
             raise FileFormatError(f"{source}: column {column!r} {kind} at row {i + 2} "
-                                  f"({t[i]!r} then {t[i + 1]!r})")
+                                  f"({float(t[i])!r} then {float(t[i + 1])!r})")
 
 
 def check_range(model: Any, values: np.ndarray, coordinates: Sequence[int], *, source: str,
@@ -457,7 +454,7 @@ def checked_motion(table: Any, model: Any, *, source: str, degrees: bool | None 
         col = np.asarray(table.column(c), dtype=np.float64)
         bad = np.flatnonzero(~np.isfinite(col))
         if bad.size:
-            raise FileFormatError(f"{source}: column {c!r} row {bad[0] + 1}: {col[bad[0]]!r} is "
+            raise FileFormatError(f"{source}: column {c!r} row {bad[0] + 1}: {float(col[bad[0]])!r} is "
                                   "not finite")
         q[:, k] = col
     check_range(model, q, [j for j, _ in used], source=source, degrees=bool(unit),
