@@ -474,9 +474,21 @@ def _lines(segments: list[tuple[FloatArray, FloatArray]]) -> tuple[list, list, l
     return xs, ys, zs
 
 
+def _focus(scene: Scene) -> FloatArray:
+    """Points (n, 3) the view frames: the muscle paths, and the segment origins near them
+    (a far ground origin would shrink the wrist to a dot); all origins without paths."""
+    paths = [m.path for m in scene.muscles if len(m.path)]
+    if not paths:
+        return np.asarray(scene.origin)
+    p = np.concatenate(paths)
+    lo, hi = p.min(axis=0), p.max(axis=0)
+    margin = 0.25 * float(np.max(hi - lo))
+    near = np.all((scene.origin >= lo - margin) & (scene.origin <= hi + margin), axis=1)
+    return np.concatenate([p, scene.origin[near]])
+
+
 def _size(scene: Scene) -> float:
-    pts = [scene.origin] + [m.path for m in scene.muscles if len(m.path)]
-    allp = np.concatenate(pts)
+    allp = _focus(scene)
     span = float(np.max(np.ptp(allp, axis=0))) if len(allp) > 1 else 0.0
     return span if span > 1e-6 else 0.1
 
@@ -818,12 +830,17 @@ def _build(model: Model, q: Any, *, color_by: str, coordinate: str | None,
 
 def _bounds(scenes: Sequence[Scene], scale: float) -> tuple[FloatArray, FloatArray]:
     """Axis ranges (3,) that hold every frame (fixed, so the view does not jump)."""
-    pts = [s.origin for s in scenes] + [m.path for s in scenes for m in s.muscles if len(m.path)]
-    pts += [w.vertices for s in scenes for w in s.surfaces]
-    pts += [s.origin + 0.12 * scale * s.rotation[..., k] for s in scenes for k in range(3)]
+    pts = [_focus(s) for s in scenes] + [w.vertices for s in scenes for w in s.surfaces]
+    if not any(s.muscles for s in scenes):  # segments only: their frames and joint axes
+        pts += [s.origin + 0.12 * scale * s.rotation[..., k] for s in scenes for k in range(3)]
+        pts += [s.hinge_point + sign * 0.35 * scale * s.hinge_axis for s in scenes
+                for sign in (-1.0, 1.0)]
     allp = np.concatenate(pts)
     lo, hi = allp.min(axis=0), allp.max(axis=0)
-    pad = 0.05 * max(float(np.max(hi - lo)), 1e-3)
+    span = max(float(np.max(hi - lo)), 1e-3)
+    mid = 0.5 * (lo + hi)
+    lo, hi = np.minimum(lo, mid - 0.05 * span), np.maximum(hi, mid + 0.05 * span)
+    pad = 0.05 * span
     return np.round(lo - pad, 4), np.round(hi + pad, 4)
 
 
@@ -956,7 +973,7 @@ def model_png(model: Model, path: str | Path | None = None, q: Any = None, *,
         poly = Poly3DCollection(up(w.vertices)[w.triangles], alpha=0.18, lw=0,
                                 facecolor="y" if w.kind == "cylinder" else "tab:brown")
         ax.add_collection3d(poly)
-    pts = up(np.concatenate([scene.origin] + [m.path for m in scene.muscles if len(m.path)]))
+    pts = up(_focus(scene))
     centre, half = pts.mean(0), max(float(np.max(np.ptp(pts, 0))) / 2, 1e-3) * 1.1
     ax.set_xlim(centre[0] - half, centre[0] + half)
     ax.set_ylim(centre[1] - half, centre[1] + half)
@@ -968,7 +985,10 @@ def model_png(model: Model, path: str | Path | None = None, q: Any = None, *,
     ax.view_init(elev=elev, azim=azim)
     pose = ", ".join(f"{n} {float(v):.0f}" for n, v in zip(model.coordinate_names,
                                                             model.to_display(scene.q), strict=True))
-    ax.set_title(title if title is not None else f"{model.name}: {pose}", fontsize=9)
+    import textwrap
+
+    heading = title if title is not None else f"{model.name}: {pose}"
+    ax.set_title("\n".join(textwrap.wrap(heading, 90)), fontsize=9)
     if cmap is not None:
         fig.colorbar(mpl.cm.ScalarMappable(norm=norm, cmap=cmap), ax=ax, shrink=0.6,
                      label=colour.label)
