@@ -69,7 +69,7 @@ def detectable_units(synthetic: SyntheticHDEMG, group: str,
     fs = rec.sample_rate
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        y, _ = preprocess(rec.grid_data(group), fs, s, group)
+        y, _ = preprocess(rec.grid_data(group), fs, s, group, rec.layout(group))
     scale = float(np.std(y))
     z = whiten(extend(y / (scale if scale > 0 else 1.0), s.extension)).z
     n = z.shape[1]
@@ -92,7 +92,7 @@ def detectable_units(synthetic: SyntheticHDEMG, group: str,
                 best, h, at = nv, v, kk
         src = h @ z
         src = _orient(src) * src
-        spikes, sil, _, _ = detect_spikes(src, fs, s.min_interval)
+        spikes, sil, _, _ = detect_spikes(src, fs, s.min_interval, s.sil_method)
         roa = rate_of_agreement(times, spikes / fs + rec.t0, fs).roa
         pnr = pulse_to_noise(src, at)
         out.append(OracleUnit(unit=j, n_discharges=int(times.size), roa=roa, sil=sil, pnr=pnr,

@@ -3,12 +3,22 @@
 Definitions used throughout carpus (they differ between tools and tool versions;
 see the module docs):
 
-* **SIL** (silhouette, Negro et al. 2016, J. Neural Eng. 13:026027, as implemented in
-  their MATLAB code): the peaks of the source are split into a *spike* and a *noise*
+* **SIL** (silhouette, Negro et al. 2016, J. Neural Eng. 13:026027): the peaks of the source are split into a *spike* and a *noise*
   class by two-class k-means on their amplitude ``a = |s|``. With ``c_spike`` and
   ``c_noise`` the class centroids and the sums over the spike-class peaks
   ``D_w = Σ |a − c_spike|`` and ``D_b = Σ |a − c_noise|``,
   ``SIL = (D_b − D_w) / max(D_w, D_b)`` ∈ [−1, 1]; 1 is a perfectly separated train.
+* **SIL, the field's definition** (:func:`silhouette_squared`; Negro et al. 2016 and their
+  MATLAB code, MUedit, openhdemg's ``compute_sil``): the source is squared keeping its
+  sign, ``q = s·|s|``; its peaks over the whole source (minimum distance
+  ``min_interval``) are split by two-class k-means on ``q``; with squared distances
+  ``W = Σ_spikes (q − c_spike)²`` and ``B = Σ_spikes (q − c_noise)²``,
+  ``SIL = (B − W) / max(B, W)``. The noise centroid is that of the other *peaks*
+  (openhdemg ≥ 0.2, ``compute_on_peaks_only=True``, and Negro's code) or, with
+  ``noise="all"``, of every other sample (openhdemg < 0.2). It reads higher than the
+  |s| variant on the same source (squared distances, squared amplitudes).
+* **SIL, carpus's earlier variant** (:func:`silhouette`): the same split on ``a = |s|``
+  with absolute distances ``D_w = Σ |a − c_spike|``, ``D_b = Σ |a − c_noise|``.
 * **PNR** (pulse-to-noise ratio, Holobar et al. 2014, J. Neural Eng. 11:016008):
   ``PNR = 10 log10( mean_{k ∈ spikes} s_k² / mean_{k ∉ spikes} s_k² )`` dB on the
   linear source ``s``; PNR ≥ 30 dB corresponded to > 90 % sensitivity there.
@@ -24,7 +34,8 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["two_class_split", "silhouette", "pulse_to_noise", "discharge_rate", "isi_cov"]
+__all__ = ["two_class_split", "silhouette", "silhouette_squared", "pulse_to_noise",
+           "discharge_rate", "isi_cov"]
 
 FloatArray = NDArray[np.float64]
 
@@ -64,6 +75,42 @@ def silhouette(amplitudes: ArrayLike, threshold: float, c_low: float, c_high: fl
     db = float(np.sum(np.abs(spikes - c_low)))
     den = max(dw, db)
     return (db - dw) / den if den > 0 else 0.0
+
+
+def silhouette_squared(q: ArrayLike, spikes: ArrayLike, peaks: ArrayLike | None = None) -> float:
+    """SIL as the field defines it (module docstring) on the signed square ``q = s·|s|``.
+
+    Parameters
+    ----------
+    q : (n,) the signed squared source ``s·|s|``.
+    spikes : (n_spikes,) int, sample indices of the spike class.
+    peaks : (n_peaks,) int, every peak of ``q`` (the spikes among them); the noise
+        centroid is the mean of the peaks that are not spikes. None: the mean of every
+        sample that is not a spike (openhdemg < 0.2).
+
+    Returns
+    -------
+    float
+        SIL in [-1, 1]; 0 with no spike, 1 when no noise sample remains.
+    """
+    v = np.asarray(q, dtype=np.float64).ravel()
+    k = np.asarray(spikes, dtype=np.int64).ravel()
+    if k.size == 0:
+        return 0.0
+    if peaks is None:
+        mask = np.ones(v.size, dtype=bool)
+    else:
+        mask = np.zeros(v.size, dtype=bool)
+        mask[np.asarray(peaks, dtype=np.int64).ravel()] = True
+    mask[k] = False
+    if not mask.any():
+        return 1.0
+    spk = v[k]
+    c_hi, c_lo = float(spk.mean()), float(v[mask].mean())
+    within = float(np.sum((spk - c_hi) ** 2))
+    between = float(np.sum((spk - c_lo) ** 2))
+    den = max(within, between)
+    return (between - within) / den if den > 0 else 0.0
 
 
 def pulse_to_noise(source: ArrayLike, spikes: ArrayLike) -> float:
