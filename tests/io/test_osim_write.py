@@ -335,3 +335,36 @@ def test_a_moving_point_with_a_condition_is_refused(tmp_path):
     with pytest.raises(SpecError, match="moving point with a condition"):
         write(dataclasses.replace(spec, muscles=muscles), tmp_path / "x.osim")
     assert not (tmp_path / "x.osim").exists()
+
+
+def test_tori_are_written_back_and_several_coordinate_axes_refused(opensim_dir, tmp_path):
+    """MoBL-ARMS read, written and read again: its 11 tori are kept (measured round trip
+    within 9.5e-11 m over 50 random poses: the multi-wrap iteration amplifies the written
+    numbers' last digits)."""
+    import warnings as _w
+
+    from carpus.errors import SpecError
+    from carpus.geometry import functions as fn
+    from carpus.io.osim import OsimWarning, read_osim
+    from carpus.io.osim_write import write_osim
+    from carpus.spec import HingeSpec
+
+    path = opensim_dir / "MOBL_ARMS_41.osim"
+    if not path.exists():
+        pytest.skip(f"{path} not present")
+    with _w.catch_warnings():
+        _w.simplefilter("ignore", OsimWarning)
+        spec = read_osim(path)
+        out = write_osim(spec, tmp_path / "mobl.osim")
+        again = read_osim(out)
+    assert sum(type(w).__name__ == "OsimWrapTorusSpec" for w in again.osim_wrap_objects) == 11
+    a, b = carpus.compile(spec), carpus.compile(again)
+    lo, hi = a.coordinate_range[:, 0], a.coordinate_range[:, 1]
+    q = lo + (hi - lo) * np.random.default_rng(2).random((50, a.n_dof))
+    assert np.nanmax(np.abs(carpus.length(a, q) - carpus.length(b, q))) <= 1e-9
+    seg = spec.segments[1]
+    seg.hinges.append(HingeSpec(None, (0.0, 0.0, 1.0), coordinates=("elv_angle", "shoulder_elv"),
+                                function=fn.MultivariatePolynomial(dimension=2, order=1,
+                                                                   coefficients=(0.0, 0.1, 0.1))))
+    with pytest.raises(SpecError, match="driven by several coordinates"):
+        write_osim(spec, tmp_path / "multi.osim")

@@ -85,6 +85,7 @@ from carpus.spec import (
     OsimWrapCylinderSpec,
     OsimWrapEllipsoidSpec,
     OsimWrapSphereSpec,
+    OsimWrapTorusSpec,
     PointPathSpec,
     SegmentSpec,
 )
@@ -353,6 +354,10 @@ class _Writer:
         _sub(el, "locked", "true" if c.locked and like is None else "false")
 
     def segment_joints(self, seg: SegmentSpec) -> None:
+        multi = next((h for h in seg.hinges if getattr(h, "coordinates", ())), None)
+        if multi is not None:
+            raise SpecError(f"segment {seg.name!r}: a joint axis driven by several coordinates "
+                            f"{tuple(multi.coordinates)} cannot be written to .osim yet")
         parent_path = self.frame_path(seg.parent)
         r_seg = np.asarray(seg.rotation, dtype=np.float64)
         o_seg = np.asarray(seg.offset, dtype=np.float64)
@@ -479,7 +484,7 @@ class _Writer:
         if obj.segment not in self.wrap_sets:
             raise SpecError(f"wrap object {obj.name!r}: unknown segment {obj.segment!r}")
         tag = {OsimWrapCylinderSpec: "WrapCylinder", OsimWrapEllipsoidSpec: "WrapEllipsoid",
-               OsimWrapSphereSpec: "WrapSphere"}.get(type(obj))
+               OsimWrapSphereSpec: "WrapSphere", OsimWrapTorusSpec: "WrapTorus"}.get(type(obj))
         if tag is None:
             raise SpecError(f"wrap object {obj.name!r}: {type(obj).__name__} cannot be written to .osim")
         el = _sub(self.wrap_sets[obj.segment], tag, name=obj.name)
@@ -489,6 +494,9 @@ class _Writer:
         _sub(el, "quadrant", obj.quadrant)
         if tag == "WrapEllipsoid":
             _sub(el, "dimensions", _nums(obj.dimensions))
+        elif tag == "WrapTorus":
+            _sub(el, "inner_radius", _num(obj.inner_radius))
+            _sub(el, "outer_radius", _num(obj.outer_radius))
         else:
             _sub(el, "radius", _num(obj.radius))
         if tag == "WrapCylinder":
