@@ -6,7 +6,12 @@ per-element ``scipy.optimize.brentq`` loop on the same residual, run on a subset
 and scaled, both measured in the same run. Curves: Thelen 2003; three wrist-like
 muscles (CEINMS magnitudes: l_opt 5-8 cm, l_ts 22-26 cm).
 
-Run: ``python benchmarks/bench_muscles.py [--states 1000000] [--loop-states 2000]``
+Run: ``python benchmarks/bench_muscles.py [--states 1000000] [--loop-states 2000]
+[--curves thelen|millard] [-o FILE]``; every figure is also written to
+``benchmarks/results/muscles.json`` (strict JSON). The baseline is like for like: the
+same residual (same curves, pennation, velocity handling) solved to machine precision
+(``xtol=1e-15``, ``rtol=8.9e-16``) against carpus's force tolerance; the fibre lengths
+of the two are compared on the loop's states and the largest difference recorded.
 """
 
 from __future__ import annotations
@@ -15,9 +20,12 @@ import argparse
 import math
 import os
 import platform
+import sys
+from pathlib import Path
 
 import numba
 import numpy as np
+from _timing import best_of, machine, write_json  # benchmarks/ is on sys.path when a script runs
 from scipy.optimize import brentq
 
 from carpus.muscles import (
@@ -27,7 +35,8 @@ from carpus.muscles import (
     millard2012_curves,
     thelen2003_curves,
 )
-from _timing import best_of  # benchmarks/ is on sys.path when a script runs
+
+RESULTS = Path(__file__).parent / "results" / "muscles.json"
 
 
 CURVES = {"thelen": ("Thelen 2003", thelen2003_curves), "millard": ("Millard 2012", millard2012_curves)}
@@ -70,12 +79,15 @@ def brentq_loop(p: MuscleTendonParameters, lmt, vmt, act) -> np.ndarray:
     return out
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__)
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--states", type=int, default=1_000_000)
     parser.add_argument("--loop-states", type=int, default=2_000)
     parser.add_argument("--curves", choices=sorted(CURVES), default="thelen")
-    args = parser.parse_args()
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("-o", "--output", type=Path, default=RESULTS)
+    args = parser.parse_args(argv)
+    info = machine(baselines=())
     p = params(args.curves)
     n_mus = p.n_muscles
     rows = args.states // n_mus  # states rounded down to a multiple of n_mus
@@ -89,7 +101,7 @@ def main() -> None:
 
     equilibrium_elastic_tendon(p, lmt[:10], vmt[:10], act[:10], solver=solver)  # compile
     st = equilibrium_elastic_tendon(p, lmt, vmt, act, solver=solver)
-    t_vec = best_of(lambda: equilibrium_elastic_tendon(p, lmt, vmt, act, solver=solver), 3)
+    t_vec = best_of(lambda: equilibrium_elastic_tendon(p, lmt, vmt, act, solver=solver), args.repeats)
 
     sub = max(1, args.loop_states // n_mus)
     t_loop_sub = best_of(lambda: brentq_loop(p, lmt[:sub], vmt[:sub], act[:sub]), 1)
@@ -110,7 +122,28 @@ def main() -> None:
           f"{n_states / t_loop / 1e6:7.4f} M states/s")
     print(f"ratio carpus / brentq loop: {t_loop / t_vec:.0f}x; fibre lengths agree to "
           f"{agree:.1e} l_opt")
+    info["load_average_end"] = list(os.getloadavg())
+    conv = st.converged
+    write_json({
+        "machine": info,
+        "sizes": {"curves": CURVES[args.curves][0], "muscles": n_mus, "rows": rows,
+                  "states": n_states, "loop_states": sub * n_mus, "repeats": args.repeats,
+                  "force_tolerance_N": solver.force_tolerance, "velocity": "rigid",
+                  "stretch_range": [0.8, 1.3], "velocity_range_m_per_s": [-0.3, 0.3]},
+        "carpus": {"wall_s": t_vec, "M_states_per_s": n_states / t_vec / 1e6,
+                   "converged_fraction": float(conv.mean()),
+                   "max_abs_residual_N": float(np.abs(st.residual[conv]).max()),
+                   "mean_iterations": float(st.iterations.mean()),
+                   "numba_threads": numba.get_num_threads()},
+        "baseline": {"label": "per-element scipy.optimize.brentq loop on the same residual",
+                     "wall_s_scaled": t_loop, "wall_s_measured": t_loop_sub,
+                     "M_states_per_s": n_states / t_loop / 1e6},
+        "ratios": {"carpus_vs_brentq_loop": t_loop / t_vec},
+        "agreement_worst_l_opt": float(agree),
+    }, args.output)
+    print(f"wrote {args.output}")
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

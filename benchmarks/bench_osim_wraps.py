@@ -12,7 +12,13 @@ arms about both coordinates, over a grid of poses. Times, in this process:
 Prints muscle·pose evaluations per second, the ratios, and the largest disagreements
 on the poses evaluated by several.
 
-Run: ``python benchmarks/bench_osim_wraps.py [--poses 20000] [--opensim-poses 300]``
+Run: ``python benchmarks/bench_osim_wraps.py [--poses 20000] [--opensim-poses 300]
+[--python-poses 200] [-o FILE]``; it also writes every figure to
+``benchmarks/results/osim_wraps.json`` (strict JSON; what could not be measured is a
+``skipped`` record with its reason). The OpenSim baseline is like for like: the same
+model file, muscles, poses and outputs (length and both moment arms), in double
+precision; OpenSim's time includes ``assemble`` + ``realizePosition`` per pose, which its
+moment arms need. Its rate is taken as constant per pose (timed on a random subset).
 """
 
 from __future__ import annotations
@@ -26,45 +32,54 @@ import warnings
 from pathlib import Path
 
 import numpy as np
+from _timing import best_of, machine, skipped, write_json  # benchmarks/ is on sys.path
 
 import carpus
 from carpus.geometry.osim_wrap import OsimWrappedPathSet
 from carpus.io.osim import OsimWarning
-from _timing import best_of  # benchmarks/ is on sys.path when a script runs
+
+RESULTS = Path(__file__).parent / "results" / "osim_wraps.json"
 
 ARM26 = Path(__file__).resolve().parents[2] / "shared" / "data" / "opensim" / "arm26.osim"
 COORDS = ("r_shoulder_elev", "r_elbow_flex")
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__)
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--model", type=Path, default=ARM26)
     parser.add_argument("--poses", type=int, default=20_000)
     parser.add_argument("--opensim-poses", type=int, default=300)
     parser.add_argument("--python-poses", type=int, default=200)
     parser.add_argument("--repeats", type=int, default=5)
-    args = parser.parse_args()
+    parser.add_argument("-o", "--output", type=Path, default=RESULTS)
+    args = parser.parse_args(argv)
+    info = machine(baselines=("opensim",))
+    why = None
     if not args.model.is_file():
-        print(f"skipped: {args.model} not found (OpenSim's arm26.osim is needed)")
-        return
-    try:
-        import opensim as osim
-    except ImportError:
-        print("skipped: the opensim package (4.6) is not installed")
-        return
+        why = f"{args.model} not found (OpenSim's arm26.osim is needed)"
+    else:
+        try:
+            import opensim as osim
+        except ImportError:
+            why = "the opensim package (4.6) is not installed"
+    if why is not None:
+        print(f"skipped: {why}")
+        write_json({"machine": info, "status": "skipped", "reason": why,
+                    "carpus": skipped(why), "opensim": skipped(why)}, args.output)
+        return 0
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", OsimWarning)
         model = carpus.load_model(str(args.model))
     jc = [model.coordinate(c) for c in COORDS]
-    side = int(round(np.sqrt(args.poses)))
+    side = round(np.sqrt(args.poses))
     lo, hi = model.coordinate_range[jc, 0], model.coordinate_range[jc, 1]
     a, b = np.meshgrid(np.linspace(lo[0], hi[0], side), np.linspace(lo[1], hi[1], side),
                        indexing="ij")
     q = np.tile(model.coordinate_default, (a.size, 1))
     q[:, jc[0]], q[:, jc[1]] = a.ravel(), b.ravel()
     n_pose, n_mus = len(q), model.n_muscles
-    wrapped = [s for s in model.paths if isinstance(s, OsimWrappedPathSet)][0]
+    wrapped = next(s for s in model.paths if isinstance(s, OsimWrappedPathSet))
     rng = np.random.default_rng(0)
 
     # carpus, compiled (the first call compiles, or loads numba's cache)
@@ -113,6 +128,7 @@ def main() -> None:
                      geom.moment_arms[sub][:, order, jc[1]]], axis=-1)
     worst_osim = float(np.max(np.abs(ours - out)))
 
+    info["load_average_end"] = list(os.getloadavg())
     import numba
 
     def rate(t: float, muscles: int = n_mus) -> float:
@@ -139,6 +155,28 @@ def main() -> None:
           f"{t_python / t_serial:.0f}x (serial)")
     print(f"largest |difference| on the shared poses: vs OpenSim {worst_osim:.1e} m, "
           f"vs the Python reference {worst_py:.1e} m")
+    write_json({
+        "machine": info,
+        "sizes": {"model": args.model.name, "muscles": n_mus, "wrapped_muscles": n_w,
+                  "coordinates": model.n_dof, "varied": list(COORDS), "grid_side": side,
+                  "poses": n_pose, "opensim_poses": len(sub), "python_poses": len(sub_py),
+                  "repeats": args.repeats, "outputs": "length + moment arms about both"},
+        "carpus": {"compiled_s": t_carpus, "muscle_pose_per_s": rate(t_carpus),
+                   "first_call_s": t_first, "numba_threads": numba.get_num_threads(),
+                   "wrapped_serial_muscle_pose_per_s": rate(t_serial, n_w),
+                   "wrapped_parallel_muscle_pose_per_s": rate(t_parallel, n_w)},
+        "opensim": {"label": "OpenSim 4.6 getLength + computeMomentArm x2 per muscle, "
+                             "assemble + realizePosition per pose",
+                    "scaled_s": t_osim, "muscle_pose_per_s": rate(t_osim),
+                    "poses_per_s": n_pose / t_osim},
+        "python_reference": {"scaled_s": t_python, "muscle_pose_per_s": rate(t_python, n_w)},
+        "ratios": {"carpus_vs_opensim": t_osim / t_carpus,
+                   "compiled_parallel_vs_python_reference": t_python / t_parallel,
+                   "compiled_serial_vs_python_reference": t_python / t_serial},
+        "agreement_worst_m": {"vs_opensim": worst_osim, "vs_python_reference": worst_py},
+    }, args.output)
+    print(f"wrote {args.output}")
+    return 0
 
 
 if __name__ == "__main__":

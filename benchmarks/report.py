@@ -2,10 +2,13 @@
 
     python benchmarks/report.py            # rewrite the rows in README.md (atomically)
     python benchmarks/report.py --check    # exit 1 when a README row differs from the results
+    python benchmarks/report.py --readme COPY.md   # rewrite the rows of another file
 
 Each row is rendered from ``benchmarks/results/<name>.json`` (written by the benchmark of
 that name); a row the results cannot fill says so instead of carrying a number. Rows of
-benchmarks without a results file are left as they are.
+benchmarks without a results file are left as they are. Each generated row names its
+results file, the commit and the load average it was measured at; see ``PENDING`` for
+rows not yet generated in the README.
 """
 
 from __future__ import annotations
@@ -44,21 +47,21 @@ def forward_rows(d: dict[str, Any]) -> list[str]:
     ratio = m["ratio_mujoco_python_loop_over_carpus_dp5"]
     commit = d["machine"]["commit"]
     return [
-        f"| `bench_forward.py`: `wrist_hand_wrist6.osim`, 1 s, the same job at equal accuracy "
+        (f"| `bench_forward.py`: `wrist_hand_wrist6.osim`, 1 s, the same job at equal accuracy "
         f"(Schutte1993 / Thelen2003 / Millard2012 muscles; `benchmarks/results/forward.json`, "
         f"commit {commit}) | {call} ms per `simulate` call (integration {integ} ms) | "
         f"**{x_call}** OpenSim 4.6's Manager at accuracy 1e-8 ({osim} s); {x_int} counting the "
-        f"integration only. The goal, 100×, is {met} |",
-        f"| `bench_forward.py`: the same job, {b['members']:,} members ({b['threads']} threads) | "
+        f"integration only. The goal, 100×, is {met} |"),
+        (f"| `bench_forward.py`: the same job, {b['members']:,} members ({b['threads']} threads) | "
         f"{b['simulated_s_per_wall_s']:.0f} simulated s per wall s | "
         f"{b['speedup_vs_opensim']:.0f}× {b['members']:,} OpenSim runs; "
         f"{b['speedup_vs_sequential_carpus']:.1f}× {b['members']:,} single carpus calls; the goal, "
-        f"20,000 s/s, is {'met' if b['simulated_s_per_wall_s'] >= 20000 else 'not met'} |",
-        f"| `bench_forward.py`: Monsabert wrist, rigid tendons, 1 s, vs MuJoCo's `mj_step` loop "
+        f"20,000 s/s, is {'met' if b['simulated_s_per_wall_s'] >= 20000 else 'not met'} |"),
+        (f"| `bench_forward.py`: Monsabert wrist, rigid tendons, 1 s, vs MuJoCo's `mj_step` loop "
         f"(2 ms steps, MuJoCo muscle actuators, same geometry and inertia; curves and integrator "
         f"differ) | {m['carpus_dp5']['call_s'] * 1e3:.0f} ms (error-controlled DP5, rtol "
         f"{m['carpus_dp5']['rtol']:g}) | MuJoCo {m['mujoco_python_loop_s'] * 1e3:.1f} ms: "
-        f"**{_x(ratio)}** (the goal, 2×, is {'met' if ratio >= 2 else 'not met'}) |",
+        f"**{_x(ratio)}** (the goal, 2×, is {'met' if ratio >= 2 else 'not met'}) |"),
     ]
 
 
@@ -68,7 +71,7 @@ def mujoco_rows(d: dict[str, Any]) -> list[str]:
     r = d["ratios"]
     fast = c[d["fastest_mujoco_loop"]]
     return [
-        f"| `bench_mujoco.py`: Monsabert wrist with one cylinder per muscle, "
+        (f"| `bench_mujoco.py`: Monsabert wrist with one cylinder per muscle, "
         f"{d['sizes']['muscles']} tendons × {d['sizes']['poses']:,} poses, exported with "
         f"`write_mjcf`; MuJoCo {d['machine']['mujoco']} compiled once, outside the timing "
         f"(`benchmarks/results/mujoco.json`, commit {d['machine']['commit']}) | "
@@ -80,7 +83,7 @@ def mujoco_rows(d: dict[str, Any]) -> list[str]:
         f"({c['mujoco_batch_2threads']['M_muscle_pose_per_s']:.1f} M/s); "
         f"{_x(r['carpus_vs_old_baseline'])} the former baseline that compiled the MJCF and "
         f"densified `ten_J` per pose. Lengths and moment arms agree to "
-        f"{d['agreement_worst_m']:.1e} m |",
+        f"{d['agreement_worst_m']:.1e} m |"),
     ]
 
 
@@ -88,7 +91,7 @@ def tremor_rows(d: dict[str, Any]) -> list[str]:
     """The ``bench_tremor.py`` row."""
     one, b = d["single_run"], d["batch"]
     return [
-        f"| `bench_tremor.py`: Yao 2012 FES tremor on the forward-dynamics core, 5 s, paper "
+        (f"| `bench_tremor.py`: Yao 2012 FES tremor on the forward-dynamics core, 5 s, paper "
         f"protocol, rtol = atol = 1e-6 (`benchmarks/results/tremor.json`, commit "
         f"{d['machine']['commit']}; 1-min load {d['machine']['load_average_start'][0]:.1f} on "
         f"{d['machine']['cpu_count']} cores) | {one['wall_s'] * 1e3:.0f} ms per run, "
@@ -97,7 +100,132 @@ def tremor_rows(d: dict[str, Any]) -> list[str]:
         f"{b['simulated_s_per_s']:.0f} simulated s per s | "
         f"{_x(b['ratio_one_by_one_over_batch'])} the same members one call each. The dedicated "
         f"Yao integrator this replaced ran one 5-s run in 4–5 ms; the like-for-like OpenSim "
-        f"comparison is `bench_forward.py` |",
+        f"comparison is `bench_forward.py` |"),
+    ]
+
+
+def _src(name: str, d: dict[str, Any]) -> str:
+    """The results file, commit and load average a row was measured at."""
+    m = d["machine"]
+    load = m.get("load_average_start")
+    at = f", load {load[0]:.1f} on {m['cpu_count']} cores" if isinstance(load, list) else ""
+    return f"`benchmarks/results/{name}.json`, commit {m['commit']}{at}"
+
+
+def _skip_row(name: str, what: str, d: dict[str, Any]) -> list[str]:
+    """The row of a benchmark whose results say it could not run."""
+    return [f"| `bench_{name}.py`: {what} ({_src(name, d)}) | not measured: {d['reason']} | — |"]
+
+
+def geometry_rows(d: dict[str, Any]) -> list[str]:
+    """The ``bench_geometry.py`` row."""
+    z, r = d["sizes"], d["ratios"]
+    same = "identical results" if d["agreement_worst_m"] == 0 else (
+        f"results agree to {d['agreement_worst_m']:.1e} m")
+    return [
+        (f"| `bench_geometry.py`: length + moment arms, Monsabert wrist, {z['muscles']} muscles × "
+        f"{z['poses']:,} poses ({_src('geometry', d)}) | "
+        f"{d['carpus']['M_muscle_pose_per_s']:.2g} M muscle·pose/s | "
+        f"{r['vectorised_vs_loop']:.0f}× a per-pose Python loop of the same code ({same}) |"),
+    ]
+
+
+def osim_wraps_rows(d: dict[str, Any]) -> list[str]:
+    """The ``bench_osim_wraps.py`` row."""
+    what = "`arm26.osim` (cylinders, ellipsoids, 3-wrap TRIlong)"
+    if d.get("status") == "skipped":
+        return _skip_row("osim_wraps", what, d)
+    z, r, a = d["sizes"], d["ratios"], d["agreement_worst_m"]
+    return [
+        (f"| `bench_osim_wraps.py`: {what}, {z['muscles']} muscles × {z['poses']:,} poses "
+        f"({_src('osim_wraps', d)}) | {d['carpus']['muscle_pose_per_s']:,.0f} muscle·pose/s | "
+        f"**{r['carpus_vs_opensim']:.0f}×** OpenSim 4.6 ({d['opensim']['muscle_pose_per_s']:,.0f}/s); "
+        f"{r['compiled_parallel_vs_python_reference']:.0f}× the plain-Python reference. Lengths "
+        f"and moment arms agree with OpenSim to {a['vs_opensim']:.1e} m |"),
+    ]
+
+
+def static_opt_rows(d: dict[str, Any]) -> list[str]:
+    """The two ``bench_static_opt.py`` rows: like for like against OpenSim, then with JRF."""
+    rows = []
+    w = d["wrist6_vs_opensim"]
+    if w.get("status") == "skipped":
+        rows.append(f"| `bench_static_opt.py`: `wrist_hand_wrist6.osim` against OpenSim's "
+                    f"StaticOptimization ({_src('static_opt', d)}) | not measured: "
+                    f"{w['reason']} | — |")
+    else:
+        o = w["opensim"][w["like_for_like"]]
+        rows.append(
+            f"| `bench_static_opt.py`: `wrist_hand_wrist6.osim`, the same problem on both sides "
+            f"({w['muscles']} muscles, 1 s task, {w['frames']} frames, Σa², no JRF, forces = "
+            f"a·F_max; OpenSim convergence {o['convergence_criterion']:g}, proxsuite "
+            f"{w['carpus']['tolerance']:g}; {_src('static_opt', d)}) | "
+            f"{w['carpus']['frames_per_s']:,.0f} frames/s | "
+            f"**{o['ratio_opensim_over_carpus']:.0f}×** OpenSim 4.6's StaticOptimization "
+            f"({o['frames_per_s']:,.0f} frames/s, `AnalyzeTool.run`); "
+            f"{o['ratio_opensim_over_carpus_incl_load']:.0f}× counting carpus's model load. "
+            f"Forces agree to {o['worst_force_diff_of_peak_5_95']:.1e} of peak over 5–95 % |")
+    m, b = d["monsabert2018"], d["backends_100Hz_jrf"]
+    hi, lo = m["10000Hz_jrf"], m["100Hz_jrf"]
+    be = " / ".join(f"{b[k]['frames_per_s']:,.0f}"
+                    for k in ("ProxsuiteSolver", "ClarabelSolver", "OsqpSolver"))
+    rows.append(
+        f"| `bench_static_opt.py`: Monsabert wrist (7 muscles), 1 s task at "
+        f"{hi['rate_hz']:,} Hz with JRF limits | {hi['frames_per_s']:,.0f} frames/s "
+        f"({m['10000Hz_no_jrf']['frames_per_s']:,.0f} without JRF) | no OpenSim counterpart "
+        f"(OpenSim has no JRF constraint); at {lo['rate_hz']} Hz with JRF, proxsuite / "
+        f"Clarabel / OSQP {be} frames/s |")
+    return rows
+
+
+def muscles_rows(d: dict[str, Any]) -> list[str]:
+    """The ``bench_muscles.py`` row."""
+    z, c = d["sizes"], d["carpus"]
+    return [
+        (f"| `bench_muscles.py`: elastic-tendon equilibrium, {z['curves']} curves, "
+        f"{z['states']:,} states ({_src('muscles', d)}) | {c['M_states_per_s']:.2g} M states/s "
+        f"({c['converged_fraction'] * 100:.0f} % converged to {z['force_tolerance_N']:g} N) | "
+        f"**{d['ratios']['carpus_vs_brentq_loop']:.0f}×** a `scipy.optimize.brentq` loop on the "
+        f"same residual; fibre lengths agree to {d['agreement_worst_l_opt']:.1e} l_opt |"),
+    ]
+
+
+def emg_rows(d: dict[str, Any]) -> list[str]:
+    """The ``bench_emg.py`` row."""
+    z, o, f, a = d["sizes"], d["open_loop"], d["fast"], d["annealing"]
+    ok = "met" if o["frames_per_s"] >= o["goal_frames_per_s"] else "not met"
+    fok = "met" if f["fit_s"] <= f["goal_s"] else "not met"
+    return [
+        (f"| `bench_emg.py`: open-loop EMG-driven estimation, {z['mtu']} MTU, elastic tendon "
+        f"({_src('emg', d)}) | {o['frames_per_s']:,.0f} frames/s "
+        f"({o['real_time_factor_at_100Hz']:,.0f}× real time at 100 Hz; the goal, "
+        f"{o['goal_frames_per_s']:,}/s, is {ok}) | `fast` calibration {f['fit_s']:.1f} s "
+        f"({len(z['calibration_trials'])} trials, {z['calibration_frames']:,} frames; the goal, "
+        f"{f['goal_s']:g} s, is {fok}) vs annealing {a['fit_s']:.0f} s "
+        f"({a['max_evaluations']:,} evaluations, objective "
+        f"{d['ratios']['annealing_over_fast_objective']:.1f}× fast's) |"),
+    ]
+
+
+def study_rows(d: dict[str, Any]) -> list[str]:
+    """The ``bench_study.py`` row."""
+    z, r = d["sizes"], d["runs"]
+
+    def rate(key: str) -> str:
+        run = r[key]
+        return "skipped" if run.get("status") == "skipped" else f"{run['samples_per_s']:,.0f}"
+
+    two = r["local_2_processes"]
+    head = ("not measured" if two.get("status") == "skipped"
+            else f"{two['samples_per_s']:,.0f} samples/s")
+    ratio = ("—" if two.get("status") == "skipped"
+             else f"**{two['ratio_vs_naive']:.1f}×**")
+    return [
+        (f"| `bench_study.py`: {z['samples']:,}-sample static-optimisation study (Monsabert "
+        f"wrist, {z['frames_per_sample']} frames each, JRF limits; {_src('study', d)}) | "
+        f"{head} (2 processes; {rate('local_1_worker')} on 1, {rate('dask_local_2_workers')} "
+        f"on a 2-worker Dask LocalCluster) | {ratio} a loop of single calls "
+        f"({d['naive']['samples_per_s']:,.1f} samples/s) |"),
     ]
 
 
@@ -105,7 +233,21 @@ RENDERERS: dict[str, Callable[[dict[str, Any]], list[str]]] = {
     "forward": forward_rows,
     "tremor": tremor_rows,
     "mujoco": mujoco_rows,
+    "geometry": geometry_rows,
+    "osim_wraps": osim_wraps_rows,
+    "static_opt": static_opt_rows,
+    "muscles": muscles_rows,
+    "emg": emg_rows,
+    "study": study_rows,
 }
+
+PENDING: frozenset[str] = frozenset({"geometry", "osim_wraps", "static_opt", "muscles", "emg",
+                                     "study"})
+"""Benchmarks whose generated rows README.md may not carry yet (it is edited by hand in
+one place, by the project's lead): ``--check`` skips such a benchmark, with a note, while
+none of its README rows names its results file; once ``report.py`` has written them the
+rows carry ``benchmarks/results/<name>.json`` and are checked like the others. Remove a
+name once its rows are in the README."""
 
 
 def rendered(results: Path = RESULTS) -> dict[str, list[str]]:
@@ -120,6 +262,14 @@ def rendered(results: Path = RESULTS) -> dict[str, list[str]]:
 
 def _prefix(name: str) -> str:
     return f"| `bench_{name}.py`"
+
+
+def pending(text: str, names: frozenset[str] = PENDING) -> set[str]:
+    """The ``names`` none of whose rows in ``text`` names its results file yet."""
+    lines = text.split("\n")
+    return {n for n in names
+            if not any(ln.startswith(_prefix(n)) and f"benchmarks/results/{n}.json" in ln
+                       for ln in lines)}
 
 
 def apply(text: str, rows: dict[str, list[str]]) -> str:
@@ -143,7 +293,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--readme", type=Path, default=README)
     args = parser.parse_args(argv)
     text = args.readme.read_text(encoding="utf-8")
-    new = apply(text, rendered())
+    rows = rendered()
+    if args.check:
+        for name in sorted(pending(text) & rows.keys()):
+            print(f"not checked yet: the README's bench_{name}.py row is not generated "
+                  f"(run python benchmarks/report.py to write it)")
+            del rows[name]
+    new = apply(text, rows)
     if args.check:
         if new != text:
             old = set(text.split("\n"))

@@ -28,3 +28,37 @@ def test_a_drifted_figure_is_caught(tmp_path, capsys):
                        encoding="utf-8")
     assert report.main(["--check", "--readme", str(drifted)]) == 1
     assert "expected" in capsys.readouterr().out
+
+
+def test_every_stored_result_renders_rows_that_name_their_file():
+    report = _report()
+    for name, rows in report.rendered().items():
+        assert rows, name
+        for row in rows:
+            assert row.startswith(f"| `bench_{name}.py`") and row.endswith("|"), row
+        if name in report.PENDING or name in ("forward", "mujoco", "tremor"):
+            assert any(f"benchmarks/results/{name}.json" in row for row in rows), name
+
+
+def test_a_generated_row_of_a_pending_benchmark_is_checked(tmp_path, capsys):
+    """Once report.py has written a PENDING benchmark's rows, --check holds them to the
+    results like any other: a drifted figure fails."""
+    report = _report()
+    rows = report.rendered()
+    names = sorted(report.PENDING & rows.keys())
+    if not names:
+        return
+    copy = tmp_path / "README.md"
+    copy.write_text((REPO / "README.md").read_text(encoding="utf-8"), encoding="utf-8")
+    assert report.main(["--readme", str(copy)]) == 0
+    text = copy.read_text(encoding="utf-8")
+    assert not report.pending(text, frozenset(names))
+    for name in names:
+        row = next(ln for ln in text.split("\n") if ln.startswith(f"| `bench_{name}.py`"))
+        assert row in rows[name]
+        copy.write_text(text.replace(row, row.replace(" | ", " | 9", 1), 1), encoding="utf-8")
+        assert report.main(["--check", "--readme", str(copy)]) == 1, name
+    copy.write_text(text, encoding="utf-8")
+    capsys.readouterr()
+    report.main(["--check", "--readme", str(copy)])
+    assert "not checked yet" not in capsys.readouterr().out
