@@ -116,3 +116,82 @@ def test_static_opt_on_an_opensim_model_bad_options(tmp_path, opensim_dir, capsy
     code = main(["static-opt", "--model", str(opensim_dir / "arm26.osim"), *args, "-o", str(tmp_path / "so")])
     assert code == 2 and message in capsys.readouterr().err
     assert not (tmp_path / "so").exists()
+
+
+# ----------------------------------------------------------------------------- issue 17
+
+
+def test_memory_guard_refuses_before_allocating(tmp_path, capsys):
+    out = tmp_path / "so"
+    assert main(["static-opt", "--rate", "1e9", "-o", str(out)]) == 2
+    err = capsys.readouterr().err
+    # 1e9 frames: 641 GiB by the estimate (8 B x 86 values kept + 36 KB work per frame)
+    assert "static-opt: 1000000001 frames needs about 641.4 GiB, above the limit of" in err
+    assert "lower --rate" in err and not out.exists()
+    assert main(["static-opt", "--rate", "200", "--max-memory", "1M", "-o", str(out)]) == 2
+    assert "above the limit of 1.0 MiB (--max-memory)" in capsys.readouterr().err
+
+
+def test_chunks_give_the_one_batch_result(tmp_path, monkeypatch, monsabert):
+    """Frames are independent QPs: 7-frame chunks equal one batch (to the QP tolerance)."""
+    import carpus.cli.static_opt as so
+    from carpus.cli.static_opt import _motion, _problem
+    from carpus.optimization import static_optimization
+
+    motion = _motion(monsabert, None, 70.0, 40.0)
+    problem = _problem(monsabert, motion, "palm-down", True)
+    whole = static_optimization(problem)
+    monkeypatch.setattr(so, "CHUNK_FRAMES", 7)
+    chunked = so._solve(problem, None)
+    assert chunked.forces.shape == whole.forces.shape == (41, 7)
+    np.testing.assert_array_equal(chunked.status, whole.status)
+    np.testing.assert_allclose(chunked.forces, whole.forces, rtol=0, atol=1e-9)
+    np.testing.assert_array_equal(chunked.t, motion.t)
+
+
+def test_yao2012_refused_with_the_reason_then_solved_on_its_two_coordinates(tmp_path, capsys):
+    import carpus
+
+    out = tmp_path / "so"
+    assert main(["static-opt", "--model", "yao2012", "-o", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "60/101 frames infeasible: every muscle's moment arm about 'pro_sup' is >= 0" in err
+    assert "--coordinates flexion,deviation" in err and not out.exists()
+    assert main(["static-opt", "--model", "yao2012", "--coordinates", "flexion,deviation",
+                 "-o", str(out)]) == 0
+    forces = read_table(out / "forces.sto")
+    assert np.all(np.isfinite(forces.data))
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["infeasible_frames"] == 0
+    # independent check of the balance: sum of r f equals the inverse-dynamics moment
+    # minus the passive one, which the QP's equality rows state; measured 1e-10 N m
+    assert summary["max_equality_residual_Nm"] < 1e-6
+    model = carpus.load_model("yao2012")
+    f = forces.data[:, 1:]
+    assert f.min() >= -1e-9 and np.all(f <= model.max_isometric_force * 1.0000001)
+
+
+def test_motion_unit_must_be_stated(tmp_path, capsys):
+    t = np.linspace(0, 1, 11)
+    mot = write_table(table_from_arrays(t, {"flexion": 30 * t, "deviation": 0 * t}), tmp_path / "m.mot")
+    out = tmp_path / "so"
+    assert main(["static-opt", "--motion", str(mot), "--no-jrf", "-o", str(out)]) == 2
+    assert "the angle unit is not stated" in capsys.readouterr().err and not out.exists()
+    assert main(["static-opt", "--motion", str(mot), "--no-jrf", "--degrees", "-o", str(out)]) == 0
+    rad = main(["static-opt", "--motion", str(mot), "--no-jrf", "--radians", "-o", str(tmp_path / "r")])
+    assert rad == 2 and "row 2: 3 rad is beyond the coordinate's range [-90, 90] deg" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(("args", "message"), [
+    (["--sine", "1e6"], "--sine 1e+06: coordinate 'flexion': 1e+06 deg is beyond"),
+    (["--rate", "0.5"], "fewer than 2 frames"),
+    (["--reserves", "-1"], "--reserves must be a positive weight"),
+    (["--coordinates", "flexion,flexion"], "give distinct names"),
+    (["--coordinates", "wrist"], "unknown coordinate 'wrist'"),
+    (["--radians"], "apply to a --motion file"),
+])
+def test_bad_options_issue17(tmp_path, capsys, args, message):
+    out = tmp_path / "out"
+    assert main(["static-opt", *args, "-o", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert message in err and len(err.strip().splitlines()) == 1 and not out.exists()
