@@ -95,3 +95,21 @@ def test_tremor_on_an_opensim_model_through_the_core(tmp_path, opensim_dir):
     assert summary["flexion"]["dominant_frequency_hz"] == pytest.approx(5.0, abs=0.1)
     assert summary["settings"]["fatigue"] is False
     assert (out / "tremor.sto").is_file() and (out / "angles.png").is_file()
+
+
+@pytest.mark.parametrize(("kw", "message"), [
+    # 5 s x 1e9 Hz bursts x 4 muscles x 2 switches x 128 B: 4.7 TiB
+    ({"burst_frequency": 1e9}, r"tremor: 5 s with 1e\+09-Hz bursts needs about 4.7 TiB, above the limit"),
+    ({"burst_frequency": 2000.0}, r"--burst-frequency 2000 Hz is above 1000 Hz"),
+    ({"rtol": 1e-300}, r"--rtol 1e-300: below machine precision; use at least 1e-13"),
+    ({"atol": -1.0}, r"--atol -1: must be a number in \(0, 1\)"),
+    ({"duration": 3600.0, "burst_frequency": 900.0, "max_memory": "1M"},
+     r"needs about 5.2 GiB, above the limit of 1.0 MiB \(--max-memory\)"),
+])
+def test_options_checked_before_allocating(tmp_path, kw, message):
+    from carpus.cli.tremor import run_tremor
+
+    out = tmp_path / "never"
+    with pytest.raises(CarpusError, match=message):
+        list(run_tremor(out, **kw))
+    assert not out.exists()
