@@ -81,3 +81,73 @@ def test_user_errors(tmp_path):
         app(args=["hdemg", "synth", "-o", str(tmp_path / "s"), "--duration", "0"],
             standalone_mode=False)
     assert not (tmp_path / "o").exists()
+
+
+def _otb_export(path, rec, truth, group):
+    """``rec`` (one 64-channel grid) written in the OTBioLab+ .mat layout, with the true
+    discharges as OTB's binary "Decomposition of" columns (one sample late: the shift
+    that reference_shift removes is 8, so the trains are written 8 samples late)."""
+    from scipy.io import savemat
+
+    n = rec.n_samples
+    pre = "Test muscle - MULTIPLE IN 1 (Channel 1->64) - GR08MM1305"
+    cols = [rec.data * 1e6]
+    desc = [f"{pre} ({k})[uV]" for k in range(1, 65)]
+    for j, t in enumerate(truth.units[group]):
+        b = np.zeros((n, 1))
+        k = np.round(t * rec.sample_rate).astype(int) + 8
+        b[k[k < n], 0] = 1
+        cols.append(b)
+        desc.append(f"Decomposition of {pre} ({j + 1})[a.u]")
+    cols.append(np.linspace(0, 10, n)[:, None])
+    desc.append("acquired data[ %(MVC)]")
+    data = np.empty((1, 1), dtype=object)
+    data[0, 0] = np.concatenate(cols, axis=1).astype(np.float32)
+    d = np.empty((len(desc), 1), dtype=object)
+    for i, s in enumerate(desc):
+        d[i, 0] = s
+    savemat(path, {"Data": data, "Description": d,
+                   "SamplingFrequency": np.array([[int(rec.sample_rate)]])})
+
+
+def test_otb_export_decompose_and_score_against_its_reference(tmp_path, capsys):
+    from carpus.emg.hdemg import GeneratorSettings, generate
+
+    syn = generate(GeneratorSettings(duration=5.0, groups=("CST_FLE",), n_units=25, seed=1))
+    mat = tmp_path / "otb.mat"
+    _otb_export(mat, syn.recording, syn.discharges, "CST_FLE")
+    out = tmp_path / "dec"
+    app = _app()
+    app(args=["hdemg", "decompose", str(mat), "-o", str(out), "--iterations", "48",
+              "--sil-method", "squared", "--accept", "either", "--pnr", "25",
+              "--restart", "activity", "--patience", "32", "--notch", "none",
+              "--keep-all-channels", "--seed", "3"], standalone_mode=False)
+    info = json.loads((out / "decomposition.json").read_text())
+    assert info["grids"] == ["Test muscle"]
+    s = info["settings"]
+    assert (s["sil_method"], s["accept"], s["pnr_threshold"], s["notch"], s["bad_channels"],
+            s["patience"], s["seed"]) == ("squared", "either", 25.0, None, False, 32, 3)
+    assert info["mains_hz"] == {"Test muscle": None}
+    assert info["bad_channels"] == {"Test muscle": []}
+    assert "Negro" in info["definitions"]["sil"] and info["stop_reason"]["Test muscle"]
+    capsys.readouterr()
+    # score against OTB's reference decomposition in the .mat itself
+    app(args=["hdemg", "score", str(out), "--truth", str(mat)], standalone_mode=False)
+    rows = (out / "score.csv").read_text().splitlines()[1:]
+    matched = [r for r in rows if int(r.split(",")[2]) >= 0]
+    assert len(matched) >= 3
+    assert all(float(r.split(",")[3]) >= 0.9 for r in matched)
+
+
+def test_bad_decomposition_options(tmp_path):
+    from carpus.emg.hdemg import as_recording, write_hdemg
+
+    x = np.random.default_rng(0).standard_normal((6144, 64)) * 1e-6
+    write_hdemg(as_recording(x, 2048.0, grids=("g",)), tmp_path / "n.npy")
+    app = _app()
+    for opt, val, msg in (("--sil-method", "cubic", "sil_method"), ("--accept", "all", "accept"),
+                          ("--notch", "fifty", "notch"), ("--restart", "x", "restart")):
+        with pytest.raises(CarpusError, match=msg):
+            app(args=["hdemg", "decompose", str(tmp_path / "n.npy"), "-o", str(tmp_path / "o"),
+                      opt, val], standalone_mode=False)
+    assert not (tmp_path / "o").exists()
