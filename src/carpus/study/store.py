@@ -109,6 +109,12 @@ def _sha256(path: Path) -> str:
     return h.hexdigest()
 
 
+def _output_names(definition: StudyDefinition) -> tuple[str, ...]:
+    from carpus.study.workflows import output_names
+
+    return output_names(definition)
+
+
 def _unlink(path: Path) -> None:
     with contextlib.suppress(OSError):
         path.unlink()
@@ -369,6 +375,9 @@ class StudyStore:
                     f"{d} holds a different study ({store.definition.name!r}, fingerprint "
                     f"{store.manifest['fingerprint'][:12]}; this one is {fp[:12]}): its results are "
                     "kept; choose another output folder")
+            if list(store.manifest["outputs"]) != list(definition.outputs or output_names(definition)):
+                raise CarpusError(f"{d / 'manifest.json'}: garbled manifest: outputs differ from "
+                                  "the study's")
             from carpus.io import ensure_writable_dir
 
             store._clean_temporary()
@@ -477,6 +486,14 @@ class StudyStore:
         if (m.n_runs, m.n_chunks, m.chunk_size) != (definition.n_runs, definition.n_chunks,
                                                     definition.chunk_size):
             raise CarpusError(f"{path}: garbled manifest: sizes differ from its definition")
+        if (m.name, m.workflow, m.parameters) != (definition.name, definition.workflow,
+                                                   list(definition.parameter_paths)):
+            raise CarpusError(f"{path}: garbled manifest: name, workflow or parameters differ "
+                              "from its definition")
+        if definition.outputs is not None and m.outputs != list(definition.outputs) or (
+                definition.outputs is None and definition.workflow != "emg"
+                and m.outputs != list(_output_names(definition))):
+            raise CarpusError(f"{path}: garbled manifest: outputs differ from its definition's")
         records: dict[int, ChunkRecord] = {}
         for key, r in m.chunks.items():
             if not key.isdigit() or int(key) >= m.n_chunks:
