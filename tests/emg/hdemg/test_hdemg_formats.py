@@ -62,11 +62,14 @@ def test_bad_files(tmp_path):
         as_recording(np.zeros((10, 63)), 2048.0)
 
 
-def _otb(path, raw: np.ndarray, *, bits=16, grid_id="GR08MM1305", gain=150.0):
-    """Write a minimal .otb+ archive: one 64-ch grid on adapter 1, 2 AUX channels."""
+def _otb(path, raw: np.ndarray, *, bits=16, grid_id="GR08MM1305", gain=150.0,
+         device="QUATTROCENTO", channel_gain=1.0):
+    """Write a minimal .otb+ archive: one 64-ch grid on adapter 1, 2 AUX channels, with the
+    ``<Device Name=...>`` header of ``device``."""
     n_ch = raw.shape[1]
-    chans = "".join(f'<Channel Index="{i}" ID="{grid_id}" Gain="1"/>' for i in range(64))
-    xml = (f'<Device Name="QUATTROCENTO" SampleFrequency="2048" DeviceTotalChannels="{n_ch}" '
+    chans = "".join(f'<Channel Index="{i}" ID="{grid_id}" Gain="{channel_gain}"/>'
+                    for i in range(64))
+    xml = (f'<Device Name="{device}" SampleFrequency="2048" DeviceTotalChannels="{n_ch}" '
            f'ad_bits="{bits}"><Channels>'
            f'<Adapter ID="AdapterLP" Gain="{gain}" ChannelStartIndex="0" HighPassFilter="10" '
            f'LowPassFilter="500">{chans}</Adapter>'
@@ -96,9 +99,33 @@ def test_otb_plus(tmp_path, bits):
     rec = read_hdemg(tmp_path / "rec.otb+")
     assert rec.grids == ("grid1",) and rec.data.shape == (400, 64)
     assert rec.layouts[0].name == "GR08MM1305" and rec.sample_rate == 2048.0
-    np.testing.assert_allclose(rec.data, raw[:, :64] * 3.3 / 2 ** bits / 150.0)
+    # QUATTROCENTO: 5 V ADC range, the adapter gain only (OT's conversion script)
+    np.testing.assert_allclose(rec.data, raw[:, :64] * 5.0 / 2 ** bits / 150.0)
     named = read_otb_plus(tmp_path / "rec.otb+", grids=("CST_FLE",))
     assert named.grids == ("CST_FLE",)
+
+
+@pytest.mark.parametrize(("device", "volts", "bits", "gain"), [
+    ("QUATTROCENTO", 5.0, 16, 150.0), ("QUATTRO", 5.0, 16, 150.0), ("DUE", 5.0, 16, 200.0),
+    ("DUE+", 3.3, 16, 202.0), ("QUATTRO+", 3.3, 16, 202.0),
+    ("SESSANTAQUATTRO", 4.8, 24, 256.0), ("MUOVI", 4.8, 16, 256.0)])
+def test_otb_plus_conversion_per_device(tmp_path, device, volts, bits, gain):
+    rng = np.random.default_rng(5)
+    raw = rng.integers(-3000, 3000, size=(200, 66))
+    # a channel gain in the header is not applied: the vendor divides by the adapter's
+    _otb(tmp_path / "d.otb+", raw, bits=bits, gain=gain, device=device, channel_gain=2.0)
+    rec = read_otb_plus(tmp_path / "d.otb+")
+    np.testing.assert_allclose(rec.data, raw[:, :64] * volts / 2 ** bits / gain, rtol=1e-12)
+    assert rec.meta["adc_range_V"] == volts and rec.meta["device"] == device
+
+
+def test_otb_plus_unknown_device(tmp_path):
+    raw = np.ones((20, 66))
+    _otb(tmp_path / "x.otb+", raw, device="SYNCSTATION")
+    with pytest.raises(FileFormatError, match="unknown OT Bioelettronica device 'SYNCSTATION'"):
+        read_otb_plus(tmp_path / "x.otb+")
+    rec = read_otb_plus(tmp_path / "x.otb+", adc_range=5.0)
+    np.testing.assert_allclose(rec.data, 5.0 / 2 ** 16 / 150.0)
 
 
 def test_otb_plus_errors(tmp_path):

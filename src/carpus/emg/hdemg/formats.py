@@ -27,8 +27,14 @@ vendor's MATLAB ``OpenOTBplus.m`` and by MNE-Python's ``read_raw_otb``) holding
   a channel's ID names its grid (e.g. ``GR08MM1305``);
 * ``patient.xml`` and others (ignored).
 
-Conversion to volts: ``v = raw · 3.3 / 2^ad_bits / gain`` with ``gain`` the product of
-the adapter and channel gains (the vendor's script gives mV, the same times 1000).
+Conversion to volts, per device (OT Bioelettronica's conversion script for OTB+
+files, ``OpenOTBplus.m``; the rule quoted in carpus issue 19):
+``v = raw · range / 2^ad_bits / gain_adapter`` with the ADC input ``range``
+(:data:`OTB_ADC_RANGE`) 5 V for QUATTROCENTO, QUATTRO and DUE, 3.3 V for DUE+ and
+QUATTRO+, 4.8 V for SESSANTAQUATTRO and MUOVI, and the **adapter** gain only (the
+vendor's script gives mV, the same times 1000). Another device is refused unless
+``adc_range`` is given. Departure: carpus before issue 19 used 3.3 V for every device
+and multiplied the adapter gain by the channels' gains (off by up to 1.5x).
 Each adapter whose channels are a known grid becomes one grid; auxiliary, quaternion,
 buffer, ramp and load-cell channels are skipped.
 """
@@ -50,11 +56,28 @@ from carpus.io import atomic_path, write_json
 
 from carpus.emg.hdemg.layout import LAYOUTS, GridLayout, HDEMGRecording, grid_layout
 
-__all__ = ["read_hdemg", "write_hdemg", "read_otb_plus", "sidecar_of"]
+__all__ = ["read_hdemg", "write_hdemg", "read_otb_plus", "sidecar_of", "OTB_ADC_RANGE",
+           "otb_adc_range"]
 
 _UNITS = {"v": 1.0, "mv": 1e-3, "uv": 1e-6, "µv": 1e-6}
 _NON_DATA = ("quaternion", "buffer", "ramp", "loadcell", "aux")
-_OTB_RANGE = 3.3  # V, ADC range of the OT amplifiers
+#: V, ADC input range per OT Bioelettronica device (the ``<Device Name=>`` of the .xml),
+#: from the vendor's OTB+ conversion script (module docstring).
+OTB_ADC_RANGE: dict[str, float] = {
+    "QUATTROCENTO": 5.0, "QUATTRO": 5.0, "DUE": 5.0,
+    "DUE+": 3.3, "QUATTRO+": 3.3,
+    "SESSANTAQUATTRO": 4.8, "MUOVI": 4.8,
+}
+
+
+def otb_adc_range(device: str) -> float:
+    """The ADC range (V) of an OT device name (case and spaces ignored); raises if unknown."""
+    key = "".join(str(device).split()).upper()
+    if key not in OTB_ADC_RANGE:
+        raise FileFormatError(f"unknown OT Bioelettronica device {device!r}: its ADC range is "
+                              f"not known (known: {', '.join(OTB_ADC_RANGE)}); pass adc_range= "
+                              "in volts")
+    return OTB_ADC_RANGE[key]
 
 
 def sidecar_of(path: str | Path) -> Path:
@@ -212,13 +235,16 @@ def _decode(raw: bytes, bits: int, n_chan: int, where: Path) -> np.ndarray:
     return v.reshape(n, n_chan).astype(np.float64)
 
 
-def read_otb_plus(path: str | Path, *, grids: Sequence[str] | None = None) -> HDEMGRecording:
+def read_otb_plus(path: str | Path, *, grids: Sequence[str] | None = None,
+                  adc_range: float | None = None) -> HDEMGRecording:
     """Read an OT Bioelettronica ``.otb+`` archive (see the module docstring).
 
     Parameters
     ----------
     path : the archive.
     grids : names for the grids found, in adapter order (default ``grid1``, ...).
+    adc_range : V, the ADC input range; default from the device name
+        (:data:`OTB_ADC_RANGE`).
     """
     p = Path(path)
     try:
@@ -253,6 +279,15 @@ def read_otb_plus(path: str | Path, *, grids: Sequence[str] | None = None) -> HD
         raise FileFormatError(f"{p}: <Device> SampleFrequency={fs!r}; need a rate in "
                               "[100, 1e6] Hz")
     data = _decode(raw, bits, n_chan, p)
+    if adc_range is None:
+        try:
+            v_range = otb_adc_range(root.get("Name", ""))
+        except FileFormatError as exc:
+            raise FileFormatError(f"{p}: {exc}") from None
+    else:
+        v_range = float(adc_range)
+        if not (math.isfinite(v_range) and v_range > 0):
+            raise CarpusError(f"adc_range must be a positive voltage; got {adc_range!r}")
     columns: list[np.ndarray] = []
     layouts: list[GridLayout] = []
     for adapter in root.iter("Adapter"):
@@ -275,14 +310,14 @@ def read_otb_plus(path: str | Path, *, grids: Sequence[str] | None = None) -> HD
                                   f"{adapter.get('ID')!r}; known: {', '.join(LAYOUTS)}")
         lay = LAYOUTS[layout_id.upper()]
         idx = np.array([start + int(c.get("Index", k)) for k, c in enumerate(chans)])
-        gains = np.array([a_gain * float(c.get("Gain", "1")) for c in chans])
+        gains = np.full(len(chans), a_gain)         # the adapter gain only (vendor's rule)
         if idx.size != lay.n_channels:
             raise FileFormatError(f"{p}: adapter {adapter.get('ID')!r} has {idx.size} channels "
                                   f"but a {lay.name} grid has {lay.n_channels}")
         if idx.max() >= n_chan or not np.all(gains > 0) or not np.all(np.isfinite(gains)):
             raise FileFormatError(f"{p}: adapter {adapter.get('ID')!r}: channel index or gain "
                                   "out of range")
-        columns.append(data[:, np.sort(idx)] * (_OTB_RANGE / 2 ** bits)
+        columns.append(data[:, np.sort(idx)] * (v_range / 2 ** bits)
                        / gains[np.argsort(idx)])
         layouts.append(lay)
     if not layouts:
@@ -294,4 +329,5 @@ def read_otb_plus(path: str | Path, *, grids: Sequence[str] | None = None) -> HD
         raise FileFormatError(f"{p}: SampleFrequency {fs!r} is invalid")
     return HDEMGRecording(data=np.concatenate(columns, axis=1), sample_rate=fs, grids=names,
                           layouts=tuple(layouts),
-                          meta={"file": str(p), "device": root.get("Name", ""), "ad_bits": bits})
+                          meta={"file": str(p), "device": root.get("Name", ""), "ad_bits": bits,
+                                "adc_range_V": v_range})
