@@ -102,7 +102,8 @@ def test_tremor_on_an_opensim_model_through_the_core(tmp_path, opensim_dir):
     ({"burst_frequency": 1e9}, r"tremor: 5 s with 1e\+09-Hz bursts needs about 4.7 TiB, above the limit"),
     ({"burst_frequency": 2000.0}, r"--burst-frequency 2000 Hz is above 1000 Hz"),
     ({"rtol": 1e-300}, r"--rtol 1e-300: below machine precision; use at least 1e-13"),
-    ({"atol": -1.0}, r"--atol -1: must be a number in \(0, 1\)"),
+    ({"atol": -1.0}, r"--atol -1: must be a number in \[1e-15, 1\)"),
+    ({"atol": 1e-300}, r"--atol 1e-300: must be a number in \[1e-15, 1\)"),
     ({"duration": 3600.0, "burst_frequency": 900.0, "max_memory": "1M"},
      r"needs about 5.2 GiB, above the limit of 1.0 MiB \(--max-memory\)"),
 ])

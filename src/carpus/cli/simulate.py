@@ -147,6 +147,9 @@ def run_simulate(
         raise CarpusError(f"--rtol/--atol must be positive finite numbers; got {rtol:g}, {atol:g}")
     if rtol < 1e-13:
         raise CarpusError(f"--rtol {rtol:g}: below machine precision; use at least 1e-13")
+    if atol < 1e-15:
+        raise CarpusError(f"--atol {atol:g}: too small (the error norm overflows on states at "
+                          "rest); use at least 1e-15")
     from carpus.io.validate import check_memory, memory_limit
 
     if max_memory is not None:

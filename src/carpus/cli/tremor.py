@@ -119,6 +119,8 @@ def _protocol(pw: dict[str, float], muscles: Sequence[str], *, burst_frequency: 
 MAX_FREQUENCY_HZ = 1000.0
 #: Tolerances below this are below what float64 arithmetic can deliver.
 MIN_RTOL = 1e-13
+#: Smaller absolute tolerances make the error norm overflow on states at rest (zero).
+MIN_ATOL = 1e-15
 
 
 def check_options(*, duration: float, burst_frequency: float, pulse_frequency: float,
@@ -159,8 +161,8 @@ def check_options(*, duration: float, burst_frequency: float, pulse_frequency: f
         raise CarpusError(f"--rtol {rtol:g}: " + ("below machine precision; use at least "
                                                   f"{MIN_RTOL:g}" if rtol < MIN_RTOL
                                                   else "must be a number in [1e-13, 1)"))
-    if not (math.isfinite(atol) and 0 < atol < 1):
-        raise CarpusError(f"--atol {atol:g}: must be a number in (0, 1)")
+    if not (math.isfinite(atol) and MIN_ATOL <= atol < 1):
+        raise CarpusError(f"--atol {atol:g}: must be a number in [{MIN_ATOL:g}, 1)")
 
 
 def run_tremor(
