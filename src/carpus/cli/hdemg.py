@@ -190,14 +190,17 @@ def _truth_file(truth: Path) -> Path:
 
 
 def _read_truth(truth: Path) -> Any:
-    """Discharges of the truth: a discharge CSV, a synth folder, or an OTBioLab+ ``.mat``
-    export (its reference decomposition)."""
+    """Discharges of the truth: a discharge CSV, a synth folder, an OTBioLab+ ``.mat``
+    export (its reference decomposition), or a DEMUSE/MUedit ``.mat`` decomposition."""
     from carpus.emg.neural import read_discharges
 
     if truth.suffix.lower() == ".mat" and truth.is_file():
-        from carpus.emg.hdemg.otb_mat import read_otb_mat
+        from carpus.emg.hdemg.demuse import read_decomposition_mat
+        from carpus.emg.hdemg.otb_mat import is_otb_mat, read_otb_mat
 
-        return read_otb_mat(truth).reference
+        if is_otb_mat(truth):
+            return read_otb_mat(truth).reference
+        return read_decomposition_mat(truth)           # DEMUSE or MUedit
     return read_discharges(_truth_file(truth))
 
 
@@ -298,7 +301,7 @@ def decompose_command(
 @hdemg_app.command("score")
 def score_command(
     folder: Annotated[Path, typer.Argument(help="Output folder of `carpus hdemg decompose`.")],
-    truth: Annotated[Path, typer.Option("--truth", help="True discharges CSV, a synth folder, or an OTBioLab+ .mat export (its reference decomposition).")],
+    truth: Annotated[Path, typer.Option("--truth", help="True discharges CSV, a synth folder, an OTBioLab+ .mat export (its reference decomposition) or a DEMUSE/MUedit .mat decomposition.")],
 ) -> None:
     """Rate of agreement (±0.5 ms after a lag search) of every unit with the truth."""
     from rich.console import Console

@@ -12,7 +12,8 @@ matching) judge the result; :mod:`~carpus.emg.hdemg.oracle` says which true unit
 are detectable; :mod:`~carpus.emg.hdemg.formats` reads ``.otb+`` and generic
 arrays, :mod:`~carpus.emg.hdemg.otb_mat` OTBioLab+ ``.mat`` exports (with OTB's
 reference decomposition and the force), :mod:`~carpus.emg.hdemg.openhdemg_json`
-openhdemg's JSON emgfile. Discharges are :class:`carpus.emg.MotorUnitDischarges`, one group per grid,
+openhdemg's JSON emgfile, :mod:`~carpus.emg.hdemg.demuse` DEMUSE/MUedit
+decompositions. Discharges are :class:`carpus.emg.MotorUnitDischarges`, one group per grid,
 so cumulative spike trains feed the EMG-driven pipeline directly.
 """
 
@@ -31,6 +32,7 @@ from carpus.emg.hdemg.decompose import (
     SaturatedChannelWarning,
     decompose,
 )
+from carpus.emg.hdemg.demuse import read_decomposition_mat
 from carpus.emg.hdemg.formats import read_hdemg, read_otb_plus, write_hdemg
 from carpus.emg.hdemg.generator import GeneratorSettings, SyntheticHDEMG, default_excitation, generate
 from carpus.emg.hdemg.layout import LAYOUTS, GridLayout, HDEMGRecording, as_recording, grid_layout
@@ -51,7 +53,7 @@ __all__ = [
     "Contrast", "Decomposition", "DecompositionSettings", "MotorUnit", "NoMotorUnitsWarning",
     "SaturatedChannelWarning", "decompose",
     "read_hdemg", "read_otb_plus", "write_hdemg", "OTBExport", "read_otb_mat",
-    "OpenHDEMGFile", "read_openhdemg", "write_openhdemg",
+    "OpenHDEMGFile", "read_openhdemg", "write_openhdemg", "read_decomposition_mat",
     "GeneratorSettings", "SyntheticHDEMG", "default_excitation", "generate",
     "LAYOUTS", "GridLayout", "HDEMGRecording", "as_recording", "grid_layout",
     "OracleUnit", "detectable_units",
