@@ -31,11 +31,11 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-import carpus  # noqa: E402
-from carpus.io.osim import OsimWarning, read_osim  # noqa: E402
-from carpus.spec import MovingPathPointSpec  # noqa: E402
+from _timing import ROOT, best_of, machine, skipped, write_json
 
-from _timing import ROOT, best_of, machine, skipped, write_json  # noqa: E402
+import carpus
+from carpus.io.osim import OsimWarning, read_osim
+from carpus.spec import MovingPathPointSpec
 
 DATA = ROOT.parent / "shared" / "data" / "opensim"
 RESULTS = ROOT / "benchmarks" / "results" / "osim_geometry.json"

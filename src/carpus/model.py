@@ -313,7 +313,7 @@ def _non_finite(value: Any, where: str, seen: set[int]) -> str | None:
         return None
     if dataclasses.is_dataclass(value) and not isinstance(value, type):
         module = type(value).__module__
-        if not (module.startswith("carpus.spec") or module.startswith("carpus.geometry")):
+        if not module.startswith(("carpus.spec", "carpus.geometry")):
             return None  # muscle curves, activation, passive moments: checked by their own classes
         for f in dataclasses.fields(value):
             if f.name in ("osim_properties", "description", "citation"):

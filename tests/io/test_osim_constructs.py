@@ -247,7 +247,7 @@ def test_ellipsoid_joint_matches_opensim(tmp_path, monkeypatch):
     m.printToXML(str(path))
     model = _read(path)
     poses = _random(model, 40, seed=9)
-    model, om, g, lengths, arms = _against_opensim(path, poses)
+    model, _, g, lengths, arms = _against_opensim(path, poses)
     assert list(model.coordinate_rotational) == [True] * 4
     assert np.max(np.abs(g.length - lengths)) <= 1e-12
     from carpus.geometry.kinematics import axis_rotation
@@ -343,7 +343,7 @@ def test_scapulothoracic_joint_matches_opensim(tmp_path, monkeypatch):
     m.printToXML(str(path))
     model = _read(path)
     poses = _random(model, 30, seed=9)
-    model, om, g, lengths, arms = _against_opensim(path, poses)
+    model, _, g, lengths, arms = _against_opensim(path, poses)
     assert list(model.coordinate_rotational) == [True] * 5
     assert np.max(np.abs(g.length - lengths)) <= 1e-12
     from carpus.geometry.kinematics import axis_rotation
