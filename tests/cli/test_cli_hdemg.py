@@ -121,7 +121,7 @@ def test_otb_export_decompose_and_score_against_its_reference(tmp_path, capsys):
     app(args=["hdemg", "decompose", str(mat), "-o", str(out), "--iterations", "48",
               "--sil-method", "squared", "--accept", "either", "--pnr", "25",
               "--restart", "activity", "--patience", "32", "--notch", "none",
-              "--keep-all-channels", "--seed", "3"], standalone_mode=False)
+              "--keep-all-channels", "--seed", "3", "--openhdemg"], standalone_mode=False)
     info = json.loads((out / "decomposition.json").read_text())
     assert info["grids"] == ["Test muscle"]
     s = info["settings"]
@@ -130,6 +130,14 @@ def test_otb_export_decompose_and_score_against_its_reference(tmp_path, capsys):
     assert info["mains_hz"] == {"Test muscle": None}
     assert info["bad_channels"] == {"Test muscle": []}
     assert "Negro" in info["definitions"]["sil"] and info["stop_reason"]["Test muscle"]
+    from carpus.emg.hdemg.openhdemg_json import read_openhdemg
+
+    oh = read_openhdemg(out / "openhdemg_Test_muscle.json", grid="Test muscle")
+    ours = read_discharges(out / "discharges.csv")
+    assert oh.discharges.n_units("Test muscle") == ours.n_units("Test muscle") >= 3
+    for a, b in zip(oh.discharges.units["Test muscle"], ours.units["Test muscle"], strict=True):
+        np.testing.assert_allclose(a, b, atol=1e-9)
+    np.testing.assert_allclose(oh.recording.data, syn.recording.data, rtol=1e-6)
     capsys.readouterr()
     # score against OTB's reference decomposition in the .mat itself
     app(args=["hdemg", "score", str(out), "--truth", str(mat)], standalone_mode=False)

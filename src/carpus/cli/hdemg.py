@@ -72,8 +72,8 @@ def synth(output: Path, *, snr: float = 20.0, duration: float = 30.0, n_units: i
 def decompose_file(path: Path, output: Path, *, iterations: int = 200, extension: int = 16,
                    sil: float = 0.9, figures: bool = True,
                    progress: Callable[[int, int, int], None] | None = None,
-                   max_memory: str | None = None, options: dict[str, Any] | None = None
-                   ) -> tuple[Any, list[Path], list[str]]:
+                   max_memory: str | None = None, options: dict[str, Any] | None = None,
+                   openhdemg: bool = False) -> tuple[Any, list[Path], list[str]]:
     """Decompose ``path`` and write the results into ``output``.
 
     Writes ``discharges.csv`` (group,unit,time_s), ``discharges.json``, ``cst.sto``
@@ -81,7 +81,8 @@ def decompose_file(path: Path, output: Path, *, iterations: int = 200, extension
     unit), ``decomposition.json``, ``raster.png`` and ``muap_<grid>_<k>.png``.
     ``options`` are further :class:`~carpus.emg.hdemg.decompose.DecompositionSettings`
     fields (``sil_method``, ``accept``, ``pnr_threshold``, ``restart``, ``patience``,
-    ``notch``, ``bad_channels``, ``seed``, ...).
+    ``notch``, ``bad_channels``, ``seed``, ...). ``openhdemg`` also writes each grid as
+    openhdemg's JSON emgfile, ``openhdemg_<grid>.json``.
     Returns (decomposition, files, warning messages).
     """
     from carpus.emg.hdemg.decompose import DecompositionSettings, decompose
@@ -150,6 +151,12 @@ def decompose_file(path: Path, output: Path, *, iterations: int = 200, extension
                         "pnr_db": "Holobar 2014: 10 log10(mean s^2 at spikes / elsewhere)"},
         "warnings": notes,
     }, output / "decomposition.json"))
+    if openhdemg:
+        from carpus.emg.hdemg.openhdemg_json import write_openhdemg
+
+        for g in dec.grids:
+            safe = "".join(c if c.isalnum() or c in "-_" else "_" for c in g)
+            files.append(write_openhdemg(output / f"openhdemg_{safe}.json", rec, dec, grid=g))
     if figures:
         files.append(save_figure(RasterDisplay(dec).plot(), output / "raster.png"))
         for u, k in records:
@@ -272,6 +279,7 @@ def decompose_command(
     notch: Annotated[str, typer.Option("--notch", help="Mains notch: auto (detect 50/60 Hz), none, or a frequency in Hz.")] = "auto",
     bad_channels: Annotated[bool, typer.Option("--bad-channels/--keep-all-channels", help="Flag and exclude bad channels (amplitude, correlation with neighbours).")] = True,
     seed: Annotated[int, typer.Option("--seed", help="Random seed of the start points.")] = 0,
+    openhdemg: Annotated[bool, typer.Option("--openhdemg", help="Also write each grid as openhdemg's JSON emgfile (openhdemg_<grid>.json).")] = False,
     max_memory: Annotated[str | None, typer.Option("--max-memory", help="Refuse runs estimated above this size, e.g. 4G (default: half the RAM).")] = None,
 ) -> None:
     """Decompose into motor units; write discharges, CSTs (.sto), quality table and figures."""
@@ -290,7 +298,7 @@ def decompose_command(
             progress=progress, max_memory=max_memory,
             options={"sil_method": sil_method, "accept": accept, "pnr_threshold": pnr,
                      "restart": restart, "patience": patience, "notch": notch,
-                     "bad_channels": bad_channels, "seed": seed})
+                     "bad_channels": bad_channels, "seed": seed}, openhdemg=openhdemg)
     for n in notes:
         print(f"carpus: warning: {n}", file=sys.stderr)
     counts = ", ".join(f"{g}: {len(dec.grid_units(g))}" for g in dec.grids)
