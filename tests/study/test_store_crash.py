@@ -174,15 +174,18 @@ def _alive(pid: int) -> bool:
     return stat[stat.rfind(")") + 2] != "Z"
 
 
-def _wait_for(pred, pid: int, timeout: float = 60.0) -> bool:
-    """Busy-poll ``pred`` (no sleep: the windows between files are milliseconds) while
-    ``pid`` lives; True when it held."""
+def _wait_for(pred, pid: int, timeout: float = 60.0, spin: bool = False) -> bool:
+    """Poll ``pred`` every 2 ms, or without pause with ``spin`` (the window between the
+    folder, the lock and the manifest is a few milliseconds), while ``pid`` lives; True
+    when it held."""
     t0 = time.monotonic()
     while time.monotonic() - t0 < timeout:
         if pred():
             return True
         if not _alive(pid):
             return False
+        if not spin:
+            time.sleep(0.002)
     return False
 
 
@@ -206,9 +209,9 @@ def test_sigkill_at_20_moments_then_resume_equals_uninterrupted_run(toml, refere
         if kind == "delay":
             time.sleep(arg)
         elif kind == "folder":  # created just before the lock, the lock before the manifest
-            _wait_for(out.exists, pid)
+            _wait_for(out.exists, pid, spin=True)
         elif kind == "lock":
-            _wait_for(lambda t=before_tok: _token(out) not in (None, t), pid)
+            _wait_for(lambda t=before_tok: _token(out) not in (None, t), pid, spin=True)
         elif kind == "tmp":
             _wait_for(lambda: _chunk_tmp(out), pid)
         else:
@@ -382,20 +385,20 @@ def _descendants(pid: int) -> set[int]:
     return out
 
 
-def test_pool_workers_exit_when_the_run_is_killed(toml, tmp_path):
+def test_pool_workers_exit_when_the_run_is_killed(toml, zygote, tmp_path):
     """``--workers 2``: after a SIGKILL of the run, its pool workers and the resource
-    tracker are gone (measured: within 0.1-0.6 s; bound 20 s), and the run resumes."""
+    tracker are gone (measured: within 0.2 s, the polling step; before the fix they were
+    all alive 20 s later), and the run resumes."""
     out = tmp_path / "study"
-    run = subprocess.Popen([sys.executable, "-m", "carpus", "study", "run", str(toml), "-o",
-                            str(out), "--workers", "2"], stdout=subprocess.DEVNULL,
-                           stderr=subprocess.DEVNULL)
+    run = zygote.spawn(["study", "run", str(toml), "-o", str(out), "--workers", "2"],
+                       tmp_path / "pool.log")
     try:
-        assert _wait_for(lambda: _records(out) >= 1, run.pid, timeout=180)
-        kids = _descendants(run.pid)
+        assert _wait_for(lambda: _records(out) >= 1, run, timeout=180)
+        kids = _descendants(run)
         assert len(kids) >= 2  # two workers (and the resource tracker)
     finally:
-        run.kill()
-        run.wait()
+        os.kill(run, signal.SIGKILL)
+        zygote.wait(run)
     t0 = time.monotonic()
     while any(_alive(k) for k in kids) and time.monotonic() - t0 < 20.0:
         time.sleep(0.05)

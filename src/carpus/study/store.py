@@ -146,6 +146,8 @@ def _pid_alive(pid: int, start: int | None) -> bool:
     """Whether ``pid`` is the live process that was started at ``start`` (this host)."""
     if pid <= 0:
         return False
+    if os.name == "nt":  # pragma: no cover - os.kill(pid, 0) would send CTRL_C_EVENT
+        return True  # cannot tell: the lock is kept, the message says to delete it
     try:
         os.kill(pid, 0)
     except ProcessLookupError:
