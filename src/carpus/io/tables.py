@@ -19,6 +19,13 @@ OpenSim layout written::
 
 CSV layout written: ``# name=<name>``, ``# inDegrees=yes|no``, ``# <key>=<value>``
 and ``# <comment>`` lines, then the comma-separated labels and rows.
+
+Reading refuses (one line naming the file, the line and the value; issue 17): text
+that is not UTF-8, a column label given twice, two ``inDegrees`` lines that disagree,
+and a file whose parsing would need more memory than the limit
+(:func:`carpus.io.validate.memory_limit`; about 15 times the file's size, measured
+on a 32-MB, 10^6-row ``.mot``). Checks that need a model (the angle unit, ranges, time
+steps) are :func:`carpus.io.validate.checked_motion`.
 """
 
 from __future__ import annotations
