@@ -48,20 +48,20 @@ def forward_rows(d: dict[str, Any]) -> list[str]:
     commit = d["machine"]["commit"]
     return [
         (f"| `bench_forward.py`: `wrist_hand_wrist6.osim`, 1 s, the same job at equal accuracy "
-        f"(Schutte1993 / Thelen2003 / Millard2012 muscles; `benchmarks/results/forward.json`, "
-        f"commit {commit}) | {call} ms per `simulate` call (integration {integ} ms) | "
-        f"**{x_call}** OpenSim 4.6's Manager at accuracy 1e-8 ({osim} s); {x_int} counting the "
-        f"integration only. The goal, 100×, is {met} |"),
+         f"(Schutte1993 / Thelen2003 / Millard2012 muscles; `benchmarks/results/forward.json`, "
+         f"commit {commit}) | {call} ms per `simulate` call (integration {integ} ms) | "
+         f"**{x_call}** OpenSim 4.6's Manager at accuracy 1e-8 ({osim} s); {x_int} counting the "
+         f"integration only. The goal, 100×, is {met} |"),
         (f"| `bench_forward.py`: the same job, {b['members']:,} members ({b['threads']} threads) | "
-        f"{b['simulated_s_per_wall_s']:.0f} simulated s per wall s | "
-        f"{b['speedup_vs_opensim']:.0f}× {b['members']:,} OpenSim runs; "
-        f"{b['speedup_vs_sequential_carpus']:.1f}× {b['members']:,} single carpus calls; the goal, "
-        f"20,000 s/s, is {'met' if b['simulated_s_per_wall_s'] >= 20000 else 'not met'} |"),
+         f"{b['simulated_s_per_wall_s']:.0f} simulated s per wall s | "
+         f"{b['speedup_vs_opensim']:.0f}× {b['members']:,} OpenSim runs; "
+         f"{b['speedup_vs_sequential_carpus']:.1f}× {b['members']:,} single carpus calls; the goal, "
+         f"20,000 s/s, is {'met' if b['simulated_s_per_wall_s'] >= 20000 else 'not met'} |"),
         (f"| `bench_forward.py`: Monsabert wrist, rigid tendons, 1 s, vs MuJoCo's `mj_step` loop "
-        f"(2 ms steps, MuJoCo muscle actuators, same geometry and inertia; curves and integrator "
-        f"differ) | {m['carpus_dp5']['call_s'] * 1e3:.0f} ms (error-controlled DP5, rtol "
-        f"{m['carpus_dp5']['rtol']:g}) | MuJoCo {m['mujoco_python_loop_s'] * 1e3:.1f} ms: "
-        f"**{_x(ratio)}** (the goal, 2×, is {'met' if ratio >= 2 else 'not met'}) |"),
+         f"(2 ms steps, MuJoCo muscle actuators, same geometry and inertia; curves and integrator "
+         f"differ) | {m['carpus_dp5']['call_s'] * 1e3:.0f} ms (error-controlled DP5, rtol "
+         f"{m['carpus_dp5']['rtol']:g}) | MuJoCo {m['mujoco_python_loop_s'] * 1e3:.1f} ms: "
+         f"**{_x(ratio)}** (the goal, 2×, is {'met' if ratio >= 2 else 'not met'}) |"),
     ]
 
 
@@ -72,18 +72,18 @@ def mujoco_rows(d: dict[str, Any]) -> list[str]:
     fast = c[d["fastest_mujoco_loop"]]
     return [
         (f"| `bench_mujoco.py`: Monsabert wrist with one cylinder per muscle, "
-        f"{d['sizes']['muscles']} tendons × {d['sizes']['poses']:,} poses, exported with "
-        f"`write_mjcf`; MuJoCo {d['machine']['mujoco']} compiled once, outside the timing "
-        f"(`benchmarks/results/mujoco.json`, commit {d['machine']['commit']}) | "
-        f"{c['carpus']['M_muscle_pose_per_s']:.1f} M muscle·pose/s (2 numba threads; "
-        f"{c['carpus_1thread']['M_muscle_pose_per_s']:.1f} M on 1) | "
-        f"**{_x(r['carpus_vs_fastest_loop'])}** the fastest MuJoCo loop ({fast['label']}: "
-        f"{fast['M_muscle_pose_per_s']:.1f} M/s); **{_x(r['carpus_vs_batch_2threads'])}** "
-        f"MuJoCo's `mujoco.batch.Batch.forward` on 2 threads "
-        f"({c['mujoco_batch_2threads']['M_muscle_pose_per_s']:.1f} M/s); "
-        f"{_x(r['carpus_vs_old_baseline'])} the former baseline that compiled the MJCF and "
-        f"densified `ten_J` per pose. Lengths and moment arms agree to "
-        f"{d['agreement_worst_m']:.1e} m |"),
+         f"{d['sizes']['muscles']} tendons × {d['sizes']['poses']:,} poses, exported with "
+         f"`write_mjcf`; MuJoCo {d['machine']['mujoco']} compiled once, outside the timing "
+         f"(`benchmarks/results/mujoco.json`, commit {d['machine']['commit']}) | "
+         f"{c['carpus']['M_muscle_pose_per_s']:.1f} M muscle·pose/s (2 numba threads; "
+         f"{c['carpus_1thread']['M_muscle_pose_per_s']:.1f} M on 1) | "
+         f"**{_x(r['carpus_vs_fastest_loop'])}** the fastest MuJoCo loop ({fast['label']}: "
+         f"{fast['M_muscle_pose_per_s']:.1f} M/s); **{_x(r['carpus_vs_batch_2threads'])}** "
+         f"MuJoCo's `mujoco.batch.Batch.forward` on 2 threads "
+         f"({c['mujoco_batch_2threads']['M_muscle_pose_per_s']:.1f} M/s); "
+         f"{_x(r['carpus_vs_old_baseline'])} the former baseline that compiled the MJCF and "
+         f"densified `ten_J` per pose. Lengths and moment arms agree to "
+         f"{d['agreement_worst_m']:.1e} m |"),
     ]
 
 
@@ -92,15 +92,15 @@ def tremor_rows(d: dict[str, Any]) -> list[str]:
     one, b = d["single_run"], d["batch"]
     return [
         (f"| `bench_tremor.py`: Yao 2012 FES tremor on the forward-dynamics core, 5 s, paper "
-        f"protocol, rtol = atol = 1e-6 (`benchmarks/results/tremor.json`, commit "
-        f"{d['machine']['commit']}; 1-min load {d['machine']['load_average_start'][0]:.1f} on "
-        f"{d['machine']['cpu_count']} cores) | {one['wall_s'] * 1e3:.0f} ms per run, "
-        f"{one['real_time_factor']:.0f}× real time; {b['members']:,}-member batch "
-        f"(parameters ±20 %, 100-Hz output) {b['wall_s']:.1f} s, "
-        f"{b['simulated_s_per_s']:.0f} simulated s per s | "
-        f"{_x(b['ratio_one_by_one_over_batch'])} the same members one call each. The dedicated "
-        f"Yao integrator this replaced ran one 5-s run in 4–5 ms; the like-for-like OpenSim "
-        f"comparison is `bench_forward.py` |"),
+         f"protocol, rtol = atol = 1e-6 (`benchmarks/results/tremor.json`, commit "
+         f"{d['machine']['commit']}; 1-min load {d['machine']['load_average_start'][0]:.1f} on "
+         f"{d['machine']['cpu_count']} cores) | {one['wall_s'] * 1e3:.0f} ms per run, "
+         f"{one['real_time_factor']:.0f}× real time; {b['members']:,}-member batch "
+         f"(parameters ±20 %, 100-Hz output) {b['wall_s']:.1f} s, "
+         f"{b['simulated_s_per_s']:.0f} simulated s per s | "
+         f"{_x(b['ratio_one_by_one_over_batch'])} the same members one call each. The dedicated "
+         f"Yao integrator this replaced ran one 5-s run in 4–5 ms; the like-for-like OpenSim "
+         f"comparison is `bench_forward.py` |"),
     ]
 
 
@@ -124,9 +124,9 @@ def geometry_rows(d: dict[str, Any]) -> list[str]:
         f"results agree to {d['agreement_worst_m']:.1e} m")
     return [
         (f"| `bench_geometry.py`: length + moment arms, Monsabert wrist, {z['muscles']} muscles × "
-        f"{z['poses']:,} poses ({_src('geometry', d)}) | "
-        f"{d['carpus']['M_muscle_pose_per_s']:.2g} M muscle·pose/s | "
-        f"{r['vectorised_vs_loop']:.0f}× a per-pose Python loop of the same code ({same}) |"),
+         f"{z['poses']:,} poses ({_src('geometry', d)}) | "
+         f"{d['carpus']['M_muscle_pose_per_s']:.2g} M muscle·pose/s | "
+         f"{r['vectorised_vs_loop']:.0f}× a per-pose Python loop of the same code ({same}) |"),
     ]
 
 
@@ -138,10 +138,10 @@ def osim_wraps_rows(d: dict[str, Any]) -> list[str]:
     z, r, a = d["sizes"], d["ratios"], d["agreement_worst_m"]
     return [
         (f"| `bench_osim_wraps.py`: {what}, {z['muscles']} muscles × {z['poses']:,} poses "
-        f"({_src('osim_wraps', d)}) | {d['carpus']['muscle_pose_per_s']:,.0f} muscle·pose/s | "
-        f"**{r['carpus_vs_opensim']:.0f}×** OpenSim 4.6 ({d['opensim']['muscle_pose_per_s']:,.0f}/s); "
-        f"{r['compiled_parallel_vs_python_reference']:.0f}× the plain-Python reference. Lengths "
-        f"and moment arms agree with OpenSim to {a['vs_opensim']:.1e} m |"),
+         f"({_src('osim_wraps', d)}) | {d['carpus']['muscle_pose_per_s']:,.0f} muscle·pose/s | "
+         f"**{r['carpus_vs_opensim']:.0f}×** OpenSim 4.6 ({d['opensim']['muscle_pose_per_s']:,.0f}/s); "
+         f"{r['compiled_parallel_vs_python_reference']:.0f}× the plain-Python reference. Lengths "
+         f"and moment arms agree with OpenSim to {a['vs_opensim']:.1e} m |"),
     ]
 
 
@@ -183,10 +183,10 @@ def muscles_rows(d: dict[str, Any]) -> list[str]:
     z, c = d["sizes"], d["carpus"]
     return [
         (f"| `bench_muscles.py`: elastic-tendon equilibrium, {z['curves']} curves, "
-        f"{z['states']:,} states ({_src('muscles', d)}) | {c['M_states_per_s']:.2g} M states/s "
-        f"({c['converged_fraction'] * 100:.0f} % converged to {z['force_tolerance_N']:g} N) | "
-        f"**{d['ratios']['carpus_vs_brentq_loop']:.0f}×** a `scipy.optimize.brentq` loop on the "
-        f"same residual; fibre lengths agree to {d['agreement_worst_l_opt']:.1e} l_opt |"),
+         f"{z['states']:,} states ({_src('muscles', d)}) | {c['M_states_per_s']:.2g} M states/s "
+         f"({c['converged_fraction'] * 100:.0f} % converged to {z['force_tolerance_N']:g} N) | "
+         f"**{d['ratios']['carpus_vs_brentq_loop']:.0f}×** a `scipy.optimize.brentq` loop on the "
+         f"same residual; fibre lengths agree to {d['agreement_worst_l_opt']:.1e} l_opt |"),
     ]
 
 
@@ -197,13 +197,13 @@ def emg_rows(d: dict[str, Any]) -> list[str]:
     fok = "met" if f["fit_s"] <= f["goal_s"] else "not met"
     return [
         (f"| `bench_emg.py`: open-loop EMG-driven estimation, {z['mtu']} MTU, elastic tendon "
-        f"({_src('emg', d)}) | {o['frames_per_s']:,.0f} frames/s "
-        f"({o['real_time_factor_at_100Hz']:,.0f}× real time at 100 Hz; the goal, "
-        f"{o['goal_frames_per_s']:,}/s, is {ok}) | `fast` calibration {f['fit_s']:.1f} s "
-        f"({len(z['calibration_trials'])} trials, {z['calibration_frames']:,} frames; the goal, "
-        f"{f['goal_s']:g} s, is {fok}) vs annealing {a['fit_s']:.0f} s "
-        f"({a['max_evaluations']:,} evaluations, objective "
-        f"{d['ratios']['annealing_over_fast_objective']:.1f}× fast's) |"),
+         f"({_src('emg', d)}) | {o['frames_per_s']:,.0f} frames/s "
+         f"({o['real_time_factor_at_100Hz']:,.0f}× real time at 100 Hz; the goal, "
+         f"{o['goal_frames_per_s']:,}/s, is {ok}) | `fast` calibration {f['fit_s']:.1f} s "
+         f"({len(z['calibration_trials'])} trials, {z['calibration_frames']:,} frames; the goal, "
+         f"{f['goal_s']:g} s, is {fok}) vs annealing {a['fit_s']:.0f} s "
+         f"({a['max_evaluations']:,} evaluations, objective "
+         f"{d['ratios']['annealing_over_fast_objective']:.1f}× fast's) |"),
     ]
 
 
@@ -222,10 +222,10 @@ def study_rows(d: dict[str, Any]) -> list[str]:
              else f"**{two['ratio_vs_naive']:.1f}×**")
     return [
         (f"| `bench_study.py`: {z['samples']:,}-sample static-optimisation study (Monsabert "
-        f"wrist, {z['frames_per_sample']} frames each, JRF limits; {_src('study', d)}) | "
-        f"{head} (2 processes; {rate('local_1_worker')} on 1, {rate('dask_local_2_workers')} "
-        f"on a 2-worker Dask LocalCluster) | {ratio} a loop of single calls "
-        f"({d['naive']['samples_per_s']:,.1f} samples/s) |"),
+         f"wrist, {z['frames_per_sample']} frames each, JRF limits; {_src('study', d)}) | "
+         f"{head} (2 processes; {rate('local_1_worker')} on 1, {rate('dask_local_2_workers')} "
+         f"on a 2-worker Dask LocalCluster) | {ratio} a loop of single calls "
+         f"({d['naive']['samples_per_s']:,.1f} samples/s) |"),
     ]
 
 
