@@ -105,10 +105,13 @@ def tremor_rows(d: dict[str, Any]) -> list[str]:
 
 
 def _src(name: str, d: dict[str, Any]) -> str:
-    """The results file, commit and load average a row was measured at."""
+    """The results file, commit and 1-min load average (at the start and the end of the
+    run) a row was measured at."""
     m = d["machine"]
-    load = m.get("load_average_start")
-    at = f", load {load[0]:.1f} on {m['cpu_count']} cores" if isinstance(load, list) else ""
+    load = [v[0] for v in (m.get("load_average_start"), m.get("load_average_end"))
+            if isinstance(v, list)]
+    span = "–".join(f"{v:.1f}" for v in load)
+    at = f", load {span} on {m['cpu_count']} cores" if load else ""
     return f"`benchmarks/results/{name}.json`, commit {m['commit']}{at}"
 
 
