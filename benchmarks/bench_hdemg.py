@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _timing import ROOT, machine, skipped, write_json  # noqa: E402
+from _timing import ROOT, machine, skipped, write_json
 
 from carpus.emg.hdemg import (
     DecompositionSettings,
