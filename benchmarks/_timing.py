@@ -86,9 +86,9 @@ def machine(baselines: tuple[str, ...] = ("opensim", "mujoco")) -> dict[str, Any
         head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, text=True,
                               capture_output=True, check=True).stdout.strip()
         dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "src"],
-                               cwd=ROOT, text=True, capture_output=True, check=True).stdout.strip()
+                               cwd=ROOT, text=True, capture_output=True, check=True).stdout
         info["commit"] = head
-        info["src_modified_files"] = [ln[3:] for ln in dirty.splitlines()]
+        info["src_modified_files"] = [ln[3:] for ln in dirty.splitlines() if ln.strip()]
     except (OSError, subprocess.CalledProcessError) as exc:
         info["commit"] = skipped(f"git: {exc}")
     return info
