@@ -232,6 +232,24 @@ def study_rows(d: dict[str, Any]) -> list[str]:
     ]
 
 
+def osim_geometry_rows(d: dict[str, Any]) -> list[str]:
+    """The ``bench_osim_geometry.py`` rows: wrist.osim and MoBL-ARMS against OpenSim."""
+    rows = []
+    for key, what in (("wrist", "`wrist.osim`"), ("mobl_arms", "MoBL-ARMS (`MOBL_ARMS_41.osim`)")):
+        r = d["models"].get(key)
+        if not isinstance(r, dict) or "ratio" not in r:
+            continue
+        extra = f", {r['tori']} tori" if r.get("tori") else ""
+        rows.append(
+            f"| `bench_osim_geometry.py`: {what}, {r['muscles']} muscles{extra} × "
+            f"{r['poses']:,} poses ({_src('osim_geometry', d)}) | "
+            f"{r['carpus_muscle_pose_per_s']:,.0f} muscle·pose/s | **{r['ratio']:.0f}×** OpenSim "
+            f"4.6 ({r['opensim_muscle_pose_per_s']:,.0f}/s, from {r['opensim_poses']} poses); "
+            f"lengths agree to {r['max_length_difference_m']:.1e} m (goal 300×: "
+            f"{'met' if r['ratio'] >= 300 else 'not met'}) |")
+    return rows
+
+
 RENDERERS: dict[str, Callable[[dict[str, Any]], list[str]]] = {
     "forward": forward_rows,
     "tremor": tremor_rows,
@@ -242,10 +260,10 @@ RENDERERS: dict[str, Callable[[dict[str, Any]], list[str]]] = {
     "muscles": muscles_rows,
     "emg": emg_rows,
     "study": study_rows,
+    "osim_geometry": osim_geometry_rows,
 }
 
-PENDING: frozenset[str] = frozenset({"geometry", "osim_wraps", "static_opt", "muscles", "emg",
-                                     "study"})
+PENDING: frozenset[str] = frozenset()
 """Benchmarks whose generated rows README.md may not carry yet (it is edited by hand in
 one place, by the project's lead): ``--check`` skips such a benchmark, with a note, while
 none of its README rows names its results file; once ``report.py`` has written them the
