@@ -105,3 +105,13 @@ def test_issue_nan_reproduction_gives_exclusions_and_strict_json(tmp_path, capsy
                  "--include-calibration"]) == 0
     avg = _strict(o / "summary.json")["participant_average"]
     assert "trial5" in avg["trials"] and avg["include_calibration"] is True
+
+
+@pytest.mark.parametrize("value", ["0", "-3"])
+def test_max_evaluations_must_be_positive(tmp_path, capsys, value):
+    from carpus.cli.main import main
+
+    code = main(["emg", "calibrate", str(tmp_path / "nowhere"), "--trials", "1",
+                 f"--max-evaluations={value}", "-o", str(tmp_path / "p.json")])
+    assert code == 2 and "--max-evaluations must be in 1..1e8" in capsys.readouterr().err
+    assert not (tmp_path / "p.json").exists()

@@ -441,3 +441,15 @@ def test_solve_ivp_compiled_checks_its_input():
                              [0.0, 1.0], ImplicitSettings(atol=(1e-9,)))
     assert sol.status == STATUS_RHS_FAILED and not sol.ok and "stopped at t" in sol.message
     assert np.isnan(sol.y[-1]).all() and not sol.y.flags.writeable
+
+
+def test_absolute_tolerance_below_the_floor_is_named():
+    from carpus.dynamics.integrators import MIN_ATOL, ExplicitSettings, ImplicitSettings
+    from carpus.errors import SpecError
+
+    for cls in (ExplicitSettings, ImplicitSettings):
+        with pytest.raises(SpecError, match=r"atol must be >= 1e-15; got 1e-300"):
+            cls(atol=1e-300)
+        with pytest.raises(SpecError, match=r"atol\[1\] must be >= 1e-15"):
+            cls(atol=(1e-8, 1e-20))
+        assert cls(atol=MIN_ATOL).atol == MIN_ATOL

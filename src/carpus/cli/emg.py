@@ -72,6 +72,8 @@ def calibrate(folder: Path, trials: list[str], output: Path, *, optimizer: str =
         raise CarpusError(f"invalid --tendon {tendon!r}: choose elastic or rigid")
     if output.suffix.lower() != ".json":
         raise CarpusError(f"-o {output}: expected a .json file name")
+    if max_evaluations is not None and not 1 <= max_evaluations <= 10**8:
+        raise CarpusError(f"--max-evaluations must be in 1..1e8; got {max_evaluations}")
     ensure_writable_dir(output.parent if str(output.parent) else Path("."))
     subject = load_subject(folder)
     cal = _resolve(subject, trials)

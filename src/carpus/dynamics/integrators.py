@@ -984,14 +984,20 @@ def _positive(owner: str, name: str, value: Any, *, zero_ok: bool = False) -> fl
     return float(value)
 
 
+#: Smallest absolute tolerance: below it the error norm's scale underflows toward a
+#: division by zero (a state near 0 with atol 1e-300).
+MIN_ATOL = 1e-15
+
+
 def _check_atol(owner: str, atol: Any) -> None:
-    if isinstance(atol, tuple):
-        if not atol:
-            raise SpecError(f"{owner}.atol must not be an empty tuple")
-        for k, a in enumerate(atol):
-            _positive(owner, f"atol[{k}]", a)
-    else:
-        _positive(owner, "atol", atol)
+    values = list(enumerate(atol)) if isinstance(atol, tuple) else [(None, atol)]
+    if not values:
+        raise SpecError(f"{owner}.atol must not be an empty tuple")
+    for k, a in values:
+        name = "atol" if k is None else f"atol[{k}]"
+        _positive(owner, name, a)
+        if a < MIN_ATOL:
+            raise SpecError(f"{owner}.{name} must be >= {MIN_ATOL:g}; got {a!r}")
 
 
 def _check_common(owner: str, s: Any) -> None:

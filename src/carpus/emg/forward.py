@@ -15,7 +15,6 @@ References: Lloyd & Besier 2003; Pizzolato et al. 2015 (CEINMS); Sartori et al. 
 from __future__ import annotations
 
 import dataclasses
-import json
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -174,13 +173,10 @@ def save_parameters(params: SubjectParameters, path: str | Path,
 
 def load_parameters(path: str | Path) -> SubjectParameters:
     """Read parameters written by :func:`save_parameters`."""
+    from carpus.io.validate import read_parameters_document
+
     p = Path(path)
-    try:
-        d = json.loads(p.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise FileFormatError(f"{p}: cannot read ({exc.strerror or exc})") from None
-    except json.JSONDecodeError as exc:
-        raise FileFormatError(f"{p}: not valid JSON ({exc.msg}, line {exc.lineno})") from None
+    d = read_parameters_document(p)  # UTF-8, strict JSON, the declared schema: one line
     try:
         return SubjectParameters.from_dict(d)
     except FileFormatError as exc:

@@ -8,8 +8,16 @@ quantiles and Sobol' or correlation sensitivity indices.
 
 from carpus.study.analysis import StudyReport, analyse
 from carpus.study.definition import Distribution, Parameter, StudyDefinition, parse_study, read_study
-from carpus.study.runner import RunSummary, run_study
-from carpus.study.store import StudyStore
+from carpus.study.runner import (
+    ResourceEstimate,
+    RunSummary,
+    check_resources,
+    estimate_resources,
+    run_study,
+)
+from carpus.study.store import StudyLock, StudyStore, StudyWarning
 
 __all__ = ["Distribution", "Parameter", "StudyDefinition", "parse_study", "read_study",
-           "RunSummary", "run_study", "StudyStore", "StudyReport", "analyse"]
+           "RunSummary", "run_study", "ResourceEstimate", "check_resources",
+           "estimate_resources", "StudyStore", "StudyLock", "StudyWarning", "StudyReport",
+           "analyse"]

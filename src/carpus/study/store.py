@@ -62,6 +62,7 @@ from numpy.typing import NDArray
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from carpus.errors import CarpusError
+from carpus.io.outputs import json_text
 from carpus.study.definition import StudyDefinition
 
 __all__ = ["FORMAT", "LOCK_NAME", "ChunkRecord", "StudyLock", "StudyStore", "StudyWarning"]
@@ -418,7 +419,7 @@ class StudyStore:
         store = cls(directory=d, definition=definition, manifest=manifest)
         store._clean_temporary()
         ensure_writable_dir(d)
-        atomic_write_text(d / "manifest.json", json.dumps(manifest, indent=2) + "\n")
+        atomic_write_text(d / "manifest.json", json_text(manifest))
         ensure_writable_dir(d / "chunks")
         if source_text is not None:
             atomic_write_text(d / "study.toml", source_text)
@@ -644,7 +645,7 @@ class StudyStore:
         manifest = dict(self.manifest)
         manifest["chunks"] = {str(k): {"rows": r.rows, "sha256": r.sha256}
                               for k, r in sorted(self.records.items())}
-        atomic_write_text(self.directory / "manifest.json", json.dumps(manifest, indent=2) + "\n")
+        atomic_write_text(self.directory / "manifest.json", json_text(manifest))
         self.manifest["chunks"] = manifest["chunks"]  # type: ignore[index]
 
     def _write_new(self, final: Path, table: Any, replace: bool = False) -> str:

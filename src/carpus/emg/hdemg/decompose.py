@@ -410,7 +410,10 @@ def detect_mains(x: FloatArray, sample_rate: float, ratio: float = 5.0
             continue
         near = (np.abs(f - f0) <= 5.0) & (np.abs(f - f0) > 1.0)
         base = float(np.median(p[near])) if near.any() else 0.0
-        peak = float(p[np.abs(f - f0) <= 0.5].max())
+        at = np.abs(f - f0) <= 0.5
+        if not at.any():  # a recording too short to resolve f0: no verdict for it
+            continue
+        peak = float(p[at].max())
         ratios[f0] = peak / base if base > 0 else (math.inf if peak > 0 else 0.0)
     if not ratios:
         return None, ratios
