@@ -810,8 +810,8 @@ def _build(model: Model, q: Any, *, color_by: str, coordinate: str | None,
         "title": {"text": heading, "x": 0.02},
         "scene": {
             "aspectmode": "manual",
-            "aspectratio": {a: float(v) for a, v in zip("xyz", (hi - lo) / np.max(hi - lo),
-                                                         strict=True)},
+            "aspectratio": {a: float(v) for a, v in zip(
+                "xyz", (hi - lo) / max(float(np.max(hi - lo)), 1e-9), strict=True)},
             "xaxis": {"title": {"text": "x (m)"}, "range": [float(lo[0]), float(hi[0])], "autorange": False},
             "yaxis": {"title": {"text": "y (m)"}, "range": [float(lo[1]), float(hi[1])], "autorange": False},
             "zaxis": {"title": {"text": "z (m)"}, "range": [float(lo[2]), float(hi[2])], "autorange": False},
@@ -836,6 +836,9 @@ def _bounds(scenes: Sequence[Scene], scale: float) -> tuple[FloatArray, FloatArr
         pts += [s.hinge_point + sign * 0.35 * scale * s.hinge_axis for s in scenes
                 for sign in (-1.0, 1.0)]
     allp = np.concatenate(pts)
+    allp = allp[np.all(np.isfinite(allp), axis=1)]  # a point that could not be computed
+    if not len(allp):
+        allp = np.zeros((1, 3))
     lo, hi = allp.min(axis=0), allp.max(axis=0)
     span = max(float(np.max(hi - lo)), 1e-3)
     mid = 0.5 * (lo + hi)
