@@ -88,7 +88,7 @@ def test_unknown_path_lists_the_valid_ones():
     ({"trials": ["trial4", "4"]}, "names a trial twice"),
     ({"trials": ["trial9"]}, r"unknown trial 'trial9'; available: trial1, .*trial6"),
     ({"subject": "/no/such/folder"}, "neither \"synthetic\" nor a participant folder"),
-    ({"params": "/no/such/params.json"}, "params.json: cannot read"),
+    ({"params": "/no/such/params.json"}, "params.json: no such parameters file"),
     ({"subject": 3}, "subject must be a non-empty string"),
 ])
 def test_bad_settings(settings, match):
