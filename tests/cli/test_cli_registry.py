@@ -26,3 +26,15 @@ def test_a_broken_command_module_is_not_dropped_silently(monkeypatch):
     monkeypatch.setitem(sys.modules, "carpus.cli.view", None)  # import fails
     with pytest.raises(ImportError):
         cli_main._register_workflows()
+
+
+def test_version_names_carpus_and_its_numerical_dependencies(capsys):
+    from importlib import metadata
+
+    assert cli_main.main(["--version"]) == 0
+    out = capsys.readouterr().out.splitlines()
+    import carpus
+
+    assert out[0] == f"carpus {carpus.__version__}"
+    assert f"  numpy {metadata.version('numpy')}" in out
+    assert any(line.startswith("  scipy ") for line in out)

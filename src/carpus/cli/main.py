@@ -23,6 +23,40 @@ app = typer.Typer(
 )
 console = Console(stderr=False)
 
+#: The numerical libraries whose versions ``carpus --version`` prints.
+VERSION_PACKAGES = ("numpy", "scipy", "numba", "proxsuite", "clarabel", "osqp", "matplotlib",
+                    "plotly", "pydantic", "lxml", "typer", "opensim", "mujoco")
+
+
+def version_lines() -> list[str]:
+    """``carpus X`` and then ``  package version`` for each of :data:`VERSION_PACKAGES`
+    (``not installed`` where absent), from the installed distributions' metadata."""
+    from importlib import metadata
+
+    import carpus
+
+    lines = [f"carpus {carpus.__version__}"]
+    for name in VERSION_PACKAGES:
+        try:
+            lines.append(f"  {name} {metadata.version(name)}")
+        except metadata.PackageNotFoundError:
+            lines.append(f"  {name} not installed")
+    return lines
+
+
+def _print_version(value: bool) -> None:
+    if value:
+        for line in version_lines():
+            print(line)
+        raise typer.Exit(0)
+
+
+@app.callback()
+def _root(version: Annotated[bool, typer.Option(
+        "--version", help="Print carpus's version and its numerical dependencies', then exit.",
+        callback=_print_version, is_eager=True)] = False) -> None:
+    """carpus: musculoskeletal modelling of the human wrist."""
+
 
 def _load(model: str, options: list[str] | None = None):
     """A built-in model (with ``--option KEY=VALUE`` items) or an .osim file; reader
