@@ -39,6 +39,8 @@ from carpus.spec import MovingPathPointSpec
 
 DATA = ROOT.parent / "shared" / "data" / "opensim"
 RESULTS = ROOT / "benchmarks" / "results" / "osim_geometry.json"
+sys.path.insert(0, str(ROOT / "tests"))  # the OpenSim coupler helpers: tests/opensim_couplers.py
+from opensim_couplers import coupler_table, set_coupled  # noqa: E402
 
 
 def _load(path: Path):
@@ -46,19 +48,6 @@ def _load(path: Path):
         warnings.simplefilter("ignore", OsimWarning)
         spec = read_osim(path)
     return spec, carpus.compile(spec)
-
-
-def _couplers(osim, om):
-    out = []
-    for k in range(om.getConstraintSet().getSize()):
-        c = osim.CoordinateCouplerConstraint.safeDownCast(om.getConstraintSet().get(k))
-        if c is None:
-            continue
-        ind = c.getIndependentCoordinateNames()
-        scale = osim.PropertyHelper.getValueDouble(c.getPropertyByName("scale_factor"))
-        out.append((c.getDependentCoordinateName(), [ind.get(i) for i in range(ind.getSize())],
-                    c.getFunction(), scale))
-    return out
 
 
 def measure(osim, path: Path, q: np.ndarray, n_osim: int, assemble: bool,
@@ -80,7 +69,7 @@ def measure(osim, path: Path, q: np.ndarray, n_osim: int, assemble: bool,
     arm_names = tuple(model.coordinate_names) if arm_coordinates is None else arm_coordinates
     arm_coords = [cs.get(n) for n in arm_names]
     arm_cols = [model.coordinate(n) for n in arm_names]
-    couplers = [] if assemble else _couplers(osim, om)
+    couplers = [] if assemble else coupler_table(osim, om)
     muscles = [ms.get(n) for n in model.muscle_names]
     sub = np.random.default_rng(0).choice(len(q), min(n_osim, len(q)), replace=False)
     worst_len = worst_arm = 0.0
@@ -92,14 +81,7 @@ def measure(osim, path: Path, q: np.ndarray, n_osim: int, assemble: bool,
             values[c.getName()] = float(v)
         if assemble:
             om.assemble(state)
-        pending = list(couplers)
-        while pending:
-            for item in list(pending):
-                dep, ind, f, scale = item
-                if all(i in values for i in ind):
-                    values[dep] = scale * f.calcValue(osim.Vector([values[i] for i in ind]))
-                    cs.get(dep).setValue(state, values[dep], False)
-                    pending.remove(item)
+        set_coupled(osim, cs, state, couplers, values)
         om.realizePosition(state)
         for i, mus in enumerate(muscles):
             length = mus.getLength(state)

@@ -27,6 +27,7 @@ import carpus
 from carpus.geometry.osim_wrap import TORUS, OsimWrappedPathSet
 from carpus.io.osim import OsimWarning, read_osim
 from carpus.spec import MovingPathPointSpec
+from opensim_couplers import coupler_table, set_coupled
 
 N_LENGTH_POSES = 100
 N_ARM_POSES = 24
@@ -54,15 +55,7 @@ def _opensim(path, model, poses, with_arms):
     om = osim.Model(str(path))
     state = om.initSystem()
     cs, ms = om.getCoordinateSet(), om.getMuscles()
-    couplers = []
-    for k in range(om.getConstraintSet().getSize()):
-        c = osim.CoordinateCouplerConstraint.safeDownCast(om.getConstraintSet().get(k))
-        if c is None:
-            continue
-        ind = c.getIndependentCoordinateNames()
-        scale = osim.PropertyHelper.getValueDouble(c.getPropertyByName("scale_factor"))
-        couplers.append((c.getDependentCoordinateName(), [ind.get(i) for i in range(ind.getSize())],
-                         c.getFunction(), scale))
+    couplers = coupler_table(osim, om)
     names = model.coordinate_names
     lengths = np.empty((len(poses), model.n_muscles))
     arms = np.empty((len(poses), model.n_muscles, model.n_dof))
@@ -70,13 +63,7 @@ def _opensim(path, model, poses, with_arms):
         values = dict(zip(names, map(float, q), strict=True))
         for n, v in values.items():
             cs.get(n).setValue(state, v, False)
-        pending = list(couplers)
-        while pending:  # the couplers' own functions, chains in order
-            for dep, ind, f, scale in list(pending):
-                if all(i in values for i in ind):
-                    values[dep] = scale * f.calcValue(osim.Vector([values[i] for i in ind]))
-                    cs.get(dep).setValue(state, values[dep], False)
-                    pending.remove((dep, ind, f, scale))
+        set_coupled(osim, cs, state, couplers, values)  # the couplers' own functions
         om.realizePosition(state)
         for i, name in enumerate(model.muscle_names):
             mus = ms.get(name)

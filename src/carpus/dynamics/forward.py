@@ -312,10 +312,10 @@ def _passive_arrays(model: Model, free: IntArray) -> tuple[IntArray, IntArray, F
         elif isinstance(pm, EdrichPassiveMoment):
             codes.append(FK.PASSIVE_EDRICH)
             params.append([pm.k1, pm.k2, pm.k3, pm.k4, pm.k5, pm.damping])
-        elif isinstance(pm, LinearSpringMoment) and hasattr(FK, "PASSIVE_LINEAR"):
+        elif isinstance(pm, LinearSpringMoment):
             codes.append(FK.PASSIVE_LINEAR)
             params.append([pm.stiffness, pm.rest, pm.damping])
-        elif isinstance(pm, CosineMoment) and hasattr(FK, "PASSIVE_COSINE"):
+        elif isinstance(pm, CosineMoment):
             codes.append(FK.PASSIVE_COSINE)
             params.append([pm.amplitude, pm.phase])
         else:
