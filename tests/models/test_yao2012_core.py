@@ -32,9 +32,9 @@ def test_core_equals_the_dedicated_right_hand_side(fatigue):
     p = dataclasses.replace(Yao2012Parameters(), fatigue=fatigue)
     core = simulate_yao2012(p, StimulationProtocol.yao2012(duration=2.0), (0.0, 2.0),
                             rtol=1e-10, atol=1e-12, t_eval=t)
-    # measured 6e-8 (no fatigue) and 7e-8 (fatigue) of the largest angle
-    assert np.abs(core.angles - angles).max() <= 1e-6 * np.abs(angles).max()
-    np.testing.assert_allclose(core.fatigue, fitness, rtol=0, atol=1e-9)
+    # measured 6.4e-8 (no fatigue) and 6.2e-8 (fatigue) of the largest angle; fitness 1.1e-14
+    assert np.abs(core.angles - angles).max() <= 6e-7 * np.abs(angles).max()
+    np.testing.assert_allclose(core.fatigue, fitness, rtol=0, atol=1e-13)
 
 
 def test_default_tolerances_give_the_results_before_the_core():
@@ -42,7 +42,7 @@ def test_default_tolerances_give_the_results_before_the_core():
     the largest angle."""
     t, angles, _ = _reference("default_5s")
     core = simulate_yao2012(None, StimulationProtocol.yao2012(duration=5.0), (0.0, 5.0))
-    # measured 1.1e-7 over the paper's 5-s protocol
+    # measured 1.3e-7 over the paper's 5-s protocol
     assert np.abs(core.angles[::10] - angles).max() <= 1e-6 * np.abs(angles).max()
     np.testing.assert_allclose(core.time[::10], t, rtol=0, atol=1e-12)
 

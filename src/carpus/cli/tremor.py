@@ -211,7 +211,7 @@ def run_tremor(
                      pulse_frequency=pulse_frequency, duration=duration, pw_file=pw_file)
     t0 = time.perf_counter()
     # Yao's model as a configuration of the forward-dynamics core (equal to the dedicated
-    # right-hand side it replaced to 1.1e-7 of the angles: tests/models/test_yao2012_core.py)
+    # right-hand side it replaced to 1.3e-7 of the angles: tests/models/test_yao2012_core.py)
     traj = simulate_yao2012(params, prot, (0.0, duration), rtol=rtol, atol=atol,
                             moment_arms=moment_arms)
     wall = time.perf_counter() - t0
