@@ -143,8 +143,8 @@ def test_convert_to_mjcf(app, tmp_path, capsys):
     from carpus.cli.main import main
     from carpus.io.mjcf_write import mujoco_path_geometry
 
-    assert main(["convert", "monsabert2018", "--mjcf", "-o", str(tmp_path / "m.xml")]) == 2
-    assert "2 candidate cylinders" in capsys.readouterr().err
+    assert main(["convert", "monsabert2018", "--mjcf", "--cylinders", "_nope", "-o", str(tmp_path / "m.xml")]) == 2
+    assert "'_nope' matches 0 of the candidates" in capsys.readouterr().err
     assert not (tmp_path / "m.xml").exists()
     from carpus.io.osim_write import write_osim
     from carpus.models.variants import with_cylinders
@@ -161,3 +161,42 @@ def test_convert_to_mjcf(app, tmp_path, capsys):
     q = np.deg2rad([[30.0, 10.0], [-50.0, -15.0]])
     lengths, arms = mujoco_path_geometry(out.read_bytes(), model, q)
     np.testing.assert_allclose(lengths, carpus.length(model, q), rtol=0, atol=1e-12)
+
+
+def test_convert_monsabert_to_mjcf_keeps_one_cylinder_per_piece(tmp_path, capsys):
+    """Default --cylinders first (C_flex): MuJoCo's lengths are carpus's C_flex model's (1e-12 m)."""
+    from carpus.cli.main import main
+    from carpus.io.mjcf_write import mujoco_path_geometry
+    from carpus.models.variants import with_cylinders
+
+    for choice, suffix in (("first", "_flex"), ("_ext", "_ext")):
+        out = tmp_path / f"m{suffix}.xml"
+        assert main(["convert", "monsabert2018", "--mjcf", "--cylinders", choice, "-o", str(out)]) == 0
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and "7 muscles (FCU, FCR, PL, ECU, ECRL, ECRB, APL)" in err
+        pytest.importorskip("mujoco")
+        model = carpus.compile(with_cylinders(model_spec("monsabert2018"), suffix))
+        q = np.deg2rad([[30.0, 10.0], [-50.0, -15.0], [60.0, 0.0]])
+        lengths, _ = mujoco_path_geometry(out.read_bytes(), model, q)
+        np.testing.assert_allclose(lengths, carpus.length(model, q), rtol=0, atol=1e-12)
+
+
+def test_convert_osim_files_to_mjcf(tmp_path, capsys, opensim_dir):
+    """arm26.osim (no couplers) is written with its wrap cylinders approximated; wrist.osim's
+    couplers are a one-line error naming them (exit 2), nothing written."""
+    from carpus.cli.main import main
+
+    out = tmp_path / "arm26.xml"
+    assert main(["convert", str(opensim_dir / "arm26.osim"), "--mjcf", "-o", str(out)]) == 0
+    err = capsys.readouterr().err
+    assert "approximation" in err and "WrapEllipsoid TRIlonghh" in err
+    mujoco = pytest.importorskip("mujoco")
+    mm = mujoco.MjModel.from_xml_path(str(out))
+    assert mm.ntendon == 6 and mm.njnt == 2
+    assert main(["convert", str(opensim_dir / "arm26.osim"), "--mjcf", "--osim-wraps", "error",
+                 "-o", str(tmp_path / "no.xml")]) == 2
+    assert "TRIlongglen" in capsys.readouterr().err
+    assert main(["convert", str(opensim_dir / "wrist.osim"), "--mjcf", "-o", str(tmp_path / "w.xml")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "couplers (rotaxis_auxprfem_r3" in err
+    assert not (tmp_path / "w.xml").exists() and not (tmp_path / "no.xml").exists()

@@ -60,8 +60,11 @@ def parse_factors(items: list[str]) -> dict[str, float | tuple[float, float, flo
     return out
 
 
-def _write(spec, output: Path, mjcf: bool = False) -> list[str]:
-    """``output``: an OpenSim ``.osim`` file, or (``mjcf``) a MuJoCo ``.xml`` file."""
+def _write(spec, output: Path, mjcf: bool = False, *, cylinders: str = "first",
+           osim_wraps: str = "approximate") -> list[str]:
+    """``output``: an OpenSim ``.osim`` file, or (``mjcf``) a MuJoCo ``.xml`` file with the
+    two documented MJCF choices (:mod:`carpus.io.mjcf_write`), each named in a warning line
+    when it changed something."""
     from carpus.io.mjcf_write import write_mjcf
     from carpus.io.osim_write import write_osim
 
@@ -70,9 +73,25 @@ def _write(spec, output: Path, mjcf: bool = False) -> list[str]:
         raise CarpusError(f"--output {output}: expected an {suffix} file name")
     if str(output.parent) and not output.parent.is_dir():
         raise CarpusError(f"--output {output}: folder {output.parent} does not exist")
+    notes: list[str] = []
+    if mjcf:
+        several = [m.name for m in spec.muscles
+                   if any(len(w.cylinders) > 1 for w in getattr(m.path, "wraps", []))]
+        if several:
+            which = "the first listed" if cylinders == "first" else f"the one named *{cylinders}"
+            notes.append(f"--mjcf: {len(several)} muscles ({', '.join(several)}) have several candidate "
+                         f"cylinders on a path piece; kept {which} (--cylinders)")
+        if spec.osim_wrap_objects and osim_wraps == "approximate":
+            notes.append("--mjcf: OpenSim wrap cylinders and spheres written as MuJoCo wrap geoms, an "
+                         "approximation of OpenSim's wrapping (--osim-wraps error refuses)")
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        (write_mjcf if mjcf else write_osim)(spec, output)
+        if mjcf:
+            write_mjcf(spec, output, cylinders=cylinders, osim_wraps=osim_wraps)  # type: ignore[arg-type]
+        else:
+            write_osim(spec, output)
+    for note in notes:
+        print(f"carpus: warning: {note}", file=sys.stderr)
     for w in caught:
         print(f"carpus: warning: {w.message}", file=sys.stderr)
     return [str(w.message) for w in caught]
@@ -87,10 +106,14 @@ def register(app: typer.Typer) -> None:
         output: Annotated[Path, typer.Option("--output", "-o", help="The .osim file (or, with --mjcf, .xml) to write.")],
         option: Annotated[list[str] | None, typer.Option("--option", help=MODEL_OPTION_HELP)] = None,
         mjcf: Annotated[bool, typer.Option("--mjcf", help="Write a MuJoCo MJCF model instead (one cylinder per path piece, no couplers or conditional points).")] = False,
+        cylinders: Annotated[str, typer.Option("--cylinders", help="With --mjcf: on a path piece with several candidate cylinders keep 'first' or the one whose name ends in this suffix (e.g. _ext).")] = "first",
+        osim_wraps: Annotated[str, typer.Option("--osim-wraps", help="With --mjcf: OpenSim wrap objects 'approximate' (cylinders and spheres as MuJoCo wrap geoms, ellipsoids left out) or 'error'.")] = "approximate",
     ) -> None:
         """Write a model as an OpenSim 4 .osim file (or a MuJoCo MJCF file)."""
+        if osim_wraps not in ("approximate", "error"):
+            raise CarpusError(f"--osim-wraps {osim_wraps!r}: expected 'approximate' or 'error'")
         spec = _load_spec(model, option)
-        _write(spec, output, mjcf)
+        _write(spec, output, mjcf, cylinders=cylinders, osim_wraps=osim_wraps)
         print(f"wrote {output} ({len(spec.segments)} segments, {len(spec.muscles)} muscles)")
 
     @app.command("scale")

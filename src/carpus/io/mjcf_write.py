@@ -28,22 +28,52 @@ several hinges, couplers, conditional or moving points, OpenSim wrap objects,
 polynomial (surrogate) paths and path pieces with more than one candidate cylinder
 (MuJoCo wraps one geom between two sites; Monsabert's "the more constraining of two
 cylinders" has no MuJoCo counterpart).
+
+Two documented choices lift two of these refusals (the CLI's ``carpus convert --mjcf``
+uses both by default, and says so in one warning line each):
+
+* ``cylinders="first"`` (or a name suffix such as ``"_flex"``): on a path piece with
+  several candidate cylinders, only the first (or the one whose name ends in the suffix)
+  is written. On ``monsabert2018`` the first is C_flex, so ``"first"`` and ``"_flex"``
+  give the model of :func:`carpus.models.variants.with_cylinders` ``(spec, "_flex")``,
+  whose tendon lengths MuJoCo reproduces to 1e-12 m (``tests/io/test_mjcf_write.py``).
+* ``osim_wraps="approximate"``: OpenSim ``WrapCylinder`` and ``WrapSphere`` objects
+  become MuJoCo ``cylinder`` / ``sphere`` geoms at the same place, with a ``sidesite``
+  two radii out along the quadrant's axis (none for ``all``). MuJoCo wraps one geom on
+  one path piece; of the pieces an OpenSim ``PathWrap`` range allows, the one whose
+  chord comes nearest the object (over the default pose and 32 poses spread over the
+  coordinate ranges) gets it. ``WrapEllipsoid`` and ``WrapTorus`` have no MuJoCo wrap:
+  they are left out (the path is straight past them) and named in a
+  :class:`MJCFWarning`. The result is an approximation of OpenSim's heuristic
+  wrapping (``docs/osim_wraps.md``), not a copy: on ``arm26.osim`` BICshort (no wrap)
+  agrees to 1e-12 m, and the muscles wrapping the TRI cylinder differ where OpenSim's
+  finite cylinder, its contact-point rules or the left-out ellipsoids matter (figures in
+  ``tests/io/test_mjcf_osim.py``).
 """
 
 from __future__ import annotations
 
 import os
+import warnings
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 from lxml import etree
 
 from carpus.errors import SpecError
 from carpus.io.atomic import atomic_path
-from carpus.spec import ModelSpec, MovingPathPointSpec, PointPathSpec
+from carpus.spec import (ModelSpec, MovingPathPointSpec, OsimWrapCylinderSpec, OsimWrapSphereSpec,
+                         PointPathSpec)
 
-__all__ = ["write_mjcf", "mjcf_document", "mujoco_path_geometry", "SIDE_SITE_DISTANCE"]
+__all__ = ["write_mjcf", "mjcf_document", "mujoco_path_geometry", "one_cylinder_per_piece",
+           "MJCFWarning", "SIDE_SITE_DISTANCE"]
+
+OsimWrapChoice = Literal["error", "approximate"]
+
+
+class MJCFWarning(UserWarning):
+    """Something of the model was approximated or left out when writing MJCF."""
 
 StrPath = str | os.PathLike[str]
 
@@ -90,7 +120,124 @@ def _moving_hinges(seg: Any) -> list[Any]:
     return out
 
 
-def _check(spec: ModelSpec) -> None:
+def one_cylinder_per_piece(spec: ModelSpec, choice: str) -> ModelSpec:
+    """``spec`` with one candidate cylinder on each path piece that has several.
+
+    Parameters
+    ----------
+    spec : ModelSpec
+    choice : str
+        ``"first"``: the first listed candidate; otherwise a name suffix (e.g. ``"_flex"``):
+        the one candidate whose name ends in it.
+
+    Returns
+    -------
+    ModelSpec
+        A new spec (``spec`` is not modified); pieces with one candidate are unchanged.
+
+    Raises
+    ------
+    SpecError
+        When ``choice`` is empty, or a suffix matches no candidate or several on a piece.
+    """
+    import dataclasses
+
+    if not choice:
+        raise SpecError("write_mjcf: cylinders must be 'first' or a name suffix such as '_flex'; got ''")
+    muscles = []
+    for m in spec.muscles:
+        wraps = getattr(m.path, "wraps", None)
+        if not wraps or all(len(w.cylinders) <= 1 for w in wraps):
+            muscles.append(m)
+            continue
+        new = []
+        for w in wraps:
+            if len(w.cylinders) <= 1:
+                new.append(w)
+                continue
+            if choice == "first":
+                k = 0
+            else:
+                hits = [i for i, c in enumerate(w.cylinders) if c.endswith(choice)]
+                if len(hits) != 1:
+                    raise SpecError(f"write_mjcf: muscle {m.name!r}: cylinders={choice!r} matches "
+                                    f"{len(hits)} of the candidates {w.cylinders} after point {w.after}")
+                k = hits[0]
+            cond = None if w.conditions is None else [w.conditions[k]]
+            new.append(dataclasses.replace(w, cylinders=[w.cylinders[k]], conditions=cond))
+        muscles.append(dataclasses.replace(m, path=dataclasses.replace(m.path, wraps=new)))
+    return dataclasses.replace(spec, muscles=muscles)
+
+
+def _segment_distance(a: np.ndarray, b: np.ndarray, centre: np.ndarray, axis: np.ndarray | None) -> np.ndarray:
+    """Smallest distance (m) from the segments ``a``-``b`` (..., 3) to a point, or to a line
+    through it along ``axis`` (..., 3), sampled at 33 points along each segment."""
+    t = np.linspace(0.0, 1.0, 33)[:, None]
+    pts = a[..., None, :] + t * (b - a)[..., None, :]
+    d = pts - centre[..., None, :]
+    if axis is not None:
+        d = d - np.sum(d * axis[..., None, :], axis=-1, keepdims=True) * axis[..., None, :]
+    return np.min(np.linalg.norm(d, axis=-1), axis=-1)
+
+
+def _osim_wrap_plan(spec: ModelSpec) -> tuple[dict[str, dict[int, str]], list[str]]:
+    """For ``osim_wraps="approximate"``: per muscle, the path piece (index of its first
+    point) that gets each written object, and the messages for what is left out."""
+    from carpus.geometry.kinematics import kinematics
+    from carpus.model import compile
+
+    objects = {o.name: o for o in spec.osim_wrap_objects}
+    users = [m for m in spec.muscles if isinstance(m.path, PointPathSpec) and m.path.osim_wraps]
+    if not users:
+        return {}, []
+    model = compile(spec)
+    lo, hi = model.coordinate_range[:, 0], model.coordinate_range[:, 1]
+    rng = np.random.default_rng(0)
+    poses = np.vstack([np.asarray(model.coordinate_default, dtype=np.float64)[None],
+                       lo + (hi - lo) * rng.random((32, model.n_dof))])
+    kin = kinematics(model, poses)
+
+    def world(segment: str, local: Any) -> np.ndarray:
+        i = model.segment(segment)
+        return np.einsum("nij,j->ni", kin.rotation[:, i], np.asarray(local, dtype=np.float64)) + kin.translation[:, i]
+
+    plan: dict[str, dict[int, str]] = {}
+    left_out: list[str] = []
+    for m in users:
+        if m.path.wraps:
+            raise SpecError(f"write_mjcf: muscle {m.name!r} has both OpenSim and carpus wraps")
+        pts = [world(p.segment, p.position) for p in m.path.points]
+        pieces: dict[int, str] = {}
+        for w in m.path.osim_wraps:
+            o = objects.get(w.object)
+            if o is None:
+                raise SpecError(f"write_mjcf: muscle {m.name!r}: unknown wrap object {w.object!r}")
+            if not isinstance(o, (OsimWrapCylinderSpec, OsimWrapSphereSpec)):
+                left_out.append(f"{m.name}: {type(o).__name__.removeprefix('Osim').removesuffix('Spec')} {o.name}")
+                continue
+            if not o.active:
+                continue
+            n = len(pts)
+            first = w.range[0] - 1 if w.range[0] >= 1 else 0
+            last = w.range[1] - 1 if w.range[1] >= 1 else n - 1
+            first, last = max(0, min(first, n - 1)), max(0, min(last, n - 1))
+            candidates = [k for k in range(first, last) if k not in pieces]
+            if not candidates:
+                left_out.append(f"{m.name}: {o.name} (no free path piece in range {w.range})")
+                continue
+            rot = np.asarray(o.rotation, dtype=np.float64)
+            i = model.segment(o.segment)
+            centre = world(o.segment, o.translation)
+            axis = (np.einsum("nij,j->ni", kin.rotation[:, i], rot[:, 2])
+                    if isinstance(o, OsimWrapCylinderSpec) else None)
+            gaps = [float(np.min(_segment_distance(pts[k], pts[k + 1], centre, axis))) for k in candidates]
+            pieces[candidates[int(np.argmin(gaps))]] = o.name
+        if pieces:
+            plan[m.name] = pieces
+    return plan, left_out
+
+
+def _check(spec: ModelSpec, osim_wraps: OsimWrapChoice = "error") -> None:
     from carpus.model import compile
 
     compile(spec)  # names, parents, axes, masses: the spec's own validation first
@@ -104,8 +251,13 @@ def _check(spec: ModelSpec) -> None:
     if spec.couplers:
         raise SpecError(f"write_mjcf: coordinate couplers ({', '.join(c.dependent for c in spec.couplers)}) "
                         "have no MJCF counterpart here")
-    if spec.osim_wrap_objects:
-        raise SpecError("write_mjcf: OpenSim wrap objects cannot be written to MJCF")
+    if osim_wraps not in ("error", "approximate"):
+        raise SpecError(f"write_mjcf: osim_wraps must be 'error' or 'approximate'; got {osim_wraps!r}")
+    if spec.osim_wrap_objects and osim_wraps == "error":
+        used = sorted({m.name for m in spec.muscles if getattr(m.path, "osim_wraps", None)})
+        raise SpecError(f"write_mjcf: OpenSim wrap objects ({', '.join(o.name for o in spec.osim_wrap_objects)}) "
+                        f"on {', '.join(used) or 'no muscle'} have no exact MJCF counterpart "
+                        "(osim_wraps='approximate', CLI --osim-wraps approximate, writes cylinders and spheres)")
     used: dict[str, str] = {}
     for seg in spec.segments:
         for h in _moving_hinges(seg):
@@ -131,9 +283,22 @@ def _check(spec: ModelSpec) -> None:
                 raise SpecError(f"write_mjcf: muscle {m.name!r}: wrap conditions have no MJCF counterpart")
 
 
-def mjcf_document(spec: ModelSpec) -> bytes:
-    """The MJCF text of ``spec`` (see the module docstring); raises SpecError first."""
-    _check(spec)
+def mjcf_document(spec: ModelSpec, *, cylinders: str | None = None,
+                  osim_wraps: OsimWrapChoice = "error") -> bytes:
+    """The MJCF text of ``spec`` (see the module docstring); raises SpecError first.
+
+    ``cylinders`` (None: refuse several candidates on a piece; ``"first"`` or a name
+    suffix: :func:`one_cylinder_per_piece`) and ``osim_wraps`` (``"error"`` or
+    ``"approximate"``) are the two documented choices of the module docstring; what
+    ``"approximate"`` leaves out is named in one :class:`MJCFWarning`.
+    """
+    if cylinders is not None:
+        spec = one_cylinder_per_piece(spec, cylinders)
+    _check(spec, osim_wraps)
+    plan, left_out = _osim_wrap_plan(spec) if osim_wraps == "approximate" else ({}, [])
+    if left_out:
+        warnings.warn(f"write_mjcf: left out (no MuJoCo wrap): {'; '.join(left_out)}", MJCFWarning,
+                      stacklevel=2)
     coords = {c.name: c for c in spec.coordinates}
     root = etree.Element("mujoco", model=spec.name)
     etree.SubElement(root, "compiler", angle="radian", autolimits="true")
@@ -191,8 +356,33 @@ def mjcf_document(spec: ModelSpec) -> bytes:
                          contype="0", conaffinity="0", group="3", mass="0")
         etree.SubElement(el, "site", name=f"{c.name}_side",
                          pos=_nums(np.asarray(c.point) + SIDE_SITE_DISTANCE * c.radius * side))
+    written = {name for pieces in plan.values() for name in pieces.values()}
+    for o in spec.osim_wrap_objects:
+        if o.name not in written:
+            continue
+        if o.segment not in bodies:
+            raise SpecError(f"write_mjcf: wrap object {o.name!r}: unknown segment {o.segment!r}")
+        rot = np.asarray(o.rotation, dtype=np.float64)
+        centre = np.asarray(o.translation, dtype=np.float64)
+        el = bodies[o.segment]
+        if isinstance(o, OsimWrapCylinderSpec):
+            etree.SubElement(el, "geom", name=o.name, type="cylinder", pos=_nums(centre), quat=_nums(_quat(rot)),
+                             size=_nums([o.radius, 0.5 * o.length]), contype="0", conaffinity="0",
+                             group="3", mass="0")
+        else:
+            etree.SubElement(el, "geom", name=o.name, type="sphere", pos=_nums(centre), size=_nums([o.radius]),
+                             contype="0", conaffinity="0", group="3", mass="0")
+        q = o.quadrant.strip().lower()
+        if q != "all" and q.lstrip("+-") in ("x", "y", "z"):
+            k = "xyz".index(q.lstrip("+-"))
+            if not (isinstance(o, OsimWrapCylinderSpec) and k == 2):  # along a cylinder's axis: no side
+                sign = -1.0 if q.startswith("-") else 1.0
+                etree.SubElement(el, "site", name=f"{o.name}_side",
+                                 pos=_nums(centre + SIDE_SITE_DISTANCE * o.radius * sign * rot[:, k]))
+    sides = {e.get("name") for e in root.iter("site")}
     tendons = etree.SubElement(root, "tendon")
     for m in spec.muscles:
+        osim_pieces = plan.get(m.name, {})
         wraps = {w.after: w.cylinders[0] for w in m.path.wraps}
         names = []
         for k, p in enumerate(m.path.points):
@@ -209,10 +399,15 @@ def mjcf_document(spec: ModelSpec) -> bytes:
                 if cyl is None:
                     raise SpecError(f"write_mjcf: muscle {m.name!r}: unknown cylinder {wraps[k]!r}")
                 etree.SubElement(t, "geom", geom=cyl.name, sidesite=f"{cyl.name}_side")
+            elif k in osim_pieces and k + 1 < len(names):
+                g = osim_pieces[k]
+                attrs = {"geom": g} | ({"sidesite": f"{g}_side"} if f"{g}_side" in sides else {})
+                etree.SubElement(t, "geom", **attrs)
     return etree.tostring(root, pretty_print=True, xml_declaration=True, encoding="UTF-8")
 
 
-def write_mjcf(spec: ModelSpec, path: StrPath) -> Path:
+def write_mjcf(spec: ModelSpec, path: StrPath, *, cylinders: str | None = None,
+               osim_wraps: OsimWrapChoice = "error") -> Path:
     """Write ``spec`` as a MuJoCo MJCF file, atomically.
 
     Parameters
@@ -223,6 +418,12 @@ def write_mjcf(spec: ModelSpec, path: StrPath) -> Path:
         per muscle).
     path : str or os.PathLike
         Destination ``.xml`` file; its folder must exist.
+    cylinders : str, optional
+        ``"first"`` or a name suffix: one candidate cylinder per path piece
+        (:func:`one_cylinder_per_piece`); None refuses pieces with several.
+    osim_wraps : {"error", "approximate"}
+        OpenSim wrap objects: refused, or written as MuJoCo cylinders and spheres (module
+        docstring; ellipsoids and tori left out with an :class:`MJCFWarning`).
 
     Returns
     -------
@@ -236,7 +437,7 @@ def write_mjcf(spec: ModelSpec, path: StrPath) -> Path:
         When the file cannot be written.
     """
     target = Path(path)
-    text = mjcf_document(spec)
+    text = mjcf_document(spec, cylinders=cylinders, osim_wraps=osim_wraps)
     with atomic_path(target) as tmp:
         tmp.write_bytes(text)
     return target
