@@ -33,7 +33,13 @@ def test_builtin_models_with_pose_and_png(tmp_path, capsys):
     assert main(["view", "monsabert2018", "--pose", "flexion=130", "--steps", "3", "-o",
                  str(tmp_path / "w.html")]) == 0
     err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "outside its range -90..90 deg" in err
+    assert err.count("\n") == 1 and "flexion 130 deg is outside its range -90..90 deg" in err
+    # --strict: the same is a one-line error (exit 2), nothing written
+    assert main(["view", "monsabert2018", "--pose", "flexion=130", "--strict", "--steps", "3", "-o",
+                 str(tmp_path / "s.html")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "carpus: error: --pose: flexion 130 deg" in err
+    assert not (tmp_path / "s.html").exists()
 
 
 @pytest.mark.parametrize("name", ["wrist.osim", "wrist_hand_wrist6.osim", "arm26.osim"])

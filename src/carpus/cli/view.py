@@ -11,39 +11,36 @@ output folder (``--results``), force. User errors raise
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 from typing import Annotated, Any
 
 import numpy as np
 import typer
 
-from carpus.cli.parsing import MODEL_OPTION_HELP
+from carpus.cli.parsing import MODEL_OPTION_HELP, STRICT_HELP
 from carpus.errors import CarpusError
 
 __all__ = ["parse_pose", "read_results", "register", "run_view"]
 
 
-def parse_pose(model: Any, text: str | None) -> Any:
+def parse_pose(model: Any, text: str | None, *, strict: bool = False) -> Any:
     """``"flexion=30,deviation=-5"`` (degrees; m for sliders) → pose (n_dof,) rad.
 
-    Unnamed coordinates keep their defaults. A value outside a coordinate's range
-    prints one warning line to stderr.
+    Unnamed coordinates keep their defaults. Values outside a coordinate's range print
+    one warning line to stderr, or with ``strict`` raise CarpusError
+    (:func:`carpus.cli.parsing.check_angles_in_range`).
     """
-    from carpus.cli.parsing import parse_assignments_deg
+    from carpus.cli.parsing import check_angles_in_range, parse_assignments_deg
 
     q = np.array(model.coordinate_default, dtype=float)
     if not text:
         return q
     items = [t.strip() for t in text.split(",") if t.strip()]
-    for name, value in parse_assignments_deg(model, items, option="--pose").items():
-        j = model.coordinate(name)
-        lo, hi = model.coordinate_range[j]
-        if not lo - 1e-12 <= value <= hi + 1e-12:
-            shown = model.to_display(np.asarray(model.coordinate_range).T)[:, j]
-            print(f"carpus: warning: --pose {name} is outside its range {shown[0]:g}..{shown[1]:g} "
-                  f"{model.display_unit(j)}", file=sys.stderr)
-        q[j] = value
+    given = parse_assignments_deg(model, items, option="--pose")
+    check_angles_in_range(model, np.array(list(given.values())), strict=strict, source="--pose",
+                          coordinates=list(given))
+    for name, value in given.items():
+        q[model.coordinate(name)] = value
     return q
 
 
@@ -90,8 +87,13 @@ def read_results(model: Any, path: Path) -> tuple[tuple[Any, Any], Any]:
 def run_view(model_name: str, output: Path, *, pose: str | None = None, motion: Path | None = None,
              results: Path | None = None, png: Path | None = None, color_by: str = "length",
              coordinate: str | None = None, steps: int | None = None,
-             options: list[str] | None = None) -> list[Path]:
-    """Write the HTML view (and the PNG); returns the files written."""
+             options: list[str] | None = None, strict: bool = False) -> list[Path]:
+    """Write the HTML view (and the PNG); returns the files written.
+
+    ``strict``: angles outside a coordinate's range (``pose``, the ``motion`` file) are an
+    error instead of one warning line each.
+    """
+    from carpus.cli.parsing import check_angles_in_range
     from carpus.cli.main import _load
     from carpus.dynamics.motion import motion_from_table
     from carpus.io import ensure_writable_dir, read_table
@@ -108,10 +110,11 @@ def run_view(model_name: str, output: Path, *, pose: str | None = None, motion: 
     model = _load(model_name, options)
     if coordinate is not None:
         model.coordinate(coordinate)
-    q = parse_pose(model, pose)
+    q = parse_pose(model, pose, strict=strict)
     mot = None
     if motion is not None:
         mot = motion_from_table(model, read_table(motion), source=str(motion))
+        check_angles_in_range(model, mot.q, strict=strict, source=str(motion))
     force = None
     if results is not None:
         force, res_motion = read_results(model, results)
@@ -149,8 +152,10 @@ def register(app: typer.Typer) -> None:
         coordinate: Annotated[str | None, typer.Option("--coordinate", "-c", help="Coordinate of the moment-arm colours (default: the first).")] = None,
         steps: Annotated[int | None, typer.Option("--steps", help="Slider steps per coordinate.")] = None,
         option: Annotated[list[str] | None, typer.Option("--option", help=MODEL_OPTION_HELP)] = None,
+        strict: Annotated[bool, typer.Option("--strict", help=STRICT_HELP)] = False,
     ) -> None:
         """Draw a model (paths, wraps, joint axes) as an interactive offline HTML page."""
         files = run_view(model, output, pose=pose, motion=motion, results=results, png=png,
-                         color_by=color_by, coordinate=coordinate, steps=steps, options=option)
+                         color_by=color_by, coordinate=coordinate, steps=steps, options=option,
+                         strict=strict)
         typer.echo("wrote " + " and ".join(str(f) for f in files))
