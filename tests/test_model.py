@@ -6,11 +6,10 @@ import dataclasses
 
 import numpy as np
 import pytest
+from helpers import two_link_spec
 
 import carpus
 from carpus.spec import HingeSpec, WrapSpec
-
-from helpers import two_link_spec
 
 
 def test_compiled_arrays_are_read_only_and_names_map_to_indices(monsabert):
@@ -143,3 +142,87 @@ def test_a_one_axis_rotor_inertia_still_compiles():
     from carpus.models.yao2012 import Yao2012Parameters, yao2012_spec
 
     carpus.compile(yao2012_spec(Yao2012Parameters(), skeleton="decoupled"))
+
+
+def _rot(axis, angle):
+    """Rotation matrix about ``axis`` (Rodrigues)."""
+    k = np.asarray(axis, float) / np.linalg.norm(axis)
+    kx = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+    return np.eye(3) + np.sin(angle) * kx + (1 - np.cos(angle)) * kx @ kx
+
+
+def _framed_spec():
+    """two_link with a tilted welded base, a named frame on it and two postures."""
+    from carpus.spec import FrameSpec, PostureSpec, SegmentSpec
+
+    spec = two_link_spec()
+    spec.segments[0].parent = "base"
+    spec.segments.insert(0, SegmentSpec("base", None, rotation=tuple(map(tuple, _rot((1, 2, 3), 0.7)))))
+    axes = _rot((0, 1, 1), -0.4).T  # rows: the frame's axes in the forearm frame
+    spec.frames = [FrameSpec("tilted", "forearm", axes=tuple(map(tuple, axes)), origin=(0.01, 0.0, 0.0)),
+                   FrameSpec("on_hand", "hand")]
+    spec.postures = [PostureSpec("down", (0.0, 0.0, 2.0), "tilted"), PostureSpec("world", (0.0, -1.0, 0.0))]
+    spec.gravity = (0.0, -9.81, 0.0)
+    spec.gravity_posture = "world"
+    return spec, axes
+
+
+def test_frames_and_postures_are_compiled_into_the_model():
+    spec, axes = _framed_spec()
+    model = carpus.compile(spec)
+    assert model.frame_names == ("tilted", "on_hand") and model.posture_names == ("down", "world")
+    np.testing.assert_array_equal(model.frame_axes[model.frame("tilted")], axes)
+    assert model.frame_segment[0] == model.segment("forearm")
+    for name in ("frame_axes", "frame_origin", "frame_segment", "posture_direction"):
+        assert not getattr(model, name).flags.writeable
+    # independent: the forearm's world rotation from the kinematics at the reference pose
+    rot = carpus.kinematics(model, np.zeros(model.n_dof)).rotation[model.segment("forearm")]
+    expected = rot @ axes.T @ np.array([0.0, 0.0, 1.0])
+    np.testing.assert_allclose(model.posture_direction[0], expected, atol=1e-15)
+    np.testing.assert_allclose(carpus.gravity_vector(model, "down"), 9.81 * expected, atol=1e-14)
+    np.testing.assert_array_equal(carpus.gravity_vector(model, "world"), model.gravity)
+    # the compatibility rule: "palm-down", where the model names none, is model.gravity
+    np.testing.assert_array_equal(carpus.gravity_vector(model, "palm-down"), model.gravity)
+    with pytest.raises(carpus.SpecError, match=r"unknown posture 'up' for model 'two_link'; its "
+                       r"postures: down, world, palm-down \(model.gravity\), or give"):
+        carpus.gravity_vector(model, "up")
+
+
+@pytest.mark.parametrize(("edit", "message"), [
+    (lambda s: setattr(s.frames[0], "segment", "femur"), r"unknown segment of frame 'tilted' 'femur'"),
+    (lambda s: setattr(s.frames[0], "axes", ((1, 0, 0), (0, 1, 0), (0, 0, -1))), r"frame 'tilted': axes must"),
+    (lambda s: setattr(s.frames[1], "name", "tilted"), r"duplicate frame name 'tilted'"),
+    (lambda s: setattr(s.postures[0], "frame", "nowhere"),
+     r"unknown frame of posture 'down' 'nowhere'; available: on_hand, tilted"),
+    (lambda s: setattr(s.postures[0], "frame", "on_hand"),
+     r"posture 'down': frame 'on_hand' moves with the coordinates"),
+    (lambda s: setattr(s.postures[0], "direction", (0.0, 0.0, 0.0)), r"posture 'down': direction has zero"),
+    (lambda s: setattr(s, "gravity_posture", "up"), r"unknown gravity_posture 'up'; available: down, world"),
+    (lambda s: setattr(s, "gravity_posture", "down"), r"does not point along posture 'down'"),
+    (lambda s: setattr(s.frames[0], "origin", (0.0, np.nan, 0.0)),
+     r"a parameter is not finite: frames\['tilted'\].origin\[1\]"),
+])
+def test_bad_frames_and_postures_name_the_item(edit, message):
+    spec, _ = _framed_spec()
+    edit(spec)
+    with pytest.raises(carpus.CarpusError, match=message):
+        carpus.compile(spec)
+
+
+def test_the_built_in_models_carry_their_frames_and_postures(monsabert):
+    assert monsabert.frame_names == ("radius",) and monsabert.posture_names == ("palm-down", "thumb-up")
+    assert monsabert.gravity_posture == "palm-down"
+    x_r, _, z_r = monsabert.frame_axes[monsabert.frame("radius")]
+    np.testing.assert_array_equal(monsabert.posture_direction, [x_r, z_r])
+    yao = carpus.load_model("yao2012")
+    assert yao.posture_names == ("thumb-up",) and yao.frame_names == ()
+    np.testing.assert_array_equal(carpus.gravity_vector(yao, "thumb-up"), yao.gravity)
+    with pytest.raises(carpus.SpecError, match="model 'yao2012' has no named frames"):
+        yao.frame("radius")
+
+
+def test_compile_is_its_own_module_and_the_old_import_still_works():
+    from carpus.compiler import compile as compiler_compile
+    from carpus.model import compile as old
+
+    assert old is compiler_compile is carpus.compile

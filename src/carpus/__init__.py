@@ -19,7 +19,9 @@ from carpus.geometry import (
     segment_poses,
     wrap_states,
 )
-from carpus.model import Model, compile
+from carpus.compiler import compile  # noqa: I001  (after the geometry layer it compiles)
+from carpus.model import Model
+from carpus.editing import edit
 from carpus.models import available_models, load_model, model_spec
 from carpus.state import State, default_state
 
@@ -58,6 +60,7 @@ __all__ = [
     "UnknownNameError",
     "Model",
     "compile",
+    "edit",
     "State",
     "default_state",
     "available_models",

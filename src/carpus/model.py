@@ -1,14 +1,24 @@
-"""The compiled, frozen model and :func:`compile`.
+"""The compiled, frozen model.
 
 A :class:`Model` is a struct of read-only arrays in SI units and radians with a
-name-to-index map for every kind of object. It never changes; edit a model with
-``dataclasses.replace`` or by editing its spec and compiling again.
+name-to-index map for every kind of object. It never changes. It is built by
+:func:`carpus.compile` (:mod:`carpus.compiler`) from a spec; edit it with
+:func:`carpus.edit` (:mod:`carpus.edit`) or by editing the spec and compiling again.
+``dataclasses.replace(model, ...)`` is validated too: :meth:`Model.__post_init__`
+checks every array's shape against the name tuples, the value ranges that
+:func:`carpus.compile` checks (with the same messages), the index maps, and re-freezes
+any writable array (a read-only copy), so an edited model is as safe as a compiled one.
+
+Layer rule: this module imports only :mod:`carpus.spec`'s layer (errors, read-only
+arrays, :mod:`carpus.physiology`) at run time. ``from carpus.model import compile``
+still works (a lazy re-export of :func:`carpus.compiler.compile`, kept for callers that
+predate :mod:`carpus.compiler`).
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import TYPE_CHECKING, Any
 
@@ -18,7 +28,6 @@ from numpy.typing import NDArray
 from carpus._readonly import frozen
 from carpus.errors import SpecError, unknown
 from carpus.physiology import MusclePhysiology
-from carpus.spec import ModelSpec, MuscleSpec, PointPathSpec, PolynomialPathSpec
 
 if TYPE_CHECKING:
     from carpus.geometry.paths import AbstractPathSet
@@ -31,6 +40,12 @@ IntArray = NDArray[np.int64]
 
 def _index(names: tuple[str, ...]) -> Mapping[str, int]:
     return MappingProxyType({n: i for i, n in enumerate(names)})
+
+
+_EMPTY: Mapping[str, int] = MappingProxyType({})
+_EMPTY_INT = frozen(np.zeros(0, np.int64), np.int64)
+_EMPTY_AXES = frozen(np.zeros((0, 3, 3)))
+_EMPTY_POINTS = frozen(np.zeros((0, 3)))
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -76,6 +91,14 @@ class Model:
     marker_segment : (n_mark,) int; marker_position : (n_mark, 3) m.
     paths : tuple of path sets, each answering for some of the muscles.
     gravity : (3,) m/s^2, world frame.
+    frame_names : ``n_frame`` named reference frames (:class:`carpus.spec.FrameSpec`);
+        frame_index their map; frame_segment (n_frame,) int; frame_axes
+        (n_frame, 3, 3), rows the unit x, y, z axes in the segment frame;
+        frame_origin (n_frame, 3) m, segment frame.
+    posture_names : ``n_posture`` named postures (:class:`carpus.spec.PostureSpec`);
+        posture_index their map; posture_direction (n_posture, 3) unit gravity
+        directions in the world frame; gravity_posture the name of the posture that
+        ``gravity`` stands for, or None.
     physiology : the muscles' OpenSim class, own curves, fibre-velocity rule,
         activation dynamics, rigid-tendon flags and fibre damping
         (:class:`carpus.physiology.MusclePhysiology`).
@@ -132,6 +155,18 @@ class Model:
     passive_moments: tuple[Any, ...]
     gravity: FloatArray
     physiology: MusclePhysiology
+    frame_names: tuple[str, ...] = ()
+    frame_index: Mapping[str, int] = field(default_factory=lambda: _EMPTY)
+    frame_segment: IntArray = field(default_factory=lambda: _EMPTY_INT)
+    frame_axes: FloatArray = field(default_factory=lambda: _EMPTY_AXES)
+    frame_origin: FloatArray = field(default_factory=lambda: _EMPTY_POINTS)
+    posture_names: tuple[str, ...] = ()
+    posture_index: Mapping[str, int] = field(default_factory=lambda: _EMPTY)
+    posture_direction: FloatArray = field(default_factory=lambda: _EMPTY_POINTS)
+    gravity_posture: str | None = None
+
+    def __post_init__(self) -> None:
+        _validate(self)
 
     @property
     def n_dof(self) -> int:
@@ -175,6 +210,16 @@ class Model:
             return self.marker_index[name]
         except KeyError:
             raise unknown("marker", name, self.marker_names) from None
+
+    def frame(self, name: str) -> int:
+        """Index of named frame ``name``; the error lists the model's frames (or says it has none)."""
+        try:
+            return self.frame_index[name]
+        except KeyError:
+            if not self.frame_names:
+                raise SpecError(f"model {self.name!r} has no named frames (ModelSpec.frames); "
+                                f"frame {name!r} is unknown") from None
+            raise unknown(f"frame of model {self.name!r}", name, self.frame_names) from None
 
     def subtree(self, name: str) -> NDArray[np.bool_]:
         """(n_seg,) True for segment ``name`` and every segment attached distal to it."""
@@ -287,151 +332,6 @@ def _check_inertia(name: str, inertia: Any, simtk: bool = False) -> None:
                         f"{[float(x) for x in moments]})")
 
 
-def _non_finite(value: Any, where: str, seen: set[int]) -> str | None:
-    """The first non-finite number inside ``value`` (spec dataclasses, carpus functions,
-    sequences, arrays), as ``"where: value"``; None if all are finite."""
-    import dataclasses
-
-    if isinstance(value, bool | str | type(None)):
-        return None
-    if isinstance(value, int | float | np.integer | np.floating):
-        return None if np.isfinite(value) else f"{where} = {value!r}"
-    if isinstance(value, np.ndarray):
-        if value.dtype.kind in "fc" and not np.all(np.isfinite(value)):
-            k = tuple(np.argwhere(~np.isfinite(value))[0])
-            return f"{where}[{', '.join(map(str, k))}] = {value[k]!r}"
-        return None
-    if id(value) in seen:
-        return None
-    seen.add(id(value))
-    if isinstance(value, list | tuple):
-        for k, v in enumerate(value):
-            label = getattr(v, "name", None) if dataclasses.is_dataclass(v) else None
-            found = _non_finite(v, f"{where}[{label!r}]" if label else f"{where}[{k}]", seen)
-            if found:
-                return found
-        return None
-    if dataclasses.is_dataclass(value) and not isinstance(value, type):
-        module = type(value).__module__
-        if not module.startswith(("carpus.spec", "carpus.geometry")):
-            return None  # muscle curves, activation, passive moments: checked by their own classes
-        for f in dataclasses.fields(value):
-            if f.name in ("osim_properties", "description", "citation"):
-                continue
-            found = _non_finite(getattr(value, f.name), f"{where}.{f.name}".lstrip("."), seen)
-            if found:
-                return found
-    return None
-
-
-def _zero_length_pieces(spec: ModelSpec) -> None:
-    """Refuse a path of zero length whatever the pose: all its points fixed at one place
-    on one segment (its length, and so its fibre and tendon lengths, would be 0).
-
-    A zero-length piece inside a path (two neighbours at one place on one segment) is
-    kept: OpenSim keeps it too, with no length and no force (it skips pieces whose two
-    ends are on one body), and carpus gives the same lengths and moment arms.
-    """
-    from carpus.spec import MovingPathPointSpec
-
-    for m in spec.muscles:
-        if not isinstance(m.path, PointPathSpec) or len(m.path.points) < 2:
-            continue
-        pts = m.path.points
-        if any(isinstance(p, MovingPathPointSpec) for p in pts) or m.path.wraps or m.path.osim_wraps:
-            continue
-        first = np.asarray(pts[0].position, float)
-        if all(p.segment == pts[0].segment
-               and float(np.linalg.norm(np.asarray(p.position, float) - first)) < 1e-12
-               for p in pts):
-            names = ", ".join(f"{k} ({p.name or '-'})" for k, p in enumerate(pts))
-            raise SpecError(f"muscle {m.name!r}: the path has zero length at every pose: points "
-                            f"{names} are all at {tuple(map(float, first))} on {pts[0].segment!r}")
-
-
-def _all_unique(spec: ModelSpec) -> None:
-    """Names unique within every kind the spec holds (beyond those compiled below)."""
-    _unique([w.name for w in spec.osim_wrap_objects], "OpenSim wrap object")
-    for m in spec.muscles:
-        if isinstance(m.path, PointPathSpec):
-            named = [p.name for p in m.path.points if p.name]
-            seen: set[str] = set()
-            for n in named:
-                if n in seen:
-                    raise SpecError(f"muscle {m.name!r}: duplicate path point name {n!r}")
-                seen.add(n)
-
-
-def _hinge_arguments(segment: str, h: Any, all_index: Mapping[str, int]) -> tuple[int, ...]:
-    """The coordinate indices of a hinge driven by several coordinates (empty: one or none)."""
-    from carpus.geometry.functions import AbstractMultiFunction
-
-    names = tuple(getattr(h, "coordinates", ()) or ())
-    if not names:
-        if isinstance(h.function, AbstractMultiFunction):
-            raise SpecError(f"segment {segment!r}: a hinge's function of several coordinates "
-                            "needs its coordinates (HingeSpec.coordinates)")
-        return ()
-    if h.coordinate is not None:
-        raise SpecError(f"segment {segment!r}: a hinge takes coordinate or coordinates, not both")
-    for n in names:
-        if n not in all_index:
-            raise SpecError(f"segment {segment!r}: hinge uses unknown coordinate {n!r}")
-    if not isinstance(h.function, AbstractMultiFunction):
-        raise SpecError(f"segment {segment!r}: a hinge of coordinates {names} needs a function of "
-                        f"several coordinates; got {type(h.function).__name__}")
-    if h.function.n_arguments != len(names):
-        raise SpecError(f"segment {segment!r}: the hinge function takes {h.function.n_arguments} "
-                        f"arguments but the hinge names {len(names)} coordinates {names}")
-    return tuple(all_index[n] for n in names)
-
-
-def _segment_order(spec: ModelSpec) -> list[int]:
-    """Indices of ``spec.segments`` with every parent before its children."""
-    names = [s.name for s in spec.segments]
-    by_name = {n: i for i, n in enumerate(names)}
-    for s in spec.segments:
-        if s.parent is not None and s.parent not in by_name:
-            raise SpecError(f"segment {s.name!r}: unknown parent segment {s.parent!r}")
-    order: list[int] = []
-    placed: set[str] = set()
-    pending = list(range(len(names)))
-    while pending:
-        progressed = False
-        for i in list(pending):
-            parent = spec.segments[i].parent
-            if parent is None or parent in placed:
-                order.append(i)
-                placed.add(names[i])
-                pending.remove(i)
-                progressed = True
-        if not progressed:
-            loop = ", ".join(names[i] for i in pending)
-            raise SpecError(f"segments form a loop: {loop}")
-    return order
-
-
-def _coupler_order(spec: ModelSpec, names: tuple[str, ...]) -> list[str]:
-    """Dependent coordinates in an order where each one's independent is already known."""
-    deps: dict[str, str] = {}
-    for c in spec.couplers:
-        for role, n in (("dependent", c.dependent), ("independent", c.independent)):
-            if n not in names:
-                raise SpecError(f"coupler of {c.dependent!r}: unknown {role} coordinate {n!r}")
-        if c.dependent in deps:
-            raise SpecError(f"coordinate {c.dependent!r} is coupled twice")
-        if c.function is None:
-            raise SpecError(f"coupler of {c.dependent!r}: a function is required")
-        deps[c.dependent] = c.independent
-    order: list[str] = []
-    while len(order) < len(deps):
-        ready = [d for d, i in deps.items() if d not in order and (i not in deps or i in order)]
-        if not ready:
-            raise SpecError(f"coordinate couplers form a loop: {', '.join(sorted(deps))}")
-        order.extend(ready)
-    return order
-
-
 def _nonnegative(value: float, what: str) -> float:
     v = float(value)
     if not np.isfinite(v) or v < 0:
@@ -446,240 +346,262 @@ def _positive(value: float, what: str) -> float:
     return v
 
 
-def _physiology(muscles: list[MuscleSpec], names: tuple[str, ...]) -> MusclePhysiology:
-    """The compiled :class:`MusclePhysiology` of ``muscles``, their objects' types checked."""
-    from carpus.activation.dynamics import AbstractActivation
-    from carpus.muscles.curves import CurveSet
 
+
+def _check_muscle(name: str, max_isometric_force: float, optimal_fiber_length: float,
+                  tendon_slack_length: float, max_contraction_velocity: float,
+                  pennation_angle: float, pcsa: float | None, min_activation: float,
+                  max_activation: float) -> None:
+    """The value checks of one muscle's parameters, shared by :func:`carpus.compile` and
+    :class:`Model` (so a spec and an edited model are refused with the same messages)."""
+    _positive(max_isometric_force, f"muscle {name!r} max_isometric_force")
+    _positive(optimal_fiber_length, f"muscle {name!r} optimal_fiber_length")
+    _nonnegative(tendon_slack_length, f"muscle {name!r} tendon_slack_length")
+    _positive(max_contraction_velocity, f"muscle {name!r} max_contraction_velocity")
+    if not 0 <= pennation_angle < np.pi / 2:
+        raise SpecError(
+            f"muscle {name!r}: pennation_angle must be in [0, pi/2) rad; got {pennation_angle!r}"
+        )
+    if pcsa is not None:
+        _positive(pcsa, f"muscle {name!r} pcsa")
+    if not 0.0 <= min_activation <= max_activation <= 1.0:
+        raise SpecError(
+            f"muscle {name!r}: need 0 <= min_activation <= max_activation <= 1; "
+            f"got {min_activation!r}, {max_activation!r}"
+        )
+
+
+#: Array fields of :class:`Model`: (dtype, shape in terms of the counts) for the checks of
+#: :func:`_validate`. Counts: d = n_dof, s = n_seg, h = n_hinge, m = n_mus, k = n_mark,
+#: c = n_coupler, f = n_frame, p = n_posture.
+_ARRAYS: dict[str, tuple[Any, tuple[str | int, ...]]] = {
+    "coordinate_range": (np.float64, ("d", 2)),
+    "coordinate_default": (np.float64, ("d",)),
+    "coordinate_locked": (np.bool_, ("d",)),
+    "coordinate_rotational": (np.bool_, ("d",)),
+    "segment_parent": (np.int64, ("s",)),
+    "segment_offset": (np.float64, ("s", 3)),
+    "segment_rotation": (np.float64, ("s", 3, 3)),
+    "segment_mass": (np.float64, ("s",)),
+    "segment_com": (np.float64, ("s", 3)),
+    "segment_inertia": (np.float64, ("s", 3, 3)),
+    "coupler_dependent": (np.int64, ("c",)),
+    "coupler_independent": (np.int64, ("c",)),
+    "hinge_segment": (np.int64, ("h",)),
+    "hinge_coordinate": (np.int64, ("h",)),
+    "hinge_ratio": (np.float64, ("h",)),
+    "hinge_translation": (np.bool_, ("h",)),
+    "hinge_axis": (np.float64, ("h", 3)),
+    "hinge_point": (np.float64, ("h", 3)),
+    "max_isometric_force": (np.float64, ("m",)),
+    "optimal_fiber_length": (np.float64, ("m",)),
+    "tendon_slack_length": (np.float64, ("m",)),
+    "pennation_angle": (np.float64, ("m",)),
+    "max_contraction_velocity": (np.float64, ("m",)),
+    "pcsa": (np.float64, ("m",)),
+    "min_activation": (np.float64, ("m",)),
+    "max_activation": (np.float64, ("m",)),
+    "marker_segment": (np.int64, ("k",)),
+    "marker_position": (np.float64, ("k", 3)),
+    "gravity": (np.float64, (3,)),
+    "frame_segment": (np.int64, ("f",)),
+    "frame_axes": (np.float64, ("f", 3, 3)),
+    "frame_origin": (np.float64, ("f", 3)),
+    "posture_direction": (np.float64, ("p", 3)),
+}
+
+#: What each count is, for the messages.
+_COUNT_OF = {"d": "coordinate", "s": "segment", "h": "hinge", "m": "muscle", "k": "marker",
+             "c": "coupler", "f": "frame", "p": "posture"}
+
+#: Name tuples and the index maps built from them.
+_INDEXED = (("coordinate_names", "coordinate_index"), ("segment_names", "segment_index"),
+            ("muscle_names", "muscle_index"), ("wrap_cylinder_names", "wrap_cylinder_index"),
+            ("marker_names", "marker_index"), ("frame_names", "frame_index"),
+            ("posture_names", "posture_index"))
+
+
+def _set(model: Model, field: str, value: Any) -> None:
+    object.__setattr__(model, field, value)
+
+
+#: Leading dimension -> (the spec's list, the prefix its model fields add), so that a
+#: non-finite entry is named as :func:`carpus.compile` names it in the spec.
+_SPEC_PATH = {"d": ("coordinates", "coordinate_"), "s": ("segments", "segment_"),
+              "m": ("muscles", ""), "k": ("markers", "marker_"), "f": ("frames", "frame_")}
+
+
+def _where(model: Model, field: str, k: tuple[int, ...]) -> str:
+    """``field`` entry ``k`` as the spec path :func:`carpus.compile` would print, e.g.
+    ``muscles['PL'].max_contraction_velocity`` or ``segments['hand'].com[1]``."""
+    dim = _ARRAYS[field][1][0]
+    if dim in _SPEC_PATH and field != "marker_segment":
+        where, prefix = _SPEC_PATH[dim]  # type: ignore[index]
+        names = getattr(model, {"d": "coordinate_names", "s": "segment_names", "m": "muscle_names",
+                                "k": "marker_names", "f": "frame_names"}[dim])  # type: ignore[index]
+        attr = field.removeprefix(prefix)
+        return f"{where}[{names[k[0]]!r}].{attr}" + "".join(f"[{i}]" for i in k[1:])
+    return field + "".join(f"[{i}]" for i in k)
+
+
+def _array(model: Model, field: str, dtype: Any, shape: tuple[int, ...], count: str) -> NDArray[Any]:
+    """``model.field`` as a read-only array of ``dtype`` and ``shape`` (a read-only copy when
+    the given one is writable or of another type), or a named :class:`SpecError`."""
+    value = getattr(model, field)
     try:
-        from carpus.muscles.fiber_dynamics import AbstractFiberVelocity
-    except ImportError:  # the fibre-velocity rules are optional
-        AbstractFiberVelocity = None  # type: ignore[assignment,misc]
-    for m in muscles:
-        if m.curves is not None and not isinstance(m.curves, CurveSet):
-            raise SpecError(f"muscle {m.name!r}: curves must be a CurveSet or None; "
-                            f"got {type(m.curves).__name__}")
-        if m.activation is not None and not isinstance(m.activation, AbstractActivation):
-            raise SpecError(f"muscle {m.name!r}: activation must be an AbstractActivation or "
-                            f"None; got {type(m.activation).__name__}")
-        if m.fiber_velocity is not None and (
-                AbstractFiberVelocity is None or not isinstance(m.fiber_velocity,
-                                                               AbstractFiberVelocity)):
-            raise SpecError(f"muscle {m.name!r}: fiber_velocity must be an "
-                            f"AbstractFiberVelocity or None; got {type(m.fiber_velocity).__name__}")
-        if not isinstance(m.rigid_tendon, bool | np.bool_):
-            raise SpecError(f"muscle {m.name!r}: rigid_tendon must be a bool; "
-                            f"got {m.rigid_tendon!r}")
-        if not isinstance(m.osim_class, str):
-            raise SpecError(f"muscle {m.name!r}: osim_class must be a str; got {m.osim_class!r}")
-        _nonnegative(m.fiber_damping, f"muscle {m.name!r} fiber_damping")
-    phys = MusclePhysiology(
-        names=names,
-        osim_class=tuple(m.osim_class for m in muscles),
-        curves=tuple(m.curves for m in muscles),
-        fiber_velocity=tuple(m.fiber_velocity for m in muscles),
-        activation=tuple(m.activation for m in muscles),
-        rigid_tendon=np.array([bool(m.rigid_tendon) for m in muscles], bool),
-        fiber_damping=np.array([float(m.fiber_damping) for m in muscles]),
-    )
-    return phys
+        arr = np.asarray(value)
+        if arr.dtype != dtype:
+            if dtype is np.bool_ and arr.dtype.kind != "b" and arr.size:
+                raise TypeError
+            if dtype is np.int64 and arr.dtype.kind not in "iu" and arr.size:
+                raise TypeError
+            arr = np.asarray(arr, dtype=dtype)
+    except (TypeError, ValueError):
+        kind = {np.float64: "numbers", np.int64: "integers", np.bool_: "booleans"}[dtype]
+        raise SpecError(f"Model {model.name!r}: {field} must be {kind}; got "
+                        f"{type(value).__name__} {value!r:.80}") from None
+    if arr.shape != shape:
+        raise SpecError(f"Model {model.name!r}: {field} must have shape {shape} ({count}); "
+                        f"got {arr.shape}")
+    bad = (np.isinf(arr) if field == "pcsa" else ~np.isfinite(arr)) if arr.dtype.kind == "f" else None
+    if bad is not None and np.any(bad):
+        raise SpecError(f"model {model.name!r}: a parameter is not finite: "
+                        f"{_where(model, field, tuple(int(i) for i in np.argwhere(bad)[0]))} = "
+                        f"{float(arr[tuple(np.argwhere(bad)[0])])!r}")
+    if arr is not value or arr.flags.writeable or not arr.flags.c_contiguous:
+        arr = frozen(arr, dtype)
+    return arr
 
 
-def compile(spec: ModelSpec) -> Model:
-    """Validate ``spec`` and build a frozen :class:`Model`.
+def _validate(model: Model) -> None:
+    """The checks of :meth:`Model.__post_init__` (see the module docstring)."""
+    for name_ in ("name", "description", "citation"):
+        if not isinstance(getattr(model, name_), str):
+            raise SpecError(f"Model: {name_} must be a str; got {getattr(model, name_)!r}")
+    for names_field, index_field in _INDEXED:
+        names = getattr(model, names_field)
+        if isinstance(names, str) or not all(isinstance(n, str) for n in names):
+            raise SpecError(f"Model {model.name!r}: {names_field} must be a tuple of str; "
+                            f"got {names!r:.80}")
+        names = _unique(list(names), names_field.removesuffix("_names").replace("_", " "))
+        _set(model, names_field, names)
+        if dict(getattr(model, index_field)) != {n: i for i, n in enumerate(names)}:
+            raise SpecError(f"Model {model.name!r}: {index_field} does not match {names_field} "
+                            f"(carpus.edit rebuilds it when the names change)")
+        if not isinstance(getattr(model, index_field), MappingProxyType):
+            _set(model, index_field, _index(names))
+    all_names = tuple(model.all_coordinate_names)
+    if all_names[: model.n_dof] != model.coordinate_names:
+        raise SpecError(f"Model {model.name!r}: all_coordinate_names must start with "
+                        f"coordinate_names {model.coordinate_names}; got {all_names}")
+    _set(model, "all_coordinate_names", all_names)
+    n_hinge = len(np.asarray(model.hinge_segment).reshape(-1))
+    counts = {"d": model.n_dof, "s": model.n_segments, "h": n_hinge, "m": model.n_muscles,
+              "k": len(model.marker_names), "c": len(all_names) - model.n_dof,
+              "f": len(model.frame_names), "p": len(model.posture_names)}
+    for name_, (dtype, dims) in _ARRAYS.items():
+        shape = tuple(counts[d] if isinstance(d, str) else d for d in dims)
+        what = next((f"one per {_COUNT_OF[d]}" for d in dims if isinstance(d, str)), "a vector")
+        _set(model, name_, _array(model, name_, dtype, shape, what))
+    for name_, n in (("coordinate_description", counts["d"]), ("coupler_functions", counts["c"]),
+                     ("hinge_function", n_hinge), ("curve_family", counts["m"])):
+        value = tuple(getattr(model, name_))
+        if len(value) != n:
+            raise SpecError(f"Model {model.name!r}: {name_} must hold {n} entries; got {len(value)}")
+        _set(model, name_, value)
+    args = tuple(tuple(a) for a in model.hinge_arguments)
+    if args and len(args) != n_hinge:
+        raise SpecError(f"Model {model.name!r}: hinge_arguments must hold {n_hinge} entries; "
+                        f"got {len(args)}")
+    _set(model, "hinge_arguments", args)
+    _validate_values(model, counts)
 
-    Parameters
-    ----------
-    spec : ModelSpec
-        The name-based description (SI units, radians).
 
-    Returns
-    -------
-    Model
-        Arrays in SI units and radians, read-only, with name-to-index maps.
+def _indices(model: Model, field: str, low: int, high: int) -> None:
+    a = getattr(model, field)
+    bad = (a < low) | (a >= high)
+    if np.any(bad):
+        k = int(np.flatnonzero(bad)[0])
+        raise SpecError(f"Model {model.name!r}: {field}[{k}] = {int(a[k])} is not an index in "
+                        f"[{low}, {high})")
 
-    Raises
-    ------
-    SpecError
-        Naming the offending item: a non-finite number anywhere in the spec (with
-        where it is); a duplicate name of any kind (coordinates, segments, muscles,
-        markers, wrap cylinders and OpenSim wrap objects, a path's point names);
-        unknown segment, coordinate, muscle or cylinder name; zero-length axis;
-        negative length, mass or force; an inertia that is not symmetric or has a
-        negative principal moment (OpenSim's triangle inequality is the ``.osim``
-        reader's check: a carpus segment may be a one-axis rotor); a path piece of zero length (two fixed points at one place on one
-        segment); a path with fewer than two points; a loop in the segment tree.
-    """
-    from carpus.geometry.paths import compile_paths
 
-    if not isinstance(spec, ModelSpec):
-        raise SpecError(f"compile takes a ModelSpec; got {type(spec).__name__}")
-    found = _non_finite(spec, "", set())
-    if found:
-        raise SpecError(f"model {spec.name!r}: a parameter is not finite: {found}")
-    _all_unique(spec)
-    all_names = _unique([c.name for c in spec.coordinates], "coordinate")
-    dependents = _coupler_order(spec, all_names)
-    coord_specs = [c for c in spec.coordinates if c.name not in dependents] + [
-        next(c for c in spec.coordinates if c.name == d) for d in dependents
-    ]
-    all_names = tuple(c.name for c in coord_specs)
-    all_index = _index(all_names)
-    n_ind = len(all_names) - len(dependents)
-    coord_names = all_names[:n_ind]
-    coord_index = _index(coord_names)
-    by_dep = {c.dependent: c for c in spec.couplers}
-    ranges = []
-    for c in coord_specs:
-        if c.kind not in ("rotational", "translational"):
-            raise SpecError(
-                f"coordinate {c.name!r}: kind must be 'rotational' or 'translational'; got {c.kind!r}"
-            )
-    for c in coord_specs[:n_ind]:
-        lo, hi = _vec(c.range, f"coordinate {c.name!r} range", (2,))
-        if lo > hi:
-            raise SpecError(f"coordinate {c.name!r}: range min {lo} > max {hi}")
-        ranges.append((lo, hi))
-
-    _unique([s.name for s in spec.segments], "segment")
-    order = _segment_order(spec)
-    segs = [spec.segments[i] for i in order]
-    seg_names = tuple(s.name for s in segs)
-    seg_index = _index(seg_names)
-
-    hinge_rows: list[tuple[Any, ...]] = []
-    for si, s in enumerate(segs):
-        if s.mass < 0 or not np.isfinite(s.mass):
-            raise SpecError(f"segment {s.name!r}: mass must be >= 0; got {s.mass!r}")
-        _check_inertia(s.name, s.inertia)
-        for h in s.hinges:
-            arguments = _hinge_arguments(s.name, h, all_index)
-            if h.coordinate is not None and h.coordinate not in all_index:
-                raise SpecError(
-                    f"segment {s.name!r}: hinge uses unknown coordinate {h.coordinate!r}"
-                )
-            if h.kind not in ("rotation", "translation"):
-                raise SpecError(
-                    f"segment {s.name!r}: hinge kind must be 'rotation' or 'translation'; "
-                    f"got {h.kind!r}"
-                )
-            if h.coordinate is None and h.function is None:
-                raise SpecError(f"segment {s.name!r}: a hinge without coordinate needs a function")
-            hinge_rows.append(
-                (
-                    si,
-                    arguments[0] if arguments else -1 if h.coordinate is None
-                    else all_index[h.coordinate],
-                    float(h.ratio),
-                    _unit(h.axis, f"segment {s.name!r} hinge axis ({h.coordinate})"),
-                    _vec(h.point, f"segment {s.name!r} hinge point ({h.coordinate})"),
-                    h.function,
-                    h.kind == "translation",
-                    arguments,
-                )
-            )
-
-    rotations = []
-    for s in segs:
-        r = _vec(s.rotation, f"segment {s.name!r} rotation", (3, 3))
+def _validate_values(model: Model, counts: dict[str, int]) -> None:
+    """Ranges, index bounds and the cross-record checks of :func:`_validate`."""
+    lo, hi = model.coordinate_range.T
+    for j in np.flatnonzero(lo > hi):
+        raise SpecError(f"coordinate {model.coordinate_names[j]!r}: range min {lo[j]} > max {hi[j]}")
+    parent = model.segment_parent
+    for s in range(counts["s"]):
+        if not -1 <= parent[s] < s:
+            raise SpecError(f"Model {model.name!r}: segment_parent[{s}] = {int(parent[s])} must "
+                            f"be -1 (ground) or an earlier segment")
+        name = model.segment_names[s]
+        if model.segment_mass[s] < 0:
+            raise SpecError(f"segment {name!r}: mass must be >= 0; got {float(model.segment_mass[s])!r}")
+        _check_inertia(name, model.segment_inertia[s])
+        r = model.segment_rotation[s]
         if not np.allclose(r @ r.T, np.eye(3), atol=1e-9) or np.linalg.det(r) < 0:
-            raise SpecError(f"segment {s.name!r}: rotation is not a proper rotation matrix")
-        rotations.append(r)
-
-    muscle_names = _unique([m.name for m in spec.muscles], "muscle")
-    for m in spec.muscles:
-        _positive(m.max_isometric_force, f"muscle {m.name!r} max_isometric_force")
-        _positive(m.optimal_fiber_length, f"muscle {m.name!r} optimal_fiber_length")
-        _nonnegative(m.tendon_slack_length, f"muscle {m.name!r} tendon_slack_length")
-        _positive(m.max_contraction_velocity, f"muscle {m.name!r} max_contraction_velocity")
-        if not 0 <= m.pennation_angle < np.pi / 2:
-            raise SpecError(
-                f"muscle {m.name!r}: pennation_angle must be in [0, pi/2) rad; "
-                f"got {m.pennation_angle!r}"
-            )
-        if m.pcsa is not None:
-            _positive(m.pcsa, f"muscle {m.name!r} pcsa")
-        if not 0.0 <= m.min_activation <= m.max_activation <= 1.0:
-            raise SpecError(
-                f"muscle {m.name!r}: need 0 <= min_activation <= max_activation <= 1; "
-                f"got {m.min_activation!r}, {m.max_activation!r}"
-            )
-        if not isinstance(m.path, PointPathSpec | PolynomialPathSpec):
-            raise SpecError(f"muscle {m.name!r}: path must be a PointPathSpec or PolynomialPathSpec")
-
-    _zero_length_pieces(spec)
-    cyl_names = _unique([c.name for c in spec.wrap_cylinders], "wrap cylinder")
-    marker_names = _unique([k.name for k in spec.markers], "marker")
-    for k in spec.markers:
-        if k.segment not in seg_index:
-            raise SpecError(f"marker {k.name!r}: unknown segment {k.segment!r}")
-
-    for p in spec.passive_moments:
+            raise SpecError(f"segment {name!r}: rotation is not a proper rotation matrix")
+    n_all = len(model.all_coordinate_names)
+    _indices(model, "hinge_segment", 0, counts["s"])
+    _indices(model, "hinge_coordinate", -1, n_all)
+    _indices(model, "coupler_dependent", counts["d"], n_all)
+    _indices(model, "coupler_independent", 0, n_all)
+    _indices(model, "marker_segment", 0, counts["s"])
+    _indices(model, "frame_segment", 0, counts["s"])
+    norms = np.linalg.norm(model.hinge_axis, axis=-1)
+    if np.any(np.abs(norms - 1.0) > 1e-9):
+        k = int(np.flatnonzero(np.abs(norms - 1.0) > 1e-9)[0])
+        raise SpecError(f"Model {model.name!r}: hinge_axis[{k}] must be a unit vector; "
+                        f"got length {float(norms[k])!r}")
+    for i, name in enumerate(model.muscle_names):
+        pcsa = float(model.pcsa[i])
+        _check_muscle(name, *(float(getattr(model, f)[i]) for f in (
+            "max_isometric_force", "optimal_fiber_length", "tendon_slack_length",
+            "max_contraction_velocity", "pennation_angle")), None if np.isnan(pcsa) else pcsa,
+            float(model.min_activation[i]), float(model.max_activation[i]))
+    if not isinstance(model.physiology, MusclePhysiology):
+        raise SpecError(f"Model {model.name!r}: physiology must be a MusclePhysiology; "
+                        f"got {type(model.physiology).__name__}")
+    if model.physiology.names != model.muscle_names:
+        raise SpecError(f"Model {model.name!r}: physiology is of muscles {model.physiology.names}, "
+                        f"not of muscle_names {model.muscle_names}")
+    _set(model, "paths", tuple(model.paths))
+    _set(model, "passive_moments", tuple(model.passive_moments))
+    answered = np.concatenate([np.asarray(p.muscles, np.int64).reshape(-1) for p in model.paths]
+                              + [np.zeros(0, np.int64)])
+    if sorted(answered.tolist()) != list(range(counts["m"])):
+        raise SpecError(f"Model {model.name!r}: the path sets must answer for each of the "
+                        f"{counts['m']} muscles once; they answer for {sorted(answered.tolist())}")
+    for p in model.passive_moments:
         cname = getattr(p, "coordinate", None)
-        if cname not in coord_index:
+        if cname not in model.coordinate_index:
             raise SpecError(f"passive moment {type(p).__name__}: unknown coordinate {cname!r}")
+    for k, (axes, name) in enumerate(zip(model.frame_axes, model.frame_names, strict=True)):
+        if not np.allclose(axes @ axes.T, np.eye(3), atol=1e-9) or np.linalg.det(axes) < 0:
+            raise SpecError(f"frame {name!r}: axes must be the rows of a proper rotation "
+                            f"(orthonormal, right-handed); got {axes.tolist()}")
+    norms = np.linalg.norm(model.posture_direction, axis=-1)
+    for k in np.flatnonzero(np.abs(norms - 1.0) > 1e-9):
+        raise SpecError(f"posture {model.posture_names[k]!r}: direction must be a unit vector; "
+                        f"got length {float(norms[k])!r}")
+    ref = model.gravity_posture
+    if ref is not None:
+        if ref not in model.posture_index:
+            raise unknown(f"gravity_posture of model {model.name!r}", ref, model.posture_names)
+        g = model.gravity
+        d = model.posture_direction[model.posture_index[ref]]
+        if float(d @ g) < (1 - 1e-9) * float(np.linalg.norm(g)):  # (zero gravity passes)
+            raise SpecError(f"gravity {tuple(g.tolist())} m/s^2 does not point along posture "
+                            f"{ref!r} (direction {tuple(d.tolist())}), which gravity_posture "
+                            f"says it stands for")
 
-    paths = compile_paths(spec, all_index, seg_index, coord_index)
 
-    h = hinge_rows
-    return Model(
-        name=spec.name,
-        description=spec.description,
-        citation=spec.citation,
-        coordinate_names=coord_names,
-        coordinate_index=coord_index,
-        coordinate_range=frozen(ranges).reshape(len(coord_names), 2),
-        coordinate_default=frozen([c.default for c in coord_specs[:n_ind]]),
-        coordinate_locked=frozen([c.locked for c in coord_specs[:n_ind]], bool),
-        coordinate_description=tuple(c.description for c in coord_specs[:n_ind]),
-        coordinate_rotational=frozen([c.kind == "rotational" for c in coord_specs[:n_ind]], bool),
-        all_coordinate_names=all_names,
-        coupler_dependent=frozen([all_index[d] for d in dependents], np.int64),
-        coupler_independent=frozen([all_index[by_dep[d].independent] for d in dependents], np.int64),
-        coupler_functions=tuple(by_dep[d].function for d in dependents),
-        segment_names=seg_names,
-        segment_index=seg_index,
-        segment_parent=frozen(
-            [-1 if s.parent is None else seg_index[s.parent] for s in segs], np.int64
-        ),
-        segment_offset=frozen([_vec(s.offset, f"segment {s.name!r} offset") for s in segs]),
-        segment_rotation=frozen(rotations).reshape(len(segs), 3, 3),
-        segment_mass=frozen([s.mass for s in segs]),
-        segment_com=frozen([_vec(s.com, f"segment {s.name!r} com") for s in segs]).reshape(
-            len(segs), 3
-        ),
-        segment_inertia=frozen(
-            [_vec(s.inertia, f"segment {s.name!r} inertia", (3, 3)) for s in segs]
-        ).reshape(len(segs), 3, 3),
-        hinge_segment=frozen([r[0] for r in h], np.int64),
-        hinge_coordinate=frozen([r[1] for r in h], np.int64),
-        hinge_ratio=frozen([r[2] for r in h]),
-        hinge_function=tuple(r[5] for r in h),
-        hinge_arguments=tuple(r[7] for r in h),
-        hinge_translation=frozen([r[6] for r in h], bool),
-        hinge_axis=frozen([r[3] for r in h]).reshape(len(h), 3),
-        hinge_point=frozen([r[4] for r in h]).reshape(len(h), 3),
-        muscle_names=muscle_names,
-        muscle_index=_index(muscle_names),
-        max_isometric_force=frozen([m.max_isometric_force for m in spec.muscles]),
-        optimal_fiber_length=frozen([m.optimal_fiber_length for m in spec.muscles]),
-        tendon_slack_length=frozen([m.tendon_slack_length for m in spec.muscles]),
-        pennation_angle=frozen([m.pennation_angle for m in spec.muscles]),
-        max_contraction_velocity=frozen([m.max_contraction_velocity for m in spec.muscles]),
-        pcsa=frozen([np.nan if m.pcsa is None else m.pcsa for m in spec.muscles]),
-        min_activation=frozen([m.min_activation for m in spec.muscles]),
-        max_activation=frozen([m.max_activation for m in spec.muscles]),
-        curve_family=tuple(m.curve_family for m in spec.muscles),
-        wrap_cylinder_names=cyl_names,
-        wrap_cylinder_index=_index(cyl_names),
-        marker_names=marker_names,
-        marker_index=_index(marker_names),
-        marker_segment=frozen([seg_index[k.segment] for k in spec.markers], np.int64),
-        marker_position=frozen(
-            [_vec(k.position, f"marker {k.name!r} position") for k in spec.markers]
-        ).reshape(len(marker_names), 3),
-        paths=paths,
-        passive_moments=tuple(spec.passive_moments),
-        gravity=frozen(_vec(spec.gravity, "gravity")),
-        physiology=_physiology(spec.muscles, muscle_names),
-    )
+def __getattr__(name: str) -> Any:
+    # ``from carpus.model import compile``: kept for callers that predate carpus.compiler
+    if name == "compile":
+        from carpus.compiler import compile
+
+        return compile
+    raise AttributeError(f"module 'carpus.model' has no attribute {name!r}")

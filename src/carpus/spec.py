@@ -25,6 +25,7 @@ import numpy as np
 __all__ = [
     "CoordinateSpec",
     "CouplerSpec",
+    "FrameSpec",
     "HingeSpec",
     "MarkerSpec",
     "ModelSpec",
@@ -39,6 +40,7 @@ __all__ = [
     "PathPointSpec",
     "PointPathSpec",
     "PolynomialPathSpec",
+    "PostureSpec",
     "SegmentSpec",
     "Vec3",
     "WrapCylinderSpec",
@@ -453,6 +455,54 @@ class MuscleSpec:
 
 
 @dataclass
+class FrameSpec:
+    """A named reference frame fixed on a segment (e.g. the ISB radius frame).
+
+    Workflows refer to frames by name: the joint-reaction-force limits of static
+    optimisation (:class:`carpus.optimization.JointReactionLimits` with ``frame``) and
+    the gravity directions of :class:`PostureSpec`.
+
+    Attributes
+    ----------
+    name : str
+        Unique name among the frames, e.g. ``"radius"``.
+    segment : str
+        Segment the frame is fixed to.
+    axes : 3x3 tuple
+        Rows: the frame's unit x, y, z axes in the segment's frame (a proper rotation,
+        checked by :func:`carpus.compile` to 1e-9).
+    origin : Vec3
+        The frame's origin in the segment's frame (m).
+    description : str
+        What the axes are, in words (e.g. ``"x palmar, y proximal, z ulnar"``).
+    """
+
+    name: str
+    segment: str
+    axes: tuple[Vec3, Vec3, Vec3] = field(default_factory=_identity)
+    origin: Vec3 = ZERO3
+    description: str = ""
+
+
+@dataclass
+class PostureSpec:
+    """A named posture: the direction of gravity for one orientation of the limb.
+
+    ``direction`` is given in frame ``frame`` (a :class:`FrameSpec` name; ``None``: the
+    world frame) and normalised at compile time; the frame must sit on a segment welded
+    to the ground (no hinge between it and the world), so the direction is constant.
+    The magnitude is the model's (``|ModelSpec.gravity|``). For example the Monsabert
+    2018 wrist has ``palm-down`` (+x of the radius frame, palmar) and ``thumb-up``
+    (+z, ulnar).
+    """
+
+    name: str
+    direction: Vec3
+    frame: str | None = None
+    description: str = ""
+
+
+@dataclass
 class ModelSpec:
     """A whole model: coordinates, segments, muscles, wrap surfaces, markers.
 
@@ -464,6 +514,10 @@ class ModelSpec:
     :mod:`carpus.dynamics.passive`), each naming its coordinate. ``gravity`` is the
     world gravity vector (m/s^2); built-in models give it for their reference
     posture and let the workflows override it.
+
+    ``frames`` are named reference frames (:class:`FrameSpec`) and ``postures`` named
+    gravity directions (:class:`PostureSpec`); ``gravity_posture`` names the posture
+    that ``gravity`` stands for (None: none of them), and must point along ``gravity``.
     """
 
     name: str
@@ -476,5 +530,8 @@ class ModelSpec:
     couplers: list[CouplerSpec] = field(default_factory=list)
     osim_wrap_objects: list[Any] = field(default_factory=list)
     gravity: Vec3 = (0.0, -9.81, 0.0)
+    frames: list[FrameSpec] = field(default_factory=list)
+    postures: list[PostureSpec] = field(default_factory=list)
+    gravity_posture: str | None = None
     description: str = ""
     citation: str = ""

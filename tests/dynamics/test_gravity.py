@@ -4,14 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from helpers import two_link_spec
 
 import carpus
 from carpus.dynamics import POSTURES, gravity_moments, gravity_potential, gravity_vector
 from carpus.errors import SpecError
 from carpus.models.monsabert2018 import _landmarks, radius_frame
 from carpus.spec import CoordinateSpec, HingeSpec, ModelSpec, SegmentSpec
-
-from helpers import two_link_spec
 
 M, D, G = 0.4453, 0.086, 9.81  # Yao 2012 Table 1
 
@@ -95,8 +94,12 @@ def test_moments_are_linear_in_gravity(monsabert):
 def test_bad_gravity_input_raises(monsabert):
     with pytest.raises(SpecError, match="unknown posture 'upside-down'"):
         gravity_moments(monsabert, np.zeros(2), "upside-down")
-    with pytest.raises(SpecError, match="no thumb-up gravity direction .* model 'pendulum'"):
+    with pytest.raises(SpecError, match="unknown posture 'thumb-up' for model 'pendulum'; its "
+                       r"postures: palm-down \(model.gravity\)"):
         gravity_vector(pendulum(), "thumb-up")
+    with pytest.raises(SpecError, match="unknown posture 'upside-down' for model 'monsabert2018'; "
+                       "its postures: palm-down, thumb-up, or give"):
+        gravity_vector(monsabert, "upside-down")
     with pytest.raises(SpecError, match="3-vector"):
         gravity_vector(monsabert, (1.0, 2.0))
     with pytest.raises(SpecError, match="3-vector"):

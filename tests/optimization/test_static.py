@@ -9,7 +9,12 @@ from scipy.optimize import minimize
 import carpus
 from carpus.dynamics.gravity import gravity_vector
 from carpus.dynamics.motion import Motion, sine_motion
-from carpus.optimization import JointReactionLimits, QPStatus, StaticOptimizationProblem, static_optimization
+from carpus.optimization import (
+    JointReactionLimits,
+    QPStatus,
+    StaticOptimizationProblem,
+    static_optimization,
+)
 from carpus.optimization.static import assemble
 
 
@@ -182,3 +187,76 @@ def test_an_external_load_at_the_centre_of_mass_acts_like_extra_gravity(monsaber
     assert np.all(with_load.solved) and np.all(heavier.solved)
     np.testing.assert_allclose(with_load.forces, heavier.forces, atol=1e-6)
     np.testing.assert_allclose(with_load.jrf, heavier.jrf, atol=1e-6)
+
+
+@pytest.fixture(scope="module")
+def renamed(monsabert):
+    """monsabert2018 compiled from its spec under another name: frames and postures travel
+    with the spec, nothing is chosen by the model's name."""
+    import dataclasses
+
+    spec = dataclasses.replace(carpus.model_spec("monsabert2018"), name="my_wrist")
+    return carpus.compile(spec)
+
+
+@pytest.mark.parametrize("posture", ["palm-down", "thumb-up"])
+def test_a_renamed_copy_gives_identical_results_in_both_postures(monsabert, renamed, task, posture):
+    assert renamed.name == "my_wrist"
+    np.testing.assert_array_equal(gravity_vector(renamed, posture), gravity_vector(monsabert, posture))
+    problems = [StaticOptimizationProblem(model=m, motion=task, gravity=gravity_vector(m, posture),
+                                          jrf=JointReactionLimits.monsabert2018()) for m in (renamed, monsabert)]
+    ours, theirs = (assemble(p).batch for p in problems)
+    for name in ("H", "A", "b", "C", "u", "lb", "ub"):  # the same QPs, bit for bit
+        np.testing.assert_array_equal(getattr(ours, name), getattr(theirs, name), err_msg=name)
+    ours, theirs = (static_optimization(p) for p in problems)
+    assert np.all(ours.status == QPStatus.SOLVED) and np.all(theirs.status == QPStatus.SOLVED)
+    # The solver itself is not bitwise repeatable: two solves of one model differ by up to
+    # 2.8e-14 N (measured), and so do the two models; bound 10x that.
+    np.testing.assert_allclose(ours.forces, theirs.forces, rtol=0, atol=3e-13)
+    np.testing.assert_allclose(ours.jrf_angles, theirs.jrf_angles, rtol=0, atol=1e-12)
+
+
+def test_jrf_limits_read_the_model_frame(monsabert, task):
+    """The paper's limits about the model's ``radius`` frame equal the same limits given as
+    explicit axes: the ISB radius frame computed here from Table 3 (spec 3.1)."""
+    from carpus.models.monsabert2018 import read_table
+
+    lm = {r["landmark"]: np.array([float(r[k]) for k in ("x_mm", "y_mm", "z_mm")]) * 1e-3
+          for r in read_table("monsabert2018_landmarks")}
+    y = (lm["LE"] - lm["RS"]) / np.linalg.norm(lm["LE"] - lm["RS"])
+    x = np.cross(lm["RS"] - lm["US"], lm["LE"] - lm["US"])
+    x = x / np.linalg.norm(x) * np.sign(np.cross(lm["RS"] - lm["US"], lm["LE"] - lm["US"])[2])
+    axes = np.array([x, y, np.cross(x, y)])
+    np.testing.assert_allclose(monsabert.frame_axes[monsabert.frame("radius")], axes, atol=1e-15)
+    short = Motion(t=task.t[::10], q=task.q[::10], qdot=task.qdot[::10], qddot=task.qddot[::10])
+    named = static_optimization(StaticOptimizationProblem(
+        model=monsabert, motion=short, jrf=JointReactionLimits.monsabert2018()))
+    given = static_optimization(StaticOptimizationProblem(
+        model=monsabert, motion=short,
+        jrf=JointReactionLimits(segment="hand", frame_segment="forearm", axes=tuple(map(tuple, axes)))))
+    # measured: equal to 1e-13 N (the two axes differ by round-off only)
+    np.testing.assert_allclose(named.forces, given.forces, atol=1e-9)
+
+
+def test_a_model_without_frames_refuses_named_jrf_limits(task):
+    import dataclasses
+
+    spec = dataclasses.replace(carpus.model_spec("monsabert2018"), name="bare", frames=[], postures=[],
+                               gravity_posture=None)
+    bare = carpus.compile(spec)
+    problem = StaticOptimizationProblem(model=bare, motion=task, jrf=JointReactionLimits.monsabert2018())
+    with pytest.raises(carpus.SpecError, match="model 'bare' has no named frames .* frame 'radius'"):
+        static_optimization(problem)
+    with pytest.raises(carpus.CarpusError, match="either frame .* or frame_segment and axes"):
+        JointReactionLimits(segment="hand")
+    with pytest.raises(carpus.CarpusError, match="either frame"):
+        JointReactionLimits(segment="hand", frame="radius", frame_segment="forearm",
+                            axes=((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0)))
+
+
+def test_an_unknown_frame_lists_the_model_frames(monsabert, task):
+    problem = StaticOptimizationProblem(model=monsabert, motion=task,
+                                        jrf=JointReactionLimits(segment="hand", frame="ulna"))
+    with pytest.raises(carpus.UnknownNameError, match="unknown frame of model 'monsabert2018' 'ulna'; "
+                       "available: radius"):
+        static_optimization(problem)

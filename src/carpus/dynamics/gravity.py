@@ -12,7 +12,6 @@ gravity vector (m/s^2). For one horizontal hinge this is Yao's ``m g d cos(theta
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -22,23 +21,13 @@ from carpus.errors import SpecError
 from carpus.geometry.kinematics import kinematics, point_jacobians, point_positions
 from carpus.model import Model
 
-__all__ = ["POSTURES", "gravity_vector", "gravity_moments", "gravity_potential"]
+__all__ = ["POSTURES", "gravity_moments", "gravity_potential", "gravity_vector"]
 
 FloatArray = NDArray[np.float64]
 
-#: Named forearm postures accepted by :func:`gravity_vector`.
+#: The postures the built-in models name (``monsabert2018``: both; ``yao2012``: thumb-up).
+#: A model's own are ``model.posture_names`` (:class:`carpus.spec.PostureSpec`).
 POSTURES = ("palm-down", "thumb-up")
-
-
-def _monsabert2018_thumb_up(model: Model) -> FloatArray:
-    from carpus.models.monsabert2018 import _landmarks, radius_frame
-
-    z_r = radius_frame(_landmarks())[2]  # toward the ulnar side
-    return float(np.linalg.norm(model.gravity)) * z_r
-
-
-#: Thumb-up gravity directions of the built-in models (model name → function of the model).
-_THUMB_UP: dict[str, Callable[[Model], FloatArray]] = {"monsabert2018": _monsabert2018_thumb_up}
 
 
 def gravity_vector(model: Model, posture: str | Any | None = None) -> FloatArray:
@@ -47,33 +36,46 @@ def gravity_vector(model: Model, posture: str | Any | None = None) -> FloatArray
     Parameters
     ----------
     model : Model
-    posture : None, "palm-down", "thumb-up" or a 3-vector (m/s^2)
-        ``None`` and ``"palm-down"`` give ``model.gravity`` (the built-in models are
-        compiled palm-down: for ``monsabert2018`` gravity is along ``+x_r``, palmar).
-        ``"thumb-up"`` (forearm horizontal, thumb up, Yao 2012's posture) points
-        gravity to the ulnar side, ``+z_r`` of the radius frame for
-        ``monsabert2018``, with the magnitude of ``model.gravity``. A 3-vector is
-        used as given.
+    posture : None, a posture name of the model, or a 3-vector (m/s^2)
+        ``None`` and the model's ``gravity_posture`` give ``model.gravity``. A name in
+        ``model.posture_names`` gives that posture's world direction
+        (``model.posture_direction``, from :class:`carpus.spec.PostureSpec`) times
+        ``|model.gravity|``; for ``monsabert2018``, ``"palm-down"`` is ``+x_r``
+        (palmar) and ``"thumb-up"`` (forearm horizontal, thumb up, Yao 2012's posture)
+        ``+z_r`` (ulnar) of its ``radius`` frame. A 3-vector is used as given.
+
+        The direction is read from the model, never chosen by the model's name, so a
+        renamed or edited copy keeps its postures.
+
+    Notes
+    -----
+    Compatibility rule: on a model that names no ``"palm-down"`` posture (models read
+    from ``.osim`` files, ``yao2012``), ``"palm-down"`` gives ``model.gravity``, as it
+    always has: the CLI and the study workflows pass it as their default. For
+    ``yao2012`` that is its thumb-up gravity.
 
     Raises
     ------
     SpecError
-        Unknown posture name, a model without a known thumb-up direction, or a
-        vector that is not 3 finite numbers.
+        A posture name the model does not define (the message lists the model's
+        postures), or a vector that is not 3 finite numbers.
     """
-    if posture is None or (isinstance(posture, str) and posture == "palm-down"):
+    if posture is None:
         return np.array(model.gravity, dtype=np.float64)
     if isinstance(posture, str):
-        if posture != "thumb-up":
-            raise SpecError(
-                f"unknown posture {posture!r}; available: {', '.join(POSTURES)} or a 3-vector"
-            )
-        if model.name not in _THUMB_UP:
-            raise SpecError(
-                f"no thumb-up gravity direction is known for model {model.name!r} "
-                f"(known: {', '.join(sorted(_THUMB_UP))}); pass the gravity vector instead"
-            )
-        return _THUMB_UP[model.name](model)
+        if posture == model.gravity_posture:
+            return np.array(model.gravity, dtype=np.float64)
+        k = model.posture_index.get(posture)
+        if k is not None:
+            return float(np.linalg.norm(model.gravity)) * np.array(model.posture_direction[k])
+        if posture == "palm-down":
+            return np.array(model.gravity, dtype=np.float64)
+        names = [*model.posture_names] + ([] if "palm-down" in model.posture_index else
+                                          ["palm-down (model.gravity)"])
+        raise SpecError(
+            f"unknown posture {posture!r} for model {model.name!r}; its postures: "
+            f"{', '.join(names)}, or give the gravity vector (3 numbers, m/s^2)"
+        )
     try:
         g = np.asarray(posture, dtype=np.float64)
     except (TypeError, ValueError):

@@ -49,13 +49,14 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from carpus.compiler import compile
 from carpus.dynamics.passive import ExponentialBranch, MonsabertPassiveMoment
 from carpus.errors import SpecError
 from carpus.geometry.paths import length
-from carpus.model import compile
 from carpus.models.opensim_rules import with_opensim_wraps
 from carpus.spec import (
     CoordinateSpec,
+    FrameSpec,
     HingeSpec,
     MarkerSpec,
     ModelSpec,
@@ -63,20 +64,21 @@ from carpus.spec import (
     PathCondition,
     PathPointSpec,
     PointPathSpec,
+    PostureSpec,
     SegmentSpec,
     WrapCylinderSpec,
     WrapSpec,
 )
 
 __all__ = [
-    "Monsabert2018Options",
-    "monsabert2018_spec",
-    "read_table",
-    "joint_centre",
-    "fit_tendon_slack_lengths",
-    "fitted_tendon_slack_table",
     "MTU_PARAMETERS",
     "PAPER_RANGE_DEG",
+    "Monsabert2018Options",
+    "fit_tendon_slack_lengths",
+    "fitted_tendon_slack_table",
+    "joint_centre",
+    "monsabert2018_spec",
+    "read_table",
 ]
 
 MM = 1e-3
@@ -370,6 +372,16 @@ def monsabert2018_spec(options: Monsabert2018Options | None = None) -> ModelSpec
         markers=markers,
         passive_moments=passive,
         gravity=tuple(9.81 * x_r),  # palm-down: gravity toward the palmar side
+        frames=[FrameSpec("radius", "forearm", axes=tuple(map(tuple, radius_frame(lm))),  # type: ignore[arg-type]
+                          origin=tuple(lm["RS"]),
+                          description="ISB radius frame from Table 3 (spec 3.1): x palmar, "
+                          "y proximal, z ulnar; origin at the radial styloid RS")],
+        postures=[PostureSpec("palm-down", (1.0, 0.0, 0.0), "radius",
+                              "forearm horizontal, palm down: gravity toward the palmar side"),
+                  PostureSpec("thumb-up", (0.0, 0.0, 1.0), "radius",
+                              "forearm horizontal, thumb up (Yao 2012's posture): gravity "
+                              "toward the ulnar side")],
+        gravity_posture="palm-down",
         description="Goislard de Monsabert 2018 cadaver wrist: 2 DoF (FE, RUD), 7 muscles, "
         "14 wrapping cylinders",
         citation=CITATION,

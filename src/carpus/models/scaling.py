@@ -234,7 +234,7 @@ def scale(
         For an unknown segment, a non-positive factor or a non-positive total mass.
     """
     from carpus.geometry.paths import length
-    from carpus.model import compile
+    from carpus.compiler import compile
 
     s = scale_factors(spec, factors)
     if total_mass is not None and not (np.isfinite(total_mass) and total_mass > 0):

@@ -48,8 +48,8 @@ from numpy.typing import NDArray
 
 from carpus.activation.dynamics import FirstOrderActivation
 from carpus.dynamics.passive import CosineMoment, EdrichPassiveMoment, LinearSpringMoment
-from carpus.muscles.fiber_dynamics import RigidTendon
 from carpus.errors import CarpusError, SpecError, unknown
+from carpus.muscles.fiber_dynamics import RigidTendon
 from carpus.spec import (
     CoordinateSpec,
     HingeSpec,
@@ -57,20 +57,21 @@ from carpus.spec import (
     ModelSpec,
     MuscleSpec,
     PolynomialPathSpec,
+    PostureSpec,
     SegmentSpec,
 )
 
 __all__ = [
     "COORDINATES",
-    "MUSCLES",
     "DOFS",
+    "MUSCLES",
     "Yao2012Parameters",
-    "parameter_names",
-    "parameter_info",
-    "with_overrides",
     "moment_arm_matrix",
-    "yao2012_spec",
+    "parameter_info",
+    "parameter_names",
+    "with_overrides",
     "yao2012_model",
+    "yao2012_spec",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -494,6 +495,9 @@ def yao2012_spec(
         markers=[MarkerSpec("hand_point", "hand", (0.0, p.d, 0.0))],
         passive_moments=passive,
         gravity=(0.0, 0.0, p.g),  # thumb up: gravity towards ulnar (+z), spec 1.1
+        postures=[PostureSpec("thumb-up", (0.0, 0.0, 1.0), None,
+                              "forearm horizontal, thumb up (spec 1.1): gravity toward the "
+                              "ulnar side, +z")],
         description=("Yao 2012 FES wrist: 3 uncoupled DoF, 4 muscles, constant moment arms"
                      if moment_arms == "constant" else
                      "Yao 2012 FES wrist with Monsabert 2018 FE/RUD moment arms"
@@ -540,7 +544,7 @@ def fes_activation(p: Yao2012Parameters) -> Any:
 
 def yao2012_model(params: Yao2012Parameters | None = None, **options: Any) -> Any:
     """Compile :func:`yao2012_spec` (a :class:`carpus.Model`)."""
-    from carpus.model import compile
+    from carpus.compiler import compile
 
     return compile(yao2012_spec(params, **options))
 

@@ -48,12 +48,12 @@ from carpus.model import Model
 from carpus.optimization.qp import AbstractQPSolver, ProxsuiteSolver, QPBatch, QPStatus
 
 __all__ = [
+    "AssembledProblem",
     "JointReactionLimits",
     "StaticOptimizationProblem",
     "StaticOptimizationResult",
-    "static_optimization",
     "assemble",
-    "AssembledProblem",
+    "static_optimization",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -63,21 +63,29 @@ FloatArray = NDArray[np.float64]
 class JointReactionLimits:
     """Direction limits on the joint reaction force (Monsabert 2018 eqs. 5-6).
 
+    The reference axes are either a named frame of the model (``frame``, a
+    :class:`carpus.spec.FrameSpec`: its segment and axes are read from the model when
+    the problem is assembled) or given here (``frame_segment`` and ``axes``).
+
     Attributes
     ----------
     segment : str
         Root of the distal subtree the reaction acts on (e.g. ``"hand"``).
-    frame_segment : str
-        Segment whose frame carries the reference axes (e.g. ``"forearm"``).
-    axes : (3, 3)
+    frame : str or None
+        A named frame of the model (``model.frame_names``), e.g. ``"radius"``.
+    frame_segment : str or None
+        Segment whose frame carries the reference axes (e.g. ``"forearm"``); with ``axes``,
+        instead of ``frame``.
+    axes : (3, 3) or None
         Rows ``x`` (α numerator), ``y`` (the compression axis), ``z`` (β numerator),
         in ``frame_segment``'s frame.
     alpha, beta : (min, max) rad
     """
 
     segment: str
-    frame_segment: str
-    axes: tuple[tuple[float, float, float], ...]
+    frame: str | None = None
+    frame_segment: str | None = None
+    axes: tuple[tuple[float, float, float], ...] | None = None
     alpha: tuple[float, float] = (np.deg2rad(-30.0), np.deg2rad(60.0))
     beta: tuple[float, float] = (np.deg2rad(-85.0), np.deg2rad(30.0))
 
@@ -87,17 +95,38 @@ class JointReactionLimits:
             if not (-np.pi / 2 < lo < hi < np.pi / 2):
                 raise CarpusError(f"JointReactionLimits: {name} must satisfy -90° < min < max < 90°; "
                                   f"got ({np.rad2deg(lo):.1f}°, {np.rad2deg(hi):.1f}°)")
-        a = np.asarray(self.axes, dtype=np.float64)
-        if a.shape != (3, 3) or not np.allclose(a @ a.T, np.eye(3), atol=1e-6):
-            raise CarpusError("JointReactionLimits: axes must be 3 orthonormal rows")
+        if (self.frame is None) == (self.frame_segment is None and self.axes is None):
+            raise CarpusError("JointReactionLimits: give either frame (a named frame of the model) "
+                              f"or frame_segment and axes; got frame={self.frame!r}, "
+                              f"frame_segment={self.frame_segment!r}, axes={self.axes!r}")
+        if self.frame is None:
+            if self.frame_segment is None or self.axes is None:
+                raise CarpusError("JointReactionLimits: frame_segment and axes go together; got "
+                                  f"frame_segment={self.frame_segment!r}, axes={self.axes!r}")
+            a = np.asarray(self.axes, dtype=np.float64)
+            if a.shape != (3, 3) or not np.allclose(a @ a.T, np.eye(3), atol=1e-6):
+                raise CarpusError("JointReactionLimits: axes must be 3 orthonormal rows")
 
     @classmethod
     def monsabert2018(cls, **overrides: object) -> JointReactionLimits:
-        """The paper's limits: α 30° dorsal / 60° palmar, β 85° radial / 30° ulnar (spec 3.8, 3.12.6)."""
-        from carpus.models.monsabert2018 import _landmarks, radius_frame
+        """The paper's limits: α 30° dorsal / 60° palmar, β 85° radial / 30° ulnar (spec 3.8, 3.12.6),
+        on the hand, about the model's ``radius`` frame (x palmar, y proximal, z ulnar)."""
+        return cls(segment="hand", frame="radius", **overrides)  # type: ignore[arg-type]
 
-        axes = tuple(map(tuple, radius_frame(_landmarks())))
-        return cls(segment="hand", frame_segment="forearm", axes=axes, **overrides)  # type: ignore[arg-type]
+    def reference(self, model: Model) -> tuple[int, FloatArray]:
+        """The segment index and the (3, 3) axes (rows, segment frame) of the reference frame.
+
+        Raises
+        ------
+        SpecError
+            ``frame`` is not a named frame of ``model`` (the message lists its frames,
+            or says it has none), or ``frame_segment`` is not a segment.
+        """
+        model.segment(self.segment)
+        if self.frame is not None:
+            k = model.frame(self.frame)
+            return int(model.frame_segment[k]), np.asarray(model.frame_axes[k])
+        return model.segment(self.frame_segment), np.asarray(self.axes, dtype=np.float64)  # type: ignore[arg-type]
 
     def rows(self) -> FloatArray:
         """(5, 3) vectors w with ``w · R ≤ 0`` in the frame's axes (compression last)."""
@@ -223,7 +252,7 @@ class StaticOptimizationResult:
     def summary(self, threshold: float = 0.1) -> dict[str, object]:
         """Per muscle: peak force (N) and its time, fraction of frames with f > threshold (N)."""
         ok = self.solved
-        out: dict[str, object] = {"frames": int(len(self.t)), "infeasible_frames": int((~ok).sum())}
+        out: dict[str, object] = {"frames": len(self.t), "infeasible_frames": int((~ok).sum())}
         muscles = {}
         for i, name in enumerate(self.muscle_names):
             f = np.where(ok, self.forces[:, i], -np.inf)
@@ -315,8 +344,9 @@ def assemble(problem: StaticOptimizationProblem) -> AssembledProblem:
         # (n, 3): m (a - g) minus the external loads, over the subtree
         jrf_net = (inv.net_force[:, sub] - inv.external_force[:, sub]).sum(axis=1)
         jrf_lines = muscle_forces_on(geo, mo.q, lim.segment)  # (n, n_m, 3)
-        rot = kinematics(geo, mo.q).rotation[:, geo.segment(lim.frame_segment)]
-        frame_axes = np.einsum("nij,kj->nki", rot, np.asarray(lim.axes))  # (n, 3, 3) rows in world
+        frame_segment, axes = lim.reference(geo)
+        rot = kinematics(geo, mo.q).rotation[:, frame_segment]
+        frame_axes = np.einsum("nij,kj->nki", rot, axes)  # (n, 3, 3) rows in world
         rows = np.einsum("rk,nkj->nrj", lim.rows(), frame_axes)  # (n, 5, 3) world
         # w·R ≤ 0 with R = N − Σ f F  ⇒  −Σ f (w·F) ≤ −w·N
         C = np.zeros((n_f, 5, n_x))
