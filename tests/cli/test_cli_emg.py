@@ -115,3 +115,22 @@ def test_max_evaluations_must_be_positive(tmp_path, capsys, value):
                  f"--max-evaluations={value}", "-o", str(tmp_path / "p.json")])
     assert code == 2 and "--max-evaluations must be in 1..1e8" in capsys.readouterr().err
     assert not (tmp_path / "p.json").exists()
+
+
+def test_c3d_subject_synth_calibrate_predict(tmp_path):
+    """A bipolar participant in C3D files through the same commands. Measured held-out
+    mean R 0.996 with 10 iterations (3 trials of 3 cycles)."""
+    from carpus.cli.main import main
+
+    s, p, o = tmp_path / "S", tmp_path / "p.json", tmp_path / "O"
+    assert main(["emg", "synth", "-o", str(s), "--n-trials", "3", "--cycles", "3", "--c3d",
+                 "--mvc"]) == 0
+    info = json.loads((s / "subject.json").read_text())
+    assert info["c3d"]["normalisation"] == "mvc" and (s / "trial1.c3d").exists()
+    assert not (s / "trial1_torque.sto").exists()
+    assert main(["emg", "calibrate", str(s), "--trials", "2,3", "-o", str(p),
+                 "--max-evaluations", "10"]) == 0
+    assert main(["emg", "predict", str(s), "--params", str(p), "-o", str(o)]) == 0
+    summary = json.loads((o / "summary.json").read_text())
+    assert summary["participant_average"]["r_mean"] > 0.95
+    assert main(["emg", "synth", "-o", str(tmp_path / "T"), "--mvc"]) == 2

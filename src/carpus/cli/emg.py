@@ -1,5 +1,9 @@
 """``carpus emg``: synthetic participant, calibration and open-loop prediction.
 
+A participant folder may hold HD-EMG discharge times, excitations, or raw bipolar EMG in
+C3D files (``subject.json``'s ``"c3d"`` section, :mod:`carpus.emg.subject`); the same
+``calibrate`` and ``predict`` commands read all of them (``emg synth --c3d`` writes one).
+
 ``register(app)`` adds the sub-app; ``demo_part(output)`` runs synth → calibrate →
 predict for ``carpus demo``. User errors raise :class:`carpus.errors.CarpusError`.
 
@@ -41,15 +45,30 @@ def _parse_trials(text: str) -> list[str]:
     return items
 
 
-def synth(output: Path, *, n_trials: int = 6, n_cycles: int = 4, seed: int = 7) -> list[Path]:
-    """Generate and write a synthetic participant; returns the files written."""
-    from carpus.emg.synthetic import SyntheticSettings, synthetic_subject, write_subject
+def synth(output: Path, *, n_trials: int = 6, n_cycles: int = 4, seed: int = 7,
+          c3d: bool = False, mvc: bool = False) -> list[Path]:
+    """Generate and write a synthetic participant; returns the files written.
+
+    ``c3d``: raw bipolar EMG, torque and angle in one C3D file per trial
+    (:func:`carpus.emg.synthetic.write_bipolar_subject`; ``mvc`` adds ``mvc.c3d`` and
+    normalises to it) instead of discharge times and ``.sto``/``.mot`` files.
+    """
+    from carpus.emg.synthetic import (
+        SyntheticSettings,
+        synthetic_subject,
+        write_bipolar_subject,
+        write_subject,
+    )
     from carpus.io import ensure_writable_dir
 
     if n_trials < 2 or n_cycles < 2:
         raise CarpusError("--n-trials and --cycles must be at least 2")
+    if mvc and not c3d:
+        raise CarpusError("--mvc needs --c3d (MVC trials are bipolar C3D recordings)")
     ensure_writable_dir(output)
     sub = synthetic_subject(SyntheticSettings(n_trials=n_trials, n_cycles=n_cycles, seed=seed))
+    if c3d:
+        return write_bipolar_subject(sub, output, seed=seed, mvc=mvc)
     return write_subject(sub, output)
 
 
@@ -206,9 +225,12 @@ def synth_command(
     n_trials: Annotated[int, typer.Option("--n-trials", help="Number of trials.")] = 6,
     cycles: Annotated[int, typer.Option("--cycles", help="FE cycles per trial.")] = 4,
     seed: Annotated[int, typer.Option("--seed", help="Random seed.")] = 7,
+    c3d: Annotated[bool, typer.Option("--c3d", help="Raw bipolar EMG, torque and angle in one C3D file per trial.")] = False,
+    mvc: Annotated[bool, typer.Option("--mvc", help="With --c3d: add mvc.c3d and normalise to it.")] = False,
 ) -> None:
-    """Write a synthetic participant (discharges, torque, angle, MuscleAnalysis, truth)."""
-    files = synth(output, n_trials=n_trials, n_cycles=cycles, seed=seed)
+    """Write a synthetic participant (discharges, torque, angle, MuscleAnalysis, truth;
+    or, with --c3d, bipolar EMG in C3D files)."""
+    files = synth(output, n_trials=n_trials, n_cycles=cycles, seed=seed, c3d=c3d, mvc=mvc)
     typer.echo(f"wrote {len(files)} files to {output}")
 
 

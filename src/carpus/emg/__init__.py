@@ -1,7 +1,8 @@
 """EMG-driven wrist torque estimation with subject-specific calibration (spec section 2).
 
 Neural input (:mod:`~carpus.emg.neural`) → filtering / normalisation / resampling
-(:mod:`~carpus.emg.processing`) → group-to-MTU mapping (:mod:`~carpus.emg.mapping`) →
+(:mod:`~carpus.emg.processing`; raw bipolar EMG → envelopes there too, read from C3D
+files by :mod:`~carpus.emg.c3d`) → group-to-MTU mapping (:mod:`~carpus.emg.mapping`) →
 CEINMS activation → Hill MTU → torque (:mod:`~carpus.emg.forward`), calibrated by
 :class:`~carpus.emg.calibration.EMGDrivenModel`, judged by
 :mod:`~carpus.emg.evaluation`; :mod:`~carpus.emg.synthetic` makes a participant with
@@ -15,6 +16,7 @@ from carpus.emg.calibration import (
     Bounds,
     EMGDrivenModel,
 )
+from carpus.emg.c3d import AnalogRecord, read_c3d_analogs, write_c3d_analogs
 from carpus.emg.controls import excitation_controls
 from carpus.emg.evaluation import (
     TrialEvaluation,
@@ -50,9 +52,12 @@ from carpus.emg.neural import (
     write_discharges,
 )
 from carpus.emg.processing import (
+    BipolarSettings,
     FlatExcitationWarning,
     ProcessingSettings,
     SamplingRateWarning,
+    bandpass,
+    bipolar_envelope,
     envelope,
     lowpass,
     normalisation_factors,
@@ -62,13 +67,16 @@ from carpus.emg.subject import Subject, load_subject
 from carpus.emg.synthetic import (
     SyntheticSettings,
     SyntheticSubject,
+    bipolar_emg,
     ground_truth,
     synthetic_subject,
+    write_bipolar_subject,
     write_subject,
 )
 
 __all__ = [
     "DEFAULT_FREE", "FAST_ANNEALING", "AnnealingSettings", "Bounds", "EMGDrivenModel",
+    "AnalogRecord", "read_c3d_analogs", "write_c3d_analogs",
     "TrialEvaluation", "cycle_average", "evaluate_trial", "extract_cycles",
     "participant_summary", "pearson_r", "rmse", "time_normalise", "excitation_controls",
     "ForwardResult", "SubjectParameters", "Trial", "default_parameters", "forward",
@@ -77,8 +85,10 @@ __all__ = [
     "MONSABERT_SUBSTITUTES", "MTUKinematics", "kinematics_from_model", "read_muscle_analysis",
     "write_muscle_analysis",
     "MotorUnitDischarges", "cumulative_spike_train", "read_discharges", "write_discharges",
+    "BipolarSettings", "bandpass", "bipolar_envelope",
     "FlatExcitationWarning", "ProcessingSettings", "SamplingRateWarning", "envelope", "lowpass",
     "normalisation_factors", "resample",
     "Subject", "load_subject",
-    "SyntheticSettings", "SyntheticSubject", "ground_truth", "synthetic_subject", "write_subject",
+    "SyntheticSettings", "SyntheticSubject", "bipolar_emg", "ground_truth", "synthetic_subject",
+    "write_bipolar_subject", "write_subject",
 ]

@@ -1,9 +1,19 @@
-"""Excitation processing: zero-phase low-pass, normalisation, resampling (spec 2.1).
+"""Excitation processing: filters, envelopes, normalisation, resampling (spec 2.1).
 
-The paper's chain for each cumulative spike train: 4th-order Butterworth low-pass
-at 2 Hz applied forward and backward (MATLAB ``filtfilt``, so an effective 8th
-order with no lag and a gain of ``|H|^2``, i.e. -6 dB at the cut-off), division by
-the maximum of that participant's group over all trials, resampling to 100 Hz.
+Two chains end in the same normalised excitations on the model grid:
+
+* **Cumulative spike trains** (HD-EMG, the paper's chain): 4th-order Butterworth
+  low-pass at 2 Hz applied forward and backward (MATLAB ``filtfilt``, so an effective
+  8th order with no lag and a gain of ``|H|^2``, i.e. -6 dB at the cut-off), division
+  by the maximum of that participant's group over all trials, resampling to 100 Hz.
+* **Bipolar surface EMG** (:func:`bipolar_envelope`, CEINMS's standard input): the
+  raw EMG is band-passed (Butterworth, default 20-450 Hz), full-wave rectified and
+  low-passed (Butterworth, default 6 Hz), each pass zero-phase (``sosfiltfilt``) or
+  causal (``sosfilt``, ``zero_phase=False``); then divided by the maximum envelope of
+  the MVC trials, or of all the participant's trials (:func:`normalisation_factors`).
+  CEINMS takes envelopes already made this way; the cut-offs are the lab's choice
+  (Lloyd & Besier 2003: high-pass 30 Hz, rectification, low-pass 6 Hz); the defaults
+  here are the common 20-450 Hz band of surface EMG and 6 Hz [DEFAULT].
 """
 
 from __future__ import annotations
@@ -15,12 +25,16 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.signal import butter, sosfiltfilt
+from scipy.signal import butter, sosfilt, sosfiltfilt
 
 from carpus.errors import CarpusError
 
 __all__ = [
+    "BipolarSettings",
     "ProcessingSettings",
+    "bandpass",
+    "bipolar_envelope",
+    "bipolar_sos",
     "SamplingRateWarning",
     "FlatExcitationWarning",
     "lowpass",
@@ -68,9 +82,9 @@ class ProcessingSettings:
             raise CarpusError(f"ProcessingSettings.order must be an integer >= 1; got {self.order}")
 
 
-def lowpass(x: ArrayLike, sample_rate: float, *, cutoff: float = 2.0, order: int = 4
-            ) -> FloatArray:
-    """Zero-phase Butterworth low-pass along axis 0 (``filtfilt``), same shape as ``x``.
+def lowpass(x: ArrayLike, sample_rate: float, *, cutoff: float = 2.0, order: int = 4,
+            zero_phase: bool = True) -> FloatArray:
+    """Butterworth low-pass along axis 0, zero-phase (``filtfilt``) by default; same shape.
 
     Parameters
     ----------
@@ -78,6 +92,8 @@ def lowpass(x: ArrayLike, sample_rate: float, *, cutoff: float = 2.0, order: int
     sample_rate : Hz.
     cutoff : Hz, below the Nyquist frequency.
     order : order of the single-pass filter (the forward-backward result has twice it).
+    zero_phase : forward and backward (gain ``|H|^2``, no lag; default) or one causal
+        pass (``sosfilt``, gain ``|H|``, the filter's phase lag).
 
     Departures from the published model
     -----------------------------------
@@ -86,16 +102,148 @@ def lowpass(x: ArrayLike, sample_rate: float, *, cutoff: float = 2.0, order: int
     (both use odd padding of ``3 (order + 1)`` samples at each end, MATLAB's default).
     """
     x = np.asarray(x, dtype=np.float64)
-    fs = float(sample_rate)
-    if not (math.isfinite(fs) and fs > 0):
-        raise CarpusError(f"sample_rate must be > 0 Hz; got {sample_rate!r}")
+    fs = _rate(sample_rate)
     if not 0 < cutoff < fs / 2:
         raise CarpusError(f"cutoff {cutoff} Hz must lie in (0, {fs / 2}) Hz (Nyquist)")
     sos = butter(order, cutoff, btype="low", fs=fs, output="sos")
-    pad = 3 * (order + 1)
-    if x.shape[0] <= pad:
+    return _apply(sos, x, order, zero_phase)
+
+
+def _rate(sample_rate: float) -> float:
+    fs = float(sample_rate)
+    if not (math.isfinite(fs) and fs > 0):
+        raise CarpusError(f"sample_rate must be > 0 Hz; got {sample_rate!r}")
+    return fs
+
+
+def _apply(sos: FloatArray, x: FloatArray, n_poles: int, zero_phase: bool) -> FloatArray:
+    """``sos`` along axis 0: forward-backward with odd padding of ``3 (n_poles + 1)``
+    samples at each end (MATLAB's ``filtfilt`` default), or one causal pass."""
+    if not np.all(np.isfinite(x)):
+        bad = np.argwhere(~np.isfinite(x))[0]
+        raise CarpusError(f"signal sample {tuple(int(i) for i in bad)} is {float(x[tuple(bad)])!r}; "
+                          "signals must be finite")
+    pad = 3 * (n_poles + 1) if zero_phase else 0
+    if x.shape[0] <= pad or x.shape[0] < 3:
         raise CarpusError(f"signal too short to filter: {x.shape[0]} samples, need > {pad}")
-    return sosfiltfilt(sos, x, axis=0, padlen=pad)
+    return sosfiltfilt(sos, x, axis=0, padlen=pad) if zero_phase else sosfilt(sos, x, axis=0)
+
+
+def bandpass(x: ArrayLike, sample_rate: float, *, band: tuple[float, float] = (20.0, 450.0),
+             order: int = 4, zero_phase: bool = True) -> FloatArray:
+    """Butterworth band-pass along axis 0 (zero-phase by default); same shape as ``x``.
+
+    Parameters
+    ----------
+    x : (n_t, ...) signal (e.g. raw bipolar EMG, V).
+    sample_rate : Hz.
+    band : (low, high) Hz, ``0 < low < high < sample_rate / 2``.
+    order : order of the low-pass prototype (scipy's ``butter(order, band, "bandpass")``
+        has ``2 order`` poles); zero-phase doubles it again.
+    zero_phase : as in :func:`lowpass`.
+    """
+    x = np.asarray(x, dtype=np.float64)
+    fs = _rate(sample_rate)
+    lo, hi = (float(b) for b in band)
+    if not 0 < lo < hi < fs / 2:
+        raise CarpusError(f"band-pass {lo:g}-{hi:g} Hz must satisfy 0 < low < high < "
+                          f"{fs / 2:g} Hz (Nyquist at {fs:g} Hz); lower the high cut-off")
+    sos = butter(order, (lo, hi), btype="bandpass", fs=fs, output="sos")
+    return _apply(sos, x, 2 * order, zero_phase)
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class BipolarSettings:
+    """Settings of the bipolar EMG → envelope chain (:func:`bipolar_envelope`).
+
+    Attributes
+    ----------
+    band : (low, high) Hz of the band-pass, default (20, 450) [DEFAULT, the usual
+        surface-EMG band]; None skips it (EMG already band-passed).
+    band_order : order of the band-pass prototype, default 4 [DEFAULT].
+    cutoff : Hz, low-pass of the rectified signal, default 6 [DEFAULT; Lloyd & Besier
+        2003].
+    order : order of that low-pass, default 4 [DEFAULT].
+    zero_phase : forward-backward passes (no lag, gains squared; default) or causal
+        passes (what an online system does).
+    normalisation : ``"max"`` (the maximum envelope over all the participant's trials,
+        default) or ``"mvc"`` (the maximum over the MVC trials), per channel, as CEINMS.
+    """
+
+    band: tuple[float, float] | None = (20.0, 450.0)
+    band_order: int = 4
+    cutoff: float = 6.0
+    order: int = 4
+    zero_phase: bool = True
+    normalisation: str = "max"
+
+    def __post_init__(self) -> None:
+        if self.band is not None:
+            if len(self.band) != 2 or not all(math.isfinite(b) for b in self.band) or \
+                    not 0 < self.band[0] < self.band[1]:
+                raise CarpusError(f"BipolarSettings.band must be (low, high) Hz with 0 < low < "
+                                  f"high; got {self.band!r}")
+            object.__setattr__(self, "band", (float(self.band[0]), float(self.band[1])))
+        if not (math.isfinite(self.cutoff) and self.cutoff > 0):
+            raise CarpusError(f"BipolarSettings.cutoff must be > 0 Hz; got {self.cutoff!r}")
+        for name in ("band_order", "order"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or int(v) != v or not 1 <= v <= 10:
+                raise CarpusError(f"BipolarSettings.{name} must be an integer in 1..10; got {v!r}")
+        if self.normalisation not in ("max", "mvc"):
+            raise CarpusError(f"BipolarSettings.normalisation must be 'max' or 'mvc'; got "
+                              f"{self.normalisation!r}")
+
+
+def bipolar_sos(settings: BipolarSettings, sample_rate: float
+                ) -> tuple[FloatArray | None, FloatArray]:
+    """The second-order sections of the chain's two linear stages at ``sample_rate``.
+
+    Returns
+    -------
+    (band-pass sos or None, low-pass sos), each ``(n_sections, 6)`` as
+    ``scipy.signal.butter(..., output="sos")`` gives them. One pass has the gain
+    ``|H(f)|`` (``scipy.signal.sosfreqz``); a zero-phase pass ``|H(f)|^2``.
+    """
+    fs = _rate(sample_rate)
+    s = settings
+    band = None
+    if s.band is not None:
+        if not s.band[1] < fs / 2:
+            raise CarpusError(f"band-pass {s.band[0]:g}-{s.band[1]:g} Hz: the high cut-off must "
+                              f"be below {fs / 2:g} Hz (Nyquist at {fs:g} Hz)")
+        band = butter(s.band_order, s.band, btype="bandpass", fs=fs, output="sos")
+    if not s.cutoff < fs / 2:
+        raise CarpusError(f"low-pass {s.cutoff:g} Hz must be below {fs / 2:g} Hz (Nyquist)")
+    return band, butter(s.order, s.cutoff, btype="low", fs=fs, output="sos")
+
+
+def bipolar_envelope(emg: ArrayLike, sample_rate: float,
+                     settings: BipolarSettings | None = None) -> FloatArray:
+    """Linear envelope of raw bipolar EMG: band-pass → |·| → low-pass (not yet normalised).
+
+    Parameters
+    ----------
+    emg : (n_t, ...) raw EMG (any unit, e.g. V), sampled at ``sample_rate``.
+    sample_rate : Hz.
+    settings : :class:`BipolarSettings` (default 20-450 Hz, 6 Hz, zero-phase).
+
+    Returns
+    -------
+    (n_t, ...) envelope, same unit as ``emg``, the small negative ripple the low-pass
+    leaves clipped to 0. For a stationary carrier of RMS ``σ`` the envelope is the mean
+    of the rectified band-passed signal (``σ sqrt(2/π)`` for Gaussian noise; ``2A/π`` for
+    a sine of amplitude ``A`` in the pass band).
+    """
+    s = settings or BipolarSettings()
+    x = np.asarray(emg, dtype=np.float64)
+    band, low = bipolar_sos(s, sample_rate)
+    if x.ndim == 0 or x.shape[0] < 3:
+        raise CarpusError(f"EMG too short to filter: shape {x.shape}")
+    if band is not None:
+        x = _apply(band, x, 2 * s.band_order, s.zero_phase)
+    y = _apply(low, np.abs(x), s.order, s.zero_phase)
+    return np.maximum(y, 0.0)
 
 
 def envelope(cst: ArrayLike, sample_rate: float, settings: ProcessingSettings | None = None

@@ -24,8 +24,8 @@ from carpus.emg.neural import MotorUnitDischarges, write_discharges
 from carpus.emg.processing import ProcessingSettings, envelope, normalisation_factors, resample
 from carpus.emg.subject import reference_lengths
 
-__all__ = ["SyntheticSettings", "SyntheticSubject", "ground_truth", "motor_unit_discharges",
-           "synthetic_subject", "write_subject"]
+__all__ = ["SyntheticSettings", "SyntheticSubject", "bipolar_emg", "ground_truth",
+           "motor_unit_discharges", "synthetic_subject", "write_bipolar_subject", "write_subject"]
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -184,6 +184,99 @@ def write_subject(subject: SyntheticSubject, folder: str | Path, *, muscle_analy
         if muscle_analysis:
             kin: MTUKinematics = tr.kinematics
             written.extend(write_muscle_analysis(kin, stem.with_name(tr.name + "_MuscleAnalysis")))
+    written.append(save_parameters(subject.truth, folder / "truth.json"))
+    written.append(write_json(info, folder / "subject.json"))
+    return written
+
+
+def bipolar_emg(time: np.ndarray, excitation: np.ndarray, rate: float, rng: np.random.Generator,
+                *, amplitude: float = 1e-3, floor: float = 0.01, noise: float = 5e-6
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """Raw bipolar EMG whose amplitude follows ``excitation``: a modulated noise carrier.
+
+    ``emg_g(t) = amplitude (e_g(t) + floor) c_g(t) + noise w_g(t)``, with ``c_g`` white
+    Gaussian noise band-passed 20-450 Hz (4th-order Butterworth, zero-phase) and scaled to
+    unit RMS (the interference pattern of many motor-unit potentials, Basmajian & De Luca
+    1985), ``e_g`` the excitation interpolated linearly onto the EMG grid, and ``w_g``
+    white amplifier noise. Everything here is a carpus choice [DEFAULT].
+
+    Parameters
+    ----------
+    time : (n,) s, the model grid of ``excitation``.
+    excitation : (n, n_groups) in [0, 1].
+    rate : Hz, the EMG rate; the record has ``n × rate / model rate`` samples, from
+        ``time[0]``.
+    rng : random generator.
+    amplitude : V, RMS of the carrier at excitation 1.  floor : resting excitation
+        (baseline activity).  noise : V, RMS of the amplifier noise.
+
+    Returns
+    -------
+    (t_emg (m,) s, emg (m, n_groups) V).
+    """
+    from scipy.signal import butter, sosfiltfilt
+
+    fs_model = (time.size - 1) / (time[-1] - time[0])
+    m = int(round(time.size * rate / fs_model))
+    t_emg = time[0] + np.arange(m) / rate
+    sos = butter(4, (20.0, 450.0), btype="bandpass", fs=rate, output="sos")
+    carrier = sosfiltfilt(sos, rng.standard_normal((m, excitation.shape[1])), axis=0)
+    carrier /= np.sqrt(np.mean(carrier ** 2, axis=0))
+    e = np.stack([np.interp(t_emg, time, excitation[:, j]) for j in range(excitation.shape[1])],
+                 axis=1)
+    return t_emg, amplitude * (e + floor) * carrier + noise * rng.standard_normal(carrier.shape)
+
+
+def write_bipolar_subject(subject: SyntheticSubject, folder: str | Path, *, rate: float = 2000.0,
+                          seed: int = 5, mvc: bool = False) -> list[Path]:
+    """The synthetic participant as a bipolar-EMG lab would export it: one C3D per trial.
+
+    Each ``<trial>.c3d`` holds the raw EMG of the two groups (:func:`bipolar_emg` of the
+    trial's excitation; channels ``EMG_FLE``, ``EMG_EXT`` in V), the measured torque
+    (``Torque``, N m, + flexion) and the flexion angle (``Flexion``, deg), all at ``rate``.
+    ``subject.json`` has a ``"c3d"`` section naming them (default filter chain,
+    normalisation to the trials' maximum, or, with ``mvc``, to ``mvc.c3d``: both groups at
+    excitation 1 for 2 s). No MuscleAnalysis files: the kinematics come from the model.
+    """
+    from carpus.emg.c3d import write_c3d_analogs
+
+    folder = ensure_writable_dir(Path(folder))
+    rng = np.random.default_rng(seed)
+    groups = tuple(TABLE_I)
+    labels = {g: f"EMG_{g.removeprefix('CST_')}" for g in groups}
+    files: list[tuple[Path, dict[str, np.ndarray]]] = []
+    for tr in subject.trials:
+        t_emg, emg = bipolar_emg(tr.time, tr.excitation, rate, rng)
+        ch = {labels[g]: emg[:, j] for j, g in enumerate(groups)}
+        ch["Torque"] = np.interp(t_emg, tr.time, tr.torque)
+        ch["Flexion"] = np.rad2deg(np.interp(t_emg, tr.time, tr.kinematics.angle))
+        files.append((folder / f"{tr.name}.c3d", ch))
+    if mvc:
+        t = np.arange(201) / 100.0
+        t_emg, emg = bipolar_emg(t, np.ones((t.size, len(groups))), rate, rng)
+        files.append((folder / "mvc.c3d", {labels[g]: emg[:, j] for j, g in enumerate(groups)}))
+    section: dict[str, object] = {"channels": labels, "band_hz": [20.0, 450.0],
+                                  "lowpass_hz": 6.0, "zero_phase": True,
+                                  "normalisation": "mvc" if mvc else "max",
+                                  "torque_channel": "Torque", "torque_scale": 1.0,
+                                  "angle_channel": "Flexion", "angle_unit": "deg"}
+    if mvc:
+        section["mvc_trials"] = ["mvc.c3d"]
+    info = {
+        "format": "carpus.emg.subject/1", "participant": "synthetic-bipolar",
+        "description": "carpus synthetic participant, bipolar EMG in C3D files (truth in "
+                       "truth.json)",
+        "model_rate_hz": subject.settings.model_rate, "coordinate": "flexion",
+        "model": "monsabert2018", "posture_rad": {"deviation": 0.0}, "torque_sign": 1.0,
+        "groups": GroupMapping().to_dict(), "c3d": section,
+        "trials": [{"name": tr.name, "c3d": f"{tr.name}.c3d"} for tr in subject.trials],
+    }
+    from carpus.emg.forward import save_parameters
+
+    written = []
+    for path, ch in files:
+        units = ["V" if k.startswith("EMG_") else "N.m" if k == "Torque" else "deg" for k in ch]
+        written.append(write_c3d_analogs(path, rate, ch, units=units))
     written.append(save_parameters(subject.truth, folder / "truth.json"))
     written.append(write_json(info, folder / "subject.json"))
     return written
