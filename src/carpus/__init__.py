@@ -30,8 +30,6 @@ from carpus.dynamics import gravity_moments, gravity_vector, passive_moments  # 
 from carpus.dynamics.inverse import inverse_dynamics  # noqa: E402
 from carpus.dynamics.motion import Motion, motion_from_table, sine_motion  # noqa: E402
 from carpus.dynamics.forward import Simulation, simulate  # noqa: E402
-from carpus.io.osim import read_osim  # noqa: E402
-from carpus.io.osim_write import write_osim  # noqa: E402
 from carpus.models.scaling import scale  # noqa: E402
 from carpus.optimization import (  # noqa: E402
     JointReactionLimits,
@@ -46,11 +44,18 @@ __version__ = "0.1.0"
 _LAZY_SUBPACKAGES = ("emg", "study", "plot", "models", "geometry", "cli")
 
 
-def __getattr__(name: str) -> object:
-    if name in _LAZY_SUBPACKAGES:
-        import importlib
+#: Functions imported on first use, with the module that holds them: the ``.osim``
+#: reader and writer need lxml, which ``import carpus`` does not load.
+_LAZY_FUNCTIONS = {"read_osim": "carpus.io.osim", "write_osim": "carpus.io.osim_write"}
 
+
+def __getattr__(name: str) -> object:
+    import importlib
+
+    if name in _LAZY_SUBPACKAGES:
         return importlib.import_module(f"carpus.{name}")
+    if name in _LAZY_FUNCTIONS:
+        return getattr(importlib.import_module(_LAZY_FUNCTIONS[name]), name)
     raise AttributeError(f"module 'carpus' has no attribute {name!r}")
 
 __all__ = [
