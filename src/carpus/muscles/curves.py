@@ -78,11 +78,15 @@ __all__ = [
     "ThelenForceVelocity",
     "ThelenPassiveForceLength",
     "ThelenTendonForceStrain",
+    "KERNEL_KINDS",
     "ceinms_curves",
+    "check_kernel",
     "curve_set",
     "degroote2016_curves",
     "millard2012_curves",
+    "register_curve_family",
     "thelen2003_curves",
+    "unregister_curve_family",
     "yao2012_curves",
 ]
 
@@ -1498,21 +1502,98 @@ def millard2012_curves(variant: str = "classic", *,
                     family="millard2012")
 
 
-CURVE_FAMILIES: Mapping[str, Callable[[], CurveSet]] = MappingProxyType({
+_BUILT_IN_FAMILIES: dict[str, Callable[[], CurveSet]] = {
     "yao2012": yao2012_curves,
     "ceinms": ceinms_curves,
     "thelen2003": thelen2003_curves,
     "degroote2016": degroote2016_curves,
     "millard2012": millard2012_curves,
+}
+_FAMILIES: dict[str, Callable[[], CurveSet]] = dict(_BUILT_IN_FAMILIES)
+
+CURVE_FAMILIES: Mapping[str, Callable[[], CurveSet]] = MappingProxyType(_FAMILIES)
+"""Family tag → factory of its default :class:`CurveSet` (a read-only view: the built-in
+families and those added by :func:`register_curve_family`)."""
+
+#: The kernel's curve kinds (:mod:`carpus.muscles._kernels`), by name.
+KERNEL_KINDS: Mapping[str, int] = MappingProxyType({
+    "gaussian": K.GAUSSIAN, "arctan": K.ARCTAN, "exp_passive": K.EXP_PASSIVE,
+    "thelen_tendon": K.THELEN_TENDON, "thelen_fv": K.THELEN_FV,
+    "degroote_active": K.DEGROOTE_ACTIVE, "degroote_tendon": K.DEGROOTE_TENDON,
+    "degroote_fv": K.DEGROOTE_FV, "spline": K.SPLINE, "constant": K.CONSTANT, "bezier": K.BEZIER,
 })
-"""Family tag → factory of its default :class:`CurveSet` (read-only)."""
+
+
+def check_kernel(curve: AbstractCurve, what: str = "curve") -> None:
+    """Refuse a curve whose ``kernel`` the compiled solver cannot evaluate: an unknown kind
+    (the message lists :data:`KERNEL_KINDS`) or parameters that are not a 1-D float64
+    array of finite numbers."""
+    try:
+        kind, params = curve.kernel
+    except (TypeError, ValueError):
+        raise SpecError(f"{what} {type(curve).__name__}: kernel must be a (kind, parameters) "
+                        "pair") from None
+    if isinstance(kind, bool) or not isinstance(kind, int | np.integer) \
+            or int(kind) not in KERNEL_KINDS.values():
+        known = ", ".join(f"{n}={k}" for n, k in KERNEL_KINDS.items())
+        raise SpecError(f"{what} {type(curve).__name__}: unknown kernel kind {kind!r}; the "
+                        f"compiled kernels evaluate {known}")
+    p = np.asarray(params)
+    if p.dtype != np.float64 or p.ndim != 1 or not np.all(np.isfinite(p)):
+        raise SpecError(f"{what} {type(curve).__name__}: kernel parameters must be a 1-D float64 "
+                        f"array of finite numbers; got {p.dtype} of shape {p.shape}")
+
+
+def register_curve_family(tag: str, factory: Callable[[], CurveSet]) -> None:
+    """Add a curve family: ``curve_set(tag)`` then returns ``factory()``, and a muscle whose
+    ``curve_family`` is ``tag`` gets that set everywhere (equilibrium, forward dynamics,
+    static optimisation with physiology, the EMG-driven model, ``carpus curves``).
+
+    A family is one or more :class:`AbstractCurve` classes whose ``kernel`` packs the
+    curve into one of the compiled kernel's kinds (:data:`KERNEL_KINDS`; a natural cubic
+    spline or segmented quintic Bezier represents any smooth curve), and this call: no
+    other file changes, and the compiled solver keeps its speed (it runs the same
+    kernel). A formula no kind can represent needs a new kind in
+    :mod:`carpus.muscles._kernels` (see CONTRIBUTING.md).
+
+    Raises
+    ------
+    SpecError
+        ``tag`` empty or already registered (the message lists the families), ``factory``
+        not callable, or what it returns not a :class:`CurveSet` whose four curves pass
+        :func:`check_kernel`.
+    """
+    if not isinstance(tag, str) or not tag.strip():
+        raise SpecError(f"register_curve_family: tag must be a non-empty str; got {tag!r}")
+    if tag in _FAMILIES:
+        raise SpecError(f"register_curve_family: curve family {tag!r} is already registered "
+                        f"(families: {', '.join(sorted(_FAMILIES))})")
+    if not callable(factory):
+        raise SpecError(f"register_curve_family: factory of {tag!r} must be callable; got {factory!r}")
+    made = factory()
+    if not isinstance(made, CurveSet):
+        raise SpecError(f"register_curve_family: factory of {tag!r} must return a CurveSet; got "
+                        f"{type(made).__name__}")
+    for name in ("active_force_length", "passive_force_length", "force_velocity",
+                 "tendon_force_strain"):
+        check_kernel(getattr(made, name), f"curve family {tag!r} {name}")
+    _FAMILIES[tag] = factory
+
+
+def unregister_curve_family(tag: str) -> None:
+    """Remove a family added by :func:`register_curve_family` (built-in ones stay)."""
+    if tag in _BUILT_IN_FAMILIES:
+        raise SpecError(f"unregister_curve_family: {tag!r} is a built-in family")
+    if tag not in _FAMILIES:
+        raise unknown("registered curve family", tag, sorted(set(_FAMILIES) - set(_BUILT_IN_FAMILIES)))
+    del _FAMILIES[tag]
 
 
 def curve_set(family: str) -> CurveSet:
     """The default :class:`CurveSet` of a family tag.
 
     ``family`` is one of "yao2012", "ceinms", "thelen2003", "degroote2016",
-    "millard2012"; an
+    "millard2012" or a tag added by :func:`register_curve_family`; an
     unknown tag raises :class:`carpus.UnknownNameError` listing them.
     """
     try:
