@@ -76,12 +76,34 @@ def _resolve(subject, names: list[str]) -> list:
     return [subject.trial(n) for n in names]
 
 
+def _initial_parameters(path: Path | None, mapping: Any) -> Any:
+    """``--initial``: a parameters file (validated); its MTUs must include the mapping's."""
+    from carpus.emg.forward import default_parameters, load_parameters
+
+    if path is None:
+        return default_parameters()
+    p = load_parameters(path)
+    mapped = [m for ms in mapping.groups.values() for m in ms]
+    missing = [m for m in mapped if m not in p.names]
+    if missing:
+        raise CarpusError(f"--initial {path}: no parameters for MTU(s) {', '.join(missing)} of "
+                          f"the participant's groups; it has {', '.join(p.names)}")
+    return p
+
+
 def calibrate(folder: Path, trials: list[str], output: Path, *, optimizer: str = "fast",
               tendon: str = "elastic", max_evaluations: int | None = None,
-              progress: Any = None) -> Any:
-    """Calibrate on ``trials`` of the participant in ``folder``; writes ``output`` (JSON)."""
-    from carpus.emg.calibration import FAST_ANNEALING, EMGDrivenModel
-    from carpus.emg.forward import default_parameters
+              progress: Any = None, initial: Path | None = None, bounds: Path | None = None,
+              strength_scale: str = "torque") -> Any:
+    """Calibrate on ``trials`` of the participant in ``folder``; writes ``output`` (JSON).
+
+    ``initial``: starting parameters (a ``p.json`` as ``calibrate`` writes, default
+    :func:`~carpus.emg.forward.default_parameters`); ``bounds``: a TOML bounds file
+    (:func:`~carpus.emg.calibration.read_bounds`); ``optimizer="annealing"`` uses
+    :data:`~carpus.emg.calibration.BUDGET_ANNEALING` (``max_evaluations`` replaces its
+    budget).
+    """
+    from carpus.emg.calibration import BUDGET_ANNEALING, Bounds, EMGDrivenModel, read_bounds
     from carpus.emg.subject import load_subject
     from carpus.io import ensure_writable_dir
 
@@ -89,16 +111,20 @@ def calibrate(folder: Path, trials: list[str], output: Path, *, optimizer: str =
         raise CarpusError(f"invalid --optimizer {optimizer!r}: choose fast or annealing")
     if tendon not in ("elastic", "rigid"):
         raise CarpusError(f"invalid --tendon {tendon!r}: choose elastic or rigid")
+    if strength_scale not in ("torque", "initial"):
+        raise CarpusError(f"invalid --strength-scale {strength_scale!r}: choose torque or initial")
     if output.suffix.lower() != ".json":
         raise CarpusError(f"-o {output}: expected a .json file name")
     if max_evaluations is not None and not 1 <= max_evaluations <= 10**8:
         raise CarpusError(f"--max-evaluations must be in 1..1e8; got {max_evaluations}")
     ensure_writable_dir(output.parent if str(output.parent) else Path("."))
+    box = read_bounds(bounds) if bounds is not None else Bounds()
     subject = load_subject(folder)
+    start = _initial_parameters(initial, subject.mapping)
     cal = _resolve(subject, trials)
     kwargs: dict[str, Any] = {}
     if optimizer == "annealing":
-        settings = FAST_ANNEALING
+        settings = BUDGET_ANNEALING
         if max_evaluations is not None:
             import dataclasses
 
@@ -106,22 +132,27 @@ def calibrate(folder: Path, trials: list[str], output: Path, *, optimizer: str =
         kwargs["annealing"] = settings
     elif max_evaluations is not None:
         kwargs["max_evaluations"] = max_evaluations
-    model = EMGDrivenModel(parameters=default_parameters(), mapping=subject.mapping,
-                           optimizer=optimizer, tendon=tendon, progress=progress, **kwargs)
+    model = EMGDrivenModel(parameters=start, mapping=subject.mapping, bounds=box,
+                           optimizer=optimizer, tendon=tendon, progress=progress,
+                           strength_scale=strength_scale, **kwargs)  # type: ignore[arg-type]
     model.fit(cal)
     model.save(output)
-    _record_trials(output, [tr.name for tr in cal])
+    _record_trials(output, [tr.name for tr in cal],
+                   {"initial": None if initial is None else str(initial),
+                    "bounds": None if bounds is None else str(bounds)})
     return model
 
 
-def _record_trials(path: Path, names: list[str]) -> None:
-    """Add ``calibration.trials`` to a parameters file written by ``EMGDrivenModel.save``."""
+def _record_trials(path: Path, names: list[str], extra: dict[str, Any] | None = None) -> None:
+    """Add ``calibration.trials`` (and ``extra`` entries) to a parameters file written by
+    ``EMGDrivenModel.save``."""
     import json
 
     from carpus.io import write_json
 
     d = json.loads(path.read_text(encoding="utf-8"))
     d.setdefault("calibration", {})["trials"] = names
+    d["calibration"].update(extra or {})
     write_json(d, path)
 
 
@@ -241,7 +272,10 @@ def calibrate_command(
     output: Annotated[Path, typer.Option("--output", "-o", help="Parameters file (.json).")] = Path("params.json"),
     optimizer: Annotated[str, typer.Option("--optimizer", help="fast or annealing.")] = "fast",
     tendon: Annotated[str, typer.Option("--tendon", help="elastic (EET) or rigid.")] = "elastic",
-    max_evaluations: Annotated[int | None, typer.Option("--max-evaluations", help="Budget (annealing: evaluations; fast: iterations per start).")] = None,
+    max_evaluations: Annotated[int | None, typer.Option("--max-evaluations", help="Budget (annealing: evaluations, default 16000; fast: iterations per start).")] = None,
+    initial: Annotated[Path | None, typer.Option("--initial", help="Starting parameters (.json, as calibrate writes).")] = None,
+    bounds: Annotated[Path | None, typer.Option("--bounds", help="Calibration bounds (.toml; docs/emg.md).")] = None,
+    strength_scale: Annotated[str, typer.Option("--strength-scale", help="torque: strength bounds relative to the torque-matched strength; initial: absolute.")] = "torque",
 ) -> None:
     """Calibrate the six-MTU model on the given trials (rich progress bar)."""
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
@@ -257,7 +291,8 @@ def calibrate_command(
 
         t0 = time.perf_counter()
         model = calibrate(folder, names, output, optimizer=optimizer, tendon=tendon,
-                          max_evaluations=max_evaluations, progress=progress)
+                          max_evaluations=max_evaluations, progress=progress, initial=initial,
+                          bounds=bounds, strength_scale=strength_scale)
     typer.echo(f"wrote {output} (objective {model.objective_:.5g} from "
                f"{model.initial_objective_:.5g}, {model.n_evaluations_} runs, "
                f"{time.perf_counter() - t0:.1f} s)")

@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import math
 import time as _time
+import warnings
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -35,8 +36,10 @@ from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
+from pydantic import ConfigDict, Field, ValidationInfo, field_validator
 
-from carpus.errors import CarpusError
+from carpus.errors import CarpusError, FileFormatError
+from carpus.io.validate import StrictSchema
 from carpus.emg.evaluation import TrialEvaluation, evaluate_trial
 from carpus.emg.forward import (
     ForwardResult,
@@ -51,8 +54,9 @@ from carpus.emg.forward import (
 )
 from carpus.emg.mapping import STRENGTH_GROUPS, GroupMapping
 
-__all__ = ["EMGDrivenModel", "AnnealingSettings", "Bounds", "FAST_ANNEALING", "DEFAULT_FREE",
-           "PER_MTU"]
+__all__ = ["EMGDrivenModel", "AnnealingNotConvergedWarning", "AnnealingSettings", "Bounds",
+           "BoundsDocument", "BUDGET_ANNEALING", "FAST_ANNEALING", "DEFAULT_FREE", "PER_MTU",
+           "read_bounds"]
 
 FloatArray = NDArray[np.float64]
 PER_MTU = ("c1", "c2", "shape", "tendon_slack_length", "optimal_fiber_length")
@@ -73,6 +77,123 @@ class Bounds:
     delay: tuple[float, float] = (0.0, 0.1)
     relative: tuple[str, ...] = ("tendon_slack_length", "optimal_fiber_length")
 
+    def __post_init__(self) -> None:
+        for name in _ALL:
+            b = getattr(self, name)
+            if len(b) != 2 or not all(math.isfinite(float(x)) for x in b) or not b[0] < b[1]:
+                raise CarpusError(f"Bounds.{name} must be (low, high) with low < high, finite; "
+                                  f"got {b!r}")
+            object.__setattr__(self, name, (float(b[0]), float(b[1])))
+        for name, (lo, hi) in (("c1", self.c1), ("c2", self.c2)):
+            if not (-1 < lo and hi < 1):
+                raise CarpusError(f"Bounds.{name} must lie in (-1, 1) (a stable filter); got "
+                                  f"{(lo, hi)!r}")
+        if not (-3 < self.shape[0] and self.shape[1] < 0):
+            raise CarpusError(f"Bounds.shape must lie in (-3, 0); got {self.shape!r}")
+        if self.strength[0] <= 0:
+            raise CarpusError(f"Bounds.strength must be > 0; got {self.strength!r}")
+        if self.delay[0] < 0 or self.delay[1] > 1.0:
+            raise CarpusError(f"Bounds.delay must lie in [0, 1] s; got {self.delay!r}")
+        bad = [r for r in self.relative if r not in ("tendon_slack_length", "optimal_fiber_length")]
+        if bad:
+            raise CarpusError(f"Bounds.relative: only tendon_slack_length and "
+                              f"optimal_fiber_length can be relative; got {bad!r}")
+        object.__setattr__(self, "relative", tuple(self.relative))
+        for name in ("tendon_slack_length", "optimal_fiber_length"):
+            if getattr(self, name)[0] <= 0:
+                unit = "× initial" if name in self.relative else "m"
+                raise CarpusError(f"Bounds.{name} must be > 0 ({unit}); got "
+                                  f"{getattr(self, name)!r}")
+
+
+class BoundsDocument(StrictSchema):
+    """A bounds file (``emg calibrate --bounds bounds.toml``): each key optional, a
+    ``[low, high]`` pair replacing :class:`Bounds`' default (see docs/emg.md).
+
+    Units: ``c1``, ``c2``, ``shape``, ``strength`` dimensionless (``strength`` relative to
+    the torque-matched strength unless ``strength_scale = "initial"`` is given to
+    the estimator), ``tendon_slack_length`` and ``optimal_fiber_length`` × the initial
+    value when listed in ``relative`` (default both), else m; ``delay`` s.
+    """
+
+    c1: list[float] | None = Field(default=None, min_length=2, max_length=2)
+    c2: list[float] | None = Field(default=None, min_length=2, max_length=2)
+    shape: list[float] | None = Field(default=None, min_length=2, max_length=2)
+    tendon_slack_length: list[float] | None = Field(default=None, min_length=2, max_length=2)
+    optimal_fiber_length: list[float] | None = Field(default=None, min_length=2, max_length=2)
+    strength: list[float] | None = Field(default=None, min_length=2, max_length=2)
+    delay: list[float] | None = Field(default=None, min_length=2, max_length=2)
+    relative: list[str] | None = None
+
+    model_config = ConfigDict(strict=True, allow_inf_nan=False, extra="forbid", frozen=True)
+
+    @field_validator("c1", "c2", "shape", "tendon_slack_length", "optimal_fiber_length",
+                     "strength", "delay")
+    @classmethod
+    def _pair(cls, v: list[float] | None, info: ValidationInfo) -> list[float] | None:
+        if v is None:
+            return v
+        lo, hi = v
+        if not lo < hi:
+            raise ValueError("must be [low, high] with low < high")
+        name = info.field_name
+        limits = {"c1": (-1.0, 1.0, "in (-1, 1), a stable filter"),
+                  "c2": (-1.0, 1.0, "in (-1, 1), a stable filter"),
+                  "shape": (-3.0, 0.0, "in (-3, 0)")}
+        if name in limits:
+            a, b, why = limits[name]
+            if not (a < lo and hi < b):
+                raise ValueError(f"must lie {why}")
+        elif name == "delay":
+            if lo < 0 or hi > 1.0:
+                raise ValueError("must lie in [0, 1] s")
+        elif lo <= 0:
+            raise ValueError("must be > 0")
+        return v
+
+    @field_validator("relative")
+    @classmethod
+    def _relative(cls, v: list[str] | None) -> list[str] | None:
+        for r in v or ():
+            if r not in ("tendon_slack_length", "optimal_fiber_length"):
+                raise ValueError(f"{r!r} cannot be relative; only tendon_slack_length and "
+                                 "optimal_fiber_length")
+        return v
+
+    def bounds(self, base: Bounds | None = None) -> Bounds:
+        """:class:`Bounds` with this file's entries over ``base`` (default the defaults)."""
+        import dataclasses
+
+        given = {k: tuple(v) for k, v in self.model_dump().items() if v is not None}
+        return dataclasses.replace(base or Bounds(), **given)
+
+
+def read_bounds(path: str | Path) -> Bounds:
+    """The :class:`Bounds` of a TOML bounds file (:class:`BoundsDocument`).
+
+    Raises
+    ------
+    FileFormatError
+        Not UTF-8, not TOML (with its line), or a field out of range: one line naming
+        the file, the field and the value.
+    """
+    import tomllib
+
+    from carpus.io.validate import read_text, validated
+
+    p = Path(path)
+    text = read_text(p, "bounds file")
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise FileFormatError(f"{p}: not valid TOML ({exc})") from None
+    return validated(BoundsDocument, data, p).bounds()
+
+
+class AnnealingNotConvergedWarning(UserWarning):
+    """Simulated annealing stopped at its evaluation budget before its convergence test
+    (the best objective unchanged to ``epsilon`` over ``n_epsilon`` temperatures) held."""
+
 
 @dataclass(frozen=True, slots=True, kw_only=True)
 class AnnealingSettings:
@@ -80,6 +201,9 @@ class AnnealingSettings:
 
     n_epsilon, temperature_reduction r_T, initial_temperature T0, n_s, n_t, epsilon,
     max_evaluations, seed (CEINMS seeds its generator with 1; numpy's PCG64 here).
+    ``relative_temperature``: T0 is a multiple of the objective at the start point
+    (carpus's option; CEINMS's T0 is absolute, which makes its value depend on the
+    scale of the objective).
     """
 
     n_epsilon: int = 4
@@ -90,11 +214,33 @@ class AnnealingSettings:
     epsilon: float = 1e-5
     max_evaluations: int = 200000
     seed: int = 1
+    relative_temperature: bool = False
+
+    def __post_init__(self) -> None:
+        for name in ("n_epsilon", "n_s", "n_t", "max_evaluations"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or int(v) != v or v < 1:
+                raise CarpusError(f"AnnealingSettings.{name} must be an integer >= 1; got {v!r}")
+        if not 0 < self.temperature_reduction < 1:
+            raise CarpusError("AnnealingSettings.temperature_reduction must lie in (0, 1); got "
+                              f"{self.temperature_reduction!r}")
+        for name in ("initial_temperature", "epsilon"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0):
+                raise CarpusError(f"AnnealingSettings.{name} must be > 0; got {v!r}")
 
 
 #: The faster set of the CEINMS execution example (4, 0.3, 20, 15, 5, 1e-3).
 FAST_ANNEALING = AnnealingSettings(n_epsilon=4, temperature_reduction=0.3, initial_temperature=20.0,
                                    n_s=15, n_t=5, epsilon=1e-3)
+
+#: carpus's annealing budget (``emg calibrate --optimizer annealing``): T0 = 0.1 × the
+#: start objective, r_T 0.3, n_s 5, n_t 2, convergence to 1e-4 over 3 temperatures,
+#: at most 16,000 evaluations [DEFAULT]. Measured on the 6 MTUs and 32 free parameters
+#: of 2 synthetic trials (1348 frames): converged after 3,621 evaluations (docs/emg.md).
+BUDGET_ANNEALING = AnnealingSettings(n_epsilon=3, temperature_reduction=0.3,
+                                     initial_temperature=0.1, relative_temperature=True,
+                                     n_s=5, n_t=2, epsilon=1e-4, max_evaluations=16000)
 
 
 class _Problem:
@@ -172,6 +318,23 @@ class _Problem:
         self.labels, self.kind, self.index = labels, kind, index
         self.lo, self.hi = np.array(lo), np.array(hi)
         self.evaluations = 0
+
+    def torque_gain(self, z: FloatArray) -> float:
+        """The weighted least-squares gain ``g`` of the measured torque on the model's
+        torque at ``z``: ``argmin_g Σ w² (τ_exp - g τ)²`` (the objective's weights)."""
+        a = self.arrays(z)
+        f1, _ = self.unit_forces(a, range(self.n))
+        tau = (self.arm * f1) @ a["strength"]
+        wt, wm = self.weight * self.torque, self.weight * tau
+        den = float(wm @ wm)
+        return float(wt @ wm) / den if den > 0 else math.nan
+
+    def scale_strength(self, g: float) -> None:
+        """Multiply the strength bounds and the base strengths by ``g``."""
+        cols = [c for c, k in enumerate(self.kind) if k == "strength"]
+        self.lo[cols] *= g
+        self.hi[cols] *= g
+        self.base = self.base.replace(strength=np.asarray(self.base.muscles.strength) * g)
 
     # -- parameter vector <-> arrays
     def x_from(self, p: SubjectParameters) -> FloatArray:
@@ -297,7 +460,7 @@ class _Problem:
 
 
 def _projected_lm(problem: _Problem, z0: FloatArray, max_iterations: int, *,
-                  ftol: float = 1e-10, xtol: float = 1e-8) -> tuple[FloatArray, float]:
+                  ftol: float = 1e-10, xtol: float = 1e-8) -> tuple[FloatArray, float, bool]:
     """Levenberg–Marquardt on the box [0, 1]^p with projection and an active set.
 
     Steps solve ``(JᵀJ + λ diag(JᵀJ)) δ = -Jᵀr`` on the free variables (those not at a
@@ -311,11 +474,13 @@ def _projected_lm(problem: _Problem, z0: FloatArray, max_iterations: int, *,
     J = problem.jacobian(z)
     lam = 1e-3
     stalls = 0
+    converged = False
     for _ in range(max_iterations):
         g = J.T @ r
         H = J.T @ J
         free = ~(((z <= 0.0) & (g > 0)) | ((z >= 1.0) & (g < 0)))
         if not free.any():
+            converged = True
             break
         Hf = H[np.ix_(free, free)]
         d = np.diag(Hf).copy()
@@ -337,18 +502,25 @@ def _projected_lm(problem: _Problem, z0: FloatArray, max_iterations: int, *,
             z, r, cost = zn, rn, cn
             lam = max(lam / 10.0, 1e-9)
             if done:
+                converged = True
                 break
             J = problem.jacobian(z)
         else:
             lam *= 4.0
             if lam > 1e10:
+                converged = True  # no descent left at this point: a local minimum
                 break
-    return z, cost
+    return z, cost, converged
 
 
 def _annealing(problem: _Problem, z0: FloatArray, s: AnnealingSettings,
-               progress: Callable[[int, int, float], None] | None) -> tuple[FloatArray, float, int]:
-    """Corana et al. 1987 simulated annealing as in CEINMS ``SimulatedAnnealing.cpp``."""
+               progress: Callable[[int, int, float], None] | None
+               ) -> tuple[FloatArray, float, int, bool]:
+    """Corana et al. 1987 simulated annealing as in CEINMS ``SimulatedAnnealing.cpp``.
+
+    Returns the best point, its objective, the evaluations used and whether the
+    convergence test held (False: stopped at ``max_evaluations``).
+    """
     rng = np.random.default_rng(s.seed)
     n_p = z0.size
     z = z0.copy()
@@ -358,7 +530,7 @@ def _annealing(problem: _Problem, z0: FloatArray, s: AnnealingSettings,
     f = problem.objective_from(f1, psum, strength)
     zopt, fopt = z.copy(), f
     v = np.full(n_p, 0.5)  # (ub - lb) / 2 in scaled coordinates
-    temp = s.initial_temperature
+    temp = s.initial_temperature * (f if s.relative_temperature else 1.0)
     fstar = [f] * s.n_epsilon
     nfev = 1
     kinds = problem.kind
@@ -391,7 +563,7 @@ def _annealing(problem: _Problem, z0: FloatArray, s: AnnealingSettings,
                         if ft < fopt:
                             zopt, fopt = zt.copy(), ft
                     if nfev >= s.max_evaluations:
-                        return zopt, fopt, nfev
+                        return zopt, fopt, nfev, False
             ratio = nacp / s.n_s
             up = ratio > 0.6
             down = ratio < 0.4
@@ -402,7 +574,7 @@ def _annealing(problem: _Problem, z0: FloatArray, s: AnnealingSettings,
             progress(nfev, s.max_evaluations, fopt)
         fstar = fstar[1:] + [f]
         if abs(f - fopt) <= s.epsilon and all(abs(x - f) <= s.epsilon for x in fstar):
-            return zopt, fopt, nfev
+            return zopt, fopt, nfev, True
         temp *= s.temperature_reduction
         z = zopt.copy()
         f = fopt
@@ -427,6 +599,13 @@ class EMGDrivenModel:
     max_evaluations : fast: Levenberg–Marquardt iterations per start.
     annealing : :class:`AnnealingSettings` (default: CEINMS manual values).
     strength_groups : sharing of the strength coefficient.
+    strength_scale : "torque" (default) or "initial". With "torque", the initial strengths
+        and the strength bounds are multiplied by the least-squares gain ``g`` of the
+        measured torque on the initial model's torque (weighted as in the objective), so
+        that ``Bounds.strength`` is relative to the strength that matches the data's
+        torque scale and a weak participant (or a model with small F_max) can be fitted;
+        with "initial", the bounds are CEINMS's absolute multipliers of F_max
+        [DEFAULT "torque": carpus's choice, CEINMS has only the absolute bounds].
     seed : seed of the fast multi-start draws.
     progress : optional callback ``(done, total, best_objective)``.
 
@@ -439,6 +618,11 @@ class EMGDrivenModel:
     identifiability_ : per-parameter local standard error as a fraction of the bound
         range (from the Jacobian at the optimum); > 0.1 means not identifiable.
     fit_time_ : s.
+    strength_scale_ : the gain ``g`` applied to the strengths and their bounds (1 with
+        ``strength_scale="initial"`` or strength not free).
+    converged_ : annealing: the convergence test held (False: stopped at the budget,
+        with an :class:`AnnealingNotConvergedWarning`); fast: the last start stopped on
+        its tolerances rather than on ``max_evaluations``.
     """
 
     parameters: SubjectParameters
@@ -454,6 +638,7 @@ class EMGDrivenModel:
         default_factory=lambda: dict(STRENGTH_GROUPS))
     seed: int = 0
     progress: Callable[[int, int, float], None] | None = None
+    strength_scale: Literal["torque", "initial"] = "torque"
     parameters_: SubjectParameters | None = None
     objective_: float = math.nan
     initial_objective_: float = math.nan
@@ -462,10 +647,15 @@ class EMGDrivenModel:
     x_: FloatArray | None = None
     identifiability_: dict[str, float] = field(default_factory=dict)
     fit_time_: float = math.nan
+    strength_scale_: float = 1.0
+    converged_: bool | None = None
 
     def _problem(self, trials: Sequence[Trial]) -> _Problem:
         if self.optimizer not in ("fast", "annealing"):
             raise CarpusError(f"optimizer must be 'fast' or 'annealing'; got {self.optimizer!r}")
+        if self.strength_scale not in ("torque", "initial"):
+            raise CarpusError("strength_scale must be 'torque' or 'initial'; got "
+                              f"{self.strength_scale!r}")
         if not trials:
             raise CarpusError("calibration needs at least one trial")
         return _Problem(self.parameters, list(trials), self.mapping, self.free, self.bounds,
@@ -474,29 +664,51 @@ class EMGDrivenModel:
     def objective(self, trials: Sequence[Trial], parameters: SubjectParameters | None = None
                   ) -> float:
         """The CEINMS objective of ``parameters`` (default: fitted, else initial) on ``trials``."""
-        pb = self._problem(trials)
+        if not trials:
+            raise CarpusError("calibration needs at least one trial")
         p = parameters or self.parameters_ or self.parameters
-        pb.base = p
-        return pb.objective(pb.x_from(p)) if pb.kind else pb.objective(np.zeros(0))
+        pb = _Problem(p, list(trials), self.mapping, (), self.bounds, self.tendon,
+                      self.strength_groups)
+        return pb.objective(np.zeros(0))
 
     def fit(self, trials: Sequence[Trial]) -> EMGDrivenModel:
         """Calibrate on ``trials`` (with measured torque); returns ``self``."""
         t0 = _time.perf_counter()
         pb = self._problem(trials)
-        z0 = pb.x_from(self.parameters)
-        self.initial_objective_ = pb.objective(z0)
         if not pb.kind:
             raise CarpusError("no free parameters to calibrate")
+        self.strength_scale_ = 1.0
+        if self.strength_scale == "torque" and "strength" in pb.free:
+            g = pb.torque_gain(pb.x_from(self.parameters))
+            if not (math.isfinite(g) and g > 0):
+                raise CarpusError(
+                    f"the measured torque does not scale with the initial model's (least-squares "
+                    f"gain {g:.3g}); is the torque's sign right (subject.json torque_sign)? "
+                    "strength_scale='initial' keeps the absolute strength bounds")
+            pb.scale_strength(g)
+            self.strength_scale_ = g
+        z0 = pb.x_from(pb.base)
+        self.initial_objective_ = pb.objective(z0)
         if self.optimizer == "annealing":
-            z, f, _ = _annealing(pb, z0, self.annealing, self.progress)
+            z, f, nfev, self.converged_ = _annealing(pb, z0, self.annealing, self.progress)
+            if not self.converged_:
+                a = self.annealing
+                warnings.warn(
+                    f"simulated annealing did not converge: it stopped at its budget of "
+                    f"{a.max_evaluations} evaluations (objective {f:.4g} from "
+                    f"{self.initial_objective_:.4g}) before the best objective held to "
+                    f"epsilon {a.epsilon:g} over {a.n_epsilon} temperatures; raise "
+                    "max_evaluations, or use BUDGET_ANNEALING or the fast optimiser",
+                    AnnealingNotConvergedWarning, stacklevel=2)
         else:
             rng = np.random.default_rng(self.seed)
             starts = [z0] + [rng.uniform(0.1, 0.9, z0.size) for _ in range(max(self.n_starts, 1) - 1)]
             best = (z0, self.initial_objective_)
             for k, zs in enumerate(starts):
-                zk, fk = _projected_lm(pb, zs, self.max_evaluations)
+                zk, fk, conv = _projected_lm(pb, zs, self.max_evaluations)
                 if fk < best[1]:
                     best = (zk, fk)
+                self.converged_ = conv
                 if self.progress is not None:
                     self.progress(k + 1, len(starts), best[1])
             z, f = best
@@ -547,6 +759,8 @@ class EMGDrivenModel:
             "optimizer": self.optimizer, "tendon": self.tendon, "free": list(self.free),
             "objective": self.objective_, "initial_objective": self.initial_objective_,
             "n_evaluations": self.n_evaluations_, "fit_time_s": self.fit_time_,
+            "converged": self.converged_, "strength_scale": self.strength_scale,
+            "strength_gain": self.strength_scale_,
             "mapping": self.mapping.to_dict(),
             "identifiability_se_fraction": self.identifiability_,
             "not_identifiable": list(self.not_identifiable())}}

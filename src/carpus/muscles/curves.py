@@ -50,7 +50,6 @@ from types import MappingProxyType
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.interpolate import CubicSpline
 
 from carpus.errors import SpecError, unknown
 from carpus.geometry.functions import SimmSpline
@@ -247,6 +246,8 @@ class NaturalSplineCurve(AbstractCurve):
             raise SpecError(f"NaturalSplineCurve: x must be strictly increasing; got {tuple(xs)}")
         object.__setattr__(self, "x", tuple(float(v) for v in xs))
         object.__setattr__(self, "y", tuple(float(v) for v in ys))
+        from scipy.interpolate import CubicSpline  # on first use: keeps scipy out of import carpus
+
         c = CubicSpline(xs, ys, bc_type="natural").c  # (4, n-1), highest power first
         if self.zero_at_or_below is not None and math.isnan(self.zero_at_or_below):
             raise SpecError("NaturalSplineCurve: zero_at_or_below must not be NaN")
