@@ -292,3 +292,19 @@ def test_opensim_thelen_muscles_of_the_export_stay_physiological(tmp_path, monke
     assert passive.max() <= 0.10 and full.max() <= 1.2, (passive.max(), full.max())
     ecrb = carpus.load_model("monsabert2018").muscle("ECRB")
     assert forces("paper", 0.5, np.zeros((1, 2)))[0, ecrb] > 2.0
+
+
+def test_frames_and_postures_survive_scaling(monsabert):
+    """A scaled copy keeps the radius frame (origin scaled with the forearm, axes kept) and
+    both postures, so its JRF limits and thumb-up gravity need no model name."""
+    from carpus.models.scaling import scale
+
+    spec = carpus.model_spec("monsabert2018")
+    scaled = carpus.compile(scale(spec, {"forearm": (1.1, 0.9, 1.0), "hand": 1.05}))
+    k = scaled.frame("radius")
+    np.testing.assert_array_equal(scaled.frame_axes[k], monsabert.frame_axes[k])
+    np.testing.assert_allclose(scaled.frame_origin[k], monsabert.frame_origin[k] * [1.1, 0.9, 1.0],
+                               rtol=1e-15)
+    assert scaled.posture_names == ("palm-down", "thumb-up")
+    np.testing.assert_array_equal(carpus.gravity_vector(scaled, "thumb-up"),
+                                  carpus.gravity_vector(monsabert, "thumb-up"))

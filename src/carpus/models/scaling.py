@@ -10,7 +10,8 @@ segment's frame, by the segment's factors ``s = (s_x, s_y, s_z)``:
   segment's frame, by the segment's factors (OpenSim scales a joint's parent
   offset frame with the parent body and its child offset frame with the child);
   translation hinges by ``axis · s_parent`` (``SpatialTransform::scale``);
-* path points, markers and wrap-cylinder points elementwise; a cylinder radius
+* path points, markers, named frames' origins and wrap-cylinder points elementwise
+  (frame axes and posture directions keep their directions); a cylinder radius
   by the mean of ``|S e_x|`` and ``|S e_y|`` over the cylinder's cross-section
   axes (``e_x`` is the carpus ``side`` projected normal to the axis, as
   :func:`carpus.io.osim_write.write_osim` writes it; ``S = diag(s)``), as
@@ -264,8 +265,10 @@ def scale(
     markers = [MarkerSpec(k.name, k.segment, _mul(k.position, s[k.segment])) if k.segment in s else k
                for k in spec.markers]
     wrap_objects = [_scale_osim_wrap(w, s[w.segment]) if w.segment in s else w for w in spec.osim_wrap_objects]
+    frames = [dataclasses.replace(f, origin=_mul(f.origin, s[f.segment])) if f.segment in s else f
+              for f in spec.frames]
     geometry = dataclasses.replace(spec, segments=segments, wrap_cylinders=cylinders, markers=markers,
-                                   osim_wrap_objects=wrap_objects,
+                                   osim_wrap_objects=wrap_objects, frames=frames,
                                    muscles=[_scale_path(m, s) for m in spec.muscles])
     if not spec.muscles:
         return geometry
