@@ -260,3 +260,19 @@ def test_an_unknown_frame_lists_the_model_frames(monsabert, task):
     with pytest.raises(carpus.UnknownNameError, match="unknown frame of model 'monsabert2018' 'ulna'; "
                        "available: radius"):
         static_optimization(problem)
+
+
+def test_a_frame_out_of_iterations_says_so(monsabert, task):
+    """The per-frame budget is the solver's ``max_iter``: a frame that runs out of it is
+    MAX_ITER, with a message naming the budget and its iterations, never reported solved."""
+    from carpus.optimization import ProxsuiteSolver
+
+    short = Motion(t=task.t[:5], q=task.q[:5], qdot=task.qdot[:5], qddot=task.qddot[:5])
+    problem = StaticOptimizationProblem(model=monsabert, motion=short, jrf=JointReactionLimits.monsabert2018())
+    starved = static_optimization(problem, ProxsuiteSolver(max_iter=2))
+    assert np.all(starved.status == QPStatus.MAX_ITER)
+    assert starved.messages[0] == ("not solved: the solver's per-frame iteration budget ran out "
+                                   f"(after {starved.iterations[0]} iterations)")
+    assert np.all(np.isnan(starved.forces))
+    full = static_optimization(problem)
+    assert full.messages == ("solved",) * 5 and np.all(full.iterations > starved.iterations)

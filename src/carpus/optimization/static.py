@@ -228,6 +228,10 @@ class StaticOptimizationResult:
     inequality_violation : (n,) largest violation of bounds and JRF rows (≤ 0 is none).
     status : (n,) QPStatus codes.
     balance : the moment balance used ("generalized" or "joint_centre").
+    iterations : (n,) int, the solver's own iteration count per frame (proxsuite's counts
+        its inner iterations, so it may exceed ``max_iter``). A frame that used up the
+        solver's per-frame budget (``ProxsuiteSolver(max_iter=...)``, 2,000 by default)
+        has status ``QPStatus.MAX_ITER``; :attr:`messages` says so.
     """
 
     t: FloatArray
@@ -243,6 +247,19 @@ class StaticOptimizationResult:
     status: NDArray[np.int64]
     balance: str
     required: FloatArray = field(repr=False)
+    iterations: NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, np.int64), repr=False)
+
+    @property
+    def messages(self) -> tuple[str, ...]:
+        """(n,) one line per frame: "solved", or why the frame is not (with its iterations)."""
+        words = {QPStatus.SOLVED: "solved",
+                 QPStatus.INFEASIBLE: "infeasible: no forces satisfy the balance, bounds and JRF limits",
+                 QPStatus.MAX_ITER: "not solved: the solver's per-frame iteration budget ran out",
+                 QPStatus.FAILED: "not solved: the solver failed"}
+        its = self.iterations if len(self.iterations) == len(self.status) else None
+        return tuple(words.get(QPStatus(int(s)), f"status {int(s)}")
+                     + ("" if its is None or s == QPStatus.SOLVED else f" (after {int(its[k])} iterations)")
+                     for k, s in enumerate(self.status))
 
     @property
     def solved(self) -> NDArray[np.bool_]:
@@ -401,6 +418,7 @@ def static_optimization(
         status=res.status,
         balance=balance,
         required=b,
+        iterations=np.asarray(res.iterations, np.int64),
     )
 
 
