@@ -526,13 +526,45 @@ def _indices(model: Model, field: str, low: int, high: int) -> None:
                         f"[{low}, {high})")
 
 
+def _segments_pass(model: Model) -> bool:
+    """Whether every segment passes the per-segment checks of :func:`_validate_values`
+    (vectorised; the per-segment loop then only runs to name a failure)."""
+    n = len(model.segment_names)
+    i, r = model.segment_inertia, model.segment_rotation
+    if n == 0:
+        return True
+    slop = np.maximum(np.abs(i).max(axis=(1, 2)), 1.0) * _INERTIA_SLOP
+    if np.any(np.abs(i - np.swapaxes(i, 1, 2)).max(axis=(1, 2)) > slop):
+        return False
+    if np.any(np.linalg.eigvalsh(0.5 * (i + np.swapaxes(i, 1, 2)))[:, 0] < -slop):
+        return False
+    rrt = np.einsum("sij,skj->sik", r, r)
+    return bool(np.all((model.segment_parent >= -1) & (model.segment_parent < np.arange(n)))
+                and np.all(model.segment_mass >= 0)
+                and np.all(np.abs(rrt - np.eye(3)) <= 1e-9 + 1e-5 * np.eye(3))
+                and np.all(np.linalg.det(r) >= 0))
+
+
+def _muscles_pass(model: Model) -> bool:
+    """Whether every muscle passes :func:`_check_muscle` (vectorised, as :func:`_segments_pass`)."""
+    m = model
+    pcsa = m.pcsa
+    return bool(np.all(np.isfinite(m.max_isometric_force) & (m.max_isometric_force > 0))
+                and np.all(m.optimal_fiber_length > 0) and np.all(m.tendon_slack_length >= 0)
+                and np.all(m.max_contraction_velocity > 0)
+                and np.all((m.pennation_angle >= 0) & (m.pennation_angle < np.pi / 2))
+                and np.all(np.isnan(pcsa) | (pcsa > 0))
+                and np.all((m.min_activation >= 0) & (m.min_activation <= m.max_activation)
+                           & (m.max_activation <= 1)))
+
+
 def _validate_values(model: Model, counts: dict[str, int]) -> None:
     """Ranges, index bounds and the cross-record checks of :func:`_validate`."""
     lo, hi = model.coordinate_range.T
     for j in np.flatnonzero(lo > hi):
         raise SpecError(f"coordinate {model.coordinate_names[j]!r}: range min {lo[j]} > max {hi[j]}")
     parent = model.segment_parent
-    for s in range(counts["s"]):
+    for s in ([] if _segments_pass(model) else range(counts["s"])):  # the loop names the first bad one
         if not -1 <= parent[s] < s:
             raise SpecError(f"Model {model.name!r}: segment_parent[{s}] = {int(parent[s])} must "
                             f"be -1 (ground) or an earlier segment")
@@ -555,7 +587,7 @@ def _validate_values(model: Model, counts: dict[str, int]) -> None:
         k = int(np.flatnonzero(np.abs(norms - 1.0) > 1e-9)[0])
         raise SpecError(f"Model {model.name!r}: hinge_axis[{k}] must be a unit vector; "
                         f"got length {float(norms[k])!r}")
-    for i, name in enumerate(model.muscle_names):
+    for i, name in enumerate([] if _muscles_pass(model) else model.muscle_names):
         pcsa = float(model.pcsa[i])
         _check_muscle(name, *(float(getattr(model, f)[i]) for f in (
             "max_isometric_force", "optimal_fiber_length", "tendon_slack_length",
