@@ -8,7 +8,7 @@ without a ``MovingPathPoint``, tori included. For the 17 with one, OpenSim's
 ``computeMomentArm`` leaves out a moving point's sliding on pieces whose two ends
 are on one body, so it is not ``-dL/dq`` there (up to 2.4 cm off, measured); carpus
 gives ``-dL/dq``, checked here by central differences on the one whose path has no
-wrap (APL). Beside a wrap it does not yet (issue 18 item 2, ``docs/opensim.md``).
+wrap (APL); beside a wrap in ``test_osim_mobl_moment_arms.py`` (500 poses).
 
 Measured (seed 0, 100 poses for lengths, 24 for moment arms): lengths within
 2.3e-11 m of OpenSim (TMIN; the torus muscles within 6e-14 m); moment arms of the

@@ -1626,15 +1626,24 @@ def _entry_segment(e, p0, pt_seg, w0, wr_obj, obj_seg):
 
 
 @_jit
-def _point_jacobian(e, n, s, x, rot, wj, vj, mv_jac, p0, pt_mv, out):
-    """out (3, n_dof): velocity of entry ``e`` at ``x`` per qdot (a moving point slides too)."""
+def _point_jacobian(e, n, s, x, rot, wj, vj, mv_jac, p0, pt_mv, rigid, out):
+    """out (3, n_dof): velocity of entry ``e`` at ``x`` per qdot (a moving point slides too).
+
+    Without ``rigid`` only the sliding of a moving point (zero for other entries): the
+    velocity relative to its segment.
+    """
     n_dof = out.shape[1]
     mv = pt_mv[p0 + e] if e >= 0 else -1
     for j in range(n_dof):
-        w0_, w1_, w2_ = wj[n, s, 0, j], wj[n, s, 1, j], wj[n, s, 2, j]
-        out[0, j] = w1_ * x[2] - w2_ * x[1] + vj[n, s, 0, j]
-        out[1, j] = w2_ * x[0] - w0_ * x[2] + vj[n, s, 1, j]
-        out[2, j] = w0_ * x[1] - w1_ * x[0] + vj[n, s, 2, j]
+        if rigid:
+            w0_, w1_, w2_ = wj[n, s, 0, j], wj[n, s, 1, j], wj[n, s, 2, j]
+            out[0, j] = w1_ * x[2] - w2_ * x[1] + vj[n, s, 0, j]
+            out[1, j] = w2_ * x[0] - w0_ * x[2] + vj[n, s, 1, j]
+            out[2, j] = w0_ * x[1] - w1_ * x[0] + vj[n, s, 2, j]
+        else:
+            out[0, j] = 0.0
+            out[1, j] = 0.0
+            out[2, j] = 0.0
         if mv >= 0:
             for i in range(3):
                 out[i, j] += (rot[n, s, i, 0] * mv_jac[n, mv, 0, j]
@@ -1657,6 +1666,10 @@ def _arms(m, n, path, n_path, world, c_pt, f_has, f_pt, rot, wj, vj, mv_jac, pt0
         mov = (a >= 0 and pt_mv[p0 + a] >= 0) or (b >= 0 and pt_mv[p0 + b] >= 0)
         if sa == sb and not mov:
             continue  # rigid: no length change (OpenSim skips these pieces too)
+        # a piece with both ends on one segment changes length only by a moving point's
+        # sliding: the segment's own motion is left out (with OpenSim's cached direction
+        # ``u`` and the current contact point it would not cancel exactly)
+        rigid = sa != sb
         xa = _where(a, world, c_pt)
         xb = _where(b, world, c_pt)
         d = _sub(_ground(b, world, c_pt, f_has, f_pt), _ground(a, world, c_pt, f_has, f_pt))
@@ -1666,8 +1679,8 @@ def _arms(m, n, path, n_path, world, c_pt, f_has, f_pt, rot, wj, vj, mv_jac, pt0
                 out_arm[n, m, j] = math.nan
             continue
         u = (d[0] / dn, d[1] / dn, d[2] / dn)
-        _point_jacobian(a, n, sa, xa, rot, wj, vj, mv_jac, p0, pt_mv, ja)
-        _point_jacobian(b, n, sb, xb, rot, wj, vj, mv_jac, p0, pt_mv, jb)
+        _point_jacobian(a, n, sa, xa, rot, wj, vj, mv_jac, p0, pt_mv, rigid, ja)
+        _point_jacobian(b, n, sb, xb, rot, wj, vj, mv_jac, p0, pt_mv, rigid, jb)
         for j in range(n_dof):
             out_arm[n, m, j] -= (u[0] * (jb[0, j] - ja[0, j]) + u[1] * (jb[1, j] - ja[1, j])
                                  + u[2] * (jb[2, j] - ja[2, j]))

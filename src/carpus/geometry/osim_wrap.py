@@ -19,11 +19,23 @@ gives ``-dL/dq`` by central differences for comparison.
 
 Paths with moving points (OpenSim ``MovingPathPoint``,
 :class:`~carpus.spec.MovingPathPointSpec`) are computed here too, with or without
-wraps. A moving point's velocity adds ``R d(local)/dq`` (chain rule through
-couplers) to its segment's, and the moment arm keeps this term on every path
-piece, also between two points on one body: the moment arms are then the exact
-``-dL/dq``. OpenSim's ``computeMomentArm`` agrees except on such same-body
-pieces, which it skips (it misses the point's motion there).
+wraps. The moment arm is the bodies' part by OpenSim's formula above plus the exact
+``-dL/dq`` of the moving points' sliding relative to their segments:
+
+* on a path without wraps, the sliding ``R d(local)/dq`` (chain rule through couplers)
+  along each piece next to a moving point, also between two points on one body;
+* on a path with wraps ("sliders", ``slider_rows``), the wraps' contact points follow
+  a sliding point, which OpenSim's heuristic wraps do not do stationarily: the sliding's
+  part is the central difference (step :data:`SLIDE_STEP`) of the length with the
+  segments held and only the moving points' coordinates moved, once per dof that drives
+  them, over the rows whose points follow those coordinates.
+
+OpenSim's ``computeMomentArm`` (``GeometryPath::produceForces``) keeps the sliding only on
+pieces between two bodies, as ``dP/dq . u`` with the contact points held, and skips the
+pieces whose two ends are on one body: it differs from carpus about a moving point's
+coordinate only (``docs/opensim.md``). A piece with both ends on one segment changes
+length by the sliding alone; the segment's own motion is not counted on it (OpenSim's
+cached direction and the current contact point would not cancel it exactly).
 
 Evaluation is compiled: :mod:`carpus.geometry._osim_wrap_kernels` ports these rules to
 numba and runs all poses of a batch at once, in threads from 64 poses (about 470,000
@@ -96,6 +108,7 @@ QUADRANTS = {
     "z": (2, 1), "+z": (2, 1), "Z": (2, 1), "+Z": (2, 1), "-z": (2, -1), "-Z": (2, -1),
 }
 MOMENT_ARM_STEP = 1e-6  # rad, central-difference step of length_gradient
+SLIDE_STEP = 1e-6  # rad or m, central-difference step of a moving point's sliding beside a wrap
 
 
 # --- small vector helpers (plain floats are much faster than tiny numpy arrays) ----------
@@ -1035,9 +1048,43 @@ class OsimWrappedPathSet(AbstractPathSet):
     object_active: NDArray[np.bool_]
     needs_kinematics: bool = True
     arrays: OsimWrapArrays = field(init=False, repr=False, compare=False)
+    slider_rows: IntArray = field(init=False, repr=False, compare=False)
+    slider_moving: NDArray[np.bool_] = field(init=False, repr=False, compare=False)
+    slider_groups: tuple = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "arrays", _pack(self))
+        # Rows with a moving point and a path wrap ("sliders"): a moving point's sliding
+        # is differentiated through the wrap rules (``_run_compiled``), by groups of rows
+        # whose moving points follow the same coordinates.
+        ar = self.arrays
+        groups: dict[tuple, list[int]] = {}
+        for r in range(len(self.muscles)):
+            used = sorted({int(c) for pt in self.points[r] if pt[4] is not None
+                           for g, c in zip(pt[4][1], pt[4][2], strict=True)
+                           if g is not None and c >= 0})
+            if self.wraps[r] and used:
+                groups.setdefault(tuple(used), []).append(r)
+        rows = sorted(r for g in groups.values() for r in g)
+        object.__setattr__(self, "slider_rows", _ro_view(rows, np.int64))
+        owner = np.repeat(np.arange(len(self.muscles)), np.diff(ar.point_start))
+        object.__setattr__(self, "slider_moving", _ro_view(
+            np.isin(owner[ar.moving_point], rows) if len(ar.moving_point) else np.zeros(0, bool),
+            np.bool_))
+        out = []
+        for coords, g in groups.items():
+            sub = None  # None: this set itself
+            if len(g) < len(self.muscles):
+                sub = OsimWrappedPathSet(
+                    muscles=self.muscles[g], points=tuple(self.points[r] for r in g),
+                    wraps=tuple(self.wraps[r] for r in g),
+                    methods=tuple(self.methods[r] for r in g), object_kind=self.object_kind,
+                    object_segment=self.object_segment, object_rotation=self.object_rotation,
+                    object_translation=self.object_translation, object_size=self.object_size,
+                    object_axis=self.object_axis, object_sign=self.object_sign,
+                    object_active=self.object_active)
+            out.append((_ro_view(g, np.int64), coords, sub))
+        object.__setattr__(self, "slider_groups", tuple(out))
 
     # one muscle at one pose -------------------------------------------------------------
     @staticmethod
@@ -1067,10 +1114,15 @@ class OsimWrappedPathSet(AbstractPathSet):
         c = _add(_apply(rot[seg], self.object_translation[o]), trans[seg])
         return r, c
 
-    def _path(self, row, q_all, rot, trans):
-        """Current path: list of (world point, segment, object or -1, wrap length)."""
+    def _path(self, row, q_all, rot, trans, q_moving=None):
+        """Current path: list of (world point, segment, object or -1, wrap length).
+
+        ``q_moving`` (default ``q_all``): the coordinates the moving points' functions
+        are evaluated at, the segments staying where ``rot``, ``trans`` put them.
+        """
         pts = self.points[row]
-        world = [_add(_apply(rot[p[0]], self._local(p, q_all)), trans[p[0]]) for p in pts]
+        qm = q_all if q_moving is None else q_moving
+        world = [_add(_apply(rot[p[0]], self._local(p, qm)), trans[p[0]]) for p in pts]
         active = [cc < 0 or (rng[0] - CONDITION_TOLERANCE <= q_all[cc] <= rng[1] + CONDITION_TOLERANCE)
                   for _, _, cc, rng, _ in pts]
         # path entries: ("p", index) or ("w", wrap slot, 0|1)
@@ -1187,6 +1239,7 @@ class OsimWrappedPathSet(AbstractPathSet):
         arm = np.zeros(n_dof)
         pts = self.points[row]
         wraps = self.wraps[row]
+        slider = bool(np.any(self.slider_rows == row))
 
         def seg(e):
             return pts[e[1]][0] if e[0] == "p" else int(self.object_segment[wraps[e[1]][0]])
@@ -1195,8 +1248,8 @@ class OsimWrappedPathSet(AbstractPathSet):
             return e[0] == "p" and pts[e[1]][4] is not None
 
         def sliding(e, s):  # a moving point's velocity relative to its segment, per qdot
-            if not moving(e):
-                return 0.0
+            if slider or not moving(e):
+                return 0.0  # a slider's sliding is differentiated below, through the wraps
             lj, r = self._local_jacobian(pts[e[1]], q_all, dq_all), rot[s]
             return r[:, 0, None] * lj[0] + r[:, 1, None] * lj[1] + r[:, 2, None] * lj[2]
 
@@ -1211,10 +1264,20 @@ class OsimWrappedPathSet(AbstractPathSet):
                 arm[:] = np.nan
                 continue
             u = d / n
-            ja = np.cross(wj[sa].T, xa).T + vj[sa] + sliding(a, sa)
-            jb = np.cross(wj[sb].T, xb).T + vj[sb] + sliding(b, sb)
-            dj = jb - ja
+            if sa == sb:  # one segment: only a moving point's sliding changes the length
+                dj = sliding(b, sb) - sliding(a, sa) + np.zeros((3, n_dof))
+            else:
+                ja = np.cross(wj[sa].T, xa).T + vj[sa] + sliding(a, sa)
+                jb = np.cross(wj[sb].T, xb).T + vj[sb] + sliding(b, sb)
+                dj = jb - ja
             arm -= u[0] * dj[0] + u[1] * dj[1] + u[2] * dj[2]
+        if slider:
+            coords = next(c for g, c, _ in self.slider_groups if np.any(g == row))
+            for j in _slide_dofs(coords, dq_all[None]):
+                step = SLIDE_STEP * dq_all[:, j]
+                lp = self._path(row, q_all, rot, trans, q_all + step)[2]()
+                lm = self._path(row, q_all, rot, trans, q_all - step)[2]()
+                arm[j] -= (lp - lm) / (2 * SLIDE_STEP)
         return length, arm
 
     def _run_python(self, model: Model, q: FloatArray, kin: Kinematics, with_arms: bool):
@@ -1314,22 +1377,49 @@ class OsimWrappedPathSet(AbstractPathSet):
             return _ro_view(np.broadcast_to(a, batch + tail_shape).reshape((n,) + tail_shape))
 
         qa = flat(q_all, 1)
-        mv_loc, mv_jac = self._moving(qa, flat(dq_all, 2), mode == _k.ARMS)
+        dqa = flat(dq_all, 2)
+        mv_loc, mv_jac = self._moving(qa, dqa, mode == _k.ARMS)
+        sliders = mode == _k.ARMS and len(self.slider_rows) > 0
+        if sliders:  # their sliding is differentiated through the wraps, below
+            mv_jac = np.array(mv_jac)
+            mv_jac[:, self.slider_moving] = 0.0
+            mv_jac = _ro_view(mv_jac)
         out_len = np.empty((n, n_m))
         out_arm = np.empty((n if mode == _k.ARMS else 1, n_m, n_dof))
         out_pull = np.empty((n if mode == _k.PULLS else 1, n_m, 6))
         n_seg = kin.rotation.shape[-3]
         seg_on = _ro_view(np.zeros(n_seg, np.bool_) if on is None else on, np.bool_)
-        _k.osim_paths(mode, flat(kin.rotation, 3), flat(kin.translation, 2),
-                      flat(kin.angular_jacobian, 3), flat(kin.linear_jacobian, 3), qa, mv_loc,
-                      mv_jac, seg_on, *self.arrays.kernel_args(), out_len, out_arm, out_pull,
-                      parallel=parallel)
+        frames = (flat(kin.rotation, 3), flat(kin.translation, 2), flat(kin.angular_jacobian, 3),
+                  flat(kin.linear_jacobian, 3))
+        _k.osim_paths(mode, *frames, qa, mv_loc, mv_jac, seg_on, *self.arrays.kernel_args(),
+                      out_len, out_arm, out_pull, parallel=parallel)
+        if sliders:  # -dL/dq of the sliding alone, the segments held: central differences
+            for rows, coords, sub in self.slider_groups:
+                sub = self if sub is None else sub
+                for j in _slide_dofs(coords, dqa):
+                    step = SLIDE_STEP * dqa[:, :, j]
+                    lp = sub._frozen_lengths(frames, qa, qa + step, seg_on, parallel)
+                    lm = sub._frozen_lengths(frames, qa, qa - step, seg_on, parallel)
+                    out_arm[:, rows, j] -= (lp - lm) / (2 * SLIDE_STEP)
         lengths = out_len.reshape(batch + (n_m,))
         if mode == _k.ARMS:
             return lengths, out_arm.reshape(batch + (n_m, n_dof))
         if mode == _k.PULLS:
             return lengths, out_pull.reshape(batch + (n_m, 6))
         return lengths, None
+
+    def _frozen_lengths(self, frames: tuple, qa: FloatArray, q_moving: FloatArray,
+                        seg_on: NDArray[np.bool_], parallel: bool | None) -> FloatArray:
+        """Lengths (n, n_m) with the segments at ``frames`` and the moving points'
+        functions evaluated at ``q_moving`` (n, n_all) instead of ``qa`` (conditions
+        still read ``qa``)."""
+        mv_loc, mv_jac = self._moving(_ro_view(q_moving), frames[2][:1, :0], False)
+        n, n_m = qa.shape[0], len(self.muscles)
+        n_dof = frames[2].shape[-1]
+        out_len = np.empty((n, n_m))
+        _k.osim_paths(_k.LENGTHS, *frames, qa, mv_loc, mv_jac, seg_on, *self.arrays.kernel_args(),
+                      out_len, np.empty((1, n_m, n_dof)), np.empty((1, n_m, 6)), parallel=parallel)
+        return out_len
 
     @staticmethod
     def _parallel(backend: str) -> bool | None:
@@ -1385,6 +1475,16 @@ class OsimWrappedPathSet(AbstractPathSet):
             lengths, arms = self._run_compiled(model, q, kin, _k.ARMS, None, parallel)
         return PathGeometry(lengths, arms)
 
+    def lengths(self, model: Model, q: FloatArray, kin: Kinematics | None,
+                backend: str = "compiled") -> FloatArray:
+        """The lengths of :meth:`evaluate` alone, (..., n_m) m: the moment arms' work skipped."""
+        parallel = self._parallel(backend)
+        if kin is None:
+            kin = kinematics(model, q)
+        if backend == "python":
+            return self._run_python(model, q, kin, False)[0]
+        return self._run_compiled(model, q, kin, _k.LENGTHS, None, parallel)[0]
+
     def _lengths(self, model: Model, q: FloatArray, backend: str) -> FloatArray:
         kin = kinematics(model, q)
         if backend == "python":
@@ -1420,6 +1520,13 @@ class OsimWrappedPathSet(AbstractPathSet):
             total()
             out.append(np.array([ground(e) for e in path]))
         return out
+
+
+def _slide_dofs(coords: tuple, dq_all: FloatArray) -> list[int]:
+    """The dofs that move any of the coordinates ``coords`` (indices into all
+    coordinates) at any pose of ``dq_all`` (n, n_all, n_dof)."""
+    used = np.any(dq_all[:, list(coords), :] != 0.0, axis=(0, 1))
+    return [int(j) for j in np.flatnonzero(used)]
 
 
 def compile_osim_wrapped_paths(spec, rows, coord_index, seg_index) -> OsimWrappedPathSet:

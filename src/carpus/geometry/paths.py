@@ -503,7 +503,13 @@ def path_geometry(model: Model, q: FloatArray) -> PathGeometry:
 
 def length(model: Model, q: FloatArray) -> FloatArray:
     """Muscle-tendon lengths ``(..., n_mus)`` (m) at ``q`` ``(..., n_dof)`` (rad)."""
-    return path_geometry(model, q).length
+    q = model.check_q(q)
+    kin = kinematics(model, q) if any(s.needs_kinematics for s in model.paths) else None
+    out = np.zeros(q.shape[:-1] + (model.n_muscles,))
+    for s in model.paths:
+        only = getattr(s, "lengths", None)  # a set that computes lengths alone, faster
+        out[..., s.muscles] = only(model, q, kin) if only is not None else s.evaluate(model, q, kin).length
+    return out
 
 
 def moment_arms(model: Model, q: FloatArray) -> FloatArray:
