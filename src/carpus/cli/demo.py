@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 
 import carpus
+from carpus.cli.progress import ProgressCallback
 from carpus.geometry.sweep import sweep_coordinate
 from carpus.io import ensure_writable_dir, save_figure, write_json, write_sweep_csv
 from carpus.plot import MomentArmDisplay
@@ -79,8 +80,26 @@ def geometry_summary(model: carpus.Model) -> dict[str, Any]:
     }
 
 
-def run_demo(output: Path) -> Iterator[str]:
-    """Write the demo results into ``output``; yields one progress line per file."""
+def run_demo(output: Path, *, progress: ProgressCallback | None = None) -> Iterator[str]:
+    """Write the demo results into ``output``; yields one line per file written.
+
+    ``progress(done, total, info)`` (the library's progress signature,
+    :class:`carpus.cli.progress.ProgressCallback`), when given, is called as each part
+    finishes: the geometry, the model view, each workflow (``info = {"part": name}``) and
+    the summary with the report; ``total`` is known from the start.
+    """
+    parts = _workflow_parts()
+    total = 2 + len(parts) + 1
+    done = 0
+
+    def step(name: str) -> None:
+        nonlocal done
+        done += 1
+        if progress is not None:
+            progress(done, total, {"part": name})
+
+    if progress is not None:
+        progress(0, total, {"part": "geometry"})
     ensure_writable_dir(output)
     t0 = time.perf_counter()
     model = carpus.load_model("monsabert2018")
@@ -103,6 +122,7 @@ def run_demo(output: Path) -> Iterator[str]:
         summary["files"][f"{coord}_png"] = stem.with_suffix(".png").name
         yield f"wrote {stem.with_suffix('.png')} and .csv"
     summary["geometry_vs_paper"] = geometry_summary(model)
+    step("geometry")
     from carpus.plot.viewer import model_png, write_model_html
 
     view_pose = np.deg2rad([30.0, 10.0])
@@ -112,10 +132,12 @@ def run_demo(output: Path) -> Iterator[str]:
     summary["files"]["model_html"] = "model.html"
     summary["files"]["model_png"] = "model.png"
     yield f"wrote {output / 'model.html'} and model.png"
-    for name, part in _workflow_parts():
+    step("model view")
+    for name, part in parts:
         for line in part(output):
             yield line
         summary["files"][name] = f"{name}/"
+        step(name)
     # Each workflow's own summary, so one file shows every headline result.
     import json
 
@@ -130,6 +152,7 @@ def run_demo(output: Path) -> Iterator[str]:
     from carpus.plot.report import write_report
 
     write_report(output, output / "index.html", title="carpus demo")
+    step("report")
     yield f"wrote {output / 'index.html'}"
 
 

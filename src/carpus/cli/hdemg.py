@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import sys
 import warnings
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Mapping
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -19,7 +19,7 @@ import typer
 
 from carpus.errors import CarpusError
 
-__all__ = ["register", "hdemg_app", "demo_part", "synth", "decompose_file", "score"]
+__all__ = ["register", "hdemg_app", "demo_part", "synth", "decompose_file", "score", "AcceptedCounter"]
 
 hdemg_app = typer.Typer(no_args_is_help=True, add_completion=False,
                         pretty_exceptions_enable=False,
@@ -264,6 +264,32 @@ def synth_command(
     typer.echo(f"wrote {len(files)} files to {output}")
 
 
+class AcceptedCounter:
+    """The decomposition's ``progress(done, total, found)`` as the CLI's progress callback.
+
+    The library counts candidates over all grids (``done`` of ``total``) but ``found`` is
+    the *current grid's* accepted units; this adds the earlier grids' so the count never
+    falls back to 0 when a new grid starts (issue 16: the bar ended at "0 accepted").
+    Grid ``i`` is ``(done - 1) // iterations`` (its candidates are numbered from
+    ``i * iterations + 1``; a grid may stop early, before ``iterations``).
+    """
+
+    def __init__(self, report: Callable[[int, int, Mapping[str, object]], None], iterations: int) -> None:
+        self.report = report
+        self.iterations = max(int(iterations), 1)
+        self.found: dict[int, int] = {}
+
+    @property
+    def accepted(self) -> int:
+        """Units accepted so far, all grids."""
+        return sum(self.found.values())
+
+    def __call__(self, done: int, total: int, found: int) -> None:
+        if done >= 1:
+            self.found[(int(done) - 1) // self.iterations] = int(found)
+        self.report(int(done), int(total), {"accepted": self.accepted})
+
+
 @hdemg_app.command("decompose")
 def decompose_command(
     file: Annotated[Path, typer.Argument(help="Recording: .otb+, an OTBioLab+ .mat export, or .npy/.csv/.mat with a .json sidecar.")],
@@ -283,16 +309,10 @@ def decompose_command(
     max_memory: Annotated[str | None, typer.Option("--max-memory", help="Refuse runs estimated above this size, e.g. 4G (default: half the RAM).")] = None,
 ) -> None:
     """Decompose into motor units; write discharges, CSTs (.sto), quality table and figures."""
-    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+    from carpus.cli.progress import progress_reporter
 
-    with Progress(TextColumn("[bold]decomposing"), BarColumn(),
-                  TextColumn("{task.completed}/{task.total} candidates, {task.fields[found]} "
-                             "accepted"), TimeElapsedColumn(), transient=True) as bar:
-        task = bar.add_task("dec", total=None, found=0)
-
-        def progress(done: int, total: int, found: int) -> None:
-            bar.update(task, completed=done, total=total, found=found)
-
+    with progress_reporter("hdemg decompose", unit="candidates") as bar:
+        progress = AcceptedCounter(bar, iterations)
         dec, files, notes = decompose_file(
             file, output, iterations=iterations, extension=extension, sil=sil,
             progress=progress, max_memory=max_memory,
