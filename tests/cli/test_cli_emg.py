@@ -134,3 +134,61 @@ def test_c3d_subject_synth_calibrate_predict(tmp_path):
     summary = json.loads((o / "summary.json").read_text())
     assert summary["participant_average"]["r_mean"] > 0.95
     assert main(["emg", "synth", "-o", str(tmp_path / "T"), "--mvc"]) == 2
+
+
+def test_calibrate_initial_and_bounds(tmp_path, capsys):
+    """--initial starts from a parameters file, --bounds reads a TOML bounds file; both
+    validated (one line naming file, field and value; exit 2; nothing written)."""
+    from carpus.cli.main import main
+    from carpus.emg import EMGDrivenModel, default_parameters, load_parameters, load_subject
+    from carpus.emg.forward import save_parameters
+
+    s, p = tmp_path / "S", tmp_path / "p.json"
+    assert main(["emg", "synth", "-o", str(s), "--n-trials", "3", "--cycles", "3"]) == 0
+    p0 = save_parameters(default_parameters(shape=-1.0).replace(strength=0.8),
+                         tmp_path / "p0.json")
+    b = tmp_path / "b.toml"
+    b.write_text("strength = [0.7, 0.9]\nshape = [-1.2, -0.8]\n")
+    assert main(["emg", "calibrate", str(s), "--trials", "2,3", "-o", str(p), "--initial",
+                 str(p0), "--bounds", str(b), "--strength-scale", "initial",
+                 "--max-evaluations", "3"]) == 0
+    info = json.loads(p.read_text())
+    cal = info["calibration"]
+    assert cal["initial"] == str(p0) and cal["bounds"] == str(b)
+    assert cal["strength_scale"] == "initial" and cal["strength_gain"] == 1.0
+    sub = load_subject(s)
+    trials = [sub.trial("2"), sub.trial("3")]
+    # the recorded start is the objective of the --initial parameters, computed afresh
+    start = EMGDrivenModel(parameters=load_parameters(p0)).objective(trials)
+    assert cal["initial_objective"] == pytest.approx(start, rel=1e-12)
+    for m in info["muscles"]:
+        assert 0.7 <= m["strength"] <= 0.9 and -1.2 <= m["shape"] <= -0.8
+    capsys.readouterr()
+    q = tmp_path / "q.json"
+    b.write_text("strength = [0.9, 0.7]\n")
+    assert main(["emg", "calibrate", str(s), "--trials", "2", "-o", str(q), "--bounds",
+                 str(b)]) == 2
+    assert "b.toml: field strength: must be [low, high] with low < high; got [0.9, 0.7]" in \
+        capsys.readouterr().err
+    bad = json.loads(p0.read_text())
+    bad["muscles"][0]["c1"] = 1.5
+    (tmp_path / "bad.json").write_text(json.dumps(bad))
+    assert main(["emg", "calibrate", str(s), "--trials", "2", "-o", str(q), "--initial",
+                 str(tmp_path / "bad.json")]) == 2
+    assert "bad.json: field muscles[0].c1" in capsys.readouterr().err
+    assert not q.exists()
+
+
+def test_annealing_budget_warning_on_the_cli(tmp_path, capsys):
+    """--optimizer annealing with a budget too small says that it did not converge, and
+    the parameters file records it."""
+    from carpus.cli.main import main
+
+    s, p = tmp_path / "S", tmp_path / "p.json"
+    assert main(["emg", "synth", "-o", str(s), "--n-trials", "2", "--cycles", "2"]) == 0
+    capsys.readouterr()
+    assert main(["emg", "calibrate", str(s), "--trials", "2", "-o", str(p), "--optimizer",
+                 "annealing", "--max-evaluations", "20"]) == 0
+    err = capsys.readouterr().err
+    assert "warning: simulated annealing did not converge: it stopped at its budget of 20" in err
+    assert json.loads(p.read_text())["calibration"]["converged"] is False

@@ -9,6 +9,7 @@ import pytest
 from emg_helpers import perturbed, small_subject
 
 from carpus.emg import AnnealingSettings, EMGDrivenModel
+from carpus.emg.calibration import AnnealingNotConvergedWarning
 from carpus.errors import CarpusError
 
 
@@ -52,12 +53,16 @@ def test_annealing_and_fast_reach_comparable_objectives():
     sa = EMGDrivenModel(parameters=init, free=free, optimizer="annealing",
                         annealing=AnnealingSettings(initial_temperature=0.1, temperature_reduction=0.3,
                                                     n_s=8, n_t=3, epsilon=1e-4, n_epsilon=3,
-                                                    max_evaluations=1500, seed=1)).fit(trials)
+                                                    max_evaluations=1500, seed=1))
+    with pytest.warns(AnnealingNotConvergedWarning, match="budget of 1500 evaluations"):
+        sa.fit(trials)  # 1500 evaluations: not yet converged, and it says so
     assert sa.objective_ < 0.1 * sa.initial_objective_
     assert sa.objective_ <= 3.0 * fast.objective_ + 1e-3
     # deterministic with a seed
     again = EMGDrivenModel(parameters=init, free=free, optimizer="annealing",
-                           annealing=sa.annealing).fit(trials)
+                           annealing=sa.annealing)
+    with pytest.warns(AnnealingNotConvergedWarning):
+        again.fit(trials)
     assert again.objective_ == sa.objective_
 
 
