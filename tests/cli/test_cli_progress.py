@@ -127,3 +127,16 @@ def test_terminal_bar_on_stderr_piped_stdout_untouched():
     assert proc.stdout.decode() == "".join(f"row {k}\n" for k in range(5)) + "end\n"
     assert "carpus: a note above the bar" in terminal
     assert "demo" in terminal  # the bar was drawn on the terminal
+
+
+def test_compile_notice_only_for_a_slow_block(capsys):
+    import time
+
+    with P.compile_notice(after_s=0.05):
+        pass
+    time.sleep(0.1)
+    assert capsys.readouterr().err == ""
+    with P.compile_notice(after_s=0.05):
+        time.sleep(0.3)
+    assert capsys.readouterr().err == \
+        "carpus: compiling the numba kernels (first run only; cached afterwards)\n"

@@ -98,3 +98,35 @@ def test_emg_driven_run_from_a_participant_folder(tmp_path, capsys):
                 "--trial", "trial1", "-o", str(tmp_path / "x")])
     assert bad == 2 and "give one of" in capsys.readouterr().err
     assert not (tmp_path / "x").exists()
+
+
+def test_summary_timing_and_atomic_rerun(tmp_path):
+    """summary.json says what its times include; a rerun replaces the whole set."""
+    out = tmp_path / "run"
+    assert main(BASE + ["-e", "ECRB=0.2", "-o", str(out)]) == 0
+    s = json.loads((out / "summary.json").read_text())
+    assert s["warmup_s"] > 0 and 0 < s["integration_time_s"] <= s["wall_time_s"]
+    assert s["real_time_factor"] == pytest.approx(0.2 / s["integration_time_s"])
+    assert "after a warm-up run (warmup_s)" in s["timing"]
+    assert main(["simulate", "monsabert2018", "--curves", "thelen2003", "--duration", "0.1",
+                 "-e", "ECRB=0.2", "-o", str(out)]) == 0
+    assert sorted(p.name for p in out.iterdir()) == ["angles.png", "forces.sto", "states.sto",
+                                                     "summary.json"]
+    assert read_table(out / "states.sto").n_rows == 101
+    assert [p.name for p in tmp_path.iterdir()] == ["run"]
+
+
+def test_initial_pose_outside_the_range_warns_or_fails_with_strict(tmp_path, capsys):
+    out = tmp_path / "run"
+    args = ["simulate", "monsabert2018", "--curves", "thelen2003", "--duration", "0.05",
+            "--initial", "flexion=95"]
+    assert main([*args, "-o", str(out)]) == 0
+    err = capsys.readouterr().err
+    assert ("carpus: warning: --initial: flexion 95 deg is outside its range -90..90 deg "
+            "(--strict makes this an error)") in err
+    strict_out = tmp_path / "strict"
+    assert main([*args, "--strict", "-o", str(strict_out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == ("carpus: error: --initial: flexion 95 deg is outside its range -90..90 deg "
+                   "(--strict)") and not strict_out.exists()
+    assert main([*args[:-1], "flexion=30", "--strict", "-o", str(tmp_path / "ok")]) == 0

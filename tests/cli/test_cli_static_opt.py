@@ -195,3 +195,57 @@ def test_bad_options_issue17(tmp_path, capsys, args, message):
     assert main(["static-opt", *args, "-o", str(out)]) == 2
     err = capsys.readouterr().err
     assert message in err and len(err.strip().splitlines()) == 1 and not out.exists()
+
+
+def test_output_set_is_atomic_and_folders_refused(tmp_path, capsys, monkeypatch):
+    """An existing -o folder is replaced whole (its other files kept); a failure while
+    writing leaves the previous set byte for byte; a folder holding sub-folders is not
+    an output folder and is refused before the run (one line, exit 2)."""
+    import carpus.io
+
+    out = tmp_path / "so"
+    assert main(["static-opt", "--rate", "20", "-o", str(out)]) == 0
+    (out / "task.mot").write_text("the user's")
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    real = carpus.io.save_figure
+
+    def failing(fig, path):
+        raise carpus.errors.CarpusError(f"cannot write {path}: disk full")
+
+    monkeypatch.setattr(carpus.io, "save_figure", failing)
+    assert main(["static-opt", "--rate", "30", "-o", str(out)]) == 2
+    assert "disk full" in capsys.readouterr().err
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+    monkeypatch.setattr(carpus.io, "save_figure", real)
+    assert main(["static-opt", "--rate", "30", "-o", str(out)]) == 0
+    assert sorted(p.name for p in out.iterdir()) == sorted(before)
+    assert read_table(out / "forces.sto").n_rows == 31 and (out / "task.mot").read_text() == "the user's"
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]
+    (out / "sub").mkdir()
+    capsys.readouterr()
+    assert main(["static-opt", "--rate", "20", "-o", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "holds folders carpus does not write there (sub)" in err
+
+
+def test_motion_angles_outside_the_range_warn_or_fail_with_strict(tmp_path, capsys):
+    """flexion reaching 100 deg (range -90..90): one warning line, results written;
+    with --strict one error line and nothing written (cli.parsing.check_angles_in_range)."""
+    t = np.linspace(0, 1, 11)
+    table = table_from_arrays(t, {"flexion": 100 * t, "deviation": 0 * t}, in_degrees=True)
+    mot = write_table(table, tmp_path / "m.mot")
+    out = tmp_path / "so"
+    assert main(["static-opt", "--motion", str(mot), "--no-jrf", "--reserves", "1", "-o", str(out)]) == 0
+    err = capsys.readouterr().err
+    lines = [ln for ln in err.splitlines() if "outside its range" in ln]
+    assert lines == [f"carpus: warning: {mot}: flexion 0..100 deg (1 of 11 values) is outside "
+                     "its range -90..90 deg (--strict makes this an error)"], err
+    assert (out / "forces.sto").is_file()
+    strict_out = tmp_path / "strict"
+    assert main(["static-opt", "--motion", str(mot), "--no-jrf", "--strict", "-o", str(strict_out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("carpus: error: ") and err.endswith("(--strict)") and "\n" not in err
+    assert not strict_out.exists()
+    # within the range: silent
+    assert main(["static-opt", "--sine", "60", "--strict", "--rate", "20", "-o", str(tmp_path / "ok")]) == 0
+    assert "outside its range" not in capsys.readouterr().err

@@ -114,3 +114,104 @@ def test_options_checked_before_allocating(tmp_path, kw, message):
     with pytest.raises(CarpusError, match=message):
         list(run_tremor(out, **kw))
     assert not out.exists()
+
+
+def _files(folder):
+    return {p.name: p.read_bytes() for p in sorted(folder.iterdir())}
+
+
+def _temporaries(parent):
+    return sorted(p.name for p in parent.rglob("*") if ".carpus-" in p.name or p.suffix == ".tmp")
+
+
+def test_rerun_is_atomic_old_set_kept_on_failure(app, tmp_path, monkeypatch):
+    """A rerun into a finished folder that fails after its first files leaves the old
+    set byte for byte (issue 17: a new tremor.sto beside an old summary.json)."""
+    import carpus.io
+
+    out = tmp_path / "run"
+    _run(app, ["--duration", "0.4", "-o", str(out)])
+    (out / "notes.txt").write_text("mine")  # a user's file in the folder is kept
+    before = _files(out)
+    real = carpus.io.save_figure
+    calls = []
+
+    def failing(fig, path):
+        calls.append(path)
+        if len(calls) == 2:  # tremor.sto, summary.json, angles.png written: then fail
+            raise CarpusError(f"cannot write {path}: disk full")
+        return real(fig, path)
+
+    monkeypatch.setattr(carpus.io, "save_figure", failing)
+    with pytest.raises(CarpusError, match="disk full"):
+        _run(app, ["--duration", "0.2", "-o", str(out)])
+    assert _files(out) == before and _temporaries(tmp_path) == []
+    monkeypatch.setattr(carpus.io, "save_figure", real)
+    _run(app, ["--duration", "0.2", "-o", str(out)])
+    after = _files(out)
+    assert sorted(after) == sorted(before) and after["notes.txt"] == b"mine"
+    assert json.loads(after["summary.json"])["settings"]["duration_s"] == 0.2
+    assert read_table(out / "tremor.sto").data.shape[0] == 201
+    assert _temporaries(tmp_path) == []
+
+
+_KILLED = """
+import sys, time
+import carpus.io
+real = carpus.io.write_json
+def slow(obj, path):
+    out = real(obj, path)
+    print("summary written", flush=True)
+    time.sleep(60)
+    return out
+carpus.io.write_json = slow
+from carpus.cli.main import main
+sys.exit(main(["tremor", "--duration", "0.2", "-o", sys.argv[1]]))
+"""
+
+
+def test_sigkill_mid_write_leaves_the_old_complete_set(app, tmp_path):
+    """``carpus tremor`` SIGKILLed after it has written tremor.sto and summary.json of
+    a rerun: the folder is still the previous run's, whole; the next run removes the
+    stale staging folder."""
+    import signal
+    import subprocess
+    import sys
+
+    out = tmp_path / "run"
+    _run(app, ["--duration", "0.4", "-o", str(out)])
+    before = _files(out)
+    proc = subprocess.Popen([sys.executable, "-c", _KILLED, str(out)], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        line = proc.stdout.readline()
+        assert line.strip() == "summary written", proc.stderr.read()
+    finally:
+        proc.send_signal(signal.SIGKILL)
+        proc.communicate()
+    assert _files(out) == before
+    stale = _temporaries(tmp_path)
+    assert len(stale) == 1 and stale[0].startswith(".run.carpus-new-"), stale
+    _run(app, ["--duration", "0.2", "-o", str(out)])
+    assert _temporaries(tmp_path) == []
+    assert json.loads((out / "summary.json").read_text())["settings"]["duration_s"] == 0.2
+
+
+def test_timing_excludes_the_warm_up(app, tmp_path, monkeypatch, capsys):
+    """real_time_factor times the simulation call alone: the warm-up run before it
+    loads (or compiles) the kernels; a warm-up over COMPILE_NOTICE_S says so on
+    stderr, once."""
+    import carpus.cli.progress as P
+
+    out = tmp_path / "run"
+    monkeypatch.setattr(P, "COMPILE_NOTICE_S", 0.0)
+    _run(app, ["--duration", "0.5", "-o", str(out)])
+    import time
+
+    time.sleep(0.1)  # the notice's timer thread
+    err = capsys.readouterr().err
+    assert err.count("carpus: compiling the numba kernels") == 1, err
+    run = json.loads((out / "summary.json").read_text())["run"]
+    assert run["warmup_s"] > 0 and run["wall_time_s"] > 0
+    assert run["real_time_factor"] == pytest.approx(0.5 / run["wall_time_s"])
+    assert "after a 0.01-s warm-up run" in run["timing"]

@@ -93,7 +93,9 @@ def check_contract(code: int, out: str, err: str, output: Path) -> None:
     assert "Traceback" not in err and "Traceback" not in out, err
     assert code in (0, 2), f"exit code {code}: {err}"
     lines = [ln for ln in err.splitlines() if ln.strip()]
-    errors = [ln for ln in lines if not ln.startswith("carpus: warning: ")]
+    # "carpus: warning: ..." and notes ("carpus: compiling the numba kernels ...",
+    # progress lines of a long run) are allowed; anything else is an error line
+    errors = [ln for ln in lines if ln.startswith("carpus: error: ") or not ln.startswith("carpus: ")]
     if code == 2:
         assert len(errors) == 1 and errors[0].startswith("carpus: error: "), err
         assert not output.exists() or not any(output.iterdir()), sorted(output.iterdir())

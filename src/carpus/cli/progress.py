@@ -24,25 +24,31 @@ Where it writes
       ``... done in 31.0 s`` line if any line was printed.
 
 :func:`note` prints one ``carpus: <message>`` line on stderr (above a live bar), e.g.
-``carpus: compiling the numba kernels (first run only; cached afterwards)``.
+``carpus: compiling the numba kernels (first run only; cached afterwards)``;
+:func:`compile_notice` prints it only when a warm-up call lasts longer than
+:data:`COMPILE_NOTICE_S`.
 """
 
 from __future__ import annotations
 
 import math
 import sys
+import threading
 import time
 from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
 from typing import Any, Protocol, TextIO
 
-__all__ = ["INTERVAL_S", "QUIET_S", "ProgressCallback", "ProgressReporter", "format_info",
-           "note", "progress_reporter"]
+__all__ = ["COMPILE_NOTICE_S", "INTERVAL_S", "QUIET_S", "ProgressCallback", "ProgressReporter",
+           "compile_notice", "format_info", "note", "progress_reporter"]
 
 #: Seconds between two plain progress lines (stderr not a terminal).
 INTERVAL_S = 5.0
 #: Seconds before the first plain line: runs shorter than this print none.
 QUIET_S = 5.0
+#: A warm-up call still running after this many seconds is compiling the numba kernels
+#: (loading them from numba's cache takes well under a second).
+COMPILE_NOTICE_S = 1.0
 
 
 class ProgressCallback(Protocol):
@@ -71,6 +77,23 @@ def note(message: str, stream: TextIO | None = None) -> None:
     """One ``carpus: <message>`` line on stderr (or ``stream``)."""
     out = stream if stream is not None else _stderr()
     print(f"carpus: {message}", file=out, flush=True)
+
+
+@contextmanager
+def compile_notice(after_s: float | None = None, stream: TextIO | None = None,
+                   message: str = "compiling the numba kernels (first run only; cached "
+                                  "afterwards)") -> Iterator[None]:
+    """Print ``carpus: <message>`` once, on stderr, if the ``with`` block is still running
+    after ``after_s`` seconds (default :data:`COMPILE_NOTICE_S`; a warm-up call that
+    compiles); nothing for a quick block."""
+    delay = COMPILE_NOTICE_S if after_s is None else after_s
+    timer = threading.Timer(delay, note, args=(message, stream))
+    timer.daemon = True
+    timer.start()
+    try:
+        yield
+    finally:
+        timer.cancel()
 
 
 class ProgressReporter:

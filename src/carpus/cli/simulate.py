@@ -11,12 +11,17 @@ from typing import Annotated, Any
 import numpy as np
 import typer
 
-from carpus.cli.parsing import MODEL_OPTION_HELP
+from carpus.cli.parsing import MODEL_OPTION_HELP, STRICT_HELP
 from carpus.errors import CarpusError
 
-__all__ = ["parse_excitations", "register", "run_simulate"]
+__all__ = ["OUTPUT_FILES", "parse_excitations", "register", "run_simulate"]
 
 _LONG_RUN_S = 5.0
+#: Output intervals of the warm-up run before the timed one [DEFAULT].
+WARMUP_INTERVALS = 10
+#: The output set, written as a whole (:func:`carpus.io.atomic.output_folder`): an
+#: existing ``-o`` folder is replaced; other files in it are kept.
+OUTPUT_FILES = ("states.sto", "forces.sto", "summary.json", "angles.png")
 
 
 def parse_excitations(items: Sequence[str]) -> dict[str, float]:
@@ -104,27 +109,33 @@ def run_simulate(
     max_memory: str | None = None,
     emg: Path | None = None,
     trial: str | None = None,
+    strict: bool = False,
 ) -> Iterator[Path]:
     """Simulate, then write ``states.sto``, ``forces.sto``, ``summary.json``, ``angles.png``.
 
     Nothing is written before the simulation has succeeded. The output's size
     (``duration / report_interval`` rows) is checked against the memory limit
-    (``max_memory``, default half the RAM) before the run.
+    (``max_memory``, default half the RAM) before the run. The four files are one set
+    (:func:`carpus.io.atomic.output_folder`): a staging folder beside ``output``
+    replaces it at the end, so a reader never mixes two runs; the paths are yielded
+    once the set is in place. Timing (``summary.json``): ``wall_time_s`` is the
+    ``simulate`` call, ``integration_time_s`` and ``real_time_factor`` its integration
+    alone, both measured after a warm-up run of :data:`WARMUP_INTERVALS` output
+    intervals (``warmup_s``: loading or compiling the numba kernels); a warm-up over a
+    second prints that it is compiling. ``progress``: a progress display on stderr for
+    runs longer than 5 s. ``initial`` angles outside a coordinate's range are one
+    warning line on stderr, or with ``strict`` an error.
     """
     import warnings
 
     from carpus.cli.main import _load
-    from carpus.cli.parsing import parse_assignments_deg
+    from carpus.cli.parsing import check_angles_in_range, parse_assignments_deg
     from carpus.dynamics import integrators as I
     from carpus.dynamics.controls import ConstantControls
     from carpus.dynamics.forward import ControlClampWarning, simulate
-    from carpus.io import (
-        ensure_writable_dir,
-        save_figure,
-        table_from_arrays,
-        write_json,
-        write_table,
-    )
+    from carpus.cli.progress import compile_notice, progress_reporter
+    from carpus.io import save_figure, table_from_arrays, write_json, write_table
+    from carpus.io.atomic import check_output_folder, output_folder
     from carpus.plot.forward import SimulationDisplay
     from carpus.state import State
 
@@ -175,27 +186,39 @@ def run_simulate(
     x0 = None
     if initial:
         q = np.array(model.coordinate_default, dtype=np.float64)
-        for name, value in parse_assignments_deg(model, list(initial), "--initial").items():
+        given = parse_assignments_deg(model, list(initial), "--initial")
+        check_angles_in_range(model, np.array(list(given.values())), strict=strict,
+                              source="--initial", coordinates=list(given))
+        for name, value in given.items():
             q[model.coordinate(name)] = value
         x0 = State(q=q, qdot=np.zeros(model.n_dof))
-    t0 = time.perf_counter()
+    check_output_folder(output, OUTPUT_FILES)
+
+    def run(t1: float, bar: Any = None) -> Any:
+        return simulate(model, ctl, (0.0, t1), x0, settings=settings,
+                        report_interval=min(report_interval, t1), tendon=tendon,
+                        curves=curves, progress=bar)
+
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", ControlClampWarning)
-        if progress and duration > _LONG_RUN_S:
-            from rich.progress import Progress
+        # a short warm-up run first loads (or compiles) the numba kernels, so that the
+        # timed run below excludes that one-off cost
+        t0 = time.perf_counter()
+        with compile_notice():
+            run(min(duration, WARMUP_INTERVALS * report_interval))
+        warmup = time.perf_counter() - t0
+        with progress_reporter("simulate", unit="periods",
+                               enabled=progress and duration > _LONG_RUN_S) as bar:
+            t0 = time.perf_counter()
+            sim = run(duration, bar)
+            wall = time.perf_counter() - t0
+    import sys
 
-            with Progress(transient=True) as bar:
-                task = bar.add_task("simulating", total=None)
-                sim = simulate(model, ctl, (0.0, duration), x0, settings=settings,
-                               report_interval=report_interval, tendon=tendon, curves=curves,
-                               progress=lambda d, n, info: bar.update(task, completed=d, total=n))
-        else:
-            sim = simulate(model, ctl, (0.0, duration), x0, settings=settings,
-                           report_interval=report_interval, tendon=tendon, curves=curves)
-    wall = time.perf_counter() - t0
+    seen: set[str] = set()  # the warm-up and the run warn alike: once each
     for w in caught:
-        import sys
-        print(f"carpus: warning: {w.message}", file=sys.stderr)
+        if str(w.message) not in seen:
+            seen.add(str(w.message))
+            print(f"carpus: warning: {w.message}", file=sys.stderr)
     if not sim.ok:
         raise CarpusError(f"simulation failed: {sim.message[0]}")
 
@@ -235,6 +258,12 @@ def run_simulate(
         "wall_time_s": wall,
         "integration_time_s": sim.wall_time,
         "real_time_factor": duration / sim.wall_time if sim.wall_time > 0 else None,
+        "warmup_s": warmup,
+        "timing": ("wall_time_s: the simulate() call (packing the controls, initial "
+                   "equilibrium, integration, output arrays); integration_time_s and "
+                   "real_time_factor: the integration alone; both after a warm-up run "
+                   "(warmup_s) that loads or compiles the numba kernels; none includes "
+                   "loading the model or writing the files"),
         "settings": {"duration_s": duration, "rtol": rtol, "atol": atol, "tendon": tendon,
                      "curves": curves, "report_interval_s": report_interval,
                      "controls": str(controls) if controls is not None else None,
@@ -245,13 +274,15 @@ def run_simulate(
         "units": {"coordinates": "deg (m for sliders)", "forces": "N", "lengths": "m"},
     }
     display = SimulationDisplay(sim, model.coordinate_rotational)
-    ensure_writable_dir(output)
-    yield write_table(table_from_arrays(sim.t, states, name="states", in_degrees=True),
-                      output / "states.sto")
-    yield write_table(table_from_arrays(sim.t, forces, name="forces", in_degrees=False),
-                      output / "forces.sto")
-    yield write_json(summary, output / "summary.json")
-    yield save_figure(display.plot_angles(), output / "angles.png")
+    with output_folder(output, OUTPUT_FILES) as stage:
+        write_table(table_from_arrays(sim.t, states, name="states", in_degrees=True),
+                    stage / "states.sto")
+        write_table(table_from_arrays(sim.t, forces, name="forces", in_degrees=False),
+                    stage / "forces.sto")
+        write_json(summary, stage / "summary.json")
+        save_figure(display.plot_angles(), stage / "angles.png")
+    for name in OUTPUT_FILES:
+        yield output / name
 
 
 def register(app: typer.Typer) -> None:
@@ -276,6 +307,7 @@ def register(app: typer.Typer) -> None:
         max_memory: Annotated[str | None, typer.Option("--max-memory", help="Refuse runs estimated above this size, e.g. 4G (default: half the RAM).")] = None,
         emg: Annotated[Path | None, typer.Option("--emg", help="Participant folder (subject.json): drive the muscles with a trial's EMG excitations.")] = None,
         trial: Annotated[str | None, typer.Option("--trial", help="The trial of --emg.")] = None,
+        strict: Annotated[bool, typer.Option("--strict", help=STRICT_HELP)] = False,
     ) -> None:
         """Forward dynamics of MODEL under constant or tabulated muscle excitations."""
         from rich.console import Console
@@ -286,7 +318,8 @@ def register(app: typer.Typer) -> None:
                                     atol=atol, tendon=tendon, curves=curves,
                                     report_interval=report_interval, options=option or [],
                                     initial=initial or [], progress=True,
-                                    max_memory=max_memory, emg=emg, trial=trial))
+                                    max_memory=max_memory, emg=emg, trial=trial,
+                                    strict=strict))
         Console().print("wrote " + ", ".join(str(p) for p in written))
 
 

@@ -8,10 +8,10 @@ from typing import Annotated, Any
 import numpy as np
 import typer
 
-from carpus.cli.parsing import MODEL_OPTION_HELP
+from carpus.cli.parsing import MODEL_OPTION_HELP, STRICT_HELP
 from carpus.errors import CarpusError
 
-__all__ = ["demo_part", "register", "run_comparison", "run_static_opt"]
+__all__ = ["COMPARISON_FILES", "STATIC_OPT_FILES", "demo_part", "register", "run_comparison", "run_static_opt"]
 
 
 def _task_coordinate(model: Any, coordinate: str | None) -> str:
@@ -29,6 +29,10 @@ def _task_coordinate(model: Any, coordinate: str | None) -> str:
 _WORK_BYTES = 4096
 #: Most frames solved at once; longer motions are solved in chunks of this many frames.
 CHUNK_FRAMES = 20_000
+#: The output sets (:func:`carpus.io.atomic.output_folder`): an existing ``-o`` folder
+#: is replaced whole; the files matching these are the previous run's, others are kept.
+STATIC_OPT_FILES = ("forces.sto", "jrf.sto", "summary.json", "forces.png")
+COMPARISON_FILES = ("base_*", "variant*_*", "comparison.json")
 
 
 def _kept_bytes(n_frames: int, model: Any) -> float:
@@ -49,9 +53,21 @@ def _check_size(n_frames: int, model: Any, max_memory: str | None, hint: str) ->
 
 
 def _motion(model: Any, motion_file: Path | None, sine: float, rate: float, coordinate: str | None = None,
-            degrees: bool | None = None, max_memory: str | None = None):
+            degrees: bool | None = None, max_memory: str | None = None, strict: bool = False):
     """The motion of the run: a file (its unit stated, its angles within the coordinates'
-    ranges plus a margin) or the 1-s sine task; sizes are checked before allocating."""
+    ranges plus a margin) or the 1-s sine task; sizes are checked before allocating.
+    Angles outside a coordinate's range (:func:`carpus.cli.parsing.check_angles_in_range`)
+    are one warning line on stderr, or with ``strict`` an error."""
+    motion = _motion_unchecked(model, motion_file, sine, rate, coordinate, degrees, max_memory)
+    from carpus.cli.parsing import check_angles_in_range
+
+    source = str(motion_file) if motion_file is not None else f"--sine {sine:g}"
+    check_angles_in_range(model, motion.q, strict=strict, source=source)
+    return motion
+
+
+def _motion_unchecked(model: Any, motion_file: Path | None, sine: float, rate: float,
+                      coordinate: str | None, degrees: bool | None, max_memory: str | None):
     import math
 
     from carpus.dynamics.motion import motion_from_table, sine_motion
@@ -81,11 +97,13 @@ def _motion(model: Any, motion_file: Path | None, sine: float, rate: float, coor
     return sine_motion(model, name, amplitude=np.deg2rad(sine), rate=rate)
 
 
-def _solve(problem: Any, qp: Any) -> Any:
+def _solve(problem: Any, qp: Any, progress: bool = False) -> Any:
     """:func:`static_optimization` in chunks of :data:`CHUNK_FRAMES` frames (frames are
-    independent QPs, so the result equals one batch)."""
+    independent QPs, so the result equals one batch); ``progress``: frames done, on
+    stderr (:mod:`carpus.cli.progress`)."""
     import dataclasses
 
+    from carpus.cli.progress import progress_reporter
     from carpus.dynamics.motion import Motion
     from carpus.optimization import static_optimization
 
@@ -94,10 +112,12 @@ def _solve(problem: Any, qp: Any) -> Any:
     if n <= CHUNK_FRAMES:
         return static_optimization(problem, qp)
     parts = []
-    for a in range(0, n, CHUNK_FRAMES):
-        sl = slice(a, min(n, a + CHUNK_FRAMES))
-        chunk = Motion(t=mo.t[sl], q=mo.q[sl], qdot=mo.qdot[sl], qddot=mo.qddot[sl])
-        parts.append(static_optimization(dataclasses.replace(problem, motion=chunk), qp))
+    with progress_reporter("static-opt", unit="frames", enabled=progress) as bar:
+        for a in range(0, n, CHUNK_FRAMES):
+            sl = slice(a, min(n, a + CHUNK_FRAMES))
+            chunk = Motion(t=mo.t[sl], q=mo.q[sl], qdot=mo.qdot[sl], qddot=mo.qddot[sl])
+            parts.append(static_optimization(dataclasses.replace(problem, motion=chunk), qp))
+            bar(sl.stop, n, {"infeasible": int(sum(int((~p.solved).sum()) for p in parts))})
     first = parts[0]
     joined = {}
     for f in dataclasses.fields(first):
@@ -237,7 +257,8 @@ def run_static_opt(model_name: str, posture: str, motion_file: Path | None, sine
                    jrf_alpha: str | None = None, jrf_beta: str | None = None,
                    options: list[str] | None = None, degrees: bool | None = None,
                    coordinates: str | None = None, reserves: float | None = None,
-                   max_memory: str | None = None) -> list[Path]:
+                   max_memory: str | None = None, progress: bool = False,
+                   strict: bool = False) -> list[Path]:
     """Static optimisation to ``output``: forces.sto, jrf.sto, summary.json, forces.png.
 
     ``jrf=None`` applies the joint-reaction limits where they are known (``monsabert2018``,
@@ -246,15 +267,21 @@ def run_static_opt(model_name: str, posture: str, motion_file: Path | None, sine
     ``degrees``: the unit of a motion file without ``inDegrees`` (``--degrees``/
     ``--radians``); ``coordinates``: comma list of the coordinates to balance (default all
     unlocked ones); ``reserves``: weight (per (N m)²) of one reserve actuator per balanced
-    coordinate; ``max_memory``: size limit (default half the RAM). Motions longer than
-    :data:`CHUNK_FRAMES` frames are solved in chunks. Frames that stay infeasible are
-    reported on stderr; the run is refused when nothing useful came out.
+    coordinate; ``max_memory``: size limit (default half the RAM); ``strict``: angles of
+    the motion outside a coordinate's range are an error (else one warning line). Motions
+    longer than
+    :data:`CHUNK_FRAMES` frames are solved in chunks (``progress``: a progress display on
+    stderr, per chunk). Frames that stay infeasible are reported on stderr; the run is
+    refused when nothing useful came out. The four files are one set
+    (:func:`carpus.io.atomic.output_folder`): a staging folder beside ``output``
+    replaces it at the end, so a reader never mixes two runs; an existing folder that
+    holds sub-folders is refused before the run.
     """
     import math
     import sys
 
     from carpus.cli.main import _load
-    from carpus.io import ensure_writable_dir
+    from carpus.io.atomic import check_output_folder, output_folder
     from carpus.io.validate import memory_limit
     from carpus.optimization import solver_by_name
 
@@ -271,19 +298,21 @@ def run_static_opt(model_name: str, posture: str, motion_file: Path | None, sine
                               "e.g. flexion,deviation")
         for c in names:
             model.coordinate(c)
-    motion = _motion(model, motion_file, sine, rate, coordinate, degrees, max_memory)
+    motion = _motion(model, motion_file, sine, rate, coordinate, degrees, max_memory, strict)
     qp = solver_by_name(solver)
     problem = _problem(model, motion, posture, jrf, jrf_segment=jrf_segment, jrf_frame=jrf_frame,
                        jrf_alpha=jrf_alpha, jrf_beta=jrf_beta, objective=objective,
                        coordinates=names, reserve_weight=reserves)
     problem.cost_weights()  # validate before creating the folder
-    result = _solve(problem, qp)
+    check_output_folder(output, STATIC_OPT_FILES)
+    result = _solve(problem, qp, progress=progress)
     note = _infeasible(result, model, motion, problem)
-    ensure_writable_dir(output)
-    paths = _write_result(result, motion, model, output, coordinate=coordinate, problem=problem)
+    with output_folder(output, STATIC_OPT_FILES) as stage:
+        paths = _write_result(result, motion, model, stage, coordinate=coordinate,
+                              problem=problem)
     if note:
         print(f"carpus: warning: {note}", file=sys.stderr)
-    return paths
+    return [output / p.name for p in paths]
 
 
 def _variant(base_spec: Any, base: Any, text: str):
@@ -301,8 +330,10 @@ def _variant(base_spec: Any, base: Any, text: str):
         # UTF-8, unique known muscles, finite positive cm² (carpus.io.validate)
         return f"pcsa={Path(value).name}", variants.with_pcsa(base, read_pcsa_csv(value, base.muscle_names))
     if kind == "moment-arms":
+        from carpus.io.validate import read_moment_arm_csv
+
         coefs = variants.lemay_crago_placeholder() if value == "regression" else \
-            variants.read_moment_arm_csv(value, base)
+            read_moment_arm_csv(value, base.muscle_names, base.coordinate_names)
         label = "moment-arms=regression (UNVERIFIED placeholder)" if value == "regression" else \
             f"moment-arms={Path(value).name}"
         return label, variants.with_moment_arm_polynomials(base_spec, coefs)
@@ -311,13 +342,11 @@ def _variant(base_spec: Any, base: Any, text: str):
 
 def run_comparison(model_name: str, posture: str, variant_texts: list[str], rate: float,
                    output: Path) -> list[Path]:
-    """Base model vs each variant: per-variant result files, comparison.json and figures."""
-    from carpus.io import ensure_writable_dir, save_figure, write_json, write_records_csv
+    """Base model vs each variant: per-variant result files, comparison.json and figures,
+    written as one set (:func:`carpus.io.atomic.output_folder`)."""
+    from carpus.io.atomic import check_output_folder, output_folder
     from carpus.model import compile
     from carpus.models import model_spec
-    from carpus.optimization import static_optimization
-    from carpus.optimization.compare import compare_forces
-    from carpus.plot.static_opt import StaticOptimizationDisplay
 
     if not variant_texts:
         raise CarpusError("give at least one --variant (pcsa=FILE, moment-arms=regression|FILE)")
@@ -327,7 +356,20 @@ def run_comparison(model_name: str, posture: str, variant_texts: list[str], rate
     motion = _motion(base, None, 70.0, rate)
     base_problem = _problem(base, motion, posture, True)
     base_problem.cost_weights()
-    ensure_writable_dir(output)
+    check_output_folder(output, COMPARISON_FILES)
+    with output_folder(output, COMPARISON_FILES) as stage:
+        paths = _comparison(base, motion, posture, variants, base_problem, stage)
+    return [output / p.name for p in paths]
+
+
+def _comparison(base: Any, motion: Any, posture: str, variants: list[tuple[str, Any]],
+                base_problem: Any, output: Path) -> list[Path]:
+    """The files of :func:`run_comparison`, written into the folder ``output``."""
+    from carpus.io import save_figure, write_json, write_records_csv
+    from carpus.optimization import static_optimization
+    from carpus.optimization.compare import compare_forces
+    from carpus.plot.static_opt import StaticOptimizationDisplay
+
     base_res = static_optimization(base_problem)
     paths = _write_result(base_res, motion, base, output, "base_")
     report: dict[str, Any] = {"posture": posture, "base_infeasible_frames": int((~base_res.solved).sum()),
@@ -377,13 +419,15 @@ def register(app: typer.Typer) -> None:
         coordinates: Annotated[str | None, typer.Option("--coordinates", help="Coordinates to balance, comma list (default: all unlocked).")] = None,
         reserves: Annotated[float | None, typer.Option("--reserves", help="Add a reserve actuator per coordinate with this cost weight per (N m)^2.")] = None,
         max_memory: Annotated[str | None, typer.Option("--max-memory", help="Refuse runs estimated above this size, e.g. 4G (default: half the RAM).")] = None,
+        strict: Annotated[bool, typer.Option("--strict", help=STRICT_HELP)] = False,
         output: Annotated[Path, typer.Option("--output", "-o", help="Output folder.")] = Path("static-opt"),
     ) -> None:
         """Muscle forces by static optimisation with JRF direction limits (Monsabert 2018)."""
         for p in run_static_opt(model, posture, motion, sine, rate, jrf, solver, output, coordinate=coordinate,
                                 objective=objective, jrf_segment=jrf_segment, jrf_frame=jrf_frame,
                                 jrf_alpha=jrf_alpha, jrf_beta=jrf_beta, options=option, degrees=degrees,
-                                coordinates=coordinates, reserves=reserves, max_memory=max_memory):
+                                coordinates=coordinates, reserves=reserves, max_memory=max_memory,
+                                progress=True, strict=strict):
             console.print(f"wrote {p}")
 
     @app.command("compare-datasets")

@@ -2,7 +2,8 @@
 
 ``run`` executes (or resumes) a TOML study into a folder, locally on a process pool
 (``--workers N``) or on Dask (``--scheduler tcp://host:port`` or ``--dask-local``),
-with a progress bar and, on Dask, the dashboard link; ``status`` prints the
+with its progress on stderr (:mod:`carpus.cli.progress`: a bar on a terminal, plain
+lines in a log) and the backend and, on Dask, the dashboard link on stdout; ``status`` prints the
 progress of a folder; ``report`` writes ``report/report.json``, ``histograms.png``
 and one ``tornado_<output>.png`` per output.
 
@@ -30,6 +31,7 @@ __all__ = [
     "report_command",
     "run_command",
     "status_command",
+    "REPORT_FILES",
     "study_app",
     "write_report",
 ]
@@ -58,14 +60,7 @@ def run_command(
     max_memory: Annotated[str | None, typer.Option("--max-memory", help="Refuse a run whose estimated memory exceeds this (e.g. 8G; default: half the RAM).")] = None,
 ) -> None:
     """Run or resume a study; every finished chunk is written at once."""
-    from rich.progress import (
-        BarColumn,
-        MofNCompleteColumn,
-        Progress,
-        TextColumn,
-        TimeRemainingColumn,
-    )
-
+    from carpus.cli.progress import progress_reporter
     from carpus.errors import CarpusError
     from carpus.study.definition import read_study_text
     from carpus.study.runner import check_resources, run_study
@@ -82,21 +77,16 @@ def run_command(
     n_local = (workers or os.cpu_count() or 1) if scheduler is None else 1
     check_resources(study, n_local, limit, output)  # before the progress bar and any file
     console = _console()
-    with Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
-                  TextColumn("chunks"), TimeRemainingColumn(), console=console,
-                  transient=False) as bar:
-        task = bar.add_task(study.name, total=study.n_chunks)
-
-        def progress(done: int, total: int) -> None:
-            bar.update(task, completed=done, total=total)
+    # the bar (a terminal) or plain lines every 5 s / 10 % (a log) go to stderr
+    with progress_reporter(study.name, unit="chunks") as bar:
 
         def started(backend: str, dashboard: str | None) -> None:
-            bar.console.print(f"backend: {backend}")
+            console.print(f"backend: {backend}")  # stdout, as the run's summary line
             if dashboard:
-                bar.console.print(f"Dask dashboard: {dashboard}")
+                console.print(f"Dask dashboard: {dashboard}")
 
         summary = run_study(study, output, workers=workers, scheduler=scheduler,
-                            dask_local=dask_local, timeout=timeout, progress=progress,
+                            dask_local=dask_local, timeout=timeout, progress=bar,
                             on_start=started, source_text=text, max_memory=limit,
                             on_warning=_warn)
     if summary.chunks_computed == 0:
@@ -129,19 +119,24 @@ def _safe(name: str) -> str:
     return re.sub(r"[^A-Za-z0-9_.-]+", "_", name)
 
 
+#: The files of a study report (:func:`carpus.io.atomic.output_folder` replaces
+#: ``report/`` whole; these are the previous report's).
+REPORT_FILES = ("report.json", "histograms.png", "tornado_*.png")
+
+
 def write_report(folder: Path) -> list[Path]:
     """Analyse a study folder into ``folder/report``; returns the files written.
 
-    The set is atomic: the files are written into a staging folder
-    ``folder/.report-staging-<hex>``, which then replaces ``report/`` (the old one is
-    renamed aside first and removed), so a reader never sees files of two reports;
-    staging folders left by a killed report are removed first.
+    The set is atomic (:func:`carpus.io.atomic.output_folder`): the files are written
+    into a staging folder ``folder/.report.carpus-new-<pid>-<hex>.tmp``, which then
+    replaces ``report/``, so a reader never sees files of two reports; staging folders
+    left by a killed report are removed first (and the older
+    ``.report-staging-<hex>`` ones).
     """
-    import secrets
     import shutil
 
-    from carpus.errors import CarpusError
     from carpus.io import save_figure, write_json
+    from carpus.io.atomic import output_folder
     from carpus.plot.study import StudyDisplay
     from carpus.study.analysis import analyse
     from carpus.study.store import StudyStore
@@ -151,26 +146,13 @@ def write_report(folder: Path) -> list[Path]:
         if re.fullmatch(r"\.report-(staging|old)-[0-9a-f]{12}", stale.name):
             shutil.rmtree(stale, ignore_errors=True)
     final = folder / "report"
-    stage = folder / f".report-staging-{secrets.token_hex(6)}"
-    try:
-        stage.mkdir()
+    with output_folder(final, REPORT_FILES) as stage:
         display = StudyDisplay(report)
         names = [write_json(report.to_json(), stage / "report.json").name,
                  save_figure(display.plot_histograms(), stage / "histograms.png").name]
         for name in report.outputs:
             names.append(save_figure(display.plot_tornado(name),
                                      stage / f"tornado_{_safe(name)}.png").name)
-        old = folder / f".report-old-{secrets.token_hex(6)}"
-        if final.exists():
-            os.rename(final, old)
-        os.rename(stage, final)
-    except OSError as exc:
-        shutil.rmtree(stage, ignore_errors=True)
-        raise CarpusError(f"cannot write {final}: {exc.strerror or exc}") from None
-    except BaseException:
-        shutil.rmtree(stage, ignore_errors=True)
-        raise
-    shutil.rmtree(old, ignore_errors=True)
     return [final / n for n in names]
 
 

@@ -18,7 +18,7 @@ import typer
 
 from carpus.errors import CarpusError
 
-__all__ = ["PAPER_FIGURES", "check_options", "demo_part", "parse_overrides", "parse_pw",
+__all__ = ["OUTPUT_FILES", "PAPER_FIGURES", "check_options", "demo_part", "parse_overrides", "parse_pw",
            "register", "run_tremor"]
 
 #: Ranges read off Yao 2012 (axis limits of the figures; spec 4.1).
@@ -31,6 +31,9 @@ PAPER_FIGURES = {
 _MODELS = ("yao2012",)
 _MOMENT_ARMS = ("constant", "monsabert2018")
 _LONG_RUN_S = 10.0
+#: The output set, written as a whole (:func:`carpus.io.atomic.output_folder`): an
+#: existing ``-o`` folder is replaced; other files in it are kept.
+OUTPUT_FILES = ("tremor.sto", "summary.json", "angles.png", "acceleration.png")
 
 
 def parse_pw(text: str, muscles: Sequence[str]) -> dict[str, float]:
@@ -165,6 +168,36 @@ def check_options(*, duration: float, burst_frequency: float, pulse_frequency: f
         raise CarpusError(f"--atol {atol:g}: must be a number in [{MIN_ATOL:g}, 1)")
 
 
+#: Simulated seconds of the warm-up run that loads (or, on a cold cache, compiles) the
+#: numba kernels before the timed run [DEFAULT].
+WARMUP_S = 0.01
+
+
+def _timed(run: Any, duration: float) -> tuple[Any, float, float]:
+    """``(run(duration), wall s of that call, wall s of the warm-up)``.
+
+    A short warm-up call ``run(min(WARMUP_S, duration))`` comes first, so that the
+    timed call excludes the one-off loading or compiling of the numba kernels; a
+    warm-up that lasts over a second says, on stderr, that it is compiling."""
+    from carpus.cli.progress import compile_notice
+
+    t0 = time.perf_counter()
+    with compile_notice():
+        run(min(WARMUP_S, duration))
+    warmup = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    out = run(duration)
+    return out, time.perf_counter() - t0, warmup
+
+
+def _timing(duration: float, wall: float, warmup: float) -> dict[str, Any]:
+    return {"wall_time_s": wall, "real_time_factor": duration / wall if wall > 0 else None,
+            "warmup_s": warmup,
+            "timing": ("wall_time_s and real_time_factor: the simulation call alone, after a "
+                       f"{WARMUP_S:g}-s warm-up run (warmup_s) that loads or compiles the numba "
+                       "kernels; neither includes the analysis or the files")}
+
+
 def run_tremor(
     output: Path,
     *,
@@ -182,15 +215,26 @@ def run_tremor(
     max_memory: str | None = None,
 ) -> Iterator[Path]:
     """Validate, simulate, then write ``tremor.sto``, ``summary.json``, ``angles.png``,
-    ``acceleration.png`` into ``output``; yields each path once written.
+    ``acceleration.png`` into ``output`` (``acceleration.png`` on yao2012 only); yields
+    the paths.
 
-    Nothing is written before the simulation has succeeded. Options are checked by
-    :func:`check_options` first.
+    Options are checked by :func:`check_options` first, and the output folder by
+    :func:`carpus.io.atomic.check_output_folder`. The four files are written as one set
+    (:func:`carpus.io.atomic.output_folder`): into a staging folder beside ``output``
+    that replaces it at the end, so a reader never sees files of two runs and a killed
+    run leaves the previous complete folder (or none). The paths are yielded once the
+    set is in place. ``summary.json``'s ``run.wall_time_s`` and
+    ``run.real_time_factor`` time the simulation alone, after a short warm-up run
+    (``run.warmup_s``) that loads or compiles the numba kernels.
     """
+    from carpus.io.atomic import check_output_folder
+
     check_options(duration=duration, burst_frequency=burst_frequency,
                   pulse_frequency=pulse_frequency, rtol=rtol, atol=atol, max_memory=max_memory)
+    check_output_folder(output, OUTPUT_FILES)
     from carpus.dynamics.tremor import tremor_metrics
-    from carpus.io import ensure_writable_dir, save_figure, table_from_arrays, write_json, write_table
+    from carpus.io import save_figure, table_from_arrays, write_json, write_table
+    from carpus.io.atomic import output_folder
     from carpus.models.yao2012 import MUSCLES, Yao2012Parameters, with_overrides
     from carpus.models.yao2012_tremor import simulate_yao2012
     from carpus.plot.tremor import TremorDisplay
@@ -209,12 +253,13 @@ def run_tremor(
     params = with_overrides(Yao2012Parameters(), parse_overrides(list(overrides)))
     prot = _protocol(parse_pw(pw, MUSCLES), MUSCLES, burst_frequency=burst_frequency,
                      pulse_frequency=pulse_frequency, duration=duration, pw_file=pw_file)
-    t0 = time.perf_counter()
     # Yao's model as a configuration of the forward-dynamics core (equal to the dedicated
     # right-hand side it replaced to 1.3e-7 of the angles: tests/models/test_yao2012_core.py)
-    traj = simulate_yao2012(params, prot, (0.0, duration), rtol=rtol, atol=atol,
-                            moment_arms=moment_arms)
-    wall = time.perf_counter() - t0
+    def run(t1: float) -> Any:
+        return simulate_yao2012(params, prot, (0.0, t1), rtol=rtol, atol=atol,
+                                moment_arms=moment_arms)
+
+    traj, wall, warmup = _timed(run, duration)
     metrics = tremor_metrics(traj, start=min(0.5, 0.2 * duration), hand_point=params.d,
                              gravity=params.g if params.g > 0 else 9.81)
 
@@ -246,15 +291,16 @@ def run_tremor(
                      "hand_point_m": metrics.hand_point},
     }
     summary["run"] = {"steps": int(traj.n_steps), "rejected_steps": int(traj.n_rejected),
-                      "rhs_evaluations": int(traj.n_rhs), "wall_time_s": wall,
-                      "real_time_factor": duration / wall if wall > 0 else None}
+                      "rhs_evaluations": int(traj.n_rhs), **_timing(duration, wall, warmup)}
     summary["paper"] = PAPER_FIGURES
-    ensure_writable_dir(output)
-    yield write_table(table, output / "tremor.sto")
-    yield write_json(summary, output / "summary.json")
-    display = TremorDisplay(traj)
-    yield save_figure(display.plot_angles(), output / "angles.png")
-    yield save_figure(display.plot_acceleration(), output / "acceleration.png")
+    with output_folder(output, OUTPUT_FILES) as stage:
+        write_table(table, stage / "tremor.sto")
+        write_json(summary, stage / "summary.json")
+        display = TremorDisplay(traj)
+        save_figure(display.plot_angles(), stage / "angles.png")
+        save_figure(display.plot_acceleration(), stage / "acceleration.png")
+    for name in OUTPUT_FILES:
+        yield output / name
 
 
 class _CoreTrajectory:
@@ -278,7 +324,8 @@ def _run_tremor_core(output: Path, *, model: str, duration: float, burst_frequen
     from carpus.dynamics.controls import FESControls
     from carpus.dynamics.forward import simulate
     from carpus.dynamics.tremor import tremor_metrics
-    from carpus.io import ensure_writable_dir, save_figure, table_from_arrays, write_json, write_table
+    from carpus.io import save_figure, table_from_arrays, write_json, write_table
+    from carpus.io.atomic import output_folder
     from carpus.plot.forward import SimulationDisplay
 
     m = _load(model)
@@ -286,9 +333,11 @@ def _run_tremor_core(output: Path, *, model: str, duration: float, burst_frequen
                      burst_frequency=burst_frequency, pulse_frequency=pulse_frequency,
                      duration=duration, pw_file=pw_file)
     settings = I.ExplicitSettings(rtol=rtol, atol=atol)
-    t0 = time.perf_counter()
-    sim = simulate(m, FESControls(protocol=prot), (0.0, duration), settings=settings)
-    wall = time.perf_counter() - t0
+
+    def run(t1: float) -> Any:
+        return simulate(m, FESControls(protocol=prot), (0.0, t1), settings=settings)
+
+    sim, wall, warmup = _timed(run, duration)
     if not sim.ok:
         raise CarpusError(f"tremor simulation on {model} failed: {sim.message[0]}")
     free = [j for j in range(m.n_dof) if not m.coordinate_locked[j]]
@@ -318,14 +367,15 @@ def _run_tremor_core(output: Path, *, model: str, duration: float, burst_frequen
                            "rtol": rtol, "atol": atol, "fatigue": False,
                            "muscles": "the model's own (class, curves, activation dynamics)"}
     summary["run"] = {"steps": int(sim.n_steps[0]), "rejected_steps": int(sim.n_rejected[0]),
-                      "rhs_evaluations": int(sim.n_rhs[0]), "wall_time_s": wall,
-                      "real_time_factor": duration / wall if wall > 0 else None}
-    ensure_writable_dir(output)
-    yield write_table(table_from_arrays(sim.t, cols, name="tremor", in_degrees=True),
-                      output / "tremor.sto")
-    yield write_json(summary, output / "summary.json")
-    yield save_figure(SimulationDisplay(sim, m.coordinate_rotational).plot_angles(),
-                      output / "angles.png")
+                      "rhs_evaluations": int(sim.n_rhs[0]), **_timing(duration, wall, warmup)}
+    with output_folder(output, OUTPUT_FILES) as stage:
+        write_table(table_from_arrays(sim.t, cols, name="tremor", in_degrees=True),
+                    stage / "tremor.sto")
+        write_json(summary, stage / "summary.json")
+        save_figure(SimulationDisplay(sim, m.coordinate_rotational).plot_angles(),
+                    stage / "angles.png")
+    for name in OUTPUT_FILES[:3]:
+        yield output / name
 
 
 def register(app: typer.Typer) -> None:

@@ -64,6 +64,7 @@ __all__ = [
     "load_json",
     "memory_limit",
     "parse_bytes",
+    "read_moment_arm_csv",
     "read_parameters_document",
     "read_pcsa_csv",
     "read_text",
@@ -562,8 +563,25 @@ def read_parameters_document(path: StrPath) -> dict[str, Any]:
     return d
 
 
+def _csv_rows(p: Path, what: str) -> list[list[str]]:
+    """The non-blank, non-comment rows of the UTF-8 CSV file ``p``."""
+    import csv
+    import io
+
+    text = read_text(p, "CSV file")
+    rows = list(csv.reader(io.StringIO(text)))
+    rows = [r for r in rows if any(c.strip() for c in r) and not r[0].lstrip().startswith("#")]
+    if not rows:
+        raise FileFormatError(f"{p}: empty; expected columns {what}")
+    return rows
+
+
 def read_pcsa_csv(path: StrPath, muscle_names: Sequence[str]) -> dict[str, float]:
     """PCSAs (m²) from a CSV with columns ``muscle, pcsa_cm2`` (cm²).
+
+    The one reader of this format: ``carpus compare-datasets --variant pcsa=FILE`` and
+    the studies' ``dataset.pcsa`` choices use it; the variant itself is built from
+    the returned mapping by :func:`carpus.models.variants.with_pcsa`.
 
     Checks: UTF-8, the two columns (once each), known and unique muscles, finite values
     in (0, 1000] cm² [DEFAULT: above any human muscle's PCSA].
@@ -573,15 +591,8 @@ def read_pcsa_csv(path: StrPath, muscle_names: Sequence[str]) -> dict[str, float
     FileFormatError
         One line naming the file, the line, the field and the value.
     """
-    import csv
-    import io
-
     p = Path(path)
-    text = read_text(p, "CSV file")
-    rows = list(csv.reader(io.StringIO(text)))
-    rows = [r for r in rows if any(c.strip() for c in r) and not r[0].lstrip().startswith("#")]
-    if not rows:
-        raise FileFormatError(f"{p}: empty; expected columns 'muscle' and 'pcsa_cm2'")
+    rows = _csv_rows(p, "'muscle' and 'pcsa_cm2'")
     header = [c.strip() for c in rows[0]]
     for col in ("muscle", "pcsa_cm2"):
         if header.count(col) != 1:
@@ -612,3 +623,73 @@ def read_pcsa_csv(path: StrPath, muscle_names: Sequence[str]) -> dict[str, float
         raise FileFormatError(f"{p}: no muscle rows after the header")
     return out
 
+
+
+def read_moment_arm_csv(path: StrPath, muscle_names: Sequence[str],
+                        coordinate_names: Sequence[str]) -> dict[str, dict[str, Any]]:
+    """Moment-arm regressions from a CSV with columns ``muscle, coordinate, c0, c1, ...``.
+
+    Row ``(muscle, coordinate, c0..cK)`` is ``r(q) = sum_k c_k q^k`` in m with ``q``
+    in rad, OpenSim's sign (r = -dL/dq); an empty coefficient cell is 0. Checks:
+    UTF-8, the columns (``muscle`` and ``coordinate`` once each, ``c<k>`` at least
+    one), known muscles and coordinates, a (muscle, coordinate) pair once, finite
+    numbers. The variant is built from the result by
+    :func:`carpus.models.variants.with_moment_arm_polynomials`.
+
+    Returns
+    -------
+    dict
+        ``{muscle: {coordinate: (K + 1,) float64 coefficients (m / rad^k)}}``.
+
+    Raises
+    ------
+    FileFormatError
+        One line naming the file, the line, the field and the value.
+    """
+    import numpy as np
+
+    p = Path(path)
+    rows = _csv_rows(p, "'muscle', 'coordinate', 'c0', 'c1', ...")
+    header = [c.strip() for c in rows[0]]
+    for col in ("muscle", "coordinate"):
+        if header.count(col) != 1:
+            raise FileFormatError(f"{p}: line 1: expected one column {col!r}; got columns "
+                                  f"{short(', '.join(header))}")
+    coef = sorted((c for c in header if c.startswith("c") and c[1:].isdigit()),
+                  key=lambda c: int(c[1:]))
+    if not coef:
+        raise FileFormatError(f"{p}: line 1: expected coefficient columns 'c0', 'c1', ...; "
+                              f"got columns {short(', '.join(header))}")
+    if len(set(coef)) != len(coef):
+        raise FileFormatError(f"{p}: line 1: a coefficient column appears twice")
+    im, ic = header.index("muscle"), header.index("coordinate")
+    known_m, known_c = set(muscle_names), set(coordinate_names)
+    out: dict[str, dict[str, Any]] = {}
+    for k, r in enumerate(rows[1:], start=2):
+        if len(r) != len(header):
+            raise FileFormatError(f"{p}: line {k}: {len(r)} fields, the header has {len(header)}")
+        name, coord = r[im].strip(), r[ic].strip()
+        if name not in known_m:
+            raise FileFormatError(f"{p}: line {k}: field 'muscle': unknown muscle {short(name)}; "
+                                  f"available: {', '.join(muscle_names)}")
+        if coord not in known_c:
+            raise FileFormatError(f"{p}: line {k}: field 'coordinate': unknown coordinate "
+                                  f"{short(coord)}; available: {', '.join(coordinate_names)}")
+        if coord in out.get(name, {}):
+            raise FileFormatError(f"{p}: line {k}: muscle {name!r} and coordinate {coord!r} "
+                                  "appear twice")
+        values = []
+        for c in coef:
+            cell = r[header.index(c)].strip() or "0"
+            try:
+                v = float(cell)
+            except ValueError:
+                raise FileFormatError(f"{p}: line {k}: field {c!r}: {short(cell)} is not a "
+                                      "number") from None
+            if not math.isfinite(v):
+                raise FileFormatError(f"{p}: line {k}: field {c!r}: {short(cell)} is not finite")
+            values.append(v)
+        out.setdefault(name, {})[coord] = np.array(values, dtype=np.float64)
+    if not out:
+        raise FileFormatError(f"{p}: no rows after the header")
+    return out

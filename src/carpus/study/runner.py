@@ -45,7 +45,7 @@ import signal
 import sys
 import threading
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Mapping
 from contextlib import ExitStack, contextmanager
 from dataclasses import dataclass
 from pathlib import Path
@@ -303,7 +303,7 @@ def run_study(
     dask_local: bool = False,
     client: Any = None,
     timeout: float = 10.0,
-    progress: Callable[[int, int], None] | None = None,
+    progress: Callable[[int, int, Mapping[str, object]], None] | None = None,
     on_chunk: Callable[[int, Path], None] | None = None,
     on_start: Callable[[str, str | None], None] | None = None,
     source_text: str | None = None,
@@ -328,8 +328,11 @@ def run_study(
         An existing client (takes precedence over ``scheduler``).
     timeout : float
         s, to connect to ``scheduler``.
-    progress : callable(done, total), optional
-        Called with chunk counts (done includes skipped chunks) after each chunk.
+    progress : callable(done, total, info), optional
+        The library's progress signature (issue 14): called with chunk counts (done
+        includes skipped chunks) at the start and after each chunk; ``info`` holds
+        ``samples`` (samples computed by this run so far) and, after a chunk,
+        ``chunk`` (its index).
     on_chunk : callable(index, path), optional
         Called after chunk ``index`` is written; an exception it raises stops the run
         (pending tasks are cancelled, written chunks stay).
@@ -385,7 +388,7 @@ def run_study(
 
 
 def _run(store: StudyStore, backend: str, n_workers: int, client: Any,
-         progress: Callable[[int, int], None] | None,
+         progress: Callable[[int, int, Mapping[str, object]], None] | None,
          on_chunk: Callable[[int, Path], None] | None,
          on_start: Callable[[str, str | None], None] | None) -> RunSummary:
     definition = store.definition
@@ -394,7 +397,7 @@ def _run(store: StudyStore, backend: str, n_workers: int, client: Any,
     counts = {"done": total - len(pending), "computed": 0, "samples": 0}
     dashboard = getattr(client, "dashboard_link", None) if client is not None else None
     if progress is not None:
-        progress(counts["done"], total)
+        progress(counts["done"], total, {"samples": 0})
 
     def finish(result: dict[str, Any]) -> None:
         path = store.write_chunk(result)
@@ -402,7 +405,8 @@ def _run(store: StudyStore, backend: str, n_workers: int, client: Any,
         counts["done"] += 1
         counts["samples"] += len(result["sample_id"])
         if progress is not None:
-            progress(counts["done"], total)
+            progress(counts["done"], total, {"samples": counts["samples"],
+                                             "chunk": int(result["chunk"])})
         if on_chunk is not None:
             on_chunk(int(result["chunk"]), path)
 

@@ -28,7 +28,7 @@ Parameter paths (values in SI units and radians, as in the compiled model)
 * ``dataset.pcsa``: a ``choice`` of ``"paper"`` or CSV files (``muscle,pcsa_cm2``).
 * ``dataset.moment_arms``: a ``choice`` of ``"geometry"``, ``"regression"`` (the
   unverified Lemay & Crago placeholder) or CSV files
-  (:func:`carpus.models.variants.read_moment_arm_csv`); regressions keep the
+  (:func:`carpus.io.validate.read_moment_arm_csv`); regressions keep the
   geometric JRF lines of action, as ``carpus compare-datasets`` does.
 
 ``emg`` (open-loop EMG-driven torque, :func:`carpus.emg.forward.forward`, no
@@ -368,8 +368,10 @@ def _geometry_cached(name: str, options: tuple[tuple[str, Any], ...], origin: tu
     base = compile(spec)
     if moment_arms == "geometry":
         return base, None
+    from carpus.io.validate import read_moment_arm_csv
+
     coefs = variants.lemay_crago_placeholder() if moment_arms == "regression" else \
-        variants.read_moment_arm_csv(moment_arms, base)
+        read_moment_arm_csv(moment_arms, base.muscle_names, base.coordinate_names)
     return variants.with_moment_arm_polynomials(spec, coefs), base
 
 
@@ -398,7 +400,9 @@ def _prepare(definition: Any, assignments: tuple[tuple[str, float], ...]) -> _Pr
     if "dataset.pcsa" in vals:
         name = _dataset_value(definition, "dataset.pcsa", vals["dataset.pcsa"])
         if name != "paper":
-            pcsa.update(variants.read_pcsa_csv(name, model))
+            from carpus.io.validate import read_pcsa_csv
+
+            pcsa.update(read_pcsa_csv(name, model.muscle_names))
     for p, v in vals.items():
         if p.startswith("pcsa."):
             pcsa[p.split(".", 1)[1]] = v
