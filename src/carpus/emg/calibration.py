@@ -237,7 +237,8 @@ FAST_ANNEALING = AnnealingSettings(n_epsilon=4, temperature_reduction=0.3, initi
 #: carpus's annealing budget (``emg calibrate --optimizer annealing``): T0 = 0.1 × the
 #: start objective, r_T 0.3, n_s 5, n_t 2, convergence to 1e-4 over 3 temperatures,
 #: at most 16,000 evaluations [DEFAULT]. Measured on the 6 MTUs and 32 free parameters
-#: of 2 synthetic trials (1348 frames): converged after 3,621 evaluations (docs/emg.md).
+#: of ``emg synth`` trials 4-5 (1943 frames): converged after 2,718 forward runs, 26 s of
+#: CPU (docs/emg.md).
 BUDGET_ANNEALING = AnnealingSettings(n_epsilon=3, temperature_reduction=0.3,
                                      initial_temperature=0.1, relative_temperature=True,
                                      n_s=5, n_t=2, epsilon=1e-4, max_evaluations=16000)
