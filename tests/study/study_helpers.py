@@ -40,7 +40,7 @@ def emg_study(samples: int = 8, chunk: int = 4, seed: int = 5, trials=("trial4",
     doc = {
         "study": {"name": "tiny-emg", "workflow": "emg", "samples": samples, "seed": seed,
                   "chunk_size": chunk, "method": method},
-        "settings": {"trials": list(trials), **settings},
+        "settings": {"trials": trials if isinstance(trials, str) else list(trials), **settings},
         "parameters": {
             "l_opt.FCR": {"dist": "uniform", "low": 0.05, "high": 0.075},
             "c1.ECU": {"dist": "uniform", "low": -0.8, "high": -0.2},

@@ -54,8 +54,9 @@ from numpy.typing import NDArray
 from carpus._readonly import frozen
 from carpus.errors import CarpusError
 
-__all__ = ["SETTINGS", "PER_MTU", "SHARED", "METRICS", "settings", "base", "parameter_paths",
-           "output_names", "perturbed", "evaluate"]
+__all__ = ["SETTINGS", "PER_MTU", "SHARED", "METRICS", "EMGWorkflow", "WORKFLOW", "settings",
+           "base", "listed_trials", "trial_names", "parameter_paths", "output_names",
+           "perturbed", "evaluate"]
 
 FloatArray = NDArray[np.float64]
 
@@ -191,15 +192,10 @@ def _subject(subject: str, subject_stamp: tuple[Any, ...]) -> tuple[Any, Any]:
 def _load(subject: str, trials: tuple[str, ...] | None, params: str,
           subject_stamp: tuple[Any, ...], params_stamp: tuple[Any, ...]) -> Base:
     from carpus.emg.evaluation import cycle_average, extract_cycles
-    from carpus.emg.forward import default_parameters, load_parameters
 
     sub, truth = _subject(subject, subject_stamp)
-    if params == "auto":
-        p = truth if truth is not None else default_parameters()
-    elif params == "default":
-        p = default_parameters()
-    else:
-        p = load_parameters(params)
+    p = truth if params == "auto" and truth is not None else \
+        _parameters(params, subject == "synthetic", params_stamp)
     if trials is None:
         chosen = [t for t in sub.trials if not t.flat_groups]
         if not chosen:
@@ -231,15 +227,88 @@ def _load(subject: str, trials: tuple[str, ...] | None, params: str,
 
 
 # ----------------------------------------------------------------------------- paths, outputs
+def _base_parameters(s: Mapping[str, Any]) -> Any:
+    """The base :class:`SubjectParameters` of the settings ``s`` (no participant data)."""
+    params = s["params"]
+    return _parameters(params, s["subject"] == "synthetic",
+                       _stamp(params) if params not in ("auto", "default") else ())
+
+
+@functools.lru_cache(maxsize=8)
+def _parameters(params: str, synthetic: bool, params_stamp: tuple[Any, ...]) -> Any:
+    from carpus.emg.forward import default_parameters, load_parameters
+
+    if params == "auto":
+        if synthetic:
+            from carpus.emg.synthetic import ground_truth
+
+            return ground_truth()
+        return default_parameters()
+    if params == "default":
+        return default_parameters()
+    return load_parameters(params)
+
+
+def listed_trials(subject: str) -> tuple[str, ...]:
+    """The trial names of a participant, from its metadata only: ``subject.json``'s
+    ``trials`` (checked against its schema), or the synthetic participant's
+    ``trial1`` .. ``trial<n_trials>``; no recording is read."""
+    if subject == "synthetic":
+        from carpus.emg.synthetic import SyntheticSettings
+
+        return tuple(f"trial{k + 1}" for k in range(SyntheticSettings().n_trials))
+    return _listed(subject, _stamp(str(Path(subject) / "subject.json")))
+
+
+@functools.lru_cache(maxsize=4)
+def _listed(subject: str, json_stamp: tuple[Any, ...]) -> tuple[str, ...]:
+    from carpus.emg.subject import SubjectFile
+    from carpus.io.validate import load_json, validated
+
+    folder = Path(subject)
+    if not folder.is_dir():
+        raise CarpusError(f"[settings] subject: {subject!r} is neither \"synthetic\" nor a "
+                          "participant folder (see `carpus emg synth`)")
+    path = folder / "subject.json"
+    if not path.is_file():
+        raise CarpusError(f"{folder}: no subject.json (write one with `carpus emg synth`)")
+    info = load_json(path, "subject.json")
+    validated(SubjectFile, info, path)
+    return tuple(t["name"] if isinstance(t, dict) else str(t) for t in info["trials"])
+
+
+def trial_names(definition: Any) -> tuple[str, ...]:
+    """The trials that name output columns, without the data: ``[settings] trials``
+    (``"4"`` read as ``trial4`` as the participant readers do), or with ``"all"`` every
+    trial the participant lists. A listed trial that ``"all"`` leaves out of the
+    evaluation (a group without activity) keeps its columns, NaN."""
+    s = settings(definition)
+    names = listed_trials(s["subject"])
+    if s["trials"] is None:
+        return names
+    out = []
+    for t in s["trials"]:
+        name = t if t in names else f"trial{t}" if f"trial{t}" in names else None
+        if name is None:
+            raise CarpusError(f"unknown trial {t!r}; available: {', '.join(names)}")
+        out.append(name)
+    if len(set(out)) != len(out):
+        raise CarpusError(f"[settings] trials names a trial twice: {list(s['trials'])}")
+    return tuple(out)
+
+
 def parameter_paths(definition: Any) -> tuple[str, ...]:
-    """``<group>.<MTU>`` for every group of :data:`PER_MTU` and base MTU, then the shared ones."""
-    names = base(definition).names
+    """``<group>.<MTU>`` for every group of :data:`PER_MTU` and base MTU, then the shared
+    ones (the MTUs of the base parameters; no participant data is read)."""
+    names = tuple(_base_parameters(settings(definition)).names)
     return tuple(f"{g}.{m}" for g in PER_MTU for m in names) + tuple(SHARED)
 
 
 def output_names(definition: Any) -> tuple[str, ...]:
-    """Each metric over the trials, then per trial; then ``unconverged_frames``."""
-    trials = [t.name for t in base(definition).trials]
+    """Each metric over the trials, then per trial (:func:`trial_names`); then
+    ``unconverged_frames``. Computed from the settings and the participant's metadata
+    only: no recording is loaded."""
+    trials = trial_names(definition)
     out: list[str] = []
     for k in METRICS:
         out += [k] + [f"{k}.{t}" for t in trials]
@@ -435,3 +504,45 @@ def evaluate(definition: Any, values: FloatArray, threads: int = 1) -> dict[str,
             _fill(out, b, good[fine], tau[:, fine], unconv[index[fine]].sum(axis=1))
     out["status"] = status
     return out
+
+
+# ----------------------------------------------------------------------------- the workflow
+#: Bytes per sample and stacked frame of a chunk (measured 1.5 kB; x1.3).
+FRAME_BYTES = 2.0e3
+
+
+@dataclasses.dataclass(frozen=True, slots=True, kw_only=True)
+class EMGWorkflow:
+    """The open-loop EMG-driven torque model as a study workflow
+    (:class:`~carpus.study.protocol.Workflow`); status 0 ok, 1 failed."""
+
+    name: str = "emg"
+
+    def settings(self, definition: Any, source: str = "study") -> dict[str, Any]:
+        return settings(definition, source)
+
+    def parameter_paths(self, definition: Any) -> tuple[str, ...]:
+        return parameter_paths(definition)
+
+    def output_names(self, definition: Any) -> tuple[str, ...]:
+        return output_names(definition)
+
+    def check(self, definition: Any, settings: Mapping[str, Any], source: str) -> None:
+        if definition.model or definition.model_options:
+            raise CarpusError(f"{source}: [model] is not used by the emg workflow: the MTU "
+                              "kinematics come from the participant ([settings] subject; its "
+                              "subject.json names the model)")
+
+    def check_sample(self, definition: Any, assignments: tuple[tuple[str, float], ...]) -> None:
+        perturbed(base(definition).parameters, assignments)
+
+    def evaluate_chunk(self, definition: Any, values: FloatArray,
+                       threads: int) -> dict[str, FloatArray]:
+        return evaluate(definition, values, threads)
+
+    def sample_bytes(self, definition: Any) -> float:
+        return FRAME_BYTES * base(definition).length.shape[0]
+
+
+#: The registered instance.
+WORKFLOW = EMGWorkflow()

@@ -66,13 +66,8 @@ __all__ = [
     "run_study",
 ]
 
-#: Bytes per sample of a tremor chunk: fixed part and per output step (measured with
-#: tracemalloc on yao2012: 4.9 MB + 0.46 kB per step; x1.2 and x2 margins).
-_TREMOR_SAMPLE, _TREMOR_STEP = 6.0e6, 1.0e3
-#: Bytes per sample and frame of a static-opt chunk (measured 2.7-3.0 kB; x1.3).
-_STATIC_FRAME = 4.0e3
-#: Bytes per sample and stacked frame of an emg chunk (measured 1.5 kB; x1.3).
-_EMG_FRAME = 2.0e3
+#: Bytes per sample of a chunk: each workflow's ``sample_bytes`` (measured with
+#: tracemalloc, with margins: carpus.study.tremor, .static_opt, .emg).
 #: Resident size of one more worker process (Python, numpy, numba, carpus imported).
 _PROCESS = 2.0e8
 
@@ -124,20 +119,11 @@ def estimate_resources(definition: StudyDefinition, workers: int = 1) -> Resourc
     :func:`~carpus.study.workflows.evaluate` call, see the module constants) and carry
     a margin; the estimate is an upper bound for planning, not an exact figure.
     """
-    from carpus.study.workflows import _settings, output_names
+    from carpus.study.workflows import output_names, workflow_of
 
     n, d, c = definition.n_runs, len(definition.parameters), definition.chunk_size
     chunk = min(c, n)
-    s = _settings(definition)
-    if definition.workflow == "tremor":
-        steps = float(s["duration"]) / float(s["output_step"]) + 1.0
-        per = _TREMOR_SAMPLE + _TREMOR_STEP * steps
-    elif definition.workflow == "static-opt":
-        per = _STATIC_FRAME * (round(float(s["rate"])) + 1)
-    else:
-        from carpus.study import emg
-
-        per = _EMG_FRAME * emg.base(definition).length.shape[0]
+    per = workflow_of(definition).sample_bytes(definition)
     n_out = len(definition.outputs or output_names(definition))
     design = 6 * 8 * n * (d + 1)
     disk = 8 * n * (2 * d + n_out + 3) + 4096 * (definition.n_chunks + 1)
