@@ -31,7 +31,8 @@ parameters with CEINMS curves and CEINMS default activation (C1 = C2 = -0.5, A =
 is calibrated on trials 3 and 4 (default free parameters, delay not free) and scored on
 the held-out trials 1 and 2 (cycle averages, spec 2.9).
 
-Measured (OpenSim 4.6, seed 11): objective 0.103 → 0.0058; held-out R 0.9954 and
+Measured (OpenSim 4.6, seed 11): objective 0.097 → 0.0058 (the start's strengths
+scaled by the torque gain 1.06, ``strength_scale="torque"``); held-out R 0.9954 and
 0.9976, RMSE 0.125 and 0.091 N m on peak-to-peak torques of 3.7 N m (2.5-3.4 %); the
 calibration trials reach R 0.998-0.999. Against the noise-free OpenSim torque the
 held-out prediction scores R 0.9958 and 0.9970, while the noise-free torque itself
@@ -214,7 +215,7 @@ def test_held_out_torque_of_another_model_family(cross: dict[str, Any]) -> None:
     RMSE within [0.02, 0.5] N m.
     """
     model, trials = cross["model"], cross["trials"]
-    assert model.objective_ < 0.25 * model.initial_objective_  # measured 0.103 -> 0.0058
+    assert model.objective_ < 0.25 * model.initial_objective_  # measured 0.097 -> 0.0058
     held = [tr for i, tr in enumerate(trials) if i not in CALIBRATION]
     for tr in held:
         ev = model.evaluate(tr)
