@@ -119,7 +119,7 @@ def test_max_evaluations_must_be_positive(tmp_path, capsys, value):
 
 def test_c3d_subject_synth_calibrate_predict(tmp_path):
     """A bipolar participant in C3D files through the same commands. Measured held-out
-    mean R 0.996 with 10 iterations (3 trials of 3 cycles)."""
+    R 0.995 (trial1) with 10 iterations (3 trials of 3 cycles, MVC normalisation)."""
     from carpus.cli.main import main
 
     s, p, o = tmp_path / "S", tmp_path / "p.json", tmp_path / "O"
