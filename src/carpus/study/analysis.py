@@ -13,6 +13,24 @@
 
 :func:`analyse` picks Sobol' indices for a Saltelli design and PRCC otherwise, and
 returns a :class:`StudyReport`.
+
+Confidence intervals (issue 16)
+-------------------------------
+Every index comes with a percentile bootstrap confidence interval (Efron & Tibshirani
+1993, ch. 13; for Sobol' indices as in Archer, Saltelli & Sobol' 1997, J Stat Comput
+Simul 58:99, which resample the base points): :func:`bootstrap_sobol` resamples the
+Saltelli base blocks ``(A_j, B_j, AB_j)`` with replacement, :func:`bootstrap_prcc`
+the samples, and the estimator is re-run on each of ``n_bootstrap`` resamples
+[DEFAULT 500, seeded]. The report's ``warnings`` (with ``analyse(..., warn=True)`` also
+a :class:`~carpus.study.store.StudyWarning`) say when the sample is too small for the
+indices to mean much: fewer
+than :data:`MIN_SOBOL_BASE` base points or :data:`MIN_PRCC_PER_PARAMETER` samples per
+parameter, or a Sobol' interval wider than :data:`MAX_CI_WIDTH`. The shipped
+16-sample Saltelli example gives total indices of 5.2 with intervals several units
+wide, and says so.
+
+Departures: the bootstrap intervals are percentile intervals (not BCa); resamples in
+which the output is constant give NaN indices and are left out of the percentiles.
 """
 
 from __future__ import annotations
@@ -21,17 +39,33 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+import warnings
+
 import numpy as np
 from numpy.typing import NDArray
 from scipy import stats
 
 from carpus.errors import CarpusError
 
-__all__ = ["quantiles", "sobol_indices_saltelli", "src_indices", "prcc_indices", "StudyReport",
-           "analyse", "QUANTILES"]
+__all__ = ["quantiles", "sobol_indices_saltelli", "src_indices", "prcc_indices", "bootstrap_sobol",
+           "bootstrap_prcc", "sample_size_warnings", "StudyReport", "analyse", "QUANTILES",
+           "N_BOOTSTRAP", "CONFIDENCE_LEVEL", "MIN_SOBOL_BASE", "MIN_PRCC_PER_PARAMETER", "MAX_CI_WIDTH"]
 
 FloatArray = NDArray[np.float64]
 QUANTILES = (0.05, 0.25, 0.5, 0.75, 0.95)
+#: Bootstrap resamples per index [DEFAULT]: the 2.5 % / 97.5 % percentiles of 500
+#: resamples are within about 0.01 of their limit for the intervals seen here.
+N_BOOTSTRAP = 500
+#: Two-sided level of the confidence intervals [DEFAULT].
+CONFIDENCE_LEVEL = 0.95
+#: Fewer Saltelli base points than this: indices not meaningful [DEFAULT; Saltelli et al.
+#: 2010 use N of 500 and more, the Ishigami test here needs ~4096 for 0.02].
+MIN_SOBOL_BASE = 256
+#: Fewer samples than this many per parameter (and fewer than 50): PRCC not meaningful
+#: [DEFAULT; Marino et al. 2008 advise N well above the number of parameters].
+MIN_PRCC_PER_PARAMETER = 10
+#: A Sobol' index whose confidence interval is wider than this is flagged [DEFAULT].
+MAX_CI_WIDTH = 0.2
 
 
 def quantiles(values: Any, q: Sequence[float] = QUANTILES) -> dict[str, float]:
@@ -133,6 +167,145 @@ def prcc_indices(x: Any, y: Any) -> FloatArray:
     return out
 
 
+def _percentiles(samples: FloatArray, level: float) -> FloatArray:
+    """(d, 2) percentile interval of ``samples`` (B, d), NaN resamples left out."""
+    if not 0.0 < level < 1.0:
+        raise CarpusError(f"confidence level must be in (0, 1); got {level!r}")
+    out = np.full((samples.shape[1], 2), np.nan)
+    alpha = 0.5 * (1.0 - level)
+    for k in range(samples.shape[1]):
+        v = samples[:, k][np.isfinite(samples[:, k])]
+        if v.size >= 2:
+            out[k] = np.quantile(v, [alpha, 1.0 - alpha])
+    return out
+
+
+def _check_bootstrap(n_bootstrap: int) -> None:
+    if not isinstance(n_bootstrap, int | np.integer) or not 10 <= n_bootstrap <= 100_000:
+        raise CarpusError(f"n_bootstrap must be an integer in 10..100000; got {n_bootstrap!r}")
+
+
+def bootstrap_sobol(y: Any, d: int, *, n_bootstrap: int = N_BOOTSTRAP, level: float = CONFIDENCE_LEVEL,
+                    seed: int = 0) -> dict[str, FloatArray]:
+    """Percentile bootstrap intervals of :func:`sobol_indices_saltelli`'s indices.
+
+    Parameters
+    ----------
+    y : (N (d + 2),)
+        As for :func:`sobol_indices_saltelli` (base points with a non-finite output are
+        dropped first).
+    d : int
+    n_bootstrap : int
+        Resamples of the base points, with replacement.
+    level : float
+        Two-sided confidence level.
+    seed : int
+        Seed of the resampling (:func:`numpy.random.default_rng`).
+
+    Returns
+    -------
+    dict
+        ``first`` and ``total`` (d, 2): lower and upper bounds (NaN with fewer than 2
+        base points); ``n`` base points used.
+    """
+    _check_bootstrap(n_bootstrap)
+    y = np.asarray(y, dtype=np.float64)
+    if y.ndim != 1 or y.size % (d + 2):
+        raise CarpusError(f"sobol indices: expected N (d + 2) = N x {d + 2} outputs; got {y.shape}")
+    blocks = y.reshape(-1, d + 2)
+    blocks = blocks[np.all(np.isfinite(blocks), axis=1)]
+    n = blocks.shape[0]
+    nan = np.full((d, 2), np.nan)
+    if n < 2:
+        return {"first": nan, "total": nan.copy(), "n": np.array(n)}
+    rng = np.random.default_rng(seed)
+    first = np.empty((n_bootstrap, d))
+    total = np.empty((n_bootstrap, d))
+    step = max(1, int(2e6 // (n * (d + 2))))  # resamples per batch: ~16 MB of blocks
+    for b0 in range(0, n_bootstrap, step):
+        idx = rng.integers(0, n, size=(min(step, n_bootstrap - b0), n))
+        bl = blocks[idx]  # (b, n, d + 2)
+        fa, fb, fab = bl[:, :, 0], bl[:, :, 1], bl[:, :, 2:]
+        var = np.var(np.concatenate([fa, fb], axis=1), axis=1, ddof=1)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            good = var > 0
+            v = np.where(good, var, 1.0)[:, None]
+            s1 = np.mean(fb[:, :, None] * (fab - fa[:, :, None]), axis=1) / v
+            st = 0.5 * np.mean((fa[:, :, None] - fab) ** 2, axis=1) / v
+        s1[~good], st[~good] = np.nan, np.nan
+        first[b0:b0 + len(idx)], total[b0:b0 + len(idx)] = s1, st
+    return {"first": _percentiles(first, level), "total": _percentiles(total, level), "n": np.array(n)}
+
+
+def bootstrap_prcc(x: Any, y: Any, *, n_bootstrap: int = N_BOOTSTRAP, level: float = CONFIDENCE_LEVEL,
+                   seed: int = 0) -> FloatArray:
+    """Percentile bootstrap interval (d, 2) of :func:`prcc_indices` (samples resampled).
+
+    Rows with a non-finite value are dropped first; NaN bounds where the PRCC is NaN in
+    (nearly) every resample (a constant column, too few samples).
+    """
+    _check_bootstrap(n_bootstrap)
+    x, y = _finite_rows(np.asarray(x, np.float64), np.asarray(y, np.float64))
+    n, d = x.shape
+    if n < 3:
+        return np.full((d, 2), np.nan)
+    rng = np.random.default_rng(seed)
+    samples = np.empty((n_bootstrap, d))
+    for b in range(n_bootstrap):
+        idx = rng.integers(0, n, size=n)
+        samples[b] = _prcc_from_ranks(stats.rankdata(np.column_stack([x[idx], y[idx]]), axis=0))
+    return _percentiles(samples, level)
+
+
+def _prcc_from_ranks(r: FloatArray) -> FloatArray:
+    """PRCC of the last column of the ranks ``r`` (n, d + 1) with each other column, from
+    the inverse P of their correlation matrix: ``-P_ky / sqrt(P_kk P_yy)`` (the
+    correlation of the regression residuals, as :func:`prcc_indices`, in one
+    (d + 1)-square inversion). Constant columns, a constant output or too few rows: NaN."""
+    n, m = r.shape
+    d = m - 1
+    out = np.full(d, np.nan)
+    live = [k for k in range(d) if np.ptp(r[:, k]) > 0]
+    if n <= len(live) + 2 or not np.ptp(r[:, -1]) > 0:
+        return out
+    cols = [*live, d]
+    c = np.corrcoef(r[:, cols], rowvar=False)
+    try:
+        p = np.linalg.inv(c)
+    except np.linalg.LinAlgError:
+        return out
+    diag = np.diag(p)
+    if not np.all(diag > 0):
+        return out
+    out[live] = -p[:-1, -1] / np.sqrt(diag[:-1] * diag[-1])
+    return out
+
+
+def sample_size_warnings(*, method: str, n: int, d: int, output: str,
+                         intervals: Mapping[str, FloatArray]) -> list[str]:
+    """The messages for a sample too small for meaningful indices (module docstring).
+
+    ``method`` is ``"sobol"`` (``n`` base points) or ``"prcc"`` (``n`` samples);
+    ``intervals`` the (d, 2) bounds by index name.
+    """
+    out = []
+    if method == "sobol":
+        if n < MIN_SOBOL_BASE:
+            out.append(f"{output}: {n} Saltelli base points are too few for meaningful Sobol' indices "
+                       f"(aim for {MIN_SOBOL_BASE} or more; samples = N)")
+        widths = [float(np.nanmax(ci[:, 1] - ci[:, 0])) for ci in intervals.values()
+                  if np.isfinite(ci).any()]
+        if widths and max(widths) > MAX_CI_WIDTH:
+            out.append(f"{output}: Sobol' confidence intervals up to {max(widths):.2g} wide "
+                       f"(> {MAX_CI_WIDTH:g}); the indices are not resolved at this sample size")
+    else:
+        need = max(50, MIN_PRCC_PER_PARAMETER * d)
+        if n < need:
+            out.append(f"{output}: {n} samples are too few for meaningful PRCC with {d} parameters "
+                       f"(aim for {need} or more)")
+    return out
+
+
 @dataclass(frozen=True, slots=True, kw_only=True)
 class StudyReport:
     """Analysis of a study folder.
@@ -152,6 +325,13 @@ class StudyReport:
     values : {column: array}
         The result columns (parameters, status, outputs).
     complete : bool
+    confidence : {output: {"first"/"total" or "prcc": (d, 2) array}}
+        Percentile bootstrap bounds (lower, upper) of the indices (module docstring).
+    confidence_level : float
+    n_bootstrap : int
+    warnings : tuple of str
+        Sample-size messages (:func:`sample_size_warnings`), also issued as
+        :class:`~carpus.study.store.StudyWarning`.
     """
 
     name: str
@@ -166,6 +346,10 @@ class StudyReport:
     sensitivity: Mapping[str, Mapping[str, FloatArray]]
     values: Mapping[str, NDArray[Any]] = field(repr=False)
     complete: bool = True
+    confidence: Mapping[str, Mapping[str, FloatArray]] = field(default_factory=dict)
+    confidence_level: float = CONFIDENCE_LEVEL
+    n_bootstrap: int = N_BOOTSTRAP
+    warnings: tuple[str, ...] = ()
 
     def to_json(self) -> dict[str, Any]:
         """JSON-ready summary (NaN become None)."""
@@ -178,20 +362,41 @@ class StudyReport:
 
         sens = {o: {k: {p: clean(float(x)) for p, x in zip(self.parameters, v, strict=True)}
                     for k, v in s.items()} for o, s in self.sensitivity.items()}
+        conf = {o: {k: {p: [clean(float(lo)), clean(float(hi))] for p, (lo, hi) in zip(self.parameters, v, strict=True)}
+                    for k, v in c.items()} for o, c in self.confidence.items()}
         return {"name": self.name, "workflow": self.workflow, "method": self.method,
                 "complete": self.complete, "n_samples": self.n_samples,
                 "n_flagged": self.n_flagged, "parameters": list(self.parameters),
                 "statistics": {o: {k: clean(v) for k, v in s.items()} for o, s in self.statistics.items()},
-                "sensitivity_method": self.sensitivity_method, "sensitivity": sens}
+                "sensitivity_method": self.sensitivity_method, "sensitivity": sens,
+                "confidence_interval": {"level": self.confidence_level, "method": "percentile bootstrap",
+                                        "resamples": self.n_bootstrap, "bounds": conf},
+                "warnings": list(self.warnings)}
 
 
-def analyse(store: Any) -> StudyReport:
-    """Statistics and sensitivity indices of every output of an opened :class:`StudyStore`.
+def _joined(output: str, messages: list[str]) -> list[str]:
+    """One message per output: ``"out: a; b"`` from ``["out: a", "out: b"]``."""
+    if not messages:
+        return []
+    return [f"{output}: " + "; ".join(m.removeprefix(f"{output}: ") for m in messages)]
+
+
+def analyse(store: Any, *, n_bootstrap: int = N_BOOTSTRAP, level: float = CONFIDENCE_LEVEL,
+            seed: int = 0, warn: bool = False) -> StudyReport:
+    """Statistics, sensitivity indices and their confidence intervals of every output of
+    an opened :class:`StudyStore`.
 
     Sobol' indices need the whole Saltelli design; an incomplete Saltelli study
-    uses the complete base blocks only. Raises :class:`CarpusError` when the folder
-    holds no result yet.
+    uses the complete base blocks only. Intervals: :func:`bootstrap_sobol` /
+    :func:`bootstrap_prcc` with ``n_bootstrap``, ``level`` and ``seed``. A sample too
+    small for meaningful indices gives one message per output in
+    ``StudyReport.warnings`` (and ``report.json``); with ``warn`` each is also issued as a
+    :class:`~carpus.study.store.StudyWarning`. Raises :class:`CarpusError` when the
+    folder holds no result yet.
     """
+    from carpus.study.store import StudyWarning
+
+    _check_bootstrap(n_bootstrap)
     definition = store.definition
     cols = store.arrays()
     n = len(cols["sample_id"])
@@ -202,6 +407,8 @@ def analyse(store: Any) -> StudyReport:
     x = np.column_stack([cols[p] for p in params])
     statistics = {o: quantiles(cols[o]) for o in outputs}
     sens: dict[str, dict[str, FloatArray]] = {}
+    conf: dict[str, dict[str, FloatArray]] = {}
+    notes: list[str] = []
     d = len(params)
     if definition.method == "saltelli":
         method = "sobol"
@@ -212,13 +419,24 @@ def analyse(store: Any) -> StudyReport:
             y[ids] = cols[o]
             r = sobol_indices_saltelli(y, d)
             sens[o] = {"first": r["first"], "total": r["total"]}
+            ci = bootstrap_sobol(y, d, n_bootstrap=n_bootstrap, level=level, seed=seed)
+            conf[o] = {"first": ci["first"], "total": ci["total"]}
+            notes += _joined(o, sample_size_warnings(method=method, n=int(r["n"]), d=d, output=o,
+                                                     intervals=conf[o]))
     else:
         method = "prcc"
         for o in outputs:
             sens[o] = {"prcc": prcc_indices(x, cols[o]), "src": src_indices(x, cols[o])}
+            conf[o] = {"prcc": bootstrap_prcc(x, cols[o], n_bootstrap=n_bootstrap, level=level, seed=seed)}
+            n_ok = int(np.count_nonzero(np.isfinite(cols[o]) & np.all(np.isfinite(x), axis=1)))
+            notes += _joined(o, sample_size_warnings(method=method, n=n_ok, d=d, output=o,
+                                                     intervals=conf[o]))
+    for message in notes if warn else ():
+        warnings.warn(f"study {definition.name!r}: {message}", StudyWarning, stacklevel=2)
     return StudyReport(
         name=definition.name, workflow=definition.workflow, method=definition.method,
         parameters=params, outputs=outputs, n_samples=n,
         n_flagged=int(np.count_nonzero(cols["status"])), statistics=statistics,
         sensitivity_method=method, sensitivity=sens, values=cols,
-        complete=len(store.pending()) == 0)
+        complete=len(store.pending()) == 0, confidence=conf, confidence_level=level,
+        n_bootstrap=n_bootstrap, warnings=tuple(notes))
