@@ -126,6 +126,8 @@ def test_bounds_file_is_validated(tmp_path: Path) -> None:
         'strength = ["a", 1.0]\n': r"field strength\[0\]: Input should be a valid number",
         "strenght = [0.5, 1.0]\n": "field strenght: Extra inputs are not permitted",
         'relative = ["strength"]\n': "field relative: 'strength' cannot be relative",
+        'relative = []\n': "field relative: tendon_slack_length is not relative, so its "
+                           "bounds are in m",
         "c1 = [-0.5, \n": "not valid TOML",
     }
     for text, message in cases.items():

@@ -8,7 +8,8 @@ Free parameters (names as in ``free``) and bounds of spec 2.6 /
 ``shape`` (A)          per MTU    absolute [-2.999, -0.001]
 ``tendon_slack_length``  per MTU  relative [0.85, 1.15] × initial
 ``optimal_fiber_length`` per MTU  relative [0.85, 1.15] × initial [DEFAULT]
-``strength``           per group  absolute [0.5, 2.5] (flexors, extensors)
+``strength``           per group  [0.5, 2.5] (flexors, extensors), × the torque gain
+                                  (``strength_scale="torque"``) or absolute
 ``delay``              shared     absolute [0, 0.1] s [DEFAULT], off by default
 =====================  =========  =================================
 
@@ -16,12 +17,20 @@ Objective (CEINMS ``MinTorqueError``)::
 
     f = Σ_trials [ Σ_k (τ_exp - τ_est)^2 / Var(τ_exp) + P_trial ] / N_frames
 
+Torque scale: excitations are normalised to 1, so the torque's scale is carried by the
+strengths. With ``strength_scale="torque"`` (default) the starting strengths and their
+bounds are multiplied by the least-squares gain of the measured torque on the initial
+model's torque, so a participant weaker or stronger than the initial model is within
+reach [DEFAULT; CEINMS bounds the strength absolutely].
+
 Optimisers: ``"fast"`` (default) — projected Levenberg–Marquardt on the scaled
 box (normal equations, so no large SVD) with a structured forward-difference
 Jacobian (MTUs are independent, so one extra run per parameter *type* gives the
 columns of all six MTUs; strength columns are exact, since the EET fibre length does
 not depend on s) and multi-start; ``"annealing"`` — the Corana et al. 1987 simulated
-annealing of CEINMS ``SimulatedAnnealing.cpp`` with its settings and seed.
+annealing of CEINMS ``SimulatedAnnealing.cpp`` with its settings and seed, which warns
+(:class:`AnnealingNotConvergedWarning`) when it stops at its evaluation budget before its
+convergence test; :data:`BUDGET_ANNEALING` is carpus's budget for it.
 """
 
 from __future__ import annotations
@@ -153,11 +162,15 @@ class BoundsDocument(StrictSchema):
 
     @field_validator("relative")
     @classmethod
-    def _relative(cls, v: list[str] | None) -> list[str] | None:
+    def _relative(cls, v: list[str] | None, info: ValidationInfo) -> list[str] | None:
         for r in v or ():
             if r not in ("tendon_slack_length", "optimal_fiber_length"):
                 raise ValueError(f"{r!r} cannot be relative; only tendon_slack_length and "
                                  "optimal_fiber_length")
+        for name in ("tendon_slack_length", "optimal_fiber_length"):
+            if v is not None and name not in v and info.data.get(name) is None:
+                raise ValueError(f"{name} is not relative, so its bounds are in m: give them "
+                                 f"({name} = [low, high])")
         return v
 
     def bounds(self, base: Bounds | None = None) -> Bounds:
