@@ -52,9 +52,17 @@ rate = 2.0
 
 ZYGOTE = r"""
 import json, os, sys
-import carpus.cli.main, carpus.cli.study, carpus.study.runner, carpus.study.workflows
-import carpus.study.sampling, pyarrow, pyarrow.parquet, scipy.stats, rich.progress
+import carpus.cli.main, carpus.cli.study, carpus.cli.progress, carpus.study.runner
+import carpus.study.sampling, carpus.study.workflows, pyarrow, pyarrow.parquet, scipy.stats
+import numpy as np
 from carpus.cli.main import main
+from carpus.study.definition import read_study
+from carpus.study.workflows import evaluate
+# warm the workflow's caches once (base model, wrap geometry, assembled QP, compiled
+# kernels): every forked run inherits them and starts computing chunks at once
+d = read_study(sys.argv[1])
+evaluate(d, np.array([[p.distribution.support()[0] for p in d.parameters]]))
+print(json.dumps({"ready": True}), flush=True)
 for line in sys.stdin:
     cmd = json.loads(line)
     if "wait" in cmd:
@@ -83,11 +91,16 @@ for line in sys.stdin:
 class Zygote:
     """A process with carpus imported that forks one child per CLI command."""
 
-    def __init__(self, cwd: Path):
-        self.proc = subprocess.Popen([sys.executable, "-c", ZYGOTE], stdin=subprocess.PIPE,
-                                     stdout=subprocess.PIPE, text=True, cwd=cwd)
+    def __init__(self, cwd: Path, toml: Path):
+        self.proc = subprocess.Popen([sys.executable, "-c", ZYGOTE, str(toml)],
+                                     stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
+                                     cwd=cwd)
+        self.ready = False  # it imports and warms up while the caller goes on
 
     def _ask(self, cmd: dict) -> dict:
+        if not self.ready:
+            assert json.loads(self.proc.stdout.readline()) == {"ready": True}
+            self.ready = True
         self.proc.stdin.write(json.dumps(cmd) + "\n")
         self.proc.stdin.flush()
         return json.loads(self.proc.stdout.readline())
@@ -112,16 +125,16 @@ def toml(tmp_path_factory) -> Path:
 
 
 @pytest.fixture(scope="module")
-def reference(toml, tmp_path_factory) -> dict:
-    """The uninterrupted serial run."""
+def reference(toml, zygote, tmp_path_factory) -> dict:
+    """The uninterrupted serial run (computed while the zygote starts)."""
     out = tmp_path_factory.mktemp("ref") / "study"
     run_study(read_study(toml), out, workers=1)
     return StudyStore.open(out).arrays()
 
 
 @pytest.fixture(scope="module")
-def zygote(tmp_path_factory):
-    z = Zygote(tmp_path_factory.mktemp("zygote"))
+def zygote(tmp_path_factory, toml):
+    z = Zygote(tmp_path_factory.mktemp("zygote"), toml)
     yield z
     z.close()
 
@@ -203,21 +216,33 @@ def test_sigkill_at_20_moments_then_resume_equals_uninterrupted_run(toml, refere
         (k, float(rng.uniform(0.0, 0.6)) if k == "delay" else float(rng.integers(1, 4)))
         for k in rng.choice(kinds, size=18, p=[0.2, 0.2, 0.25, 0.35])]
     states: list[str] = []
+    retries = 0
     for n, (kind, arg) in enumerate(plan):
         before_tok, before_rec = _token(out), _records(out)
         pid = zygote.spawn(args, tmp_path / f"run{n}.log")
-        if kind == "delay":
-            time.sleep(arg)
-        elif kind == "folder":  # created just before the lock, the lock before the manifest
-            _wait_for(out.exists, pid, spin=True)
-        elif kind == "lock":
-            _wait_for(lambda t=before_tok: _token(out) not in (None, t), pid, spin=True)
-        elif kind == "tmp":
-            _wait_for(lambda: _chunk_tmp(out), pid)
+        if kind == "folder":
+            # the window between the folder and its manifest is a few ms: under load the
+            # kill can land after it; then start afresh (at most 10 extra kills)
+            while True:
+                _wait_for(out.exists, pid, spin=True)
+                os.kill(pid, signal.SIGKILL)
+                code = zygote.wait(pid)
+                if not (out / "manifest.json").exists() or retries == 10:
+                    break
+                retries += 1
+                shutil.rmtree(out)
+                pid = zygote.spawn(args, tmp_path / f"run{n}.log")
         else:
-            _wait_for(lambda r=before_rec + arg: _records(out) >= r, pid)
-        os.kill(pid, signal.SIGKILL)
-        code = zygote.wait(pid)
+            if kind == "delay":
+                time.sleep(arg)
+            elif kind == "lock":
+                _wait_for(lambda t=before_tok: _token(out) not in (None, t), pid, spin=True)
+            elif kind == "tmp":
+                _wait_for(lambda: _chunk_tmp(out), pid)
+            else:
+                _wait_for(lambda r=before_rec + arg: _records(out) >= r, pid)
+            os.kill(pid, signal.SIGKILL)
+            code = zygote.wait(pid)
         states.append("finished" if code == 0 else "no folder" if not out.exists() else
                       "no manifest" if not (out / "manifest.json").exists() else
                       f"{_records(out)} chunks")
@@ -237,7 +262,7 @@ def test_sigkill_at_20_moments_then_resume_equals_uninterrupted_run(toml, refere
                  or p.name.startswith(LOCK_NAME)]
     assert leftovers == []
     _same(StudyStore.open(out).arrays(), reference)
-    print("states left by the kills:", states)
+    print("states left by the kills:", states, "extra kills:", retries)
     assert sum(s in ("no folder", "no manifest") for s in states) >= 1, states
 
 
