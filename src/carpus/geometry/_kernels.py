@@ -99,14 +99,28 @@ def wrap_many(p, q, c, a, s, r, out):
                  a[i, 0], a[i, 1], a[i, 2], s[i, 0], s[i, 1], s[i, 2], r[i], out[i])
 
 
-@njit(cache=True)
-def _body_point_jacobian(w, v, seg, x, y, z, out):
-    """out[:, j] = W[seg][:, j] x (x, y, z) + V[seg][:, j] for one pose."""
-    for j in range(w.shape[2]):
-        wx, wy, wz = w[seg, 0, j], w[seg, 1, j], w[seg, 2, j]
-        out[0, j] = wy * z - wz * y + v[seg, 0, j]
-        out[1, j] = wz * x - wx * z + v[seg, 1, j]
-        out[2, j] = wx * y - wy * x + v[seg, 2, j]
+@njit(cache=True, inline="always")
+def _body_point_jacobian(w, v, n, seg, x, y, z, out, k):
+    """out[k, :, j] = W[n, seg][:, j] x (x, y, z) + V[n, seg][:, j] (one pose ``n``).
+
+    Full arrays and indices, no views: a view per point cost more than the arithmetic
+    in the forward-dynamics right-hand side (array structs and reference counts).
+    """
+    for j in range(w.shape[3]):
+        wx, wy, wz = w[n, seg, 0, j], w[n, seg, 1, j], w[n, seg, 2, j]
+        out[k, 0, j] = wy * z - wz * y + v[n, seg, 0, j]
+        out[k, 1, j] = wz * x - wx * z + v[n, seg, 1, j]
+        out[k, 2, j] = wx * y - wy * x + v[n, seg, 2, j]
+
+
+@njit(cache=True, inline="always")
+def _body_point_jacobian_2d(w, v, n, seg, x, y, z, out):
+    """:func:`_body_point_jacobian` into a (3, n_dof) ``out``."""
+    for j in range(w.shape[3]):
+        wx, wy, wz = w[n, seg, 0, j], w[n, seg, 1, j], w[n, seg, 2, j]
+        out[0, j] = wy * z - wz * y + v[n, seg, 0, j]
+        out[1, j] = wz * x - wx * z + v[n, seg, 1, j]
+        out[2, j] = wx * y - wy * x + v[n, seg, 2, j]
 
 
 def _point_paths(rot, trans, wjac, vjac, q, pt_seg, pt_local, n_points, cond_coord, cond_lo,
@@ -169,7 +183,7 @@ def _one_pose(n, rot, trans, wjac, vjac, q, pt_seg, pt_local, n_points, cond_coo
             for i in range(3):
                 x[k, i] = (rot[n, s, i, 0] * lx + rot[n, s, i, 1] * ly + rot[n, s, i, 2] * lz
                            + trans[n, s, i])
-            _body_point_jacobian(wjac[n], vjac[n], s, x[k, 0], x[k, 1], x[k, 2], jac[k])
+            _body_point_jacobian(wjac, vjac, n, s, x[k, 0], x[k, 1], x[k, 2], jac, k)
         total = 0.0
         for j in range(n_dof):
             out_arm[n, m, j] = 0.0
@@ -223,8 +237,8 @@ def _one_pose(n, rot, trans, wjac, vjac, q, pt_seg, pt_local, n_points, cond_coo
             seg_len = math.sqrt(dx * dx + dy * dy + dz * dz)
             total += best[1] - seg_len
             s = cyl_seg[chosen]
-            _body_point_jacobian(wjac[n], vjac[n], s, x[i0, 0], x[i0, 1], x[i0, 2], jc_p)
-            _body_point_jacobian(wjac[n], vjac[n], s, x[i1, 0], x[i1, 1], x[i1, 2], jc_q)
+            _body_point_jacobian_2d(wjac, vjac, n, s, x[i0, 0], x[i0, 1], x[i0, 2], jc_p)
+            _body_point_jacobian_2d(wjac, vjac, n, s, x[i1, 0], x[i1, 1], x[i1, 2], jc_q)
             for j in range(n_dof):
                 wrapped = 0.0
                 plain = 0.0
