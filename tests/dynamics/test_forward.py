@@ -15,6 +15,7 @@ from carpus.errors import CarpusError, SpecError
 
 TIGHT = I.ExplicitSettings(rtol=1e-10, atol=1e-12)
 TIGHT_IMPLICIT = I.ImplicitSettings(rtol=1e-10, atol=1e-12)
+TIGHT_8 = I.ExplicitSettings(rtol=1e-10, atol=1e-12, order=8)
 
 
 @pytest.fixture(scope="module")
@@ -30,15 +31,17 @@ def _energy(model, q, qd):
     return ke + gravity_potential(model, q)
 
 
-@pytest.mark.parametrize("settings", [TIGHT, TIGHT_IMPLICIT], ids=["dopri5", "radau5"])
+@pytest.mark.parametrize("settings", [TIGHT, TIGHT_8, TIGHT_IMPLICIT],
+                         ids=["dopri5", "dop853", "radau5"])
 def test_energy_is_conserved_without_muscles(skeleton_only, settings):
     x0 = carpus.State(q=np.deg2rad([40.0, 10.0]), qdot=np.array([1.0, -2.0]))
     r = simulate(skeleton_only, None, (0.0, 2.0), x0, settings=settings)
     assert r.ok, r.message
     e = _energy(skeleton_only, r.q[0], r.qdot[0])
     assert np.ptp(r.q[0, :, 0]) > 1.0  # it swings
-    # measured drift 9e-11 J (dopri5) and 8e-12 J (radau5) on ~0.6 J of motion
+    # measured drift 9e-11 J (dopri5), 6e-12 J (dop853) and 8e-12 J (radau5) on ~0.6 J
     assert np.abs(e - e[0]).max() < 9e-10
+    assert r.method == settings.method
 
 
 def test_batch_equals_single_runs(skeleton_only):

@@ -101,6 +101,11 @@ def test_schutte_wrist_matches_opensim_manager(wrist6):
     r = simulate(model, ctl, (0.0, 1.0), x0, settings=TIGHT)
     # measured 1.2e-5 deg (OpenSim's own error at accuracy 1e-8 is 1.3e-5 deg)
     assert np.abs(_flexion_deviation(model, r, ref.coordinate_names) - ref.q).max() < 1.2e-4
+    # DOP853 at rtol 1e-8: measured 1.7e-5 deg from OpenSim, 6.2e-6 deg from DP5 at 1e-10
+    r8 = simulate(model, ctl, (0.0, 1.0), x0, settings=I.ExplicitSettings(rtol=1e-8, atol=1e-8, order=8))
+    assert r8.ok and r8.method == "dop853"
+    assert np.abs(_flexion_deviation(model, r8, ref.coordinate_names) - ref.q).max() < 1.2e-4
+    assert np.abs(np.rad2deg(r8.q - r.q)).max() < 5e-5
 
 
 @pytest.mark.parametrize("muscle_class", ["Thelen2003Muscle", "Millard2012EquilibriumMuscle"])

@@ -26,6 +26,7 @@ from carpus.dynamics.integrators import (
     STATUS_TOO_MANY_STEPS,
     ExplicitSettings,
     ImplicitSettings,
+    dop853,
     dopri5,
     integrator_function,
     radau5,
@@ -93,8 +94,8 @@ def _run(kernel, prob, y0, t_out, *, rtol=1e-13, atol=1e-15, h=0.0, fixed=False,
     y_end = np.empty(y0.size)
     a = np.full(y0.size, atol)
     ms = h if fixed else 0.0
-    if kernel is dopri5:
-        res = dopri5(_rhs, (p, log), y0, t_out, bp, rtol, a, h, ms, max_steps, out, y_end,
+    if kernel is dopri5 or kernel is dop853:
+        res = kernel(_rhs, (p, log), y0, t_out, bp, rtol, a, h, ms, max_steps, out, y_end,
                      stiffness, fixed)
     else:
         res = radau5(_rhs, (p, log), y0, t_out, bp, rtol, a, h, ms, max_steps, out, y_end, fixed)
@@ -143,6 +144,17 @@ def test_dormand_prince_order_conditions():
     np.testing.assert_allclose(itg._DP_P.sum(axis=1), itg._DP_B, atol=1e-15)
 
 
+def test_dop853_tableau_order_conditions():
+    # the tableau's numbers against the conditions they must meet (measured <= 1e-15)
+    a, c = itg._H8_A, itg._H8_C
+    np.testing.assert_allclose(a.sum(axis=1), c, atol=2e-15)
+    b, cc = a[12, :12], c[:12]
+    for k in range(1, 9):  # quadrature conditions up to order 8
+        assert b @ cc ** (k - 1) == pytest.approx(1 / k, abs=2e-15)
+    assert abs(itg._H8_E5.sum()) < 1e-15 and abs(itg._H8_E3.sum()) < 1e-15
+    assert c[11] == c[12] == 1.0  # the stiffness test compares two stages at t + h
+
+
 # ----------------------------------------------------------------------------- order
 def _fixed_step_errors(kernel, prob, y0, exact, t_end=4.0, steps=(0.4, 0.2, 0.1, 0.05)):
     end, dense = [], []
@@ -177,7 +189,32 @@ def test_radau5_is_fifth_order_at_the_steps_and_its_dense_output_fourth():
     assert np.all(np.abs(dense - 4.0) < 0.4), dense
 
 
-@pytest.mark.parametrize("kernel", [dopri5, radau5], ids=["dopri5", "radau5"])
+def test_dop853_is_eighth_order_at_the_steps_and_in_between():
+    # measured log2 error ratios per halved step (h = 0.8 ... 0.2): oscillator end 8.05
+    # 8.03, dense 8.01 8.00; logistic dense (h = 0.8 ... 0.1) 7.60 7.95 7.59
+    end, dense = _fixed_step_errors(dop853, [OSC], [1.0, 0.0], _osc, steps=(0.8, 0.4, 0.2))
+    assert np.all(np.abs(end - 8.0) < 0.4) and np.all(np.abs(dense - 8.0) < 0.4), (end, dense)
+    _, dense = _fixed_step_errors(dop853, [LOGISTIC], [0.1], _logistic, steps=(0.8, 0.4, 0.2, 0.1))
+    assert np.all(dense > 7.0) and np.all(dense < 8.6), dense
+
+
+def test_dop853_reports_stiffness_quickly():
+    # measured: status 4 after 19 accepted steps at t = 0.038 s (Van der Pol, mu = 1000)
+    res, _, _ = _run(dop853, [VDP, 1000.0], [2.0, 0.0], T_VDP, rtol=1e-6, atol=1e-6)
+    assert res[0] == STATUS_STIFF and res[1] < 300 and res[4] < 0.4
+
+
+def test_dop853_takes_fewer_steps_than_dopri5_at_tight_tolerances():
+    # oscillator to 1e-10 over 10 s: measured 29 steps (434 evaluations with the dense
+    # output's extra stages) against dopri5's 241 steps
+    t_out = np.linspace(0.0, 10.0, 101)
+    r8, out8, _ = _run(dop853, [OSC], [1.0, 0.0], t_out, rtol=1e-10, atol=1e-10)
+    r5, _, _ = _run(dopri5, [OSC], [1.0, 0.0], t_out, rtol=1e-10, atol=1e-10)
+    assert r8[0] == r5[0] == STATUS_OK and 3 * r8[1] < r5[1]
+    assert np.abs(out8 - _osc(t_out)).max() < 50 * 1e-10
+
+
+@pytest.mark.parametrize("kernel", [dopri5, dop853, radau5], ids=["dopri5", "dop853", "radau5"])
 def test_global_error_is_proportional_to_the_tolerance(kernel):
     # error over 101 output times (dense output) for rtol = atol = 1e-4 ... 1e-10;
     # measured slopes of log(err) vs log(tol): dopri5 1.00 (oscillator), 0.80 (logistic);
@@ -193,7 +230,7 @@ def test_global_error_is_proportional_to_the_tolerance(kernel):
 
 
 # ----------------------------------------------------------------------------- breakpoints
-@pytest.mark.parametrize("kernel", [dopri5, radau5], ids=["dopri5", "radau5"])
+@pytest.mark.parametrize("kernel", [dopri5, dop853, radau5], ids=["dopri5", "dop853", "radau5"])
 def test_breakpoint_gives_the_exact_piecewise_solution(kernel):
     # measured max error over t_out: with the breakpoint 7.3e-10 (dopri5, 13 steps, 0
     # rejected), 7.2e-10 (radau5, 29 steps); without it 3.4e-7 with 16 rejections
@@ -324,7 +361,7 @@ def test_radau5_solves_robertson_with_per_component_atol():
 
 
 # ----------------------------------------------------------------------------- failures
-@pytest.mark.parametrize("kernel", [dopri5, radau5], ids=["dopri5", "radau5"])
+@pytest.mark.parametrize("kernel", [dopri5, dop853, radau5], ids=["dopri5", "dop853", "radau5"])
 def test_failed_rhs_stops_at_the_last_accepted_state(kernel):
     t_out = np.linspace(0.0, 1.0, 11)
     res, out, y_end = _run(kernel, [FAILS, 0.5], [1.0], t_out, rtol=1e-8, atol=1e-10)
@@ -337,7 +374,7 @@ def test_failed_rhs_stops_at_the_last_accepted_state(kernel):
     assert y_end[0] == pytest.approx(math.exp(-t_reached), rel=1e-7)
 
 
-@pytest.mark.parametrize("kernel", [dopri5, radau5], ids=["dopri5", "radau5"])
+@pytest.mark.parametrize("kernel", [dopri5, dop853, radau5], ids=["dopri5", "dop853", "radau5"])
 def test_blow_up_is_a_step_size_underflow(kernel):
     # y' = y^2 from 1: the solution leaves the floats near t = 1 (measured t = 1 + 5e-10)
     t_out = np.linspace(0.0, 2.0, 11)
@@ -348,7 +385,7 @@ def test_blow_up_is_a_step_size_underflow(kernel):
     np.testing.assert_allclose(out[t_out < 0.99, 0], 1.0 / (1.0 - t_out[t_out < 0.99]), rtol=1e-6)
 
 
-@pytest.mark.parametrize("kernel", [dopri5, radau5], ids=["dopri5", "radau5"])
+@pytest.mark.parametrize("kernel", [dopri5, dop853, radau5], ids=["dopri5", "dop853", "radau5"])
 def test_max_steps(kernel):
     res, out, _ = _run(kernel, [LOTKA], [10.0, 5.0], np.linspace(0.0, 15.0, 11), rtol=1e-8,
                        atol=1e-10, max_steps=50)
@@ -358,8 +395,9 @@ def test_max_steps(kernel):
 
 # ----------------------------------------------------------------------------- scipy agreement
 @pytest.mark.parametrize("settings", [ExplicitSettings(rtol=1e-10, atol=1e-10),
+                                      ExplicitSettings(rtol=1e-10, atol=1e-10, order=8),
                                       ImplicitSettings(rtol=1e-10, atol=1e-10)],
-                         ids=["dopri5", "radau5"])
+                         ids=["dopri5", "dop853", "radau5"])
 def test_agrees_with_scipy_dop853_on_lotka_volterra(settings):
     # measured max |diff| against DOP853 at rtol = atol = 1e-13 (|y| <= 12.1): dopri5
     # 2.6e-8 (scipy's own RK45 at the same tolerance: 3.9e-8), radau5 1.1e-9
@@ -408,6 +446,11 @@ def test_settings_defaults_methods_and_kernels():
         1e-8, 1e-10, 0.0, 1_000_000, 0.0, True)
     assert (i.rtol, i.atol, i.max_step, i.max_steps, i.h0) == (1e-8, 1e-10, 0.0, 200_000, 0.0)
     assert integrator_function(e) is dopri5 and integrator_function(i) is radau5
+    e8 = ExplicitSettings(order=8)
+    assert e8.method == "dop853" and integrator_function(e8) is dop853
+    for bad in (4, 8.0, True, "8"):
+        with pytest.raises(SpecError, match="order must be 5"):
+            ExplicitSettings(order=bad)
     with pytest.raises(CarpusError, match="ExplicitSettings or ImplicitSettings"):
         integrator_function("dopri5")
 

@@ -84,6 +84,8 @@ FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
 TENDON_MODES = ("model", "rigid", "equilibrium")
+METHOD_CODES = {"dopri5": 0, "radau5": 1, "dop853": 2}
+METHOD_NAMES = {v: k for k, v in METHOD_CODES.items()}
 
 #: Member status: the integrator's codes, plus the model's own failures.
 STATUS_MESSAGES: dict[int, str] = dict(I.STATUS_MESSAGES)
@@ -133,7 +135,7 @@ class Simulation:
     message : N strings: "ok" or what went wrong, with the time and state.
     t_reached : (N,) s; n_steps, n_rejected, n_rhs : (N,) int.
     coordinate_names, muscle_names : the model's names.
-    method : "dopri5" or "radau5"; wall_time : s spent integrating.
+    method : "dopri5", "dop853" or "radau5"; wall_time : s spent integrating.
     Rows past a member's ``t_reached`` are NaN.
     """
 
@@ -617,12 +619,13 @@ def _run(method: int, shared: tuple, member: tuple, work: tuple, y0: FloatArray,
          max_step: float, max_steps: int, detect: bool, out: FloatArray, y_end: FloatArray,
          fout: FloatArray, fixed_step: float = 0.0) -> tuple:
     data = (shared, member, work, fout)
-    if method == 0:
+    if method in (0, 2):
+        kernel = _BOUND.dopri5 if method == 0 else _BOUND.dop853
         if fixed_step > 0.0:
-            return _BOUND.dopri5(data, y0, t_out, breaks, rtol, atol, fixed_step, fixed_step,
-                                 max_steps, out, y_end, False, True)
-        return _BOUND.dopri5(data, y0, t_out, breaks, rtol, atol, h0, max_step, max_steps,
-                             out, y_end, detect, False)
+            return kernel(data, y0, t_out, breaks, rtol, atol, fixed_step, fixed_step,
+                          max_steps, out, y_end, False, True)
+        return kernel(data, y0, t_out, breaks, rtol, atol, h0, max_step, max_steps, out, y_end,
+                      detect, False)
     return _BOUND.radau5(data, y0, t_out, breaks, rtol, atol, h0, max_step, max_steps, out,
                          y_end, False)
 
@@ -758,7 +761,7 @@ def simulate(
     x0_list = x0_list * n if len(x0_list) == 1 else x0_list
     if settings is None:
         settings = I.ExplicitSettings()
-    method = 0 if settings.method == "dopri5" else 1
+    method = METHOD_CODES[settings.method]
     if t_out is None:
         step = float(report_interval)
         if not (step > 0 and math.isfinite(step)):
@@ -939,4 +942,4 @@ def _assemble(model: Model, packed: _Packed, members, works, times, results, met
                       t_reached=t_reached, n_steps=stats[:, 0], n_rejected=stats[:, 1],
                       n_rhs=stats[:, 2], coordinate_names=model.coordinate_names,
                       muscle_names=model.muscle_names,
-                      method="dopri5" if method == 0 else "radau5", wall_time=wall)
+                      method=METHOD_NAMES[method], wall_time=wall)

@@ -119,6 +119,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from carpus._readonly import frozen
+from carpus.dynamics import _dop853_tableau as _tab8
 from carpus.errors import CarpusError, SpecError
 
 __all__ = [
@@ -134,6 +135,7 @@ __all__ = [
     "ExplicitSettings",
     "ImplicitSettings",
     "Solution",
+    "dop853",
     "dopri5",
     "integrator_function",
     "radau5",
@@ -187,6 +189,14 @@ _DP_P = np.array([
     [0, -282668133 / 205662961, 2019193451 / 616988883, -1453857185 / 822651844],
     [0, 40617522 / 29380423, -110615467 / 29380423, 69997945 / 29380423],
 ], dtype=np.float64)
+
+
+# ----------------------------------------------------------------------------- DOP853
+_H8_A = np.ascontiguousarray(_tab8.A)
+_H8_C = np.ascontiguousarray(_tab8.C)
+_H8_E5 = np.ascontiguousarray(_tab8.E5)
+_H8_E3 = np.ascontiguousarray(_tab8.E3)
+_H8_D = np.ascontiguousarray(_tab8.D)
 
 
 # ----------------------------------------------------------------------------- Radau IIA
@@ -764,6 +774,235 @@ def dopri5(rhs: Any, data: Any, y0: Any, t_out: Any, breakpoints: Any, rtol: flo
     return status, n_steps, n_rej, n_rhs, t
 
 
+# ----------------------------------------------------------------------------- DOP853 pieces (cached)
+@numba.njit(cache=True)
+def _h8_stage_state(y: Any, K: Any, s: int, h: float, y_st: Any) -> None:  # pragma: no cover
+    """``y_st = y + h sum_{r<s} A_sr K_r`` (stage ``s`` = 12 gives ``y_new``)."""
+    for c in range(y.shape[0]):
+        acc = 0.0
+        for r in range(s):
+            acc += _H8_A[s, r] * K[r, c]
+        y_st[c] = y[c] + h * acc
+
+
+@numba.njit(cache=True)
+def _h8_error(y: Any, y_new: Any, K: Any, h: float, atol: Any, rtol: float) -> float:  # pragma: no cover
+    """Hairer's DOP853 error norm: the 5th-order estimate, damped where the 3rd-order
+    one is small (HNW 1993, II.10, eq. 10.17); inf when non-finite."""
+    if not (_all_finite(y_new) and _all_finite(K[12])):
+        return np.inf
+    n = y.shape[0]
+    e5 = 0.0
+    e3 = 0.0
+    for c in range(n):
+        a = 0.0
+        b = 0.0
+        for r in range(13):
+            a += _H8_E5[r] * K[r, c]
+            b += _H8_E3[r] * K[r, c]
+        sk = atol[c] + rtol * max(abs(y[c]), abs(y_new[c]))
+        e5 += (a / sk) ** 2
+        e3 += (b / sk) ** 2
+    if e5 == 0.0 and e3 == 0.0:
+        return 0.0
+    return abs(h) * e5 / math.sqrt((e5 + 0.01 * e3) * n)
+
+
+@numba.njit(cache=True)
+def _h8_stiffness(K: Any, y_new: Any, y_12: Any, h: float, n_stiff: int,
+                  n_nonstiff: int) -> tuple[int, int]:  # pragma: no cover
+    """DOP853's test: ``h |f(y_new) - f(y_12)| / |y_new - y_12| > 6.1`` (both at t + h)."""
+    num = 0.0
+    den = 0.0
+    for c in range(y_new.shape[0]):
+        num += (K[12, c] - K[11, c]) ** 2
+        den += (y_new[c] - y_12[c]) ** 2
+    if den > 0.0:
+        if h * math.sqrt(num / den) > 6.1:
+            return n_stiff + 1, 0
+        n_nonstiff += 1
+        if n_nonstiff == 6:
+            return 0, n_nonstiff
+    return n_stiff, n_nonstiff
+
+
+@numba.njit(cache=True)
+def _h8_dense_coefficients(y: Any, y_new: Any, K: Any, h: float, F: Any) -> None:  # pragma: no cover
+    """The 7 rows of the 7th-order interpolant (HNW 1993, II.6, DOP853's CONTD8)."""
+    for c in range(y.shape[0]):
+        dy = y_new[c] - y[c]
+        F[0, c] = dy
+        F[1, c] = h * K[0, c] - dy
+        F[2, c] = 2.0 * dy - h * (K[12, c] + K[0, c])
+        for i in range(4):
+            acc = 0.0
+            for r in range(16):
+                acc += _H8_D[i, r] * K[r, c]
+            F[3 + i, c] = h * acc
+
+
+@numba.njit(cache=True)
+def _h8_dense(out: Any, io: int, t_out: Any, t: float, t_new: float, h: float, y: Any,
+              F: Any) -> int:  # pragma: no cover
+    """The interpolant at the output times in ``(t, t_new]``; the next row index."""
+    n = y.shape[0]
+    while io < t_out.shape[0] and t_out[io] <= t_new:
+        x = (t_out[io] - t) / h
+        for c in range(n):
+            acc = 0.0
+            for i in range(6, -1, -1):
+                acc += F[i, c]
+                acc *= x if (6 - i) % 2 == 0 else 1.0 - x
+            out[io, c] = y[c] + acc
+        io += 1
+    return io
+
+
+@numba.njit
+def dop853(rhs: Any, data: Any, y0: Any, t_out: Any, breakpoints: Any, rtol: float, atol: Any,
+           h0: float, max_step: float, max_steps: int, out: Any, y_end: Any,
+           detect_stiffness: bool = True,
+           fixed_step: bool = False) -> tuple[int, int, int, int, float]:  # pragma: no cover
+    """Dormand-Prince 8(5,3) (Hairer's DOP853) with 7th-order dense output.
+
+    The arguments and returns of :func:`dopri5`. Per step 12 evaluations (the 13th,
+    at the new state, is the next step's first, FSAL), and 3 more for the dense output
+    when an output time falls inside the step.
+    """
+    n = y0.shape[0]
+    t = t_out[0]
+    t_end = t_out[t_out.shape[0] - 1]
+    K = np.empty((16, n))
+    F = np.empty((7, n))
+    y = np.empty(n)
+    y_new = np.empty(n)
+    y_st = np.empty(n)
+    y_12 = np.empty(n)
+    _copy(y0, y)
+    _start(y0, out, y_end)
+    io = 1
+    ib = _skip_breakpoints(t, breakpoints, 0)
+    on_bp = ib > 0 and breakpoints[ib - 1] == t
+    n_steps = 0
+    n_rej = 0
+    n_rhs = 1
+    if rhs(_up(t) if on_bp else t, y, K[0], data) != 0:
+        return STATUS_RHS_FAILED, 0, 0, n_rhs, t
+    if fixed_step:
+        h = h0 if h0 > 0 else (max_step if max_step > 0 else t_end - t)
+    elif h0 > 0:
+        h = h0
+    else:
+        hp, _, _, t_lo, t_hi, _, _, _ = _step_plan(t, t_end - t, t_end, breakpoints, ib, on_bp,
+                                                   max_step)
+        h = _initial_step(rhs, data, t_lo, y, K[0], 0.125, rtol, atol, hp, t_hi, y_st, y_new)
+        n_rhs += 1
+    rejected = False
+    rhs_failed_last = False
+    n_stiff = 0
+    n_nonstiff = 0
+    status = STATUS_OK
+    while t < t_end:
+        if n_steps + n_rej >= max_steps:
+            status = STATUS_TOO_MANY_STEPS
+            break
+        h, h_try, t_new, t_lo, t_hi, last, stop_bp, underflow = _step_plan(
+            t, h, t_end, breakpoints, ib, on_bp, max_step)
+        if underflow:
+            status = STATUS_RHS_FAILED if rhs_failed_last else STATUS_STEP_UNDERFLOW
+            break
+        failed = False
+        for s in range(1, 12):
+            _h8_stage_state(y, K, s, h, y_st)
+            if s == 11:
+                _copy(y_st, y_12)
+            if rhs(_clamp(t + _H8_C[s] * h, t_lo, t_hi), y_st, K[s], data) != 0:
+                failed = True
+                break
+        if not failed:
+            _h8_stage_state(y, K, 12, h, y_new)
+            failed = rhs(t_hi, y_new, K[12], data) != 0
+        n_rhs += 12
+        if failed:
+            if fixed_step:
+                status = STATUS_RHS_FAILED
+                break
+            rhs_failed_last = True
+            n_rej += 1
+            rejected = True
+            h = 0.25 * h
+            continue
+        rhs_failed_last = False
+        err_norm = _h8_error(y, y_new, K, h, atol, rtol)
+        if fixed_step:
+            if not math.isfinite(err_norm):
+                status = STATUS_STEP_UNDERFLOW
+                break
+            h_new = h_try
+        else:
+            if not math.isfinite(err_norm):
+                n_rej += 1
+                rejected = True
+                h = 0.2 * h
+                continue
+            fac11 = err_norm ** 0.125
+            if err_norm > 1.0:
+                n_rej += 1
+                rejected = True
+                h = h / min(3.0, fac11 / 0.9)
+                continue
+            # DOP853's controller: growth <= 6, decrease >= 1/3
+            fac = max(1.0 / 6.0, min(3.0, fac11 / 0.9))
+            h_new = h / fac
+            if rejected:
+                h_new = min(h_new, h)
+            elif last and h_try > h_new:
+                h_new = min(h_try, 6.0 * h_new)
+        # the dense output's three extra stages, only for an accepted step with outputs
+        dense = io < t_out.shape[0] and t_out[io] <= t_new
+        if dense:
+            for s in range(13, 16):
+                _h8_stage_state(y, K, s, h, y_st)
+                n_rhs += 1
+                if rhs(_clamp(t + _H8_C[s] * h, t_lo, t_hi), y_st, K[s], data) != 0:
+                    failed = True
+                    break
+            if failed:
+                if fixed_step:
+                    status = STATUS_RHS_FAILED
+                    break
+                rhs_failed_last = True
+                n_rej += 1
+                rejected = True
+                h = 0.25 * h
+                continue
+        n_steps += 1
+        if detect_stiffness:
+            n_stiff, n_nonstiff = _h8_stiffness(K, y_new, y_12, h, n_stiff, n_nonstiff)
+        if dense:
+            _h8_dense_coefficients(y, y_new, K, h, F)
+            io = _h8_dense(out, io, t_out, t, t_new, h, y, F)
+        t = t_new
+        _copy(y_new, y)
+        rejected = False
+        if last and stop_bp:
+            ib = _skip_breakpoints(t, breakpoints, ib)
+            on_bp = True
+            n_rhs += 1
+            if rhs(_up(t), y, K[0], data) != 0:
+                status = STATUS_RHS_FAILED
+                break
+        else:
+            on_bp = False
+            _copy(K[12], K[0])
+        if n_stiff >= 15:
+            status = STATUS_STIFF
+            break
+        h = h_new
+    _copy(y, y_end)
+    return status, n_steps, n_rej, n_rhs, t
+
+
 # ----------------------------------------------------------------------------- Radau IIA
 @numba.njit
 def radau5(rhs: Any, data: Any, y0: Any, t_out: Any, breakpoints: Any, rtol: float, atol: Any,
@@ -1013,7 +1252,7 @@ def _check_common(owner: str, s: Any) -> None:
 
 @dataclass(frozen=True, slots=True, kw_only=True)
 class ExplicitSettings:
-    """Settings of the explicit Dormand-Prince 5(4) integrator (:func:`dopri5`).
+    """Settings of the explicit Runge-Kutta integrators (:func:`dopri5`, :func:`dop853`).
 
     Attributes
     ----------
@@ -1034,9 +1273,11 @@ class ExplicitSettings:
         s; > 0: steps of this size without error control (shortened only at control
         breakpoints and output ends), for convergence studies and like-for-like
         comparisons with fixed-step engines; 0 (default): error-controlled.
+    order : int
+        5: Dormand-Prince 5(4) (:func:`dopri5`, default); 8: Hairer's DOP853
+        (:func:`dop853`), fewer steps at tight tolerances (rtol <= 1e-7 or so).
     """
 
-    method: ClassVar[str] = "dopri5"
     rtol: float = 1e-8
     atol: float | tuple[float, ...] = 1e-10
     max_step: float = 0.0
@@ -1044,8 +1285,17 @@ class ExplicitSettings:
     h0: float = 0.0
     detect_stiffness: bool = True
     fixed_step: float = 0.0
+    order: int = 5
+
+    @property
+    def method(self) -> str:
+        """"dopri5" (``order`` 5) or "dop853" (``order`` 8)."""
+        return "dopri5" if self.order == 5 else "dop853"
 
     def __post_init__(self) -> None:
+        if type(self.order) is not int or self.order not in (5, 8):
+            raise SpecError(f"ExplicitSettings.order must be 5 (Dormand-Prince 5(4)) or 8 "
+                            f"(DOP853); got {self.order!r}")
         _check_common("ExplicitSettings", self)
         _positive("ExplicitSettings", "fixed_step", self.fixed_step, zero_ok=True)
         if not isinstance(self.detect_stiffness, bool):
@@ -1089,7 +1339,7 @@ def integrator_function(settings: ExplicitSettings | ImplicitSettings) -> Any:
     out, y_end)``; :func:`dopri5` also takes ``detect_stiffness`` after ``y_end``.
     """
     if isinstance(settings, ExplicitSettings):
-        return dopri5
+        return dopri5 if settings.order == 5 else dop853
     if isinstance(settings, ImplicitSettings):
         return radau5
     raise CarpusError("integrator_function: settings must be ExplicitSettings or "
@@ -1118,7 +1368,7 @@ class Solution:
     t_reached : float
         s, the last accepted time.
     method : str
-        "dopri5" or "radau5".
+        "dopri5", "dop853" or "radau5".
     """
 
     t: FloatArray
@@ -1215,7 +1465,7 @@ def solve_ivp_compiled(rhs: Any, data: tuple[Any, ...], y0: Any, t_out: Any,
 
 
 # ----------------------------------------------------------------------------- cached binding
-_BOUND_TEMPLATES = ("_initial_step", "_fd_jacobian", "dopri5", "radau5")
+_BOUND_TEMPLATES = ("_initial_step", "_fd_jacobian", "dopri5", "dop853", "radau5")
 _DEF_WITH_RHS = re.compile(r"^def (\w+)\(rhs: Any, ", re.MULTILINE)
 _HELPER_CALL = re.compile(r"\b(_initial_step|_fd_jacobian)\(rhs, ")
 
@@ -1229,6 +1479,7 @@ class BoundIntegrators:
 
     dopri5: Any
     radau5: Any
+    dop853: Any
 
 
 def _bound_source(fn: Any) -> tuple[str, int]:
@@ -1274,4 +1525,5 @@ def bind(rhs: Any, tag: str) -> BoundIntegrators:
         fn.__name__ = f"{name}_{tag}"
         compiled[name] = numba.njit(cache=True, nogil=True)(fn)
         namespace[name] = compiled[name]
-    return BoundIntegrators(dopri5=compiled["dopri5"], radau5=compiled["radau5"])
+    return BoundIntegrators(dopri5=compiled["dopri5"], radau5=compiled["radau5"],
+                            dop853=compiled["dop853"])
