@@ -206,7 +206,7 @@ def test_dop853_reports_stiffness_quickly():
 
 def test_dop853_takes_fewer_steps_than_dopri5_at_tight_tolerances():
     # oscillator to 1e-10 over 10 s: measured 29 steps (434 evaluations with the dense
-    # output's extra stages) against dopri5's 241 steps
+    # output's extra stages) against dopri5's 231 steps (1388 evaluations)
     t_out = np.linspace(0.0, 10.0, 101)
     r8, out8, _ = _run(dop853, [OSC], [1.0, 0.0], t_out, rtol=1e-10, atol=1e-10)
     r5, _, _ = _run(dopri5, [OSC], [1.0, 0.0], t_out, rtol=1e-10, atol=1e-10)
