@@ -205,7 +205,7 @@ O_LM, O_VM, O_PHI, O_FACT, O_FPAS, O_FT, O_EPS, O_RES, O_OK, O_ITER = range(10)
 N_OUT = 10
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _fiber_force(kinds, cp, mp, lm, vt, a):
     """Active force, passive force (N, along the fibre) and d(total)/d l_m (N/m).
 
@@ -223,7 +223,7 @@ def _fiber_force(kinds, cp, mp, lm, vt, a):
     return active, passive, dtotal
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _residual(kinds, cp, mp, lmt, vt, a, lm):
     """g = F_tendon - F_fibre cos(phi) and dg/dl_m at trial fibre length ``lm``."""
     h = mp[HEIGHT]
@@ -241,7 +241,7 @@ def _residual(kinds, cp, mp, lmt, vt, a, lm):
     return g, dg
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _fill(kinds, cp, mp, lmt, vm, vt, a, lm, rigid, ok, res, it, out):
     h = mp[HEIGHT]
     lts = mp[L_TS]
