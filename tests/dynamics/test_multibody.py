@@ -113,3 +113,47 @@ def test_lumped_rigid_groups_give_the_same_dynamics(opensim_dir):
         # measured <= 6e-16 of the largest entry
         np.testing.assert_allclose(m1, m0, rtol=0, atol=6e-15 * np.abs(m0).max())
         np.testing.assert_allclose(h1, h0, rtol=0, atol=6e-15 * np.abs(h0).max())
+
+
+def _geometry(model):
+    from carpus.dynamics.multibody import lumped_mass_properties
+
+    sk = skeleton(model)
+    geo = (sk.parent, sk.hinge_first, sk.hinge_count, sk.hinge_axis, sk.hinge_point,
+           sk.hinge_translation, sk.segment_rotation, sk.segment_offset, sk.hinge_offset,
+           np.ascontiguousarray(sk.hinge_gradient))
+    return geo, lumped_mass_properties(*geo, sk.mass, sk.com, sk.inertia)
+
+
+def test_constant_mass_matrix_of_rotors_equals_every_pose():
+    """Yao 2012's decoupled rotors: the matrix the forward core uses at every pose
+    equals the general mass matrix at random poses, and the bias forces vanish."""
+    from carpus.dynamics.multibody import constant_mass_matrix
+    from carpus.models.yao2012 import Yao2012Parameters
+    from carpus.models.yao2012_tremor import yao2012_tremor_model
+
+    model = yao2012_tremor_model(Yao2012Parameters(), "constant")
+    geo, lumped = _geometry(model)
+    m0 = constant_mass_matrix(*geo, *lumped, np.asarray(model.gravity, float))
+    assert m0 is not None
+    rng = np.random.default_rng(5)
+    q = rng.uniform(-1.5, 1.5, (20, model.n_dof))
+    qd = rng.uniform(-20, 20, (20, model.n_dof))
+    # measured: identical matrices (difference 0) and h = 0 exactly
+    np.testing.assert_allclose(mass_matrix(model, q), np.broadcast_to(m0, (20, 3, 3)),
+                               rtol=1e-12, atol=1e-18)
+    assert np.abs(bias_forces(model, q, qd)).max() < 1e-15
+
+
+def test_constant_mass_matrix_refuses_chains_and_off_axis_weight():
+    from carpus.dynamics.multibody import constant_mass_matrix
+
+    monsabert = carpus.load_model("monsabert2018")  # two hinges in series
+    geo, lumped = _geometry(monsabert)
+    assert constant_mass_matrix(*geo, *lumped, np.asarray(monsabert.gravity, float)) is None
+    pendulum = _pendulum(2.0, 0.3, 0.01)  # centre of mass 0.3 m off its axis, under gravity
+    geo, lumped = _geometry(pendulum)
+    assert constant_mass_matrix(*geo, *lumped, np.asarray(pendulum.gravity, float)) is None
+    # the same pendulum with gravity along its axis (z): constant, m l^2 + I
+    m0 = constant_mass_matrix(*geo, *lumped, np.array([0.0, 0.0, -9.81]))
+    assert m0 is not None and m0[0, 0] == pytest.approx(2.0 * 0.3 ** 2 + 0.01, rel=1e-14)

@@ -5,7 +5,10 @@ derivative and, on request, the outputs (MTU lengths, tendon forces, excitations
 
 1. coordinates: the free ones from the state, locked ones held (``q_full``);
 2. the chain: poses, Jacobians, mass matrix and bias forces
-   (:func:`carpus.dynamics.multibody.pose_dynamics_into`, free coordinates only);
+   (:func:`carpus.dynamics.multibody.pose_dynamics_into`, free coordinates only), or,
+   for a chain whose mass matrix no pose changes and whose bias forces vanish
+   (:func:`carpus.dynamics.multibody.constant_mass_matrix`, e.g. Yao's rotors), that
+   matrix and the poses alone;
 3. the muscle paths (the compiled via-point/cylinder kernel, or polynomials);
 4. each muscle: excitation (interpolated, clamped to its control limits),
    activation derivative, tendon force (rigid, equilibrium, or fibre-length state
@@ -24,7 +27,7 @@ import numba
 
 from carpus.activation.dynamics import activation_derivative
 from carpus.dynamics.multibody import pose_dynamics_into
-from carpus.geometry._kernels import _one_pose
+from carpus.geometry._kernels import _one_pose, chain_pose
 from carpus.muscles import _kernels as K
 
 # muscle modes
@@ -132,9 +135,9 @@ def evaluate(t, y, dy, shared, member, work, want_outputs, fout):  # pragma: no 
      all_grad, free, q_fixed, pp_muscles, pt_seg, pt_local, n_points, cond_coord, cond_lo,
      cond_hi, slot_row, slot_after, slot_cyl, slot_cc, slot_lo, slot_hi, cyl_seg, cyl_point,
      cyl_axis, cyl_side, cyl_radius, poly_muscles, poly_exps, poly_coefs, mode, state_index,
-     fcode, acode, pm_code, pm_free, fat_index) = shared
+     fcode, acode, pm_code, pm_free, fat_index, const_mass) = shared
     (mass, com, inertia, gravity, kinds, cp, mp, fp, ap, umin, umax, pm_params, tau_ext, tk, uk,
-     cmode, fat) = member
+     cmode, fat, m_const) = member
     (amount, rot, trans, wjac, vjac, hw, hc, mm, h, q, qd, qall, out_len, out_arm, out_cyl,
      out_slot, x, jac, jc_p, jc_q, buf, best, frame, seg_on, eff, out_wrench, lengths, arms,
      tau, qfull, res, vb, jcw) = work
@@ -143,9 +146,24 @@ def evaluate(t, y, dy, shared, member, work, want_outputs, fout):  # pragma: no 
     for j in range(n_f):
         q[j] = y[j]
         qd[j] = y[n_f + j]
-    pose_dynamics_into(parent, hfirst, hcount, haxis, hpoint, htrans, seg_rot, seg_off, hoff,
-                       hgrad, mass, com, inertia, gravity, q, qd, amount, rot[0], trans[0],
-                       wjac[0], vjac[0], hw, hc, mm, h, vb, jcw)
+    if const_mass[0]:
+        # the mass matrix of every pose, no bias forces: only the poses, for the paths
+        for i in range(n_f):
+            h[i] = 0.0
+            for j in range(n_f):
+                mm[i, j] = m_const[i, j]
+        if pp_muscles.shape[0] > 0:
+            for k in range(haxis.shape[0]):
+                s = hoff[k]
+                for j in range(n_f):
+                    s += hgrad[k, j] * q[j]
+                amount[k] = s
+            chain_pose(parent, hfirst, hcount, haxis, hpoint, htrans, amount, hgrad, seg_rot,
+                       seg_off, rot[0], trans[0], wjac[0], vjac[0], hw, hc)
+    else:
+        pose_dynamics_into(parent, hfirst, hcount, haxis, hpoint, htrans, seg_rot, seg_off, hoff,
+                           hgrad, mass, com, inertia, gravity, q, qd, amount, rot[0], trans[0],
+                           wjac[0], vjac[0], hw, hc, mm, h, vb, jcw)
     # every coordinate (coupled ones too) for the path conditions and polynomials
     for c in range(all_off.shape[0]):
         s = all_off[c]

@@ -54,7 +54,12 @@ from carpus.dynamics.controls import (
     FESControls,
     as_controls,
 )
-from carpus.dynamics.multibody import Skeleton, lumped_mass_properties, skeleton
+from carpus.dynamics.multibody import (
+    Skeleton,
+    constant_mass_matrix,
+    lumped_mass_properties,
+    skeleton,
+)
 from carpus.dynamics.passive import (
     CosineMoment,
     EdrichPassiveMoment,
@@ -428,6 +433,8 @@ def _pack(models: Sequence[Model], controls: Sequence[AbstractControls], t_span:
     first = None
     cache: dict[int, tuple] = {}
     eq_tables: dict[int, tuple] = {}
+    const_of: dict[int, FloatArray | None] = {}
+    all_constant = True
     for n, model in enumerate(models):
         if n and (model.n_muscles != n_mus or model.n_dof != base.n_dof
                   or model.n_segments != base.n_segments):
@@ -457,6 +464,11 @@ def _pack(models: Sequence[Model], controls: Sequence[AbstractControls], t_span:
             eq_tables[id(model)] = ((kinds, cp, mp) if same else
                                     MuscleTendonParameters.from_model(model, curves=eq_curves)._packed)
             lumped = lumped_mass_properties(*geo, msk.mass, msk.com, msk.inertia)
+            grav = np.ascontiguousarray(model.gravity, np.float64)
+            m_const = constant_mass_matrix(*geo, *lumped, grav)
+            if m_const is None:
+                all_constant = False
+            const_of[id(model)] = m_const
             cache[id(model)] = (*lumped,
                                 np.ascontiguousarray(model.gravity, np.float64), kinds, cp, mp,
                                 _pad([f.kernel[1] for f in fr]), _pad([a.kernel[1] for a in ac]),
@@ -474,6 +486,11 @@ def _pack(models: Sequence[Model], controls: Sequence[AbstractControls], t_span:
                                            np.array(uk, dtype=np.float64, order="C"),
                                            np.int64(HOLD if cm == HOLD else FK.LINEAR),
                                            fat_rows[n if len(fat_rows) > 1 else 0]))
+    # a mass matrix that no pose changes (and no bias forces): the chain's dynamics are
+    # skipped in the right-hand side (Yao 2012's rotors); every member must have one
+    members = [mem + (const_of[id(models[k])] if all_constant else np.zeros((n_f, n_f)),)
+               for k, mem in enumerate(members)]
+    shared = shared + (np.array([all_constant]),)
     return _Packed(shared=tuple(_writeable(a) for a in shared),
                    members=[tuple(_writeable(a) for a in mem) for mem in members], n_free=n_f, n_fib=len(fiber_muscles),
                    fiber_muscles=fiber_muscles, free=free, q_fixed=q_fixed, dims=dims + (n_mus,),

@@ -241,6 +241,66 @@ def lumped_mass_properties(parent: NDArray[np.int64], hinge_first: NDArray[np.in
     return mass_out, com_out, inertia_out
 
 
+def constant_mass_matrix(parent: NDArray[np.int64], hinge_first: NDArray[np.int64],
+                         hinge_count: NDArray[np.int64], hinge_axis: FloatArray,
+                         hinge_point: FloatArray, hinge_translation: NDArray[np.bool_],
+                         seg_rot: FloatArray, seg_off: FloatArray, hinge_offset: FloatArray,
+                         hinge_grad: FloatArray, mass: FloatArray, com: FloatArray,
+                         inertia: FloatArray, gravity: FloatArray) -> FloatArray | None:
+    """The mass matrix (n_dof, n_dof) when it is the same at every pose and the bias
+    forces ``h`` vanish at every state; None otherwise.
+
+    That holds, exactly, when every segment with mass or inertia turns about one fixed
+    axis: one hinge in its chain to the ground moves with the free coordinates, a
+    rotational one, and the segment's centre of mass lies on its axis (or gravity is
+    along the axis, or the segment is massless). The rotation about a fixed axis ``a``
+    then keeps ``aᵀ I a`` and the centre of mass where they are, its gyroscopic and
+    centripetal forces have no component about ``a``, and gravity none either. Yao
+    2012's decoupled rotors are such a chain. Arguments as :func:`lumped_mass_properties`
+    (pass the lumped masses) plus ``gravity`` (3,) m/s^2.
+
+    The matrix is the general balance's own, evaluated once at ``q = 0``.
+    """
+    n_seg = parent.shape[0]
+    n_dof = hinge_grad.shape[1]
+    moving = np.any(hinge_grad != 0.0, axis=1)
+    q0 = np.zeros(n_dof)
+    n_h = hinge_axis.shape[0]
+    amount = np.empty(n_h)
+    rot = np.empty((n_seg, 3, 3))
+    trans = np.empty((n_seg, 3))
+    wjac = np.empty((n_seg, 3, n_dof))
+    vjac = np.empty((n_seg, 3, n_dof))
+    hw = np.empty((n_h, 3))
+    hc = np.empty((n_h, 3))
+    mm = np.empty((n_dof, n_dof))
+    h = np.empty(n_dof)
+    pose_dynamics(parent, hinge_first, hinge_count, hinge_axis, hinge_point, hinge_translation,
+                  seg_rot, seg_off, hinge_offset, hinge_grad, mass, com, inertia, gravity, q0,
+                  q0, amount, rot, trans, wjac, vjac, hw, hc, mm, h)
+    g_norm = float(np.linalg.norm(gravity))
+    for s in range(n_seg):
+        if mass[s] == 0.0 and not np.any(inertia[s] != 0.0):
+            continue
+        chain = []
+        a = s
+        while a >= 0:
+            chain += [k for k in range(hinge_first[a], hinge_first[a] + hinge_count[a]) if moving[k]]
+            a = parent[a]
+        if len(chain) != 1 or hinge_translation[chain[0]]:
+            return None
+        k = chain[0]
+        axis = hw[k] / np.linalg.norm(hw[k])
+        c = rot[s] @ com[s] + trans[s]
+        off = (c - hc[k]) - axis * float(axis @ (c - hc[k]))
+        scale = max(1.0, float(np.abs(c).max()), float(np.abs(hc[k]).max()))
+        on_axis = float(np.linalg.norm(off)) <= 1e-12 * scale
+        along = g_norm == 0.0 or float(np.linalg.norm(np.cross(gravity, axis))) <= 1e-12 * g_norm
+        if not (mass[s] == 0.0 or on_axis or along):
+            return None
+    return mm.copy()
+
+
 @numba.njit(cache=True)
 def pose_dynamics(parent, hinge_first, hinge_count, hinge_axis, hinge_point, hinge_translation,
                   seg_rot, seg_off, hinge_offset, hinge_grad, mass, com, inertia, gravity, q, qd,
