@@ -115,3 +115,80 @@ def test_max_evaluations_must_be_positive(tmp_path, capsys, value):
                  f"--max-evaluations={value}", "-o", str(tmp_path / "p.json")])
     assert code == 2 and "--max-evaluations must be in 1..1e8" in capsys.readouterr().err
     assert not (tmp_path / "p.json").exists()
+
+
+def test_c3d_subject_synth_calibrate_predict(tmp_path):
+    """A bipolar participant in C3D files through the same commands. Measured held-out
+    mean R 0.996 with 10 iterations (3 trials of 3 cycles)."""
+    from carpus.cli.main import main
+
+    s, p, o = tmp_path / "S", tmp_path / "p.json", tmp_path / "O"
+    assert main(["emg", "synth", "-o", str(s), "--n-trials", "3", "--cycles", "3", "--c3d",
+                 "--mvc"]) == 0
+    info = json.loads((s / "subject.json").read_text())
+    assert info["c3d"]["normalisation"] == "mvc" and (s / "trial1.c3d").exists()
+    assert not (s / "trial1_torque.sto").exists()
+    assert main(["emg", "calibrate", str(s), "--trials", "2,3", "-o", str(p),
+                 "--max-evaluations", "10"]) == 0
+    assert main(["emg", "predict", str(s), "--params", str(p), "-o", str(o)]) == 0
+    summary = json.loads((o / "summary.json").read_text())
+    assert summary["participant_average"]["r_mean"] > 0.95
+    assert main(["emg", "synth", "-o", str(tmp_path / "T"), "--mvc"]) == 2
+
+
+def test_calibrate_initial_and_bounds(tmp_path, capsys):
+    """--initial starts from a parameters file, --bounds reads a TOML bounds file; both
+    validated (one line naming file, field and value; exit 2; nothing written)."""
+    from carpus.cli.main import main
+    from carpus.emg import EMGDrivenModel, default_parameters, load_parameters, load_subject
+    from carpus.emg.forward import save_parameters
+
+    s, p = tmp_path / "S", tmp_path / "p.json"
+    assert main(["emg", "synth", "-o", str(s), "--n-trials", "3", "--cycles", "3"]) == 0
+    p0 = save_parameters(default_parameters(shape=-1.0).replace(strength=0.8),
+                         tmp_path / "p0.json")
+    b = tmp_path / "b.toml"
+    b.write_text("strength = [0.7, 0.9]\nshape = [-1.2, -0.8]\n")
+    assert main(["emg", "calibrate", str(s), "--trials", "2,3", "-o", str(p), "--initial",
+                 str(p0), "--bounds", str(b), "--strength-scale", "initial",
+                 "--max-evaluations", "3"]) == 0
+    info = json.loads(p.read_text())
+    cal = info["calibration"]
+    assert cal["initial"] == str(p0) and cal["bounds"] == str(b)
+    assert cal["strength_scale"] == "initial" and cal["strength_gain"] == 1.0
+    sub = load_subject(s)
+    trials = [sub.trial("2"), sub.trial("3")]
+    # the recorded start is the objective of the --initial parameters, computed afresh
+    start = EMGDrivenModel(parameters=load_parameters(p0)).objective(trials)
+    assert cal["initial_objective"] == pytest.approx(start, rel=1e-12)
+    for m in info["muscles"]:
+        assert 0.7 <= m["strength"] <= 0.9 and -1.2 <= m["shape"] <= -0.8
+    capsys.readouterr()
+    q = tmp_path / "q.json"
+    b.write_text("strength = [0.9, 0.7]\n")
+    assert main(["emg", "calibrate", str(s), "--trials", "2", "-o", str(q), "--bounds",
+                 str(b)]) == 2
+    assert "b.toml: field strength: must be [low, high] with low < high; got [0.9, 0.7]" in \
+        capsys.readouterr().err
+    bad = json.loads(p0.read_text())
+    bad["muscles"][0]["c1"] = 1.5
+    (tmp_path / "bad.json").write_text(json.dumps(bad))
+    assert main(["emg", "calibrate", str(s), "--trials", "2", "-o", str(q), "--initial",
+                 str(tmp_path / "bad.json")]) == 2
+    assert "bad.json: field muscles[0].c1" in capsys.readouterr().err
+    assert not q.exists()
+
+
+def test_annealing_budget_warning_on_the_cli(tmp_path, capsys):
+    """--optimizer annealing with a budget too small says that it did not converge, and
+    the parameters file records it."""
+    from carpus.cli.main import main
+
+    s, p = tmp_path / "S", tmp_path / "p.json"
+    assert main(["emg", "synth", "-o", str(s), "--n-trials", "2", "--cycles", "2"]) == 0
+    capsys.readouterr()
+    assert main(["emg", "calibrate", str(s), "--trials", "2", "-o", str(p), "--optimizer",
+                 "annealing", "--max-evaluations", "20"]) == 0
+    err = capsys.readouterr().err
+    assert "warning: simulated annealing did not converge: it stopped at its budget of 20" in err
+    assert json.loads(p.read_text())["calibration"]["converged"] is False

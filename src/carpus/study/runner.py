@@ -45,7 +45,7 @@ import signal
 import sys
 import threading
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Mapping
 from contextlib import ExitStack, contextmanager
 from dataclasses import dataclass
 from pathlib import Path
@@ -66,13 +66,8 @@ __all__ = [
     "run_study",
 ]
 
-#: Bytes per sample of a tremor chunk: fixed part and per output step (measured with
-#: tracemalloc on yao2012: 4.9 MB + 0.46 kB per step; x1.2 and x2 margins).
-_TREMOR_SAMPLE, _TREMOR_STEP = 6.0e6, 1.0e3
-#: Bytes per sample and frame of a static-opt chunk (measured 2.7-3.0 kB; x1.3).
-_STATIC_FRAME = 4.0e3
-#: Bytes per sample and stacked frame of an emg chunk (measured 1.5 kB; x1.3).
-_EMG_FRAME = 2.0e3
+#: Bytes per sample of a chunk: each workflow's ``sample_bytes`` (measured with
+#: tracemalloc, with margins: carpus.study.tremor, .static_opt, .emg).
 #: Resident size of one more worker process (Python, numpy, numba, carpus imported).
 _PROCESS = 2.0e8
 
@@ -124,20 +119,11 @@ def estimate_resources(definition: StudyDefinition, workers: int = 1) -> Resourc
     :func:`~carpus.study.workflows.evaluate` call, see the module constants) and carry
     a margin; the estimate is an upper bound for planning, not an exact figure.
     """
-    from carpus.study.workflows import _settings, output_names
+    from carpus.study.workflows import output_names, workflow_of
 
     n, d, c = definition.n_runs, len(definition.parameters), definition.chunk_size
     chunk = min(c, n)
-    s = _settings(definition)
-    if definition.workflow == "tremor":
-        steps = float(s["duration"]) / float(s["output_step"]) + 1.0
-        per = _TREMOR_SAMPLE + _TREMOR_STEP * steps
-    elif definition.workflow == "static-opt":
-        per = _STATIC_FRAME * (round(float(s["rate"])) + 1)
-    else:
-        from carpus.study import emg
-
-        per = _EMG_FRAME * emg.base(definition).length.shape[0]
+    per = workflow_of(definition).sample_bytes(definition)
     n_out = len(definition.outputs or output_names(definition))
     design = 6 * 8 * n * (d + 1)
     disk = 8 * n * (2 * d + n_out + 3) + 4096 * (definition.n_chunks + 1)
@@ -303,7 +289,7 @@ def run_study(
     dask_local: bool = False,
     client: Any = None,
     timeout: float = 10.0,
-    progress: Callable[[int, int], None] | None = None,
+    progress: Callable[[int, int, Mapping[str, object]], None] | None = None,
     on_chunk: Callable[[int, Path], None] | None = None,
     on_start: Callable[[str, str | None], None] | None = None,
     source_text: str | None = None,
@@ -328,8 +314,11 @@ def run_study(
         An existing client (takes precedence over ``scheduler``).
     timeout : float
         s, to connect to ``scheduler``.
-    progress : callable(done, total), optional
-        Called with chunk counts (done includes skipped chunks) after each chunk.
+    progress : callable(done, total, info), optional
+        The library's progress signature (issue 14): called with chunk counts (done
+        includes skipped chunks) at the start and after each chunk; ``info`` holds
+        ``samples`` (samples computed by this run so far) and, after a chunk,
+        ``chunk`` (its index).
     on_chunk : callable(index, path), optional
         Called after chunk ``index`` is written; an exception it raises stops the run
         (pending tasks are cancelled, written chunks stay).
@@ -385,7 +374,7 @@ def run_study(
 
 
 def _run(store: StudyStore, backend: str, n_workers: int, client: Any,
-         progress: Callable[[int, int], None] | None,
+         progress: Callable[[int, int, Mapping[str, object]], None] | None,
          on_chunk: Callable[[int, Path], None] | None,
          on_start: Callable[[str, str | None], None] | None) -> RunSummary:
     definition = store.definition
@@ -394,7 +383,7 @@ def _run(store: StudyStore, backend: str, n_workers: int, client: Any,
     counts = {"done": total - len(pending), "computed": 0, "samples": 0}
     dashboard = getattr(client, "dashboard_link", None) if client is not None else None
     if progress is not None:
-        progress(counts["done"], total)
+        progress(counts["done"], total, {"samples": 0})
 
     def finish(result: dict[str, Any]) -> None:
         path = store.write_chunk(result)
@@ -402,7 +391,8 @@ def _run(store: StudyStore, backend: str, n_workers: int, client: Any,
         counts["done"] += 1
         counts["samples"] += len(result["sample_id"])
         if progress is not None:
-            progress(counts["done"], total)
+            progress(counts["done"], total, {"samples": counts["samples"],
+                                             "chunk": int(result["chunk"])})
         if on_chunk is not None:
             on_chunk(int(result["chunk"]), path)
 
