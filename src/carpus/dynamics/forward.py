@@ -54,7 +54,12 @@ from carpus.dynamics.controls import (
     FESControls,
     as_controls,
 )
-from carpus.dynamics.multibody import Skeleton, lumped_mass_properties, skeleton
+from carpus.dynamics.multibody import (
+    Skeleton,
+    constant_mass_matrix,
+    lumped_mass_properties,
+    skeleton,
+)
 from carpus.dynamics.passive import (
     CosineMoment,
     EdrichPassiveMoment,
@@ -84,6 +89,8 @@ FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
 TENDON_MODES = ("model", "rigid", "equilibrium")
+METHOD_CODES = {"dopri5": 0, "radau5": 1, "dop853": 2}
+METHOD_NAMES = {v: k for k, v in METHOD_CODES.items()}
 
 #: Member status: the integrator's codes, plus the model's own failures.
 STATUS_MESSAGES: dict[int, str] = dict(I.STATUS_MESSAGES)
@@ -133,7 +140,7 @@ class Simulation:
     message : N strings: "ok" or what went wrong, with the time and state.
     t_reached : (N,) s; n_steps, n_rejected, n_rhs : (N,) int.
     coordinate_names, muscle_names : the model's names.
-    method : "dopri5" or "radau5"; wall_time : s spent integrating.
+    method : "dopri5", "dop853" or "radau5"; wall_time : s spent integrating.
     Rows past a member's ``t_reached`` are NaN.
     """
 
@@ -426,6 +433,8 @@ def _pack(models: Sequence[Model], controls: Sequence[AbstractControls], t_span:
     first = None
     cache: dict[int, tuple] = {}
     eq_tables: dict[int, tuple] = {}
+    const_of: dict[int, FloatArray | None] = {}
+    all_constant = True
     for n, model in enumerate(models):
         if n and (model.n_muscles != n_mus or model.n_dof != base.n_dof
                   or model.n_segments != base.n_segments):
@@ -455,6 +464,11 @@ def _pack(models: Sequence[Model], controls: Sequence[AbstractControls], t_span:
             eq_tables[id(model)] = ((kinds, cp, mp) if same else
                                     MuscleTendonParameters.from_model(model, curves=eq_curves)._packed)
             lumped = lumped_mass_properties(*geo, msk.mass, msk.com, msk.inertia)
+            grav = np.ascontiguousarray(model.gravity, np.float64)
+            m_const = constant_mass_matrix(*geo, *lumped, grav)
+            if m_const is None:
+                all_constant = False
+            const_of[id(model)] = m_const
             cache[id(model)] = (*lumped,
                                 np.ascontiguousarray(model.gravity, np.float64), kinds, cp, mp,
                                 _pad([f.kernel[1] for f in fr]), _pad([a.kernel[1] for a in ac]),
@@ -472,6 +486,11 @@ def _pack(models: Sequence[Model], controls: Sequence[AbstractControls], t_span:
                                            np.array(uk, dtype=np.float64, order="C"),
                                            np.int64(HOLD if cm == HOLD else FK.LINEAR),
                                            fat_rows[n if len(fat_rows) > 1 else 0]))
+    # a mass matrix that no pose changes (and no bias forces): the chain's dynamics are
+    # skipped in the right-hand side (Yao 2012's rotors); every member must have one
+    members = [mem + (const_of[id(models[k])] if all_constant else np.zeros((n_f, n_f)),)
+               for k, mem in enumerate(members)]
+    shared = shared + (np.array([all_constant]),)
     return _Packed(shared=tuple(_writeable(a) for a in shared),
                    members=[tuple(_writeable(a) for a in mem) for mem in members], n_free=n_f, n_fib=len(fiber_muscles),
                    fiber_muscles=fiber_muscles, free=free, q_fixed=q_fixed, dims=dims + (n_mus,),
@@ -617,12 +636,13 @@ def _run(method: int, shared: tuple, member: tuple, work: tuple, y0: FloatArray,
          max_step: float, max_steps: int, detect: bool, out: FloatArray, y_end: FloatArray,
          fout: FloatArray, fixed_step: float = 0.0) -> tuple:
     data = (shared, member, work, fout)
-    if method == 0:
+    if method in (0, 2):
+        kernel = _BOUND.dopri5 if method == 0 else _BOUND.dop853
         if fixed_step > 0.0:
-            return _BOUND.dopri5(data, y0, t_out, breaks, rtol, atol, fixed_step, fixed_step,
-                                 max_steps, out, y_end, False, True)
-        return _BOUND.dopri5(data, y0, t_out, breaks, rtol, atol, h0, max_step, max_steps,
-                             out, y_end, detect, False)
+            return kernel(data, y0, t_out, breaks, rtol, atol, fixed_step, fixed_step,
+                          max_steps, out, y_end, False, True)
+        return kernel(data, y0, t_out, breaks, rtol, atol, h0, max_step, max_steps, out, y_end,
+                      detect, False)
     return _BOUND.radau5(data, y0, t_out, breaks, rtol, atol, h0, max_step, max_steps, out,
                          y_end, False)
 
@@ -758,7 +778,7 @@ def simulate(
     x0_list = x0_list * n if len(x0_list) == 1 else x0_list
     if settings is None:
         settings = I.ExplicitSettings()
-    method = 0 if settings.method == "dopri5" else 1
+    method = METHOD_CODES[settings.method]
     if t_out is None:
         step = float(report_interval)
         if not (step > 0 and math.isfinite(step)):
@@ -939,4 +959,4 @@ def _assemble(model: Model, packed: _Packed, members, works, times, results, met
                       t_reached=t_reached, n_steps=stats[:, 0], n_rejected=stats[:, 1],
                       n_rhs=stats[:, 2], coordinate_names=model.coordinate_names,
                       muscle_names=model.muscle_names,
-                      method="dopri5" if method == 0 else "radau5", wall_time=wall)
+                      method=METHOD_NAMES[method], wall_time=wall)
