@@ -106,7 +106,8 @@ def test_terminal_bar_on_stderr_piped_stdout_untouched():
     master, slave = pty.openpty()
     try:
         proc = subprocess.run([sys.executable, "-c", _SCRIPT], stdout=subprocess.PIPE,
-                              stderr=slave, timeout=60, env={**os.environ, "TERM": "xterm"})
+                              stderr=slave, timeout=60, env={**os.environ, "TERM": "xterm"},
+                              check=False)
         os.close(slave)
         slave = -1
         chunks = []

@@ -238,8 +238,8 @@ def test_motion_angles_outside_the_range_warn_or_fail_with_strict(tmp_path, caps
     assert main(["static-opt", "--motion", str(mot), "--no-jrf", "--reserves", "1", "-o", str(out)]) == 0
     err = capsys.readouterr().err
     lines = [ln for ln in err.splitlines() if "outside its range" in ln]
-    assert lines == [f"carpus: warning: {mot}: flexion 0..100 deg (1 of 11 values) is outside "
-                     "its range -90..90 deg (--strict makes this an error)"], err
+    assert lines == [(f"carpus: warning: {mot}: flexion 0..100 deg (1 of 11 values) is outside "
+                      "its range -90..90 deg (--strict makes this an error)")], err
     assert (out / "forces.sto").is_file()
     strict_out = tmp_path / "strict"
     assert main(["static-opt", "--motion", str(mot), "--no-jrf", "--strict", "-o", str(strict_out)]) == 2

@@ -89,9 +89,9 @@ def test_folders_that_are_not_output_folders_refused(tmp_path, monkeypatch):
     out = tmp_path / "project"
     (out / "data").mkdir(parents=True)
     (out / "notes.txt").write_text("x")
-    with pytest.raises(CarpusError, match=r"holds folders carpus does not write there \(data\)"):
-        with output_folder(out, OWNS):
-            pytest.fail("refused before the body")
+    with pytest.raises(CarpusError, match=r"holds folders carpus does not write there \(data\)"), \
+            output_folder(out, OWNS):
+        pytest.fail("refused before the body")
     assert sorted(p.name for p in out.iterdir()) == ["data", "notes.txt"]
     (tmp_path / "file").write_text("x")
     with pytest.raises(CarpusError, match="exists and is not a folder"):

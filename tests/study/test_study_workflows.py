@@ -8,6 +8,7 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
+from study_helpers import emg_study, static_study, tremor_study
 
 from carpus.emg import synthetic_subject, write_subject
 from carpus.emg.synthetic import SyntheticSettings
@@ -16,8 +17,6 @@ from carpus.study import emg as emg_module
 from carpus.study import workflows
 from carpus.study.protocol import Workflow
 from carpus.study.workflows import WORKFLOWS, evaluate, output_names, parameter_paths
-
-from study_helpers import emg_study, static_study, tremor_study
 
 
 def test_registry_holds_the_three_workflows_each_a_protocol_instance():
@@ -62,7 +61,7 @@ def test_emg_names_need_no_recording(monkeypatch, tmp_path):
 
 def test_tremor_and_static_names_need_no_run(monkeypatch):
     import carpus.models.yao2012_tremor as yt
-    import carpus.optimization.qp as qp
+    from carpus.optimization import qp
 
     def no_run(*args, **kwargs):
         raise AssertionError("a simulation or a QP ran")

@@ -130,10 +130,10 @@ def run_simulate(
 
     from carpus.cli.main import _load
     from carpus.cli.parsing import check_angles_in_range, parse_assignments_deg
+    from carpus.cli.progress import compile_notice, progress_reporter
     from carpus.dynamics import integrators as I
     from carpus.dynamics.controls import ConstantControls
     from carpus.dynamics.forward import ControlClampWarning, simulate
-    from carpus.cli.progress import compile_notice, progress_reporter
     from carpus.io import save_figure, table_from_arrays, write_json, write_table
     from carpus.io.atomic import check_output_folder, output_folder
     from carpus.plot.forward import SimulationDisplay

@@ -27,11 +27,11 @@ from typing import Annotated, Any
 import typer
 
 __all__ = [
+    "REPORT_FILES",
     "register",
     "report_command",
     "run_command",
     "status_command",
-    "REPORT_FILES",
     "study_app",
     "write_report",
 ]

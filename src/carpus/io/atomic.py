@@ -47,8 +47,15 @@ from pathlib import Path
 
 from carpus.errors import CarpusError
 
-__all__ = ["atomic_path", "atomic_write_text", "atomic_write_bytes", "check_output_folder",
-           "ensure_writable_dir", "output_folder", "stale_temporaries"]
+__all__ = [
+    "atomic_path",
+    "atomic_write_bytes",
+    "atomic_write_text",
+    "check_output_folder",
+    "ensure_writable_dir",
+    "output_folder",
+    "stale_temporaries",
+]
 
 StrPath = str | os.PathLike[str]
 

@@ -54,9 +54,22 @@ from numpy.typing import NDArray
 from carpus._readonly import frozen
 from carpus.errors import CarpusError
 
-__all__ = ["SETTINGS", "PER_MTU", "SHARED", "METRICS", "EMGWorkflow", "WORKFLOW", "settings",
-           "base", "listed_trials", "trial_names", "parameter_paths", "output_names",
-           "perturbed", "evaluate"]
+__all__ = [
+    "METRICS",
+    "PER_MTU",
+    "SETTINGS",
+    "SHARED",
+    "WORKFLOW",
+    "EMGWorkflow",
+    "base",
+    "evaluate",
+    "listed_trials",
+    "output_names",
+    "parameter_paths",
+    "perturbed",
+    "settings",
+    "trial_names",
+]
 
 FloatArray = NDArray[np.float64]
 

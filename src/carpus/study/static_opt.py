@@ -26,7 +26,7 @@ from numpy.typing import NDArray
 from carpus.errors import CarpusError
 from carpus.study.protocol import base_model, checked_settings, model_options, stamp
 
-__all__ = ["SETTINGS", "StaticOptWorkflow", "WORKFLOW"]
+__all__ = ["SETTINGS", "WORKFLOW", "StaticOptWorkflow"]
 
 FloatArray = NDArray[np.float64]
 
@@ -116,9 +116,8 @@ def _geometry(name: str, options: tuple[tuple[str, Any], ...], origin: tuple[flo
 def _geometry_cached(name: str, options: tuple[tuple[str, Any], ...], origin: tuple[float, ...] | None,
                      moment_arms: str, file_stamp: tuple[Any, ...], ma_stamp: tuple[Any, ...]) -> tuple[Any, Any]:
     """(model, geometry for the JRF or None) for a cylinder origin and moment-arm dataset."""
-    from carpus.models import model_spec
     from carpus.model import compile
-    from carpus.models import variants
+    from carpus.models import model_spec, variants
 
     opts = dict(options)
     if origin is not None:
@@ -141,7 +140,7 @@ def _prepare(definition: Any, assignments: tuple[tuple[str, float], ...]) -> _Pr
     from carpus.models import variants
 
     opts = model_options(definition)
-    base = base_model(definition.model, opts)
+    base_model(definition.model, opts)  # the base model loads (memoised)
     vals = dict(assignments)
     origin = None
     if any(p.startswith("cylinder_origin.") for p in vals):

@@ -20,7 +20,7 @@ from numpy.typing import NDArray
 from carpus.errors import CarpusError
 from carpus.study.protocol import checked_settings
 
-__all__ = ["METRICS", "SETTINGS", "TremorWorkflow", "WORKFLOW"]
+__all__ = ["METRICS", "SETTINGS", "WORKFLOW", "TremorWorkflow"]
 
 FloatArray = NDArray[np.float64]
 
