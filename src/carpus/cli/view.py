@@ -20,7 +20,7 @@ import typer
 from carpus.cli.parsing import MODEL_OPTION_HELP, STRICT_HELP
 from carpus.errors import CarpusError
 
-__all__ = ["parse_pose", "read_results", "register", "run_view"]
+__all__ = ["bone_meshes", "parse_pose", "read_results", "register", "run_view"]
 
 
 def parse_pose(model: Any, text: str | None, *, strict: bool = False) -> Any:
@@ -87,11 +87,13 @@ def read_results(model: Any, path: Path) -> tuple[tuple[Any, Any], Any]:
 def run_view(model_name: str, output: Path, *, pose: str | None = None, motion: Path | None = None,
              results: Path | None = None, png: Path | None = None, color_by: str = "length",
              coordinate: str | None = None, steps: int | None = None,
-             options: list[str] | None = None, strict: bool = False) -> list[Path]:
+             options: list[str] | None = None, strict: bool = False,
+             meshes: bool = True) -> list[Path]:
     """Write the HTML view (and the PNG); returns the files written.
 
     ``strict``: angles outside a coordinate's range (``pose``, the ``motion`` file) are an
-    error instead of one warning line each.
+    error instead of one warning line each. ``meshes``: draw the bone meshes an ``.osim``
+    file names when they are found beside it (:func:`bone_meshes`).
     """
     from carpus.cli.parsing import check_angles_in_range
     from carpus.cli.main import _load
@@ -121,10 +123,11 @@ def run_view(model_name: str, output: Path, *, pose: str | None = None, motion: 
         mot = mot if mot is not None else res_motion
     if color_by == "force" and force is None:
         raise CarpusError("--color-by force needs --results DIR (a static-opt or simulate output)")
+    bones = bone_meshes(Path(model_name), model) if meshes else ()
     ensure_writable_dir(output.parent if str(output.parent) else Path("."))
     written = [write_model_html(model, output, q, color_by=color_by, coordinate=coordinate,
                                 steps=steps, motion=None if mot is None else (mot.t, mot.q),
-                                force=force)]
+                                force=force, meshes=bones)]
     if png is not None:
         ensure_writable_dir(png.parent if str(png.parent) else Path("."))
         peak = None
@@ -132,9 +135,32 @@ def run_view(model_name: str, output: Path, *, pose: str | None = None, motion: 
             f = np.abs(force[1])
             peak = np.where(np.isfinite(f).any(axis=0), np.where(np.isfinite(f), f, 0.0).max(axis=0),
                             np.nan)
-        model_png(model, png, q, color_by=color_by, coordinate=coordinate, force=peak)
+        model_png(model, png, q, color_by=color_by, coordinate=coordinate, force=peak, meshes=bones)
         written.append(png)
     return written
+
+
+def bone_meshes(path: Path, model: Any) -> tuple[Any, ...]:
+    """The bone meshes of an ``.osim`` file found beside it (nothing for a built-in model);
+    one line on stderr says how many were drawn, and what was missing or skipped."""
+    import sys
+
+    from carpus.plot.viewer import read_bone_meshes
+
+    if path.suffix.lower() != ".osim" or not path.is_file():
+        return ()
+    found = read_bone_meshes(path, model)
+    named = len(found.meshes) + len(found.missing) + len(found.skipped)
+    if not named:
+        return ()
+    parts = [f"{len(found.meshes)} of {named} bone meshes drawn"]
+    if found.missing:
+        shown = ", ".join(found.missing[:3]) + (", ..." if len(found.missing) > 3 else "")
+        parts.append(f"{len(found.missing)} not found beside {path.name} or in Geometry/ ({shown})")
+    if found.skipped:
+        parts.append(f"{len(found.skipped)} skipped ({found.skipped[0]}{', ...' if len(found.skipped) > 1 else ''})")
+    print("carpus: note: " + "; ".join(parts), file=sys.stderr)
+    return found.meshes
 
 
 def register(app: typer.Typer) -> None:
@@ -153,9 +179,10 @@ def register(app: typer.Typer) -> None:
         steps: Annotated[int | None, typer.Option("--steps", help="Slider steps per coordinate.")] = None,
         option: Annotated[list[str] | None, typer.Option("--option", help=MODEL_OPTION_HELP)] = None,
         strict: Annotated[bool, typer.Option("--strict", help=STRICT_HELP)] = False,
+        meshes: Annotated[bool, typer.Option("--meshes/--no-meshes", help="Draw the bone meshes an .osim file names (.vtp, or .stl/.obj with meshio, beside it or in Geometry/).")] = True,
     ) -> None:
         """Draw a model (paths, wraps, joint axes) as an interactive offline HTML page."""
         files = run_view(model, output, pose=pose, motion=motion, results=results, png=png,
                          color_by=color_by, coordinate=coordinate, steps=steps, options=option,
-                         strict=strict)
+                         strict=strict, meshes=meshes)
         typer.echo("wrote " + " and ".join(str(f) for f in files))

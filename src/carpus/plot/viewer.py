@@ -34,7 +34,10 @@ drawn between the two contact points the wrap rules give, on the surface (shorte
 helix on a cylinder, a great-circle arc of the normalised surface on spheres and
 ellipsoids), not OpenSim's own display points; the lengths and moment arms are
 unaffected. Infinite carpus cylinders are drawn over the stretch of their axis that
-their muscles pass (a display choice). Bone meshes (``.vtp``) are not drawn.
+their muscles pass (a display choice). Bone meshes: :func:`read_bone_meshes` reads the
+``Mesh`` geometry an OpenSim file attaches to its bodies (``.vtp`` read here; ``.stl``,
+``.obj`` with meshio; found beside the file or in its ``Geometry/`` folder) as surfaces of kind
+``bone``, which ``meshes=`` draws moved with their segments.
 """
 
 from __future__ import annotations
@@ -62,6 +65,9 @@ __all__ = [
     "MuscleGeometry",
     "Scene",
     "WrapSurface",
+    "BoneMeshes",
+    "MAX_MESH_TRIANGLES",
+    "read_bone_meshes",
     "model_figure",
     "model_png",
     "model_scene",
@@ -75,6 +81,9 @@ COLOR_BY = ("length", "moment-arm", "force", "none")
 MAX_GRID_FRAMES = 150
 MAX_MOTION_FRAMES = 200
 _ROUND = 4  # decimals of a metre kept in the HTML (0.1 mm)
+#: Triangles kept per bone mesh (vertex clustering beyond) [DEFAULT]: every slider frame
+#: repeats the meshes of moving segments, so the page stays a few MB.
+MAX_MESH_TRIANGLES = 1500
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -376,17 +385,217 @@ def _surfaces(model: Model, q0: FloatArray) -> tuple[WrapSurface, ...]:
     return tuple(out)
 
 
+@dataclass(frozen=True, slots=True, kw_only=True)
+class BoneMeshes:
+    """What :func:`read_bone_meshes` found.
+
+    Attributes
+    ----------
+    meshes : surfaces of kind ``bone``, vertices (n_v, 3) m in their segment's frame.
+    missing : mesh file names the model names but that were not found.
+    skipped : one reason per mesh that was found but not used (unreadable, no
+        triangles, attached to a frame that is not its body, a body carpus does not have).
+    """
+
+    meshes: tuple[WrapSurface, ...]
+    missing: tuple[str, ...]
+    skipped: tuple[str, ...]
+
+
+def _triangles(cells: Any) -> IntArray:
+    """Triangles (n, 3) of meshio cell blocks: triangles kept, quads and polygons fanned."""
+    out = []
+    for block in cells:
+        data = np.asarray(block.data)
+        if block.type in ("triangle", "quad", "polygon") or block.type.startswith("polygon"):
+            if data.ndim != 2 or data.shape[1] < 3:
+                continue
+            for k in range(1, data.shape[1] - 1):
+                out.append(data[:, [0, k, k + 1]])
+    return np.concatenate(out).astype(np.int64) if out else np.zeros((0, 3), np.int64)
+
+
+def _decimate(v: FloatArray, t: IntArray, limit: int) -> tuple[FloatArray, IntArray]:
+    """Vertex clustering on a grid coarsened until at most ``limit`` triangles remain."""
+    if len(t) <= limit:
+        return v, t
+    span = float(np.max(np.ptp(v, axis=0))) or 1.0
+    cells = max(4, int(np.sqrt(limit)))
+    while True:
+        h = span / cells
+        key = np.floor((v - v.min(axis=0)) / h).astype(np.int64)
+        _, first, inverse = np.unique(key, axis=0, return_index=True, return_inverse=True)
+        inverse = inverse.reshape(-1)
+        sums = np.zeros((len(first), 3))
+        np.add.at(sums, inverse, v)
+        counts = np.bincount(inverse, minlength=len(first))[:, None]
+        tt = inverse[t]
+        keep = (tt[:, 0] != tt[:, 1]) & (tt[:, 1] != tt[:, 2]) & (tt[:, 0] != tt[:, 2])
+        tt = np.unique(np.sort(tt[keep], axis=1), axis=0)
+        if len(tt) <= limit or cells <= 4:
+            return sums / counts, tt
+        cells = max(4, int(cells * 0.75))
+
+
+_VTK_TYPES = {"Float32": "<f4", "Float64": "<f8", "Int8": "<i1", "UInt8": "<u1", "Int16": "<i2",
+              "UInt16": "<u2", "Int32": "<i4", "UInt32": "<u4", "Int64": "<i8", "UInt64": "<u8"}
+
+
+def _vtp_array(el: Any, header: str) -> NDArray[Any]:
+    """One VTK XML ``DataArray``: ``ascii`` or ``binary`` (base64, uncompressed)."""
+    import base64
+
+    dtype = np.dtype(_VTK_TYPES[el.get("type", "Float32")])
+    fmt = el.get("format", "ascii")
+    text = (el.text or "").strip()
+    if fmt == "ascii":
+        return np.array(text.split(), dtype=np.float64).astype(dtype)
+    if fmt == "binary":
+        raw = base64.b64decode("".join(text.split()))
+        skip = np.dtype(header).itemsize  # the byte count before the data
+        return np.frombuffer(raw[skip:], dtype=dtype).copy()
+    raise CarpusError(f"DataArray format {fmt!r} (only ascii and uncompressed binary are read)")
+
+
+def _read_vtp(path: Path) -> tuple[FloatArray, IntArray]:
+    """Points (n, 3) and triangles of a VTK XML PolyData file (OpenSim's ``.vtp`` bones).
+
+    Polygons are fanned into triangles; compressed or appended data are refused (a
+    CarpusError the caller reports)."""
+    from lxml import etree
+
+    root = etree.parse(str(path), etree.XMLParser(resolve_entities=False, no_network=True)).getroot()
+    if root.get("type") != "PolyData" or root.get("compressor"):
+        raise CarpusError(f"not an uncompressed VTK PolyData file (type={root.get('type')!r}, "
+                          f"compressor={root.get('compressor')!r})")
+    header = {"UInt64": "<u8"}.get(root.get("header_type", "UInt32"), "<u4")
+    points, tris = [], []
+    base = 0
+    for piece in root.iter("Piece"):
+        arr = piece.find("Points/DataArray")
+        if arr is None:
+            continue
+        pts = _vtp_array(arr, header).astype(np.float64).reshape(-1, 3)
+        polys = piece.find("Polys")
+        if polys is not None:
+            named = {d.get("Name"): d for d in polys.iter("DataArray")}
+            conn = _vtp_array(named["connectivity"], header).astype(np.int64)
+            offsets = _vtp_array(named["offsets"], header).astype(np.int64)
+            start = 0
+            for end in offsets:
+                poly = conn[start:end]
+                for k in range(1, len(poly) - 1):
+                    tris.append((poly[0] + base, poly[k] + base, poly[k + 1] + base))
+                start = end
+        points.append(pts)
+        base += len(pts)
+    v = np.concatenate(points) if points else np.zeros((0, 3))
+    t = np.array(tris, dtype=np.int64).reshape(-1, 3)
+    return v, t
+
+
+def read_bone_meshes(osim_path: str | Path, model: Model, *, folders: Sequence[str | Path] | None = None,
+                     max_triangles: int = MAX_MESH_TRIANGLES) -> BoneMeshes:
+    """The bone meshes an OpenSim file attaches to its bodies, in the segments' frames.
+
+    Reads each ``Body``'s ``attached_geometry`` ``Mesh`` (``mesh_file``,
+    ``scale_factors``; OpenSim 4 layout, ``socket_frame`` the body itself) and the mesh
+    file: ``.vtp`` (VTK XML PolyData, ascii or uncompressed binary, read here: meshio
+    has no PolyData reader) or, with meshio, ``.stl``, ``.obj``, ``.ply``, ..., looked up in
+    ``folders`` (default: the file's folder and its ``Geometry/`` folder, as OpenSim's
+    GUI does). Vertices are scaled by ``scale_factors`` (m, the body frame: carpus's
+    segment frame of the same name); meshes larger than ``max_triangles`` are reduced
+    by vertex clustering (a display choice).
+
+    Parameters
+    ----------
+    osim_path : str or os.PathLike
+        The ``.osim`` file ``model`` was read from.
+    model : Model
+    folders : sequence of paths, optional
+    max_triangles : int
+
+    Returns
+    -------
+    BoneMeshes
+        Files other than ``.vtp`` count as missing when meshio is not installed.
+
+    Raises
+    ------
+    FileFormatError
+        When ``osim_path`` is not readable XML.
+    """
+    from lxml import etree
+
+    from carpus.errors import FileFormatError
+
+    path = Path(osim_path)
+    try:
+        root = etree.parse(str(path), etree.XMLParser(resolve_entities=False, no_network=True)).getroot()
+    except (OSError, etree.XMLSyntaxError) as exc:
+        raise FileFormatError(f"{path}: cannot read its geometry: {exc}") from None
+    search = [Path(f) for f in folders] if folders is not None else [path.parent, path.parent / "Geometry"]
+    try:
+        import meshio
+    except ImportError:
+        meshio = None
+    meshes: list[WrapSurface] = []
+    missing: list[str] = []
+    skipped: list[str] = []
+    for body in root.iter("Body"):
+        name = body.get("name", "")
+        for mesh in body.iter("Mesh"):
+            file_el = mesh.find("mesh_file")
+            if file_el is None or not (file_el.text or "").strip():
+                continue
+            fname = file_el.text.strip()
+            frame = (mesh.findtext("socket_frame") or "..").strip()
+            found = next((d / fname for d in search if (d / fname).is_file()), None)
+            if found is None or (meshio is None and found.suffix.lower() != ".vtp"):
+                missing.append(fname)
+                continue
+            if frame not in ("..", name, f"../{name}"):
+                skipped.append(f"{fname}: attached to frame {frame!r}, not its body {name!r}")
+                continue
+            if name not in model.segment_index:
+                skipped.append(f"{fname}: body {name!r} is not a segment of {model.name!r}")
+                continue
+            try:
+                if found.suffix.lower() == ".vtp":  # VTK XML PolyData: read here (meshio has no reader)
+                    v, t = _read_vtp(found)
+                else:
+                    import warnings
+
+                    # meshio's STL format sniffing overflows a numpy integer on text files
+                    with warnings.catch_warnings(), np.errstate(all="ignore"):
+                        warnings.simplefilter("ignore", RuntimeWarning)
+                        m = meshio.read(str(found))
+                    v, t = np.asarray(m.points, dtype=np.float64)[:, :3], _triangles(m.cells)
+            except Exception as exc:  # noqa: BLE001 - any reader failure is reported, not fatal
+                skipped.append(f"{fname}: unreadable ({type(exc).__name__}: {exc})")
+                continue
+            if not len(t) or not np.all(np.isfinite(v)):
+                skipped.append(f"{fname}: no triangles or non-finite points")
+                continue
+            scale = np.array([float(x) for x in (mesh.findtext("scale_factors") or "1 1 1").split()][:3])
+            v, t = _decimate(v * scale, t, int(max_triangles))
+            meshes.append(WrapSurface(name=fname, kind="bone", segment=model.segment(name), vertices=v,
+                                      triangles=t))
+    return BoneMeshes(meshes=tuple(meshes), missing=tuple(missing), skipped=tuple(skipped))
+
+
 def _osim_object_names(model: Model, s: Any) -> list[str]:
     """Names of an OpenSim path set's wrap objects (the set keeps only indices)."""
     return [f"wrap {o} ({model.segment_names[int(seg)]})" for o, seg in enumerate(s.object_segment)]
 
 
-def model_scene(model: Model, q: Any = None, *, surfaces: tuple[WrapSurface, ...] | None = None
-                ) -> Scene:
+def model_scene(model: Model, q: Any = None, *, surfaces: tuple[WrapSurface, ...] | None = None,
+                meshes: Sequence[WrapSurface] = ()) -> Scene:
     """Everything to draw at pose ``q`` (n_dof,) rad (default: the model's default pose).
 
     ``surfaces`` (from an earlier scene) are reused instead of being sized again, so a
-    sequence of scenes draws the same meshes moved with their segments.
+    sequence of scenes draws the same meshes moved with their segments. ``meshes``
+    (segment frames, e.g. :func:`read_bone_meshes`) are added to freshly sized surfaces.
     """
     import carpus
     from carpus.geometry.kinematics import kinematics
@@ -405,7 +614,7 @@ def model_scene(model: Model, q: Any = None, *, surfaces: tuple[WrapSurface, ...
         elif isinstance(s, OsimWrappedPathSet):
             muscles += _osim_set_muscles(model, s, q, kin)
     if surfaces is None:
-        surfaces = _surfaces(model, q)
+        surfaces = _surfaces(model, q) + tuple(meshes)
     world = tuple(WrapSurface(name=w.name, kind=w.kind, segment=w.segment,
                               vertices=_to_world(kin, w.segment, w.vertices), triangles=w.triangles)
                   for w in surfaces)
@@ -568,9 +777,13 @@ def _scene_traces(model: Model, scene: Scene, values: FloatArray, colour: _Colou
                            "z": v[:, 2].tolist(), "i": w.triangles[:, 0].tolist(),
                            "j": w.triangles[:, 1].tolist(), "k": w.triangles[:, 2].tolist(),
                            "name": f"{w.kind} {w.name}",
-                           "color": "#bcbd22" if w.kind == "cylinder" else "#8c564b",
-                           "opacity": 0.25, "hoverinfo": "name", "showlegend": False, "flatshading": True})
+                           "color": _SURFACE_COLOUR.get(w.kind, "#8c564b"),
+                           "opacity": 0.45 if w.kind == "bone" else 0.25, "hoverinfo": "name",
+                           "showlegend": False, "flatshading": True})
     return traces
+
+
+_SURFACE_COLOUR = {"cylinder": "#bcbd22", "bone": "#c8bfa8"}
 
 
 def _colourbar(colour: _Colouring) -> dict[str, Any]:
@@ -666,7 +879,7 @@ class _Built:
 def _build(model: Model, q: Any, *, color_by: str, coordinate: str | None,
            coordinates: Sequence[str] | None, steps: int | None,
            motion: tuple[Any, Any] | None, force: tuple[Any, Any] | None,
-           title: str | None, sliders: bool) -> _Built:
+           title: str | None, sliders: bool, meshes: Sequence[WrapSurface] = ()) -> _Built:
     import itertools
 
     import plotly.graph_objects as go
@@ -677,7 +890,7 @@ def _build(model: Model, q: Any, *, color_by: str, coordinate: str | None,
     if base.shape != (model.n_dof,):
         raise CarpusError(f"q must be one pose of shape ({model.n_dof},); got {base.shape}")
     cj = model.coordinate(coordinate) if coordinate is not None else 0
-    first = model_scene(model, base)
+    first = model_scene(model, base, meshes=meshes)
     surfaces = tuple(WrapSurface(name=w.name, kind=w.kind, segment=w.segment,
                                  vertices=_from_world(first, w), triangles=w.triangles)
                      for w in first.surfaces)
@@ -856,7 +1069,7 @@ def model_figure(model: Model, q: Any = None, *, color_by: str = "length",
                  coordinate: str | None = None, coordinates: Sequence[str] | None = None,
                  steps: int | None = None, motion: tuple[Any, Any] | None = None,
                  force: tuple[Any, Any] | None = None, title: str | None = None,
-                 sliders: bool = True) -> Any:
+                 sliders: bool = True, meshes: Sequence[WrapSurface] = ()) -> Any:
     """An interactive plotly figure of ``model``.
 
     Parameters
@@ -875,13 +1088,15 @@ def model_figure(model: Model, q: Any = None, *, color_by: str = "length",
         or simulation output; interpolated at the motion's times, else their peak.
     title : figure title (default: the model's name).
     sliders : False for a single static view.
+    meshes : bone meshes in their segments' frames (:func:`read_bone_meshes`).
 
     Returns
     -------
     plotly.graph_objects.Figure
     """
     return _build(model, q, color_by=color_by, coordinate=coordinate, coordinates=coordinates,
-                  steps=steps, motion=motion, force=force, title=title, sliders=sliders).figure
+                  steps=steps, motion=motion, force=force, title=title, sliders=sliders,
+                  meshes=meshes).figure
 
 
 def write_model_html(model: Model, path: str | Path, q: Any = None, **kwargs: Any) -> Path:
@@ -899,7 +1114,8 @@ def write_model_html(model: Model, path: str | Path, q: Any = None, **kwargs: An
                    coordinate=kwargs.pop("coordinate", None),
                    coordinates=kwargs.pop("coordinates", None), steps=kwargs.pop("steps", None),
                    motion=kwargs.pop("motion", None), force=kwargs.pop("force", None),
-                   title=kwargs.pop("title", None), sliders=kwargs.pop("sliders", True))
+                   title=kwargs.pop("title", None), sliders=kwargs.pop("sliders", True),
+                   meshes=kwargs.pop("meshes", ()))
     if kwargs:
         raise CarpusError(f"write_model_html: unknown options {', '.join(sorted(kwargs))}")
     html = built.figure.to_html(include_plotlyjs=True, full_html=True, auto_play=False,
@@ -912,8 +1128,10 @@ def write_model_html(model: Model, path: str | Path, q: Any = None, **kwargs: An
 def model_png(model: Model, path: str | Path | None = None, q: Any = None, *,
               color_by: str = "length", coordinate: str | None = None,
               force: Mapping[str, float] | FloatArray | None = None, title: str | None = None,
-              elev: float = 20.0, azim: float = 45.0) -> MplFigure:
+              elev: float = 20.0, azim: float = 45.0, meshes: Sequence[WrapSurface] = ()) -> MplFigure:
     """The same view with matplotlib's 3-D axes; saved to ``path`` (PNG) when given.
+
+    ``meshes``: bone meshes in their segments' frames (:func:`read_bone_meshes`).
 
     ``force`` is (n_mus,) N (or a mapping muscle -> N) for ``color_by="force"``.
     Returns the figure (closed after saving when ``path`` is given).
@@ -924,7 +1142,7 @@ def model_png(model: Model, path: str | Path | None = None, q: Any = None, *,
 
     if color_by not in COLOR_BY:
         raise CarpusError(f"color_by {color_by!r}: choose one of {', '.join(COLOR_BY)}")
-    scene = model_scene(model, q)
+    scene = model_scene(model, q, meshes=meshes)
     f = None
     if force is not None:
         if isinstance(force, Mapping):
@@ -973,8 +1191,8 @@ def model_png(model: Model, path: str | Path | None = None, q: Any = None, *,
         if len(mg.path):
             ax.text(*up(mg.path[-1]), mg.name, fontsize=7)
     for w in scene.surfaces:
-        poly = Poly3DCollection(up(w.vertices)[w.triangles], alpha=0.18, lw=0,
-                                facecolor="y" if w.kind == "cylinder" else "tab:brown")
+        poly = Poly3DCollection(up(w.vertices)[w.triangles], alpha=0.35 if w.kind == "bone" else 0.18, lw=0,
+                                facecolor={"cylinder": "y", "bone": "0.75"}.get(w.kind, "tab:brown"))
         ax.add_collection3d(poly)
     pts = up(_focus(scene))
     centre, half = pts.mean(0), max(float(np.max(np.ptp(pts, 0))) / 2, 1e-3) * 1.1
