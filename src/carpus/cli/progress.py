@@ -47,8 +47,9 @@ INTERVAL_S = 5.0
 #: Seconds before the first plain line: runs shorter than this print none.
 QUIET_S = 5.0
 #: A warm-up call still running after this many seconds is compiling the numba kernels
-#: (loading them from numba's cache takes well under a second).
-COMPILE_NOTICE_S = 1.0
+#: [DEFAULT]: measured on ``carpus tremor`` at a load of 10 on 2 cores, loading them from
+#: numba's cache took 2.2 s and compiling them 200 s.
+COMPILE_NOTICE_S = 3.0
 
 
 class ProgressCallback(Protocol):

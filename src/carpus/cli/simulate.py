@@ -121,8 +121,8 @@ def run_simulate(
     once the set is in place. Timing (``summary.json``): ``wall_time_s`` is the
     ``simulate`` call, ``integration_time_s`` and ``real_time_factor`` its integration
     alone, both measured after a warm-up run of :data:`WARMUP_INTERVALS` output
-    intervals (``warmup_s``: loading or compiling the numba kernels); a warm-up over a
-    second prints that it is compiling. ``progress``: a progress display on stderr for
+    intervals (``warmup_s``: loading or compiling the numba kernels); a warm-up over
+    3 s prints that it is compiling. ``progress``: a progress display on stderr for
     runs longer than 5 s. ``initial`` angles outside a coordinate's range are one
     warning line on stderr, or with ``strict`` an error.
     """

@@ -178,7 +178,8 @@ def _timed(run: Any, duration: float) -> tuple[Any, float, float]:
 
     A short warm-up call ``run(min(WARMUP_S, duration))`` comes first, so that the
     timed call excludes the one-off loading or compiling of the numba kernels; a
-    warm-up that lasts over a second says, on stderr, that it is compiling."""
+    warm-up that lasts over :data:`carpus.cli.progress.COMPILE_NOTICE_S` (3 s) says, on
+    stderr, that it is compiling."""
     from carpus.cli.progress import compile_notice
 
     t0 = time.perf_counter()
