@@ -47,7 +47,7 @@ family (Holobar & Zazula 2007), applied to each grid separately:
    Duplicates (RoA ≥ 0.3 after a lag search: the same unit locked at another delay)
    are removed, keeping the higher SIL.
 8. **Stop** after ``iterations`` candidates, or when ``patience`` candidates in a row
-   gave no new unit [DEFAULT 48], or when the start points or the whitened
+   gave no new unit [DEFAULT 96], or when the start points or the whitened
    dimensions run out.
 
 Several candidate vectors are iterated together (``batch``) with symmetric
@@ -160,7 +160,12 @@ class DecompositionSettings:
     ----------
     extension : R, delayed copies per channel (16; Negro et al. 2016: R·m ≈ 1000).
     iterations : candidate sources per grid at most (200; the spec's 150–300).
-    patience : stop when this many candidates in a row gave no new unit (48; 0 = never).
+    patience : stop when this many candidates in a row gave no new unit (96; 0 = never).
+        On the generator's 30 s × 2 × 64-channel case, 48 stopped at 144 and 160
+        candidates with 89 % and 90 % of the strongly detectable units; 96 runs to 184 and
+        177 (start points exhausted) and finds 94 % and 90 % (0 false units both ways,
+        CPU +13 %); on the real file's 12-s test window both stop at 186 candidates
+        (start points exhausted) with the same units.
     batch : candidates iterated together (16).
     max_fixed_point : fixed-point steps per batch (30).  tolerance : convergence of ``|wᵀw_old|``.
     contrast : :class:`Contrast`.
@@ -197,7 +202,7 @@ class DecompositionSettings:
 
     extension: int = 16
     iterations: int = 200
-    patience: int = 48
+    patience: int = 96
     batch: int = 16
     max_fixed_point: int = 30
     tolerance: float = 1e-4
