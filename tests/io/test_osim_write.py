@@ -337,10 +337,11 @@ def test_a_moving_point_with_a_condition_is_refused(tmp_path):
     assert not (tmp_path / "x.osim").exists()
 
 
-def test_tori_are_written_back_and_several_coordinate_axes_refused(opensim_dir, tmp_path):
+def test_tori_and_several_coordinate_axes_are_written_back(opensim_dir, tmp_path):
     """MoBL-ARMS read, written and read again: its 11 tori are kept (measured round trip
     within 9.5e-11 m over 50 random poses: the multi-wrap iteration amplifies the written
-    numbers' last digits)."""
+    numbers' last digits); an axis driven by two coordinates is written too (a
+    MultivariatePolynomialFunction), any other function of several refused."""
     import warnings as _w
 
     from carpus.errors import SpecError
@@ -366,5 +367,13 @@ def test_tori_are_written_back_and_several_coordinate_axes_refused(opensim_dir, 
     seg.hinges.append(HingeSpec(None, (0.0, 0.0, 1.0), coordinates=("elv_angle", "shoulder_elv"),
                                 function=fn.MultivariatePolynomial(dimension=2, order=1,
                                                                    coefficients=(0.0, 0.1, 0.1))))
-    with pytest.raises(SpecError, match="driven by several coordinates"):
-        write_osim(spec, tmp_path / "multi.osim")
+    with _w.catch_warnings():
+        _w.simplefilter("ignore", OsimWarning)
+        multi = read_osim(write_osim(spec, tmp_path / "multi.osim"))
+    (h,) = [h for s in multi.segments for h in s.hinges if getattr(h, "coordinates", ())]
+    assert tuple(h.coordinates) == ("elv_angle", "shoulder_elv")
+    assert h.function == seg.hinges[-1].function
+    seg.hinges[-1] = HingeSpec(None, (0.0, 0.0, 1.0), coordinates=("elv_angle", "shoulder_elv"),
+                               function=fn.Linear(slope=1.0))
+    with pytest.raises(SpecError, match="driven by coordinates"):
+        write_osim(spec, tmp_path / "bad.osim")

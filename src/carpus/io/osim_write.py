@@ -42,7 +42,11 @@ Departures (each reported with an :class:`OsimExportWarning`)
   the longest path (Goislard de Monsabert 2018), and can restrict a cylinder to a
   coordinate range; OpenSim applies the ``PathWrap``\\ s one after the other and
   has no conditions. The measured difference is in ``docs/osim_export.md``.
-* Polynomial (surrogate) paths and passive joint moments are not written.
+* A polynomial (surrogate) path becomes OpenSim 4.5+'s ``FunctionBasedPath`` (its
+  length a ``MultivariatePolynomialFunction`` of its coordinates; OpenSim 4.6 then
+  gives the same lengths and moment arms, -dL/dq); a joint axis driven by several
+  coordinates a ``TransformAxis`` naming them, with its ``MultivariatePolynomialFunction``.
+* Passive joint moments are not written.
 * A muscle read from a file is written back as the class it was read as, with every
   property the file gave (``MuscleSpec.osim_properties``; fibre damping from
   ``fiber_damping``). Where its own curves, fibre-velocity rule or activation
@@ -87,6 +91,7 @@ from carpus.spec import (
     OsimWrapSphereSpec,
     OsimWrapTorusSpec,
     PointPathSpec,
+    PolynomialPathSpec,
     SegmentSpec,
 )
 
@@ -234,6 +239,11 @@ def _function(parent: Any, f: fn.AbstractFunction, name: str | None = "function"
     elif isinstance(f, fn.Polynomial):
         el = _sub(parent, "PolynomialFunction", **attrib)
         _sub(el, "coefficients", _nums(f.coefficients))
+    elif isinstance(f, fn.MultivariatePolynomial):
+        el = _sub(parent, "MultivariatePolynomialFunction", **attrib)
+        _sub(el, "coefficients", _nums(f.coefficients))
+        _sub(el, "dimension", str(int(f.dimension)))
+        _sub(el, "order", str(int(f.order)))
     elif isinstance(f, fn.Multiplier):
         el = _sub(parent, "MultiplierFunction", **attrib)
         _function(_sub(el, "function"), f.function)
@@ -311,7 +321,7 @@ class _Writer:
             self.wrap_object(obj)
         skipped = []
         for m in spec.muscles:
-            if isinstance(m.path, PointPathSpec):
+            if isinstance(m.path, PointPathSpec | PolynomialPathSpec):
                 self.muscle(forces, m)
             else:
                 skipped.append(m.name)
@@ -354,10 +364,6 @@ class _Writer:
         _sub(el, "locked", "true" if c.locked and like is None else "false")
 
     def segment_joints(self, seg: SegmentSpec) -> None:
-        multi = next((h for h in seg.hinges if getattr(h, "coordinates", ())), None)
-        if multi is not None:
-            raise SpecError(f"segment {seg.name!r}: a joint axis driven by several coordinates "
-                            f"{tuple(multi.coordinates)} cannot be written to .osim yet")
         parent_path = self.frame_path(seg.parent)
         r_seg = np.asarray(seg.rotation, dtype=np.float64)
         o_seg = np.asarray(seg.offset, dtype=np.float64)
@@ -397,12 +403,15 @@ class _Writer:
                     ta = _sub(st, "TransformAxis", name=f"{kind}{i + 1}")
                     h = hinges[i] if i < len(hinges) else None
                     cname = ""
-                    if h is not None and h.coordinate is not None:
+                    several = tuple(getattr(h, "coordinates", ()) or ()) if h is not None else ()
+                    if several:  # a MultivariatePolynomialFunction of these, in this order
+                        cname = " ".join(self.joint_coordinate(c, name, coords, local) for c in several)
+                    elif h is not None and h.coordinate is not None:
                         cname = self.joint_coordinate(h.coordinate, name, coords, local)
                     _sub(ta, "coordinates", cname)
                     _sub(ta, "axis", _nums(axes[i]))
-                    _function(ta, self.hinge_function(h))
-                    if h is not None and h.coordinate is None:
+                    _function(ta, self.hinge_function(h, seg.name))
+                    if h is not None and h.coordinate is None and not several:
                         ta.find("coordinates").text = ""
             rank = {c.name: i for i, c in enumerate(self.spec.coordinates)}
             ordered = sorted(coords, key=lambda c: rank.get(c.get("name"), len(rank)))
@@ -436,9 +445,17 @@ class _Writer:
         return local[cname]
 
     @staticmethod
-    def hinge_function(h: HingeSpec | None) -> fn.AbstractFunction:
+    def hinge_function(h: HingeSpec | None, segment: str = "") -> fn.AbstractFunction:
         if h is None:
             return fn.Constant(c=0.0)
+        several = tuple(getattr(h, "coordinates", ()) or ())
+        if several:
+            f = h.function
+            if not isinstance(f, fn.MultivariatePolynomial) or f.n_arguments != len(several):
+                raise SpecError(f"segment {segment!r}: a joint axis driven by coordinates {several} "
+                                "needs a MultivariatePolynomial of as many arguments to be written "
+                                f"to .osim; got {type(f).__name__}")
+            return f
         if h.coordinate is None:
             f = h.function if h.function is not None else fn.Constant(c=0.0)
             return fn.Constant(c=float(np.asarray(f.value(np.zeros(())))))
@@ -546,6 +563,44 @@ class _Writer:
                               "min_activation raised to it")
         _sub(el, "min_control", _num(a_min))
         _sub(el, "max_control", _num(m.max_activation))
+        if isinstance(m.path, PolynomialPathSpec):
+            self.function_based_path(el, m)
+        else:
+            self.geometry_path(el, m)
+        _sub(el, "max_isometric_force", _num(m.max_isometric_force))
+        _sub(el, "optimal_fiber_length", _num(m.optimal_fiber_length))
+        _sub(el, "tendon_slack_length", _num(m.tendon_slack_length))
+        _sub(el, "pennation_angle_at_optimal", _num(m.pennation_angle))
+        _sub(el, "max_contraction_velocity", _num(m.max_contraction_velocity))
+        kept = m.osim_properties if m.osim_class == tag else {}
+        self.muscle_properties(el, m, tag, kept)
+        if tag in _MIN_ACTIVATION_TYPES and "minimum_activation" not in kept:
+            _sub(el, "minimum_activation", _num(a_min))  # their min_control may not go below it
+        self.check_physiology(el, m)
+
+    def function_based_path(self, el: Any, m: Any) -> None:
+        """A polynomial path as OpenSim 4.5+'s ``FunctionBasedPath``: its length as a
+        ``MultivariatePolynomialFunction`` of its coordinates (every term of the highest
+        total degree present, OpenSim's coefficient order; the others 0); OpenSim then
+        takes the moment arms as -dL/dq of it, as carpus does."""
+        p = m.path
+        n = len(p.coordinates)
+        exps = np.asarray(p.exponents, dtype=np.int64).reshape(len(p.coefficients), n)
+        if n == 0 or len(p.coefficients) == 0 or np.any(exps < 0):
+            raise SpecError(f"muscle {m.name!r}: a polynomial path needs coordinates, terms and "
+                            "exponents >= 0 to be written as a FunctionBasedPath")
+        order = int(exps.sum(axis=1).max())
+        index = {tuple(e): k for k, e in enumerate(fn.polynomial_exponents(n, order))}
+        coefficients = np.zeros(len(index))
+        for e, c in zip(exps, p.coefficients, strict=True):
+            coefficients[index[tuple(int(x) for x in e)]] += float(c)
+        fbp = _sub(el, "FunctionBasedPath", name="path")
+        _sub(fbp, "coordinate_paths", " ".join(self.coordinate_path(c) for c in p.coordinates))
+        _function(_sub(fbp, "length_function"),
+                  fn.MultivariatePolynomial(dimension=n, order=order,
+                                            coefficients=tuple(coefficients.tolist())), name=None)
+
+    def geometry_path(self, el: Any, m: Any) -> None:
         gp = _sub(el, "GeometryPath", name="geometrypath")
         pts = _sub(_sub(gp, "PathPointSet"), "objects")
         names: set[str] = set()
@@ -572,16 +627,6 @@ class _Writer:
                 _sub(pw, "wrap_object", w.object)
                 _sub(pw, "method", w.method)
                 _sub(pw, "range", f"{int(w.range[0])} {int(w.range[1])}")
-        _sub(el, "max_isometric_force", _num(m.max_isometric_force))
-        _sub(el, "optimal_fiber_length", _num(m.optimal_fiber_length))
-        _sub(el, "tendon_slack_length", _num(m.tendon_slack_length))
-        _sub(el, "pennation_angle_at_optimal", _num(m.pennation_angle))
-        _sub(el, "max_contraction_velocity", _num(m.max_contraction_velocity))
-        kept = m.osim_properties if m.osim_class == tag else {}
-        self.muscle_properties(el, m, tag, kept)
-        if tag in _MIN_ACTIVATION_TYPES and "minimum_activation" not in kept:
-            _sub(el, "minimum_activation", _num(a_min))  # their min_control may not go below it
-        self.check_physiology(el, m)
 
     def check_physiology(self, el: Any, m: Any) -> None:
         """Make the written element express the muscle's own objects, or report it.
