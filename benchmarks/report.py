@@ -4,11 +4,18 @@
     python benchmarks/report.py --check    # exit 1 when a README row differs from the results
     python benchmarks/report.py --readme COPY.md   # rewrite the rows of another file
 
-Each row is rendered from ``benchmarks/results/<name>.json`` (written by the benchmark of
+Each speed row is rendered from ``benchmarks/results/<name>.json`` (written by the benchmark of
 that name); a row the results cannot fill says so instead of carrying a number. Rows of
 benchmarks without a results file are left as they are. Each generated row names its
 results file, the commit and the load average it was measured at; see ``PENDING`` for
 rows not yet generated in the README.
+
+The agreement table (carpus against OpenSim 4.6, MuJoCo and closed forms) is a block
+between the markers ``<!-- report:agreement -->`` and ``<!-- /report:agreement -->``,
+rendered from ``benchmarks/results/agreement.json`` (``benchmarks/bench_agreement.py``,
+which measures each figure as its test does) by :func:`agreement_rows`. When the README
+has no such block, writing inserts it, under its own heading, before ``## Speed``;
+``--check`` then fails until it is written.
 """
 
 from __future__ import annotations
@@ -308,6 +315,108 @@ def apply(text: str, rows: dict[str, list[str]]) -> str:
     return "\n".join(out)
 
 
+AGREEMENT_BEGIN = "<!-- report:agreement -->"
+AGREEMENT_END = "<!-- /report:agreement -->"
+AGREEMENT_HEADING = "## Agreement with OpenSim, MuJoCo and closed forms"
+_UNITS = {"m": " m", "deg": "°", "J": " J", "N m": " N m", "of peak": " of peak",
+          "relative": " relative", "": ""}
+
+
+def _e(v: float) -> str:
+    if v == 0:
+        return "0"
+    return f"{v:.2g}" if 1e-3 <= abs(v) < 1e3 else f"{v:.1e}"
+
+
+def _times(ratio: float) -> str:
+    """A bound-to-figure ratio, two significant figures."""
+    return f"{ratio:.1f}×" if ratio < 100 else f"{float(f'{ratio:.2g}'):,.0f}×"
+
+
+def _bound(v: float) -> str:
+    return f"{v:.2g}"
+
+
+def agreement_rows(d: dict[str, Any]) -> list[str]:
+    """The lines of the README's agreement block (between its markers): one sentence
+    naming the results file, then the table "quantity | oracle | carpus vs oracle | test
+    (bound)". A bound more than 10x the stored figure says how many times; a row that
+    could not be measured says why instead of carrying a number."""
+    commits = sorted({str(r.get("commit", d["machine"]["commit"])) for r in d["rows"]})
+    at = f"commit{'s' if len(commits) > 1 else ''} {', '.join(commits)}"
+    lines = [
+        (f"Each figure is the worst difference over the test's own inputs, measured by "
+         f"`python benchmarks/bench_agreement.py` the way the named test measures it "
+         f"(`benchmarks/results/agreement.json`, {at}) and written here by "
+         f"`python benchmarks/report.py`; `tests/test_agreement_table.py` checks that each "
+         f"stored figure is within its test's bound, and the bound within 10× the figure "
+         f"(where it is not, the last column says so)."),
+        "",
+        "| quantity | oracle | carpus vs oracle | test (bound) |",
+        "|---|---|---|---|",
+    ]
+    for r in d["rows"]:
+        unit = _UNITS[r["unit"]]
+        meas = r["measured"]
+        test = f"`{r['test'].split('::')[0]}` (≤ {_bound(r['bound'])}{unit})"
+        if isinstance(meas, dict):
+            verb = "not measured" if meas.get("status") == "skipped" else "failed"
+            fig = f"{verb}: {meas.get('reason', '')}".replace("|", "/")
+        else:
+            fig = f"{_e(meas)}{unit}"
+            if r.get("show_note") and r.get("note"):
+                fig += f" ({r['note']})"
+            ratio = r["bound"] / meas if meas > 0 else float("inf")
+            if ratio > 10:
+                loose = "∞" if ratio == float("inf") else _times(ratio)
+                test = test[:-1] + f"; {loose} the figure)"
+        lines.append(f"| {r['quantity']} | {r['oracle']} | {fig} | {test} |")
+    return lines
+
+
+BLOCKS: dict[str, tuple[str, str, str, Callable[[dict[str, Any]], list[str]]]] = {
+    "agreement": (AGREEMENT_BEGIN, AGREEMENT_END, AGREEMENT_HEADING, agreement_rows),
+}
+"""Results name -> (begin marker, end marker, heading, renderer) of a generated README block."""
+
+
+def rendered_blocks(results: Path = RESULTS) -> dict[str, list[str]]:
+    """Results name -> the lines of its README block, for every results file present."""
+    out = {}
+    for name, (_, _, _, render) in BLOCKS.items():
+        path = results / f"{name}.json"
+        if path.is_file():
+            out[name] = render(json.loads(path.read_text()))
+    return out
+
+
+def block_of(text: str, name: str) -> list[str] | None:
+    """The lines between ``name``'s markers in ``text``, or None without both markers."""
+    begin, end = BLOCKS[name][:2]
+    lines = text.split("\n")
+    if begin not in lines or end not in lines or lines.index(end) < lines.index(begin):
+        return None
+    return lines[lines.index(begin) + 1:lines.index(end)]
+
+
+def apply_blocks(text: str, blocks: dict[str, list[str]]) -> str:
+    """``text`` with each block's lines replaced between its markers; a block without
+    markers is inserted, under its heading, before the ``## Speed`` heading (at the end
+    when there is none)."""
+    for name, body in blocks.items():
+        begin, end, heading = BLOCKS[name][:3]
+        lines = text.split("\n")
+        if block_of(text, name) is not None:
+            i, j = lines.index(begin), lines.index(end)
+            lines[i + 1:j] = body
+        else:
+            new = [heading, "", begin, *body, end, ""]
+            at = lines.index("## Speed") if "## Speed" in lines else len(lines)
+            lines[at:at] = new
+        text = "\n".join(lines)
+    return text
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--check", action="store_true", help="compare, do not write")
@@ -321,6 +430,14 @@ def main(argv: list[str] | None = None) -> int:
                   f"(run python benchmarks/report.py to write it)")
             del rows[name]
     new = apply(text, rows)
+    blocks = rendered_blocks()
+    if args.check:
+        for name in sorted(blocks):
+            if block_of(text, name) is None:
+                print(f"README has no {name} block ({BLOCKS[name][0]} ... {BLOCKS[name][1]}): "
+                      f"run python benchmarks/report.py to write it")
+                return 1
+    new = apply_blocks(new, blocks)
     if args.check:
         if new != text:
             old = set(text.split("\n"))
@@ -328,7 +445,7 @@ def main(argv: list[str] | None = None) -> int:
                 if ln not in old:
                     print(f"README differs from benchmarks/results: expected\n  {ln}")
             return 1
-        print("README speed rows match benchmarks/results")
+        print("README speed rows and agreement table match benchmarks/results")
         return 0
     fd, tmp = tempfile.mkstemp(dir=args.readme.parent, prefix=".README.", suffix=".tmp")
     with os.fdopen(fd, "w", encoding="utf-8") as fh:
