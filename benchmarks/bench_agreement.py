@@ -65,6 +65,7 @@ from types import ModuleType
 from typing import Any
 
 import numpy as np
+import pytest  # the test modules' importorskip: its Skipped exception is caught per row
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
@@ -76,8 +77,6 @@ TESTS = ROOT / "tests"
 DATA = ROOT.parent / "shared" / "data" / "opensim"
 RESULTS = ROOT / "benchmarks" / "results" / "agreement.json"
 sys.path.insert(0, str(TESTS))  # tests/ is pytest's pythonpath: helpers import each other so
-
-import pytest  # noqa: E402  (the test modules' importorskip; its Skipped is caught per row)
 
 
 class Unavailable(Exception):
@@ -536,13 +535,13 @@ _CROSS: dict[str, Any] = {}
 def _cross() -> tuple[ModuleType, dict[str, Any]]:
     mod = test_module("emg/test_emg_cross_model.py")
     if not _CROSS:
-        _CROSS.update(mod.cross.__wrapped__(DATA if DATA.is_dir() else data_file("wrist.osim")))
+        data_file("wrist.osim")
+        _CROSS.update(mod.cross.__wrapped__(DATA))  # the fixture's body, opensim_dir = DATA
     return mod, _CROSS
 
 
 def _emg(what: str) -> Callable[[Path], tuple[float, str]]:
     def measure(_: Path) -> tuple[float, str]:
-        data_file("wrist.osim")
         mod, cross = _cross()
         model, trials = cross["model"], cross["trials"]
         held = [tr for i, tr in enumerate(trials) if i not in mod.CALIBRATION]

@@ -94,7 +94,9 @@ def test_every_bound_is_at_most_ten_times_its_figure_or_listed():
 def test_each_row_names_a_test_whose_source_carries_the_bound():
     for r in _results()["rows"]:
         assert r["bound_literal"] in _constants(r["test"]), (
-            f"{r['id']}: {r['bound_literal']:g} is not written in {r['test']}")
+            f"{r['id']}: {r['bound_literal']:g} is not written in {r['test']} (its bound "
+            f"changed? update the row in benchmarks/bench_agreement.py, run it, then "
+            f"python benchmarks/report.py)")
 
 
 def test_the_stored_rows_are_the_benchmarks():
@@ -109,7 +111,9 @@ def test_the_stored_rows_are_the_benchmarks():
     for row in defined:
         s = stored[row.id]
         assert (s["test"], s["bound"], s["bound_literal"], s["unit"]) == (
-            row.test, row.bound, row.bound_literal, row.unit), row.id
+            row.test, row.bound, row.bound_literal, row.unit), (
+            f"{row.id}: benchmarks/results/agreement.json is older than its row in "
+            f"bench_agreement.py: run python benchmarks/bench_agreement.py --only {row.id}")
 
 
 def test_a_drifted_agreement_figure_is_caught(tmp_path, capsys):
