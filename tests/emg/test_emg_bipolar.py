@@ -40,9 +40,8 @@ def _steady_gain(y: np.ndarray, x: np.ndarray) -> float:
 @pytest.mark.parametrize("zero_phase", [True, False])
 def test_filter_stages_match_scipy_frequency_response(zero_phase: bool) -> None:
     """A sine through each stage keeps |H(f)| (causal) or |H(f)|² (zero-phase), H from
-    ``sosfreqz`` of scipy's Butterworth design. Measured worst error 2e-4 (causal
-    band-pass at 5 Hz, where the gain is 1e-5: the start-up transient); bound 2e-3
-    absolute on gains in [0, 1]."""
+    ``sosfreqz`` of scipy's Butterworth design, over the middle half of 8 s (the start-up
+    transient excluded). Measured worst error 1.6e-13 on gains in [0, 1]; bound 1.5e-12."""
     t = np.arange(int(8 * FS)) / FS
     power = 2 if zero_phase else 1
     band = butter(4, (20.0, 450.0), btype="bandpass", fs=FS, output="sos")
@@ -53,36 +52,36 @@ def test_filter_stages_match_scipy_frequency_response(zero_phase: bool) -> None:
     for f in (5.0, 15.0, 20.0, 60.0, 150.0, 450.0, 600.0):
         x = np.sin(2 * np.pi * f * t)
         h = abs(sosfreqz(band, worN=[f], fs=FS)[1][0]) ** power
-        assert abs(_steady_gain(bandpass(x, FS, zero_phase=zero_phase), x) - h) < 2e-3, f
+        assert abs(_steady_gain(bandpass(x, FS, zero_phase=zero_phase), x) - h) < 1.5e-12, f
     for f in (1.0, 3.0, 6.0, 9.0, 20.0):
         x = np.sin(2 * np.pi * f * t)
         h = abs(sosfreqz(low, worN=[f], fs=FS)[1][0]) ** power
         y = lowpass(x, FS, cutoff=6.0, order=4, zero_phase=zero_phase)
-        assert abs(_steady_gain(y, x) - h) < 2e-3, f
+        assert abs(_steady_gain(y, x) - h) < 1.5e-12, f
     # at the cut-offs: -3 dB one pass, -6 dB zero-phase (Butterworth)
     x = np.sin(2 * np.pi * 6.0 * t)
     y = lowpass(x, FS, cutoff=6.0, zero_phase=zero_phase)
-    assert _steady_gain(y, x) == pytest.approx(0.5 ** (power / 2), abs=2e-3)
+    assert _steady_gain(y, x) == pytest.approx(0.5 ** (power / 2), abs=1e-12)
 
 
 def test_envelope_of_a_sine_is_two_a_over_pi() -> None:
     """A 100 Hz sine of amplitude A gives the envelope A |H(100 Hz)|² × mean |sin| (the
-    band-pass gain there is 1 - 3e-6); sampled 20 times a period, the mean of |sin| is
+    band-pass gain there is 1 - 4e-15); sampled 20 times a period, the mean of |sin| is
     cot(π/20)/10 = 0.63138 rather than 2/π. Its 200 Hz ripple is gone after the 6 Hz
-    low-pass. Measured relative error 3e-8; bound 1e-5."""
+    low-pass, to a measured relative 3.1e-7; bound 3e-6."""
     t = np.arange(int(4 * FS)) / FS
     band = butter(4, (20.0, 450.0), btype="bandpass", fs=FS, output="sos")
     gain = abs(sosfreqz(band, worN=[100.0], fs=FS)[1][0]) ** 2
     for a in (1e-4, 2e-3):
         env = bipolar_envelope(a * np.sin(2 * np.pi * 100.0 * t), FS)
         mid = env[env.size // 4: 3 * env.size // 4]
-        np.testing.assert_allclose(mid, a * gain / (10 * np.tan(np.pi / 20)), rtol=1e-5)
+        np.testing.assert_allclose(mid, a * gain / (10 * np.tan(np.pi / 20)), rtol=3e-6)
     # zero-phase and causal agree in the steady state; the causal one lags a step
     step = np.where(t > 2.0, 1.0, 0.0) * np.sin(2 * np.pi * 100.0 * t)
     zp = bipolar_envelope(step, FS)
     ca = bipolar_envelope(step, FS, BipolarSettings(zero_phase=False))
     half = 1.0 / np.pi  # half of 2/π
-    assert t[np.argmax(ca > half)] - t[np.argmax(zp > half)] > 0.02  # measured 0.06 s
+    assert t[np.argmax(ca > half)] - t[np.argmax(zp > half)] > 0.02  # measured 0.078 s
 
 
 def test_bad_filter_settings_are_named() -> None:
@@ -139,9 +138,9 @@ def _own_chain(x: np.ndarray) -> np.ndarray:
 def test_c3d_subject_excitation_is_the_mvc_normalised_envelope(bipolar_folder: Path) -> None:
     """load_subject's excitation of a C3D trial = the test's own scipy envelope of the raw
     channel (read with ezc3d directly) / its own maximum over mvc.c3d, at the model grid.
-    Measured difference 2e-16; bound 1e-9. The torque and angle channels arrive on the
-    100 Hz grid (measured 0.07 N m from the truth: the 40 Hz anti-alias filter on the
-    0.05 N m noise)."""
+    Measured difference 0 (the same scipy calls); bound 1e-12. The torque and angle
+    channels arrive on the 100 Hz grid (measured 0.07-0.11 N m from the truth: the 40 Hz
+    anti-alias filter on the 0.05 N m noise)."""
     sub = load_subject(bipolar_folder)
     truth = small_subject()
     mvc = ezc3d.c3d(str(bipolar_folder / "mvc.c3d"))["data"]["analogs"][0]
@@ -154,14 +153,15 @@ def test_c3d_subject_excitation_is_the_mvc_normalised_envelope(bipolar_folder: P
             env = _own_chain(raw[k]) / peak
             t_emg = np.arange(env.size) / FS
             expected = np.clip(np.interp(tr.time, t_emg, env), 0.0, 1.0)
-            np.testing.assert_allclose(tr.excitation[:, j], expected, rtol=0, atol=1e-9)
+            np.testing.assert_allclose(tr.excitation[:, j], expected, rtol=0, atol=1e-12)
             assert tr.time.size == tr0.time.size
             # the EMG amplitude follows the excitation it was made from
             assert np.corrcoef(tr.excitation[:, j], tr0.excitation[:, j])[0, 1] > 0.95  # 0.984+
     for tr, tr0 in zip(sub.trials, truth.trials, strict=True):
         assert np.max(np.abs(tr.torque - tr0.torque)) < 0.5  # measured 0.07-0.11 N m
-        # measured 1.7e-3 rad at the last frame (the written channel is held constant past
-        # the last model frame, and the anti-alias filter sees that corner), 2e-4 elsewhere
+        # measured up to 3.4e-3 rad at the last frame (the written channel is held constant
+        # past the last model frame, and the anti-alias filter sees that corner), <= 1e-3
+        # elsewhere
         np.testing.assert_allclose(tr.kinematics.angle, tr0.kinematics.angle, atol=5e-3)
 
 
@@ -170,7 +170,8 @@ def test_bipolar_envelopes_calibrate_and_predict_held_out_torque(bipolar_folder:
     """Synthetic participant → raw bipolar EMG (modulated noise carrier) in C3D files →
     envelopes (normalised to the trials' maximum) → fast calibration from the default
     parameters on trials 3-4 → held-out R on trials 1-2. Measured R 0.998 and 0.997
-    (25 Levenberg-Marquardt iterations, 6 s); bound 0.95."""
+    (25 Levenberg-Marquardt iterations, 6 s); the issue's bound 0.95, and 0.97 (1 - R
+    ten times the measured)."""
     info = json.loads((bipolar_folder / "subject.json").read_text())
     info["c3d"]["normalisation"] = "max"
     del info["c3d"]["mvc_trials"]
@@ -190,7 +191,8 @@ def test_bipolar_envelopes_calibrate_and_predict_held_out_torque(bipolar_folder:
         ev = model.evaluate(tr)
         assert ev.n_cycles >= 2
         assert ev.r >= 0.95, f"{tr.name}: R {ev.r:.4f}"
-        assert ev.rmse < 0.1 * np.ptp(tr.torque)  # measured 2.2-2.8 %
+        assert ev.r >= 0.97, f"{tr.name}: R {ev.r:.4f}"
+        assert ev.rmse < 0.1 * np.ptp(tr.torque)  # measured 2.1-2.8 %
 
 
 def test_subject_json_c3d_section_errors(bipolar_folder: Path, tmp_path: Path) -> None:

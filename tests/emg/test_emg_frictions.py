@@ -88,7 +88,7 @@ def test_a_participant_with_half_the_torque_is_fitted() -> None:
     strength_scale="torque" (default): the start and bounds follow the least-squares gain
     of the data on the initial model (measured 0.43; initial objective 0.13 instead of
     4.0), and the group strengths return to within 1 % of the truth (measured 0.595 and
-    0.452; bound 5 %); held-out R 0.99998 (bound 0.95). strength_scale="initial"
+    0.452; bound 5 %); held-out R 0.99998 (bound 0.9998). strength_scale="initial"
     (strength free only): the flexors stop at the 0.5 bound and the objective stays
     190x higher (measured 0.034 vs 1.8e-4; bound 5x)."""
     sub = small_subject()
@@ -100,7 +100,7 @@ def test_a_participant_with_half_the_torque_is_fitted() -> None:
     fitted = np.asarray(model.parameters_.muscles.strength)
     np.testing.assert_allclose(fitted, truth, rtol=0.05)
     for tr in trials[:2]:
-        assert model.score(tr) >= 0.95
+        assert model.score(tr) >= 0.9998
     stuck = EMGDrivenModel(parameters=default_parameters(), free=("strength",),
                            strength_scale="initial").fit(trials[2:4])
     assert stuck.strength_scale_ == 1.0
@@ -157,9 +157,9 @@ def test_annealing_says_when_it_did_not_converge() -> None:
 def test_budget_annealing_converges(tmp_path: Path) -> None:
     """BUDGET_ANNEALING meets its convergence test well inside its evaluation budget.
     Here on 8 free parameters (strength, shape) and one trial: measured converged after
-    493 evaluations, objective 0.254 -> 8.4e-4, held-out R 0.9998.
-    (On the default 32 free parameters it converges after 3,621 of its 16,000
-    evaluations: docs/emg.md.)"""
+    493 evaluations, objective 0.254 -> 8.4e-4 (bound: a thirtieth), held-out R 0.9998
+    (bound 0.998). (On the default 32 free parameters and the CLI's trials 4-5 it
+    converged after 2,718 forward runs, 26 s of CPU: docs/emg.md.)"""
     sub = small_subject()
     model = EMGDrivenModel(parameters=perturbed(sub.truth), free=("strength", "shape"),
                            optimizer="annealing", annealing=BUDGET_ANNEALING)
@@ -168,7 +168,7 @@ def test_budget_annealing_converges(tmp_path: Path) -> None:
         model.fit(sub.trials[3:4])
     assert model.converged_ is True
     assert model.n_evaluations_ < BUDGET_ANNEALING.max_evaluations
-    assert model.objective_ < 0.1 * model.initial_objective_
-    assert model.score(sub.trials[0]) >= 0.95
+    assert model.objective_ < model.initial_objective_ / 30
+    assert model.score(sub.trials[0]) >= 0.998
     saved = json.loads(model.save(tmp_path / "p.json").read_text())
     assert saved["calibration"]["converged"] is True
