@@ -22,10 +22,11 @@ Paths with moving points (OpenSim ``MovingPathPoint``,
 wraps. The moment arm is the bodies' part by OpenSim's formula above plus the exact
 ``-dL/dq`` of the moving points' sliding relative to their segments:
 
-* on a path without wraps, the sliding ``R d(local)/dq`` (chain rule through couplers)
-  along each piece next to a moving point, also between two points on one body;
-* on a path with wraps ("sliders", ``slider_rows``), the wraps' contact points follow
-  a sliding point, which OpenSim's heuristic wraps do not do stationarily: the sliding's
+* otherwise (no wrap sees the pieces next to a moving point), the sliding
+  ``R d(local)/dq`` (chain rule through couplers) along each piece next to a moving
+  point, also between two points on one body;
+* on a path with a moving point inside a path wrap's range of points ("sliders",
+  ``slider_rows``), the wraps' contact points follow a sliding point, which OpenSim's heuristic wraps do not do stationarily: the sliding's
   part is the central difference (step :data:`SLIDE_STEP`) of the length with the
   segments held and only the moving points' coordinates moved, once per dof that drives
   them, over the rows whose points follow those coordinates.
@@ -1054,16 +1055,21 @@ class OsimWrappedPathSet(AbstractPathSet):
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "arrays", _pack(self))
-        # Rows with a moving point and a path wrap ("sliders"): a moving point's sliding
-        # is differentiated through the wrap rules (``_run_compiled``), by groups of rows
-        # whose moving points follow the same coordinates.
+        # Rows with a moving point inside a path wrap's range ("sliders"): a moving point's
+        # sliding is differentiated through the wrap rules (``_run_compiled``), by groups
+        # of rows whose moving points follow the same coordinates.
         ar = self.arrays
         groups: dict[tuple, list[int]] = {}
         for r in range(len(self.muscles)):
-            used = sorted({int(c) for pt in self.points[r] if pt[4] is not None
-                           for g, c in zip(pt[4][1], pt[4][2], strict=True)
+            # moving points inside a path wrap's range of points: the wrap sees the pieces
+            # next to them (outside every range those pieces stay straight, and the
+            # analytic sliding is exact)
+            inside = [k for k, pt in enumerate(self.points[r]) if pt[4] is not None
+                      and any(lo <= k <= hi for _, lo, hi in self.wraps[r])]
+            used = sorted({int(c) for k in inside
+                           for g, c in zip(self.points[r][k][4][1], self.points[r][k][4][2], strict=True)
                            if g is not None and c >= 0})
-            if self.wraps[r] and used:
+            if used:
                 groups.setdefault(tuple(used), []).append(r)
         rows = sorted(r for g in groups.values() for r in g)
         object.__setattr__(self, "slider_rows", _ro_view(rows, np.int64))
