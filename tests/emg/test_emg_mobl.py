@@ -31,7 +31,7 @@ from carpus.cli.emg import register
 from carpus.emg.subject import load_subject
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from opensim_couplers import coupler_table, set_coupled  # noqa: E402
+from opensim_couplers import coupler_table, set_coupled
 
 MTUS = ("FCR", "FCU", "FDSR", "ECRL", "ECRB", "ECU")
 POSTURE = {"deviation": 0.0, "elbow_flexion": np.pi / 2, "pro_sup": 0.0}

@@ -43,11 +43,11 @@ import warnings
 
 import numpy as np
 import pytest
+from opensim_couplers import coupler_table, set_coupled
 
 import carpus
 from carpus.io.osim import OsimWarning, read_osim
 from carpus.spec import MovingPathPointSpec
-from opensim_couplers import coupler_table, set_coupled
 
 N_POSES = 500  # lengths and moving-point arms
 N_ARM_POSES = 24  # every muscle about every coordinate
@@ -129,7 +129,7 @@ def ref(opensim_dir, tmp_path_factory):
     spec, model = _load(src)
     slide_path = tmp_path_factory.mktemp("mobl_slide") / "mobl_slide.osim"
     slid = _slide_model(osim, src, slide_path)
-    sspec, smodel = _load(slide_path)
+    _, smodel = _load(slide_path)
     names = list(model.coordinate_names)
     snames = list(smodel.coordinate_names)
     lo, hi = model.coordinate_range[:, 0], model.coordinate_range[:, 1]
@@ -163,9 +163,9 @@ def ref(opensim_dir, tmp_path_factory):
                 oss.pose({**svalues, f"{c}__slide": svalues[f"{c}__slide"] + sign * H})
                 ls.append(oss.lengths([list(movers)[i] for i in on]))
             os_slide[k, on] = -(np.array(ls[0]) - np.array(ls[1])) / (2 * H)
-    return dict(spec=spec, model=model, smodel=smodel, names=names, snames=snames,
-                slid=slid, poses=poses, movers=movers, os_len=os_len, os_body=os_body,
-                os_slide=os_slide, os_arm=os_arm, osa=osa)
+    return {"spec": spec, "model": model, "smodel": smodel, "names": names, "snames": snames,
+            "slid": slid, "poses": poses, "movers": movers, "os_len": os_len, "os_body": os_body,
+            "os_slide": os_slide, "os_arm": os_arm, "osa": osa}
 
 
 def _slide_poses(ref, poses):

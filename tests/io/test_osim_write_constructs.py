@@ -16,12 +16,6 @@ import warnings
 
 import numpy as np
 import pytest
-
-import carpus
-from carpus.geometry import functions as fn
-from carpus.io.osim import OsimWarning, read_osim
-from carpus.io.osim_write import OsimExportWarning, write_osim
-from carpus.spec import PolynomialPathSpec
 from test_osim_constructs import (
     MULTI_AXIS,
     MUSCLE,
@@ -32,6 +26,12 @@ from test_osim_constructs import (
     _osim,
     _random,
 )
+
+import carpus
+from carpus.geometry import functions as fn
+from carpus.io.osim import OsimWarning, read_osim
+from carpus.io.osim_write import OsimExportWarning, write_osim
+from carpus.spec import PolynomialPathSpec
 
 
 def _spec(path):
@@ -115,7 +115,7 @@ def test_multi_coordinate_transform_axes_round_trip(tmp_path, monkeypatch):
     src = tmp_path / "multi.osim"
     src.write_text(_model_xml(extra_forces=MUSCLE).replace(PIN, MULTI_AXIS.replace("DIM", "2")))
     dst = tmp_path / "multi_written.osim"
-    spec, again, a, b = _round_trip(src, dst)
+    _, again, a, b = _round_trip(src, dst)
     multi = [h for s in again.segments for h in s.hinges if getattr(h, "coordinates", ())]
     assert len(multi) == 2 and all(isinstance(h.function, fn.MultivariatePolynomial) for h in multi)
     assert sorted(tuple(h.coordinates) for h in multi) == [("q", "r"), ("r", "q")]
@@ -135,8 +135,8 @@ def test_a_multi_coordinate_axis_without_a_multivariate_polynomial_is_refused(tm
     import dataclasses
 
     seg.hinges[k] = dataclasses.replace(seg.hinges[k], function=fn.Linear(slope=1.0))
-    with pytest.raises(carpus.errors.SpecError, match="needs a MultivariatePolynomial of as many"):
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", OsimExportWarning)
-            write_osim(spec, tmp_path / "bad.osim")
+    with (pytest.raises(carpus.errors.SpecError, match="needs a MultivariatePolynomial of as many"),
+          warnings.catch_warnings()):
+        warnings.simplefilter("ignore", OsimExportWarning)
+        write_osim(spec, tmp_path / "bad.osim")
     assert not (tmp_path / "bad.osim").exists()

@@ -31,7 +31,7 @@ from carpus.cli import main
 from carpus.io import read_table, table_from_arrays, write_table
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from opensim_couplers import coupler_table, set_coupled  # noqa: E402
+from opensim_couplers import coupler_table, set_coupled
 
 POSE_DEG = {"elv_angle": 30.0, "shoulder_elv": 20.0, "shoulder_rot": 0.0, "elbow_flexion": 90.0,
             "pro_sup": 0.0, "deviation": 5.0, "flexion": 25.0}
