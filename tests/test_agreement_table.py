@@ -39,6 +39,10 @@ LOOSE: dict[str, str] = {
     "export_monsabert": "1e-12 m on 1.1e-16 m (rounding; 9,000x): 1e-15 would do",
     "export_monsabert_opensim_rules": "1e-9 m on 4.2e-14 m (24,000x): 3e-13 would do",
     "export_arm26_round_trip": "1e-12 m on 1.9e-15 m (530x): 1.5e-14 would do",
+    "export_moving_points_round_trip": "1e-12 m on 2.2e-16 m (rounding; 4,500x): 2e-15 "
+                                       "would do",
+    "scale_wrist": "1e-7 m on 0 (carpus and OpenSim scale to the same doubles): 1e-15 would "
+                   "do",
     "mujoco_tendons": "1e-12 m on 2.5e-16 m (rounding; 4,000x): 2e-15 would do",
     "forward_millard": "5e-5 deg, shared with Thelen2003, on 1.5e-6 deg (32x): 1.5e-5 for "
                        "Millard2012 would do",
