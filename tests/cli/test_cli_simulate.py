@@ -12,6 +12,9 @@ from carpus.cli.main import main
 from carpus.dynamics.controls import ConstantControls
 from carpus.io import read_table, table_from_arrays, write_table
 
+#: measured largest difference of any states.sto column between DP5 and DOP853 at rtol 1e-9
+#: (deg, deg/s, activations; the columns reach 207)
+MEASURED_EXPLICIT8 = 7.3e-5
 BASE = ["simulate", "monsabert2018", "--curves", "thelen2003", "--duration", "0.2"]
 
 
@@ -50,10 +53,24 @@ def test_controls_table(tmp_path):
     np.testing.assert_allclose(forces.data[-1, forces.labels.index("ECRB_excitation")], 0.3)
 
 
+def test_explicit8_runs_dop853_and_agrees_with_dp5(tmp_path):
+    runs = {}
+    for name in ("explicit", "explicit8"):
+        out = tmp_path / name
+        assert main(BASE + ["-e", "ECRB=0.2", "--integrator", name, "--rtol", "1e-9",
+                            "-o", str(out)]) == 0
+        runs[name] = (json.loads((out / "summary.json").read_text()),
+                      read_table(out / "states.sto"))
+    assert runs["explicit8"][0]["integrator"] == "dop853"
+    assert runs["explicit"][0]["integrator"] == "dopri5"
+    d = np.abs(runs["explicit8"][1].data - runs["explicit"][1].data).max()
+    assert d < MEASURED_EXPLICIT8 * 10
+
+
 @pytest.mark.parametrize(("extra", "message"), [
     (["-e", "XYZ=0.1"], "unknown muscle 'XYZ'"),
     (["-e", "ECRB"], "expected MUSCLE=VALUE"),
-    (["--integrator", "euler"], "explicit or implicit"),
+    (["--integrator", "euler"], "explicit, explicit8, implicit"),
     (["--tendon", "springy"], "tendon must be one of"),
     (["--rtol", "-1"], "rtol"),
 ])

@@ -22,6 +22,8 @@ WARMUP_INTERVALS = 10
 #: The output set, written as a whole (:func:`carpus.io.atomic.output_folder`): an
 #: existing ``-o`` folder is replaced; other files in it are kept.
 OUTPUT_FILES = ("states.sto", "forces.sto", "summary.json", "angles.png")
+#: ``--integrator`` values: DP5(4), DOP853, Radau IIA 5.
+INTEGRATORS = ("explicit", "explicit8", "implicit")
 
 
 def parse_excitations(items: Sequence[str]) -> dict[str, float]:
@@ -148,8 +150,8 @@ def run_simulate(
         raise CarpusError("--emg SUBJECT_DIR and --trial NAME go together")
     if not (math.isfinite(duration) and 0 < duration <= 3600):
         raise CarpusError(f"--duration must be in (0, 3600] s; got {duration:g}")
-    if integrator not in ("explicit", "implicit"):
-        raise CarpusError(f"--integrator {integrator!r}: use explicit or implicit")
+    if integrator not in INTEGRATORS:
+        raise CarpusError(f"--integrator {integrator!r}: use {', '.join(INTEGRATORS)}")
     if not (math.isfinite(report_interval) and 0 < report_interval <= duration):
         raise CarpusError(f"--report-interval must be in (0, --duration] s; got {report_interval:g}")
     if not math.isfinite(default_excitation):
@@ -179,8 +181,9 @@ def run_simulate(
     else:
         ctl = ConstantControls(values=parse_excitations(excitations), default=default_excitation)
     try:
-        settings = (I.ExplicitSettings(rtol=rtol, atol=atol) if integrator == "explicit"
-                    else I.ImplicitSettings(rtol=rtol, atol=atol))
+        settings = (I.ImplicitSettings(rtol=rtol, atol=atol) if integrator == "implicit"
+                    else I.ExplicitSettings(rtol=rtol, atol=atol,
+                                            order=8 if integrator == "explicit8" else 5))
     except CarpusError as exc:
         raise CarpusError(f"--rtol/--atol: {exc}") from None
     x0 = None
@@ -296,7 +299,7 @@ def register(app: typer.Typer) -> None:
         default_excitation: Annotated[float, typer.Option("--default-excitation", help="Excitation of the muscles not named.")] = 0.0,
         controls: Annotated[Path | None, typer.Option("--controls", help="OpenSim controls table (.sto/.mot/.csv): time and one column per muscle, interpolated linearly.")] = None,
         duration: Annotated[float, typer.Option("--duration", help="Simulated time (s).")] = 1.0,
-        integrator: Annotated[str, typer.Option("--integrator", help="explicit (Dormand-Prince 5(4)) or implicit (Radau IIA 5, for stiff tendons and large damping).")] = "explicit",
+        integrator: Annotated[str, typer.Option("--integrator", help="explicit (Dormand-Prince 5(4)), explicit8 (DOP853, fewer steps at tight tolerances on smooth problems) or implicit (Radau IIA 5, for stiff tendons and large damping).")] = "explicit",
         rtol: Annotated[float, typer.Option("--rtol", help="Relative tolerance.")] = 1e-8,
         atol: Annotated[float, typer.Option("--atol", help="Absolute tolerance.")] = 1e-10,
         tendon: Annotated[str, typer.Option("--tendon", help="model (each muscle as its class defines), rigid or equilibrium.")] = "model",
