@@ -157,3 +157,40 @@ def test_activation_dynamics_over_an_excitation_ramp(wrist6, muscle_class, tmp_p
     np.testing.assert_allclose(act, np.array(ref_act), rtol=0, atol=1e-9)
     np.testing.assert_allclose(np.rad2deg(r.q[0, 1:, model.coordinate("flexion")]), ref_q,
                                rtol=0, atol=7e-6)
+
+
+def test_arm26_with_opensim_wrap_cylinders_matches_opensim_manager(opensim_dir):
+    """arm26.osim: five of its six Thelen2003 muscles wrap over OpenSim wrap cylinders
+    (computed by carpus's OpenSim wrap kernels inside the right-hand side). BIClong 0.3,
+    TRIlong 0.1, 0.02 elsewhere, 0.5 s from rest: the shoulder and elbow move 6 deg and
+    32 deg. Measured 1.1e-6 deg from carpus's own initial equilibrium, 5.3e-8 deg from
+    OpenSim's initial fibres."""
+    from dynamics.opensim_forward import opensim_forward
+    path = opensim_dir / "arm26.osim"
+    job = {"BIClong": 0.3, "TRIlong": 0.1}
+    ref = opensim_forward(path, excitations=job, default_excitation=0.02, duration=0.5,
+                          accuracy=1e-8)
+    model = carpus.load_model(str(path))
+    ctl = ConstantControls(values=job, default=0.02)
+    r = simulate(model, ctl, (0.0, 0.5), settings=TIGHT_IMPLICIT)
+    assert r.ok, r.message
+    q = _flexion_deviation(model, r, ref.coordinate_names)
+    assert np.ptp(ref.q, axis=0).min() > 5
+    assert np.abs(q - ref.q).max() < 1e-5
+    x0 = carpus.State(q=np.array(model.coordinate_default), qdot=np.zeros(model.n_dof),
+                      activation=ref.activation[0], fiber_length=ref.fiber_length[0])
+    r = simulate(model, ctl, (0.0, 0.5), x0, settings=TIGHT_IMPLICIT)
+    assert np.abs(_flexion_deviation(model, r, ref.coordinate_names) - ref.q).max() < 5e-7
+
+
+def test_arm26_explicit_run_through_failing_trial_states(opensim_dir):
+    """Trial states of a tight explicit run where a muscle cannot be evaluated (a division
+    by zero in a fibre's balance) reject the step instead of raising (they raised
+    ZeroDivisionError before); measured: DP5 and DOP853 at rtol 1e-10 reach 1 s (108 deg
+    of elbow flexion) and agree to 5.4e-7 deg (Radau at rtol 1e-10: 6.0e-7 deg)."""
+    model = carpus.load_model(str(opensim_dir / "arm26.osim"))
+    ctl = ConstantControls(values={"BIClong": 0.3, "TRIlong": 0.1}, default=0.02)
+    runs = [simulate(model, ctl, (0.0, 1.0), settings=s, report_interval=0.01)
+            for s in (TIGHT, I.ExplicitSettings(rtol=1e-10, atol=1e-12, order=8))]
+    assert all(r.ok for r in runs), [r.message for r in runs]
+    np.testing.assert_allclose(np.rad2deg(runs[0].q[0]), np.rad2deg(runs[1].q[0]), atol=5e-6)

@@ -9,7 +9,8 @@ derivative and, on request, the outputs (MTU lengths, tendon forces, excitations
    for a chain whose mass matrix no pose changes and whose bias forces vanish
    (:func:`carpus.dynamics.multibody.constant_mass_matrix`, e.g. Yao's rotors), that
    matrix and the poses alone;
-3. the muscle paths (the compiled via-point/cylinder kernel, or polynomials);
+3. the muscle paths (the compiled via-point/cylinder kernel, OpenSim's wrap objects
+   through :mod:`carpus.geometry._osim_wrap_kernels`, or polynomials);
 4. each muscle: excitation (interpolated, clamped to its control limits),
    activation derivative, tendon force (rigid, equilibrium, or fibre-length state
    with the muscle class's own fibre-velocity rule);
@@ -27,6 +28,7 @@ import numba
 
 from carpus.activation.dynamics import activation_derivative
 from carpus.dynamics.multibody import pose_dynamics_into
+from carpus.geometry import _osim_wrap_kernels as OWK
 from carpus.geometry._kernels import _one_pose, chain_pose
 from carpus.muscles import _kernels as K
 
@@ -122,9 +124,24 @@ def _cholesky_solve(a, b, n):  # pragma: no cover
     return True
 
 
+@numba.njit(cache=True)
+def _osim_one_pose(rot, trans, wjac, vjac, qall, osa, osw):  # pragma: no cover
+    """Lengths and moment arms of the OpenSim wrap paths (no moving points) at pose 0."""
+    (_, pt0, pt_seg, pt_local, pt_cc, pt_lo, pt_hi, pt_mv, wr0, wr_obj, wr_lo, wr_hi,
+     wr_method, obj_kind, obj_seg, obj_rot, obj_trans, obj_size, obj_axis, obj_sign,
+     obj_active) = osa
+    (out_len, out_arm, out_pull, mv_loc, mv_jac, seg_on, world, active, path, c_pt, c_len,
+     f_has, f_pt, fr_r, fr_c, order, result, work, fan, ja, jb) = osw
+    OWK._poses(0, 1, 1, OWK.ARMS, rot, trans, wjac, vjac, qall, mv_loc, mv_jac, seg_on, pt0,
+               pt_seg, pt_local, pt_cc, pt_lo, pt_hi, pt_mv, wr0, wr_obj, wr_lo, wr_hi,
+               wr_method, obj_kind, obj_seg, obj_rot, obj_trans, obj_size, obj_axis, obj_sign,
+               obj_active, out_len, out_arm, out_pull, world, active, path, c_pt, c_len, f_has,
+               f_pt, fr_r, fr_c, order, result, work, fan, ja, jb)
+
+
 # inlined (numba IR) into rhs, its one compiled caller: the three data tuples are
 # then not passed through a second call (wrist6: 11.4 -> 10.6 us per rhs call)
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, inline="always", error_model="numpy")
 def evaluate(t, y, dy, shared, member, work, want_outputs, fout):  # pragma: no cover
     """State derivative ``dy`` of one member at ``t``; returns a status code (0 ok).
 
@@ -135,12 +152,12 @@ def evaluate(t, y, dy, shared, member, work, want_outputs, fout):  # pragma: no 
      all_grad, free, q_fixed, pp_muscles, pt_seg, pt_local, n_points, cond_coord, cond_lo,
      cond_hi, slot_row, slot_after, slot_cyl, slot_cc, slot_lo, slot_hi, cyl_seg, cyl_point,
      cyl_axis, cyl_side, cyl_radius, poly_muscles, poly_exps, poly_coefs, mode, state_index,
-     fcode, acode, pm_code, pm_free, fat_index, const_mass) = shared
+     fcode, acode, pm_code, pm_free, fat_index, osa, const_mass) = shared
     (mass, com, inertia, gravity, kinds, cp, mp, fp, ap, umin, umax, pm_params, tau_ext, tk, uk,
      cmode, fat, m_const) = member
     (amount, rot, trans, wjac, vjac, hw, hc, mm, h, q, qd, qall, out_len, out_arm, out_cyl,
      out_slot, x, jac, jc_p, jc_q, buf, best, frame, seg_on, eff, out_wrench, lengths, arms,
-     tau, qfull, res, vb, jcw) = work
+     tau, qfull, res, vb, jcw, osw) = work
     n_f = free.shape[0]
     n_mus = mode.shape[0]
     for j in range(n_f):
@@ -152,7 +169,7 @@ def evaluate(t, y, dy, shared, member, work, want_outputs, fout):  # pragma: no 
             h[i] = 0.0
             for j in range(n_f):
                 mm[i, j] = m_const[i, j]
-        if pp_muscles.shape[0] > 0:
+        if pp_muscles.shape[0] > 0 or osa[0].shape[0] > 0:
             for k in range(haxis.shape[0]):
                 s = hoff[k]
                 for j in range(n_f):
@@ -185,6 +202,15 @@ def evaluate(t, y, dy, shared, member, work, want_outputs, fout):  # pragma: no 
             lengths[m] = out_len[0, r]
             for j in range(n_f):
                 arms[m, j] = out_arm[0, r, j]
+    os_muscles = osa[0]
+    if os_muscles.shape[0] > 0:
+        _osim_one_pose(rot, trans, wjac, vjac, qall, osa, osw)
+        os_len, os_arm = osw[0], osw[1]
+        for r in range(os_muscles.shape[0]):
+            m = os_muscles[r]
+            lengths[m] = os_len[0, r]
+            for j in range(n_f):
+                arms[m, j] = os_arm[0, r, j]
     n_terms = poly_exps.shape[0]
     for r in range(poly_muscles.shape[0]):
         m = poly_muscles[r]
@@ -262,7 +288,7 @@ def evaluate(t, y, dy, shared, member, work, want_outputs, fout):  # pragma: no 
     return status
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def rhs(t, y, dy, data):  # pragma: no cover
     """The integrators' right-hand side: ``data = (shared, member, work, fout)``."""
     shared, member, work, fout = data

@@ -243,16 +243,21 @@ def _pad(rows: list[FloatArray]) -> FloatArray:
 
 # ----------------------------------------------------------------------------- packing
 def _path_arrays(model: Model, n_free: int) -> tuple:
+    from carpus.geometry.osim_wrap import OsimWrappedPathSet
+
     pp = [s for s in model.paths if isinstance(s, PointPathSet)]
     poly = [s for s in model.paths if isinstance(s, PolynomialPathSet)]
-    other = [s for s in model.paths if not isinstance(s, (PointPathSet, PolynomialPathSet))]
-    if other:
-        names = [model.muscle_names[int(m)] for s in other for m in s.muscles]
+    osim = [s for s in model.paths if isinstance(s, OsimWrappedPathSet)]
+    other = [s for s in model.paths
+             if not isinstance(s, (PointPathSet, PolynomialPathSet, OsimWrappedPathSet))]
+    moving = [s for s in osim if len(s.arrays.moving_point)]
+    if other or moving:
+        names = [model.muscle_names[int(m)] for s in other + moving for m in s.muscles]
         raise SpecError(
             f"simulate: model {model.name!r}: muscles {', '.join(names[:6])}"
-            f"{' ...' if len(names) > 6 else ''} wrap over OpenSim wrap objects or have moving "
-            "path points, which forward dynamics does not support yet")
-    if len(pp) > 1 or len(poly) > 1:
+            f"{' ...' if len(names) > 6 else ''} have moving path points or a path kind "
+            "that forward dynamics does not support yet")
+    if len(pp) > 1 or len(poly) > 1 or len(osim) > 1:
         raise SpecError("simulate: a model with more than one path set of a kind is not supported")
     tol = CONDITION_TOLERANCE
     if pp:
@@ -280,7 +285,29 @@ def _path_arrays(model: Model, n_free: int) -> tuple:
                  np.ascontiguousarray(s.coefficients, np.float64))
     else:
         polya = (np.zeros(0, np.int64), np.zeros((0, model.n_dof), np.int64), np.zeros((0, 0)))
-    return ppa, polya, (n_m, n_p, n_s)
+    if osim:
+        s = osim[0]
+        osa = (np.ascontiguousarray(s.muscles, np.int64),) + tuple(
+            np.ascontiguousarray(a) for a in s.arrays.kernel_args())
+    else:
+        osa = _no_osim_paths()
+    return ppa, polya, osa, (n_m, n_p, n_s)
+
+
+def _no_osim_paths() -> tuple:
+    """Empty OpenSim wrap-path arrays (the kernel's argument types, no muscle)."""
+    i0, f0 = np.zeros(0, np.int64), np.zeros(0)
+    return (i0, np.zeros(1, np.int64), i0, np.zeros((0, 3)), i0, f0, f0, i0,
+            np.zeros(1, np.int64), i0, i0, i0, i0, i0, i0, np.zeros((0, 3, 3)), np.zeros((0, 3)),
+            np.zeros((0, 3)), i0, i0, np.zeros(0, np.bool_))
+
+
+def _osim_work_sizes(osa: tuple) -> tuple[int, int, int]:
+    """(muscles, most points of one muscle, most wraps of one muscle) of the wrap paths."""
+    pt0, wr0 = osa[1], osa[8]
+    max_pt = max([1] + [int(pt0[m + 1] - pt0[m]) for m in range(len(pt0) - 1)])
+    max_w = max([1] + [int(wr0[m + 1] - wr0[m]) for m in range(len(wr0) - 1)])
+    return len(osa[0]), max_pt, max_w
 
 
 _KINEMATIC_FIELDS = ("parent", "hinge_first", "hinge_count", "hinge_axis", "hinge_point",
@@ -298,7 +325,7 @@ def _check_same_geometry(n: int, model: Model, base: Model, msk: Any, sk: Any, n
                             f"member 0's ({name} differs); run models with different joints "
                             "in separate calls")
     mine, theirs = _path_arrays(model, n_f), _path_arrays(base, n_f)
-    for a_set, b_set in zip(mine[:2], theirs[:2], strict=True):
+    for a_set, b_set in zip(mine[:3], theirs[:3], strict=True):
         for a, b in zip(a_set, b_set, strict=True):
             if a.shape != b.shape or not np.array_equal(a, b):
                 raise SpecError(f"simulate: member {n}'s model {model.name!r} has other muscle "
@@ -347,6 +374,7 @@ class _Packed:
     knots: list[tuple[FloatArray, FloatArray, int]]
     equilibrium: list[tuple]
     fatigue_muscles: IntArray
+    osim_dims: tuple[int, int, int]
 
 
 def _writeable(a: Any) -> Any:
@@ -394,7 +422,7 @@ def _pack(models: Sequence[Model], controls: Sequence[AbstractControls], t_span:
     geo = (sk.parent, sk.hinge_first, sk.hinge_count, sk.hinge_axis, sk.hinge_point,
            sk.hinge_translation, sk.segment_rotation, sk.segment_offset, hoff, hgrad)
     _massless_check(base, sk, geo, n_f)
-    ppa, polya, dims = _path_arrays(base, n_f)
+    ppa, polya, osa, dims = _path_arrays(base, n_f)
     n_mus = base.n_muscles
     fibre_rules = _per_muscle(base, fiber_velocity, "fiber_velocity", RigidTendon(),
                               AbstractFiberVelocity)
@@ -427,7 +455,8 @@ def _pack(models: Sequence[Model], controls: Sequence[AbstractControls], t_span:
                                                        len(fiber_muscles))
     shared = (geo + (all_off, all_grad, free, q_fixed) + ppa + polya
               + (mode, state_index, np.array([k[0] for k in fkern], np.int64),
-                 np.array([k[0] for k in akern], np.int64), pm_code, pm_free, fat_index))
+                 np.array([k[0] for k in akern], np.int64), pm_code, pm_free, fat_index)
+              + (osa,))
     members = []
     knots = []
     first = None
@@ -491,12 +520,13 @@ def _pack(models: Sequence[Model], controls: Sequence[AbstractControls], t_span:
     members = [mem + (const_of[id(models[k])] if all_constant else np.zeros((n_f, n_f)),)
                for k, mem in enumerate(members)]
     shared = shared + (np.array([all_constant]),)
-    return _Packed(shared=tuple(_writeable(a) for a in shared),
+    return _Packed(shared=tuple(tuple(_writeable(b) for b in a) if isinstance(a, tuple)
+                                else _writeable(a) for a in shared),
                    members=[tuple(_writeable(a) for a in mem) for mem in members], n_free=n_f, n_fib=len(fiber_muscles),
                    fiber_muscles=fiber_muscles, free=free, q_fixed=q_fixed, dims=dims + (n_mus,),
                    knots=knots,
                    equilibrium=[eq_tables[id(m)] for m in models],
-                   fatigue_muscles=fat_muscles)
+                   fatigue_muscles=fat_muscles, osim_dims=_osim_work_sizes(osa))
 
 
 def _fatigue_layout(model: Model, controls: Sequence[AbstractControls], mode: IntArray,
@@ -547,7 +577,23 @@ def _work(packed: _Packed, base: Model) -> tuple:
             np.empty((3, n_f)), np.empty((3, n_f)), np.empty(N_WRAP_OUT), np.empty(N_WRAP_OUT),
             np.empty(9), np.zeros(n_seg, np.bool_), np.empty(n_p, np.int64), np.zeros((1, 1, 6)),
             np.zeros(n_mus), np.zeros((n_mus, n_f)), np.empty(n_f), np.empty(base.n_dof),
-            np.empty(MK.N_OUT), np.empty((n_seg, 25)), np.empty((6, n_f)))
+            np.empty(MK.N_OUT), np.empty((n_seg, 25)), np.empty((6, n_f)),
+            _osim_work(packed.osim_dims, n_f, n_seg))
+
+
+def _osim_work(dims: tuple[int, int, int], n_f: int, n_seg: int) -> tuple:
+    """Scratch of the OpenSim wrap-path kernel (``_osim_wrap_kernels._poses``), one pose."""
+    from carpus.geometry import _osim_wrap_kernels as OK
+
+    n_om, max_pt, max_w = dims
+    return (np.empty((1, max(n_om, 1))), np.empty((1, max(n_om, 1), n_f)), np.empty((1, 1, 6)),
+            np.empty((1, 0, 3)), np.empty((1, 0, 3, n_f)), np.zeros(n_seg, np.bool_),
+            np.empty((max_pt, 3)), np.empty(max_pt, np.bool_),
+            np.empty(max_pt + 2 * max_w, np.int64), np.empty((max_w, 2, 3)), np.empty(max_w),
+            np.empty((max_w, 2), np.bool_), np.empty((max_w, 2, 3)), np.empty((max_w, 3, 3)),
+            np.empty((max_w, 3)), np.empty(max_w, np.int64), np.empty(max_w, np.int64),
+            np.empty((3, 4, 4)), np.empty(OK.FAN_ROWS * OK.FAN_SAMPLES), np.empty((3, n_f)),
+            np.empty((3, n_f)))
 
 
 # ----------------------------------------------------------------------------- initial state
@@ -620,10 +666,11 @@ def _source_tag() -> str:
     from carpus.activation import dynamics as act_dyn
     from carpus.dynamics import multibody
     from carpus.geometry import _kernels as geo_kernels
+    from carpus.geometry import _osim_wrap_kernels as osim_kernels
     from carpus.muscles import fiber_dynamics
 
     digest = hashlib.sha1()
-    for mod in (FK, multibody, geo_kernels, MK, fiber_dynamics, act_dyn):
+    for mod in (FK, multibody, geo_kernels, MK, fiber_dynamics, act_dyn, osim_kernels):
         digest.update(Path(mod.__file__).read_bytes())
     return "forward_" + digest.hexdigest()[:12]
 

@@ -455,9 +455,15 @@ def _pennation(h, lopt, maxpen, lmin, lm):
     return 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _thelen_dlcen(a, fal, fm, af, flen, thr):
-    """``Thelen2003Muscle::calcdlceN``: normalised velocity from ``F = a f_L f_V``."""
+    """``Thelen2003Muscle::calcdlceN``: normalised velocity from ``F = a f_L f_V``.
+
+    Where ``a f_L`` vanishes (a fibre far off its force-length curve, in a trial state of
+    an integrator step) the division gives inf or NaN, as in OpenSim, instead of raising:
+    the right-hand side then reports a non-finite derivative and the step is retried
+    smaller.
+    """
     afl = a * fal
     asy_e = afl * flen
     scale = 0.25 + 0.75 * a
