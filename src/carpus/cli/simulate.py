@@ -123,8 +123,8 @@ def run_simulate(
     once the set is in place. Timing (``summary.json``): ``wall_time_s`` is the
     ``simulate`` call, ``integration_time_s`` and ``real_time_factor`` its integration
     alone, both measured after a warm-up run of :data:`WARMUP_INTERVALS` output
-    intervals (``warmup_s``: loading or compiling the numba kernels); a warm-up over a
-    second prints that it is compiling. ``progress``: a progress display on stderr for
+    intervals (``warmup_s``: loading or compiling the numba kernels); a warm-up over
+    3 s prints that it is compiling. ``progress``: a progress display on stderr for
     runs longer than 5 s. ``initial`` angles outside a coordinate's range are one
     warning line on stderr, or with ``strict`` an error.
     """
@@ -132,10 +132,10 @@ def run_simulate(
 
     from carpus.cli.main import _load
     from carpus.cli.parsing import check_angles_in_range, parse_assignments_deg
+    from carpus.cli.progress import compile_notice, progress_reporter
     from carpus.dynamics import integrators as I
     from carpus.dynamics.controls import ConstantControls
     from carpus.dynamics.forward import ControlClampWarning, simulate
-    from carpus.cli.progress import compile_notice, progress_reporter
     from carpus.io import save_figure, table_from_arrays, write_json, write_table
     from carpus.io.atomic import check_output_folder, output_folder
     from carpus.plot.forward import SimulationDisplay
