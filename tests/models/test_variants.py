@@ -1,4 +1,4 @@
-"""Dataset variants: swapped PCSAs and moment-arm regressions, and their CSV readers."""
+"""Dataset variants: swapped PCSAs and moment-arm regressions, and the CSV readers (carpus.io.validate) that feed them."""
 
 from __future__ import annotations
 
@@ -6,11 +6,10 @@ import numpy as np
 import pytest
 
 import carpus
+from carpus.io.validate import read_moment_arm_csv, read_pcsa_csv
 from carpus.models.variants import (
     fit_moment_arm_polynomials,
     lemay_crago_placeholder,
-    read_moment_arm_csv,
-    read_pcsa_csv,
     with_moment_arm_polynomials,
     with_pcsa,
 )
@@ -54,15 +53,15 @@ def test_polynomial_fit_reproduces_smooth_moment_arms(monsabert):
 def test_csv_readers_name_file_line_and_value(tmp_path, monsabert):
     good = tmp_path / "pcsa.csv"
     good.write_text("muscle,pcsa_cm2\nECU,3.7\nECRB,2.2\n")
-    assert read_pcsa_csv(good, monsabert) == {"ECU": pytest.approx(3.7e-4), "ECRB": pytest.approx(2.2e-4)}
+    assert read_pcsa_csv(good, monsabert.muscle_names) == {"ECU": pytest.approx(3.7e-4), "ECRB": pytest.approx(2.2e-4)}
     bad = tmp_path / "bad.csv"
     bad.write_text("muscle,pcsa_cm2\nECU,3.7\nBICEPS,2\n")
-    with pytest.raises(carpus.FileFormatError, match=r"bad.csv: line 3: unknown muscle 'BICEPS'"):
-        read_pcsa_csv(bad, monsabert)
+    with pytest.raises(carpus.FileFormatError, match=r"bad.csv: line 3: field 'muscle': unknown muscle 'BICEPS'"):
+        read_pcsa_csv(bad, monsabert.muscle_names)
     bad.write_text("muscle,pcsa_cm2\nECU,abc\n")
     with pytest.raises(carpus.FileFormatError, match=r"line 2: field 'pcsa_cm2': 'abc' is not a number"):
-        read_pcsa_csv(bad, monsabert)
+        read_pcsa_csv(bad, monsabert.muscle_names)
     arms = tmp_path / "arms.csv"
     arms.write_text("muscle,coordinate,c0,c1\nFCU,flexion,0.02,0.001\nFCU,twist,0.01,0\n")
-    with pytest.raises(carpus.FileFormatError, match=r"line 3: unknown coordinate 'twist'"):
-        read_moment_arm_csv(arms, monsabert)
+    with pytest.raises(carpus.FileFormatError, match=r"line 3: field 'coordinate': unknown coordinate 'twist'"):
+        read_moment_arm_csv(arms, monsabert.muscle_names, monsabert.coordinate_names)

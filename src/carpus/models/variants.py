@@ -10,22 +10,20 @@
   an anonymous page and **not verified** against Lemay & Crago 1996; FCU's FE and
   every RUD polynomial are missing from it.
 
-Readers :func:`read_pcsa_csv` and :func:`read_moment_arm_csv` take user files and name
-the file, the row and the value on bad input.
+The user files that feed them (PCSA and moment-arm CSVs) are read by
+:func:`carpus.io.validate.read_pcsa_csv` and :func:`carpus.io.validate.read_moment_arm_csv`.
 """
 
 from __future__ import annotations
 
-import csv
 import dataclasses
 import os
 from collections.abc import Mapping
-from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
 
-from carpus.errors import CarpusError, FileFormatError
+from carpus.errors import CarpusError
 from carpus.geometry.paths import length, moment_arms
 from carpus.model import Model, compile
 from carpus.spec import ModelSpec, PolynomialPathSpec
@@ -35,8 +33,6 @@ __all__ = [
     "with_pcsa",
     "fit_moment_arm_polynomials",
     "with_moment_arm_polynomials",
-    "read_pcsa_csv",
-    "read_moment_arm_csv",
     "lemay_crago_placeholder",
     "with_cylinders",
 ]
@@ -158,70 +154,6 @@ def with_moment_arm_polynomials(
                 coefs[0] += float(ck) * q0[j] ** (k + 1) / (k + 1)
         mus.path = PolynomialPathSpec(list(base.coordinate_names), exps, coefs)
     return compile(new)
-
-
-def _rows(path: Path) -> tuple[list[str], list[dict[str, str]]]:
-    try:
-        with path.open(newline="", encoding="utf-8") as fh:
-            reader = csv.DictReader(fh)
-            rows = list(reader)
-            return list(reader.fieldnames or []), rows
-    except OSError as exc:
-        raise FileFormatError(f"{path}: cannot read: {exc.strerror or exc}") from None
-
-
-def _number(path: Path, line: int, field: str, text: str) -> float:
-    try:
-        v = float(text)
-    except (TypeError, ValueError):
-        raise FileFormatError(f"{path}: line {line}: field {field!r}: {text!r} is not a number") from None
-    if not np.isfinite(v):
-        raise FileFormatError(f"{path}: line {line}: field {field!r}: {text!r} is not finite")
-    return v
-
-
-def read_pcsa_csv(path: StrPath, model: Model) -> dict[str, float]:
-    """PCSAs (m²) from a CSV with columns ``muscle, pcsa_cm2``."""
-    p = Path(path)
-    fields, rows = _rows(p)
-    if "muscle" not in fields or "pcsa_cm2" not in fields:
-        raise FileFormatError(f"{p}: expected columns 'muscle' and 'pcsa_cm2'; got {', '.join(fields)}")
-    out = {}
-    for k, r in enumerate(rows, start=2):
-        name = (r["muscle"] or "").strip()
-        if name not in model.muscle_index:
-            raise FileFormatError(f"{p}: line {k}: unknown muscle {name!r}; available: "
-                                  f"{', '.join(model.muscle_names)}")
-        v = _number(p, k, "pcsa_cm2", r["pcsa_cm2"])
-        if v <= 0:
-            raise FileFormatError(f"{p}: line {k}: field 'pcsa_cm2': {v} must be > 0")
-        out[name] = v * 1e-4
-    return out
-
-
-def read_moment_arm_csv(path: StrPath, model: Model) -> dict[str, dict[str, FloatArray]]:
-    """Regressions from a CSV with columns ``muscle, coordinate, c0, c1, ...``.
-
-    Moment arms in m, angles in rad, OpenSim sign (r = −dL/dq).
-    """
-    p = Path(path)
-    fields, rows = _rows(p)
-    cols = [f for f in fields if f.startswith("c") and f[1:].isdigit()]
-    if "muscle" not in fields or "coordinate" not in fields or not cols:
-        raise FileFormatError(f"{p}: expected columns 'muscle', 'coordinate', 'c0', 'c1', ...; "
-                              f"got {', '.join(fields)}")
-    cols.sort(key=lambda c: int(c[1:]))
-    out: dict[str, dict[str, FloatArray]] = {}
-    for k, r in enumerate(rows, start=2):
-        name, coord = (r["muscle"] or "").strip(), (r["coordinate"] or "").strip()
-        if name not in model.muscle_index:
-            raise FileFormatError(f"{p}: line {k}: unknown muscle {name!r}; available: "
-                                  f"{', '.join(model.muscle_names)}")
-        if coord not in model.coordinate_index:
-            raise FileFormatError(f"{p}: line {k}: unknown coordinate {coord!r}; available: "
-                                  f"{', '.join(model.coordinate_names)}")
-        out.setdefault(name, {})[coord] = np.array([_number(p, k, c, r[c] or "0") for c in cols])
-    return out
 
 
 def lemay_crago_placeholder() -> dict[str, dict[str, FloatArray]]:
