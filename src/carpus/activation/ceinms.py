@@ -24,7 +24,6 @@ from typing import Any
 import numba
 import numpy as np
 from numpy.typing import NDArray
-from scipy.optimize import brentq
 
 from carpus.activation import _validate as v
 from carpus.errors import CarpusError, SpecError
@@ -158,6 +157,8 @@ class PiecewiseNonlinearity(AbstractNonlinearity):
         hi = 1.0
         while g(hi) < 0:
             hi *= 2.0
+        from scipy.optimize import brentq  # on first use: scipy.optimize costs ~1 s to import
+
         alpha = brentq(g, 1e-6, hi, xtol=1e-15, rtol=1e-15)
         beta = math.expm1(a0 / alpha) / u0
         return PiecewiseCoefficients(u0=u0, a0=a0, slope=m, intercept=c, alpha=alpha, beta=beta)

@@ -171,9 +171,11 @@ def _angle_range(text: str | None, option: str) -> dict[str, tuple[float, float]
 
 def _limits(model: Any, jrf: bool | None, segment: str | None, frame: str | None,
             alpha: str | None = None, beta: str | None = None):
-    """JRF direction limits: the paper's on ``monsabert2018``; on other models, the paper's
-    angles (or ``alpha``, ``beta``: "MIN,MAX" degrees) about the axes of ``frame`` (its y
-    the compression axis) on the subtree of ``segment``, which must then both be given.
+    """JRF direction limits: the paper's on a model with a ``radius`` frame and a ``hand``
+    segment (``monsabert2018`` and its renamed or scaled copies); on other models, the
+    paper's angles (or ``alpha``, ``beta``: "MIN,MAX" degrees) about the axes of ``frame``
+    (a named frame of the model, or a segment; its y the compression axis) on the subtree
+    of ``segment``, which must then both be given.
     ``jrf=None``: on where they are known."""
     from carpus.optimization import JointReactionLimits
 
@@ -189,10 +191,13 @@ def _limits(model: Any, jrf: bool | None, segment: str | None, frame: str | None
             raise CarpusError("give both --jrf-segment (the distal subtree) and --jrf-frame (the segment "
                               "whose x, y (compression), z axes the angles refer to)")
         model.segment(segment)
+        if frame in model.frame_index:  # a named frame of the model
+            return JointReactionLimits(segment=segment, frame=frame, **angles)
         model.segment(frame)
         return JointReactionLimits(segment=segment, frame_segment=frame,  # type: ignore[arg-type]
                                    axes=((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0)), **angles)
-    if model.name == "monsabert2018":
+    if "radius" in model.frame_index and "hand" in model.segment_index:
+        # the paper's limits, about the model's own radius frame (not its name)
         return JointReactionLimits.monsabert2018(**angles)
     if jrf or angles:
         raise CarpusError(f"model {model.name!r}: the joint-reaction limits need --jrf-segment and "
