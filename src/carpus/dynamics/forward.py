@@ -18,15 +18,15 @@ a fibre state for an elastic tendon, none for a rigid one), ``"rigid"``, or
 rigid-tendon fibre velocity; CEINMS's choice).
 
 The integrators are :mod:`carpus.dynamics.integrators` (error-controlled
-Dormand-Prince 5(4), or an implicit stiff method); members run in threads, each
+Dormand-Prince 5(4) or DOP853, or an implicit stiff method); members run in threads, each
 with its own step size and status.
 
 Departures
 ----------
 Joint and coupler functions must be linear (see
-:func:`carpus.dynamics.multibody.skeleton`); paths with OpenSim wrap objects or
-moving points are not supported yet (a named error). External loads are constant
-generalised forces.
+:func:`carpus.dynamics.multibody.skeleton`); paths over OpenSim wrap objects are
+supported, paths with moving points not yet (a named error). External loads are
+constant generalised forces.
 """
 
 from __future__ import annotations
