@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from emg_helpers import small_subject
-from scipy.signal import butter, sosfilt, sosfiltfilt, sosfreqz
+from scipy.signal import butter, sosfiltfilt, sosfreqz
 
 from carpus.emg import EMGDrivenModel, default_parameters, load_subject
 from carpus.emg.c3d import read_c3d_analogs, write_c3d_analogs

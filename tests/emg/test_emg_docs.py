@@ -15,7 +15,7 @@ from carpus.emg.subject import C3DSection, SubjectFile, TrialEntry
 from carpus.io.validate import ParametersDocument, _MuscleParameters, load_json, validated
 
 DOC = Path(__file__).resolve().parents[2] / "docs" / "emg.md"
-EXAMPLE = re.compile(r"<!-- example: (?P<name>[^ ]+) -->\s*```[a-z]*\n(?P<body>.*?)```", re.S)
+EXAMPLE = re.compile(r"<!-- example: (?P<name>[^ ]+) -->\s*```[a-z]*\n(?P<body>.*?)```", re.DOTALL)
 
 
 def _examples() -> dict[str, str]:

@@ -27,7 +27,7 @@ import typer
 
 from carpus.errors import CarpusError
 
-__all__ = ["register", "emg_app", "demo_part", "synth", "calibrate", "predict"]
+__all__ = ["calibrate", "demo_part", "emg_app", "predict", "register", "synth"]
 
 emg_app = typer.Typer(no_args_is_help=True, add_completion=False, pretty_exceptions_enable=False,
                       help="EMG-driven torque estimation (CEINMS pipeline, 6 MTUs, wrist FE).")
@@ -181,7 +181,13 @@ def predict(folder: Path, params: Path, output: Path, *, tendon: str = "elastic"
     from carpus.emg.calibration import EMGDrivenModel
     from carpus.emg.evaluation import evaluate_trial, participant_summary
     from carpus.emg.subject import load_subject
-    from carpus.io import ensure_writable_dir, save_figure, table_from_arrays, write_json, write_table
+    from carpus.io import (
+        ensure_writable_dir,
+        save_figure,
+        table_from_arrays,
+        write_json,
+        write_table,
+    )
     from carpus.plot.emg import CycleTorqueDisplay, PipelineDisplay, StiffnessDisplay
 
     if tendon not in ("elastic", "rigid"):

@@ -112,7 +112,7 @@ def read_c3d_analogs(path: str | Path) -> AnalogRecord:
     ezc3d = _ezc3d()
     try:
         c = ezc3d.c3d(str(p))
-    except Exception as exc:  # ezc3d raises RuntimeError/IndexError/... on a bad file
+    except Exception as exc:  # noqa: BLE001 - ezc3d raises RuntimeError, IndexError, ... on a bad file
         raise FileFormatError(f"{p}: not a readable C3D file ({type(exc).__name__}: "
                               f"{str(exc).strip() or 'no detail'})") from None
     analog = c["parameters"].get("ANALOG", {})

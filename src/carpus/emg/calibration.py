@@ -47,8 +47,6 @@ import numpy as np
 from numpy.typing import NDArray
 from pydantic import ConfigDict, Field, ValidationInfo, field_validator
 
-from carpus.errors import CarpusError, FileFormatError
-from carpus.io.validate import StrictSchema
 from carpus.emg.evaluation import TrialEvaluation, evaluate_trial
 from carpus.emg.forward import (
     ForwardResult,
@@ -62,10 +60,21 @@ from carpus.emg.forward import (
     save_parameters,
 )
 from carpus.emg.mapping import STRENGTH_GROUPS, GroupMapping
+from carpus.errors import CarpusError, FileFormatError
+from carpus.io.validate import StrictSchema
 
-__all__ = ["EMGDrivenModel", "AnnealingNotConvergedWarning", "AnnealingSettings", "Bounds",
-           "BoundsDocument", "BUDGET_ANNEALING", "FAST_ANNEALING", "DEFAULT_FREE", "PER_MTU",
-           "read_bounds"]
+__all__ = [
+    "BUDGET_ANNEALING",
+    "DEFAULT_FREE",
+    "FAST_ANNEALING",
+    "PER_MTU",
+    "AnnealingNotConvergedWarning",
+    "AnnealingSettings",
+    "Bounds",
+    "BoundsDocument",
+    "EMGDrivenModel",
+    "read_bounds",
+]
 
 FloatArray = NDArray[np.float64]
 PER_MTU = ("c1", "c2", "shape", "tendon_slack_length", "optimal_fiber_length")
@@ -704,7 +713,7 @@ class EMGDrivenModel:
         z0 = pb.x_from(pb.base)
         self.initial_objective_ = pb.objective(z0)
         if self.optimizer == "annealing":
-            z, f, nfev, self.converged_ = _annealing(pb, z0, self.annealing, self.progress)
+            z, f, _, self.converged_ = _annealing(pb, z0, self.annealing, self.progress)
             if not self.converged_:
                 a = self.annealing
                 warnings.warn(

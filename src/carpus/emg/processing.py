@@ -31,14 +31,14 @@ from carpus.errors import CarpusError
 
 __all__ = [
     "BipolarSettings",
+    "FlatExcitationWarning",
     "ProcessingSettings",
+    "SamplingRateWarning",
     "bandpass",
     "bipolar_envelope",
     "bipolar_sos",
-    "SamplingRateWarning",
-    "FlatExcitationWarning",
-    "lowpass",
     "envelope",
+    "lowpass",
     "normalisation_factors",
     "resample",
     "sample_rate_of",

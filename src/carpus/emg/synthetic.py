@@ -16,13 +16,13 @@ from pathlib import Path
 
 import numpy as np
 
-from carpus.io import ensure_writable_dir, table_from_arrays, write_json, write_table
 from carpus.emg.forward import SubjectParameters, Trial, default_parameters, forward
 from carpus.emg.mapping import TABLE_I, GroupMapping
 from carpus.emg.mtu_kinematics import MTUKinematics, kinematics_from_model, write_muscle_analysis
 from carpus.emg.neural import MotorUnitDischarges, write_discharges
 from carpus.emg.processing import ProcessingSettings, envelope, normalisation_factors, resample
 from carpus.emg.subject import reference_lengths
+from carpus.io import ensure_writable_dir, table_from_arrays, write_json, write_table
 
 __all__ = ["SyntheticSettings", "SyntheticSubject", "bipolar_emg", "ground_truth",
            "motor_unit_discharges", "synthetic_subject", "write_bipolar_subject", "write_subject"]
