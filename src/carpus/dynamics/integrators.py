@@ -644,136 +644,6 @@ def _radau_accept_factor(h: float, err_norm: float, safety: float, h_acc: float,
 
 
 # ----------------------------------------------------------------------------- Dormand-Prince
-@numba.njit
-def dopri5(rhs: Any, data: Any, y0: Any, t_out: Any, breakpoints: Any, rtol: float, atol: Any,
-           h0: float, max_step: float, max_steps: int, out: Any, y_end: Any,
-           detect_stiffness: bool = True,
-           fixed_step: bool = False) -> tuple[int, int, int, int, float]:  # pragma: no cover
-    """Dormand-Prince 5(4) with dense output; see the module docstring for the arguments.
-
-    Returns
-    -------
-    status, n_steps, n_rejected, n_rhs : int
-    t_reached : float
-        s, the last accepted time (``t_out[-1]`` when status is 0).
-    """
-    n = y0.shape[0]
-    t = t_out[0]
-    t_end = t_out[t_out.shape[0] - 1]
-    K = np.empty((7, n))
-    y = np.empty(n)
-    y_new = np.empty(n)
-    y_st = np.empty(n)
-    y_six = np.empty(n)
-    err = np.empty(n)
-    _copy(y0, y)
-    _start(y0, out, y_end)
-    io = 1
-    ib = _skip_breakpoints(t, breakpoints, 0)
-    on_bp = ib > 0 and breakpoints[ib - 1] == t
-    n_steps = 0
-    n_rej = 0
-    n_rhs = 1
-    if rhs(_up(t) if on_bp else t, y, K[0], data) != 0:
-        return STATUS_RHS_FAILED, 0, 0, n_rhs, t
-    if fixed_step:
-        h = h0 if h0 > 0 else (max_step if max_step > 0 else t_end - t)
-    elif h0 > 0:
-        h = h0
-    else:
-        hp, _, _, t_lo, t_hi, _, _, _ = _step_plan(t, t_end - t, t_end, breakpoints, ib, on_bp,
-                                                   max_step)
-        h = _initial_step(rhs, data, t_lo, y, K[0], 0.2, rtol, atol, hp, t_hi, y_st, err)
-        n_rhs += 1
-    fac_old = 1e-4
-    rejected = False
-    rhs_failed_last = False
-    n_stiff = 0
-    n_nonstiff = 0
-    status = STATUS_OK
-    while t < t_end:
-        if n_steps + n_rej >= max_steps:
-            status = STATUS_TOO_MANY_STEPS
-            break
-        h, h_try, t_new, t_lo, t_hi, last, stop_bp, underflow = _step_plan(
-            t, h, t_end, breakpoints, ib, on_bp, max_step)
-        if underflow:
-            status = STATUS_RHS_FAILED if rhs_failed_last else STATUS_STEP_UNDERFLOW
-            break
-        failed = False
-        for s in range(1, 6):
-            _dp_stage_state(y, K, s, h, y_st)
-            if s == 5:
-                _copy(y_st, y_six)
-            if rhs(_clamp(t + _DP_C[s] * h, t_lo, t_hi), y_st, K[s], data) != 0:
-                failed = True
-                break
-        if not failed:
-            _dp_stage_state(y, K, 6, h, y_new)
-            failed = rhs(t_hi, y_new, K[6], data) != 0
-        n_rhs += 6
-        if failed:
-            # a trial state the model cannot evaluate: a smaller step, as for a large error
-            if fixed_step:
-                status = STATUS_RHS_FAILED
-                break
-            rhs_failed_last = True
-            n_rej += 1
-            rejected = True
-            h = 0.25 * h
-            continue
-        rhs_failed_last = False
-        err_norm = _dp_error(y, y_new, K, h, atol, rtol, err)
-        if fixed_step:
-            if not math.isfinite(err_norm):
-                status = STATUS_STEP_UNDERFLOW
-                break
-            h_new = h_try
-        else:
-            if not math.isfinite(err_norm):
-                n_rej += 1
-                rejected = True
-                h = 0.2 * h
-                continue
-            fac11 = err_norm ** 0.17
-            if err_norm > 1.0:
-                n_rej += 1
-                rejected = True
-                h = h / min(5.0, fac11 / 0.9)
-                continue
-            # Lund stabilisation (beta = 0.04), growth <= 10, decrease >= 0.2
-            fac = max(0.1, min(5.0, fac11 / fac_old ** 0.04 / 0.9))
-            fac_old = max(err_norm, 1e-4)
-            h_new = h / fac
-            if rejected:
-                h_new = min(h_new, h)
-            elif last and h_try > h_new:
-                h_new = min(h_try, 10.0 * h_new)
-        n_steps += 1
-        if detect_stiffness:
-            n_stiff, n_nonstiff = _dp_stiffness(K, y_new, y_six, h, n_stiff, n_nonstiff)
-        io = _dp_dense(out, io, t_out, t, t_new, h, y, K)
-        t = t_new
-        _copy(y_new, y)
-        rejected = False
-        if last and stop_bp:
-            ib = _skip_breakpoints(t, breakpoints, ib)
-            on_bp = True
-            n_rhs += 1
-            if rhs(_up(t), y, K[0], data) != 0:
-                status = STATUS_RHS_FAILED
-                break
-        else:
-            on_bp = False
-            _copy(K[6], K[0])
-        if n_stiff >= 15:
-            status = STATUS_STIFF
-            break
-        h = h_new
-    _copy(y, y_end)
-    return status, n_steps, n_rej, n_rhs, t
-
-
 # ----------------------------------------------------------------------------- DOP853 pieces (cached)
 @numba.njit(cache=True)
 def _h8_stage_state(y: Any, K: Any, s: int, h: float, y_st: Any) -> None:  # pragma: no cover
@@ -858,26 +728,68 @@ def _h8_dense(out: Any, io: int, t_out: Any, t: float, t_new: float, h: float, y
     return io
 
 
-@numba.njit
-def dop853(rhs: Any, data: Any, y0: Any, t_out: Any, breakpoints: Any, rtol: float, atol: Any,
-           h0: float, max_step: float, max_steps: int, out: Any, y_end: Any,
-           detect_stiffness: bool = True,
-           fixed_step: bool = False) -> tuple[int, int, int, int, float]:  # pragma: no cover
-    """Dormand-Prince 8(5,3) (Hairer's DOP853) with 7th-order dense output.
+# ----------------------------------------------------------------------------- explicit pairs (cached)
+@numba.njit(cache=True)
+def _rk_stage_state(high: bool, y: Any, K: Any, s: int, h: float, y_st: Any) -> None:  # pragma: no cover
+    if high:
+        _h8_stage_state(y, K, s, h, y_st)
+    else:
+        _dp_stage_state(y, K, s, h, y_st)
 
-    The arguments and returns of :func:`dopri5`. Per step 12 evaluations (the 13th,
-    at the new state, is the next step's first, FSAL), and 3 more for the dense output
-    when an output time falls inside the step.
+
+@numba.njit(cache=True)
+def _rk_controller(high: bool, err_norm: float, fac_old: float, h: float, h_try: float,
+                   rejected: bool, last: bool) -> tuple[bool, float, float]:  # pragma: no cover
+    """``(accepted, next h, fac_old)`` for a finite error norm.
+
+    DP5: Hairer's DOPRI5 controller with Lund stabilisation (beta = 0.04), growth <= 10
+    and decrease >= 0.2 (1/5 on a rejection); DOP853: its own (beta = 0), growth <= 6
+    and decrease >= 1/3.
+    """
+    if high:
+        fac11 = err_norm ** 0.125
+        if err_norm > 1.0:
+            return False, h / min(3.0, fac11 / 0.9), fac_old
+        h_new = h / max(1.0 / 6.0, min(3.0, fac11 / 0.9))
+        grow = 6.0
+    else:
+        fac11 = err_norm ** 0.17
+        if err_norm > 1.0:
+            return False, h / min(5.0, fac11 / 0.9), fac_old
+        fac = max(0.1, min(5.0, fac11 / fac_old ** 0.04 / 0.9))
+        fac_old = max(err_norm, 1e-4)
+        h_new = h / fac
+        grow = 10.0
+    if rejected:
+        h_new = min(h_new, h)
+    elif last and h_try > h_new:
+        h_new = min(h_try, grow * h_new)
+    return True, h_new, fac_old
+
+
+@numba.njit
+def _explicit_rk(rhs: Any, data: Any, y0: Any, t_out: Any, breakpoints: Any, rtol: float,
+                 atol: Any, h0: float, max_step: float, max_steps: int, out: Any, y_end: Any,
+                 detect_stiffness: bool, fixed_step: bool,
+                 high: bool) -> tuple[int, int, int, int, float]:  # pragma: no cover
+    """The step loop of :func:`dopri5` (``high`` False) and :func:`dop853` (True).
+
+    The pairs differ in their tableau (7 or 13 stages, the last at the new state and
+    reused by the next step, FSAL), error norm, controller, stiffness test and dense
+    output (DOP853's needs three more stages on a step with outputs); the rest (steps
+    ended on breakpoints, rejected trial states, fixed steps, the counters) is shared.
     """
     n = y0.shape[0]
     t = t_out[0]
     t_end = t_out[t_out.shape[0] - 1]
-    K = np.empty((16, n))
+    fsal = 12 if high else 6
+    K = np.empty((16 if high else 7, n))
     F = np.empty((7, n))
     y = np.empty(n)
     y_new = np.empty(n)
     y_st = np.empty(n)
-    y_12 = np.empty(n)
+    y_last = np.empty(n)
+    err = np.empty(n)
     _copy(y0, y)
     _start(y0, out, y_end)
     io = 1
@@ -895,8 +807,10 @@ def dop853(rhs: Any, data: Any, y0: Any, t_out: Any, breakpoints: Any, rtol: flo
     else:
         hp, _, _, t_lo, t_hi, _, _, _ = _step_plan(t, t_end - t, t_end, breakpoints, ib, on_bp,
                                                    max_step)
-        h = _initial_step(rhs, data, t_lo, y, K[0], 0.125, rtol, atol, hp, t_hi, y_st, y_new)
+        h = _initial_step(rhs, data, t_lo, y, K[0], 0.125 if high else 0.2, rtol, atol, hp,
+                          t_hi, y_st, err)
         n_rhs += 1
+    fac_old = 1e-4
     rejected = False
     rhs_failed_last = False
     n_stiff = 0
@@ -912,18 +826,44 @@ def dop853(rhs: Any, data: Any, y0: Any, t_out: Any, breakpoints: Any, rtol: flo
             status = STATUS_RHS_FAILED if rhs_failed_last else STATUS_STEP_UNDERFLOW
             break
         failed = False
-        for s in range(1, 12):
-            _h8_stage_state(y, K, s, h, y_st)
-            if s == 11:
-                _copy(y_st, y_12)
-            if rhs(_clamp(t + _H8_C[s] * h, t_lo, t_hi), y_st, K[s], data) != 0:
+        for s in range(1, fsal):
+            _rk_stage_state(high, y, K, s, h, y_st)
+            if s == fsal - 1:
+                _copy(y_st, y_last)
+            c_s = _H8_C[s] if high else _DP_C[s]
+            if rhs(_clamp(t + c_s * h, t_lo, t_hi), y_st, K[s], data) != 0:
                 failed = True
                 break
         if not failed:
-            _h8_stage_state(y, K, 12, h, y_new)
-            failed = rhs(t_hi, y_new, K[12], data) != 0
-        n_rhs += 12
+            _rk_stage_state(high, y, K, fsal, h, y_new)
+            failed = rhs(t_hi, y_new, K[fsal], data) != 0
+        n_rhs += fsal
+        accepted = True
+        h_new = h_try
+        if not failed:
+            err_norm = (_h8_error(y, y_new, K, h, atol, rtol) if high
+                        else _dp_error(y, y_new, K, h, atol, rtol, err))
+            if fixed_step:
+                if not math.isfinite(err_norm):
+                    status = STATUS_STEP_UNDERFLOW
+                    break
+            elif not math.isfinite(err_norm):
+                accepted = False
+                h_new = 0.2 * h
+            else:
+                accepted, h_new, fac_old = _rk_controller(high, err_norm, fac_old, h, h_try,
+                                                          rejected, last)
+        # DOP853's dense output: three more stages, only for an accepted step with outputs
+        dense = high and accepted and not failed and io < t_out.shape[0] and t_out[io] <= t_new
+        if dense:
+            for s in range(13, 16):
+                _h8_stage_state(y, K, s, h, y_st)
+                n_rhs += 1
+                if rhs(_clamp(t + _H8_C[s] * h, t_lo, t_hi), y_st, K[s], data) != 0:
+                    failed = True
+                    break
         if failed:
+            # a trial state the model cannot evaluate: a smaller step, as for a large error
             if fixed_step:
                 status = STATUS_RHS_FAILED
                 break
@@ -933,55 +873,22 @@ def dop853(rhs: Any, data: Any, y0: Any, t_out: Any, breakpoints: Any, rtol: flo
             h = 0.25 * h
             continue
         rhs_failed_last = False
-        err_norm = _h8_error(y, y_new, K, h, atol, rtol)
-        if fixed_step:
-            if not math.isfinite(err_norm):
-                status = STATUS_STEP_UNDERFLOW
-                break
-            h_new = h_try
-        else:
-            if not math.isfinite(err_norm):
-                n_rej += 1
-                rejected = True
-                h = 0.2 * h
-                continue
-            fac11 = err_norm ** 0.125
-            if err_norm > 1.0:
-                n_rej += 1
-                rejected = True
-                h = h / min(3.0, fac11 / 0.9)
-                continue
-            # DOP853's controller: growth <= 6, decrease >= 1/3
-            fac = max(1.0 / 6.0, min(3.0, fac11 / 0.9))
-            h_new = h / fac
-            if rejected:
-                h_new = min(h_new, h)
-            elif last and h_try > h_new:
-                h_new = min(h_try, 6.0 * h_new)
-        # the dense output's three extra stages, only for an accepted step with outputs
-        dense = io < t_out.shape[0] and t_out[io] <= t_new
-        if dense:
-            for s in range(13, 16):
-                _h8_stage_state(y, K, s, h, y_st)
-                n_rhs += 1
-                if rhs(_clamp(t + _H8_C[s] * h, t_lo, t_hi), y_st, K[s], data) != 0:
-                    failed = True
-                    break
-            if failed:
-                if fixed_step:
-                    status = STATUS_RHS_FAILED
-                    break
-                rhs_failed_last = True
-                n_rej += 1
-                rejected = True
-                h = 0.25 * h
-                continue
+        if not accepted:
+            n_rej += 1
+            rejected = True
+            h = h_new
+            continue
         n_steps += 1
         if detect_stiffness:
-            n_stiff, n_nonstiff = _h8_stiffness(K, y_new, y_12, h, n_stiff, n_nonstiff)
+            if high:
+                n_stiff, n_nonstiff = _h8_stiffness(K, y_new, y_last, h, n_stiff, n_nonstiff)
+            else:
+                n_stiff, n_nonstiff = _dp_stiffness(K, y_new, y_last, h, n_stiff, n_nonstiff)
         if dense:
             _h8_dense_coefficients(y, y_new, K, h, F)
             io = _h8_dense(out, io, t_out, t, t_new, h, y, F)
+        elif not high:
+            io = _dp_dense(out, io, t_out, t, t_new, h, y, K)
         t = t_new
         _copy(y_new, y)
         rejected = False
@@ -994,13 +901,45 @@ def dop853(rhs: Any, data: Any, y0: Any, t_out: Any, breakpoints: Any, rtol: flo
                 break
         else:
             on_bp = False
-            _copy(K[12], K[0])
+            _copy(K[fsal], K[0])
         if n_stiff >= 15:
             status = STATUS_STIFF
             break
         h = h_new
     _copy(y, y_end)
     return status, n_steps, n_rej, n_rhs, t
+
+
+@numba.njit
+def dopri5(rhs: Any, data: Any, y0: Any, t_out: Any, breakpoints: Any, rtol: float, atol: Any,
+           h0: float, max_step: float, max_steps: int, out: Any, y_end: Any,
+           detect_stiffness: bool = True,
+           fixed_step: bool = False) -> tuple[int, int, int, int, float]:  # pragma: no cover
+    """Dormand-Prince 5(4) with dense output; see the module docstring for the arguments.
+
+    Returns
+    -------
+    status, n_steps, n_rejected, n_rhs : int
+    t_reached : float
+        s, the last accepted time (``t_out[-1]`` when status is 0).
+    """
+    return _explicit_rk(rhs, data, y0, t_out, breakpoints, rtol, atol, h0, max_step, max_steps,
+                        out, y_end, detect_stiffness, fixed_step, False)
+
+
+@numba.njit
+def dop853(rhs: Any, data: Any, y0: Any, t_out: Any, breakpoints: Any, rtol: float, atol: Any,
+           h0: float, max_step: float, max_steps: int, out: Any, y_end: Any,
+           detect_stiffness: bool = True,
+           fixed_step: bool = False) -> tuple[int, int, int, int, float]:  # pragma: no cover
+    """Dormand-Prince 8(5,3) (Hairer's DOP853) with 7th-order dense output.
+
+    The arguments and returns of :func:`dopri5`. Per step 12 evaluations (the 13th,
+    at the new state, is the next step's first, FSAL), and 3 more for the dense output
+    when an output time falls inside the step.
+    """
+    return _explicit_rk(rhs, data, y0, t_out, breakpoints, rtol, atol, h0, max_step, max_steps,
+                        out, y_end, detect_stiffness, fixed_step, True)
 
 
 # ----------------------------------------------------------------------------- Radau IIA
@@ -1465,9 +1404,10 @@ def solve_ivp_compiled(rhs: Any, data: tuple[Any, ...], y0: Any, t_out: Any,
 
 
 # ----------------------------------------------------------------------------- cached binding
-_BOUND_TEMPLATES = ("_initial_step", "_fd_jacobian", "dopri5", "dop853", "radau5")
+_BOUND_TEMPLATES = ("_initial_step", "_fd_jacobian", "_explicit_rk", "dopri5", "dop853",
+                     "radau5")
 _DEF_WITH_RHS = re.compile(r"^def (\w+)\(rhs: Any, ", re.MULTILINE)
-_HELPER_CALL = re.compile(r"\b(_initial_step|_fd_jacobian)\(rhs, ")
+_HELPER_CALL = re.compile(r"\b(_initial_step|_fd_jacobian|_explicit_rk)\(rhs, ")
 
 
 @dataclass(frozen=True, slots=True)
