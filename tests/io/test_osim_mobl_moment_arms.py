@@ -62,8 +62,9 @@ def _load(path):
     return spec, carpus.compile(spec)
 
 
-def _slide_model(osim, src, dst) -> list[str]:
-    """Write MoBL-ARMS with every moving point following ``<c>__slide``; the coordinates."""
+def _slide_model(osim, src, dst, sockets: int | None = 69) -> list[str]:
+    """Write ``src`` (MoBL-ARMS) with every moving point following ``<c>__slide``; the
+    coordinates. ``sockets``: how many coordinate sockets that rewrites (None: any)."""
     om = osim.Model(str(src))
     om.initSystem()
     coords = set()
@@ -92,7 +93,7 @@ def _slide_model(osim, src, dst) -> list[str]:
         lambda m: (f"<socket_{m.group(1)}_coordinate>/jointset/{m.group(2)}__slide_joint/"
                    f"{m.group(2)}__slide</socket_{m.group(1)}_coordinate>"),
         dst.read_text())
-    assert n == 69  # 23 moving points x 3 sockets
+    assert sockets is None or n == sockets  # MoBL-ARMS: 23 moving points x 3 sockets
     dst.write_text(text)
     return sorted(coords)
 

@@ -261,6 +261,33 @@ def opensim_geometry(path: Path, model: carpus.Model, poses: np.ndarray):
     return order, lengths, arms
 
 
+def _sliding_truth(path: Path, slide: Path, model, poses, muscle: str, coordinate: str):
+    """OpenSim's moment arm of ``muscle`` about ``coordinate`` with the sliding of its
+    moving points as -dL/dq: the bodies' part (``computeMomentArm`` on a copy whose moving
+    points follow ``<coordinate>__slide``) plus OpenSim's central difference over it."""
+    osim = pytest.importorskip("opensim")
+    from test_osim_mobl_moment_arms import _slide_model
+
+    _slide_model(osim, path, slide, sockets=None)
+    om = osim.Model(str(slide))
+    state = om.initSystem()
+    cs, mus = om.getCoordinateSet(), om.getMuscles().get(muscle)
+    every, _ = expand_coordinates(model, poses)
+    h = 1e-6
+    out = np.empty(len(poses))
+    for k, q in enumerate(every):
+        values = dict(zip(model.all_coordinate_names, map(float, q), strict=True))
+        values[f"{coordinate}__slide"] = values[coordinate]
+        ls = []
+        for dq in (h, -h, 0.0):
+            for name, v in values.items():
+                cs.get(name).setValue(state, v + (dq if name == f"{coordinate}__slide" else 0.0), False)
+            om.realizePosition(state)
+            ls.append(mus.getLength(state))
+        out[k] = mus.computeMomentArm(state, cs.get(coordinate)) - (ls[0] - ls[1]) / (2 * h)
+    return out
+
+
 def mini_arm_poses() -> np.ndarray:
     # the conditional point switches at shoulder_elev -0.5 and 1.2; both wraps engage in parts
     se, ef = np.meshgrid(np.linspace(-1.2, 2.8, 9), np.linspace(0.1, 2.2, 8))
@@ -287,7 +314,19 @@ def test_lengths_and_moment_arms_match_opensim(tmp_path, monkeypatch, case):
     order, lengths, arms = opensim_geometry(path, model, poses)
     g = carpus.path_geometry(model, poses)
     assert np.max(np.abs(g.length[:, order] - lengths)) <= 1e-12  # measured: 3e-16 m
-    assert np.max(np.abs(g.moment_arms[:, order] - arms)) <= 1e-12  # measured: 1e-15 m
+    got = g.moment_arms[:, order]
+    if case != "reversed_chain":
+        # TRI's moving insertion slides beside the elbow cylinder: about elbow_flex carpus
+        # gives -dL/dq of the sliding, with the wrap's response to it, which OpenSim's
+        # formula leaves out (measured 7.5e-6 m, reversed elbow 2.5e-3 m); OpenSim's own
+        # -dL/dq from a copy whose insertion follows a slide coordinate
+        tri = [i for i, k in enumerate(order) if model.muscle_names[k] == "TRI"]
+        j = model.coordinate("elbow_flex")
+        truth = _sliding_truth(path, tmp_path / "slide.osim", model, poses, "TRI", "elbow_flex")
+        err = np.abs(got[:, tri[0], j] - truth)
+        assert np.max(err) <= 2e-9, np.max(err)  # measured 1.9e-10 m (FD rounding of OpenSim)
+        arms[:, tri[0], j] = got[:, tri[0], j]
+    assert np.max(np.abs(got - arms)) <= 1e-12  # measured: 1e-15 m
     if case != "mini_arm":  # the reversal matters: read forward, the lengths are far off
         forward = tmp_path / "forward.osim"
         forward.write_text(path.read_text().replace("<reverse>true</reverse>", "<reverse>false</reverse>"))

@@ -1094,14 +1094,22 @@ class OsimWrappedPathSet(AbstractPathSet):
 
     # one muscle at one pose -------------------------------------------------------------
     @staticmethod
-    def _local(pt, q_all):
-        """Segment-frame location of point ``pt`` at ``q_all`` (3,) m."""
+    def _local(pt, q_all, shift=None):
+        """Segment-frame location of point ``pt`` at ``q_all`` (3,) m; ``shift`` (n_all,)
+        is added to a coordinate after its clamp, where it lies inside its range."""
         loc, motion = pt[1], pt[4]
         if motion is None:
             return loc
         r, funcs, coords, lo, hi = motion
-        f = [0.0 if g is None else float(g.value(min(max(q_all[c], a), b) if c >= 0 else 0.0))
-             for g, c, a, b in zip(funcs, coords, lo, hi, strict=True)]
+        f = []
+        for g, c, a, b in zip(funcs, coords, lo, hi, strict=True):
+            if g is None:
+                f.append(0.0)
+                continue
+            x = min(max(q_all[c], a), b) if c >= 0 else 0.0
+            if shift is not None and c >= 0 and a <= q_all[c] <= b:
+                x += shift[c]
+            f.append(float(g.value(x)))
         return np.add(loc, _apply(r, f))
 
     @staticmethod
@@ -1120,15 +1128,14 @@ class OsimWrappedPathSet(AbstractPathSet):
         c = _add(_apply(rot[seg], self.object_translation[o]), trans[seg])
         return r, c
 
-    def _path(self, row, q_all, rot, trans, q_moving=None):
+    def _path(self, row, q_all, rot, trans, shift=None):
         """Current path: list of (world point, segment, object or -1, wrap length).
 
-        ``q_moving`` (default ``q_all``): the coordinates the moving points' functions
-        are evaluated at, the segments staying where ``rot``, ``trans`` put them.
+        ``shift`` (n_all,): moves the moving points' coordinates (see :meth:`_local`), the
+        segments staying where ``rot``, ``trans`` put them.
         """
         pts = self.points[row]
-        qm = q_all if q_moving is None else q_moving
-        world = [_add(_apply(rot[p[0]], self._local(p, qm)), trans[p[0]]) for p in pts]
+        world = [_add(_apply(rot[p[0]], self._local(p, q_all, shift)), trans[p[0]]) for p in pts]
         active = [cc < 0 or (rng[0] - CONDITION_TOLERANCE <= q_all[cc] <= rng[1] + CONDITION_TOLERANCE)
                   for _, _, cc, rng, _ in pts]
         # path entries: ("p", index) or ("w", wrap slot, 0|1)
@@ -1281,8 +1288,8 @@ class OsimWrappedPathSet(AbstractPathSet):
             coords = next(c for g, c, _ in self.slider_groups if np.any(g == row))
             for j in _slide_dofs(coords, dq_all[None]):
                 step = SLIDE_STEP * dq_all[:, j]
-                lp = self._path(row, q_all, rot, trans, q_all + step)[2]()
-                lm = self._path(row, q_all, rot, trans, q_all - step)[2]()
+                lp = self._path(row, q_all, rot, trans, step)[2]()
+                lm = self._path(row, q_all, rot, trans, -step)[2]()
                 arm[j] -= (lp - lm) / (2 * SLIDE_STEP)
         return length, arm
 
@@ -1334,11 +1341,15 @@ class OsimWrappedPathSet(AbstractPathSet):
         return out
 
     # the compiled kernels, all poses at once -----------------------------------------------
-    def _moving(self, q_all: FloatArray, dq_all: FloatArray, with_jacobian: bool):
+    def _moving(self, q_all: FloatArray, dq_all: FloatArray, with_jacobian: bool,
+                shift: FloatArray | None = None):
         """Moving points' segment-frame locations (n, n_mv, 3) and d/dq (n, n_mv, 3, n_dof).
 
         Their functions are evaluated here, vectorised over the poses; ``q_all`` (n, n_all)
         and ``dq_all`` (n, n_all, n_dof). Without ``with_jacobian`` the second is a dummy.
+        ``shift`` (n, n_all) is added to each coordinate after its clamp where it lies
+        inside its (closed) range: the sliding's difference quotients then differentiate as
+        the analytic rule does (full derivative on the range, none past it).
         """
         ar = self.arrays
         n, n_dof = q_all.shape[0], dq_all.shape[-1]
@@ -1355,6 +1366,9 @@ class OsimWrappedPathSet(AbstractPathSet):
                 if c >= 0:
                     raw = q_all[:, c]
                     x = np.clip(raw, ar.moving_lo[k, i], ar.moving_hi[k, i])
+                    if shift is not None:
+                        x = x + np.where((raw >= ar.moving_lo[k, i]) & (raw <= ar.moving_hi[k, i]),
+                                         shift[:, c], 0.0)
                 else:
                     x = np.zeros(n)
                 f[:, i] = g.value(x)
@@ -1404,8 +1418,8 @@ class OsimWrappedPathSet(AbstractPathSet):
                 sub = self if sub is None else sub
                 for j in _slide_dofs(coords, dqa):
                     step = SLIDE_STEP * dqa[:, :, j]
-                    lp = sub._frozen_lengths(frames, qa, qa + step, seg_on, parallel)
-                    lm = sub._frozen_lengths(frames, qa, qa - step, seg_on, parallel)
+                    lp = sub._frozen_lengths(frames, qa, step, seg_on, parallel)
+                    lm = sub._frozen_lengths(frames, qa, -step, seg_on, parallel)
                     out_arm[:, rows, j] -= (lp - lm) / (2 * SLIDE_STEP)
         lengths = out_len.reshape(batch + (n_m,))
         if mode == _k.ARMS:
@@ -1414,12 +1428,11 @@ class OsimWrappedPathSet(AbstractPathSet):
             return lengths, out_pull.reshape(batch + (n_m, 6))
         return lengths, None
 
-    def _frozen_lengths(self, frames: tuple, qa: FloatArray, q_moving: FloatArray,
+    def _frozen_lengths(self, frames: tuple, qa: FloatArray, shift: FloatArray,
                         seg_on: NDArray[np.bool_], parallel: bool | None) -> FloatArray:
         """Lengths (n, n_m) with the segments at ``frames`` and the moving points'
-        functions evaluated at ``q_moving`` (n, n_all) instead of ``qa`` (conditions
-        still read ``qa``)."""
-        mv_loc, mv_jac = self._moving(_ro_view(q_moving), frames[2][:1, :0], False)
+        coordinates moved by ``shift`` (n, n_all; see :meth:`_moving`)."""
+        mv_loc, mv_jac = self._moving(qa, frames[2][:1, :0], False, shift)
         n, n_m = qa.shape[0], len(self.muscles)
         n_dof = frames[2].shape[-1]
         out_len = np.empty((n, n_m))
