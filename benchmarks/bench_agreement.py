@@ -733,8 +733,8 @@ def rows() -> list[Row]:
             bound_literal=5e-5, measure=_muscle_driven("Thelen2003Muscle")),
         Row(id="forward_millard", quantity="forward dynamics, Millard2012 variant, the same "
             "job", oracle=man + " (accuracy 1e-8)", unit="deg",
-            test=fw + "test_muscle_driven_wrist_matches_opensim_manager", bound=5e-5,
-            bound_literal=5e-5, measure=_muscle_driven("Millard2012EquilibriumMuscle")),
+            test=fw + "test_muscle_driven_wrist_matches_opensim_manager", bound=1.5e-5,
+            bound_literal=1.5e-5, measure=_muscle_driven("Millard2012EquilibriumMuscle")),
         Row(id="forward_schutte", quantity="forward dynamics, the file's Schutte1993 muscles, "
             "the same job (OpenSim's equilibrium stops at 0.01 N)",
             oracle=man + " (accuracy 1e-8)", unit="deg",
@@ -760,7 +760,7 @@ def rows() -> list[Row]:
     out += [
         Row(id="emg_cross_model_r", quantity="EMG-driven torque, calibrated on 2 trials: "
             "1 − R on the 2 held-out trials", oracle=emg_oracle, unit="", test=cm,
-            bound=1.0 - 0.95, bound_literal=0.95, measure=_emg("r"), show_note=True),
+            bound=1.0 - 0.955, bound_literal=0.955, measure=_emg("r"), show_note=True),
         Row(id="emg_cross_model_rmse", quantity="the same: RMSE on the held-out trials "
             "(peak-to-peak 3.7 N m)", oracle=emg_oracle, unit="N m", test=cm, bound=0.5,
             bound_literal=0.5, measure=_emg("rmse"), show_note=True),

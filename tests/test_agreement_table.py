@@ -44,11 +44,7 @@ LOOSE: dict[str, str] = {
     "scale_wrist": "1e-7 m on 0 (carpus and OpenSim scale to the same doubles): 1e-15 would "
                    "do",
     "mujoco_tendons": "1e-12 m on 2.5e-16 m (rounding; 4,000x): 2e-15 would do",
-    "forward_millard": "5e-5 deg, shared with Thelen2003, on 1.5e-6 deg (32x): 1.5e-5 for "
-                       "Millard2012 would do",
     "forward_activation_ramp": "atol 1e-9 on 9.9e-11 (10.1x): 9e-10 would do",
-    "emg_cross_model_r": "R >= 0.95 (1 - R <= 0.05) on 1 - R = 4.6e-3 (10.8x): R >= 0.955 "
-                         "would do",
 }
 
 

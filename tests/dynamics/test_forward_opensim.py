@@ -57,7 +57,8 @@ def test_muscle_driven_wrist_matches_opensim_manager(wrist6, muscle_class, tmp_p
         err = np.abs(_flexion_deviation(model, r, ref.coordinate_names) - ref.q).max()
         # measured 5.2e-6 (Thelen) and 1.5e-6 deg (Millard) against OpenSim at accuracy 1e-8
         # (its own error there: 5e-6 and 2e-7); the issue asks for 0.05 deg
-        assert err < 5e-5, f"{muscle_class} {r.method}: {err:.2e} deg"
+        assert err < (5e-5 if muscle_class == "Thelen2003Muscle" else 1.5e-5), \
+            f"{muscle_class} {r.method}: {err:.2e} deg"
     np.testing.assert_allclose(runs[0].q, runs[1].q, rtol=0, atol=1e-6)  # integrators agree
 
 

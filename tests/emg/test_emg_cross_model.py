@@ -210,7 +210,7 @@ def test_held_out_torque_of_another_model_family(cross: dict[str, Any]) -> None:
     """Held-out R and RMSE on OpenSim-made torque: high, but not the same-model 1.000.
 
     Measured: R 0.9954 (trial1), 0.9976 (trial2); RMSE 0.125, 0.091 N m (peak-to-peak
-    3.68 and 3.70 N m). Bounds: R >= 0.95 (1 - R ten times the measured worst), R <=
+    3.68 and 3.70 N m). Bounds: R >= 0.955 (1 - R ten times the measured worst), R <=
     0.9995 (1 - R a fifth of the measured best: the model mismatch stays visible),
     RMSE within [0.02, 0.5] N m.
     """
@@ -220,7 +220,7 @@ def test_held_out_torque_of_another_model_family(cross: dict[str, Any]) -> None:
     for tr in held:
         ev = model.evaluate(tr)
         assert ev.n_cycles >= 2
-        assert 0.95 <= ev.r <= 0.9995, f"{tr.name}: R {ev.r:.4f}"
+        assert 0.955 <= ev.r <= 0.9995, f"{tr.name}: R {ev.r:.4f}"
         assert 0.02 <= ev.rmse <= 0.5, f"{tr.name}: RMSE {ev.rmse:.3f} N m"
         assert ev.rmse < 0.1 * np.ptp(tr.torque)  # measured 2.5-3.4 % of the range
 
