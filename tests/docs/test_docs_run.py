@@ -45,10 +45,7 @@ FENCE = re.compile(r"^```[ \t]*(\w*)[^\n]*\n(.*?)^```[ \t]*$", re.S | re.M)
 DIRECTIVE = re.compile(r"<!--\s*docs-test:\s*(\w+)\s*(?:\((.*)\))?\s*-->")
 #: README.md is the lead's file: blocks waiting for an edit there (text in the block -> the
 #: edit needed), skipped with that reason until it lands; remove the entry then.
-README_PENDING = {
-    'carpus.load_model("wrist_hand_wrist6.osim")':
-        'README: write "../shared/data/opensim/wrist_hand_wrist6.osim" (the path from a checkout)',
-}
+README_PENDING: dict[str, str] = {}
 SKIPPED_COMMANDS = {  # command prefix -> reason (printed, not failed)
     ("pip", "install"): "pip install: the environment is already installed",
     ("python", "-m", "pytest"): "python -m pytest: the test suite runs itself",
