@@ -113,20 +113,22 @@ class ProgressReporter:
     live : bool, optional
         Rich bar (True) or plain lines (False); default: whether ``stream`` is a
         terminal.
-    interval_s, quiet_s : float
-        Plain lines: seconds between two lines, and before the first.
+    interval_s, quiet_s : float, optional
+        Plain lines: seconds between two lines, and before the first (default: the
+        module's :data:`INTERVAL_S`, :data:`QUIET_S`).
     """
 
     def __init__(self, description: str, *, unit: str = "", stream: TextIO | None = None,
-                 live: bool | None = None, interval_s: float = INTERVAL_S,
-                 quiet_s: float = QUIET_S) -> None:
+                 live: bool | None = None, interval_s: float | None = None,
+                 quiet_s: float | None = None) -> None:
         self.description = description
         self.unit = unit
         self.stream = stream if stream is not None else _stderr()
         isatty = getattr(self.stream, "isatty", None)
         self.live = bool(isatty and isatty()) if live is None else live
-        self.interval_s = interval_s
-        self.quiet_s = quiet_s
+        # the module's defaults read at call time (tests and callers may change them)
+        self.interval_s = INTERVAL_S if interval_s is None else interval_s
+        self.quiet_s = QUIET_S if quiet_s is None else quiet_s
         self.done = 0
         self.total: int | None = None
         self.info: Mapping[str, object] = {}
@@ -214,8 +216,8 @@ class ProgressReporter:
 @contextmanager
 def progress_reporter(description: str, *, unit: str = "", enabled: bool = True,
                       stream: TextIO | None = None, live: bool | None = None,
-                      interval_s: float = INTERVAL_S,
-                      quiet_s: float = QUIET_S) -> Iterator[ProgressReporter]:
+                      interval_s: float | None = None,
+                      quiet_s: float | None = None) -> Iterator[ProgressReporter]:
     """A :class:`ProgressReporter` shown for the duration of the ``with`` block.
 
     ``enabled=False`` gives a reporter that never draws (plain lines only after
