@@ -301,7 +301,7 @@ def decompose_command(
     accept: Annotated[str, typer.Option("--accept", help="Acceptance rule: sil, pnr, either, both.")] = "sil",
     pnr: Annotated[float, typer.Option("--pnr", help="Accept units with PNR >= this (dB) under --accept pnr/either/both.")] = 30.0,
     restart: Annotated[str, typer.Option("--restart", help="Start points: activity (ordered) or random (seeded).")] = "activity",
-    patience: Annotated[int, typer.Option("--patience", help="Stop after this many candidates without a new unit (0: never).")] = 48,
+    patience: Annotated[int, typer.Option("--patience", help="Stop after this many candidates without a new unit (0: never).")] = 96,
     notch: Annotated[str, typer.Option("--notch", help="Mains notch: auto (detect 50/60 Hz), none, or a frequency in Hz.")] = "auto",
     bad_channels: Annotated[bool, typer.Option("--bad-channels/--keep-all-channels", help="Flag and exclude bad channels (amplitude, correlation with neighbours).")] = True,
     seed: Annotated[int, typer.Option("--seed", help="Random seed of the start points.")] = 0,
