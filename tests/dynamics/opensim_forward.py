@@ -376,9 +376,9 @@ def _set_coupled(osim: Any, model: Any, state: Any) -> None:
             scale = float(osim.PropertyHelper.getValueDouble(prop))
             speed = 0.0
             for j, c in enumerate(indep):
-                # simbody's own vector type: opensim's top-level name is rebound to
-                # opensim.moco's once that module is imported, which SWIG may refuse here
-                slope = f.calcDerivative(osim.simbody.StdVectorInt([j]), x)
+                # a plain list, not opensim's StdVectorInt proxy: once ezc3d (another SWIG
+                # module, used by the C3D reader) has run, SWIG refuses that proxy here
+                slope = f.calcDerivative([j], x)
                 speed += scale * slope * c.getSpeedValue(state)
             dep = cs.get(con.getDependentCoordinateName())
             dep.setValue(state, scale * f.calcValue(x), False)

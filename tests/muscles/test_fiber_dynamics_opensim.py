@@ -272,8 +272,7 @@ def _simm_spline_curve(fn, zero_below: float = -np.inf) -> _InjectedCurve:
     n = spline.getSize()
     x = np.array([spline.getX(i) for i in range(n)])
     y = np.array([spline.calcValue(osim.Vector(1, float(xi))) for xi in x])
-    d = osim.simbody.StdVectorInt()  # not the top-level name (rebound by opensim.moco)
-    d.push_back(0)
+    d = [0]  # a plain list: after ezc3d (SWIG too) has run, SWIG refuses opensim's StdVectorInt
     s = np.array([spline.calcDerivative(d, osim.Vector(1, float(xi))) for xi in x])
     hh = np.diff(x)
     dy = np.diff(y) / hh
