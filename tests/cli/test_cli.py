@@ -20,6 +20,16 @@ def test_models_lists_the_built_in_models(capsys):
     assert "monsabert2018" in capsys.readouterr().out
 
 
+def test_moment_arms_range_outside_the_coordinate_warns_or_fails_with_strict(tmp_path, capsys):
+    base = ["moment-arms", "monsabert2018", "-c", "flexion", "--range", "-170:170:10"]
+    assert main(base + ["-o", str(tmp_path / "a.csv")]) == 0
+    err = capsys.readouterr().err
+    assert "--range: flexion" in err and "outside its range" in err and len(err.splitlines()) == 1
+    assert main(base + ["--strict", "-o", str(tmp_path / "b.csv")]) == 2
+    assert "outside its range" in capsys.readouterr().err
+    assert not (tmp_path / "b.csv").exists()
+
+
 def test_moment_arms_writes_csv_and_png(tmp_path, monsabert):
     out = tmp_path / "sub" / "out.csv"
     code = main(["moment-arms", "monsabert2018", "--coordinate", "flexion", "--range", "-70:70:5",

@@ -10,7 +10,7 @@ import typer
 from rich.console import Console
 from rich.table import Table as RichTable
 
-from carpus.cli.parsing import MODEL_OPTION_HELP
+from carpus.cli.parsing import MODEL_OPTION_HELP, STRICT_HELP
 from carpus.errors import CarpusError
 
 __all__ = ["app", "main", "run"]
@@ -185,9 +185,12 @@ def moment_arms_command(
     set_: Annotated[list[str] | None, typer.Option("--set", help="Fix another coordinate, NAME=DEGREES (repeatable).")] = None,
     output: Annotated[Path, typer.Option("--output", "-o", help="CSV file to write; a PNG of the curves goes next to it.")] = Path("moment_arms.csv"),
     option: Annotated[list[str] | None, typer.Option("--option", help=MODEL_OPTION_HELP)] = None,
+    strict: Annotated[bool, typer.Option("--strict", help=STRICT_HELP)] = False,
 ) -> None:
     """Muscle lengths and moment arms over a coordinate sweep (CSV + PNG)."""
-    from carpus.cli.parsing import parse_assignments_deg, parse_range_deg
+    import numpy as np
+
+    from carpus.cli.parsing import check_angles_in_range, parse_assignments_deg, parse_range_deg
     from carpus.geometry.sweep import sweep_coordinate
     from carpus.io import ensure_writable_dir, save_figure, write_sweep_csv
     from carpus.plot import MomentArmDisplay
@@ -196,6 +199,8 @@ def moment_arms_command(
     coord = coordinate or m.coordinate_names[0]
     m.coordinate(coord)
     values = parse_range_deg(range_deg, degrees=bool(m.coordinate_rotational[m.coordinate(coord)]))
+    check_angles_in_range(m, np.asarray(values, dtype=float)[:, None], strict=strict,
+                          source="--range", coordinates=[coord])
     fixed = parse_assignments_deg(m, set_ or [])
     if output.suffix.lower() != ".csv":
         raise CarpusError(f"--output {output}: expected a .csv file name")
@@ -212,9 +217,12 @@ def demo_command(
 ) -> None:
     """Run the built-in demonstration and write its figures and summary.json."""
     from carpus.cli.demo import run_demo
+    from carpus.cli.progress import progress_reporter
 
-    for line in run_demo(output):
-        console.print(line)
+    # plain lines (typer.echo does not wrap a piped stdout); progress on stderr
+    with progress_reporter("demo", unit="parts") as bar:
+        for line in run_demo(output, progress=bar):
+            typer.echo(line)
 
 
 #: The command modules under carpus.cli, each with ``register(app)``. A module that

@@ -179,9 +179,13 @@ def report_command(
         key = "total" if "total" in s else "prcc"
         vals = [abs(v) if not math.isnan(v) else -1.0 for v in s[key]]
         k = max(range(len(vals)), key=vals.__getitem__)
+        ci = report.confidence.get(o, {}).get(key)
+        interval = f" [{ci[k][0]:.2f}, {ci[k][1]:.2f}]" if ci is not None else ""
         table.add_row(o, f"{st['q5']:.4g}", f"{st['q50']:.4g}", f"{st['q95']:.4g}",
-                      f"{report.parameters[k]} ({key} {s[key][k]:.2f})")
+                      f"{report.parameters[k]} ({key} {s[key][k]:.2f}{interval})")
     console.print(table)
+    for w in report.warnings:
+        print(f"carpus: warning: {w}", file=sys.stderr)
     if not report.complete:
         console.print("the study is incomplete: the report covers the completed chunks only")
     for p in paths:
