@@ -204,3 +204,49 @@ def test_decompose_progress_is_plain_lines_on_piped_stderr(tmp_path, capsys, mon
     last_count = [ln for ln in lines if "accepted" in ln][-1]
     assert f"accepted {n_units}" in last_count
     assert "carpus:" not in out
+
+
+def test_output_sets_are_written_whole(tmp_path, monkeypatch):
+    """``hdemg synth`` and ``decompose`` write through a staging folder: a rerun replaces
+    the set (a user's own file is kept), and a failure mid-write leaves the previous set
+    byte for byte and no staging folder."""
+    import carpus.cli.hdemg as H
+
+    app = _app()
+    d = tmp_path / "syn"
+    app(args=["hdemg", "synth", "-o", str(d), "--duration", "2", "--units", "10"],
+        standalone_mode=False)
+    (d / "notes.txt").write_text("mine")
+    before = {p.name: p.read_bytes() for p in d.iterdir()}
+    app(args=["hdemg", "synth", "-o", str(d), "--duration", "2", "--units", "10"],
+        standalone_mode=False)
+    assert sorted(p.name for p in d.iterdir()) == sorted(before)
+    assert (d / "notes.txt").read_text() == "mine"
+
+    real = H._write_synth
+
+    def broken(output, *args):
+        real(output, *args)
+        raise CarpusError("disk full (injected)")
+
+    monkeypatch.setattr(H, "_write_synth", broken)
+    with pytest.raises(CarpusError, match="injected"):
+        H.synth(d, duration=2.0, n_units=10, seed=7)
+    assert {p.name: p.read_bytes() for p in d.iterdir()} == before
+    assert not [p for p in tmp_path.iterdir() if ".carpus-new" in p.name]
+
+    dec = tmp_path / "dec"
+    app(args=["hdemg", "decompose", str(d / "hdemg.npy"), "-o", str(dec), "--iterations", "4",
+              "--seed", "0"], standalone_mode=False)
+    first = {p.name: p.read_bytes() for p in dec.iterdir()}
+    real_dec = H._write_decomposition
+
+    def broken_dec(output, *args):
+        real_dec(output, *args)
+        raise CarpusError("disk full (injected)")
+
+    monkeypatch.setattr(H, "_write_decomposition", broken_dec)
+    with pytest.raises(CarpusError, match="injected"):
+        H.decompose_file(d / "hdemg.npy", dec, iterations=4, figures=False)
+    assert {p.name: p.read_bytes() for p in dec.iterdir()} == first
+    assert not [p for p in tmp_path.iterdir() if ".carpus-new" in p.name]

@@ -26,6 +26,14 @@ from typing import Annotated, Any
 import typer
 
 from carpus.errors import CarpusError
+from carpus.io.atomic import output_folder
+
+#: The output sets, written as a whole (:func:`carpus.io.atomic.output_folder`): an
+#: existing ``-o`` folder is replaced; other files in it are kept. ``emg synth`` owns
+#: its whole folder (a participant carpus made).
+PREDICT_FILES = ("*_estimation.sto", "*_cycles.png", "*_pipeline.png", "*_stiffness.png",
+                 "summary.json")
+SYNTH_FILES = ("*",)
 
 __all__ = ["calibrate", "demo_part", "emg_app", "predict", "register", "synth"]
 
@@ -59,17 +67,18 @@ def synth(output: Path, *, n_trials: int = 6, n_cycles: int = 4, seed: int = 7,
         write_bipolar_subject,
         write_subject,
     )
-    from carpus.io import ensure_writable_dir
 
     if n_trials < 2 or n_cycles < 2:
         raise CarpusError("--n-trials and --cycles must be at least 2")
     if mvc and not c3d:
         raise CarpusError("--mvc needs --c3d (MVC trials are bipolar C3D recordings)")
-    ensure_writable_dir(output)
     sub = synthetic_subject(SyntheticSettings(n_trials=n_trials, n_cycles=n_cycles, seed=seed))
-    if c3d:
-        return write_bipolar_subject(sub, output, seed=seed, mvc=mvc)
-    return write_subject(sub, output)
+    with output_folder(output, SYNTH_FILES) as stage:
+        if c3d:
+            written = write_bipolar_subject(sub, stage, seed=seed, mvc=mvc)
+        else:
+            written = write_subject(sub, stage)
+    return [output / Path(p).relative_to(stage) for p in written]
 
 
 def _resolve(subject, names: list[str]) -> list:
@@ -182,7 +191,6 @@ def predict(folder: Path, params: Path, output: Path, *, tendon: str = "elastic"
     from carpus.emg.evaluation import evaluate_trial, participant_summary
     from carpus.emg.subject import load_subject
     from carpus.io import (
-        ensure_writable_dir,
         save_figure,
         table_from_arrays,
         write_json,
@@ -209,51 +217,51 @@ def predict(folder: Path, params: Path, output: Path, *, tendon: str = "elastic"
         results.append((tr, res, ev))
     if not results:
         raise CarpusError(f"{folder}: no trial could be predicted ({excluded})")
-    # everything computed: now write
-    ensure_writable_dir(output)
-    written: list[Path] = []
-    for tr, res, ev in results:
-        cols: dict[str, Any] = {"torque_measured": tr.torque, "torque_estimated": res.torque}
-        for i, m in enumerate(res.muscles):
-            cols[f"{m}_excitation"] = res.excitation[:, i]
-            cols[f"{m}_activation"] = res.activation[:, i]
-            cols[f"{m}_force"] = res.force[:, i]
-            cols[f"{m}_fiber_length"] = res.fiber_length[:, i]
-            cols[f"{m}_fiber_velocity"] = res.fiber_velocity[:, i]
-            if res.mtu_stiffness is not None:
-                cols[f"{m}_mtu_stiffness"] = res.mtu_stiffness[:, i]
-        if res.joint_stiffness is not None:
-            cols["joint_stiffness"] = res.joint_stiffness
-        written.append(write_table(table_from_arrays(tr.time, cols, name=f"{tr.name}_estimation",
-                                                     in_degrees=False),
-                                   output / f"{tr.name}_estimation.sto"))
-        if figures and not ev.excluded:  # an excluded trial has no cycle to draw
-            written.append(save_figure(CycleTorqueDisplay(ev).plot(), output / f"{tr.name}_cycles.png"))
-        if figures:
-            written.append(save_figure(PipelineDisplay(res, tr.torque, tr.name).plot(),
-                                       output / f"{tr.name}_pipeline.png"))
-            written.append(save_figure(StiffnessDisplay(res).plot(),
-                                       output / f"{tr.name}_stiffness.png"))
-    say = warn if warn is not None else (lambda msg: print(f"carpus: warning: {msg}", file=sys.stderr))
-    for _, _, ev in results:
-        if ev.excluded:
-            excluded[ev.name] = ev.reason
-            say(f"trial {ev.name} excluded from the cycle scores: {ev.reason}")
-    summary = {
-        "participant": subject.name, "parameters": str(params), "tendon": tendon,
-        "calibration_trials": calibration_trials,
-        "trials": [dict(ev.to_dict(),
-                        role="calibration" if ev.name in calibration_trials else "held-out",
-                        joint_stiffness_mean_Nm_per_rad=(
-                            None if res.joint_stiffness is None else float(res.joint_stiffness.mean())))
-                   for _, res, ev in results],
-        "participant_average": participant_summary(
-            [ev for _, _, ev in results], calibration_trials=calibration_trials,
-            include_calibration=include_calibration),
-        "excluded": excluded, "warnings": notes,
-    }
-    written.append(write_json(summary, output / "summary.json"))
-    return written
+    # everything computed: now write, as one set
+    with output_folder(output, PREDICT_FILES) as stage:
+        written: list[Path] = []
+        for tr, res, ev in results:
+            cols: dict[str, Any] = {"torque_measured": tr.torque, "torque_estimated": res.torque}
+            for i, m in enumerate(res.muscles):
+                cols[f"{m}_excitation"] = res.excitation[:, i]
+                cols[f"{m}_activation"] = res.activation[:, i]
+                cols[f"{m}_force"] = res.force[:, i]
+                cols[f"{m}_fiber_length"] = res.fiber_length[:, i]
+                cols[f"{m}_fiber_velocity"] = res.fiber_velocity[:, i]
+                if res.mtu_stiffness is not None:
+                    cols[f"{m}_mtu_stiffness"] = res.mtu_stiffness[:, i]
+            if res.joint_stiffness is not None:
+                cols["joint_stiffness"] = res.joint_stiffness
+            written.append(write_table(table_from_arrays(tr.time, cols, name=f"{tr.name}_estimation",
+                                                         in_degrees=False),
+                                       stage / f"{tr.name}_estimation.sto"))
+            if figures and not ev.excluded:  # an excluded trial has no cycle to draw
+                written.append(save_figure(CycleTorqueDisplay(ev).plot(), stage / f"{tr.name}_cycles.png"))
+            if figures:
+                written.append(save_figure(PipelineDisplay(res, tr.torque, tr.name).plot(),
+                                           stage / f"{tr.name}_pipeline.png"))
+                written.append(save_figure(StiffnessDisplay(res).plot(),
+                                           stage / f"{tr.name}_stiffness.png"))
+        say = warn if warn is not None else (lambda msg: print(f"carpus: warning: {msg}", file=sys.stderr))
+        for _, _, ev in results:
+            if ev.excluded:
+                excluded[ev.name] = ev.reason
+                say(f"trial {ev.name} excluded from the cycle scores: {ev.reason}")
+        summary = {
+            "participant": subject.name, "parameters": str(params), "tendon": tendon,
+            "calibration_trials": calibration_trials,
+            "trials": [dict(ev.to_dict(),
+                            role="calibration" if ev.name in calibration_trials else "held-out",
+                            joint_stiffness_mean_Nm_per_rad=(
+                                None if res.joint_stiffness is None else float(res.joint_stiffness.mean())))
+                       for _, res, ev in results],
+            "participant_average": participant_summary(
+                [ev for _, _, ev in results], calibration_trials=calibration_trials,
+                include_calibration=include_calibration),
+            "excluded": excluded, "warnings": notes,
+        }
+        written.append(write_json(summary, stage / "summary.json"))
+    return [output / p.name for p in written]
 
 
 @emg_app.command("synth")

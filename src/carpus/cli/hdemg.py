@@ -18,6 +18,7 @@ import numpy as np
 import typer
 
 from carpus.errors import CarpusError
+from carpus.io.atomic import output_folder
 
 __all__ = ["register", "hdemg_app", "demo_part", "synth", "decompose_file", "score", "AcceptedCounter"]
 
@@ -27,6 +28,12 @@ hdemg_app = typer.Typer(no_args_is_help=True, add_completion=False,
 
 #: Most MUAP figures written per grid (the best units by SIL).
 MAX_MUAP_FIGURES = 6
+#: The output sets, written as a whole (:func:`carpus.io.atomic.output_folder`): an
+#: existing ``-o`` folder is replaced; other files in it are kept.
+SYNTH_FILES = ("hdemg.npy", "hdemg.json", "truth_discharges.csv", "truth.json")
+DECOMPOSE_FILES = ("discharges.csv", "discharges.json", "cst.sto", "quality.csv",
+                   "decomposition.json", "openhdemg_*.json", "raster.png", "muap_*.png",
+                   "score.csv")
 
 
 def register(app: typer.Typer) -> None:
@@ -39,10 +46,7 @@ def synth(output: Path, *, snr: float = 20.0, duration: float = 30.0, n_units: i
           max_memory: str | None = None) -> list[Path]:
     """Generate and write a synthetic recording: ``hdemg.npy`` + ``hdemg.json``,
     ``truth_discharges.csv``, ``truth.json``; returns the files written."""
-    from carpus.emg.hdemg.formats import write_hdemg
     from carpus.emg.hdemg.generator import GeneratorSettings, generate
-    from carpus.emg.neural import write_discharges
-    from carpus.io import ensure_writable_dir, write_json
 
     from carpus.io.validate import check_memory
 
@@ -56,7 +60,17 @@ def synth(output: Path, *, snr: float = 20.0, duration: float = 30.0, n_units: i
     settings = GeneratorSettings(duration=duration, snr_db=snr, n_units=n_units, seed=seed,
                                  groups=groups)
     syn = generate(settings)
-    ensure_writable_dir(output)
+    with output_folder(output, SYNTH_FILES) as stage:
+        files = _write_synth(stage, syn, settings, snr, duration, n_units, seed, groups)
+    return [output / f.name for f in files]
+
+
+def _write_synth(output: Path, syn: Any, settings: Any, snr: float, duration: float,
+                 n_units: int, seed: int, groups: Any) -> list[Path]:
+    from carpus.emg.hdemg.formats import write_hdemg
+    from carpus.emg.neural import write_discharges
+    from carpus.io import write_json
+
     files = write_hdemg(syn.recording, output / "hdemg.npy")
     files.append(write_discharges(syn.discharges, output / "truth_discharges.csv"))
     files.append(write_json({
@@ -87,16 +101,6 @@ def decompose_file(path: Path, output: Path, *, iterations: int = 200, extension
     """
     from carpus.emg.hdemg.decompose import DecompositionSettings, decompose
     from carpus.emg.hdemg.formats import read_hdemg
-    from carpus.emg.neural import write_discharges
-    from carpus.io import (
-        ensure_writable_dir,
-        save_figure,
-        table_from_arrays,
-        write_json,
-        write_records_csv,
-        write_table,
-    )
-    from carpus.plot.hdemg import MUAPDisplay, RasterDisplay
 
     from carpus.io.validate import check_memory, memory_limit
 
@@ -119,7 +123,17 @@ def decompose_file(path: Path, output: Path, *, iterations: int = 200, extension
         warnings.simplefilter("always")
         dec = decompose(rec, settings, progress=progress)
     notes = [str(w.message) for w in caught]
-    ensure_writable_dir(output)
+    with output_folder(output, DECOMPOSE_FILES) as stage:
+        files = _write_decomposition(stage, path, rec, dec, settings, notes, figures, openhdemg)
+    return dec, [output / f.name for f in files], notes
+
+
+def _write_decomposition(output: Path, path: Path, rec: Any, dec: Any, settings: Any,
+                         notes: list[str], figures: bool, openhdemg: bool) -> list[Path]:
+    from carpus.emg.neural import write_discharges
+    from carpus.io import save_figure, table_from_arrays, write_json, write_records_csv, write_table
+    from carpus.plot.hdemg import MUAPDisplay, RasterDisplay
+
     files = [write_discharges(dec.discharges(), output / "discharges.csv")]
     per_grid: dict[str, int] = {}
     records = []
@@ -163,7 +177,7 @@ def decompose_file(path: Path, output: Path, *, iterations: int = 200, extension
             if k < MAX_MUAP_FIGURES:
                 files.append(save_figure(MUAPDisplay(u, rec.layout(u.grid), dec.sample_rate)
                                          .plot(), output / f"muap_{u.grid}_{k}.png"))
-    return dec, files, notes
+    return files
 
 
 _SIL_DEFINITION = {
