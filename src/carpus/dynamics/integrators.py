@@ -468,12 +468,13 @@ def _step_plan(t: float, h: float, t_end: float, breakpoints: Any, ib: int, on_b
 
 
 @numba.njit(cache=True)
-def _dp_stage_state(y: Any, K: Any, s: int, h: float, y_st: Any) -> None:  # pragma: no cover
-    """``y_st = y + h sum_{r<s} a_sr K_r`` (stage ``s`` = 6 gives ``y_new``)."""
+def _stage_state(a: Any, y: Any, K: Any, s: int, h: float, y_st: Any) -> None:  # pragma: no cover
+    """``y_st = y + h sum_{r<s} a_sr K_r`` for the tableau ``a`` (:data:`_DP_A` or
+    :data:`_H8_A`; its solution row, 6 or 12, gives ``y_new``)."""
     for c in range(y.shape[0]):
         acc = 0.0
         for r in range(s):
-            acc += _DP_A[s, r] * K[r, c]
+            acc += a[s, r] * K[r, c]
         y_st[c] = y[c] + h * acc
 
 
@@ -492,16 +493,17 @@ def _dp_error(y: Any, y_new: Any, K: Any, h: float, atol: Any, rtol: float,
 
 
 @numba.njit(cache=True)
-def _dp_stiffness(K: Any, y_new: Any, y_six: Any, h: float, n_stiff: int,
-                  n_nonstiff: int) -> tuple[int, int]:  # pragma: no cover
-    """Hairer's test: ``h |f(y7) - f(y6)| / |y7 - y6| > 3.25`` counts as a stiff step."""
+def _stiffness(K: Any, fsal: int, y_new: Any, y_last: Any, h: float, limit: float,
+               n_stiff: int, n_nonstiff: int) -> tuple[int, int]:  # pragma: no cover
+    """Hairer's test on the two stages at ``t + h``: ``h |K[fsal] - K[fsal-1]| /
+    |y_new - y_last| > limit`` counts as a stiff step (DOPRI5: 3.25, DOP853: 6.1)."""
     num = 0.0
     den = 0.0
     for c in range(y_new.shape[0]):
-        num += (K[6, c] - K[5, c]) ** 2
-        den += (y_new[c] - y_six[c]) ** 2
+        num += (K[fsal, c] - K[fsal - 1, c]) ** 2
+        den += (y_new[c] - y_last[c]) ** 2
     if den > 0.0:
-        if h * math.sqrt(num / den) > 3.25:
+        if h * math.sqrt(num / den) > limit:
             return n_stiff + 1, 0
         n_nonstiff += 1
         if n_nonstiff == 6:
@@ -646,16 +648,6 @@ def _radau_accept_factor(h: float, err_norm: float, safety: float, h_acc: float,
 # ----------------------------------------------------------------------------- Dormand-Prince
 # ----------------------------------------------------------------------------- DOP853 pieces (cached)
 @numba.njit(cache=True)
-def _h8_stage_state(y: Any, K: Any, s: int, h: float, y_st: Any) -> None:  # pragma: no cover
-    """``y_st = y + h sum_{r<s} A_sr K_r`` (stage ``s`` = 12 gives ``y_new``)."""
-    for c in range(y.shape[0]):
-        acc = 0.0
-        for r in range(s):
-            acc += _H8_A[s, r] * K[r, c]
-        y_st[c] = y[c] + h * acc
-
-
-@numba.njit(cache=True)
 def _h8_error(y: Any, y_new: Any, K: Any, h: float, atol: Any, rtol: float) -> float:  # pragma: no cover
     """Hairer's DOP853 error norm: the 5th-order estimate, damped where the 3rd-order
     one is small (HNW 1993, II.10, eq. 10.17); inf when non-finite."""
@@ -676,24 +668,6 @@ def _h8_error(y: Any, y_new: Any, K: Any, h: float, atol: Any, rtol: float) -> f
     if e5 == 0.0 and e3 == 0.0:
         return 0.0
     return abs(h) * e5 / math.sqrt((e5 + 0.01 * e3) * n)
-
-
-@numba.njit(cache=True)
-def _h8_stiffness(K: Any, y_new: Any, y_12: Any, h: float, n_stiff: int,
-                  n_nonstiff: int) -> tuple[int, int]:  # pragma: no cover
-    """DOP853's test: ``h |f(y_new) - f(y_12)| / |y_new - y_12| > 6.1`` (both at t + h)."""
-    num = 0.0
-    den = 0.0
-    for c in range(y_new.shape[0]):
-        num += (K[12, c] - K[11, c]) ** 2
-        den += (y_new[c] - y_12[c]) ** 2
-    if den > 0.0:
-        if h * math.sqrt(num / den) > 6.1:
-            return n_stiff + 1, 0
-        n_nonstiff += 1
-        if n_nonstiff == 6:
-            return 0, n_nonstiff
-    return n_stiff, n_nonstiff
 
 
 @numba.njit(cache=True)
@@ -729,14 +703,6 @@ def _h8_dense(out: Any, io: int, t_out: Any, t: float, t_new: float, h: float, y
 
 
 # ----------------------------------------------------------------------------- explicit pairs (cached)
-@numba.njit(cache=True)
-def _rk_stage_state(high: bool, y: Any, K: Any, s: int, h: float, y_st: Any) -> None:  # pragma: no cover
-    if high:
-        _h8_stage_state(y, K, s, h, y_st)
-    else:
-        _dp_stage_state(y, K, s, h, y_st)
-
-
 @numba.njit(cache=True)
 def _rk_controller(high: bool, err_norm: float, fac_old: float, h: float, h_try: float,
                    rejected: bool, last: bool) -> tuple[bool, float, float]:  # pragma: no cover
@@ -783,6 +749,7 @@ def _explicit_rk(rhs: Any, data: Any, y0: Any, t_out: Any, breakpoints: Any, rto
     t = t_out[0]
     t_end = t_out[t_out.shape[0] - 1]
     fsal = 12 if high else 6
+    tableau = _H8_A if high else _DP_A
     K = np.empty((16 if high else 7, n))
     F = np.empty((7, n))
     y = np.empty(n)
@@ -827,7 +794,7 @@ def _explicit_rk(rhs: Any, data: Any, y0: Any, t_out: Any, breakpoints: Any, rto
             break
         failed = False
         for s in range(1, fsal):
-            _rk_stage_state(high, y, K, s, h, y_st)
+            _stage_state(tableau, y, K, s, h, y_st)
             if s == fsal - 1:
                 _copy(y_st, y_last)
             c_s = _H8_C[s] if high else _DP_C[s]
@@ -835,7 +802,7 @@ def _explicit_rk(rhs: Any, data: Any, y0: Any, t_out: Any, breakpoints: Any, rto
                 failed = True
                 break
         if not failed:
-            _rk_stage_state(high, y, K, fsal, h, y_new)
+            _stage_state(tableau, y, K, fsal, h, y_new)
             failed = rhs(t_hi, y_new, K[fsal], data) != 0
         n_rhs += fsal
         accepted = True
@@ -857,7 +824,7 @@ def _explicit_rk(rhs: Any, data: Any, y0: Any, t_out: Any, breakpoints: Any, rto
         dense = high and accepted and not failed and io < t_out.shape[0] and t_out[io] <= t_new
         if dense:
             for s in range(13, 16):
-                _h8_stage_state(y, K, s, h, y_st)
+                _stage_state(_H8_A, y, K, s, h, y_st)
                 n_rhs += 1
                 if rhs(_clamp(t + _H8_C[s] * h, t_lo, t_hi), y_st, K[s], data) != 0:
                     failed = True
@@ -880,10 +847,8 @@ def _explicit_rk(rhs: Any, data: Any, y0: Any, t_out: Any, breakpoints: Any, rto
             continue
         n_steps += 1
         if detect_stiffness:
-            if high:
-                n_stiff, n_nonstiff = _h8_stiffness(K, y_new, y_last, h, n_stiff, n_nonstiff)
-            else:
-                n_stiff, n_nonstiff = _dp_stiffness(K, y_new, y_last, h, n_stiff, n_nonstiff)
+            n_stiff, n_nonstiff = _stiffness(K, fsal, y_new, y_last, h, 6.1 if high else 3.25,
+                                             n_stiff, n_nonstiff)
         if dense:
             _h8_dense_coefficients(y, y_new, K, h, F)
             io = _h8_dense(out, io, t_out, t, t_new, h, y, F)
