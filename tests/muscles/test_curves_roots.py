@@ -1,4 +1,5 @@
-"""The batched root finder that clips SimmSpline curves, against numpy's per-piece roots."""
+"""The compiled root finder that clips SimmSpline curves, against numpy's per-piece roots
+(companion-matrix eigenvalues, an independent method)."""
 
 from __future__ import annotations
 
@@ -19,7 +20,7 @@ def test_batched_roots_equal_the_per_piece_roots():
     assert sum(len(r) for r in one) > 900
     for a, b in zip(one, many, strict=True):
         assert len(a) == len(b)
-        # measured: equal, or 1 ulp apart (companion eigenvalues batched vs one by one)
+        # measured: equal, or 1 ulp apart (bracketed Newton vs polished eigenvalues)
         np.testing.assert_allclose(b, a, rtol=0, atol=4.5e-16)
     for (yv, b, c, d, h), roots in zip(pieces, many, strict=True):
         for t in roots:  # each is a root in (0, h)

@@ -298,44 +298,18 @@ def _cubic_roots(y: float, b: float, c: float, d: float, h: float) -> list[float
 def _cubic_roots_many(pieces: Any) -> list[list[float]]:
     """:func:`_cubic_roots` of every row ``(y, b, c, d, h)`` of ``pieces`` (n, 5).
 
-    The roots come from batched eigenvalue calls on the companion matrices that
-    ``np.roots`` builds (one call per degree, 3, 2 or 1, after dropping vanishing
-    leading coefficients as :func:`_cubic_roots` does), then the same Newton polish,
-    for every root at once. Equal to :func:`_cubic_roots` row by row to 1 ulp.
+    Compiled (:func:`carpus.muscles._cubic_roots.cubic_roots_into`): monotone intervals
+    between the zeros of the derivative, a bracketed Newton solve in each that changes
+    sign. Equal to :func:`_cubic_roots` (companion-matrix eigenvalues, polished) to
+    rounding, without the per-call cost of the eigenvalue route.
     """
-    pieces = np.asarray(pieces, dtype=np.float64).reshape(-1, 5)
-    y, b, c, d, h = pieces.T
-    scale = np.maximum.reduce([np.abs(y), np.abs(b) * h, np.abs(c) * h * h, np.abs(d) * h ** 3])
-    with np.errstate(divide="ignore", invalid="ignore"):
-        coef = np.stack([d, c, b, y], axis=1) / scale[:, None]
-    big = np.abs(coef) > 1e-300
-    lead = np.where(big.any(axis=1), np.argmax(big, axis=1), 3)
-    lead[scale == 0.0] = 3
-    out: list[list[float]] = [[] for _ in range(len(pieces))]
-    for first in (0, 1, 2):  # degree 3 - first
-        idx = np.flatnonzero(lead == first)
-        if not idx.size:
-            continue
-        deg = 3 - first
-        comp = np.zeros((idx.size, deg, deg))
-        comp[:, 0, :] = -coef[idx, first + 1:] / coef[idx, first:first + 1]
-        for r in range(1, deg):
-            comp[:, r, r - 1] = 1.0
-        raw = np.linalg.eigvals(comp)  # (k, deg)
-        yy, bb, cc, dd, hh = (a[idx, None] for a in (y, b, c, d, h))
-        real = np.abs(raw.imag) <= 1e-7 * np.maximum(hh, 1.0)
-        t = raw.real.copy()
-        active = real.copy()
-        for _ in range(4):  # Newton polish on the unscaled cubic, as _polish
-            f = yy + t * (bb + t * (cc + t * dd))
-            df = bb + t * (2.0 * cc + 3.0 * t * dd)
-            active &= df != 0.0
-            with np.errstate(divide="ignore", invalid="ignore"):
-                t = np.where(active, t - f / np.where(active, df, 1.0), t)
-        keep = real & (t > 0.0) & (t < hh)
-        for k in np.flatnonzero(keep.any(axis=1)):
-            out[idx[k]] = sorted({float(v) for v in t[k][keep[k]]})
-    return out
+    from carpus.muscles._cubic_roots import MAX_ROOTS, cubic_roots_into
+
+    rows = np.ascontiguousarray(np.asarray(pieces, dtype=np.float64).reshape(-1, 5))
+    roots = np.empty((rows.shape[0], MAX_ROOTS))
+    count = np.empty(rows.shape[0], np.int64)
+    cubic_roots_into(rows, roots, count)
+    return [roots[k, :count[k]].tolist() for k in range(rows.shape[0])]
 
 
 def _clip_pieces(pieces: list[tuple[float, float, float, float, float, float]],
