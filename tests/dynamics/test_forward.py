@@ -166,3 +166,23 @@ def test_members_with_other_geometry_are_refused():
         simulate([a, b], {"FCU": 0.3}, (0.0, 0.05))
     sim = simulate([a, heavier], {"FCU": 0.3}, (0.0, 0.05))  # inertia may differ
     assert sim.ok and abs(sim.q[1, -1, 0]) < abs(sim.q[0, -1, 0])
+
+
+def test_states_only_run_has_the_same_states_and_no_derived_fields(monsabert):
+    """``derived=False`` skips the per-output evaluations; the integration is the same."""
+    ramp = TableControls(time=[0.0, 0.1], values=[[0.0], [0.5]], names=("ECRB",))
+    kw = {"curves": "thelen2003", "settings": TIGHT}
+    full = simulate(monsabert, ramp, (0.0, 0.1), **kw)
+    states = simulate(monsabert, ramp, (0.0, 0.1), derived=False, **kw)
+    np.testing.assert_array_equal(states.q, full.q)
+    np.testing.assert_array_equal(states.activation, full.activation)
+    np.testing.assert_array_equal(states.n_rhs, full.n_rhs)
+    assert states.tendon_force is None and states.mtu_length is None
+    assert states.qddot is None and states.excitation is None
+    # no fibre is a state here (rigid/equilibrium tendons): not computed, NaN as documented
+    assert np.isnan(states.fiber_length).all()
+    pd = CallbackControls(function=lambda t, s: np.full((s.q.shape[0], monsabert.n_muscles), 0.1),
+                          rate=100.0)
+    closed = simulate(monsabert, pd, (0.0, 0.05), derived=False, **kw)
+    assert closed.ok and closed.tendon_force is None
+    np.testing.assert_array_equal(closed.q, simulate(monsabert, pd, (0.0, 0.05), **kw).q)

@@ -134,8 +134,11 @@ class Simulation:
     fitness : (N, n_t, n_mus) Yao's FES fatigue state ``p`` (1 where the muscle does not
         fatigue: only the muscles an ``FESControls`` with ``fes.fatigue`` stimulates).
     fiber_length : (N, n_t, n_mus) m (the equilibrium or rigid-tendon fibre when the
-        fibre is not a state).
+        fibre is not a state; with ``derived=False`` NaN there, as in
+        :class:`MemberStates`).
     mtu_length : (N, n_t, n_mus) m; tendon_force : (N, n_t, n_mus) N.
+    qddot, excitation, mtu_length, tendon_force : None when :func:`simulate` ran with
+        ``derived=False`` (states only).
     status : (N,) int, 0 for a member that reached the end; see :data:`STATUS_MESSAGES`.
     message : N strings: "ok" or what went wrong, with the time and state.
     t_reached : (N,) s; n_steps, n_rejected, n_rhs : (N,) int.
@@ -147,13 +150,13 @@ class Simulation:
     t: FloatArray
     q: FloatArray
     qdot: FloatArray
-    qddot: FloatArray
+    qddot: FloatArray | None
     activation: FloatArray
     fitness: FloatArray
-    excitation: FloatArray
+    excitation: FloatArray | None
     fiber_length: FloatArray
-    mtu_length: FloatArray
-    tendon_force: FloatArray
+    mtu_length: FloatArray | None
+    tendon_force: FloatArray | None
     status: IntArray
     message: tuple[str, ...]
     t_reached: FloatArray
@@ -695,7 +698,7 @@ def _run(method: int, shared: tuple, member: tuple, work: tuple, y0: FloatArray,
 
 
 def _integrate_member(method: int, packed: _Packed, member: tuple, work: tuple, y0: FloatArray,
-                      t_out: FloatArray, settings: Any, n_mus: int) -> tuple:
+                      t_out: FloatArray, settings: Any, n_mus: int, derived: bool = True) -> tuple:
     n_y = y0.size
     out = np.full((t_out.size, n_y), np.nan)
     atol = np.broadcast_to(np.asarray(settings.atol, float), (n_y,)).copy()
@@ -712,7 +715,7 @@ def _integrate_member(method: int, packed: _Packed, member: tuple, work: tuple, 
                                          float(getattr(settings, "fixed_step", 0.0)))
     total = np.array([ns, nr, nf], np.int64)
     y = y_end
-    res, acc = _outputs(packed, member, work, t_out, out, n_mus)
+    res, acc = _outputs(packed, member, work, t_out, out, n_mus) if derived else (None, None)
     return out, y, int(status), float(t_reached), total, res, acc
 
 
@@ -770,6 +773,7 @@ def simulate(
     generalized_forces: FloatArray | None = None,
     threads: int | None = None,
     progress: Callable[[int, int, Mapping[str, Any]], None] | None = None,
+    derived: bool = True,
 ) -> Simulation:
     """Integrate a model's forward dynamics for one or many members.
 
@@ -796,6 +800,10 @@ def simulate(
         (N m, N) added to the balance.
     threads : worker threads for batches (default: the machine's cores).
     progress : ``progress(done, total, info)`` after each member or control period.
+    derived : False: states only (as OpenSim's ``Manager`` records them): the outputs that
+        need the right-hand side at each output time (``qddot``, ``excitation``,
+        ``mtu_length``, ``tendon_force``, non-state fibre lengths) are not computed, and
+        their fields are None (the states are the same as with ``derived=True``).
 
     Returns
     -------
@@ -860,19 +868,19 @@ def simulate(
     wall = _time.perf_counter()
     if closed_loop:
         result = _closed_loop(closed_loop[0], models, packed, members, works, y0s, times,
-                              settings, method, progress)
+                              settings, method, progress, derived)
     else:
         result = _open_loop(packed, members, works, y0s, times, settings, method, n,
-                            models[0].n_muscles, threads, progress)
+                            models[0].n_muscles, threads, progress, derived)
     wall = _time.perf_counter() - wall
     return _assemble(models[0], packed, members, works, times, result, method, wall)
 
 
 def _open_loop(packed, members, works, y0s, times, settings, method, n, n_mus, threads,
-               progress) -> list:
+               progress, derived) -> list:
     def one(i: int) -> tuple:
         return _integrate_member(method, packed, members[i], works[i], y0s[i], times, settings,
-                                 n_mus)
+                                 n_mus, derived)
 
     n_threads = min(n, threads or os.cpu_count() or 1)
     if n == 1 or n_threads == 1:
@@ -895,7 +903,7 @@ def _open_loop(packed, members, works, y0s, times, settings, method, n, n_mus, t
 
 
 def _closed_loop(ctl: CallbackControls, models, packed, members, works, y0s, times, settings,
-                 method, progress) -> list:
+                 method, progress, derived) -> list:
     n = len(members)
     base = models[0]
     period = 1.0 / ctl.rate
@@ -906,8 +914,8 @@ def _closed_loop(ctl: CallbackControls, models, packed, members, works, y0s, tim
     n_y = y0s[0].size
     outs = [np.full((times.size, n_y), np.nan) for _ in range(n)]
     n_mus = base.n_muscles
-    ress = [np.full((times.size, 4, n_mus), np.nan) for _ in range(n)]
-    accs = [np.full((times.size, packed.n_free), np.nan) for _ in range(n)]
+    ress = [np.full((times.size, 4, n_mus), np.nan) if derived else None for _ in range(n)]
+    accs = [np.full((times.size, packed.n_free), np.nan) if derived else None for _ in range(n)]
     ys = [y.copy() for y in y0s]
     status = [0] * n
     t_reached = [t0] * n
@@ -922,15 +930,17 @@ def _closed_loop(ctl: CallbackControls, models, packed, members, works, y0s, tim
             if status[i] != 0:
                 continue
             out, y, st, tr, tot, res, acc = _integrate_member(
-                method, packed, members[i], works[i], ys[i], seg_t, settings, base.n_muscles)
+                method, packed, members[i], works[i], ys[i], seg_t, settings, base.n_muscles,
+                derived)
             idx = np.searchsorted(times, seg_t)
             # each period's outputs with that period's excitations; a period's end is the
             # next one's start, which overwrites it
             keep = (idx < times.size) & (times[np.minimum(idx, times.size - 1)] == seg_t)
             keep[-1] = keep[-1] and b >= float(times[-1])
             outs[i][idx[keep]] = out[keep]
-            ress[i][idx[keep]] = res[keep]
-            accs[i][idx[keep]] = acc[keep]
+            if derived:
+                ress[i][idx[keep]] = res[keep]
+                accs[i][idx[keep]] = acc[keep]
             ys[i], status[i], t_reached[i] = y, st, tr
             totals[i] += tot
         if progress is not None:
@@ -981,6 +991,9 @@ def _assemble(model: Model, packed: _Packed, members, works, times, results, met
     t_reached = np.empty(n)
     stats = np.empty((n, 3), np.int64)
     messages = []
+    derived = results[0][5] is not None
+    if not derived:
+        lm[:] = np.nan  # no fibre state: not computed (see ``derived``)
     for i, (out, y_end, st, tr, tot, o, acc) in enumerate(results):
         q[i][:, packed.free] = out[:, :n_f]
         qd[i][:, packed.free] = out[:, n_f:2 * n_f]
@@ -989,8 +1002,9 @@ def _assemble(model: Model, packed: _Packed, members, works, times, results, met
         qd[i][bad] = np.nan
         qdd[i][bad] = np.nan
         act[i] = out[:, 2 * n_f:2 * n_f + n_mus]
-        qdd[i][:, packed.free] = acc
-        lmt[i], ft[i], exc[i], lm[i] = o[:, 0], o[:, 1], o[:, 2], o[:, 3]
+        if derived:
+            qdd[i][:, packed.free] = acc
+            lmt[i], ft[i], exc[i], lm[i] = o[:, 0], o[:, 1], o[:, 2], o[:, 3]
         lm[i][:, packed.fiber_muscles] = out[:, 2 * n_f + n_mus:2 * n_f + n_mus + packed.n_fib]
         fit[i][:, packed.fatigue_muscles] = out[:, 2 * n_f + n_mus + packed.n_fib:]
         status[i], t_reached[i], stats[i] = st, tr, tot
@@ -1001,6 +1015,8 @@ def _assemble(model: Model, packed: _Packed, members, works, times, results, met
         a.setflags(write=False)
     t = times.copy()
     t.setflags(write=False)
+    if not derived:
+        qdd = exc = lmt = ft = None
     return Simulation(t=t, q=q, qdot=qd, qddot=qdd, activation=act, fitness=fit, excitation=exc, fiber_length=lm,
                       mtu_length=lmt, tendon_force=ft, status=status, message=tuple(messages),
                       t_reached=t_reached, n_steps=stats[:, 0], n_rejected=stats[:, 1],
