@@ -35,7 +35,7 @@ def test_tables_in_degrees_convert_only_rotational_columns():
 def test_display_units_and_the_cli(tmp_path, capsys):
     import json
 
-    from carpus.cli.main import _inspection
+    from carpus.cli.basics import inspection as _inspection
 
     model = slider_model()
     assert model.coordinate_rotational.tolist() == [True, False]

@@ -30,7 +30,8 @@ SRC = Path(__file__).resolve().parents[1] / "src"
 
 #: Layers, lowest first: (name, module prefixes). ``|`` joins siblings of one layer.
 LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
-    ("base", ("carpus.errors", "carpus._readonly", "carpus._compiled")),
+    ("base", ("carpus.errors", "carpus._readonly", "carpus._compiled", "carpus._lazy",
+              "carpus._readers", "carpus._version")),
     ("spec", ("carpus.spec",)),
     ("model", ("carpus.model", "carpus.physiology", "carpus.state", "carpus.editing")),
     ("geometry | muscles | activation", ("carpus.geometry", "carpus.muscles", "carpus.activation")),
@@ -46,32 +47,9 @@ LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
 
 #: Known upward imports, to be removed: (importing module, imported module) -> reason.
 #: The test fails on any upward import not listed here, and on a listed one that is gone.
-ALLOWED: dict[tuple[str, str], str] = {
-    ("carpus.model", "carpus.compiler"):
-        "backward-compatible lazy re-export `from carpus.model import compile` (callers in cli/, io/, study/, models/variants.py, tests); remove when they import carpus.compiler",
-    ("carpus.models", "carpus.io.osim"):
-        "load_model(PATH.osim) calls the .osim reader, which sits in io above models; fix: move the file dispatch to io (or a reader registry io fills)",
-    ("carpus.models.yao2012", "carpus.io.osim"):
-        "the wrist.osim-fitted moment arms silence the reader's OsimWarning by class; goes with the load_model fix",
-    ("carpus.cli.demo", "carpus"):
-        "imports the package facade `carpus` inside a function; import from the defining module instead",
-    ("carpus.cli.hdemg", "carpus"):
-        "imports the package facade `carpus` inside a function; import from the defining module instead",
-    ("carpus.cli.main", "carpus"):
-        "imports the package facade `carpus` inside a function; import from the defining module instead (carpus.__version__: carpus._version would do)",
-    ("carpus.cli.osim", "carpus"):
-        "imports the package facade `carpus` inside a function; import from the defining module instead",
-    ("carpus.cli.static_opt", "carpus"):
-        "imports the package facade `carpus` inside a function; import from the defining module instead",
-    ("carpus.emg.mtu_kinematics", "carpus"):
-        "`from carpus import length, moment_arms`: use carpus.geometry",
-    ("carpus.emg.subject", "carpus"):
-        "imports the package facade `carpus` inside a function; import from the defining module instead",
-    ("carpus.emg.synthetic", "carpus"):
-        "imports the package facade `carpus` inside a function; import from the defining module instead",
-    ("carpus.plot.viewer", "carpus"):
-        "imports the package facade `carpus` inside a function; import from the defining module instead",
-}
+#: Empty: a lower layer that needs a higher one's code gets it through a registry that the
+#: higher layer (or the facade) fills, as ``carpus._readers`` does for model files.
+ALLOWED: dict[tuple[str, str], str] = {}
 
 
 def _module_name(path: Path) -> str:

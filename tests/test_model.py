@@ -221,8 +221,9 @@ def test_the_built_in_models_carry_their_frames_and_postures(monsabert):
         yao.frame("radius")
 
 
-def test_compile_is_its_own_module_and_the_old_import_still_works():
+def test_compile_is_its_own_module():
+    import carpus.model
     from carpus.compiler import compile as compiler_compile
-    from carpus.model import compile as old
 
-    assert old is compiler_compile is carpus.compile
+    assert compiler_compile is carpus.compile
+    assert not hasattr(carpus.model, "compile")  # the layer below does not re-export it

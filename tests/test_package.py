@@ -29,3 +29,82 @@ def test_import_carpus_does_not_load_dask():
     code = "import sys, carpus; print('dask' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
+
+
+def test_import_carpus_loads_neither_numba_nor_scipy_nor_matplotlib():
+    """``python -X importtime -c "import carpus"`` lists every module the import loads
+    (one ``import time:`` line each, on stderr): none of the heavy numerical libraries.
+    A structural check; the wall time is measured by ``benchmarks/bench_import.py``."""
+    out = subprocess.run([sys.executable, "-X", "importtime", "-c", "import carpus"],
+                         capture_output=True, text=True, check=True)
+    loaded = {line.rpartition("|")[2].strip() for line in out.stderr.splitlines()
+              if line.startswith("import time:")}
+    assert "carpus" in loaded  # the listing is read as intended
+    heavy = sorted(m for m in loaded if m.split(".")[0] in {"numba", "scipy", "matplotlib"})
+    assert not heavy, f"import carpus loaded {heavy}"
+
+
+#: The packages whose names are imported on first use, and the names of each.
+LAZY_PACKAGES = ("carpus", "carpus.activation", "carpus.dynamics", "carpus.emg", "carpus.io",
+                 "carpus.muscles", "carpus.optimization", "carpus.plot", "carpus.study")
+
+
+@pytest.mark.parametrize("package", LAZY_PACKAGES)
+def test_every_public_name_of_a_lazy_package_resolves(package):
+    import importlib
+
+    module = importlib.import_module(package)
+    exported = {n for names in module._EXPORTS.values() for n in names if n != "*"}
+    exported |= {m.rpartition(".")[2] for m, names in module._EXPORTS.items() if "*" in names}
+    assert set(module.__all__) - {"__version__"} == exported
+    for name in sorted(exported):
+        value = getattr(module, name)
+        if isinstance(value, type(module)):
+            assert value.__name__ == f"{package}.{name}"
+        else:
+            defining = next(m for m, names in module._EXPORTS.items() if name in names)
+            assert getattr(importlib.import_module(defining), name) is value
+    assert set(module.__all__) <= set(dir(module))
+
+
+def test_a_name_equal_to_its_submodule_stays_the_function():
+    """``carpus.emg.forward`` and ``carpus.geometry.kinematics`` are functions although
+    modules of those names exist (and are imported by other modules)."""
+    import carpus.emg.forward
+    import carpus.geometry.kinematics
+
+    assert callable(carpus.emg.forward) and not isinstance(carpus.emg.forward, type(carpus))
+    assert callable(carpus.geometry.kinematics)
+    assert not isinstance(carpus.geometry.kinematics, type(carpus))
+
+
+def test_a_submodule_is_an_attribute_on_first_use():
+    code = "import carpus.dynamics as d; print(d.gravity.__name__)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "carpus.dynamics.gravity"
+
+
+def test_every_registered_model_reader_resolves_and_reads_its_suffix(tmp_path):
+    from carpus import _readers
+
+    for suffix in list(_readers._READERS):
+        assert callable(_readers.model_reader(f"model{suffix.upper()}"))
+    with pytest.raises(carpus.CarpusError, match=r"model\.xyz: no reader for \.xyz files "
+                       r"\(registered: \.osim\)"):
+        carpus.load_model(str(tmp_path / "model.xyz"))
+
+
+def test_load_model_of_a_file_does_not_need_carpus_io_imported_first():
+    """The models layer reads a file through the registry the facade fills: a fresh
+    interpreter that imports only ``carpus.models`` reads an .osim file."""
+    from pathlib import Path
+
+    osim = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "opensim" / "wrist.osim"
+    if not osim.is_file():
+        pytest.skip(f"{osim} not found")
+    code = (f"import sys; from carpus.models import load_model; m = load_model({str(osim)!r}); "
+            "print(m.n_muscles, 'carpus.io.osim' in sys.modules)")
+    out = subprocess.run([sys.executable, "-W", "ignore", "-c", code], capture_output=True,
+                         text=True, check=True)
+    n, loaded = out.stdout.split()
+    assert int(n) > 0 and loaded == "True"

@@ -7,56 +7,89 @@
 (1, 7, 2)
 """
 
-from carpus.errors import CarpusError, FileFormatError, SpecError, UnknownNameError
-from carpus.geometry import (
-    kinematics,
-    length,
-    lengthening_speed,
-    marker_positions,
-    moment_arms,
-    path_geometry,
-    path_points,
-    segment_poses,
-    wrap_states,
-)
-from carpus.compiler import compile  # noqa: I001  (after the geometry layer it compiles)
-from carpus.model import Model
-from carpus.editing import edit
-from carpus.models import available_models, load_model, model_spec
-from carpus.state import State, default_state
+from typing import TYPE_CHECKING
 
-from carpus import activation, dynamics, io, muscles, optimization  # noqa: E402  (subpackages)
-from carpus.dynamics import gravity_moments, gravity_vector, passive_moments  # noqa: E402
-from carpus.dynamics.inverse import inverse_dynamics  # noqa: E402
-from carpus.dynamics.motion import Motion, motion_from_table, sine_motion  # noqa: E402
-from carpus.dynamics.forward import Simulation, simulate  # noqa: E402
-from carpus.models.scaling import scale  # noqa: E402
-from carpus.optimization import (  # noqa: E402
-    JointReactionLimits,
-    StaticOptimizationProblem,
-    static_optimization,
-)
+from carpus._lazy import lazy_exports
+from carpus._readers import register_model_reader
+from carpus._version import __version__
 
-__version__ = "0.1.0"
+#: Module -> the public names it defines (``"*"``: the module itself). Nothing is imported
+#: by ``import carpus``: each name, and each subpackage, is imported on first use (PEP 562),
+#: so that numba, scipy and matplotlib load only when a kernel, a solver or a figure is
+#: first used.
+_EXPORTS: dict[str, tuple[str, ...]] = {
+    "carpus.errors": ("CarpusError", "FileFormatError", "SpecError", "UnknownNameError"),
+    "carpus.geometry": ("kinematics", "length", "lengthening_speed", "marker_positions",
+                        "moment_arms", "path_geometry", "path_points", "segment_poses",
+                        "wrap_states", "*"),
+    "carpus.compiler": ("compile",),
+    "carpus.model": ("Model",),
+    "carpus.editing": ("edit",),
+    "carpus.models": ("available_models", "load_model", "model_spec", "*"),
+    "carpus.state": ("State", "default_state"),
+    "carpus.dynamics": ("gravity_moments", "gravity_vector", "passive_moments", "*"),
+    "carpus.dynamics.inverse": ("inverse_dynamics",),
+    "carpus.dynamics.motion": ("Motion", "motion_from_table", "sine_motion"),
+    "carpus.dynamics.forward": ("Simulation", "simulate"),
+    "carpus.models.scaling": ("scale",),
+    "carpus.optimization": ("JointReactionLimits", "StaticOptimizationProblem",
+                            "static_optimization", "*"),
+    "carpus.io": ("*",),
+    "carpus.io.osim": ("read_osim",),
+    "carpus.io.osim_write": ("write_osim",),
+    **{f"carpus.{name}": ("*",) for name in ("activation", "cli", "emg", "muscles", "plot",
+                                             "study")},
+}
 
-#: Subpackages imported on first use (``carpus.emg``, ``carpus.study``, ...): their
-#: dependencies (dask, pyarrow, matplotlib) are not loaded by ``import carpus``.
-_LAZY_SUBPACKAGES = ("emg", "study", "plot", "models", "geometry", "cli")
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS, globals())
 
+# The io layer's model-file readers, for ``load_model(path)`` in the models layer below it
+# (a string: the reader and lxml are imported when a file is first read).
+register_model_reader(".osim", "carpus.io.osim:read_osim")
 
-#: Functions imported on first use, with the module that holds them: the ``.osim``
-#: reader and writer need lxml, which ``import carpus`` does not load.
-_LAZY_FUNCTIONS = {"read_osim": "carpus.io.osim", "write_osim": "carpus.io.osim_write"}
-
-
-def __getattr__(name: str) -> object:
-    import importlib
-
-    if name in _LAZY_SUBPACKAGES:
-        return importlib.import_module(f"carpus.{name}")
-    if name in _LAZY_FUNCTIONS:
-        return getattr(importlib.import_module(_LAZY_FUNCTIONS[name]), name)
-    raise AttributeError(f"module 'carpus' has no attribute {name!r}")
+if TYPE_CHECKING:  # the names as type checkers and editors see them
+    from carpus import (
+        activation,
+        cli,
+        dynamics,
+        emg,
+        geometry,
+        io,
+        models,
+        muscles,
+        optimization,
+        plot,
+        study,
+    )
+    from carpus.compiler import compile
+    from carpus.dynamics import gravity_moments, gravity_vector, passive_moments
+    from carpus.dynamics.forward import Simulation, simulate
+    from carpus.dynamics.inverse import inverse_dynamics
+    from carpus.dynamics.motion import Motion, motion_from_table, sine_motion
+    from carpus.editing import edit
+    from carpus.errors import CarpusError, FileFormatError, SpecError, UnknownNameError
+    from carpus.geometry import (
+        kinematics,
+        length,
+        lengthening_speed,
+        marker_positions,
+        moment_arms,
+        path_geometry,
+        path_points,
+        segment_poses,
+        wrap_states,
+    )
+    from carpus.io.osim import read_osim
+    from carpus.io.osim_write import write_osim
+    from carpus.model import Model
+    from carpus.models import available_models, load_model, model_spec
+    from carpus.models.scaling import scale
+    from carpus.optimization import (
+        JointReactionLimits,
+        StaticOptimizationProblem,
+        static_optimization,
+    )
+    from carpus.state import State, default_state
 
 __all__ = [
     "CarpusError",
@@ -80,7 +113,11 @@ __all__ = [
     "path_geometry",
     "path_points",
     "wrap_states",
+    "__version__",
     "activation",
+    "cli",
+    "geometry",
+    "models",
     "dynamics",
     "io",
     "muscles",

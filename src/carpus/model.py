@@ -10,9 +10,8 @@ checks every array's shape against the name tuples, the value ranges that
 any writable array (a read-only copy), so an edited model is as safe as a compiled one.
 
 Layer rule: this module imports only :mod:`carpus.spec`'s layer (errors, read-only
-arrays, :mod:`carpus.physiology`) at run time. ``from carpus.model import compile``
-still works (a lazy re-export of :func:`carpus.compiler.compile`, kept for callers that
-predate :mod:`carpus.compiler`).
+arrays, :mod:`carpus.physiology`) at run time. :func:`carpus.compile` lives in
+:mod:`carpus.compiler`, a layer above (it compiles the geometry).
 """
 
 from __future__ import annotations
@@ -32,7 +31,7 @@ from carpus.physiology import MusclePhysiology
 if TYPE_CHECKING:
     from carpus.geometry.paths import AbstractPathSet
 
-__all__ = ["Model", "compile"]
+__all__ = ["Model"]
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -629,11 +628,3 @@ def _validate_values(model: Model, counts: dict[str, int]) -> None:
                             f"{ref!r} (direction {tuple(d.tolist())}), which gravity_posture "
                             f"says it stands for")
 
-
-def __getattr__(name: str) -> Any:
-    # ``from carpus.model import compile``: kept for callers that predate carpus.compiler
-    if name == "compile":
-        from carpus.compiler import compile
-
-        return compile
-    raise AttributeError(f"module 'carpus.model' has no attribute {name!r}")

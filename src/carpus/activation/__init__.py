@@ -6,41 +6,67 @@
   stimulation protocols (spec 1.5, 1.6).
 """
 
-from carpus.activation.ceinms import (
-    AbstractNonlinearity,
-    CEINMSActivation,
-    CEINMSResult,
-    ExcitationClippedWarning,
-    ExponentialNonlinearity,
-    LinearNonlinearity,
-    PiecewiseCoefficients,
-    PiecewiseNonlinearity,
-    recursive_filter,
-)
-from carpus.activation.dynamics import (
-    AbstractActivation,
-    ActivationTrajectory,
-    DeGrooteActivation,
-    FirstOrderActivation,
-    OpenSimFirstOrderActivation,
-    Schutte1993Activation,
-    activation_derivative,
-    integrate_activation,
-)
-from carpus.activation.fes import (
-    AbstractPulseWidthTrain,
-    ConstantTrain,
-    FatigueModel,
-    FESActivation,
-    FESTrajectory,
-    ForceFrequencyCurve,
-    RecruitmentCurve,
-    SampledTrain,
-    SquareBurstTrain,
-    Stimulation,
-    StimulationProtocol,
-)
-from carpus.activation.parameters import ParameterRow, yao2012_parameters, yao2012_value
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+from carpus._lazy import lazy_exports
+
+#: Module -> the public names it defines, imported on first use (PEP 562).
+_EXPORTS: dict[str, tuple[str, ...]] = {
+    "carpus.activation.ceinms": ("AbstractNonlinearity", "CEINMSActivation", "CEINMSResult",
+                                 "ExcitationClippedWarning", "ExponentialNonlinearity",
+                                 "LinearNonlinearity", "PiecewiseCoefficients",
+                                 "PiecewiseNonlinearity", "recursive_filter"),
+    "carpus.activation.dynamics": ("AbstractActivation", "ActivationTrajectory",
+                                   "DeGrooteActivation", "FirstOrderActivation",
+                                   "OpenSimFirstOrderActivation", "Schutte1993Activation",
+                                   "activation_derivative", "integrate_activation"),
+    "carpus.activation.fes": ("AbstractPulseWidthTrain", "ConstantTrain", "FatigueModel",
+                              "FESActivation", "FESTrajectory", "ForceFrequencyCurve",
+                              "RecruitmentCurve", "SampledTrain", "SquareBurstTrain",
+                              "Stimulation", "StimulationProtocol"),
+    "carpus.activation.parameters": ("ParameterRow", "yao2012_parameters", "yao2012_value"),
+}
+
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS, globals())
+
+if TYPE_CHECKING:
+    from carpus.activation.ceinms import (
+        AbstractNonlinearity,
+        CEINMSActivation,
+        CEINMSResult,
+        ExcitationClippedWarning,
+        ExponentialNonlinearity,
+        LinearNonlinearity,
+        PiecewiseCoefficients,
+        PiecewiseNonlinearity,
+        recursive_filter,
+    )
+    from carpus.activation.dynamics import (
+        AbstractActivation,
+        ActivationTrajectory,
+        DeGrooteActivation,
+        FirstOrderActivation,
+        OpenSimFirstOrderActivation,
+        Schutte1993Activation,
+        activation_derivative,
+        integrate_activation,
+    )
+    from carpus.activation.fes import (
+        AbstractPulseWidthTrain,
+        ConstantTrain,
+        FatigueModel,
+        FESActivation,
+        FESTrajectory,
+        ForceFrequencyCurve,
+        RecruitmentCurve,
+        SampledTrain,
+        SquareBurstTrain,
+        Stimulation,
+        StimulationProtocol,
+    )
+    from carpus.activation.parameters import ParameterRow, yao2012_parameters, yao2012_value
 
 __all__ = [
     "AbstractActivation",

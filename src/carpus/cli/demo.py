@@ -21,10 +21,12 @@ from typing import Any
 
 import numpy as np
 
-import carpus
+from carpus._version import __version__
 from carpus.cli.progress import ProgressCallback
 from carpus.geometry.sweep import sweep_coordinate
 from carpus.io import ensure_writable_dir, save_figure, write_json, write_sweep_csv
+from carpus.model import Model
+from carpus.models import load_model
 from carpus.plot import MomentArmDisplay
 
 __all__ = ["PAPER_GEOMETRY", "geometry_summary", "run_demo"]
@@ -47,7 +49,7 @@ def _extreme(names: tuple[str, ...], values: np.ndarray, pick: Any) -> tuple[str
     return names[i], round(float(values[i]) * 1e3, 2)
 
 
-def geometry_summary(model: carpus.Model) -> dict[str, Any]:
+def geometry_summary(model: Model) -> dict[str, Any]:
     """Paper-vs-carpus extremes over FE -50..50 deg and RUD -15..15 deg (mm).
 
     Excursion = max - min length; FE moment arms: extremes of |r| over all angles;
@@ -102,9 +104,9 @@ def run_demo(output: Path, *, progress: ProgressCallback | None = None) -> Itera
         progress(0, total, {"part": "geometry"})
     ensure_writable_dir(output)
     t0 = time.perf_counter()
-    model = carpus.load_model("monsabert2018")
+    model = load_model("monsabert2018")
     summary: dict[str, Any] = {
-        "carpus_version": carpus.__version__,
+        "carpus_version": __version__,
         "python": platform.python_version(),
         "model": model.name,
         "citation": model.citation,

@@ -364,18 +364,18 @@ def score_command(
 
 def _torque(dec: Any, truth: Any, n_samples: int, fs: float, output: Path) -> list[Path]:
     """EMG-driven torque from the decomposed and the true CSTs (isometric-to-sinusoid FE)."""
-    import carpus
     from carpus.emg.forward import Trial, forward
     from carpus.emg.mtu_kinematics import kinematics_from_model
     from carpus.emg.processing import envelope, resample
     from carpus.emg.subject import reference_lengths
     from carpus.emg.synthetic import ground_truth
     from carpus.io import table_from_arrays, write_table
+    from carpus.models import load_model
 
     groups = ("CST_FLE", "CST_EXT")
     t_emg = np.arange(n_samples) / fs
     t = np.arange(int(np.floor(n_samples / fs * 100 - 1e-9))) / 100.0
-    model = carpus.load_model("monsabert2018")
+    model = load_model("monsabert2018")
     theta = np.deg2rad(30.0) * np.sin(2 * np.pi * 0.25 * t)
     kin = kinematics_from_model(model, t, theta, reference_length=reference_lengths())
     cols: dict[str, np.ndarray] = {}

@@ -4,33 +4,17 @@ from __future__ import annotations
 
 import sys
 import warnings
-from pathlib import Path
 from collections.abc import Iterator
+from pathlib import Path
 from typing import Annotated, Any
 
 import typer
 
+from carpus.cli.common import load_spec as _load_spec
 from carpus.cli.parsing import MODEL_OPTION_HELP
 from carpus.errors import CarpusError
 
 __all__ = ["register", "parse_factors", "demo_part", "export_check"]
-
-
-def _load_spec(model: str, options: list[str] | None = None):
-    """The spec of a built-in model (with ``--option`` items) or an .osim file; warnings go
-    to stderr, one line each."""
-    from carpus.cli.parsing import parse_model_options
-    from carpus.model import compile
-    from carpus.models import model_spec
-
-    kwargs = parse_model_options(options or [])
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        spec = model_spec(model, **kwargs)
-        compile(spec)  # validate before writing anything
-    for w in caught:
-        print(f"carpus: warning: {w.message}", file=sys.stderr)
-    return spec
 
 
 def parse_factors(items: list[str]) -> dict[str, float | tuple[float, float, float]]:
@@ -186,20 +170,21 @@ def export_check(path: Path, *, with_opensim: bool = True) -> dict[str, Any]:
     """
     import numpy as np
 
-    import carpus
+    from carpus.compiler import compile
+    from carpus.geometry.paths import path_geometry
     from carpus.io.osim import read_osim
     from carpus.io.osim_write import write_osim
-    from carpus.models import model_spec
+    from carpus.models import load_model, model_spec
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         write_osim(model_spec("monsabert2018"), path)
-        back = carpus.compile(read_osim(path))
-    rule = carpus.load_model("monsabert2018", wrap_rule="opensim")
-    paper = carpus.load_model("monsabert2018")
+        back = compile(read_osim(path))
+    rule = load_model("monsabert2018", wrap_rule="opensim")
+    paper = load_model("monsabert2018")
     fe, dev = np.meshgrid(np.deg2rad(np.arange(-70, 71, 10)), np.deg2rad(np.arange(-20, 21, 10)))
     poses = np.stack([fe.ravel(), dev.ravel()], axis=-1)
-    g_back, g_rule, g_paper = (carpus.path_geometry(m, poses) for m in (back, rule, paper))
+    g_back, g_rule, g_paper = (path_geometry(m, poses) for m in (back, rule, paper))
 
     def gap(a_len, a_arm, b_len, b_arm) -> dict[str, float]:
         return {"length_m": float(np.max(np.abs(a_len - b_len))),

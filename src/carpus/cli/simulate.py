@@ -130,7 +130,7 @@ def run_simulate(
     """
     import warnings
 
-    from carpus.cli.main import _load
+    from carpus.cli.common import load as _load
     from carpus.cli.parsing import check_angles_in_range, parse_assignments_deg
     from carpus.cli.progress import compile_notice, progress_reporter
     from carpus.dynamics import integrators as I

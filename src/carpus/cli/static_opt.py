@@ -131,7 +131,7 @@ def _infeasible(result: Any, model: Any, motion: Any, problem: Any) -> str | Non
     """The reason static optimisation failed where it did, or None when every frame
     is solved. Raises when nothing useful came out (every frame infeasible, or a
     coordinate that the muscles can move one way only)."""
-    import carpus
+    from carpus.geometry.paths import moment_arms
 
     bad = ~result.solved
     n_bad, n = int(bad.sum()), len(result.t)
@@ -140,7 +140,7 @@ def _infeasible(result: Any, model: Any, motion: Any, problem: Any) -> str | Non
     where = f"static-opt: {n_bad}/{n} frames infeasible"
     if problem.reserve_weight is None:
         q = motion.q[bad][:1000]
-        arms = np.asarray(carpus.moment_arms(model, q))  # (k, n_mus, n_dof) m
+        arms = np.asarray(moment_arms(model, q))  # (k, n_mus, n_dof) m
         for name in result.coordinate_names:
             r = arms[:, :, model.coordinate(name)]
             sign = ">= 0" if np.all(r >= -1e-12) else ("<= 0" if np.all(r <= 1e-12) else None)
@@ -285,7 +285,7 @@ def run_static_opt(model_name: str, posture: str, motion_file: Path | None, sine
     import math
     import sys
 
-    from carpus.cli.main import _load
+    from carpus.cli.common import load as _load
     from carpus.io.atomic import check_output_folder, output_folder
     from carpus.io.validate import memory_limit
     from carpus.optimization import solver_by_name
@@ -349,8 +349,8 @@ def run_comparison(model_name: str, posture: str, variant_texts: list[str], rate
                    output: Path) -> list[Path]:
     """Base model vs each variant: per-variant result files, comparison.json and figures,
     written as one set (:func:`carpus.io.atomic.output_folder`)."""
+    from carpus.compiler import compile
     from carpus.io.atomic import check_output_folder, output_folder
-    from carpus.model import compile
     from carpus.models import model_spec
 
     if not variant_texts:
@@ -402,7 +402,7 @@ def _comparison(base: Any, motion: Any, posture: str, variants: list[tuple[str, 
 
 def register(app: typer.Typer) -> None:
     """Add ``static-opt`` and ``compare-datasets`` to the CLI."""
-    from carpus.cli.main import console
+    from carpus.cli.common import console
 
     @app.command("static-opt")
     def static_opt_command(

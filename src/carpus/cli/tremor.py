@@ -320,7 +320,7 @@ def _run_tremor_core(output: Path, *, model: str, duration: float, burst_frequen
     """Yao's FES protocol on any model (an .osim file with a hand mass, say), through the
     forward-dynamics core: the file's own muscles and activation dynamics, excitations
     ``u = a_r(PW) a_f(f)`` from Yao's FES model; no fatigue."""
-    from carpus.cli.main import _load
+    from carpus.cli.common import load as _load
     from carpus.dynamics import integrators as I
     from carpus.dynamics.controls import FESControls
     from carpus.dynamics.forward import simulate

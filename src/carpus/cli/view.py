@@ -95,8 +95,8 @@ def run_view(model_name: str, output: Path, *, pose: str | None = None, motion: 
     error instead of one warning line each. ``meshes``: draw the bone meshes an ``.osim``
     file names when they are found beside it (:func:`bone_meshes`).
     """
+    from carpus.cli.common import load as _load
     from carpus.cli.parsing import check_angles_in_range
-    from carpus.cli.main import _load
     from carpus.dynamics.motion import motion_from_table
     from carpus.io import ensure_writable_dir, read_table
     from carpus.plot.viewer import COLOR_BY, model_png, write_model_html

@@ -9,70 +9,109 @@ CEINMS activation → Hill MTU → torque (:mod:`~carpus.emg.forward`), calibrat
 known ground truth and :mod:`~carpus.emg.subject` reads a participant folder.
 """
 
-from carpus.emg.c3d import AnalogRecord, read_c3d_analogs, write_c3d_analogs
-from carpus.emg.calibration import (
-    DEFAULT_FREE,
-    FAST_ANNEALING,
-    AnnealingSettings,
-    Bounds,
-    EMGDrivenModel,
-)
-from carpus.emg.controls import excitation_controls
-from carpus.emg.evaluation import (
-    TrialEvaluation,
-    cycle_average,
-    evaluate_trial,
-    extract_cycles,
-    participant_summary,
-    pearson_r,
-    rmse,
-    time_normalise,
-)
-from carpus.emg.forward import (
-    ForwardResult,
-    SubjectParameters,
-    Trial,
-    default_parameters,
-    forward,
-    load_parameters,
-    save_parameters,
-)
-from carpus.emg.mapping import MTU_NAMES, STRENGTH_GROUPS, TABLE_I, GroupMapping
-from carpus.emg.mtu_kinematics import (
-    MONSABERT_SUBSTITUTES,
-    MTUKinematics,
-    kinematics_from_model,
-    read_muscle_analysis,
-    write_muscle_analysis,
-)
-from carpus.emg.neural import (
-    MotorUnitDischarges,
-    cumulative_spike_train,
-    read_discharges,
-    write_discharges,
-)
-from carpus.emg.processing import (
-    BipolarSettings,
-    FlatExcitationWarning,
-    ProcessingSettings,
-    SamplingRateWarning,
-    bandpass,
-    bipolar_envelope,
-    envelope,
-    lowpass,
-    normalisation_factors,
-    resample,
-)
-from carpus.emg.subject import Subject, load_subject
-from carpus.emg.synthetic import (
-    SyntheticSettings,
-    SyntheticSubject,
-    bipolar_emg,
-    ground_truth,
-    synthetic_subject,
-    write_bipolar_subject,
-    write_subject,
-)
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+from carpus._lazy import lazy_exports
+
+#: Module -> the public names it defines, imported on first use (PEP 562).
+_EXPORTS: dict[str, tuple[str, ...]] = {
+    "carpus.emg.c3d": ("AnalogRecord", "read_c3d_analogs", "write_c3d_analogs"),
+    "carpus.emg.calibration": ("DEFAULT_FREE", "FAST_ANNEALING", "AnnealingSettings", "Bounds",
+                               "EMGDrivenModel"),
+    "carpus.emg.controls": ("excitation_controls",),
+    "carpus.emg.evaluation": ("TrialEvaluation", "cycle_average", "evaluate_trial",
+                              "extract_cycles", "participant_summary", "pearson_r", "rmse",
+                              "time_normalise"),
+    "carpus.emg.forward": ("ForwardResult", "SubjectParameters", "Trial", "default_parameters",
+                           "forward", "load_parameters", "save_parameters"),
+    "carpus.emg.mapping": ("MTU_NAMES", "STRENGTH_GROUPS", "TABLE_I", "GroupMapping"),
+    "carpus.emg.mtu_kinematics": ("MONSABERT_SUBSTITUTES", "MTUKinematics",
+                                  "kinematics_from_model", "read_muscle_analysis",
+                                  "write_muscle_analysis"),
+    "carpus.emg.neural": ("MotorUnitDischarges", "cumulative_spike_train", "read_discharges",
+                          "write_discharges"),
+    "carpus.emg.processing": ("BipolarSettings", "FlatExcitationWarning", "ProcessingSettings",
+                              "SamplingRateWarning", "bandpass", "bipolar_envelope", "envelope",
+                              "lowpass", "normalisation_factors", "resample"),
+    "carpus.emg.subject": ("Subject", "load_subject"),
+    "carpus.emg.synthetic": ("SyntheticSettings", "SyntheticSubject", "bipolar_emg",
+                             "ground_truth", "synthetic_subject", "write_bipolar_subject",
+                             "write_subject"),
+}
+
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS, globals())
+
+# ``forward`` is also a submodule's name: importing carpus.emg.forward would rebind the
+# attribute to the module, so the function is bound here, eagerly.
+from carpus.emg.forward import forward
+
+if TYPE_CHECKING:
+    from carpus.emg.c3d import AnalogRecord, read_c3d_analogs, write_c3d_analogs
+    from carpus.emg.calibration import (
+        DEFAULT_FREE,
+        FAST_ANNEALING,
+        AnnealingSettings,
+        Bounds,
+        EMGDrivenModel,
+    )
+    from carpus.emg.controls import excitation_controls
+    from carpus.emg.evaluation import (
+        TrialEvaluation,
+        cycle_average,
+        evaluate_trial,
+        extract_cycles,
+        participant_summary,
+        pearson_r,
+        rmse,
+        time_normalise,
+    )
+    from carpus.emg.forward import (
+        ForwardResult,
+        SubjectParameters,
+        Trial,
+        default_parameters,
+        forward,
+        load_parameters,
+        save_parameters,
+    )
+    from carpus.emg.mapping import MTU_NAMES, STRENGTH_GROUPS, TABLE_I, GroupMapping
+    from carpus.emg.mtu_kinematics import (
+        MONSABERT_SUBSTITUTES,
+        MTUKinematics,
+        kinematics_from_model,
+        read_muscle_analysis,
+        write_muscle_analysis,
+    )
+    from carpus.emg.neural import (
+        MotorUnitDischarges,
+        cumulative_spike_train,
+        read_discharges,
+        write_discharges,
+    )
+    from carpus.emg.processing import (
+        BipolarSettings,
+        FlatExcitationWarning,
+        ProcessingSettings,
+        SamplingRateWarning,
+        bandpass,
+        bipolar_envelope,
+        envelope,
+        lowpass,
+        normalisation_factors,
+        resample,
+    )
+    from carpus.emg.subject import Subject, load_subject
+    from carpus.emg.synthetic import (
+        SyntheticSettings,
+        SyntheticSubject,
+        bipolar_emg,
+        ground_truth,
+        synthetic_subject,
+        write_bipolar_subject,
+        write_subject,
+    )
 
 __all__ = [
     "DEFAULT_FREE",

@@ -122,7 +122,7 @@ def kinematics_from_model(
     lengths are therefore offset (``reference_length``; the default pipeline uses
     ``l_ts + l_opt cos φ0`` at neutral, fibres at optimal length when relaxed).
     """
-    from carpus import length, moment_arms
+    from carpus.geometry.paths import length, moment_arms
     from carpus.muscles import moment_arm_derivative
 
     t = np.asarray(time, dtype=np.float64)

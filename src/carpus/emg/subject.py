@@ -286,7 +286,7 @@ def _info(folder: Path) -> dict[str, Any]:
 def _subject_model(info: dict[str, Any], folder: Path) -> Any:
     """The model ``subject.json`` names: a built-in name, or an ``.osim`` path (relative
     paths are relative to the participant folder)."""
-    import carpus
+    from carpus.models import load_model
 
     name = info.get("model", "monsabert2018")
     if not isinstance(name, str) or not name:
@@ -297,7 +297,7 @@ def _subject_model(info: dict[str, Any], folder: Path) -> Any:
         if not path.is_file():
             raise FileFormatError(f"{folder / 'subject.json'}: model: no such file {path}")
         name = str(path)
-    return carpus.load_model(name)
+    return load_model(name)
 
 
 def _model_muscles(info: dict[str, Any], path: Path, model: Any) -> dict[str, str]:

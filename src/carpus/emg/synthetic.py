@@ -108,12 +108,12 @@ def _drives(t: np.ndarray, f: float, level: float) -> tuple[np.ndarray, np.ndarr
 def synthetic_subject(settings: SyntheticSettings | None = None,
                       truth: SubjectParameters | None = None) -> SyntheticSubject:
     """Generate the participant (deterministic for a given seed)."""
-    import carpus
+    from carpus.models import load_model
 
     s = settings or SyntheticSettings()
     truth = truth or ground_truth()
     rng = np.random.default_rng(s.seed)
-    model = carpus.load_model("monsabert2018")
+    model = load_model("monsabert2018")
     groups = tuple(TABLE_I)
     proc = ProcessingSettings(rate=s.model_rate)
     raw = []

@@ -63,8 +63,13 @@ from lxml import etree
 
 from carpus.errors import SpecError
 from carpus.io.atomic import atomic_path
-from carpus.spec import (ModelSpec, MovingPathPointSpec, OsimWrapCylinderSpec, OsimWrapSphereSpec,
-                         PointPathSpec)
+from carpus.spec import (
+    ModelSpec,
+    MovingPathPointSpec,
+    OsimWrapCylinderSpec,
+    OsimWrapSphereSpec,
+    PointPathSpec,
+)
 
 __all__ = ["write_mjcf", "mjcf_document", "mujoco_path_geometry", "one_cylinder_per_piece",
            "MJCFWarning", "SIDE_SITE_DISTANCE"]
@@ -183,8 +188,8 @@ def _segment_distance(a: np.ndarray, b: np.ndarray, centre: np.ndarray, axis: np
 def _osim_wrap_plan(spec: ModelSpec) -> tuple[dict[str, dict[int, str]], list[str]]:
     """For ``osim_wraps="approximate"``: per muscle, the path piece (index of its first
     point) that gets each written object, and the messages for what is left out."""
+    from carpus.compiler import compile
     from carpus.geometry.kinematics import kinematics
-    from carpus.model import compile
 
     objects = {o.name: o for o in spec.osim_wrap_objects}
     users = [m for m in spec.muscles if isinstance(m.path, PointPathSpec) and m.path.osim_wraps]
@@ -238,7 +243,7 @@ def _osim_wrap_plan(spec: ModelSpec) -> tuple[dict[str, dict[int, str]], list[st
 
 
 def _check(spec: ModelSpec, osim_wraps: OsimWrapChoice = "error") -> None:
-    from carpus.model import compile
+    from carpus.compiler import compile
 
     compile(spec)  # names, parents, axes, masses: the spec's own validation first
     if any(seg.name == "world" for seg in spec.segments):

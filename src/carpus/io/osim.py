@@ -65,6 +65,7 @@ import numpy as np
 from lxml import etree
 from numpy.typing import NDArray
 
+from carpus._readers import ModelFileWarning
 from carpus.errors import FileFormatError, SpecError
 from carpus.geometry import functions as fn
 from carpus.io.osim_muscles import SUPPORTED, opensim_muscle
@@ -121,7 +122,7 @@ _QUADRANT_NAMES = {"all", "ALL", "All", "x", "+x", "X", "+X", "-x", "-X", "y", "
                    "-y", "-Y", "z", "+z", "Z", "+Z", "-z", "-Z"}
 
 
-class OsimWarning(UserWarning):
+class OsimWarning(ModelFileWarning):
     """Part of an ``.osim`` file that carpus read but cannot represent yet."""
 
 

@@ -10,8 +10,10 @@ import os
 from collections.abc import Callable
 from typing import Any
 
+from carpus._readers import is_model_file, model_reader
+from carpus.compiler import compile
 from carpus.errors import CarpusError, unknown
-from carpus.model import Model, compile
+from carpus.model import Model
 from carpus.spec import ModelSpec
 
 __all__ = ["available_models", "model_spec", "load_model"]
@@ -65,7 +67,8 @@ def model_spec(name: str, **options: Any) -> ModelSpec:
     Parameters
     ----------
     name : str
-        A built-in name (:func:`available_models`) or a path ending in ``.osim``.
+        A built-in name (:func:`available_models`) or a path to a model file: ``.osim``,
+        or another suffix with a reader registered in :mod:`carpus._readers`.
     **options
         Keyword options of the built-in model's builder (e.g. ``wrap_rule`` of
         ``monsabert2018``); none for files.
@@ -81,12 +84,10 @@ def model_spec(name: str, **options: Any) -> ModelSpec:
         valid ones) or options given for a file; :class:`SpecError` for a bad option
         value; :class:`FileFormatError` for a file that cannot be read.
     """
-    if str(name).lower().endswith(".osim") or os.sep in str(name):
-        from carpus.io.osim import read_osim
-
+    if is_model_file(name) or os.sep in str(name):
         if options:
             raise CarpusError(f"{name}: options {sorted(options)} apply to built-in models only")
-        return read_osim(name)
+        return model_reader(name)(name)
     try:
         builder, _ = _BUILDERS[name]
     except KeyError:

@@ -23,9 +23,10 @@ from collections.abc import Mapping
 import numpy as np
 from numpy.typing import NDArray
 
+from carpus.compiler import compile
 from carpus.errors import CarpusError
 from carpus.geometry.paths import length, moment_arms
-from carpus.model import Model, compile
+from carpus.model import Model
 from carpus.spec import ModelSpec, PolynomialPathSpec
 
 __all__ = [

@@ -344,12 +344,12 @@ def _osim_fit(path: str, degree: int = 4) -> tuple[tuple[tuple[int, int, int], .
     """Least-squares polynomial of a wrist.osim-like model's MTU lengths in (FE, RUD, PS)."""
     import warnings
 
+    from carpus._readers import ModelFileWarning
     from carpus.geometry import length
-    from carpus.io.osim import OsimWarning
     from carpus.models import load_model
 
     with warnings.catch_warnings():
-        warnings.simplefilter("ignore", OsimWarning)
+        warnings.simplefilter("ignore", ModelFileWarning)
         model = load_model(path)
     missing = [n for n in (*WRIST_OSIM_NAMES.values(),) if n not in model.muscle_index]
     missing += [c for c in COORDINATES if c not in model.coordinate_index]

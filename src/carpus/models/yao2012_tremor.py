@@ -51,7 +51,7 @@ STATUS_ANGLE_LIMIT = -1
 def yao2012_tremor_model(params: Yao2012Parameters | None = None,
                          moment_arms: Literal["constant", "monsabert2018"] = "constant") -> Any:
     """The compiled ``skeleton="decoupled"`` Yao 2012 model that :func:`simulate_yao2012` runs."""
-    from carpus.model import compile
+    from carpus.compiler import compile
 
     return compile(yao2012_spec(params or Yao2012Parameters(), moment_arms=moment_arms,
                                 skeleton="decoupled"))

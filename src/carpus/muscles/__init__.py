@@ -1,59 +1,92 @@
 """Hill-type muscle-tendon units: curves, rigid and elastic tendons, stiffness."""
 
-from carpus.muscles.curves import (
-    CURVE_FAMILIES,
-    AbstractCurve,
-    ArctanForceVelocity,
-    ConstantCurve,
-    CurveSet,
-    DeGrooteActiveForceLength,
-    DeGrooteForceVelocity,
-    DeGrootePassiveForceLength,
-    DeGrooteTendonForceStrain,
-    GaussianForceLength,
-    MillardActiveForceLength,
-    MillardForceVelocity,
-    MillardForceVelocityInverse,
-    MillardPassiveForceLength,
-    MillardTendonForceStrain,
-    NaturalSplineCurve,
-    SimmSplineCurve,
-    ThelenActiveForceLength,
-    ThelenForceVelocity,
-    ThelenPassiveForceLength,
-    ThelenTendonForceStrain,
-    ceinms_curves,
-    curve_set,
-    degroote2016_curves,
-    millard2012_curves,
-    thelen2003_curves,
-    yao2012_curves,
-)
-from carpus.muscles.fiber_dynamics import (
-    AbstractFiberVelocity,
-    InverseForceVelocity,
-    Millard2012FiberVelocity,
-    RigidTendon,
-    Schutte1993FiberVelocity,
-    Thelen2003FiberVelocity,
-)
-from carpus.muscles.hill import (
-    AbstractMuscleModel,
-    EquilibriumTendonModel,
-    MuscleTendonState,
-    RigidTendonModel,
-    equilibrium_elastic_tendon,
-    fiber_length_derivative,
-    pennation_angle,
-    rigid_tendon,
-)
-from carpus.muscles.params import MuscleTendonParameters
-from carpus.muscles.stiffness import (
-    MuscleStiffness,
-    joint_stiffness,
-    moment_arm_derivative,
-    muscle_stiffness,
-)
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+from carpus._lazy import lazy_exports
+
+#: Module -> the public names it defines, imported on first use (PEP 562).
+_EXPORTS: dict[str, tuple[str, ...]] = {
+    "carpus.muscles.curves": ("CURVE_FAMILIES", "AbstractCurve", "ArctanForceVelocity",
+                              "ConstantCurve", "CurveSet", "DeGrooteActiveForceLength",
+                              "DeGrooteForceVelocity", "DeGrootePassiveForceLength",
+                              "DeGrooteTendonForceStrain", "GaussianForceLength",
+                              "MillardActiveForceLength", "MillardForceVelocity",
+                              "MillardForceVelocityInverse", "MillardPassiveForceLength",
+                              "MillardTendonForceStrain", "NaturalSplineCurve", "SimmSplineCurve",
+                              "ThelenActiveForceLength", "ThelenForceVelocity",
+                              "ThelenPassiveForceLength", "ThelenTendonForceStrain",
+                              "ceinms_curves", "curve_set", "degroote2016_curves",
+                              "millard2012_curves", "thelen2003_curves", "yao2012_curves"),
+    "carpus.muscles.fiber_dynamics": ("AbstractFiberVelocity", "InverseForceVelocity",
+                                      "Millard2012FiberVelocity", "RigidTendon",
+                                      "Schutte1993FiberVelocity", "Thelen2003FiberVelocity"),
+    "carpus.muscles.hill": ("AbstractMuscleModel", "EquilibriumTendonModel", "MuscleTendonState",
+                            "RigidTendonModel", "equilibrium_elastic_tendon",
+                            "fiber_length_derivative", "pennation_angle", "rigid_tendon"),
+    "carpus.muscles.params": ("MuscleTendonParameters",),
+    "carpus.muscles.stiffness": ("MuscleStiffness", "joint_stiffness", "moment_arm_derivative",
+                                 "muscle_stiffness"),
+}
+
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS, globals())
+
+if TYPE_CHECKING:
+    from carpus.muscles.curves import (
+        CURVE_FAMILIES,
+        AbstractCurve,
+        ArctanForceVelocity,
+        ConstantCurve,
+        CurveSet,
+        DeGrooteActiveForceLength,
+        DeGrooteForceVelocity,
+        DeGrootePassiveForceLength,
+        DeGrooteTendonForceStrain,
+        GaussianForceLength,
+        MillardActiveForceLength,
+        MillardForceVelocity,
+        MillardForceVelocityInverse,
+        MillardPassiveForceLength,
+        MillardTendonForceStrain,
+        NaturalSplineCurve,
+        SimmSplineCurve,
+        ThelenActiveForceLength,
+        ThelenForceVelocity,
+        ThelenPassiveForceLength,
+        ThelenTendonForceStrain,
+        ceinms_curves,
+        curve_set,
+        degroote2016_curves,
+        millard2012_curves,
+        thelen2003_curves,
+        yao2012_curves,
+    )
+    from carpus.muscles.fiber_dynamics import (
+        AbstractFiberVelocity,
+        InverseForceVelocity,
+        Millard2012FiberVelocity,
+        RigidTendon,
+        Schutte1993FiberVelocity,
+        Thelen2003FiberVelocity,
+    )
+    from carpus.muscles.hill import (
+        AbstractMuscleModel,
+        EquilibriumTendonModel,
+        MuscleTendonState,
+        RigidTendonModel,
+        equilibrium_elastic_tendon,
+        fiber_length_derivative,
+        pennation_angle,
+        rigid_tendon,
+    )
+    from carpus.muscles.params import MuscleTendonParameters
+    from carpus.muscles.stiffness import (
+        MuscleStiffness,
+        joint_stiffness,
+        moment_arm_derivative,
+        muscle_stiffness,
+    )
 
 __all__ = [
     "CURVE_FAMILIES",

@@ -597,10 +597,9 @@ def model_scene(model: Model, q: Any = None, *, surfaces: tuple[WrapSurface, ...
     sequence of scenes draws the same meshes moved with their segments. ``meshes``
     (segment frames, e.g. :func:`read_bone_meshes`) are added to freshly sized surfaces.
     """
-    import carpus
     from carpus.geometry.kinematics import kinematics
     from carpus.geometry.osim_wrap import OsimWrappedPathSet
-    from carpus.geometry.paths import PointPathSet
+    from carpus.geometry.paths import PointPathSet, length, moment_arms
 
     q = model.check_q(model.coordinate_default if q is None else np.asarray(q, float))
     if q.ndim != 1:
@@ -619,8 +618,8 @@ def model_scene(model: Model, q: Any = None, *, surfaces: tuple[WrapSurface, ...
                               vertices=_to_world(kin, w.segment, w.vertices), triangles=w.triangles)
                   for w in surfaces)
     return Scene(q=q, rotation=kin.rotation, origin=kin.translation, hinge_point=hp, hinge_axis=ha,
-                 muscles=tuple(muscles), surfaces=world, length=carpus.length(model, q),
-                 moment_arm=carpus.moment_arms(model, q))
+                 muscles=tuple(muscles), surfaces=world, length=length(model, q),
+                 moment_arm=moment_arms(model, q))
 
 
 # --------------------------------------------------------------------------- colouring

@@ -6,16 +6,41 @@ it into a folder (:class:`StudyStore`, Parquet chunk files); :func:`analyse` giv
 quantiles and Sobol' or correlation sensitivity indices.
 """
 
-from carpus.study.analysis import StudyReport, analyse
-from carpus.study.definition import Distribution, Parameter, StudyDefinition, parse_study, read_study
-from carpus.study.runner import (
-    ResourceEstimate,
-    RunSummary,
-    check_resources,
-    estimate_resources,
-    run_study,
-)
-from carpus.study.store import StudyLock, StudyStore, StudyWarning
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+from carpus._lazy import lazy_exports
+
+#: Module -> the public names it defines, imported on first use (PEP 562).
+_EXPORTS: dict[str, tuple[str, ...]] = {
+    "carpus.study.analysis": ("StudyReport", "analyse"),
+    "carpus.study.definition": ("Distribution", "Parameter", "StudyDefinition", "parse_study",
+                                "read_study"),
+    "carpus.study.runner": ("ResourceEstimate", "RunSummary", "check_resources",
+                            "estimate_resources", "run_study"),
+    "carpus.study.store": ("StudyLock", "StudyStore", "StudyWarning"),
+}
+
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS, globals())
+
+if TYPE_CHECKING:
+    from carpus.study.analysis import StudyReport, analyse
+    from carpus.study.definition import (
+        Distribution,
+        Parameter,
+        StudyDefinition,
+        parse_study,
+        read_study,
+    )
+    from carpus.study.runner import (
+        ResourceEstimate,
+        RunSummary,
+        check_resources,
+        estimate_resources,
+        run_study,
+    )
+    from carpus.study.store import StudyLock, StudyStore, StudyWarning
 
 __all__ = ["Distribution", "Parameter", "StudyDefinition", "parse_study", "read_study",
            "RunSummary", "run_study", "ResourceEstimate", "check_resources",

@@ -116,7 +116,7 @@ def _geometry(name: str, options: tuple[tuple[str, Any], ...], origin: tuple[flo
 def _geometry_cached(name: str, options: tuple[tuple[str, Any], ...], origin: tuple[float, ...] | None,
                      moment_arms: str, file_stamp: tuple[Any, ...], ma_stamp: tuple[Any, ...]) -> tuple[Any, Any]:
     """(model, geometry for the JRF or None) for a cylinder origin and moment-arm dataset."""
-    from carpus.model import compile
+    from carpus.compiler import compile
     from carpus.models import model_spec, variants
 
     opts = dict(options)
