@@ -51,6 +51,7 @@ MAX_TANGENCY_ITERATIONS = 100
 SURFACE_STEP = 0.002  # m, length of the wrap polyline pieces (sets the tangency probe)
 PATH_TOLERANCE = 0.0005  # m, multi-wrap paths are re-wrapped until the length settles
 MAX_PATH_ITERATIONS = 8
+SLIDE_STEP = 1e-6  # rad or m, central-difference step of a moving point's sliding beside a wrap
 ELLIPSOID_INSIDE = 1e-4  # ends with (x/a)^2 + ... - 1 below -this are inside
 ELLIPSOID_COLLINEAR = 1e-4
 ELLIPSOID_TANGENCY_SSQ = 1e-8  # squared residual at which the tangency search stops
@@ -1495,15 +1496,72 @@ def _to_world(rot, trans, n, s, x):
 
 
 @_jit
+def _wrap(pa, pb, o, single, method, obj_kind, obj_size, obj_axis, obj_sign, work, fan):
+    """Object ``o``'s wrap rule on the segment pa -> pb (its frame): (code, r1, r2, length)."""
+    kind, axis, sign = obj_kind[o], obj_axis[o], obj_sign[o]
+    if kind == CYLINDER:
+        return cylinder(pa, pb, obj_size[o, 0], obj_size[o, 1], axis, sign, single)
+    if kind == ELLIPSOID:
+        return ellipsoid(pa, pb, (obj_size[o, 0], obj_size[o, 1], obj_size[o, 2]), axis, sign,
+                         method, work, fan)
+    if kind == TORUS:
+        return torus(pa, pb, obj_size[o, 0], obj_size[o, 1], axis, sign, single)
+    return sphere(pa, pb, obj_size[o, 0], axis, sign)
+
+
+@_jit
+def _wrap_memo(slot, pa, pb, o, single, method, obj_kind, obj_size, obj_axis, obj_sign, work,
+               fan, memo_x, memo_y, memo_n):
+    """:func:`_wrap`, remembered: path wrap ``slot``'s answer for the same segment, bit for bit.
+
+    A wrap rule is a function of its segment alone (the object, its method and ``single``
+    fixed per path wrap), so an answer found before for the same two points, compared
+    bit for bit (:func:`_same_bits`), is the answer. Within one path the passes after the
+    first re-wrap mostly unchanged pieces, and the sliding's +-h paths share every piece
+    that does not touch the moving point. ``memo_x`` (max_w, cap, 6) holds the segments,
+    ``memo_y`` (max_w, cap, 8) the answers (code, r1, r2, length), ``memo_n`` (max_w,) how
+    many were stored (the oldest are overwritten past ``cap``); the caller sets
+    ``memo_n`` to 0 when the segments' frames change (another muscle or pose).
+    """
+    cap = memo_x.shape[1]
+    if cap == 0:
+        return _wrap(pa, pb, o, single, method, obj_kind, obj_size, obj_axis, obj_sign, work, fan)
+    n_have = memo_n[slot] if memo_n[slot] < cap else cap
+    for t in range(n_have):
+        if (_same_bits(memo_x[slot, t, 0], pa[0]) and _same_bits(memo_x[slot, t, 1], pa[1])
+                and _same_bits(memo_x[slot, t, 2], pa[2])
+                and _same_bits(memo_x[slot, t, 3], pb[0])
+                and _same_bits(memo_x[slot, t, 4], pb[1])
+                and _same_bits(memo_x[slot, t, 5], pb[2])):
+            return (int(memo_y[slot, t, 0]),
+                    (memo_y[slot, t, 1], memo_y[slot, t, 2], memo_y[slot, t, 3]),
+                    (memo_y[slot, t, 4], memo_y[slot, t, 5], memo_y[slot, t, 6]),
+                    memo_y[slot, t, 7])
+    code, r1, r2, wl = _wrap(pa, pb, o, single, method, obj_kind, obj_size, obj_axis, obj_sign,
+                             work, fan)
+    t = memo_n[slot] % cap
+    memo_n[slot] += 1
+    memo_x[slot, t, 0], memo_x[slot, t, 1], memo_x[slot, t, 2] = pa
+    memo_x[slot, t, 3], memo_x[slot, t, 4], memo_x[slot, t, 5] = pb
+    memo_y[slot, t, 0] = code
+    memo_y[slot, t, 1], memo_y[slot, t, 2], memo_y[slot, t, 3] = r1
+    memo_y[slot, t, 4], memo_y[slot, t, 5], memo_y[slot, t, 6] = r2
+    memo_y[slot, t, 7] = wl
+    return code, r1, r2, wl
+
+
+@_jit
 def _build_path(m, n, rot, trans, q, mv_loc, pt0, pt_seg, pt_local, pt_cc, pt_lo, pt_hi, pt_mv, wr0,
                 wr_obj, wr_lo, wr_hi, wr_method, obj_kind, obj_seg, obj_rot, obj_trans, obj_size,
                 obj_axis, obj_sign, obj_active, world, active, path, c_pt, c_len, f_has, f_pt, fr_r,
-                fr_c, order, result, work, fan):
+                fr_c, order, result, work, fan, memo_x, memo_y, memo_n):
     """The reference's ``_path`` for muscle ``m`` at pose ``n``; returns the entry count.
 
     Fills ``world``/``active`` (its points), ``path``, the contact points ``c_pt``/``c_len``
     and the first-seen cache ``f_has``/``f_pt``; ``fr_r``/``fr_c`` get each path wrap's
     frame, ``order``/``result`` the pass order and results, as in the reference.
+    ``memo_x``/``memo_y``/``memo_n`` (see :func:`_wrap_memo`) remember the wrap rules'
+    answers; a capacity ``memo_x.shape[1]`` of 0 turns that off.
     """
     p0, n_pt = pt0[m], pt0[m + 1] - pt0[m]
     w0, n_w = wr0[m], wr0[m + 1] - wr0[m]
@@ -1572,19 +1630,9 @@ def _build_path(m, n, rot, trans, q, mv_loc, pt0, pt_seg, pt_local, pt_cc, pt_lo
                     continue
                 pa = _to_frame(fr_r, slot, c, _where(a, world, c_pt))
                 pb = _to_frame(fr_r, slot, c, _where(b, world, c_pt))
-                kind, axis, sign = obj_kind[o], obj_axis[o], obj_sign[o]
-                if kind == CYLINDER:
-                    code, r1, r2, wl = cylinder(pa, pb, obj_size[o, 0], obj_size[o, 1], axis, sign,
-                                                n_w == 1)
-                elif kind == ELLIPSOID:
-                    code, r1, r2, wl = ellipsoid(pa, pb, (obj_size[o, 0], obj_size[o, 1],
-                                                          obj_size[o, 2]),
-                                                 axis, sign, wr_method[w0 + slot], work, fan)
-                elif kind == TORUS:
-                    code, r1, r2, wl = torus(pa, pb, obj_size[o, 0], obj_size[o, 1], axis, sign,
-                                             n_w == 1)
-                else:
-                    code, r1, r2, wl = sphere(pa, pb, obj_size[o, 0], axis, sign)
+                code, r1, r2, wl = _wrap_memo(slot, pa, pb, o, n_w == 1, wr_method[w0 + slot],
+                                              obj_kind, obj_size, obj_axis, obj_sign, work, fan,
+                                              memo_x, memo_y, memo_n)
                 result[i] = code
                 if code == MANDATORY_WRAP or code == WRAPPED:
                     w1 = _from_frame(fr_r, slot, c, r1)
@@ -1721,33 +1769,97 @@ def _poses(start, stop, step, mode, rot, trans, wj, vj, q, mv_loc, mv_jac, seg_o
            obj_seg, obj_rot, obj_trans, obj_size, obj_axis, obj_sign, obj_active, out_len,
            out_arm, out_pull, world, active, path, c_pt, c_len, f_has, f_pt, fr_r, fr_c, order,
            result, work, fan, ja, jb):
-    """Every muscle of the set at poses ``start:stop:step``, one pose after the other."""
+    """Every muscle of the set at poses ``start:stop:step``, one pose after the other.
+
+    :func:`_poses_memo` without its memo and without the sliding's differences (the
+    moving points' sliding, if any, is in ``mv_jac``).
+    """
+    _poses_memo(start, stop, step, mode, rot, trans, wj, vj, q, mv_loc, mv_jac, seg_on, pt0,
+                pt_seg, pt_local, pt_cc, pt_lo, pt_hi, pt_mv, wr0, wr_obj, wr_lo, wr_hi,
+                wr_method, obj_kind, obj_seg, obj_rot, obj_trans, obj_size, obj_axis, obj_sign,
+                obj_active, out_len, out_arm, out_pull, world, active, path, c_pt, c_len, f_has,
+                f_pt, fr_r, fr_c, order, result, work, fan, ja, jb, c_pt[:, :0], c_pt[:, :0],
+                order[:0], order[:0], f_has[:, :0], mv_jac[:0])
+
+
+@_jit
+def _poses_memo(start, stop, step, mode, rot, trans, wj, vj, q, mv_loc, mv_jac, seg_on, pt0,
+                pt_seg, pt_local, pt_cc, pt_lo, pt_hi, pt_mv, wr0, wr_obj, wr_lo, wr_hi,
+                wr_method, obj_kind, obj_seg, obj_rot, obj_trans, obj_size, obj_axis, obj_sign,
+                obj_active, out_len, out_arm, out_pull, world, active, path, c_pt, c_len, f_has,
+                f_pt, fr_r, fr_c, order, result, work, fan, ja, jb, memo_x, memo_y, memo_n,
+                sl_dof, sl_mask, mv_loc_sl):
+    """:func:`_poses` with the wrap answers remembered per muscle and pose (:func:`_wrap_memo`)
+    and the sliding of the moving points beside a wrap differentiated through the wraps.
+
+    In mode ARMS, muscle ``m`` with ``sl_mask[m, s]`` gets ``-(L+ - L-) / (2 SLIDE_STEP)``
+    added to its moment arm about dof ``sl_dof[s]``, ``L+-`` its lengths with the moving
+    points at ``mv_loc_sl[2 s]`` and ``mv_loc_sl[2 s + 1]`` (n, n_mv, 3; the coordinates
+    that dof drives moved by ``+-SLIDE_STEP``) and the segments held; their sliding is
+    then left out of ``mv_jac``. The three paths share the memo.
+    """
+    n_sl = sl_dof.shape[0]
     for n in range(start, stop, step):
         for m in range(pt0.shape[0] - 1):
+            for i in range(memo_n.shape[0]):
+                memo_n[i] = 0
             n_path = _build_path(m, n, rot, trans, q, mv_loc, pt0, pt_seg, pt_local, pt_cc, pt_lo,
                                  pt_hi, pt_mv, wr0, wr_obj, wr_lo, wr_hi, wr_method, obj_kind,
                                  obj_seg, obj_rot, obj_trans, obj_size, obj_axis, obj_sign,
                                  obj_active, world, active, path, c_pt, c_len, f_has, f_pt, fr_r,
-                                 fr_c, order, result, work, fan)
+                                 fr_c, order, result, work, fan, memo_x, memo_y, memo_n)
             out_len[n, m] = _total(path, n_path, world, c_pt, c_len, f_has, f_pt, wr0[m], wr_obj)
             if mode == ARMS:
                 _arms(m, n, path, n_path, world, c_pt, f_has, f_pt, rot, wj, vj, mv_jac, pt0,
                       pt_seg, pt_mv, wr0, wr_obj, obj_seg, ja, jb, out_arm)
+                for s in range(n_sl):
+                    if not sl_mask[m, s]:
+                        continue
+                    lp = _frozen_length(m, n, rot, trans, q, mv_loc_sl[2 * s], pt0, pt_seg,
+                                        pt_local, pt_cc, pt_lo, pt_hi, pt_mv, wr0, wr_obj, wr_lo,
+                                        wr_hi, wr_method, obj_kind, obj_seg, obj_rot, obj_trans,
+                                        obj_size, obj_axis, obj_sign, obj_active, world, active,
+                                        path, c_pt, c_len, f_has, f_pt, fr_r, fr_c, order,
+                                        result, work, fan, memo_x, memo_y, memo_n)
+                    lm = _frozen_length(m, n, rot, trans, q, mv_loc_sl[2 * s + 1], pt0, pt_seg,
+                                        pt_local, pt_cc, pt_lo, pt_hi, pt_mv, wr0, wr_obj, wr_lo,
+                                        wr_hi, wr_method, obj_kind, obj_seg, obj_rot, obj_trans,
+                                        obj_size, obj_axis, obj_sign, obj_active, world, active,
+                                        path, c_pt, c_len, f_has, f_pt, fr_r, fr_c, order,
+                                        result, work, fan, memo_x, memo_y, memo_n)
+                    out_arm[n, m, sl_dof[s]] -= (lp - lm) / (2 * SLIDE_STEP)
             elif mode == PULLS:
                 _pulls(m, n, path, n_path, world, c_pt, f_has, f_pt, seg_on, pt0, pt_seg, wr0,
                        wr_obj, obj_seg, out_pull)
 
 
+@_jit
+def _frozen_length(m, n, rot, trans, q, mv_loc, pt0, pt_seg, pt_local, pt_cc, pt_lo, pt_hi, pt_mv,
+                   wr0, wr_obj, wr_lo, wr_hi, wr_method, obj_kind, obj_seg, obj_rot, obj_trans,
+                   obj_size, obj_axis, obj_sign, obj_active, world, active, path, c_pt, c_len,
+                   f_has, f_pt, fr_r, fr_c, order, result, work, fan, memo_x, memo_y, memo_n):
+    """Muscle ``m``'s length at pose ``n`` with its moving points at ``mv_loc`` (m)."""
+    n_path = _build_path(m, n, rot, trans, q, mv_loc, pt0, pt_seg, pt_local, pt_cc, pt_lo, pt_hi,
+                         pt_mv, wr0, wr_obj, wr_lo, wr_hi, wr_method, obj_kind, obj_seg, obj_rot,
+                         obj_trans, obj_size, obj_axis, obj_sign, obj_active, world, active, path,
+                         c_pt, c_len, f_has, f_pt, fr_r, fr_c, order, result, work, fan, memo_x,
+                         memo_y, memo_n)
+    return _total(path, n_path, world, c_pt, c_len, f_has, f_pt, wr0[m], wr_obj)
+
+
 def _osim_paths(mode, rot, trans, wj, vj, q, mv_loc, mv_jac, seg_on, pt0, pt_seg, pt_local, pt_cc,
                 pt_lo, pt_hi, pt_mv, wr0, wr_obj, wr_lo, wr_hi, wr_method, obj_kind, obj_seg,
                 obj_rot, obj_trans, obj_size, obj_axis, obj_sign, obj_active, out_len, out_arm,
-                out_pull):
+                out_pull, sl_dof, sl_mask, mv_loc_sl, memo_cap):
     """Lengths, and moment arms (``mode`` ARMS) or wrenches (PULLS), pose by pose.
 
     Shapes: rot (N, n_seg, 3, 3), trans (N, n_seg, 3), wj/vj (N, n_seg, 3, n_dof), q
     (N, n_all), mv_loc (N, n_mv, 3) and mv_jac (N, n_mv, 3, n_dof) the moving points'
     segment-frame locations and their derivatives; out_len (N, n_m), out_arm (N, n_m,
-    n_dof), out_pull (N, n_m, 6) (unused outputs may have a leading size 1). Poses run in
+    n_dof), out_pull (N, n_m, 6) (unused outputs may have a leading size 1). The sliding
+    beside a wrap (:func:`_poses_memo`): sl_dof (n_sl,), sl_mask (n_m, n_sl), mv_loc_sl
+    (2 n_sl, N, n_mv, 3) (n_sl may be 0). ``memo_cap``: the wrap memo holds that many
+    answers per path wrap and piece of the longest path (0: no memo). Poses run in
     blocks, in parallel in the prange variant; each pose is independent.
     """
     n_pose = rot.shape[0]
@@ -1761,6 +1873,8 @@ def _osim_paths(mode, rot, trans, wj, vj, q, mv_loc, mv_jac, seg_on, pt0, pt_seg
     # blocks of about 64 poses, and at least 16 of them (when there are as many poses)
     # so that small batches still spread over the threads
     n_block = min(n_pose, max(16, (n_pose + 63) // 64))
+    # room for every piece of a path a few times over: its passes, and the sliding's paths
+    cap = memo_cap * (max_pt + 2 * max_w)
     for bl in prange(n_block):
         world = np.empty((max_pt, 3))
         active = np.empty(max_pt, np.bool_)
@@ -1777,15 +1891,19 @@ def _osim_paths(mode, rot, trans, wj, vj, q, mv_loc, mv_jac, seg_on, pt0, pt_seg
         fan = np.empty(FAN_ROWS * FAN_SAMPLES)
         ja = np.empty((3, n_dof))
         jb = np.empty((3, n_dof))
+        memo_x = np.empty((max_w, cap, 6))
+        memo_y = np.empty((max_w, cap, 8))
+        memo_n = np.zeros(max_w, np.int64)
         # Block ``bl`` takes every ``n_block``-th pose from ``bl`` on: neighbouring poses
         # (a grid row) cost alike, and the threads, each given a run of blocks, get the
         # same mix of them. One call per block: calls from this function count references
         # to every array they pass.
-        _poses(bl, n_pose, n_block, mode, rot, trans, wj, vj, q, mv_loc,
-               mv_jac, seg_on, pt0, pt_seg, pt_local, pt_cc, pt_lo, pt_hi, pt_mv, wr0, wr_obj,
-               wr_lo, wr_hi, wr_method, obj_kind, obj_seg, obj_rot, obj_trans, obj_size, obj_axis,
-               obj_sign, obj_active, out_len, out_arm, out_pull, world, active, path, c_pt, c_len,
-               f_has, f_pt, fr_r, fr_c, order, result, work, fan, ja, jb)
+        _poses_memo(bl, n_pose, n_block, mode, rot, trans, wj, vj, q, mv_loc, mv_jac, seg_on, pt0,
+                    pt_seg, pt_local, pt_cc, pt_lo, pt_hi, pt_mv, wr0, wr_obj, wr_lo, wr_hi,
+                    wr_method, obj_kind, obj_seg, obj_rot, obj_trans, obj_size, obj_axis,
+                    obj_sign, obj_active, out_len, out_arm, out_pull, world, active, path, c_pt,
+                    c_len, f_has, f_pt, fr_r, fr_c, order, result, work, fan, ja, jb, memo_x,
+                    memo_y, memo_n, sl_dof, sl_mask, mv_loc_sl)
 
 
 _osim_paths_serial, _osim_paths_parallel = serial_and_parallel(_osim_paths)

@@ -83,6 +83,7 @@ from carpus.geometry._osim_wrap_kernels import (
     NEAR_ZERO,
     NO_WRAP,
     PATH_TOLERANCE,
+    SLIDE_STEP,
     SPHERE,
     SURFACE_STEP,
     TANGENCY,
@@ -109,7 +110,8 @@ QUADRANTS = {
     "z": (2, 1), "+z": (2, 1), "Z": (2, 1), "+Z": (2, 1), "-z": (2, -1), "-Z": (2, -1),
 }
 MOMENT_ARM_STEP = 1e-6  # rad, central-difference step of length_gradient
-SLIDE_STEP = 1e-6  # rad or m, central-difference step of a moving point's sliding beside a wrap
+# wrap answers remembered per path wrap, per piece of the longest path (_wrap_memo)
+MEMO_CAPACITY = 4
 
 
 # --- small vector helpers (plain floats are much faster than tiny numpy arrays) ----------
@@ -1342,21 +1344,23 @@ class OsimWrappedPathSet(AbstractPathSet):
 
     # the compiled kernels, all poses at once -----------------------------------------------
     def _moving(self, q_all: FloatArray, dq_all: FloatArray, with_jacobian: bool,
-                shift: FloatArray | None = None):
+                shift: FloatArray | None = None, base: FloatArray | None = None,
+                only: list[int] | None = None):
         """Moving points' segment-frame locations (n, n_mv, 3) and d/dq (n, n_mv, 3, n_dof).
 
         Their functions are evaluated here, vectorised over the poses; ``q_all`` (n, n_all)
         and ``dq_all`` (n, n_all, n_dof). Without ``with_jacobian`` the second is a dummy.
         ``shift`` (n, n_all) is added to each coordinate after its clamp where it lies
         inside its (closed) range: the sliding's difference quotients then differentiate as
-        the analytic rule does (full derivative on the range, none past it).
+        the analytic rule does (full derivative on the range, none past it). With ``base``
+        (n, n_mv, 3), only the moving points ``only`` are evaluated, the others copied.
         """
         ar = self.arrays
         n, n_dof = q_all.shape[0], dq_all.shape[-1]
         n_mv = len(ar.moving_point)
-        loc = np.empty((n, n_mv, 3))
+        loc = np.empty((n, n_mv, 3)) if base is None else np.array(base)
         jac = np.zeros((n if with_jacobian else 1, n_mv, 3, n_dof))
-        for k in range(n_mv):
+        for k in (range(n_mv) if only is None else only):
             f = np.zeros((n, 3))
             df = np.zeros((n, 3, n_dof))
             for i, (g, c) in enumerate(zip(ar.moving_functions[k], ar.moving_coordinates[k],
@@ -1411,16 +1415,10 @@ class OsimWrappedPathSet(AbstractPathSet):
         seg_on = _ro_view(np.zeros(n_seg, np.bool_) if on is None else on, np.bool_)
         frames = (flat(kin.rotation, 3), flat(kin.translation, 2), flat(kin.angular_jacobian, 3),
                   flat(kin.linear_jacobian, 3))
+        sl_dof, sl_mask, mv_loc_sl = self._slide_shifts(qa, dqa, mv_loc, sliders)
         _k.osim_paths(mode, *frames, qa, mv_loc, mv_jac, seg_on, *self.arrays.kernel_args(),
-                      out_len, out_arm, out_pull, parallel=parallel)
-        if sliders:  # -dL/dq of the sliding alone, the segments held: central differences
-            for rows, coords, sub in self.slider_groups:
-                sub = self if sub is None else sub
-                for j in _slide_dofs(coords, dqa):
-                    step = SLIDE_STEP * dqa[:, :, j]
-                    lp = sub._frozen_lengths(frames, qa, step, seg_on, parallel)
-                    lm = sub._frozen_lengths(frames, qa, -step, seg_on, parallel)
-                    out_arm[:, rows, j] -= (lp - lm) / (2 * SLIDE_STEP)
+                      out_len, out_arm, out_pull, sl_dof, sl_mask, mv_loc_sl, MEMO_CAPACITY,
+                      parallel=parallel)
         lengths = out_len.reshape(batch + (n_m,))
         if mode == _k.ARMS:
             return lengths, out_arm.reshape(batch + (n_m, n_dof))
@@ -1428,17 +1426,35 @@ class OsimWrappedPathSet(AbstractPathSet):
             return lengths, out_pull.reshape(batch + (n_m, 6))
         return lengths, None
 
-    def _frozen_lengths(self, frames: tuple, qa: FloatArray, shift: FloatArray,
-                        seg_on: NDArray[np.bool_], parallel: bool | None) -> FloatArray:
-        """Lengths (n, n_m) with the segments at ``frames`` and the moving points'
-        coordinates moved by ``shift`` (n, n_all; see :meth:`_moving`)."""
-        mv_loc, mv_jac = self._moving(qa, frames[2][:1, :0], False, shift)
-        n, n_m = qa.shape[0], len(self.muscles)
-        n_dof = frames[2].shape[-1]
-        out_len = np.empty((n, n_m))
-        _k.osim_paths(_k.LENGTHS, *frames, qa, mv_loc, mv_jac, seg_on, *self.arrays.kernel_args(),
-                      out_len, np.empty((1, n_m, n_dof)), np.empty((1, n_m, 6)), parallel=parallel)
-        return out_len
+    def _slide_shifts(self, qa: FloatArray, dqa: FloatArray, mv_loc: FloatArray,
+                      sliders: bool) -> tuple:
+        """The sliding's differences for the kernels: dofs (n_sl,), which rows take each
+        (n_m, n_sl) and the moving points moved by +-SLIDE_STEP along it (2 n_sl, n, n_mv, 3).
+
+        A slider row (``slider_groups``) takes the dofs that move its moving points'
+        coordinates at any of the poses (-dL/dq of the sliding alone, the segments held).
+        """
+        n, n_m, n_mv = qa.shape[0], len(self.muscles), len(self.arrays.moving_point)
+        dofs: dict[int, list[NDArray[np.int64]]] = {}
+        if sliders:
+            for rows, coords, _ in self.slider_groups:
+                for j in _slide_dofs(coords, dqa):
+                    dofs.setdefault(j, []).append(rows)
+        sl_dof = np.array(sorted(dofs), np.int64)
+        sl_mask = np.zeros((n_m, len(sl_dof)), np.bool_)
+        mv_loc_sl = np.empty((2 * len(sl_dof), n, n_mv, 3))
+        ar = self.arrays
+        for s, j in enumerate(sl_dof):
+            sl_mask[np.concatenate(dofs[int(j)]), s] = True
+            step = SLIDE_STEP * dqa[:, :, j]
+            # the moving points whose coordinates this dof moves; the others stay put
+            moved = np.any(step != 0.0, axis=0)
+            only = [k for k in range(n_mv)
+                    if any(c >= 0 and moved[c] for c in ar.moving_coordinates[k])]
+            for i, sign in enumerate((1.0, -1.0)):
+                mv_loc_sl[2 * s + i] = self._moving(qa, dqa[:1, :0], False, sign * step,
+                                                    mv_loc, only)[0]
+        return _ro_view(sl_dof, np.int64), _ro_view(sl_mask, np.bool_), _ro_view(mv_loc_sl)
 
     @staticmethod
     def _parallel(backend: str) -> bool | None:
