@@ -299,12 +299,20 @@ def reversed_chain_poses(model: carpus.Model) -> np.ndarray:
     return np.random.default_rng(7).uniform(lo, hi, (20, model.n_dof))
 
 
-@pytest.mark.parametrize("case", ["mini_arm", "mini_arm_elbow_reversed", "reversed_chain"])
-def test_lengths_and_moment_arms_match_opensim(tmp_path, monkeypatch, case):
-    # OpenSim writes opensim.log in the working directory, and moves there to the model's
-    # directory while it loads: keep both in tmp_path.
-    monkeypatch.chdir(tmp_path)
-    pytest.importorskip("opensim")
+CASES = ("mini_arm", "mini_arm_elbow_reversed", "reversed_chain")
+
+
+def upgrade_errors(tmp_path: Path, case: str) -> dict[str, float]:
+    """carpus against OpenSim 4.6 on one upgraded 3.x file (run from ``tmp_path``).
+
+    Largest differences (m): ``length``; ``arms``, moment arms against ``computeMomentArm``
+    except TRI's about elbow_flex; ``sliding`` (mini_arm cases), that one against
+    OpenSim's own ``-dL/dq``: TRI's moving insertion slides beside the elbow cylinder,
+    where carpus gives ``-dL/dq`` of the sliding with the wrap's response to it, which
+    OpenSim's formula leaves out (off ``computeMomentArm`` by 7.5e-6 m, reversed elbow
+    2.5e-3 m); the truth is a copy whose insertion follows a slide coordinate. ``reversed``
+    (reversed cases): how far the lengths of the file read with the reversal undone are.
+    """
     if case == "mini_arm_elbow_reversed":
         path, _ = edited(tmp_path, *ELBOW_REVERSE)
     else:
@@ -313,25 +321,36 @@ def test_lengths_and_moment_arms_match_opensim(tmp_path, monkeypatch, case):
     poses = reversed_chain_poses(model) if case == "reversed_chain" else mini_arm_poses()
     order, lengths, arms = opensim_geometry(path, model, poses)
     g = carpus.path_geometry(model, poses)
-    assert np.max(np.abs(g.length[:, order] - lengths)) <= 1e-12  # measured: 3e-16 m
+    out = {"length": float(np.max(np.abs(g.length[:, order] - lengths)))}
     got = g.moment_arms[:, order]
     if case != "reversed_chain":
-        # TRI's moving insertion slides beside the elbow cylinder: about elbow_flex carpus
-        # gives -dL/dq of the sliding, with the wrap's response to it, which OpenSim's
-        # formula leaves out (measured 7.5e-6 m, reversed elbow 2.5e-3 m); OpenSim's own
-        # -dL/dq from a copy whose insertion follows a slide coordinate
         tri = [i for i, k in enumerate(order) if model.muscle_names[k] == "TRI"]
         j = model.coordinate("elbow_flex")
         truth = _sliding_truth(path, tmp_path / "slide.osim", model, poses, "TRI", "elbow_flex")
-        err = np.abs(got[:, tri[0], j] - truth)
-        assert np.max(err) <= 2e-9, np.max(err)  # measured 1.9e-10 m (FD rounding of OpenSim)
+        out["sliding"] = float(np.max(np.abs(got[:, tri[0], j] - truth)))
         arms[:, tri[0], j] = got[:, tri[0], j]
-    assert np.max(np.abs(got - arms)) <= 1e-12  # measured: 1e-15 m
-    if case != "mini_arm":  # the reversal matters: read forward, the lengths are far off
+    out["arms"] = float(np.max(np.abs(got - arms)))
+    if case != "mini_arm":
         forward = tmp_path / "forward.osim"
         forward.write_text(path.read_text().replace("<reverse>true</reverse>", "<reverse>false</reverse>"))
         other = carpus.path_geometry(carpus.load_model(str(forward)), poses).length
-        assert np.max(np.abs(other[:, order] - lengths)) > 1e-3
+        out["reversed"] = float(np.max(np.abs(other[:, order] - lengths)))
+    return out
+
+
+@pytest.mark.parametrize("case", CASES)
+def test_lengths_and_moment_arms_match_opensim(tmp_path, monkeypatch, case):
+    # OpenSim writes opensim.log in the working directory, and moves there to the model's
+    # directory while it loads: keep both in tmp_path.
+    monkeypatch.chdir(tmp_path)
+    pytest.importorskip("opensim")
+    err = upgrade_errors(tmp_path, case)
+    assert err["length"] <= 1e-12  # measured: 3e-16 m
+    assert err["arms"] <= 1e-12  # measured: 1e-15 m
+    if case != "reversed_chain":  # TRI about elbow_flex against OpenSim's -dL/dq
+        assert err["sliding"] <= 2e-9, err  # measured 1.9e-10 m (FD rounding of OpenSim)
+    if case != "mini_arm":  # the reversal matters: read forward, the lengths are far off
+        assert err["reversed"] > 1e-3
 
 
 def test_hand_written_v4_twin_matches_opensim(tmp_path, monkeypatch):

@@ -28,6 +28,7 @@ __all__ = ["MTUKinematics", "MONSABERT_SUBSTITUTES", "kinematics_from_model",
            "read_muscle_analysis", "write_muscle_analysis"]
 
 FloatArray = NDArray[np.float64]
+ARM_SLOPE_STEP = 1e-6  # rad, as carpus.muscles.moment_arm_derivative's default step
 
 #: Monsabert 2018 has no FDSR; its palmaris longus (a central palmar wrist flexor
 #: crossing the carpal tunnel region) stands in for the FDSR path [DEFAULT].
@@ -123,7 +124,6 @@ def kinematics_from_model(
     ``l_ts + l_opt cos φ0`` at neutral, fibres at optimal length when relaxed).
     """
     from carpus import length, moment_arms
-    from carpus.muscles import moment_arm_derivative
 
     t = np.asarray(time, dtype=np.float64)
     th = np.asarray(angle, dtype=np.float64)
@@ -145,7 +145,7 @@ def kinematics_from_model(
         idx.append(model.muscle_names.index(src))
     L = length(model, q)[:, idx]
     R = moment_arms(model, q)[:, idx, j]
-    D = moment_arm_derivative(model, q)[:, idx, j, j]
+    D = _arm_slope(model, q, j, idx)
     if reference_length is not None:
         qr = q0.copy()
         qr[j] = reference_angle
@@ -154,6 +154,22 @@ def kinematics_from_model(
     qdot = np.gradient(th, t)
     return MTUKinematics(time=t, muscles=names, length=L, velocity=-R * qdot[:, None],
                          moment_arm=R, moment_arm_derivative=D, angle=th)
+
+
+def _arm_slope(model: Model, q: FloatArray, j: int, idx: Sequence[int],
+               step: float = ARM_SLOPE_STEP) -> FloatArray:
+    """dr_j/dθ_j (n_t, len(idx)) m/rad: central differences about coordinate ``j`` alone.
+
+    The entries ``[..., idx, j, j]`` of :func:`carpus.muscles.moment_arm_derivative`, the
+    same numbers, from 2 moment-arm evaluations per frame instead of 2 ``n_dof``.
+    """
+    from carpus import moment_arms
+
+    qq = np.stack([q, q])  # (2, n_t, n_dof): q + step e_j, q - step e_j
+    qq[0, :, j] = q[:, j] + step
+    qq[1, :, j] = q[:, j] - step
+    r = moment_arms(model, qq)[:, :, idx, j]
+    return (r[0] - r[1]) / (2.0 * step)
 
 
 def _columns(table: Table, muscles: Sequence[str] | None, path: Path) -> tuple[tuple[str, ...], FloatArray]:
