@@ -9,13 +9,18 @@ pipeline and HD-EMG decomposition. The model is drawn as an interactive offline 
 (``model.html``, :mod:`carpus.plot.viewer`) and a PNG (``model.png``), and
 ``index.html`` (:mod:`carpus.plot.report`) links every part: each folder's figures with
 their numbers, the papers' values beside carpus's, the settings and versions.
+
+The folder is one output set (:func:`carpus.io.atomic.output_folder`): every file and
+every part's sub-folder is written into a staging folder beside ``-o DIR`` that
+replaces ``DIR`` at the end, so a failure or a kill mid-run leaves the previous demo
+folder as it was, and a rerun keeps a user's own plain files in ``DIR``.
 """
 
 from __future__ import annotations
 
 import platform
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -24,10 +29,19 @@ import numpy as np
 import carpus
 from carpus.cli.progress import ProgressCallback
 from carpus.geometry.sweep import sweep_coordinate
-from carpus.io import ensure_writable_dir, save_figure, write_json, write_sweep_csv
+from carpus.io import save_figure, write_json, write_sweep_csv
+from carpus.io.atomic import output_folder
 from carpus.plot import MomentArmDisplay
 
-__all__ = ["PAPER_GEOMETRY", "geometry_summary", "run_demo"]
+__all__ = ["OUTPUT_FILES", "PAPER_GEOMETRY", "WORKFLOW_PARTS", "geometry_summary", "run_demo"]
+
+#: The workflows whose ``demo_part(output)`` writes a sub-folder of that name, in order.
+WORKFLOW_PARTS = ("osim", "static_opt", "simulate", "tremor", "emg", "hdemg")
+
+#: The files the demo writes at the top of its folder (:func:`carpus.io.atomic.output_folder`
+#: patterns); with the parts' sub-folders they are the previous run's on a rerun, any
+#: other plain file in the folder is the user's and is kept.
+OUTPUT_FILES = ("summary.json", "index.html", "model.html", "model.png", "monsabert2018_*")
 
 #: Monsabert 2018, Results: (muscle, value in mm) of the extremes it reports.
 PAPER_GEOMETRY = {
@@ -83,10 +97,20 @@ def geometry_summary(model: carpus.Model) -> dict[str, Any]:
 def run_demo(output: Path, *, progress: ProgressCallback | None = None) -> Iterator[str]:
     """Write the demo results into ``output``; yields one line per file written.
 
+    The whole set is written into a staging folder that replaces ``output`` when the
+    last file is written (module docstring); the lines name the files by their final
+    place under ``output``.
+
     ``progress(done, total, info)`` (the library's progress signature,
     :class:`carpus.cli.progress.ProgressCallback`), when given, is called as each part
     finishes: the geometry, the model view, each workflow (``info = {"part": name}``) and
     the summary with the report; ``total`` is known from the start.
+
+    Raises
+    ------
+    CarpusError
+        ``output`` cannot be replaced (a file, the working folder, a folder holding
+        sub-folders the demo does not write) or written; nothing is changed.
     """
     parts = _workflow_parts()
     total = 2 + len(parts) + 1
@@ -100,7 +124,19 @@ def run_demo(output: Path, *, progress: ProgressCallback | None = None) -> Itera
 
     if progress is not None:
         progress(0, total, {"part": "geometry"})
-    ensure_writable_dir(output)
+    owns = (*OUTPUT_FILES, *(name for name, _ in parts))
+    with output_folder(output, owns) as stage:
+        for line in _write_demo(stage, parts, step, shown_as=Path(output).name):
+            yield line.replace(str(stage), str(output))
+    step("report")
+    yield f"wrote {output / 'index.html'}"
+
+
+def _write_demo(output: Path, parts: list[tuple[str, Any]], step: Callable[[str], None], *,
+                shown_as: str) -> Iterator[str]:
+    """The demo's files and parts into the (staging) folder ``output``, whose final name
+    is ``shown_as`` (in ``index.html``); ``step(part)`` after each part but the report,
+    whose line the caller prints once the set is in place."""
     t0 = time.perf_counter()
     model = carpus.load_model("monsabert2018")
     summary: dict[str, Any] = {
@@ -151,15 +187,13 @@ def run_demo(output: Path, *, progress: ProgressCallback | None = None) -> Itera
     yield f"wrote {output / 'summary.json'}"
     from carpus.plot.report import write_report
 
-    write_report(output, output / "index.html", title="carpus demo")
-    step("report")
-    yield f"wrote {output / 'index.html'}"
+    write_report(output, output / "index.html", title="carpus demo", name=shown_as)
 
 
 def _workflow_parts():
     """(name, demo_part) of every workflow whose CLI module is installed."""
     parts = []
-    for name in ("osim", "static_opt", "simulate", "tremor", "emg", "hdemg"):
+    for name in WORKFLOW_PARTS:
         try:
             module = __import__(f"carpus.cli.{name}", fromlist=["demo_part"])
         except ImportError:

@@ -13,7 +13,7 @@ import typer
 from carpus.cli.parsing import MODEL_OPTION_HELP
 from carpus.errors import CarpusError
 
-__all__ = ["register", "parse_factors", "demo_part", "export_check"]
+__all__ = ["DEMO_FILES", "register", "parse_factors", "demo_part", "export_check"]
 
 
 def _load_spec(model: str, options: list[str] | None = None):
@@ -218,13 +218,23 @@ def export_check(path: Path, *, with_opensim: bool = True) -> dict[str, Any]:
     return out
 
 
+#: The files of the ``osim`` demo part's folder (:func:`carpus.io.atomic.output_folder`).
+DEMO_FILES = ("*.osim", "*.xml", "summary.json")
+
+
 def demo_part(output: Path) -> Iterator[str]:
-    """Export monsabert2018 as .osim into ``output / "osim"`` and check what the file computes."""
-    from carpus.io import ensure_writable_dir, write_json
+    """Export monsabert2018 as .osim into ``output / "osim"`` and check what the file computes.
+
+    The folder is one output set (:func:`carpus.io.atomic.output_folder`): written in a
+    staging folder that replaces ``output / "osim"`` at the end, so a failure leaves
+    the previous folder as it was.
+    """
+    from carpus.io import write_json
+    from carpus.io.atomic import output_folder
 
     folder = Path(output) / "osim"
-    ensure_writable_dir(folder)
-    summary = export_check(folder / "monsabert2018.osim")
+    with output_folder(folder, DEMO_FILES) as stage:
+        summary = export_check(stage / "monsabert2018.osim")
+        write_json(summary, stage / "summary.json")
     yield f"osim: wrote {folder / 'monsabert2018.osim'}"
-    write_json(summary, folder / "summary.json")
     yield f"osim: wrote {folder / 'summary.json'}"

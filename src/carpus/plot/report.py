@@ -233,9 +233,14 @@ def paper_rows(workflow: str, folder: str, summary: Mapping[str, Any]
     return tuple(rows)
 
 
-def report_sections(root: Path) -> list[Section]:
-    """The results folders under ``root`` (itself included), in path order."""
+def report_sections(root: Path, *, name: str | None = None) -> list[Section]:
+    """The results folders under ``root`` (itself included), in path order.
+
+    ``name``: the name ``root`` goes by (default its own; a command writing its output
+    set into a staging folder gives the final folder's name).
+    """
     root = Path(root)
+    shown = name if name is not None else root.resolve().name
     if not root.is_dir():
         raise CarpusError(f"{root}: no such folder")
     sections: list[Section] = []
@@ -266,8 +271,8 @@ def report_sections(root: Path) -> list[Section]:
         sections.append(Section(
             folder=rel, workflow=workflow, summary=summary, summary_file=summary_file,
             figures=figures, files=tuple(p.relative_to(root).as_posix() for p in files),
-            paper=paper_rows(workflow, folder.resolve().relative_to(root.resolve().parent).as_posix(),
-                             summary), notes=tuple(notes)))
+            paper=paper_rows(workflow, shown if rel == "." else f"{shown}/{rel}", summary),
+            notes=tuple(notes)))
     if not sections:
         raise CarpusError(f"{root}: no results to report (no summary.json and no PNG figures)")
     return sections
@@ -302,17 +307,20 @@ def _img(root: Path, rel: str, prefix: str) -> str:
             f'src="data:image/png;base64,{data}"></a><figcaption>{name}</figcaption></figure>')
 
 
-def report_html(root: Path, *, title: str | None = None, link_prefix: str = "") -> str:
+def report_html(root: Path, *, title: str | None = None, link_prefix: str = "",
+                name: str | None = None) -> str:
     """The report page of the results folder ``root`` (see the module docstring).
 
     ``link_prefix`` is put before every file link (the path from the page to ``root``,
-    with a trailing slash; "" for a page inside ``root``).
+    with a trailing slash; "" for a page inside ``root``). ``name`` is the folder name
+    shown (default ``root``'s own; a staging folder's final name).
     """
     root = Path(root)
     pre = link_prefix
-    sections = report_sections(root)
+    sections = report_sections(root, name=name)
     ref = paper_values()
-    head = title or f"carpus report: {root.name}"
+    root_name = name if name is not None else root.name
+    head = title or f"carpus report: {root_name}"
     parts = [(f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>{html.escape(head)}"
               f"</title><style>{_CSS}</style></head><body><h1>{html.escape(head)}</h1>")]
     views = sorted(root.rglob("model*.html"))
@@ -322,12 +330,12 @@ def report_html(root: Path, *, title: str | None = None, link_prefix: str = "") 
         parts.append(f"<p><b>Model view</b> (interactive, offline): {links}</p>")
     parts.append("<nav><b>Contents</b><ul>")
     for s in sections:
-        shown_name = f"{root.name}/" if s.folder == "." else s.folder
+        shown_name = f"{root_name}/" if s.folder == "." else s.folder
         parts.append(f'<li><a href="#{_anchor(s.folder)}">{html.escape(shown_name)}</a> '
                      f"({html.escape(s.workflow)}, {len(s.figures)} figures)</li>")
     parts.append('<li><a href="#versions">settings and versions</a></li></ul></nav>')
     for s in sections:
-        shown_name = f"{root.name}/ (this folder)" if s.folder == "." else s.folder
+        shown_name = f"{root_name}/ (this folder)" if s.folder == "." else s.folder
         parts.append(f'<h2 id="{_anchor(s.folder)}">{html.escape(shown_name)} '
                      f"<small>({html.escape(s.workflow)})</small></h2>")
         for n in s.notes:
@@ -371,10 +379,12 @@ def report_html(root: Path, *, title: str | None = None, link_prefix: str = "") 
     return "".join(parts)
 
 
-def write_report(root: Path, output: Path, *, title: str | None = None) -> Path:
+def write_report(root: Path, output: Path, *, title: str | None = None,
+                 name: str | None = None) -> Path:
     """Write :func:`report_html` of ``root`` to ``output`` atomically; returns ``output``.
 
     File links are relative to the page's folder (the figures are embedded anyway).
+    ``name``: the folder name shown (see :func:`report_html`).
     """
     import os
 
@@ -383,4 +393,5 @@ def write_report(root: Path, output: Path, *, title: str | None = None) -> Path:
     output = Path(output)
     rel = os.path.relpath(Path(root).resolve(), output.resolve().parent).replace(os.sep, "/")
     prefix = "" if rel == "." else rel + "/"
-    return atomic_write_text(output, report_html(Path(root), title=title, link_prefix=prefix))
+    return atomic_write_text(output, report_html(Path(root), title=title, link_prefix=prefix,
+                                                      name=name))
