@@ -3,11 +3,13 @@
 The killed runs are real processes running ``carpus.cli.main.main(["study", "run",
 ...])``. To keep the file fast they are forked from a helper process that imported
 carpus once (a "zygote": importing carpus takes 2-4 s, more than a tiny study), so
-every run, every kill and every resume costs a fraction of a second; the pool test
-and the lock test also use plain ``python -m carpus`` subprocesses. The oracle is an
-uninterrupted in-process run of the same definition: same sample ids and
-parameters exactly, same outputs to 1e-12 (SIMD reductions may differ in the last
-bit), no duplicate and no missing sample.
+every run, every kill and every resume costs a fraction of a second. Typer builds
+its click command tree on every ``main()`` call (0.1-0.4 s, more than a resume's
+work), so the zygote and this module build it once and ``main()`` runs that same
+command. The oracle is an uninterrupted in-process run of the same definition: same
+sample ids and parameters exactly, same outputs to 1e-12 (SIMD reductions may differ
+in the last bit), no duplicate and no missing sample. Tests that start from a
+complete study copy the oracle's folder rather than recompute it.
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import typer.main
 
 from carpus.cli.main import main
 from carpus.study.definition import read_study
@@ -58,6 +61,10 @@ import numpy as np
 from carpus.cli.main import main
 from carpus.study.definition import read_study
 from carpus.study.workflows import evaluate
+import typer.main
+# the click command tree, built once (typer rebuilds it on every main() call)
+cli = sys.modules["carpus.cli.main"]
+cli.app = typer.main.get_command(cli.app)
 # warm the workflow's caches once (base model, wrap geometry, assembled QP, compiled
 # kernels): every forked run inherits them and starts computing chunks at once
 d = read_study(sys.argv[1])
@@ -85,6 +92,7 @@ for line in sys.stdin:
             sys.stderr.flush()
             os._exit(code)
     print(json.dumps({"pid": pid}), flush=True)
+os._exit(0)  # stdin closed: no interpreter teardown (seconds under load)
 """
 
 
@@ -117,6 +125,15 @@ class Zygote:
         self.proc.stdout.close()
 
 
+@pytest.fixture(scope="module", autouse=True)
+def _click_command_built_once():
+    """``main()`` runs one click command built here (typer builds it on every call)."""
+    cli = sys.modules["carpus.cli.main"]
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(cli, "app", typer.main.get_command(cli.app))
+        yield
+
+
 @pytest.fixture(scope="module")
 def toml(tmp_path_factory) -> Path:
     p = tmp_path_factory.mktemp("def") / "kill.toml"
@@ -125,11 +142,23 @@ def toml(tmp_path_factory) -> Path:
 
 
 @pytest.fixture(scope="module")
-def reference(toml, zygote, tmp_path_factory) -> dict:
-    """The uninterrupted serial run (computed while the zygote starts)."""
+def reference_folder(toml, zygote, tmp_path_factory) -> Path:
+    """The uninterrupted serial run's folder (computed while the zygote starts)."""
     out = tmp_path_factory.mktemp("ref") / "study"
     run_study(read_study(toml), out, workers=1)
-    return StudyStore.open(out).arrays()
+    return out
+
+
+@pytest.fixture(scope="module")
+def reference(reference_folder) -> dict:
+    """The uninterrupted serial run's results."""
+    return StudyStore.open(reference_folder).arrays()
+
+
+def _copy_complete(reference_folder: Path, out: Path) -> None:
+    """A complete study at ``out``: a copy of the uninterrupted run's folder."""
+    shutil.copytree(reference_folder, out)
+    assert StudyStore.open(out).status()["complete"]
 
 
 @pytest.fixture(scope="module")
@@ -279,10 +308,11 @@ def _one_line_error(capsys, argv: list[str], match: str) -> str:
     return err
 
 
-def test_truncated_or_foreign_chunk_is_recomputed_never_complete(toml, reference, tmp_path,
+def test_truncated_or_foreign_chunk_is_recomputed_never_complete(toml, reference,
+                                                                 reference_folder, tmp_path,
                                                                  capsys):
     out = tmp_path / "study"
-    _complete(toml, out)
+    _copy_complete(reference_folder, out)
     c1, c2 = out / "chunks" / "chunk-000001.parquet", out / "chunks" / "chunk-000002.parquet"
     c1.write_bytes(c1.read_bytes()[: c1.stat().st_size // 2])          # truncated
     c2.write_bytes((out / "chunks" / "chunk-000003.parquet").read_bytes())  # foreign
@@ -300,13 +330,20 @@ def test_truncated_or_foreign_chunk_is_recomputed_never_complete(toml, reference
     assert main(["study", "status", str(out)]) == 0
 
 
+@pytest.fixture(scope="module")
+def small_study(toml, tmp_path_factory) -> Path:
+    """A complete 2-sample study of the same definition."""
+    out = tmp_path_factory.mktemp("small") / "study"
+    run_study(dataclasses.replace(read_study(toml), samples=2), out, workers=1)
+    return out
+
+
 @pytest.mark.parametrize("garble", [b"{\"format\": \"carpus-study/2\"", b"\xff\xfe\x00",
                                     b"[1, 2, 3]", b"{\"format\": \"carpus-study/2\", \"fingerprint\": 3}",
                                     b"{\"format\": \"carpus-study/1\"}"])
-def test_garbled_manifest_is_one_line(toml, tmp_path, capsys, garble):
+def test_garbled_manifest_is_one_line(toml, small_study, tmp_path, capsys, garble):
     out = tmp_path / "study"
-    d = read_study(toml)
-    run_study(dataclasses.replace(d, samples=2), out, workers=1)
+    shutil.copytree(small_study, out)
     (out / "manifest.json").write_bytes(garble)
     for cmd in ("status", "report"):
         _one_line_error(capsys, ["study", cmd, str(out)], "manifest.json")
@@ -346,16 +383,17 @@ def test_states_before_the_manifest_resume(toml, reference, tmp_path):
     start = int(Path(f"/proc/{os.getpid()}/stat").read_text().rsplit(")", 1)[1].split()[19])
     _write_lock(b, os.getpid(), start + 1)
     warnings.clear()
-    run_study(d, b, workers=1, on_warning=warnings.append)
+    run_study(dataclasses.replace(d, samples=2), b, workers=1, on_warning=warnings.append)
     assert len(warnings) == 1 and StudyStore.open(b).status()["complete"]
 
 
-def test_states_after_the_manifest_resume(toml, reference, tmp_path):
+def test_states_after_the_manifest_resume(toml, reference, reference_folder, small_study,
+                                          tmp_path):
     """Manifest without samples; a chunk written but not recorded (kill between the two);
     a recorded chunk deleted: each resumes to the uninterrupted result."""
     d = read_study(toml)
     out = tmp_path / "s"
-    run_study(d, out, workers=1)
+    _copy_complete(reference_folder, out)
     (out / "samples.parquet").unlink()
     m = json.loads((out / "manifest.json").read_text())
     del m["chunks"]["4"]  # chunk 4's file stays: written, never recorded
@@ -369,7 +407,7 @@ def test_states_after_the_manifest_resume(toml, reference, tmp_path):
     _same(StudyStore.open(out).arrays(), reference)
 
     fresh = tmp_path / "f"  # killed right after writing the manifest: no chunks/ yet
-    run_study(dataclasses.replace(d, samples=2), fresh, workers=1)
+    shutil.copytree(small_study, fresh)
     m = json.loads((fresh / "manifest.json").read_text())
     m["chunks"] = {}
     (fresh / "manifest.json").write_text(json.dumps(m))
