@@ -7,6 +7,7 @@ full demo's figures are checked in ``tests/cli/test_cli.py``.
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import pytest
@@ -77,7 +78,8 @@ def test_demo_output_set_is_written_whole(tmp_path, monkeypatch):
 
     def one(output):
         (output / "one").mkdir()
-        (output / "one" / "summary.json").write_text(f'{{"run": "{tag["run"]}"}}')
+        (output / "one" / "summary.json").write_text(json.dumps(
+            {"run": tag["run"], "input": str(output / "one" / "data.npy")}))  # as hdemg does
         yield f"wrote {output / 'one' / 'summary.json'}"
 
     def two(output):
@@ -94,6 +96,10 @@ def test_demo_output_set_is_written_whole(tmp_path, monkeypatch):
     assert f"wrote {out / 'one' / 'summary.json'}" in lines and lines[-1] == f"wrote {out / 'index.html'}"
     page = (out / "index.html").read_text()
     assert "d/ (this folder)" in page and ".carpus-" not in page
+    # a path a part recorded into the staging folder is recorded where the set now is
+    assert json.loads((out / "one" / "summary.json").read_text())["input"] == str(out / "one" / "data.npy")
+    assert json.loads((out / "summary.json").read_text())["workflows"]["one"]["input"] == \
+        str(out / "one" / "data.npy")
     (out / "notes.txt").write_text("mine")
     before = _tree(out)
     assert {"summary.json", "index.html", "model.html", "model.png", "one/summary.json",

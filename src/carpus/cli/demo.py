@@ -13,7 +13,8 @@ their numbers, the papers' values beside carpus's, the settings and versions.
 The folder is one output set (:func:`carpus.io.atomic.output_folder`): every file and
 every part's sub-folder is written into a staging folder beside ``-o DIR`` that
 replaces ``DIR`` at the end, so a failure or a kill mid-run leaves the previous demo
-folder as it was, and a rerun keeps a user's own plain files in ``DIR``.
+folder as it was, and a rerun keeps a user's own plain files in ``DIR``. The paths the
+parts record in their JSON files (an input an earlier part wrote) name ``DIR``.
 """
 
 from __future__ import annotations
@@ -126,17 +127,18 @@ def run_demo(output: Path, *, progress: ProgressCallback | None = None) -> Itera
         progress(0, total, {"part": "geometry"})
     owns = (*OUTPUT_FILES, *(name for name, _ in parts))
     with output_folder(output, owns) as stage:
-        for line in _write_demo(stage, parts, step, shown_as=Path(output).name):
+        for line in _write_demo(stage, parts, step, shown_as=Path(output).name,
+                                shown_at=Path(output)):
             yield line.replace(str(stage), str(output))
     step("report")
     yield f"wrote {output / 'index.html'}"
 
 
 def _write_demo(output: Path, parts: list[tuple[str, Any]], step: Callable[[str], None], *,
-                shown_as: str) -> Iterator[str]:
-    """The demo's files and parts into the (staging) folder ``output``, whose final name
-    is ``shown_as`` (in ``index.html``); ``step(part)`` after each part but the report,
-    whose line the caller prints once the set is in place."""
+                shown_as: str, shown_at: Path) -> Iterator[str]:
+    """The demo's files and parts into the (staging) folder ``output``, whose final path
+    is ``shown_at`` and final name ``shown_as`` (in ``index.html``); ``step(part)`` after
+    each part but the report, whose line the caller prints once the set is in place."""
     t0 = time.perf_counter()
     model = carpus.load_model("monsabert2018")
     summary: dict[str, Any] = {
@@ -174,6 +176,7 @@ def _write_demo(output: Path, parts: list[tuple[str, Any]], step: Callable[[str]
             yield line
         summary["files"][name] = f"{name}/"
         step(name)
+    _record_final_paths(output, shown_at)
     # Each workflow's own summary, so one file shows every headline result.
     import json
 
@@ -188,6 +191,26 @@ def _write_demo(output: Path, parts: list[tuple[str, Any]], step: Callable[[str]
     from carpus.plot.report import write_report
 
     write_report(output, output / "index.html", title="carpus demo", name=shown_as)
+
+
+def _record_final_paths(stage: Path, final: Path) -> None:
+    """Rewrite, in the JSON files under ``stage``, the paths into ``stage`` that the parts
+    recorded (an input an earlier part wrote, e.g. ``emg/params.json`` in the EMG
+    prediction's summary) as paths into ``final``, where the set will be."""
+    import json
+
+    from carpus.io import atomic_write_bytes
+
+    pairs = {(json.dumps(str(stage), ensure_ascii=ascii)[1:-1].encode("utf-8"),
+              json.dumps(str(final), ensure_ascii=ascii)[1:-1].encode("utf-8"))
+             for ascii in (True, False)}
+    for path in sorted(stage.rglob("*.json")):
+        raw = path.read_bytes()
+        new = raw
+        for old, replacement in pairs:
+            new = new.replace(old, replacement)
+        if new != raw:
+            atomic_write_bytes(path, new)
 
 
 def _workflow_parts():
