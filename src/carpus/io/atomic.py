@@ -1,9 +1,12 @@
 """Atomic file writes and atomic output folders: replaced whole or left untouched.
 
 Files
-    Data is written to a temporary file ``.<name>.<random>.tmp`` in the destination's
-    folder, which is then :func:`os.replace`-d onto the destination (atomic on POSIX
-    and Windows when both are on the same file system).
+    Data is written to a temporary file ``.<name>.<pid>.<random>.tmp`` in the
+    destination's folder, which is then :func:`os.replace`-d onto the destination
+    (atomic on POSIX and Windows when both are on the same file system). A writer
+    killed mid-write leaves its temporary file; the next write of the same
+    destination removes the temporaries whose process is no longer alive
+    (:func:`stale_temporaries` lists them).
 
 Output folders (:func:`output_folder`)
     A command's whole output set is written into a staging folder
@@ -81,6 +84,26 @@ def _remove_quietly(path: Path) -> None:
         pass
 
 
+_FILE_TEMP_RE = re.compile(r"\.(?P<name>.+)\.(?P<pid>[0-9]+)\.[0-9a-f]{12}\.tmp")
+
+
+def _stale_file_temporaries(target: Path) -> list[Path]:
+    """Temporary files of :func:`atomic_path` for ``target`` whose writer is dead."""
+    out = []
+    prefix = f".{target.name}."
+    try:
+        with os.scandir(target.parent if str(target.parent) else ".") as entries:
+            for entry in entries:
+                if not entry.name.startswith(prefix):
+                    continue
+                m = _FILE_TEMP_RE.fullmatch(entry.name)
+                if m and m["name"] == target.name and not _pid_alive(int(m["pid"])):
+                    out.append(target.with_name(entry.name))
+    except OSError:
+        return []
+    return sorted(out)
+
+
 @contextmanager
 def atomic_path(path: StrPath) -> Iterator[Path]:
     """Yield a temporary path next to ``path``; move it onto ``path`` on success.
@@ -88,7 +111,9 @@ def atomic_path(path: StrPath) -> Iterator[Path]:
     The temporary file already exists (empty) when yielded. If the body raises,
     the temporary file is deleted and the exception re-raised (an
     :class:`OSError` becomes a :class:`~carpus.errors.CarpusError` naming
-    ``path``); the destination is never left partially written.
+    ``path``); the destination is never left partially written. Temporary files of
+    ``path`` left by writers that were killed (their process is gone) are removed on
+    entry.
 
     Parameters
     ----------
@@ -98,10 +123,12 @@ def atomic_path(path: StrPath) -> Iterator[Path]:
     Yields
     ------
     pathlib.Path
-        Temporary file ``.<name>.<random>.tmp`` in the same folder.
+        Temporary file ``.<name>.<pid>.<random>.tmp`` in the same folder.
     """
     target = Path(path)
-    tmp = target.with_name(f".{target.name}.{secrets.token_hex(6)}.tmp")
+    for stale in _stale_file_temporaries(target):
+        _remove_quietly(stale)
+    tmp = target.with_name(f".{target.name}.{os.getpid()}.{secrets.token_hex(6)}.tmp")
     try:
         _create_exclusive(tmp)
     except OSError as exc:
@@ -178,8 +205,9 @@ def _pid_alive(pid: int) -> bool:
 
 
 def stale_temporaries(path: StrPath) -> list[Path]:
-    """The staging and aside folders of :func:`output_folder` beside ``path`` whose
-    process is no longer alive (left by a killed run)."""
+    """The temporaries beside ``path`` whose process is no longer alive (left by a
+    killed run): staging and aside folders of :func:`output_folder` and temporary
+    files of :func:`atomic_path`."""
     target = Path(path)
     parent = target.parent
     if not parent.is_dir():
@@ -189,7 +217,7 @@ def stale_temporaries(path: StrPath) -> list[Path]:
         m = _TEMP_RE.fullmatch(entry.name)
         if m and m["name"] == target.name and not _pid_alive(int(m["pid"])):
             out.append(entry)
-    return sorted(out)
+    return sorted(out + _stale_file_temporaries(target))
 
 
 def _remove_tree(path: Path) -> None:
@@ -267,8 +295,9 @@ def _carry_over(old: Path, stage: Path, owns: Sequence[str]) -> None:
     """Hard-link (else copy) into ``stage`` the plain files of ``old`` that this run
     neither owns nor wrote."""
     for entry in old.iterdir():
-        if _TEMP_RE.fullmatch(entry.name) or _owned(entry.name, owns):
-            continue
+        if _TEMP_RE.fullmatch(entry.name) or _FILE_TEMP_RE.fullmatch(entry.name) \
+                or _owned(entry.name, owns):
+            continue  # carpus's own temporaries are never the user's files
         dest = stage / entry.name
         if dest.exists() or dest.is_symlink():
             continue  # written by this run
