@@ -9,13 +9,19 @@ pipeline and HD-EMG decomposition. The model is drawn as an interactive offline 
 (``model.html``, :mod:`carpus.plot.viewer`) and a PNG (``model.png``), and
 ``index.html`` (:mod:`carpus.plot.report`) links every part: each folder's figures with
 their numbers, the papers' values beside carpus's, the settings and versions.
+
+The folder is one output set (:func:`carpus.io.atomic.output_folder`): every file and
+every part's sub-folder is written into a staging folder beside ``-o DIR`` that
+replaces ``DIR`` at the end, so a failure or a kill mid-run leaves the previous demo
+folder as it was, and a rerun keeps a user's own plain files in ``DIR``. The paths the
+parts record in their JSON files (an input an earlier part wrote) name ``DIR``.
 """
 
 from __future__ import annotations
 
 import platform
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -24,12 +30,21 @@ import numpy as np
 from carpus._version import __version__
 from carpus.cli.progress import ProgressCallback
 from carpus.geometry.sweep import sweep_coordinate
-from carpus.io import ensure_writable_dir, save_figure, write_json, write_sweep_csv
+from carpus.io import save_figure, write_json, write_sweep_csv
+from carpus.io.atomic import output_folder
 from carpus.model import Model
 from carpus.models import load_model
 from carpus.plot import MomentArmDisplay
 
-__all__ = ["PAPER_GEOMETRY", "geometry_summary", "run_demo"]
+__all__ = ["OUTPUT_FILES", "PAPER_GEOMETRY", "WORKFLOW_PARTS", "geometry_summary", "run_demo"]
+
+#: The workflows whose ``demo_part(output)`` writes a sub-folder of that name, in order.
+WORKFLOW_PARTS = ("osim", "static_opt", "simulate", "tremor", "emg", "hdemg")
+
+#: The files the demo writes at the top of its folder (:func:`carpus.io.atomic.output_folder`
+#: patterns); with the parts' sub-folders they are the previous run's on a rerun, any
+#: other plain file in the folder is the user's and is kept.
+OUTPUT_FILES = ("summary.json", "index.html", "model.html", "model.png", "monsabert2018_*")
 
 #: Monsabert 2018, Results: (muscle, value in mm) of the extremes it reports.
 PAPER_GEOMETRY = {
@@ -85,10 +100,20 @@ def geometry_summary(model: Model) -> dict[str, Any]:
 def run_demo(output: Path, *, progress: ProgressCallback | None = None) -> Iterator[str]:
     """Write the demo results into ``output``; yields one line per file written.
 
+    The whole set is written into a staging folder that replaces ``output`` when the
+    last file is written (module docstring); the lines name the files by their final
+    place under ``output``.
+
     ``progress(done, total, info)`` (the library's progress signature,
     :class:`carpus.cli.progress.ProgressCallback`), when given, is called as each part
     finishes: the geometry, the model view, each workflow (``info = {"part": name}``) and
     the summary with the report; ``total`` is known from the start.
+
+    Raises
+    ------
+    CarpusError
+        ``output`` cannot be replaced (a file, the working folder, a folder holding
+        sub-folders the demo does not write) or written; nothing is changed.
     """
     parts = _workflow_parts()
     total = 2 + len(parts) + 1
@@ -102,7 +127,20 @@ def run_demo(output: Path, *, progress: ProgressCallback | None = None) -> Itera
 
     if progress is not None:
         progress(0, total, {"part": "geometry"})
-    ensure_writable_dir(output)
+    owns = (*OUTPUT_FILES, *(name for name, _ in parts))
+    with output_folder(output, owns) as stage:
+        for line in _write_demo(stage, parts, step, shown_as=Path(output).name,
+                                shown_at=Path(output)):
+            yield line.replace(str(stage), str(output))
+    step("report")
+    yield f"wrote {output / 'index.html'}"
+
+
+def _write_demo(output: Path, parts: list[tuple[str, Any]], step: Callable[[str], None], *,
+                shown_as: str, shown_at: Path) -> Iterator[str]:
+    """The demo's files and parts into the (staging) folder ``output``, whose final path
+    is ``shown_at`` and final name ``shown_as`` (in ``index.html``); ``step(part)`` after
+    each part but the report, whose line the caller prints once the set is in place."""
     t0 = time.perf_counter()
     model = load_model("monsabert2018")
     summary: dict[str, Any] = {
@@ -140,6 +178,7 @@ def run_demo(output: Path, *, progress: ProgressCallback | None = None) -> Itera
             yield line
         summary["files"][name] = f"{name}/"
         step(name)
+    _record_final_paths(output, shown_at)
     # Each workflow's own summary, so one file shows every headline result.
     import json
 
@@ -153,15 +192,33 @@ def run_demo(output: Path, *, progress: ProgressCallback | None = None) -> Itera
     yield f"wrote {output / 'summary.json'}"
     from carpus.plot.report import write_report
 
-    write_report(output, output / "index.html", title="carpus demo")
-    step("report")
-    yield f"wrote {output / 'index.html'}"
+    write_report(output, output / "index.html", title="carpus demo", name=shown_as)
+
+
+def _record_final_paths(stage: Path, final: Path) -> None:
+    """Rewrite, in the JSON files under ``stage``, the paths into ``stage`` that the parts
+    recorded (an input an earlier part wrote, e.g. ``emg/params.json`` in the EMG
+    prediction's summary) as paths into ``final``, where the set will be."""
+    import json
+
+    from carpus.io import atomic_write_bytes
+
+    pairs = {(json.dumps(str(stage), ensure_ascii=ascii)[1:-1].encode("utf-8"),
+              json.dumps(str(final), ensure_ascii=ascii)[1:-1].encode("utf-8"))
+             for ascii in (True, False)}
+    for path in sorted(stage.rglob("*.json")):
+        raw = path.read_bytes()
+        new = raw
+        for old, replacement in pairs:
+            new = new.replace(old, replacement)
+        if new != raw:
+            atomic_write_bytes(path, new)
 
 
 def _workflow_parts():
     """(name, demo_part) of every workflow whose CLI module is installed."""
     parts = []
-    for name in ("osim", "static_opt", "simulate", "tremor", "emg", "hdemg"):
+    for name in WORKFLOW_PARTS:
         try:
             module = __import__(f"carpus.cli.{name}", fromlist=["demo_part"])
         except ImportError:
