@@ -21,8 +21,8 @@ The working folder mirrors a checkout of the repository: one temporary folder pe
 with ``examples/`` and ``tests/`` linked from the repository and ``../shared`` linked to
 the shared OpenSim data. Paths in the docs are therefore written from the repository
 root (``examples/data/wrist_sweep.mot``, ``../shared/data/opensim/wrist.osim``), as a
-user in a checkout types them. Pages that need the OpenSim files skip cleanly when they
-are absent. ``carpus demo -o DIR`` (minutes) reuses the session's ``demo_run`` fixture
+user in a checkout types them. A block that names a ``../shared/data/...`` file absent
+from the machine skips cleanly, naming it. ``carpus demo -o DIR`` (minutes) reuses the session's ``demo_run`` fixture
 (the same :func:`carpus.cli.demo.run_demo`), linked as ``DIR``.
 """
 
@@ -104,8 +104,12 @@ BLOCKS = [b for page in PAGES for b in extract_blocks(page)]
 RUNNABLE = [b for b in BLOCKS if b.lang in RUN]
 
 
-def _needs_opensim(block: Block) -> bool:
-    return "shared/data/opensim" in block.text
+SHARED_PATH = re.compile(r"\.\./shared/data/[\w./+-]*\w")
+
+
+def _missing_shared(block: Block, cwd: Path) -> list[str]:
+    """The ``../shared/data/...`` files a block names that are absent from this machine."""
+    return [m for m in SHARED_PATH.findall(block.text) if not (cwd / m).exists()]
 
 
 @pytest.fixture(scope="session")
@@ -151,9 +155,9 @@ def test_docs_block_runs(block: Block, page_dirs, request, capsys, monkeypatch):
     pending = [r for text, r in README_PENDING.items() if block.page.name == "README.md" and text in block.text]
     if pending:
         pytest.skip(f"pending: {pending[0]}")
-    if _needs_opensim(block) and not (page_dirs(block.page).parent / "shared").exists():
-        pytest.skip("the shared OpenSim data (../shared/data/opensim) is absent")
     cwd = page_dirs(block.page)
+    if missing := _missing_shared(block, cwd):
+        pytest.skip(f"the shared data is absent: {', '.join(missing)}")
     monkeypatch.chdir(cwd)
     start = time.perf_counter()
     if block.lang == "python":
@@ -218,6 +222,26 @@ def test_sample_files_are_what_make_samples_writes(tmp_path):
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     written = module.write_samples(tmp_path)
-    assert len(written) == 4
+    assert len(written) == 5
     for p in written:
-        assert p.read_bytes() == (ROOT / "examples" / "data" / p.name).read_bytes(), p.name
+        shipped = ROOT / "examples" / "data" / p.name
+        if p.suffix == ".otb+":  # tar of int16 samples rounded from floats: the metadata
+            _same_otb(p, shipped)  # exactly, the samples to one count (a rounding tie)
+        else:
+            assert p.read_bytes() == shipped.read_bytes(), p.name
+
+
+def _same_otb(made: Path, shipped: Path) -> None:
+    import tarfile
+
+    import numpy as np
+
+    with tarfile.open(made) as a, tarfile.open(shipped) as b:
+        assert a.getnames() == b.getnames()
+        for name in a.getnames():
+            x, y = a.extractfile(name).read(), b.extractfile(name).read()  # type: ignore[union-attr]
+            if name.endswith(".sig"):
+                d = np.abs(np.frombuffer(x, "<i2").astype(int) - np.frombuffer(y, "<i2"))
+                assert len(x) == len(y) and d.max() <= 1, name
+            else:
+                assert x == y, name
