@@ -227,7 +227,7 @@ def _problem(model: Any, motion: Any, posture: str, jrf: bool | None, *, jrf_seg
 
 
 def _write_result(result: Any, motion: Any, model: Any, out: Path, stem: str = "",
-                  coordinate: str | None = None, problem: Any = None) -> list[Path]:
+                  coordinate: str | None = None, problem: Any = None, posture: str = "") -> list[Path]:
     from carpus.io import save_figure, table_from_arrays, write_json, write_table
     from carpus.plot.static_opt import StaticOptimizationDisplay
 
@@ -251,8 +251,11 @@ def _write_result(result: Any, motion: Any, model: Any, out: Path, stem: str = "
     paths.append(write_json(summary, out / f"{stem}summary.json"))
     task = _task_coordinate(model, coordinate)
     angle = np.rad2deg(motion.q[:, model.coordinate(task)])
-    paths.append(save_figure(StaticOptimizationDisplay(result, angle, angle_label=f"{task} (deg)").plot(),
-                             out / f"{stem}forces.png"))
+    title = ", ".join(x for x in (posture, None if problem is None else
+                                  f"JRF limits {'on' if problem.jrf is not None else 'off'}") if x)
+    paths.append(save_figure(StaticOptimizationDisplay(
+        result, angle, angle_label=f"{task} (deg)", title=title,
+        jrf_limits=None if problem is None else problem.jrf).plot(), out / f"{stem}forces.png"))
     return paths
 
 
@@ -314,10 +317,17 @@ def run_static_opt(model_name: str, posture: str, motion_file: Path | None, sine
     note = _infeasible(result, model, motion, problem)
     with output_folder(output, STATIC_OPT_FILES) as stage:
         paths = _write_result(result, motion, model, stage, coordinate=coordinate,
-                              problem=problem)
+                              problem=problem, posture=posture)
     if note:
         print(f"carpus: warning: {note}", file=sys.stderr)
     return [output / p.name for p in paths]
+
+
+#: One stderr line whenever the built-in moment-arm regression is used (issue 16).
+REGRESSION_WARNING = ("carpus: warning: moment-arms=regression is an UNVERIFIED placeholder "
+                      "(spec 3.10's FE polynomials, not checked against Lemay & Crago 1996; FCU's "
+                      "FE and every RUD polynomial fitted to carpus's own paths): its force "
+                      "differences are an illustration, not a literature comparison")
 
 
 def _variant(base_spec: Any, base: Any, text: str):
@@ -339,6 +349,10 @@ def _variant(base_spec: Any, base: Any, text: str):
 
         coefs = variants.lemay_crago_placeholder() if value == "regression" else \
             read_moment_arm_csv(value, base.muscle_names, base.coordinate_names)
+        if value == "regression":
+            import sys
+
+            print(REGRESSION_WARNING, file=sys.stderr)
         label = "moment-arms=regression (UNVERIFIED placeholder)" if value == "regression" else \
             f"moment-arms={Path(value).name}"
         return label, variants.with_moment_arm_polynomials(base_spec, coefs)
@@ -376,19 +390,22 @@ def _comparison(base: Any, motion: Any, posture: str, variants: list[tuple[str, 
     from carpus.plot.static_opt import StaticOptimizationDisplay
 
     base_res = static_optimization(base_problem)
-    paths = _write_result(base_res, motion, base, output, "base_")
+    paths = _write_result(base_res, motion, base, output, "base_", problem=base_problem, posture=posture)
     report: dict[str, Any] = {"posture": posture, "base_infeasible_frames": int((~base_res.solved).sum()),
                               "variants": {}}
     for k, (label, model) in enumerate(variants):
-        res = static_optimization(_problem(model, motion, posture, True, geometry=base))
+        variant_problem = _problem(model, motion, posture, True, geometry=base)
+        res = static_optimization(variant_problem)
         cmp = compare_forces(base_res, res)
         stem = f"variant{k + 1}_"
-        paths += _write_result(res, motion, model, output, stem)
+        paths += _write_result(res, motion, model, output, stem, problem=variant_problem, posture=posture)
         rows = cmp.table()
         paths.append(write_records_csv(output / f"{stem}comparison.csv", list(rows[0]),
                                        [list(r.values()) for r in rows]))
         angle = np.rad2deg(motion.q[:, base.coordinate("flexion")])
-        paths.append(save_figure(StaticOptimizationDisplay(base_res, angle, others=((label, res),)).plot(),
+        paths.append(save_figure(StaticOptimizationDisplay(
+            base_res, angle, others=((label, res),), title=f"{posture}, JRF limits on",
+            jrf_limits=base_problem.jrf).plot(),
                                  output / f"{stem}comparison.png"))
         muscle, t, diff, pct = cmp.largest
         report["variants"][label] = {

@@ -53,7 +53,8 @@ class RasterDisplay:
 
 @dataclass(frozen=True, slots=True)
 class MUAPDisplay:
-    """Spike-triggered MUAP of one unit drawn at each electrode's grid position."""
+    """Spike-triggered MUAP of one unit drawn at each electrode's grid position, with
+    amplitude (µV) and time (ms) scale bars; the title wraps onto two lines."""
 
     unit: MotorUnit
     layout: GridLayout
@@ -73,11 +74,21 @@ class MUAPDisplay:
         x = np.linspace(-0.4, 0.4, L)
         for ch, (r, c) in enumerate(self.layout.electrodes):
             ax.plot(c + x, r - 0.45 * h[:, ch] / peak, color="k", lw=0.6)
+        # scale bars beside the last column: 0.45 row = the peak amplitude, 0.8 column =
+        # the window's duration
+        bx, by = self.layout.n_cols - 0.3, -0.9
+        ax.plot([bx, bx], [by, by + 0.45], color="C3", lw=2, clip_on=False)
+        ax.text(bx + 0.08, by + 0.22, f"{peak * 1e6:.0f} µV", color="C3", va="center", fontsize="small")
+        ax.plot([bx - 0.8, bx], [by, by], color="C3", lw=2, clip_on=False)
+        ax.text(bx - 0.4, by - 0.12, f"{L / self.sample_rate * 1e3:.0f} ms", color="C3", ha="center",
+                va="bottom", fontsize="small")
+        ax.set_xlim(-0.6, self.layout.n_cols + 0.4)
+        ax.set_ylim(-1.2, self.layout.n_rows - 0.4)
         ax.invert_yaxis()
         ax.set_xticks(range(self.layout.n_cols))
         ax.set_yticks(range(self.layout.n_rows))
         ax.set_xlabel("column")
         ax.set_ylabel("row (along the fibres)")
-        ax.set_title(f"{self.unit.grid}: MUAP, peak {peak * 1e6:.1f} µV, "
-                     f"{L / self.sample_rate * 1e3:.0f} ms windows")
+        ax.set_title(f"{self.unit.grid}: MUAP\npeak {peak * 1e6:.1f} µV, "
+                     f"{L / self.sample_rate * 1e3:.0f}-ms windows", fontsize="medium")
         return fig

@@ -16,6 +16,14 @@ __all__ = ["TremorDisplay"]
 
 _LABELS = {"flexion": "flexion-extension", "deviation": "radial-ulnar deviation",
            "pro_sup": "pronation-supination"}
+#: s after the start left out of the acceleration axis limits: the step onset of the first
+#: pulse gives a spike there that would otherwise set the scale (the trace is still drawn).
+ONSET_S = 0.05
+
+
+def _legend_outside(ax: Any) -> None:
+    """The legend beside the axes (right), never over the data."""
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0, fontsize="small")
 
 
 @dataclass(frozen=True, slots=True)
@@ -23,6 +31,8 @@ class TremorDisplay:
     """Pulse widths and angles (Fig. 3), angular accelerations (Fig. 4), in degrees.
 
     ``trajectory`` is a single-run :class:`~carpus.dynamics.tremor.TremorTrajectory`.
+    Legends sit beside the axes; the acceleration axis is scaled to the samples after
+    the first :data:`ONSET_S` s (the onset spike is clipped, and the title says so).
     """
 
     trajectory: Any
@@ -32,24 +42,24 @@ class TremorDisplay:
             raise CarpusError("TremorDisplay: pass a single run (trajectory.member(i))")
 
     def plot_angles(self, axes: Any = None) -> Figure:
-        """PW (us) of the stimulated muscles above the three angles (deg) against time."""
+        """PW (µs) of the stimulated muscles above the three angles (deg) against time."""
         import matplotlib.pyplot as plt
 
         tr = self.trajectory
         if axes is None:
-            fig, axes = plt.subplots(2, 1, figsize=(7, 6), sharex=True, constrained_layout=True)
+            fig, axes = plt.subplots(2, 1, figsize=(8.5, 6), sharex=True, constrained_layout=True)
         else:
             fig = axes[0].figure
         for i, name in enumerate(tr.muscle_names):
             if np.any(tr.pulse_width[:, i] > 0):
                 axes[0].plot(tr.time, tr.pulse_width[:, i] * 1e6, label=name)
-        axes[0].set_ylabel("PW (us)")
-        axes[0].legend(loc="upper right")
+        axes[0].set_ylabel("PW (µs)")
+        _legend_outside(axes[0])
         for j, name in enumerate(tr.coordinate_names):
             axes[1].plot(tr.time, np.rad2deg(tr.angles[:, j]), label=_LABELS.get(name, name))
         axes[1].set_ylabel("angle (deg)")
         axes[1].set_xlabel("time (s)")
-        axes[1].legend(loc="upper right")
+        _legend_outside(axes[1])
         return fig
 
     def plot_acceleration(self, ax: Any = None) -> Figure:
@@ -58,13 +68,22 @@ class TremorDisplay:
 
         tr = self.trajectory
         if ax is None:
-            fig, ax = plt.subplots(figsize=(7, 3.5), constrained_layout=True)
+            fig, ax = plt.subplots(figsize=(8.5, 3.5), constrained_layout=True)
         else:
             fig = ax.figure
+        acc = np.rad2deg(np.asarray(tr.accelerations, dtype=np.float64))
         for j, name in enumerate(tr.coordinate_names):
-            ax.plot(tr.time, np.rad2deg(tr.accelerations[:, j]), label=_LABELS.get(name, name),
-                    lw=0.8)
+            ax.plot(tr.time, acc[:, j], label=_LABELS.get(name, name), lw=0.8)
+        later = acc[np.asarray(tr.time) >= tr.time[0] + ONSET_S]
+        later = later[np.isfinite(later)]
+        if later.size:
+            lo, hi = float(later.min()), float(later.max())
+            pad = 0.05 * (hi - lo) or 1.0
+            ax.set_ylim(lo - pad, hi + pad)
+            if np.nanmax(np.abs(acc)) > max(abs(lo), abs(hi)) + pad:
+                ax.set_title(f"axis scaled after the first {ONSET_S * 1e3:.0f} ms "
+                             "(the stimulation-onset spike is clipped)", fontsize="small")
         ax.set_ylabel("angular acceleration (deg/s$^2$)")
         ax.set_xlabel("time (s)")
-        ax.legend(loc="upper right")
+        _legend_outside(ax)
         return fig
