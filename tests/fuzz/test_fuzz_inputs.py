@@ -9,7 +9,8 @@ numpy's default floating-point handling (as a user's shell has it). For every ca
   solved the frame; JSON strict, without NaN), or 2 with exactly one
   ``carpus: error: ...`` line on stderr (``carpus: warning: ...`` lines aside);
 * no traceback;
-* nothing is left in the output folder after an error, and no ``.tmp`` file anywhere.
+* nothing is left in the output folder after an error, and no ``.tmp`` file anywhere;
+* the run ends in a bounded time (a hang guard, :mod:`fuzz_limits`).
 
 Readers that only the library reaches (``load_subject``, the parameters and PCSA
 validators) are driven directly: they must return or raise a one-line
@@ -40,6 +41,7 @@ from hypothesis import strategies as st
 from carpus.cli.main import main
 from carpus.errors import CarpusError
 from carpus.io import read_table
+from fuzz.fuzz_limits import bounded_run
 
 _NIGHTLY = int(os.environ.get("CARPUS_FUZZ_EXAMPLES", "0"))
 # hypothesis's failure report imports a module that warns DeprecationWarning; with the
@@ -60,11 +62,13 @@ _NAN_OK = {"jrf_x_N", "jrf_y_N", "jrf_z_N", "alpha_deg", "beta_deg"}  # all NaN 
 
 
 def run_cli(args: list[str]) -> tuple[int, str, str]:
-    """``main(args)`` with stdout/stderr captured and numpy's default error handling."""
+    """``main(args)`` with stdout/stderr captured and numpy's default error handling, in
+    a bounded time (:func:`fuzz_limits.bounded_run`)."""
     out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err), \
+    argv = [str(a) for a in args]
+    with bounded_run(argv), contextlib.redirect_stdout(out), contextlib.redirect_stderr(err), \
             np.errstate(all="warn", under="ignore"):
-        code = main([str(a) for a in args])
+        code = main(argv)
     return code, out.getvalue(), err.getvalue()
 
 
@@ -209,7 +213,8 @@ def test_subject_json(subject_folder, data):
     try:
         doc = _mutate(json.loads(original), data)
         _write_bytes(path, _dump(doc, data.draw(st.booleans(), label="tokens")), data)
-        _load_subject_contract(subject_folder)
+        with bounded_run(doc):
+            _load_subject_contract(subject_folder)
     finally:
         path.write_bytes(original)
 
@@ -282,7 +287,8 @@ def test_parameters_json(data):
         path = d / "p.json"
         _write_bytes(path, _dump(doc, data.draw(st.booleans(), label="tokens")), data)
         try:
-            checked = read_parameters_document(path)
+            with bounded_run(doc):
+                checked = read_parameters_document(path)
         except Exception as exc:  # noqa: BLE001
             check_library_error(exc)
             return
@@ -453,7 +459,8 @@ def test_pcsa_csv(monsabert, data):
         path = d / "pcsa.csv"
         _write_bytes(path, text, data)
         try:
-            out = read_pcsa_csv(path, names)
+            with bounded_run(text):
+                out = read_pcsa_csv(path, names)
         except Exception as exc:  # noqa: BLE001
             check_library_error(exc)
             return
@@ -649,6 +656,16 @@ def test_option_seeds(tmp_path, args, message):
     code, so, se = run_cli([*args, "-o", out])
     check_contract(code, so, se, out)
     assert code == 2 and message in se, se
+
+
+@pytest.mark.parametrize("budget", ["0", "-5"])
+def test_emg_calibrate_budget_seeds(tmp_path, budget):
+    """``emg calibrate --max-evaluations 0`` (or less) ran and wrote parameters (issue 17)."""
+    out = tmp_path / "p.json"
+    code, so, se = run_cli(["emg", "calibrate", tmp_path / "no-subject", "--trials", "1",
+                            "--max-evaluations", budget, "-o", out])
+    assert code == 2 and f"--max-evaluations must be in 1..1e8; got {budget}" in se, se
+    assert se.count("\n") == 1 and "Traceback" not in se and not out.exists()
 
 
 def test_yao2012_static_opt_works_on_the_coordinates_its_muscles_move(tmp_path):

@@ -32,6 +32,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from carpus.cli.main import main
+from fuzz.fuzz_limits import bounded_run
 
 pytest.importorskip("pyarrow")
 
@@ -128,7 +129,7 @@ def _apply(out: Path, target: str, args: Any) -> None:
 
 def _cli(argv: list[str]) -> tuple[int, str]:
     so, se = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(so), contextlib.redirect_stderr(se):
+    with bounded_run(argv), contextlib.redirect_stdout(so), contextlib.redirect_stderr(se):
         code = main(argv)
     text = so.getvalue() + se.getvalue()
     assert "Traceback" not in text

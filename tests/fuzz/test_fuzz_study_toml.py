@@ -37,6 +37,7 @@ from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from carpus.cli.main import main
+from fuzz.fuzz_limits import bounded_run
 
 pytest.importorskip("pyarrow")
 
@@ -189,7 +190,8 @@ def check_case(data: bytes) -> None:
         path.write_bytes(data)
         out = tmpdir / "out"
         stdout, stderr = io.StringIO(), io.StringIO()
-        with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
+        with bounded_run(data), contextlib.redirect_stdout(stdout), \
+                contextlib.redirect_stderr(stderr):
             code = main(["study", "run", str(path), "-o", str(out), "--workers", "1",
                          "--max-memory", "64M"])
         err = stderr.getvalue()
