@@ -100,7 +100,7 @@ def _otb_xml(n_emg: int, n_total: int) -> bytes:
            f'Gain="{d["gain"]:g}" ChannelStartIndex="0" HighPassFilter="10" LowPassFilter="500">'
            f'{chans}</Adapter>'
            f'<Adapter ID="AdapterControl" Gain="1" ChannelStartIndex="{n_emg}">'
-           f'<Channel ID="RampChannel" Index="0"/>'
+           f'<Channel ID="RampChannel" Index="0" Gain="1"/>'
            f'</Adapter></Channels></Device>\n')
     return xml.encode("utf-8")
 
