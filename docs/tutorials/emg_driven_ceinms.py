@@ -36,8 +36,8 @@ matplotlib.use("Agg")  # scripts and tests; in a notebook the figures show inlin
 import matplotlib.pyplot as plt
 import numpy as np
 
-import carpus.emg as emg
 import carpus.emg.hdemg as hd
+from carpus import emg
 from carpus.emg.synthetic import SyntheticSettings, synthetic_subject
 from carpus.plot.report import paper_values
 

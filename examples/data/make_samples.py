@@ -114,15 +114,14 @@ def write_otb_sample(path: Path) -> Path:
     raw = otb_sample_raw()
     members = (("hdemg_sample.sig", raw.tobytes()),
                ("hdemg_sample.xml", _otb_xml(raw.shape[1] - 1, raw.shape[1])),
-               ("patient.xml", b'<?xml version="1.0" encoding="utf-8"?>\n<Patient><Name>SYNTHETIC'
-                               b'</Name><Notes>carpus generator, no participant</Notes></Patient>\n'))
+               ("patient.xml", (b'<?xml version="1.0" encoding="utf-8"?>\n<Patient><Name>SYNTHETIC'
+                                b'</Name><Notes>carpus generator, no participant</Notes></Patient>\n')))
     path = Path(path)
-    with atomic_path(path) as tmp:
-        with tarfile.open(tmp, "w", format=tarfile.USTAR_FORMAT) as tar:
-            for name, data in members:
-                info = tarfile.TarInfo(name)
-                info.size, info.mtime, info.mode = len(data), 0, 0o644
-                tar.addfile(info, io.BytesIO(data))
+    with atomic_path(path) as tmp, tarfile.open(tmp, "w", format=tarfile.USTAR_FORMAT) as tar:
+        for name, data in members:
+            info = tarfile.TarInfo(name)
+            info.size, info.mtime, info.mode = len(data), 0, 0o644
+            tar.addfile(info, io.BytesIO(data))
     return path
 
 

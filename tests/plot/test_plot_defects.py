@@ -23,7 +23,11 @@ from carpus.plot.tremor import ONSET_S, TremorDisplay
 def static_result():
     from carpus.dynamics.gravity import gravity_vector
     from carpus.dynamics.motion import sine_motion
-    from carpus.optimization import JointReactionLimits, StaticOptimizationProblem, static_optimization
+    from carpus.optimization import (
+        JointReactionLimits,
+        StaticOptimizationProblem,
+        static_optimization,
+    )
 
     model = carpus.load_model("monsabert2018")
     motion = sine_motion(model, rate=25.0) if "rate" in sine_motion.__code__.co_varnames else sine_motion(model)
