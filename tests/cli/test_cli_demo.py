@@ -169,3 +169,28 @@ def test_osim_demo_part_is_one_output_set(tmp_path, monkeypatch):
     list(osim.demo_part(tmp_path))
     assert _tree(folder).keys() == before.keys() and (folder / "notes.txt").read_text() == "mine"
     assert _leftovers(tmp_path) == []
+
+
+def test_demo_summary_holds_the_hdemg_torque_and_the_dataset_comparison(demo_run):
+    """Issue 16: the top-level summary shows the HD-EMG → torque R/RMSE and the dataset
+    comparison, recomputed here from the files the parts wrote."""
+    import json
+
+    from carpus.emg.evaluation import pearson_r, rmse
+    from carpus.io import read_table
+
+    out, _ = demo_run
+    summary = json.loads((out / "summary.json").read_text(), parse_constant=_no_constant)
+    t = read_table(out / "hdemg" / "torque.sto")
+    dec = t.data[:, t.labels.index("torque_decomposed")]
+    true = t.data[:, t.labels.index("torque_true")]
+    assert summary["hdemg_torque"]["r"] == pearson_r(dec, true)
+    assert summary["hdemg_torque"]["rmse_nm"] == rmse(dec, true)
+    assert summary["hdemg_torque"]["r"] > 0.8
+    comparison = json.loads((out / "static_opt" / "compare_datasets" / "comparison.json")
+                            .read_text())
+    assert {k: v for k, v in summary["dataset_comparison"].items() if k != "file"} == comparison
+
+
+def _no_constant(name: str) -> None:
+    raise ValueError(f"non-strict JSON constant {name}")
