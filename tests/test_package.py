@@ -51,19 +51,21 @@ LAZY_PACKAGES = ("carpus", "carpus.activation", "carpus.dynamics", "carpus.emg",
 
 @pytest.mark.parametrize("package", LAZY_PACKAGES)
 def test_every_public_name_of_a_lazy_package_resolves(package):
+    """The ``if TYPE_CHECKING:`` imports of a lazy package are its ``__all__``, each name is
+    the object its module defines, and asking for ``__all__`` imports them all."""
     import importlib
 
+    from carpus._lazy import exports_of
+
     module = importlib.import_module(package)
-    exported = {n for names in module._EXPORTS.values() for n in names if n != "*"}
-    exported |= {m.rpartition(".")[2] for m, names in module._EXPORTS.items() if "*" in names}
-    assert set(module.__all__) - {"__version__"} == exported
-    for name in sorted(exported):
+    exports = exports_of(package, module.__file__)
+    # the facade also makes carpus.cli, carpus.geometry and carpus.models attributes
+    assert set(exports) - set(module.__all__) <= {"cli", "geometry", "models"}
+    assert set(module.__all__) - {"__version__"} <= set(exports)
+    for name, (defining, attribute) in sorted(exports.items()):
         value = getattr(module, name)
-        if isinstance(value, type(module)):
-            assert value.__name__ == f"{package}.{name}"
-        else:
-            defining = next(m for m, names in module._EXPORTS.items() if name in names)
-            assert getattr(importlib.import_module(defining), name) is value
+        target = importlib.import_module(defining)
+        assert value is (target if attribute is None else getattr(target, attribute)), name
     assert set(module.__all__) <= set(dir(module))
 
 
@@ -108,3 +110,11 @@ def test_load_model_of_a_file_does_not_need_carpus_io_imported_first():
                          text=True, check=True)
     n, loaded = out.stdout.split()
     assert int(n) > 0 and loaded == "True"
+
+
+def test_all_is_served_lazily_and_imports_every_public_name():
+    code = ("import sys, carpus.plot as p; before = 'carpus.plot.tremor' in sys.modules; "
+            "names = p.__all__; print(before, 'carpus.plot.tremor' in sys.modules, "
+            "'TremorDisplay' in vars(p), len(names))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["False", "True", "True", "3"]

@@ -13,54 +13,18 @@ from carpus._lazy import lazy_exports
 from carpus._readers import register_model_reader
 from carpus._version import __version__
 
-#: Module -> the public names it defines (``"*"``: the module itself). Nothing is imported
-#: by ``import carpus``: each name, and each subpackage, is imported on first use (PEP 562),
-#: so that numba, scipy and matplotlib load only when a kernel, a solver or a figure is
-#: first used.
-_EXPORTS: dict[str, tuple[str, ...]] = {
-    "carpus.errors": ("CarpusError", "FileFormatError", "SpecError", "UnknownNameError"),
-    "carpus.geometry": ("kinematics", "length", "lengthening_speed", "marker_positions",
-                        "moment_arms", "path_geometry", "path_points", "segment_poses",
-                        "wrap_states", "*"),
-    "carpus.compiler": ("compile",),
-    "carpus.model": ("Model",),
-    "carpus.editing": ("edit",),
-    "carpus.models": ("available_models", "load_model", "model_spec", "*"),
-    "carpus.state": ("State", "default_state"),
-    "carpus.dynamics": ("gravity_moments", "gravity_vector", "passive_moments", "*"),
-    "carpus.dynamics.inverse": ("inverse_dynamics",),
-    "carpus.dynamics.motion": ("Motion", "motion_from_table", "sine_motion"),
-    "carpus.dynamics.forward": ("Simulation", "simulate"),
-    "carpus.models.scaling": ("scale",),
-    "carpus.optimization": ("JointReactionLimits", "StaticOptimizationProblem",
-                            "static_optimization", "*"),
-    "carpus.io": ("*",),
-    "carpus.io.osim": ("read_osim",),
-    "carpus.io.osim_write": ("write_osim",),
-    **{f"carpus.{name}": ("*",) for name in ("activation", "cli", "emg", "muscles", "plot",
-                                             "study")},
-}
-
-__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS, globals())
+#: The public names are imported on first use (PEP 562), from the modules that the
+#: ``if TYPE_CHECKING:`` imports below name.
+__getattr__, __dir__ = lazy_exports(__name__, globals())
 
 # The io layer's model-file readers, for ``load_model(path)`` in the models layer below it
 # (a string: the reader and lxml are imported when a file is first read).
 register_model_reader(".osim", "carpus.io.osim:read_osim")
 
-if TYPE_CHECKING:  # the names as type checkers and editors see them
-    from carpus import (
-        activation,
-        cli,
-        dynamics,
-        emg,
-        geometry,
-        io,
-        models,
-        muscles,
-        optimization,
-        plot,
-        study,
-    )
+if TYPE_CHECKING:  # the public names: read by type checkers, and by lazy_exports at run time
+    from carpus import activation, dynamics, emg, io, muscles, optimization, plot, study
+    # attributes too, not in __all__ (the API reference gives them pages of their own)
+    from carpus import cli, geometry, models  # noqa: F401
     from carpus.compiler import compile
     from carpus.dynamics import gravity_moments, gravity_vector, passive_moments
     from carpus.dynamics.forward import Simulation, simulate
@@ -91,53 +55,50 @@ if TYPE_CHECKING:  # the names as type checkers and editors see them
     )
     from carpus.state import State, default_state
 
-__all__ = [
-    "CarpusError",
-    "FileFormatError",
-    "SpecError",
-    "UnknownNameError",
-    "Model",
-    "compile",
-    "edit",
-    "State",
-    "default_state",
-    "available_models",
-    "load_model",
-    "model_spec",
-    "kinematics",
-    "segment_poses",
-    "marker_positions",
-    "length",
-    "lengthening_speed",
-    "moment_arms",
-    "path_geometry",
-    "path_points",
-    "wrap_states",
-    "__version__",
-    "activation",
-    "cli",
-    "geometry",
-    "models",
-    "dynamics",
-    "io",
-    "muscles",
-    "optimization",
-    "emg",
-    "study",
-    "plot",
-    "gravity_moments",
-    "gravity_vector",
-    "passive_moments",
-    "inverse_dynamics",
-    "Motion",
-    "motion_from_table",
-    "sine_motion",
-    "read_osim",
-    "write_osim",
-    "scale",
-    "simulate",
-    "Simulation",
-    "JointReactionLimits",
-    "StaticOptimizationProblem",
-    "static_optimization",
-]
+    __all__ = [
+        "CarpusError",
+        "FileFormatError",
+        "JointReactionLimits",
+        "Model",
+        "Motion",
+        "Simulation",
+        "SpecError",
+        "State",
+        "StaticOptimizationProblem",
+        "UnknownNameError",
+        "__version__",
+        "activation",
+        "available_models",
+        "compile",
+        "default_state",
+        "dynamics",
+        "edit",
+        "emg",
+        "gravity_moments",
+        "gravity_vector",
+        "inverse_dynamics",
+        "io",
+        "kinematics",
+        "length",
+        "lengthening_speed",
+        "load_model",
+        "marker_positions",
+        "model_spec",
+        "moment_arms",
+        "motion_from_table",
+        "muscles",
+        "optimization",
+        "passive_moments",
+        "path_geometry",
+        "path_points",
+        "plot",
+        "read_osim",
+        "scale",
+        "segment_poses",
+        "simulate",
+        "sine_motion",
+        "static_optimization",
+        "study",
+        "wrap_states",
+        "write_osim",
+    ]

@@ -336,6 +336,10 @@ def compile(spec: ModelSpec) -> Model:
 
     _zero_length_pieces(spec)
     cyl_names = _unique([c.name for c in spec.wrap_cylinders], "wrap cylinder")
+    for c in spec.wrap_cylinders:
+        if c.rule != "carpus":
+            raise SpecError(f"wrap cylinder {c.name!r}: wrap_cylinders holds rule 'carpus' "
+                            f"cylinders; got rule {c.rule!r} (OpenSim's go in osim_wrap_objects)")
     marker_names = _unique([k.name for k in spec.markers], "marker")
     for k in spec.markers:
         if k.segment not in seg_index:

@@ -18,11 +18,14 @@ orthogonal.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
+from carpus.errors import SpecError
+
 __all__ = [
+    "CYLINDER_RULES",
     "CoordinateSpec",
     "CouplerSpec",
     "FrameSpec",
@@ -32,7 +35,6 @@ __all__ = [
     "MovingPathPointSpec",
     "MuscleSpec",
     "OsimPathWrapSpec",
-    "OsimWrapCylinderSpec",
     "OsimWrapEllipsoidSpec",
     "OsimWrapSphereSpec",
     "OsimWrapTorusSpec",
@@ -216,33 +218,106 @@ class MovingPathPointSpec(PathPointSpec):
 
 
 @dataclass
-class WrapCylinderSpec:
-    """An infinite wrapping cylinder fixed on a segment.
+class _OsimPlacement:
+    """The fields every OpenSim wrap object has, keyword-only: ``rotation`` (rows of the
+    rotation from the wrap frame to the segment frame), ``translation`` (the wrap frame's
+    origin in the segment frame, m), ``quadrant`` and ``active`` (see
+    :class:`WrapCylinderSpec`)."""
+
+    rotation: tuple[Vec3, Vec3, Vec3] = field(default_factory=_identity, kw_only=True)
+    translation: Vec3 = field(default=ZERO3, kw_only=True)
+    quadrant: str = field(default="all", kw_only=True)
+    active: bool = field(default=True, kw_only=True)
+
+
+#: The two ways a path wraps over a :class:`WrapCylinderSpec`.
+CYLINDER_RULES = ("carpus", "opensim")
+
+_CARPUS_CYLINDER_FIELDS = ("point", "axis", "radius", "side")
+_OPENSIM_CYLINDER_FIELDS = ("radius", "length")
+
+
+@dataclass
+class WrapCylinderSpec(_OsimPlacement):
+    """A wrapping cylinder fixed on a segment, wrapped by one of two rules.
+
+    ``rule="carpus"`` (the default): carpus's exact wrap over an infinite cylinder, given
+    by ``point``, ``axis``, ``radius`` and ``side``. Such cylinders are listed in
+    :attr:`ModelSpec.wrap_cylinders` and used by a path's :class:`WrapSpec`.
+
+    ``rule="opensim"``: an OpenSim ``WrapCylinder``, wrapped with OpenSim's own
+    (heuristic) rules so that lengths and moment arms agree with OpenSim's (see
+    ``docs/osim_wraps.md``), given by ``rotation``, ``translation``, ``radius``,
+    ``length``, ``quadrant`` and ``active``. Such cylinders are listed, with the other
+    OpenSim wrap objects, in :attr:`ModelSpec.osim_wrap_objects` and used by a path's
+    :class:`OsimPathWrapSpec`. :func:`carpus.models.opensim_rules.opensim_cylinder`
+    restates a carpus cylinder by this rule.
 
     Attributes
     ----------
     name : str
-        Unique name.
+        Unique name (among the carpus cylinders, or among the OpenSim wrap objects).
     segment : str
         Segment the cylinder is fixed to.
     point : Vec3
-        A point on the axis (m, segment frame).
+        ``rule="carpus"``: a point on the axis (m, segment frame).
     axis : Vec3
-        Axis direction (segment frame); normalised at compile time.
+        ``rule="carpus"``: axis direction (segment frame); normalised at compile time.
     radius : float
-        m, > 0.
+        m, > 0 (both rules).
     side : Vec3
-        A direction (segment frame) naming the side of the cylinder the path must
-        pass on. The wrapped arc is the one, of the two around the cylinder, that
-        crosses this side. The component along the axis is ignored.
+        ``rule="carpus"``: a direction (segment frame) naming the side of the cylinder
+        the path must pass on. The wrapped arc is the one, of the two around the cylinder,
+        that crosses this side. The component along the axis is ignored.
+    rule : str
+        ``"carpus"`` or ``"opensim"``.
+    length : float
+        ``rule="opensim"``: m; wrapping is dropped when both tangent points lie beyond
+        ``±length/2``.
+    rotation : 3x3 tuple
+        ``rule="opensim"``: rows of the rotation from the wrap frame to the segment
+        frame; the cylinder axis is the wrap frame's z.
+    translation : Vec3
+        ``rule="opensim"``: wrap-frame origin (the cylinder's centre) in the segment
+        frame (m).
+    quadrant : str
+        ``rule="opensim"``: ``"all"`` or one of ``"x" "+x" "-x" "y" "+y" "-y" "z" "+z"
+        "-z"`` (wrap frame).
+    active : bool
+        ``rule="opensim"``: OpenSim's ``active``; an inactive object never wraps.
+
+    Raises
+    ------
+    SpecError
+        At construction, for an unknown ``rule``, or a field of the other rule given
+        (``side`` with ``rule="opensim"``, ``length`` with ``rule="carpus"``), or a field
+        of this rule missing. Values (radius > 0, finite numbers) are checked by
+        :func:`carpus.compile`.
     """
 
     name: str
     segment: str
-    point: Vec3
-    axis: Vec3
-    radius: float
-    side: Vec3
+    point: Vec3 | None = None
+    axis: Vec3 | None = None
+    radius: float | None = None
+    side: Vec3 | None = None
+    rule: Literal["carpus", "opensim"] = "carpus"
+    length: float | None = None
+
+    def __post_init__(self) -> None:
+        where = f"wrap cylinder {self.name!r}"
+        if self.rule not in CYLINDER_RULES:
+            raise SpecError(f"{where}: rule must be one of {', '.join(CYLINDER_RULES)}; got "
+                            f"{self.rule!r}")
+        needed, other = ((_CARPUS_CYLINDER_FIELDS, ("length",)) if self.rule == "carpus"
+                         else (_OPENSIM_CYLINDER_FIELDS, ("point", "axis", "side")))
+        missing = [f for f in needed if getattr(self, f) is None]
+        if missing:
+            raise SpecError(f"{where}: rule {self.rule!r} needs {', '.join(missing)}")
+        given = [f for f in other if getattr(self, f) is not None]
+        if given:
+            verb = "does" if len(given) == 1 else "do"
+            raise SpecError(f"{where}: {', '.join(given)} {verb} not apply to rule {self.rule!r}")
 
 
 @dataclass
@@ -261,88 +336,42 @@ class WrapSpec:
 
 
 @dataclass
-class OsimWrapCylinderSpec:
-    """An OpenSim ``WrapCylinder``, wrapped with OpenSim's own (heuristic) rules.
-
-    Not carpus's exact cylinder (:class:`WrapCylinderSpec`): paths that use it are
-    computed as OpenSim computes them, so that lengths and moment arms agree with
-    OpenSim's. See ``docs/osim_wraps.md``.
-
-    Attributes
-    ----------
-    name : str
-        Unique name among the OpenSim wrap objects.
-    segment : str
-        Segment the object is fixed to.
-    rotation : 3x3 tuple
-        Rows of the rotation from the wrap frame to the segment frame; the
-        cylinder axis is the wrap frame's z.
-    translation : Vec3
-        Wrap-frame origin (the cylinder's centre) in the segment frame (m).
-    radius, length : float
-        m; wrapping is dropped when both tangent points lie beyond ``±length/2``.
-    quadrant : str
-        ``"all"`` or one of ``"x" "+x" "-x" "y" "+y" "-y" "z" "+z" "-z"`` (wrap frame).
-    active : bool
-        OpenSim's ``active``; an inactive object never wraps.
-    """
-
-    name: str
-    segment: str
-    radius: float
-    length: float
-    rotation: tuple[Vec3, Vec3, Vec3] = field(default_factory=_identity)
-    translation: Vec3 = ZERO3
-    quadrant: str = "all"
-    active: bool = True
-
-
-@dataclass
-class OsimWrapEllipsoidSpec:
+class OsimWrapEllipsoidSpec(_OsimPlacement):
     """An OpenSim ``WrapEllipsoid`` (semi-axes ``dimensions`` along the wrap frame's x, y, z, m).
 
-    Other attributes as :class:`OsimWrapCylinderSpec`.
+    Other attributes as :class:`WrapCylinderSpec` with ``rule="opensim"``.
     """
 
     name: str
     segment: str
     dimensions: Vec3
-    rotation: tuple[Vec3, Vec3, Vec3] = field(default_factory=_identity)
-    translation: Vec3 = ZERO3
-    quadrant: str = "all"
-    active: bool = True
 
 
 @dataclass
-class OsimWrapSphereSpec:
-    """An OpenSim ``WrapSphere`` of ``radius`` (m). Other attributes as :class:`OsimWrapCylinderSpec`."""
+class OsimWrapSphereSpec(_OsimPlacement):
+    """An OpenSim ``WrapSphere`` of ``radius`` (m).
+
+    Other attributes as :class:`WrapCylinderSpec` with ``rule="opensim"``.
+    """
 
     name: str
     segment: str
     radius: float
-    rotation: tuple[Vec3, Vec3, Vec3] = field(default_factory=_identity)
-    translation: Vec3 = ZERO3
-    quadrant: str = "all"
-    active: bool = True
 
 
 @dataclass
-class OsimWrapTorusSpec:
+class OsimWrapTorusSpec(_OsimPlacement):
     """An OpenSim ``WrapTorus``: a tube of radius ``inner_radius`` around a circle of radius
     ``outer_radius`` (m, 0 < inner < outer) in the wrap frame's xy plane, centred on its z
     axis. Paths wrap the inside of the ring, as OpenSim's ``WrapTorus`` does
-    (:func:`carpus.geometry.osim_wrap.wrap_torus`). Other attributes as
-    :class:`OsimWrapCylinderSpec`.
+    (:func:`carpus.geometry.osim_torus.wrap_torus`). Other attributes as
+    :class:`WrapCylinderSpec` with ``rule="opensim"``.
     """
 
     name: str
     segment: str
     inner_radius: float
     outer_radius: float
-    rotation: tuple[Vec3, Vec3, Vec3] = field(default_factory=_identity)
-    translation: Vec3 = ZERO3
-    quadrant: str = "all"
-    active: bool = True
 
 
 @dataclass
@@ -506,9 +535,11 @@ class PostureSpec:
 class ModelSpec:
     """A whole model: coordinates, segments, muscles, wrap surfaces, markers.
 
-    ``osim_wrap_objects`` holds OpenSim wrap objects (:class:`OsimWrapCylinderSpec`,
-    :class:`OsimWrapEllipsoidSpec`, :class:`OsimWrapSphereSpec`) used by paths'
-    ``osim_wraps``.
+    ``wrap_cylinders`` holds carpus's exact cylinders (:class:`WrapCylinderSpec` with
+    ``rule="carpus"``) used by paths' ``wraps``; ``osim_wrap_objects`` holds OpenSim
+    wrap objects (:class:`WrapCylinderSpec` with ``rule="opensim"``,
+    :class:`OsimWrapEllipsoidSpec`, :class:`OsimWrapSphereSpec`,
+    :class:`OsimWrapTorusSpec`) used by paths' ``osim_wraps``.
 
     ``passive_moments`` holds joint passive-moment objects (see
     :mod:`carpus.dynamics.passive`), each naming its coordinate. ``gravity`` is the

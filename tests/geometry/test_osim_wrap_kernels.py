@@ -30,13 +30,13 @@ from carpus.spec import (
     ModelSpec,
     MuscleSpec,
     OsimPathWrapSpec,
-    OsimWrapCylinderSpec,
     OsimWrapEllipsoidSpec,
     OsimWrapSphereSpec,
     PathCondition,
     PathPointSpec,
     PointPathSpec,
     SegmentSpec,
+    WrapCylinderSpec,
 )
 
 TOL = 0.0  # m (and m/rad, N per N of tension): compiled vs reference on whole paths
@@ -252,8 +252,8 @@ def _random_model(seed):
         common = dict(name=f"w{k}", segment="upper", rotation=rotation(), translation=near_joint(),
                       quadrant=str(rng.choice(QUADS)), active=bool(k != 5))
         if kind == 0:
-            objects.append(OsimWrapCylinderSpec(radius=float(rng.uniform(0.01, 0.02)),
-                                                length=float(rng.uniform(0.03, 0.1)), **common))
+            objects.append(WrapCylinderSpec(rule="opensim", radius=float(rng.uniform(0.01, 0.02)),
+                                            length=float(rng.uniform(0.03, 0.1)), **common))
         elif kind == 1:
             objects.append(OsimWrapSphereSpec(radius=float(rng.uniform(0.01, 0.02)), **common))
         else:
@@ -261,8 +261,8 @@ def _random_model(seed):
             objects.append(OsimWrapEllipsoidSpec(dimensions=dims, **common))
     # one far away (never wraps) and one big sphere round the origin point of muscle 0:
     # OpenSim's pass-1 swap (first wrap misses, second has an end inside) comes into play
-    objects.append(OsimWrapCylinderSpec(name="far", segment="upper", radius=0.001, length=0.01,
-                                        translation=(1.0, 1.0, 1.0)))
+    objects.append(WrapCylinderSpec(rule="opensim", name="far", segment="upper", radius=0.001,
+                                    length=0.01, translation=(1.0, 1.0, 1.0)))
     objects.append(OsimWrapSphereSpec(name="around", segment="upper", radius=0.02,
                                       translation=(0.015, -0.04, 0.0)))
     muscles = []

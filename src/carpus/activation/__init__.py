@@ -12,24 +12,9 @@ from typing import TYPE_CHECKING
 
 from carpus._lazy import lazy_exports
 
-#: Module -> the public names it defines, imported on first use (PEP 562).
-_EXPORTS: dict[str, tuple[str, ...]] = {
-    "carpus.activation.ceinms": ("AbstractNonlinearity", "CEINMSActivation", "CEINMSResult",
-                                 "ExcitationClippedWarning", "ExponentialNonlinearity",
-                                 "LinearNonlinearity", "PiecewiseCoefficients",
-                                 "PiecewiseNonlinearity", "recursive_filter"),
-    "carpus.activation.dynamics": ("AbstractActivation", "ActivationTrajectory",
-                                   "DeGrooteActivation", "FirstOrderActivation",
-                                   "OpenSimFirstOrderActivation", "Schutte1993Activation",
-                                   "activation_derivative", "integrate_activation"),
-    "carpus.activation.fes": ("AbstractPulseWidthTrain", "ConstantTrain", "FatigueModel",
-                              "FESActivation", "FESTrajectory", "ForceFrequencyCurve",
-                              "RecruitmentCurve", "SampledTrain", "SquareBurstTrain",
-                              "Stimulation", "StimulationProtocol"),
-    "carpus.activation.parameters": ("ParameterRow", "yao2012_parameters", "yao2012_value"),
-}
-
-__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS, globals())
+#: The public names are imported on first use (PEP 562), from the modules that the
+#: ``if TYPE_CHECKING:`` imports below name.
+__getattr__, __dir__ = lazy_exports(__name__, globals())
 
 if TYPE_CHECKING:
     from carpus.activation.ceinms import (
@@ -68,36 +53,36 @@ if TYPE_CHECKING:
     )
     from carpus.activation.parameters import ParameterRow, yao2012_parameters, yao2012_value
 
-__all__ = [
-    "AbstractActivation",
-    "FirstOrderActivation",
-    "DeGrooteActivation",
-    "OpenSimFirstOrderActivation",
-    "Schutte1993Activation",
-    "activation_derivative",
-    "ActivationTrajectory",
-    "integrate_activation",
-    "ExcitationClippedWarning",
-    "AbstractNonlinearity",
-    "LinearNonlinearity",
-    "ExponentialNonlinearity",
-    "PiecewiseNonlinearity",
-    "PiecewiseCoefficients",
-    "CEINMSActivation",
-    "CEINMSResult",
-    "recursive_filter",
-    "RecruitmentCurve",
-    "ForceFrequencyCurve",
-    "FatigueModel",
-    "FESActivation",
-    "FESTrajectory",
-    "AbstractPulseWidthTrain",
-    "ConstantTrain",
-    "SquareBurstTrain",
-    "SampledTrain",
-    "Stimulation",
-    "StimulationProtocol",
-    "ParameterRow",
-    "yao2012_parameters",
-    "yao2012_value",
-]
+    __all__ = [
+        "AbstractActivation",
+        "FirstOrderActivation",
+        "DeGrooteActivation",
+        "OpenSimFirstOrderActivation",
+        "Schutte1993Activation",
+        "activation_derivative",
+        "ActivationTrajectory",
+        "integrate_activation",
+        "ExcitationClippedWarning",
+        "AbstractNonlinearity",
+        "LinearNonlinearity",
+        "ExponentialNonlinearity",
+        "PiecewiseNonlinearity",
+        "PiecewiseCoefficients",
+        "CEINMSActivation",
+        "CEINMSResult",
+        "recursive_filter",
+        "RecruitmentCurve",
+        "ForceFrequencyCurve",
+        "FatigueModel",
+        "FESActivation",
+        "FESTrajectory",
+        "AbstractPulseWidthTrain",
+        "ConstantTrain",
+        "SquareBurstTrain",
+        "SampledTrain",
+        "Stimulation",
+        "StimulationProtocol",
+        "ParameterRow",
+        "yao2012_parameters",
+        "yao2012_value",
+    ]

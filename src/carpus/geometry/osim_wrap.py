@@ -41,11 +41,13 @@ cached direction and the current contact point would not cancel it exactly).
 Evaluation is compiled: :mod:`carpus.geometry._osim_wrap_kernels` ports these rules to
 numba and runs all poses of a batch at once, in threads from 64 poses (about 470,000
 muscle-poses per second on arm26 on 2 cores, lengths and moment arms; OpenSim 4.6
-does about 15,000). The plain Python below (``wrap_cylinder``, ``wrap_sphere``,
-``wrap_ellipsoid``, ``OsimWrappedPathSet._path``, ...) is kept as the reference, one
-pose and one muscle at a time (``backend="python"``, about 700 muscle-poses per
-second); its 3x3 products are written out as the kernels sum them, so that the two
-agree to the last bit.
+does about 15,000). The plain Python surface rules, one module per surface
+(:mod:`~carpus.geometry.osim_cylinder`, :mod:`~carpus.geometry.osim_sphere`,
+:mod:`~carpus.geometry.osim_ellipsoid`, :mod:`~carpus.geometry.osim_torus`; their vector
+helpers in :mod:`~carpus.geometry._osim_vec`), and ``OsimWrappedPathSet._path`` below are
+kept as the test oracle of the kernels, one pose and one muscle at a time
+(``backend="python"``, about 700 muscle-poses per second); their 3x3 products are written
+out as the kernels sum them, so that the two agree to the last bit.
 """
 
 from __future__ import annotations
@@ -59,48 +61,42 @@ from numpy.typing import NDArray
 
 from carpus.errors import CarpusError
 from carpus.geometry import _osim_wrap_kernels as _k
+from carpus.geometry._osim_vec import _acos, _add, _apply, _apply_t, _matmul, _norm, _sub
 
 # The rules' constants (object kinds, result codes, tolerances) are defined once, with
 # the compiled kernels: numba bakes them in when it compiles that file.
 from carpus.geometry._osim_wrap_kernels import (
-    AXIAL_EDGE_BLEND,
-    BLEND_HIGH,
-    BLEND_LOW,
     CYLINDER,
     ELLIPSOID,
-    ELLIPSOID_COLLINEAR,
-    ELLIPSOID_INSIDE,
-    ELLIPSOID_MAX_LINE_STEPS,
-    ELLIPSOID_MAX_PIECES,
-    ELLIPSOID_MAX_STEPS,
-    ELLIPSOID_PIECE,
-    ELLIPSOID_TANGENCY_SSQ,
-    FAN_SAMPLES,
     INSIDE_RADIUS,
     MANDATORY_WRAP,
     MAX_PATH_ITERATIONS,
-    MAX_TANGENCY_ITERATIONS,
-    NEAR_ZERO,
     NO_WRAP,
     PATH_TOLERANCE,
     SPHERE,
-    SURFACE_STEP,
     TANGENCY,
     TORUS,
     WRAPPED,
 )
 from carpus.geometry.kinematics import Kinematics, expand_coordinates, kinematics
+from carpus.geometry.osim_cylinder import wrap_cylinder
+from carpus.geometry.osim_ellipsoid import wrap_ellipsoid
+from carpus.geometry.osim_sphere import wrap_sphere
+from carpus.geometry.osim_torus import wrap_torus
 from carpus.geometry.paths import CONDITION_TOLERANCE, AbstractPathSet, PathGeometry
 
 if TYPE_CHECKING:
     from carpus.model import Model
 
 __all__ = ["OsimWrappedPathSet", "OsimWrapArrays", "CYLINDER", "SPHERE", "ELLIPSOID", "TORUS",
-           "QUADRANTS", "wrap_torus",
+           "QUADRANTS", "wrap_cylinder", "wrap_sphere", "wrap_ellipsoid", "wrap_torus",
            "BACKENDS"]
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
+
+#: Re-exported for the kernels' tests: the reference's tangency threshold and arccos.
+_REFERENCE_HELPERS = (TANGENCY, _acos)
 
 QUADRANTS = {
     "all": (0, 0), "ALL": (0, 0), "All": (0, 0),
@@ -110,765 +106,6 @@ QUADRANTS = {
 }
 MOMENT_ARM_STEP = 1e-6  # rad, central-difference step of length_gradient
 SLIDE_STEP = 1e-6  # rad or m, central-difference step of a moving point's sliding beside a wrap
-
-
-# --- small vector helpers (plain floats are much faster than tiny numpy arrays) ----------
-def _sub(a, b):
-    return (a[0] - b[0], a[1] - b[1], a[2] - b[2])
-
-
-def _add(a, b):
-    return (a[0] + b[0], a[1] + b[1], a[2] + b[2])
-
-
-def _mul(a, s):
-    return (a[0] * s, a[1] * s, a[2] * s)
-
-
-def _axpy(a, s, b):
-    """a + s * b."""
-    return (a[0] + s * b[0], a[1] + s * b[1], a[2] + s * b[2])
-
-
-def _dot(a, b):
-    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-
-
-def _cross(a, b):
-    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
-
-
-def _norm(a):
-    return math.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
-
-
-def _unit(a):
-    n = _norm(a)
-    return (a[0] / n, a[1] / n, a[2] / n) if n > 0.0 else (0.0, 0.0, 0.0)
-
-
-def _dist2(a, b):
-    d = _sub(a, b)
-    return _dot(d, d)
-
-
-def _acos(c):
-    return math.acos(max(-1.0, min(1.0, c)))
-
-
-def _sign(x):
-    return 1 if x >= 0.0 else -1
-
-
-def _closest_on_z(p):
-    return (0.0, 0.0, p[2])
-
-
-# 3x3 products summed left to right, as the compiled kernels sum them (numpy's matmul goes
-# through BLAS, whose fused multiply-adds round differently): the reference and the
-# kernels then agree to the last bit.
-def _apply(r, x):
-    """r @ x."""
-    return (r[0][0] * x[0] + r[0][1] * x[1] + r[0][2] * x[2],
-            r[1][0] * x[0] + r[1][1] * x[1] + r[1][2] * x[2],
-            r[2][0] * x[0] + r[2][1] * x[1] + r[2][2] * x[2])
-
-
-def _apply_t(r, x):
-    """r.T @ x."""
-    return (r[0][0] * x[0] + r[1][0] * x[1] + r[2][0] * x[2],
-            r[0][1] * x[0] + r[1][1] * x[1] + r[2][1] * x[2],
-            r[0][2] * x[0] + r[1][2] * x[1] + r[2][2] * x[2])
-
-
-def _matmul(a, b):
-    """a @ b (3, 3), columns as :func:`_apply`."""
-    cols = [_apply(a, (b[0][j], b[1][j], b[2][j])) for j in range(3)]
-    return tuple(tuple(cols[j][i] for j in range(3)) for i in range(3))
-
-
-def _line_line(p1, p2, p3, p4):
-    """Closest points of lines p1p2 and p3p4: (point on 1, s along p1p2 in [0,1] units, point on 2).
-
-    None when the lines are parallel.
-    """
-    d1 = _sub(p2, p1)
-    m1 = _norm(d1)
-    d2 = _sub(p4, p3)
-    m2 = _norm(d2)
-    if m1 == 0.0 or m2 == 0.0:
-        return None
-    d1 = _mul(d1, 1.0 / m1)
-    d2 = _mul(d2, 1.0 / m2)
-    c = _cross(d1, d2)
-    den = _dot(c, c)
-    if abs(den) <= 1e-13:
-        return None
-    w = _sub(p3, p1)
-    t = _dot(_cross(w, d1), c) / den  # along d2 from p3
-    s = _dot(_cross(w, d2), c) / den  # along d1 from p1
-    return _axpy(p1, s, d1), s / m1, _axpy(p3, t, d2)
-
-
-# --- cylinder ----------------------------------------------------------------------------
-def _spiral_angle(r1, r2, long_wrap):
-    """Signed angle about the axis from r1 to r2 and the signed axial rise (OpenSim 4.6).
-
-    A long wrap takes ``2 pi - angle`` of the *signed* angle, as OpenSim 4.6 does (for a
-    negative angle that is more than a full turn).
-    """
-    cross_z = r1[0] * r2[1] - r1[1] * r2[0]
-    theta = math.atan2(cross_z, r1[0] * r2[0] + r1[1] * r2[1])
-    if long_wrap:
-        theta = 2.0 * math.pi - theta
-    return theta, r2[2] - r1[2]
-
-
-def _spiral_point(r, theta, rise, sense, t):
-    """``r`` turned about the axis by ``sense t theta`` and raised by ``t rise``."""
-    ang = sense * t * theta
-    c, s = math.cos(ang), math.sin(ang)
-    return (c * r[0] - s * r[1], s * r[0] + c * r[1], r[2] + t * rise)
-
-
-def _slide_to_tangency(p, r, w):
-    """Slide contact point r along the axis (z) so that p→r meets the helix r→w tangentially.
-
-    Returns the new r, or None when p→r and r→w already make the same angle with the
-    axis to within :data:`TANGENCY`.
-    """
-    zhat = (0.0, 0.0, 1.0)
-    alpha = _acos(_dot(_unit(_sub(r, p)), zhat))
-    omega = _acos(_dot(_unit(_sub(w, r)), zhat))
-    if abs(alpha - omega) <= TANGENCY:
-        return None
-    pa = (r[0], r[1], p[2])
-    wa = (r[0], r[1], w[2])
-    hit = _line_line(p, w, pa, wa)
-    if hit is None:
-        return None
-    q = hit[2]
-    return (r[0] + 1.5 * (q[0] - r[0]), r[1] + 1.5 * (q[1] - r[1]), r[2] + 1.5 * (q[2] - r[2]))
-
-
-def _plane_hit_z(r, n, d):
-    """Intersection of the axis-parallel segment r ± 10 z with plane n·x + d = 0, or None."""
-    a = (r[0], r[1], r[2] - 10.0)
-    dot = 20.0 * n[2]
-    if abs(dot) < 1e-5:
-        return None
-    t = (-d - _dot(n, a)) / dot
-    if t < -1e-5 or t > 1.0 + 1e-5:
-        return None
-    return (a[0], a[1], a[2] + 20.0 * t)
-
-
-def wrap_cylinder(p1, p2, radius, length, axis, sign, single):
-    """OpenSim-rule wrap of segment p1→p2 (cylinder frame: axis z, centre 0).
-
-    Returns (code, r1, r2, surface length); r1, r2 are None without a wrap.
-    """
-    r2sq = radius * radius
-    if p1[0] ** 2 + p1[1] ** 2 < r2sq or p2[0] ** 2 + p2[1] ** 2 < r2sq:
-        return INSIDE_RADIUS, None, None, 0.0
-    hit = _line_line(p1, p2, (0.0, 0.0, -0.5 * length), (0.0, 0.0, 0.5 * length))
-    if hit is None:
-        return NO_WRAP, None, None, 0.0
-    near12, t12, near00 = hit
-    crosses = _dist2(near12, near00) < r2sq and 0.0 < t12 < 1.0
-    code = WRAPPED
-    if sign == 0:
-        if not crosses:
-            return NO_WRAP, None, None, 0.0
-        code = MANDATORY_WRAP
-    p11, p22 = _closest_on_z(p1), _closest_on_z(p2)
-    cands = []
-    dists = []
-    for p, pa in ((p1, p11), (p2, p22)):
-        v = _sub(p, pa)
-        dist = _norm(v)
-        v = _mul(v, 1.0 / dist) if dist > 0 else (0.0, 0.0, 0.0)
-        h = radius * (radius / dist)
-        base = _axpy(pa, h, v)
-        side = math.sqrt(max(r2sq - h * h, 0.0))
-        u = (-v[1], v[0], 0.0)  # z × v
-        cands.append((_axpy(base, side, u), _axpy(base, -side, u)))
-        dists.append(dist)
-    (r1a, r1b), (r2a, r2b) = cands
-    far_side = long_wrap = False
-    if sign != 0:
-        s1, s2 = _sign(p1[axis]), _sign(p2[axis])
-        if s1 == sign or s2 == sign:
-            if crosses:
-                code = MANDATORY_WRAP
-            elif s1 != s2 and _sign(near12[axis]) != sign:
-                code = WRAPPED
-            else:
-                return NO_WRAP, None, None, 0.0
-        r1am, r1bm, r2am, r2bm = (_sub(r1a, p11), _sub(r1b, p11), _sub(r2a, p22), _sub(r2b, p22))
-        alpha = _acos(_dot(r1am, r2bm) / (_norm(r1am) * _norm(r2bm)))
-        beta = _acos(_dot(r1bm, r2am) / (_norm(r1bm) * _norm(r2am)))
-        on1a, on1b = _sign(r1a[axis]) == sign, _sign(r1b[axis]) == sign
-        on2a, on2b = _sign(r2a[axis]) == sign, _sign(r2b[axis]) == sign
-        if (on1a and on1b and on2a) or (not on1a and on1b) or (not on1a and not on1b and on2a):
-            r1, r2, far_side = r1b, r2a, alpha <= beta
-        elif (on1a and on1b) or (on1a and not on1b) or on2b:
-            r1, r2, far_side = r1a, r2b, alpha > beta
-        elif alpha > beta:
-            r1, r2, far_side = r1a, r2b, True
-        else:
-            r1, r2, far_side = r1b, r2a, True
-        sum_musc = _add(_sub(r1, p1), _sub(r2, p2))
-        sum_r = _add(_sub(r1, p11), _sub(r2, p22))
-        long_wrap = _dot(sum_r, sum_musc) < 0.0
-    else:
-        u1a, u1b = _unit(_sub(r1a, p11)), _unit(_sub(r1b, p11))
-        u2a, u2b = _unit(_sub(r2a, p22)), _unit(_sub(r2b, p22))
-        d1, d2, d3, d4 = _dot(u1a, u2a), _dot(u1a, u2b), _dot(u1b, u2a), _dot(u1b, u2b)
-        if d1 > d2 and d1 > d3 and d1 > d4:
-            r1, r2 = r1a, r2a
-        elif d2 > d3 and d2 > d4:
-            r1, r2 = r1a, r2b
-        elif d3 > d4:
-            r1, r2 = r1b, r2a
-        else:
-            r1, r2 = r1b, r2b
-    # apex: on the cylinder, in the plane of the axis through a point of p1p2
-    t = dists[0] / (dists[0] + dists[1])
-    mpt = _axpy(p1, t, _sub(p2, p1))
-    axispt = _closest_on_z(mpt)
-    n = _unit(_cross(_unit(_sub(p1, axispt)), _unit(_sub(p2, axispt))))
-    vert = _unit((-n[1], n[0], 0.0))  # z × n
-    apex1 = _axpy(axispt, radius, vert)
-    apex2 = _axpy(axispt, -radius, vert)
-    near_first = _dist2(mpt, apex1) < _dist2(mpt, apex2)
-    apex = (apex2 if near_first else apex1) if far_side else (apex1 if near_first else apex2)
-    # slide r1, r2 along the axis onto the plane through p1, p2 and the apex
-    n = _unit(_cross(_unit(_sub(p1, apex)), _unit(_sub(p2, apex))))
-    d = -_dot(p1, n)
-    r1p = _plane_hit_z(r1, n, d)
-    if r1p is not None and (r1p[2] - p22[2]) ** 2 < (p11[2] - p22[2]) ** 2:
-        r1 = r1p
-    r2p = _plane_hit_z(r2, n, d)
-    if r2p is not None and (r2p[2] - p11[2]) ** 2 < (p22[2] - p11[2]) ** 2:
-        r2 = r2p
-    half = 0.5 * length
-    if (r1[2] < -half or r1[2] > half) and (r2[2] < -half or r2[2] > half):
-        return NO_WRAP, None, None, 0.0
-    sense = -1.0 if long_wrap else 1.0
-    for iteration in range(MAX_TANGENCY_ITERATIONS + 1):
-        theta, rise = _spiral_angle(r1, r2, long_wrap)
-        wl = math.hypot(radius * theta, rise)
-        if single or iteration == MAX_TANGENCY_ITERATIONS:
-            break
-        n_seg = max(int(wl / SURFACE_STEP), 1)
-        if n_seg < 2:
-            break
-        tt = 1.0 / n_seg
-        new1 = _slide_to_tangency(p1, r1, _spiral_point(r1, theta, rise, sense, tt))
-        r1_now = new1 if new1 is not None else r1
-        # OpenSim 4.6 builds the probe for r2 from the r1 it has just moved
-        new2 = _slide_to_tangency(p2, r2, _spiral_point(r1_now, theta, rise, sense, 1.0 - tt))
-        if new1 is None and new2 is None:
-            break
-        r1 = r1_now
-        r2 = new2 if new2 is not None else r2
-    return code, r1, r2, wl
-
-
-# --- sphere ------------------------------------------------------------------------------
-def wrap_sphere(p1, p2, radius, axis, sign):
-    """OpenSim-rule wrap of segment p1→p2 over a sphere of ``radius`` at the origin."""
-    m1, m2 = _norm(p1), _norm(p2)
-    if m1 < radius or m2 < radius:
-        return INSIDE_RADIUS, None, None, 0.0
-    ri = _sub(p1, p2)
-    mp = _mul(p2, -1.0)
-    a = _dot(ri, ri)
-    b = -2.0 * _dot(mp, ri)
-    c = _dot(mp, mp) - radius * radius
-    disc = b * b - 4.0 * a * c
-    if disc < 0.0:
-        return NO_WRAP, None, None, 0.0
-    l1 = (-b + math.sqrt(disc)) / (2.0 * a)
-    l2 = (-b - math.sqrt(disc)) / (2.0 * a)
-    if not (0.0 < l1 < 1.0) or not (0.0 < l2 < 1.0) or l1 < l2:
-        return NO_WRAP, None, None, 0.0
-    u12 = _unit(ri)
-    hp2 = _cross(u12, _unit(p2))
-    if _norm(hp2) < 1e-5:
-        # OpenSim reuses the previous pose's contact points here; carpus has no history.
-        return NO_WRAP, None, None, 0.0
-    n = _unit(hp2)
-    cands = []
-    for p, mag in ((p1, m1), (p2, m2)):
-        y = _unit(_mul(p, -1.0))
-        z = _cross(n, y)
-        ang = math.asin(radius / mag)
-        reach = mag * math.cos(ang)
-        ca, sa = math.cos(ang), math.sin(ang)
-        cands.append((_axpy(p, reach, _axpy(_mul(y, ca), -sa, z)),
-                      _axpy(p, reach, _axpy(_mul(y, ca), sa, z))))
-    (r1a, r1b), (r2a, r2b) = cands
-    u1a, u1b, u2a, u2b = _unit(r1a), _unit(r1b), _unit(r2a), _unit(r2b)
-    j1, j2, j3, j4 = _dot(u1a, u2a), _dot(u1a, u2b), _dot(u1b, u2a), _dot(u1b, u2b)
-    if j1 > j2 and j1 > j3 and j1 > j4:
-        r1, r2, o1, o2 = r1a, r2a, r1b, r2b
-    elif j2 > j3 and j2 > j4:
-        r1, r2, o1, o2 = r1a, r2b, r1b, r2a
-    elif j3 > j4:
-        r1, r2, o1, o2 = r1b, r2a, r1a, r2b
-    else:
-        r1, r2, o1, o2 = r1b, r2b, r1a, r2a
-    code = WRAPPED
-    far_side = False
-    if sign != 0:
-        s1, s2 = _sign(p1[axis]), _sign(p2[axis])
-        if s1 == sign or s2 == sign:
-            # closest point of line p1p2 to the centre
-            d = u12
-            tproj = _dot(_mul(p1, -1.0), d)  # along p2→p1 direction from p1
-            mm = _axpy(p1, tproj, d)
-            tt = -tproj  # sic: OpenSim compares this distance (m), not a fraction, with (0, 1)
-            if _dot(mm, mm) < radius * radius and 0.0 < tt < 1.0:
-                code = MANDATORY_WRAP
-            elif s1 != s2 and _sign(mm[axis]) != sign:
-                code = WRAPPED
-            else:
-                return NO_WRAP, None, None, 0.0
-        if s1 != sign or s2 != sign:
-            wax = tuple(float(sign) if i == axis else 0.0 for i in range(3))
-            sm = _unit(_add(_mul(p1, -1.0), _mul(p2, -1.0)))
-            if _dot(u1a, sm) > _dot(u1b, sm):
-                r1, o1 = r1a, r1b
-            else:
-                r1, o1 = r1b, r1a
-            if _dot(u2a, sm) > _dot(u2b, sm):
-                r2, o2 = r2a, r2b
-            else:
-                r2, o2 = r2b, r2a
-            sm = _unit(_add(_sub(r1, p1), _sub(r2, p2)))
-            if _dot(sm, wax) < 0.0:
-                r1, r2 = o1, o2
-            sm = _add(_sub(r1, p1), _sub(r2, p2))
-            sr = _add(r1, r2)
-            far_side = _dot(sr, sm) < 0.0
-    angle = _acos(_dot(_unit(r1), _unit(r2)))
-    if far_side:
-        angle = -(2.0 * math.pi - angle)  # sic: OpenSim's far-side sphere length is negative
-    return code, r1, r2, radius * angle
-
-
-# --- ellipsoid ---------------------------------------------------------------------------
-# OpenSim's WrapEllipsoid works in coordinates scaled by 3 / (sum of the semi-axes), finds
-# a "wrapping plane" through both ends and a surface point c1, moves each contact point
-# within that plane to tangency with a damped Gauss-Newton search, and measures the wrap
-# as a polyline of about 1 mm pieces traced on the ellipsoid in that plane.
-
-
-def _normalized(v):
-    """v / |v| as OpenSim forms it (multiplying by the reciprocal); zero stays zero."""
-    n = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
-    if n == 0.0:
-        return (0.0, 0.0, 0.0)
-    k = 1.0 / n
-    return (k * v[0], k * v[1], k * v[2])
-
-
-def _ellipse_nearest(a, b, u, v):
-    """Nearest point (x, y) of the ellipse (x/a)^2 + (y/b)^2 = 1 to (u, v) (Eberly's root)."""
-    on_x0 = abs(u) <= NEAR_ZERO
-    on_y0 = abs(v) <= NEAR_ZERO
-    if on_x0 and on_y0:
-        if a < b:
-            return (-a if u < 0.0 else a), v
-        return u, (-b if v < 0.0 else b)
-    a2, b2 = a * a, b * b
-    if on_x0:
-        if a >= b or abs(v) >= b - a2 / b:
-            return u, (b if v >= 0 else -b)
-        y = b2 * v / (b2 - a2)
-        k = y / b
-        return a * math.sqrt(abs(1.0 - k * k)), y
-    if on_y0:
-        if b >= a or abs(u) >= a - b2 / a:
-            return (a if u >= 0 else -a), v
-        x = a2 * u / (a2 - b2)
-        k = x / a
-        return x, b * math.sqrt(abs(1.0 - k * k))
-    au2, bv2 = a2 * (u * u), b2 * (v * v)
-    if (u / a) * (u / a) + (v / b) * (v / b) < 1.0:
-        t = 0.0
-    else:
-        t = max(a, b) * math.sqrt(u * u + v * v)
-    for _ in range(64):
-        pp, qq = t + a2, t + b2
-        pp2, qq2 = pp * pp, qq * qq
-        f = pp2 * qq2 - au2 * qq2 - bv2 * pp2
-        if abs(f) < 1e-9:
-            break
-        t -= f / (2.0 * (pp * qq * (pp + qq) - au2 * qq - bv2 * pp))
-    return a2 * u / pp, b2 * v / qq
-
-
-def _ellipsoid_nearest(dims, p, plane=-1, fallback=None):
-    """Nearest point of the ellipsoid with semi-axes ``dims`` to ``p``.
-
-    ``plane`` (0, 1, 2) solves the 2-D problem in the section through p normal to that
-    axis; -1 does so only when p lies on a coordinate plane (the one whose section has
-    the smallest semi-axes sum, as OpenSim picks it with ``sizes``). Where the 3-D root
-    search does not converge, OpenSim leaves its output untouched: ``fallback`` is returned.
-    """
-    a, b, c = dims
-    if plane < 0:
-        best = math.inf
-        for i in range(3):
-            if abs(p[i]) <= NEAR_ZERO:
-                s = 0.0
-                for j in range(3):
-                    if j != i:
-                        s += dims[j]
-                if best > s:
-                    plane, best = i, s
-    if plane == 0:
-        y, z = _ellipse_nearest(b, c, p[1], p[2])
-        return (p[0], y, z)
-    if plane == 1:
-        z, x = _ellipse_nearest(c, a, p[2], p[0])
-        return (x, p[1], z)
-    if plane == 2:
-        x, y = _ellipse_nearest(a, b, p[0], p[1])
-        return (x, y, p[2])
-    u, v, w = p
-    a2, b2, c2 = a * a, b * b, c * c
-    au2, bv2, cw2 = a2 * (u * u), b2 * (v * v), c2 * (w * w)
-    if (u / a) * (u / a) + (v / b) * (v / b) + (w / c) * (w / c) < 1.0:
-        t = 0.0
-    else:
-        t = max(a, b, c) * math.sqrt(u * u + v * v + w * w)
-    for _ in range(64):
-        pp, qq, rr = t + a2, t + b2, t + c2
-        pp2, qq2, rr2 = pp * pp, qq * qq, rr * rr
-        f = pp2 * qq2 * rr2 - au2 * qq2 * rr2 - bv2 * pp2 * rr2 - cw2 * pp2 * qq2
-        if abs(f) < 1e-9:
-            return (a2 * u / pp, b2 * v / qq, c2 * w / rr)
-        pq, pr, qr = pp * qq, pp * rr, qq * rr
-        fp = 2.0 * (pp * qq * rr * (qr + pr + pq) - au2 * qr * (qq + rr) - bv2 * pr * (pp + rr)
-                    - cw2 * pq * (pp + qq))
-        t -= f / fp
-    return fallback
-
-
-def _solve4(m, scale, v):
-    """``scale * inv(m) @ v / 16`` with ``inv`` by Gauss-Jordan elimination in row order.
-
-    Rows are swapped only for a zero pivot (OpenSim's ``Mtx::Invert`` does the same, so
-    the rounding follows it). None when ``m`` is singular.
-    """
-    n = 4
-    a = [row[:] for row in m]
-    inv = [[1.0 if i == j else 0.0 for j in range(n)] for i in range(n)]
-    for r in range(n - 1):
-        if a[r][r] == 0.0:
-            swap = next((i for i in range(r + 1, n) if a[i][r] != 0.0), None)
-            if swap is None:
-                return None
-            a[r], a[swap] = a[swap], a[r]
-            inv[r], inv[swap] = inv[swap], inv[r]
-        for i in range(r + 1, n):
-            if a[i][r] == 0.0:
-                continue
-            k = a[i][r] / a[r][r]
-            a[i][r] = 0.0
-            for j in range(r + 1, n):
-                a[i][j] -= a[r][j] * k
-            for j in range(n):
-                inv[i][j] -= inv[r][j] * k
-    for r in range(n - 1, -1, -1):
-        if a[r][r] == 0.0:
-            return None
-        k = 1.0 / a[r][r]
-        inv[r] = [x * k for x in inv[r]]
-        for i in range(r - 1, -1, -1):
-            k2 = a[i][r]
-            if k2 != 0.0:
-                inv[i] = [x - y * k2 for x, y in zip(inv[i], inv[r], strict=True)]
-    out = []
-    for i in range(n):
-        acc = 0.0
-        for j in range(n):
-            acc += scale * inv[i][j] * v[j] / 16.0
-        out.append(acc)
-    return out
-
-
-def _tangency_residual(r, d, p, a, a2, vs, vs4):
-    """Residuals of: r in the plane, r on the ellipsoid, tangent plane at r through p."""
-    n = (2.0 * r[0] / a2[0], 2.0 * r[1] / a2[1], 2.0 * r[2] / a2[2])
-    x, y, z = r[0] / a[0], r[1] / a[1], r[2] / a[2]
-    e = (vs[0] * r[0] + vs[1] * r[1] + vs[2] * r[2] + vs4,
-         -1.0 + x * x + y * y + z * z,
-         n[0] * r[0] + n[1] * r[1] + n[2] * r[2] + d,
-         n[0] * p[0] + n[1] * p[1] + n[2] * p[2] + d)
-    return e, e[0] * e[0] + e[1] * e[1] + e[2] * e[2] + e[3] * e[3]
-
-
-def _ellipsoid_tangent(pe, r, p, a, vs, vs4):
-    """Move r (on the ellipsoid, in plane vs·x + vs4 = 0) until p→r is tangent there.
-
-    OpenSim's search: unknowns r and the tangent plane's offset d; Levenberg-style
-    damping (alpha x4 while the residual does not drop, /8 after), then a step-doubling
-    line search; each step damped by 1 - cos^100 of the angle between p→r and p→centre.
-    """
-    if abs(pe) < ELLIPSOID_INSIDE:
-        return p
-    a2 = (a[0] * a[0], a[1] * a[1], a[2] * a[2])
-    r = list(r)
-    d = -(2.0 * r[0] / a2[0] * r[0] + 2.0 * r[1] / a2[1] * r[1] + 2.0 * r[2] / a2[2] * r[2])
-    e, ssq = _tangency_residual(r, d, p, a, a2, vs, vs4)
-    ssq_old = ssq
-    alpha = 0.01
-    pc = _normalized(p)
-    jp = (2.0 * p[0] / a2[0], 2.0 * p[1] / a2[1], 2.0 * p[2] / a2[2])
-    for _ in range(ELLIPSOID_MAX_STEPS):
-        if not ssq > ELLIPSOID_TANGENCY_SSQ:
-            break
-        # rows: unknowns (r0, r1, r2, d); columns: residuals
-        jac = [[vs[i], 2.0 * r[i] / a2[i], 2.0 * (2.0 * r[i]) / a2[i], jp[i]] for i in range(3)]
-        jac.append([0.0, 0.0, 1.0, 1.0])
-        pr = _normalized((p[0] - r[0], p[1] - r[1], p[2] - r[2]))
-        cos_pc = pr[0] * pc[0] + pr[1] * pc[1] + pr[2] * pc[2]
-        damp = 1.0 - cos_pc ** 100 if cos_pc > 0.1 else 1.0
-        g = [-(jac[i][0] * e[0]) - jac[i][1] * e[1] - jac[i][2] * e[2] - jac[i][3] * e[3]
-             for i in range(4)]
-        h = [[jac[i][0] * jac[j][0] + jac[i][1] * jac[j][1] + jac[i][2] * jac[j][2]
-              + jac[i][3] * jac[j][3] for j in range(4)] for i in range(4)]
-        diag = [h[i][i] for i in range(4)]
-        step = [0.0, 0.0, 0.0, 0.0]
-        k = 0
-        while ssq >= ssq_old and k < ELLIPSOID_MAX_LINE_STEPS:
-            for i in range(4):
-                h[i][i] = diag[i] * (1.0 + alpha)
-            sol = _solve4(h, damp, g)
-            if sol is not None:
-                step = sol
-            r = [r[0] + step[0], r[1] + step[1], r[2] + step[2]]
-            d += step[3]
-            ssq_old = ssq
-            e, ssq = _tangency_residual(r, d, p, a, a2, vs, vs4)
-            alpha *= 4.0
-            k += 1
-        alpha /= 8.0
-        scale = 0.5
-        k = 0
-        while ssq <= ssq_old and k < ELLIPSOID_MAX_LINE_STEPS:
-            scale *= 2.0
-            r = [r[0] + step[0] * scale, r[1] + step[1] * scale, r[2] + step[2] * scale]
-            d += step[3] * scale
-            ssq_old = ssq
-            e, ssq = _tangency_residual(r, d, p, a, a2, vs, vs4)
-            k += 1
-        r = [r[0] - step[0] * scale, r[1] - step[1] * scale, r[2] - step[2] * scale]
-        d -= step[3] * scale
-        e, ssq = _tangency_residual(r, d, p, a, a2, vs, vs4)
-        ssq_old = ssq
-    return tuple(r)
-
-
-def _ellipsoid_surface(r1, r2, a, vs, vs4, far_side, factor):
-    """Polyline from r1 to r2 over the ellipsoid in the plane vs·x + vs4 = 0, and its length.
-
-    Points are rays from a0 (where the plane meets the axis most normal to it) at even
-    angle steps, each pushed out to the surface.
-    """
-    chord = _norm(_sub(r1, r2)) / factor  # m
-    if chord < ELLIPSOID_PIECE:
-        return [r1, r2], chord * factor
-    n_pieces = min(int(chord / ELLIPSOID_PIECE), ELLIPSOID_MAX_PIECES)
-    k = 0
-    for i in (1, 2):
-        if abs(vs[i]) > abs(vs[k]):
-            k = i
-    a0 = [0.0, 0.0, 0.0]
-    a0[k] = -vs4 / vs[k]
-    u1 = _normalized(_sub(r1, a0))
-    u2 = _normalized(_sub(r2, a0))
-    cos0 = _dot(u1, u2)
-    if not -1.0 <= cos0 <= 1.0:
-        return [r1, r2], math.nan  # OpenSim's acos gives NaN here, and so its length
-    phi0 = math.acos(cos0)
-    dphi = -(2.0 * math.pi - phi0) / n_pieces if far_side else phi0 / n_pieces
-    ez = _normalized(_cross(u1, u2))
-    ey = _cross(ez, u1)
-    f2 = (a0[0] / a[0], a0[1] / a[1], a0[2] / a[2])
-    cc = _dot(f2, f2) - 1.0
-    pts = [r1]
-    for i in range(n_pieces - 1):
-        phi = (i + 1) * dphi
-        c, s = math.cos(phi), math.sin(phi)
-        ray = (u1[0] * c + ey[0] * s, u1[1] * c + ey[1] * s, u1[2] * c + ey[2] * s)
-        f1 = (ray[0] / a[0], ray[1] / a[1], ray[2] / a[2])
-        aa = _dot(f1, f1)
-        bb = 2.0 * _dot(f1, f2)
-        disc = bb * bb - 4.0 * aa * cc
-        if disc < 0.0:
-            return [r1, r2], math.nan  # as OpenSim's sqrt: the length is NaN
-        reach = (-bb + math.sqrt(disc)) / (2.0 * aa)
-        pts.append((a0[0] + reach * ray[0], a0[1] + reach * ray[1], a0[2] + reach * ray[2]))
-    pts.append(r2)
-    length = 0.0
-    for p, q in zip(pts[:-1], pts[1:], strict=True):
-        length += _norm(_sub(q, p))
-    return pts, length
-
-
-def wrap_ellipsoid(p1, p2, dims, axis, sign, method="hybrid"):
-    """OpenSim-rule wrap of segment p1→p2 over the ellipsoid of semi-axes ``dims`` at the origin.
-
-    ``method`` is the path wrap's ``hybrid``, ``midpoint`` or ``axial``. Returns
-    (code, r1, r2, surface length); an ellipsoid wrap is always *mandatory*.
-    """
-    factor = 3.0 / (dims[0] + dims[1] + dims[2])
-    a = (dims[0] * factor, dims[1] * factor, dims[2] * factor)
-    p1 = (p1[0] * factor, p1[1] * factor, p1[2] * factor)
-    p2 = (p2[0] * factor, p2[1] * factor, p2[2] * factor)
-    p1e, p2e = -1.0, -1.0
-    for i in range(3):
-        p1e += (p1[i] / a[i]) * (p1[i] / a[i])
-        p2e += (p2[i] / a[i]) * (p2[i] / a[i])
-    if p1e < -ELLIPSOID_INSIDE or p2e < -ELLIPSOID_INSIDE:
-        return INSIDE_RADIUS, None, None, 0.0
-    d12 = _sub(p1, p2)
-    if abs(_dot(_normalized(p1), _normalized(p2)) - 1.0) < ELLIPSOID_COLLINEAR:
-        return NO_WRAP, None, None, 0.0
-    f1 = (d12[0] / a[0], d12[1] / a[1], d12[2] / a[2])
-    f2 = (p2[0] / a[0], p2[1] / a[1], p2[2] / a[2])
-    qa, qb, qc = _dot(f1, f1), 2.0 * _dot(f1, f2), _dot(f2, f2) - 1.0
-    disc = qb * qb - 4.0 * qa * qc
-    if disc < 0.0:
-        return NO_WRAP, None, None, 0.0
-    l1 = (-qb + math.sqrt(disc)) / (2.0 * qa)
-    l2 = (-qb - math.sqrt(disc)) / (2.0 * qa)
-    if not (0.0 < l1 < 1.0) or not (0.0 < l2 < 1.0):
-        return NO_WRAP, None, None, 0.0
-    # entry and exit of the chord
-    r1 = _axpy(p2, l1, d12)
-    r2 = _axpy(p2, l2, d12)
-    chord = _sub(r2, r1)
-    # c1, the surface point that fixes the wrapping plane
-    mu = [abs(x) for x in _normalized(d12)]
-    t = [0.0, 0.0, 0.0]
-    sv_axis = [None, None, None]
-    c1_axis = [None, None, None]
-    for i in range(3):
-        if chord[i] == 0.0:
-            t[i] = math.nan  # the chord is parallel to this axis' zero plane: never chosen
-            continue
-        t[i] = -r1[i] / chord[i]
-        sv_axis[i] = _axpy(r1, t[i], chord)
-        c1_axis[i] = _ellipsoid_nearest(a, sv_axis[i], i)
-    best = 0
-    for i in (1, 2):
-        if mu[i] > mu[best]:
-            best = i
-    fan_weight = -math.inf
-    c1 = sv = None
-    if method in ("hybrid", "axial"):
-        if method == "hybrid" and mu[best] > BLEND_LOW:
-            tb = t[best]
-            s = 1.0
-            if tb < 0.0 or tb > 1.0:
-                s = 0.0
-            elif tb < AXIAL_EDGE_BLEND:
-                s = tb / AXIAL_EDGE_BLEND
-            elif tb > 1.0 - AXIAL_EDGE_BLEND:
-                s = (1.0 - tb) / AXIAL_EDGE_BLEND
-            if s < 1.0:
-                mu[best] = BLEND_LOW + s * (mu[best] - BLEND_LOW)
-        if method == "axial" or mu[best] > BLEND_LOW:
-            c1, sv = c1_axis[best], sv_axis[best]
-        if method == "hybrid" and mu[best] < BLEND_HIGH:
-            # the "fan": mean direction from chord points to their nearest surface points
-            mid = _axpy(r1, 0.5, chord)
-            acc = [0.0, 0.0, 0.0]
-            near = c1_axis[0] or (0.0, 0.0, 0.0)
-            for i in range(1, FAN_SAMPLES - 1):
-                x = _axpy(r1, i / FAN_SAMPLES, chord)
-                near = _ellipsoid_nearest(a, x, -1, near)
-                blade = _normalized(_sub(near, x))
-                acc[0] += blade[0]
-                acc[1] += blade[1]
-                acc[2] += blade[2]
-            fan_pt = _add(mid, _normalized(acc))
-            if mu[best] <= BLEND_LOW:
-                c1 = _ellipsoid_nearest(a, fan_pt, -1, c1)
-                sv = mid
-                fan_weight = 1.0
-            else:
-                w = (mu[best] - BLEND_LOW) / (BLEND_HIGH - BLEND_LOW)
-                fan_c1 = _ellipsoid_nearest(a, fan_pt, -1, c1_axis[1] or near)
-                mixed = tuple(w * c1[i] + (1.0 - w) * fan_c1[i] for i in range(3))
-                sv = tuple(w * sv[i] + (1.0 - w) * mid[i] for i in range(3))
-                c1 = _ellipsoid_nearest(a, mixed, -1, c1)
-                fan_weight = 1.0 - w
-    else:  # midpoint
-        sv = _axpy(r1, 0.5, _sub(r2, r1))
-        c1 = _ellipsoid_nearest(a, sv, -1, (0.0, 0.0, 0.0))
-    if c1 is None:
-        return NO_WRAP, None, None, 0.0
-    if method != "axial" or 0.0 < t[best] < 1.0:
-        r1 = r2 = c1
-    if sign != 0 and _sign(c1[axis]) != sign:
-        flipped = list(c1)
-        flipped[axis] = -c1[axis]
-        r1 = r2 = tuple(flipped)
-        c1 = r1
-        # OpenSim's "no fan used" test compares -inf with -inf and never fires, so a
-        # flip without the fan keeps the mirrored point
-        if fan_weight > 0.0:
-            fan_weight = min(fan_weight, 1.0)
-            mid_axis = (-flipped[axis] + flipped[axis]) / 2.0
-            flipped[axis] = flipped[axis] + fan_weight * (mid_axis - flipped[axis])
-            c1 = _ellipsoid_nearest(a, tuple(flipped), -1, tuple(flipped))
-    vs = _normalized(_cross(d12, _sub(p1, c1)))
-    vs4 = -_dot(vs, c1)
-    r1 = _ellipsoid_tangent(p1e, r1, p1, a, vs, vs4)
-    r2 = _ellipsoid_tangent(p2e, r2, p2, a, vs, vs4)
-    pts, length = _ellipsoid_surface(r1, r2, a, vs, vs4, False, factor)
-    if sign != 0 and len(pts) > 2:
-        out1 = _dot(_normalized(_sub(p1, r1)), _normalized(_sub(pts[1], r1)))
-        out2 = _dot(_normalized(_sub(p2, r2)), _normalized(_sub(pts[-2], r2)))
-        if out1 > 0.0 or out2 > 0.0:  # wrapped the wrong way: go round the far side
-            pts, length = _ellipsoid_surface(r1, r2, a, vs, vs4, True, factor)
-    return (MANDATORY_WRAP, (r1[0] / factor, r1[1] / factor, r1[2] / factor),
-            (r2[0] / factor, r2[1] / factor, r2[2] / factor), length / factor)
-
-
-def wrap_torus(p1, p2, inner, outer, axis, sign, single):
-    """OpenSim's ``WrapTorus`` rules for the segment p1 -> p2 (torus frame, m).
-
-    The torus lies in its frame's xy plane: a tube of radius ``inner`` (m) around a
-    circle of radius ``outer`` (m) centred on the z axis. As OpenSim 4.6
-    (``WrapTorus::wrapLine`` and ``findClosestPoint``, WrapTorus.cpp): the line point
-    nearest the circle is sought by MINPACK's ``lmdif`` from each end (OpenSim's
-    tolerances 1e-4, so the point is OpenSim's approximate one, not the exact
-    nearest), the quadrant picks one of the two (or none: no wrap), and a cylinder of
-    radius ``inner`` tangent to the circle at the matching circle point, its +x side
-    toward the torus axis, is wrapped with OpenSim's cylinder rules
-    (:func:`wrap_cylinder`'s, length 10 km). The result is always ``WRAPPED`` once
-    a circle point is found, with NaN tangent points if the cylinder wraps nothing
-    (OpenSim's unset result), which never wins the path's choice of segment.
-
-    Returns (code, r1 (3,), r2 (3,), surface length m). This is the compiled scalar
-    rule (:func:`carpus.geometry._osim_wrap_kernels.torus`), the same in both backends.
-
-    Departures: OpenSim builds the cylinder frame's rotation through a quaternion
-    (SimTK's ``Rotation(Mat33)``); here the orthonormal matrix is used as it is, a
-    difference of about 1e-16 in the rotation.
-    """
-    code, r1, r2, wl = _k.torus(tuple(map(float, p1)), tuple(map(float, p2)), float(inner),
-                                float(outer), int(axis), int(sign), bool(single))
-    return int(code), r1, r2, float(wl)
 
 
 # --- path --------------------------------------------------------------------------------
@@ -1555,10 +792,10 @@ def compile_osim_wrapped_paths(spec, rows, coord_index, seg_index) -> OsimWrappe
     from carpus.geometry.functions import AbstractFunction
     from carpus.spec import (
         MovingPathPointSpec,
-        OsimWrapCylinderSpec,
         OsimWrapEllipsoidSpec,
         OsimWrapSphereSpec,
         OsimWrapTorusSpec,
+        WrapCylinderSpec,
     )
 
     ranges = {c.name: c.range for c in spec.coordinates}
@@ -1635,7 +872,11 @@ def compile_osim_wrapped_paths(spec, rows, coord_index, seg_index) -> OsimWrappe
             raise SpecError(f"OpenSim wrap object {name!r}: unknown segment {w.segment!r}")
         if w.quadrant not in QUADRANTS:
             raise SpecError(f"OpenSim wrap object {name!r}: unknown quadrant {w.quadrant!r}")
-        if isinstance(w, OsimWrapCylinderSpec):
+        if isinstance(w, WrapCylinderSpec):
+            if w.rule != "opensim":
+                raise SpecError(f"OpenSim wrap object {name!r}: a cylinder here must have "
+                                f"rule 'opensim'; got {w.rule!r} (carpus's exact cylinders go "
+                                "in wrap_cylinders)")
             kinds.append(CYLINDER)
             size = (w.radius, w.length, 0.0)
         elif isinstance(w, OsimWrapSphereSpec):

@@ -66,9 +66,9 @@ from carpus.io.atomic import atomic_path
 from carpus.spec import (
     ModelSpec,
     MovingPathPointSpec,
-    OsimWrapCylinderSpec,
     OsimWrapSphereSpec,
     PointPathSpec,
+    WrapCylinderSpec,
 )
 
 __all__ = ["write_mjcf", "mjcf_document", "mujoco_path_geometry", "one_cylinder_per_piece",
@@ -217,7 +217,7 @@ def _osim_wrap_plan(spec: ModelSpec) -> tuple[dict[str, dict[int, str]], list[st
             o = objects.get(w.object)
             if o is None:
                 raise SpecError(f"write_mjcf: muscle {m.name!r}: unknown wrap object {w.object!r}")
-            if not isinstance(o, (OsimWrapCylinderSpec, OsimWrapSphereSpec)):
+            if not isinstance(o, (WrapCylinderSpec, OsimWrapSphereSpec)):
                 left_out.append(f"{m.name}: {type(o).__name__.removeprefix('Osim').removesuffix('Spec')} {o.name}")
                 continue
             if not o.active:
@@ -234,7 +234,7 @@ def _osim_wrap_plan(spec: ModelSpec) -> tuple[dict[str, dict[int, str]], list[st
             i = model.segment(o.segment)
             centre = world(o.segment, o.translation)
             axis = (np.einsum("nij,j->ni", kin.rotation[:, i], rot[:, 2])
-                    if isinstance(o, OsimWrapCylinderSpec) else None)
+                    if isinstance(o, WrapCylinderSpec) else None)
             gaps = [float(np.min(_segment_distance(pts[k], pts[k + 1], centre, axis))) for k in candidates]
             pieces[candidates[int(np.argmin(gaps))]] = o.name
         if pieces:
@@ -370,7 +370,7 @@ def mjcf_document(spec: ModelSpec, *, cylinders: str | None = None,
         rot = np.asarray(o.rotation, dtype=np.float64)
         centre = np.asarray(o.translation, dtype=np.float64)
         el = bodies[o.segment]
-        if isinstance(o, OsimWrapCylinderSpec):
+        if isinstance(o, WrapCylinderSpec):
             etree.SubElement(el, "geom", name=o.name, type="cylinder", pos=_nums(centre), quat=_nums(_quat(rot)),
                              size=_nums([o.radius, 0.5 * o.length]), contype="0", conaffinity="0",
                              group="3", mass="0")
@@ -380,7 +380,7 @@ def mjcf_document(spec: ModelSpec, *, cylinders: str | None = None,
         q = o.quadrant.strip().lower()
         if q != "all" and q.lstrip("+-") in ("x", "y", "z"):
             k = "xyz".index(q.lstrip("+-"))
-            if not (isinstance(o, OsimWrapCylinderSpec) and k == 2):  # along a cylinder's axis: no side
+            if not (isinstance(o, WrapCylinderSpec) and k == 2):  # along a cylinder's axis: no side
                 sign = -1.0 if q.startswith("-") else 1.0
                 etree.SubElement(el, "site", name=f"{o.name}_side",
                                  pos=_nums(centre + SIDE_SITE_DISTANCE * o.radius * sign * rot[:, k]))

@@ -80,7 +80,6 @@ from carpus.spec import (
     MovingPathPointSpec,
     MuscleSpec,
     OsimPathWrapSpec,
-    OsimWrapCylinderSpec,
     OsimWrapEllipsoidSpec,
     OsimWrapSphereSpec,
     OsimWrapTorusSpec,
@@ -89,6 +88,7 @@ from carpus.spec import (
     PointPathSpec,
     PolynomialPathSpec,
     SegmentSpec,
+    WrapCylinderSpec,
 )
 
 __all__ = ["MUSCLE_TYPES", "OsimWarning", "read_osim"]
@@ -858,7 +858,8 @@ class _Reader:
                 radius, length = self.number(el, "radius", 1.0), self.number(el, "length", 1.0)
                 if not (radius > 0 and length >= 0):
                     raise self.fail(el, f"radius must be > 0 and length >= 0; got {radius}, {length}")
-                out.append(OsimWrapCylinderSpec(el.get("name"), frame.body, radius, length, **common))
+                out.append(WrapCylinderSpec(el.get("name"), frame.body, radius=radius, length=length,
+                                             rule="opensim", **common))
             elif el.tag == "WrapTorus":
                 inner = self.number(el, "inner_radius", 0.01)  # OpenSim's defaults
                 outer = self.number(el, "outer_radius", 0.05)

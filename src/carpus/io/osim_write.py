@@ -86,13 +86,13 @@ from carpus.spec import (
     HingeSpec,
     ModelSpec,
     MovingPathPointSpec,
-    OsimWrapCylinderSpec,
     OsimWrapEllipsoidSpec,
     OsimWrapSphereSpec,
     OsimWrapTorusSpec,
     PointPathSpec,
     PolynomialPathSpec,
     SegmentSpec,
+    WrapCylinderSpec,
 )
 
 __all__ = ["CYLINDER_LENGTH", "DEFAULT_MUSCLE_TYPE", "OsimExportWarning", "write_osim"]
@@ -500,7 +500,7 @@ class _Writer:
     def wrap_object(self, obj: Any) -> None:
         if obj.segment not in self.wrap_sets:
             raise SpecError(f"wrap object {obj.name!r}: unknown segment {obj.segment!r}")
-        tag = {OsimWrapCylinderSpec: "WrapCylinder", OsimWrapEllipsoidSpec: "WrapEllipsoid",
+        tag = {WrapCylinderSpec: "WrapCylinder", OsimWrapEllipsoidSpec: "WrapEllipsoid",
                OsimWrapSphereSpec: "WrapSphere", OsimWrapTorusSpec: "WrapTorus"}.get(type(obj))
         if tag is None:
             raise SpecError(f"wrap object {obj.name!r}: {type(obj).__name__} cannot be written to .osim")

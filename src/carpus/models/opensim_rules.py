@@ -23,25 +23,26 @@ import dataclasses
 import numpy as np
 
 from carpus.errors import SpecError
-from carpus.spec import ModelSpec, OsimPathWrapSpec, OsimWrapCylinderSpec, PointPathSpec, WrapCylinderSpec
+from carpus.spec import ModelSpec, OsimPathWrapSpec, PointPathSpec, WrapCylinderSpec
 
 __all__ = ["with_opensim_wraps", "opensim_cylinder", "CYLINDER_LENGTH"]
 
 CYLINDER_LENGTH = 1.0  # m; carpus cylinders are infinite, OpenSim's have a length
 
 
-def opensim_cylinder(cyl: WrapCylinderSpec) -> OsimWrapCylinderSpec:
+def opensim_cylinder(cyl: WrapCylinderSpec) -> WrapCylinderSpec:
     """The OpenSim cylinder for a carpus one: axis z, the carpus ``side`` as its ``+x`` quadrant.
 
     Parameters
     ----------
     cyl : WrapCylinderSpec
-        carpus's infinite cylinder (point and axis in its segment frame, m).
+        carpus's infinite cylinder (``rule="carpus"``: point and axis in its segment
+        frame, m).
 
     Returns
     -------
-    OsimWrapCylinderSpec
-        Same name, segment, radius and axis; centred on ``cyl.point``; wrap-frame x
+    WrapCylinderSpec
+        With ``rule="opensim"``: same name, segment, radius and axis; centred on ``cyl.point``; wrap-frame x
         along ``side`` made normal to the axis; length :data:`CYLINDER_LENGTH`.
 
     Raises
@@ -57,8 +58,8 @@ def opensim_cylinder(cyl: WrapCylinderSpec) -> OsimWrapCylinderSpec:
         raise SpecError(f"wrap cylinder {cyl.name!r}: side must not be parallel to the axis")
     x /= np.linalg.norm(x)
     rotation = np.column_stack([x, np.cross(z, x), z])  # cylinder frame -> segment frame
-    return OsimWrapCylinderSpec(
-        name=cyl.name, segment=cyl.segment, radius=float(cyl.radius), length=CYLINDER_LENGTH,
+    return WrapCylinderSpec(
+        rule="opensim", name=cyl.name, segment=cyl.segment, radius=float(cyl.radius), length=CYLINDER_LENGTH,
         rotation=tuple(tuple(float(v) for v in row) for row in rotation),  # type: ignore[arg-type]
         translation=tuple(float(v) for v in cyl.point),  # type: ignore[arg-type]
         quadrant="+x",

@@ -59,7 +59,6 @@ from carpus.spec import (
     ModelSpec,
     MovingPathPointSpec,
     MuscleSpec,
-    OsimWrapCylinderSpec,
     OsimWrapEllipsoidSpec,
     OsimWrapSphereSpec,
     PathPointSpec,
@@ -289,7 +288,7 @@ def _scale_osim_wrap(w: Any, s: FloatArray) -> Any:
     axes = np.asarray(w.rotation, dtype=np.float64)  # columns: the object's axes in the segment frame
     along = np.linalg.norm(axes * s[:, None], axis=0)
     translation = _mul(w.translation, s)
-    if isinstance(w, OsimWrapCylinderSpec):
+    if isinstance(w, WrapCylinderSpec):
         return dataclasses.replace(w, translation=translation, radius=w.radius * 0.5 * float(along[0] + along[1]),
                                    length=w.length * float(along[2]))
     if isinstance(w, OsimWrapSphereSpec):

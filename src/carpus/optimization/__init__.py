@@ -6,16 +6,9 @@ from typing import TYPE_CHECKING
 
 from carpus._lazy import lazy_exports
 
-#: Module -> the public names it defines, imported on first use (PEP 562).
-_EXPORTS: dict[str, tuple[str, ...]] = {
-    "carpus.optimization.qp": ("AbstractQPSolver", "ClarabelSolver", "OsqpSolver",
-                               "ProxsuiteSolver", "QPBatch", "QPBatchResult", "QPStatus",
-                               "solver_by_name"),
-    "carpus.optimization.static": ("JointReactionLimits", "StaticOptimizationProblem",
-                                   "StaticOptimizationResult", "static_optimization"),
-}
-
-__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS, globals())
+#: The public names are imported on first use (PEP 562), from the modules that the
+#: ``if TYPE_CHECKING:`` imports below name.
+__getattr__, __dir__ = lazy_exports(__name__, globals())
 
 if TYPE_CHECKING:
     from carpus.optimization.qp import (
@@ -35,17 +28,17 @@ if TYPE_CHECKING:
         static_optimization,
     )
 
-__all__ = [
-    "AbstractQPSolver",
-    "ClarabelSolver",
-    "OsqpSolver",
-    "ProxsuiteSolver",
-    "QPBatch",
-    "QPBatchResult",
-    "QPStatus",
-    "solver_by_name",
-    "JointReactionLimits",
-    "StaticOptimizationProblem",
-    "StaticOptimizationResult",
-    "static_optimization",
-]
+    __all__ = [
+        "AbstractQPSolver",
+        "ClarabelSolver",
+        "OsqpSolver",
+        "ProxsuiteSolver",
+        "QPBatch",
+        "QPBatchResult",
+        "QPStatus",
+        "solver_by_name",
+        "JointReactionLimits",
+        "StaticOptimizationProblem",
+        "StaticOptimizationResult",
+        "static_optimization",
+    ]

@@ -12,17 +12,9 @@ from typing import TYPE_CHECKING
 
 from carpus._lazy import lazy_exports
 
-#: Module -> the public names it defines, imported on first use (PEP 562).
-_EXPORTS: dict[str, tuple[str, ...]] = {
-    "carpus.study.analysis": ("StudyReport", "analyse"),
-    "carpus.study.definition": ("Distribution", "Parameter", "StudyDefinition", "parse_study",
-                                "read_study"),
-    "carpus.study.runner": ("ResourceEstimate", "RunSummary", "check_resources",
-                            "estimate_resources", "run_study"),
-    "carpus.study.store": ("StudyLock", "StudyStore", "StudyWarning"),
-}
-
-__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS, globals())
+#: The public names are imported on first use (PEP 562), from the modules that the
+#: ``if TYPE_CHECKING:`` imports below name.
+__getattr__, __dir__ = lazy_exports(__name__, globals())
 
 if TYPE_CHECKING:
     from carpus.study.analysis import StudyReport, analyse
@@ -42,7 +34,7 @@ if TYPE_CHECKING:
     )
     from carpus.study.store import StudyLock, StudyStore, StudyWarning
 
-__all__ = ["Distribution", "Parameter", "StudyDefinition", "parse_study", "read_study",
-           "RunSummary", "run_study", "ResourceEstimate", "check_resources",
-           "estimate_resources", "StudyStore", "StudyLock", "StudyWarning", "StudyReport",
-           "analyse"]
+    __all__ = ["Distribution", "Parameter", "StudyDefinition", "parse_study", "read_study",
+               "RunSummary", "run_study", "ResourceEstimate", "check_resources",
+               "estimate_resources", "StudyStore", "StudyLock", "StudyWarning", "StudyReport",
+               "analyse"]
