@@ -8,7 +8,9 @@ without a ``MovingPathPoint``, tori included. For the 17 with one, OpenSim's
 ``computeMomentArm`` leaves out a moving point's sliding on pieces whose two ends
 are on one body, so it is not ``-dL/dq`` there (up to 2.4 cm off, measured); carpus
 gives ``-dL/dq``, checked here by central differences on the one whose path has no
-wrap (APL); beside a wrap in ``test_osim_mobl_moment_arms.py`` (500 poses).
+wrap (APL); beside a wrap in ``test_osim_mobl_moment_arms.py`` (500 poses). Lines of
+action (``muscle_wrenches_on``) over tori and the other wraps do the moment arms' virtual
+work about the elbow and the forearm.
 
 Measured (seed 0, 100 poses for lengths, 24 for moment arms): lengths within
 2.3e-11 m of OpenSim (TMIN; the torus muscles within 6e-14 m); moment arms of the
@@ -118,3 +120,32 @@ def test_mobl_moment_arms_match_opensim_where_its_formula_is_exact(mobl, tmp_pat
                        - carpus.length(model, poses - dq)[:, plain]) / (2 * h)
     err = np.max(np.abs(g.moment_arms[:, plain] - fd))
     assert err <= 1.8e-9, err  # measured 1.8e-10
+
+
+@pytest.mark.parametrize(("segment", "coordinate"), [("ulna", "elbow_flexion"), ("radius", "pro_sup")])
+def test_mobl_lines_of_action_do_the_moment_arms_work(mobl, segment, coordinate):
+    """Lines of action over tori (and the other wraps): the wrench of a unit tension on
+    the subtree a coordinate turns rigidly (no coupler follows elbow_flexion or pro_sup),
+    dotted with that subtree's twist per unit speed, is the generalised force, i.e. the
+    moment arm (checked against OpenSim's computeMomentArm above). Exactly so for the
+    muscles without moving points (a sliding point's generalised force has no wrench)
+    and with one path wrap: with several, OpenSim's directions are those of the contact
+    points first seen in a pose, which a later pass may move, and a piece inside the
+    subtree then does work (ECRL 1.3e-5 m, PQ 3.3e-6 m, measured; as in OpenSim)."""
+    from carpus.geometry.kinematics import kinematics
+    from carpus.geometry.paths import muscle_wrenches_on
+
+    _, spec, model = mobl
+    poses = _poses(model, 30, seed=2)
+    force, moment = muscle_wrenches_on(model, poses, segment)
+    kin = kinematics(model, poses)
+    k, j = model.segment(segment), model.coordinate(coordinate)
+    work = (np.einsum("pmi,pi->pm", force, kin.linear_jacobian[:, k, :, j])
+            + np.einsum("pmi,pi->pm", moment, kin.angular_jacobian[:, k, :, j]))
+    arms = carpus.path_geometry(model, poses).moment_arms[..., j]
+    single = [model.muscle(m.name) for m in spec.muscles if len(m.path.osim_wraps) <= 1
+              and not any(isinstance(p, MovingPathPointSpec) for p in m.path.points)]
+    assert {"ECRB", "ECU"} <= {model.muscle_names[i] for i in single}  # one torus each
+    assert np.max(np.abs(arms[:, single])) > 0.01
+    err = np.max(np.abs(work[:, single] - arms[:, single]))
+    assert err <= 1e-15, err  # measured 1.6e-16 m (elbow_flexion), 8.3e-17 m (pro_sup)

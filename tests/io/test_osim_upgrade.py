@@ -345,10 +345,11 @@ def test_lengths_and_moment_arms_match_opensim(tmp_path, monkeypatch, case):
     monkeypatch.chdir(tmp_path)
     pytest.importorskip("opensim")
     err = upgrade_errors(tmp_path, case)
-    assert err["length"] <= 1e-12  # measured: 3e-16 m
-    assert err["arms"] <= 1e-12  # measured: 1e-15 m
+    # measured over the three cases: lengths 3.9e-16 m, moment arms 9.7e-16 m (rounding)
+    assert err["length"] <= 5e-15, err
+    assert err["arms"] <= 5e-15, err
     if case != "reversed_chain":  # TRI about elbow_flex against OpenSim's -dL/dq
-        assert err["sliding"] <= 2e-9, err  # measured 1.9e-10 m (FD rounding of OpenSim)
+        assert err["sliding"] <= 1e-9, err  # measured 1.9e-10 m (FD rounding of OpenSim)
     if case != "mini_arm":  # the reversal matters: read forward, the lengths are far off
         assert err["reversed"] > 1e-3
 

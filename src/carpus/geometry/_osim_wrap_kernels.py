@@ -368,9 +368,6 @@ def _cylinder_tangents(p, pa, radius, r2sq):
     return _axpy(base, side, u), _axpy(base, -side, u), dist
 
 
-CYCLE = 6  # slide states remembered to spot a cycle
-
-
 @_jit
 def _same_bits(x, y):
     """x and y are the same float (zeros of either sign told apart; NaN never matches)."""
@@ -385,53 +382,35 @@ def _same_state(a1, a2, b1, b2):
 
 
 @_jit
-def _period(r1, r2, n_hist, h1a, h1b, h2a, h2b, h3a, h3b, h4a, h4b, h5a, h5b, h6a, h6b):
-    """Smallest k <= CYCLE with (r1, r2) equal to the state k slide steps back, else 0."""
-    if n_hist >= 1 and _same_state(r1, r2, h1a, h1b):
-        return 1
-    if n_hist >= 2 and _same_state(r1, r2, h2a, h2b):
-        return 2
-    if n_hist >= 3 and _same_state(r1, r2, h3a, h3b):
-        return 3
-    if n_hist >= 4 and _same_state(r1, r2, h4a, h4b):
-        return 4
-    if n_hist >= 5 and _same_state(r1, r2, h5a, h5b):
-        return 5
-    if n_hist >= 6 and _same_state(r1, r2, h6a, h6b):
-        return 6
-    return 0
-
-
-@_jit
-def _pick6(k, h1, h2, h3, h4, h5, h6):
-    if k == 1:
-        return h1
-    if k == 2:
-        return h2
-    if k == 3:
-        return h3
-    if k == 4:
-        return h4
-    if k == 5:
-        return h5
-    return h6
-
-
-@_jit
 def cylinder(p1, p2, radius, length, axis, sign, single):
     """The reference ``wrap_cylinder``: (code, r1, r2, surface length), zeros without a wrap."""
+    code, r1, r2, long_wrap = _cylinder_start(p1, p2, radius, length, axis, sign)
+    if code != WRAPPED and code != MANDATORY_WRAP:
+        return code, Z3, Z3, 0.0
+    r1, r2, wl = _cylinder_slide(p1, p2, radius, r1, r2, long_wrap, single)
+    return code, r1, r2, wl
+
+
+@_jit
+def _cylinder_start(p1, p2, radius, length, axis, sign):
+    """:func:`cylinder` up to the tangency slide: (code, r1, r2, long_wrap).
+
+    With a code other than WRAPPED or MANDATORY_WRAP the wrap is done (no contact).
+    Otherwise r1 and r2 are the contact points before the slide, which moves them
+    along the axis (z) only: their x and y, and so the wrap's angle, are final.
+    """
     r2sq = radius * radius
     if _squares_below(p1[0], p1[1], r2sq) or _squares_below(p2[0], p2[1], r2sq):
-        return INSIDE_RADIUS, Z3, Z3, 0.0
+        return INSIDE_RADIUS, Z3, Z3, False
     ok, near12, t12, near00 = _line_line(p1, p2, (0.0, 0.0, -0.5 * length),
                                          (0.0, 0.0, 0.5 * length))
     if not ok:
-        return NO_WRAP, Z3, Z3, 0.0
+        return NO_WRAP, Z3, Z3, False
     crosses = _dist2(near12, near00) < r2sq and 0.0 < t12 < 1.0
     code = WRAPPED
     if sign == 0:
         if not crosses:
-            return NO_WRAP, Z3, Z3, 0.0
+            return NO_WRAP, Z3, Z3, False
         code = MANDATORY_WRAP
     p11 = (0.0, 0.0, p1[2])
     p22 = (0.0, 0.0, p2[2])
@@ -447,7 +426,7 @@ def cylinder(p1, p2, radius, length, axis, sign, single):
             elif s1 != s2 and _sign(near12[axis]) != sign:
                 code = WRAPPED
             else:
-                return NO_WRAP, Z3, Z3, 0.0
+                return NO_WRAP, Z3, Z3, False
         r1am, r1bm = _sub(r1a, p11), _sub(r1b, p11)
         r2am, r2bm = _sub(r2a, p22), _sub(r2b, p22)
         alpha = _acos(_dot(r1am, r2bm) / (_norm(r1am) * _norm(r2bm)))
@@ -499,32 +478,31 @@ def cylinder(p1, p2, radius, length, axis, sign, single):
         r2 = r2p
     half = 0.5 * length
     if (r1[2] < -half or r1[2] > half) and (r2[2] < -half or r2[2] > half):
-        return NO_WRAP, Z3, Z3, 0.0
+        return NO_WRAP, Z3, Z3, False
+    return code, r1, r2, long_wrap
+
+
+@_jit
+def _cylinder_slide(p1, p2, radius, r1, r2, long_wrap, single):
+    """:func:`cylinder`'s tangency slide from :func:`_cylinder_start`'s r1, r2: (r1, r2, length).
+
+    The slide is a map of the state (r1, r2) alone. Where it runs to its 100 steps it
+    often ends in an exact cycle: Brent's cycle detection (one saved state, compared bit
+    for bit, saved anew at steps 1, 2, 4, 8, ...) finds its period, and the slide then
+    stops at the first later step whose state is the one of step 100: the same result,
+    sooner. The surface length is only needed at the end; on the way, the number of
+    pieces comes from a plain ``sqrt`` (:func:`_pieces`).
+    """
     sense = -1.0 if long_wrap else 1.0
-    wl = 0.0
-    # The slide is a map of the state (r1, r2) alone. Where it runs to its 100 steps it
-    # mostly ends in an exact cycle; once a state comes back (compared bit for bit with
-    # the last CYCLE states, h1 the newest), the state at step 100 is known and the
-    # remaining steps are skipped: the same result, sooner.
-    h1a, h1b, h2a, h2b, h3a, h3b = Z3, Z3, Z3, Z3, Z3, Z3
-    h4a, h4b, h5a, h5b, h6a, h6b = Z3, Z3, Z3, Z3, Z3, Z3
-    n_hist = 0
+    saved1, saved2 = r1, r2
+    power, lam = 1, 0
+    stop = MAX_TANGENCY_ITERATIONS  # the step whose state is the answer
     for iteration in range(MAX_TANGENCY_ITERATIONS + 1):
-        if not single and iteration < MAX_TANGENCY_ITERATIONS:
-            k = _period(r1, r2, n_hist, h1a, h1b, h2a, h2b, h3a, h3b, h4a, h4b, h5a, h5b, h6a, h6b)
-            if k > 0:
-                j = (MAX_TANGENCY_ITERATIONS - iteration) % k
-                if j > 0:
-                    r1 = _pick6(k - j, h1a, h2a, h3a, h4a, h5a, h6a)
-                    r2 = _pick6(k - j, h1b, h2b, h3b, h4b, h5b, h6b)
-                theta, rise = _spiral_angle(r1, r2, long_wrap)
-                wl = _py_hypot(radius * theta, rise)
-                break
         theta, rise = _spiral_angle(r1, r2, long_wrap)
-        wl = _py_hypot(radius * theta, rise)
-        if single or iteration == MAX_TANGENCY_ITERATIONS:
+        x = radius * theta
+        if single or iteration == stop:
             break
-        n_seg = max(int(wl / SURFACE_STEP), 1)
+        n_seg = _pieces(x, rise)
         if n_seg < 2:
             break
         tt = 1.0 / n_seg
@@ -534,12 +512,33 @@ def cylinder(p1, p2, radius, length, axis, sign, single):
                                           _spiral_point(r1_now, theta, rise, sense, 1.0 - tt))
         if not moved1 and not moved2:
             break
-        h6a, h6b, h5a, h5b, h4a, h4b = h5a, h5b, h4a, h4b, h3a, h3b
-        h3a, h3b, h2a, h2b, h1a, h1b = h2a, h2b, h1a, h1b, r1, r2
-        n_hist += 1
         r1 = r1_now
         r2 = new2 if moved2 else r2
-    return code, r1, r2, wl
+        if stop == MAX_TANGENCY_ITERATIONS:  # (r1, r2) is now the state of step iteration + 1
+            lam += 1
+            if _same_state(r1, r2, saved1, saved2):  # a period of lam steps
+                stop = iteration + 1 + (MAX_TANGENCY_ITERATIONS - iteration - 1) % lam
+            elif lam == power:
+                saved1, saved2 = r1, r2
+                power *= 2
+                lam = 0
+    return r1, r2, _py_hypot(x, rise)
+
+
+@_jit
+def _pieces(x, rise):
+    """``max(int(_py_hypot(x, rise) / SURFACE_STEP), 1)``, mostly without :func:`_py_hypot`.
+
+    ``sqrt(x^2 + rise^2)`` is within 3 ulp of it; where the quotient is farther than
+    1e-12 (relative) from an integer, both truncate alike.
+    """
+    v = math.sqrt(x * x + rise * rise) / SURFACE_STEP
+    if v < 1e12:  # also False for NaN
+        k = int(v)
+        margin = 1e-12 * (v + 1.0)
+        if v - k > margin and (k + 1) - v > margin:
+            return max(k, 1)
+    return max(int(_py_hypot(x, rise) / SURFACE_STEP), 1)
 
 
 # --- torus -------------------------------------------------------------------------------
@@ -797,28 +796,58 @@ def torus(p1, p2, inner, outer, axis, sign, single):
     WRAPPED, also when the tangent cylinder wraps nothing; then r1 and r2 are NaN
     (OpenSim's unset result), so that the segment never counts as the best wrap.
     """
+    code, q1, q2, r1, r2, long_wrap, ex, ez, o = _torus_start(p1, p2, inner, outer, axis, sign)
+    if code == NO_WRAP:
+        return NO_WRAP, Z3, Z3, 0.0
+    if code != WRAPPED and code != MANDATORY_WRAP:
+        return WRAPPED, NAN3, NAN3, 0.0
+    r1, r2, wl = _cylinder_slide(q1, q2, inner, r1, r2, long_wrap, single)
+    w1, w2 = _torus_back(r1, r2, ex, ez, o)
+    return WRAPPED, w1, w2, wl
+
+
+TORUS_EY = (0.0, 0.0, -1.0)
+
+
+@_jit
+def _torus_start(p1, p2, inner, outer, axis, sign):
+    """:func:`torus` up to the tangent cylinder's slide: (code, q1, q2, r1, r2, long_wrap,
+    ex, ez, o), in the tangent cylinder's frame (x ``ex``, y ``TORUS_EY``, z ``ez``,
+    the torus point ``o``): the segment q1 -> q2 and :func:`_cylinder_start`'s result.
+    Code NO_WRAP: no circle point on the quadrant's side; a tangent cylinder that wraps
+    nothing gives :data:`TORUS_CYLINDER_MISSES` instead of its NO_WRAP."""
     found, c = _torus_circle_point(outer, p1, p2, axis, sign)
     if not found:
-        return NO_WRAP, Z3, Z3, 0.0
+        return NO_WRAP, Z3, Z3, Z3, Z3, False, Z3, Z3, Z3
     # the cylinder frame: x from the circle point toward the torus axis, y = -z of
     # the torus, z (the cylinder axis) = x cross y, tangent to the circle
     nc = (-c[0], -c[1], -c[2])
     ex = _normalized(nc)
-    ey = (0.0, 0.0, -1.0)
+    ey = TORUS_EY
     ez = _cross(ex, ey)
     o = (-_dot(ex, c), -_dot(ey, c), -_dot(ez, c))  # the torus point c, in the cylinder frame
     q1 = (_dot(ex, p1) + o[0], _dot(ey, p1) + o[1], _dot(ez, p1) + o[2])
     q2 = (_dot(ex, p2) + o[0], _dot(ey, p2) + o[1], _dot(ez, p2) + o[2])
-    code, r1, r2, wl = cylinder(q1, q2, inner, TORUS_CYLINDER_LENGTH, 0, 1, single)
-    if code != WRAPPED and code != MANDATORY_WRAP:
-        return WRAPPED, NAN3, NAN3, 0.0
+    code, r1, r2, long_wrap = _cylinder_start(q1, q2, inner, TORUS_CYLINDER_LENGTH, 0, 1)
+    if code == NO_WRAP:
+        code = TORUS_CYLINDER_MISSES
+    return code, q1, q2, r1, r2, long_wrap, ex, ez, o
+
+
+TORUS_CYLINDER_MISSES = 10  # _torus_start's code for a tangent cylinder wrapping nothing
+
+
+@_jit
+def _torus_back(r1, r2, ex, ez, o):
+    """The tangent cylinder's contact points r1, r2 in the torus frame."""
+    ey = TORUS_EY
     b1 = _sub(r1, o)
     b2 = _sub(r2, o)
     w1 = (ex[0] * b1[0] + ey[0] * b1[1] + ez[0] * b1[2], ex[1] * b1[0] + ey[1] * b1[1] + ez[1] * b1[2],
           ex[2] * b1[0] + ey[2] * b1[1] + ez[2] * b1[2])
     w2 = (ex[0] * b2[0] + ey[0] * b2[1] + ez[0] * b2[2], ex[1] * b2[0] + ey[1] * b2[1] + ez[1] * b2[2],
           ex[2] * b2[0] + ey[2] * b2[1] + ez[2] * b2[2])
-    return WRAPPED, w1, w2, wl
+    return w1, w2
 
 
 # --- sphere ------------------------------------------------------------------------------
@@ -1523,9 +1552,21 @@ def _wrap_memo(slot, pa, pb, o, single, method, obj_kind, obj_size, obj_axis, ob
     many were stored (the oldest are overwritten past ``cap``); the caller sets
     ``memo_n`` to 0 when the segments' frames change (another muscle or pose).
     """
-    cap = memo_x.shape[1]
-    if cap == 0:
+    if memo_x.shape[1] == 0:
         return _wrap(pa, pb, o, single, method, obj_kind, obj_size, obj_axis, obj_sign, work, fan)
+    hit, code, r1, r2, wl = _memo_find(slot, pa, pb, memo_x, memo_y, memo_n)
+    if hit:
+        return code, r1, r2, wl
+    code, r1, r2, wl = _wrap(pa, pb, o, single, method, obj_kind, obj_size, obj_axis, obj_sign,
+                             work, fan)
+    _memo_store(slot, pa, pb, code, r1, r2, wl, memo_x, memo_y, memo_n)
+    return code, r1, r2, wl
+
+
+@_jit
+def _memo_find(slot, pa, pb, memo_x, memo_y, memo_n):
+    """(found, code, r1, r2, length): the memo's answer for segment pa -> pb of ``slot``."""
+    cap = memo_x.shape[1]
     n_have = memo_n[slot] if memo_n[slot] < cap else cap
     for t in range(n_have):
         if (_same_bits(memo_x[slot, t, 0], pa[0]) and _same_bits(memo_x[slot, t, 1], pa[1])
@@ -1533,12 +1574,19 @@ def _wrap_memo(slot, pa, pb, o, single, method, obj_kind, obj_size, obj_axis, ob
                 and _same_bits(memo_x[slot, t, 3], pb[0])
                 and _same_bits(memo_x[slot, t, 4], pb[1])
                 and _same_bits(memo_x[slot, t, 5], pb[2])):
-            return (int(memo_y[slot, t, 0]),
+            return (True, int(memo_y[slot, t, 0]),
                     (memo_y[slot, t, 1], memo_y[slot, t, 2], memo_y[slot, t, 3]),
                     (memo_y[slot, t, 4], memo_y[slot, t, 5], memo_y[slot, t, 6]),
                     memo_y[slot, t, 7])
-    code, r1, r2, wl = _wrap(pa, pb, o, single, method, obj_kind, obj_size, obj_axis, obj_sign,
-                             work, fan)
+    return False, NO_WRAP, Z3, Z3, 0.0
+
+
+@_jit
+def _memo_store(slot, pa, pb, code, r1, r2, wl, memo_x, memo_y, memo_n):
+    """Remember ``slot``'s answer for segment pa -> pb (no-op without a memo)."""
+    cap = memo_x.shape[1]
+    if cap == 0:
+        return
     t = memo_n[slot] % cap
     memo_n[slot] += 1
     memo_x[slot, t, 0], memo_x[slot, t, 1], memo_x[slot, t, 2] = pa
@@ -1547,21 +1595,148 @@ def _wrap_memo(slot, pa, pb, o, single, method, obj_kind, obj_size, obj_axis, ob
     memo_y[slot, t, 1], memo_y[slot, t, 2], memo_y[slot, t, 3] = r1
     memo_y[slot, t, 4], memo_y[slot, t, 5], memo_y[slot, t, 6] = r2
     memo_y[slot, t, 7] = wl
-    return code, r1, r2, wl
+
+
+# A sliding wrap (cylinder or torus in a path with several wraps: OpenSim's tangency slide
+# runs up to 100 steps) is tried on every piece of its range, and the piece whose wrap
+# lengthens the path least is kept. The slide moves the contact points along the axis
+# only, so before it runs, the wrap's path p -> r1 -> helix -> r2 -> p' is bounded below
+# by its unrolled straight line: sqrt((d1 + R theta + d2)^2 + dz^2), d1 and d2 the
+# distances from the ends to r1 and r2 across the axis, theta the (final) wrap angle,
+# dz the ends' distance along the axis. _pick_sliding slides the pieces in the order of
+# that bound and stops when the bound of the next exceeds the best change found by more
+# than SLIDE_BOUND_MARGIN: the same piece, contact points and length as trying them all.
+SLIDE_BOUND_MARGIN = 1e-9  # m, far above the bound's rounding (1e-15 m)
+CAND_COLS = 32  # _pick_sliding's scratch row: k, bound, state, pa, pb, r1, r2, long_wrap, q1, q2, ex, ez, o
+
+
+@_jit
+def _pick_sliding(slot, o, i, start, end, path, world, c_pt, f_has, f_pt, fr_r, c, w0, wr_obj,
+                  obj_kind, obj_size, obj_axis, obj_sign, memo_x, memo_y, memo_n, result, cand):
+    """The best piece of ``path[start:end + 1]`` for sliding wrap ``slot`` (object ``o``),
+    as the plain loop of :func:`_build_path` finds it: (best_k, b1, b2, length)."""
+    kind, axis, sign = obj_kind[o], obj_axis[o], obj_sign[o]
+    radius = obj_size[o, 0]  # the cylinder's radius, the torus's inner radius
+    best_k = -1
+    best_change = math.inf
+    b1 = Z3
+    b2 = Z3
+    b_len = 0.0
+    n_c = 0
+    ex, ez, oo = Z3, Z3, Z3
+    for k in range(start, end):
+        a, b = path[k], path[k + 1]
+        if _same_object(a, b, w0, wr_obj):
+            continue
+        pa = _to_frame(fr_r, slot, c, _where(a, world, c_pt))
+        pb = _to_frame(fr_r, slot, c, _where(b, world, c_pt))
+        hit, code, r1, r2, wl = _memo_find(slot, pa, pb, memo_x, memo_y, memo_n)
+        if hit:
+            result[i] = code
+            if code == MANDATORY_WRAP or code == WRAPPED:
+                w1 = _from_frame(fr_r, slot, c, r1)
+                w2 = _from_frame(fr_r, slot, c, r2)
+                if code == MANDATORY_WRAP:
+                    return k, w1, w2, wl
+                ga = _ground(a, world, c_pt, f_has, f_pt)
+                gb = _ground(b, world, c_pt, f_has, f_pt)
+                change = (_norm(_sub(ga, w1)) + wl + _norm(_sub(gb, w2)) - _norm(_sub(ga, gb)))
+                if change < best_change or (change == best_change and k < best_k):
+                    best_k, b1, b2, b_len = k, w1, w2, wl
+                    best_change = change
+            continue
+        if kind == CYLINDER:
+            code, r1, r2, long_wrap = _cylinder_start(pa, pb, radius, obj_size[o, 1], axis, sign)
+            result[i] = code
+            if code != WRAPPED and code != MANDATORY_WRAP:
+                _memo_store(slot, pa, pb, code, Z3, Z3, 0.0, memo_x, memo_y, memo_n)
+                continue
+            if code == MANDATORY_WRAP:  # taken at once, as in the plain loop
+                r1, r2, wl = _cylinder_slide(pa, pb, radius, r1, r2, long_wrap, False)
+                _memo_store(slot, pa, pb, code, r1, r2, wl, memo_x, memo_y, memo_n)
+                return k, _from_frame(fr_r, slot, c, r1), _from_frame(fr_r, slot, c, r2), wl
+            q1, q2 = pa, pb
+        else:
+            code, q1, q2, r1, r2, long_wrap, ex, ez, oo = _torus_start(pa, pb, radius,
+                                                                       obj_size[o, 1], axis, sign)
+            if code == NO_WRAP:
+                result[i] = NO_WRAP
+                _memo_store(slot, pa, pb, NO_WRAP, Z3, Z3, 0.0, memo_x, memo_y, memo_n)
+                continue
+            result[i] = WRAPPED
+            if code != WRAPPED and code != MANDATORY_WRAP:  # NaN contact points: never best
+                _memo_store(slot, pa, pb, WRAPPED, NAN3, NAN3, 0.0, memo_x, memo_y, memo_n)
+                _ground(a, world, c_pt, f_has, f_pt)
+                _ground(b, world, c_pt, f_has, f_pt)
+                continue
+        ga = _ground(a, world, c_pt, f_has, f_pt)
+        gb = _ground(b, world, c_pt, f_has, f_pt)
+        ta = _to_frame(fr_r, slot, c, ga)
+        tb = _to_frame(fr_r, slot, c, gb)
+        if kind == TORUS:
+            ta = (_dot(ex, ta) + oo[0], _dot(TORUS_EY, ta) + oo[1], _dot(ez, ta) + oo[2])
+            tb = (_dot(ex, tb) + oo[0], _dot(TORUS_EY, tb) + oo[1], _dot(ez, tb) + oo[2])
+        theta, _ = _spiral_angle(r1, r2, long_wrap)
+        across = (math.sqrt((ta[0] - r1[0]) ** 2 + (ta[1] - r1[1]) ** 2) + radius * abs(theta)
+                  + math.sqrt((tb[0] - r2[0]) ** 2 + (tb[1] - r2[1]) ** 2))
+        bound = math.sqrt(across * across + (tb[2] - ta[2]) ** 2) - _norm(_sub(ga, gb))
+        if not bound >= -math.inf:
+            bound = -math.inf  # NaN: slide it
+        row = cand[n_c]
+        row[0], row[1], row[2] = k, bound, 0.0
+        row[3], row[4], row[5] = pa
+        row[6], row[7], row[8] = pb
+        row[9], row[10], row[11] = r1
+        row[12], row[13], row[14] = r2
+        row[15] = 1.0 if long_wrap else 0.0
+        row[16], row[17], row[18] = q1
+        row[19], row[20], row[21] = q2
+        row[22], row[23], row[24] = ex
+        row[25], row[26], row[27] = ez
+        row[28], row[29], row[30] = oo
+        n_c += 1
+    for _ in range(n_c):
+        j = -1
+        for t in range(n_c):
+            if cand[t, 2] == 0.0 and (j < 0 or cand[t, 1] < cand[j, 1]):
+                j = t
+        if j < 0 or cand[j, 1] - SLIDE_BOUND_MARGIN > best_change:
+            break  # no piece left can lengthen the path less than the best
+        row = cand[j]
+        row[2] = 1.0
+        k = int(row[0])
+        q1, q2 = (row[16], row[17], row[18]), (row[19], row[20], row[21])
+        r1, r2, wl = _cylinder_slide(q1, q2, radius, (row[9], row[10], row[11]),
+                                     (row[12], row[13], row[14]), row[15] != 0.0, False)
+        if kind == TORUS:
+            r1, r2 = _torus_back(r1, r2, (row[22], row[23], row[24]), (row[25], row[26], row[27]),
+                                 (row[28], row[29], row[30]))
+        _memo_store(slot, (row[3], row[4], row[5]), (row[6], row[7], row[8]), WRAPPED, r1, r2, wl,
+                    memo_x, memo_y, memo_n)
+        w1 = _from_frame(fr_r, slot, c, r1)
+        w2 = _from_frame(fr_r, slot, c, r2)
+        ga = _ground(path[k], world, c_pt, f_has, f_pt)
+        gb = _ground(path[k + 1], world, c_pt, f_has, f_pt)
+        change = (_norm(_sub(ga, w1)) + wl + _norm(_sub(gb, w2)) - _norm(_sub(ga, gb)))
+        if change < best_change or (change == best_change and k < best_k):
+            best_k, b1, b2, b_len = k, w1, w2, wl
+            best_change = change
+    return best_k, b1, b2, b_len
 
 
 @_jit
 def _build_path(m, n, rot, trans, q, mv_loc, pt0, pt_seg, pt_local, pt_cc, pt_lo, pt_hi, pt_mv, wr0,
                 wr_obj, wr_lo, wr_hi, wr_method, obj_kind, obj_seg, obj_rot, obj_trans, obj_size,
                 obj_axis, obj_sign, obj_active, world, active, path, c_pt, c_len, f_has, f_pt, fr_r,
-                fr_c, order, result, work, fan, memo_x, memo_y, memo_n):
+                fr_c, order, result, work, fan, memo_x, memo_y, memo_n, cand):
     """The reference's ``_path`` for muscle ``m`` at pose ``n``; returns the entry count.
 
     Fills ``world``/``active`` (its points), ``path``, the contact points ``c_pt``/``c_len``
     and the first-seen cache ``f_has``/``f_pt``; ``fr_r``/``fr_c`` get each path wrap's
     frame, ``order``/``result`` the pass order and results, as in the reference.
     ``memo_x``/``memo_y``/``memo_n`` (see :func:`_wrap_memo`) remember the wrap rules'
-    answers; a capacity ``memo_x.shape[1]`` of 0 turns that off.
+    answers; a capacity ``memo_x.shape[1]`` of 0 turns that off. ``cand`` (n_piece,
+    CAND_COLS) is :func:`_pick_sliding`'s scratch; with no rows every piece is slid.
     """
     p0, n_pt = pt0[m], pt0[m + 1] - pt0[m]
     w0, n_w = wr0[m], wr0[m + 1] - wr0[m]
@@ -1624,6 +1799,12 @@ def _build_path(m, n, rot, trans, q, mv_loc, pt0, pt_seg, pt_local, pt_cc, pt_lo
             b1 = Z3
             b2 = Z3
             b_len = 0.0
+            sliding = n_w > 1 and (obj_kind[o] == CYLINDER or obj_kind[o] == TORUS)
+            if sliding and cand.shape[0] > 0:
+                best_k, b1, b2, b_len = _pick_sliding(
+                    slot, o, i, start, end, path, world, c_pt, f_has, f_pt, fr_r, c, w0, wr_obj,
+                    obj_kind, obj_size, obj_axis, obj_sign, memo_x, memo_y, memo_n, result, cand)
+                end = start  # done: the plain loop below runs no piece
             for k in range(start, end):
                 a, b = path[k], path[k + 1]
                 if _same_object(a, b, w0, wr_obj):
@@ -1779,7 +1960,7 @@ def _poses(start, stop, step, mode, rot, trans, wj, vj, q, mv_loc, mv_jac, seg_o
                 wr_method, obj_kind, obj_seg, obj_rot, obj_trans, obj_size, obj_axis, obj_sign,
                 obj_active, out_len, out_arm, out_pull, world, active, path, c_pt, c_len, f_has,
                 f_pt, fr_r, fr_c, order, result, work, fan, ja, jb, c_pt[:, :0], c_pt[:, :0],
-                order[:0], order[:0], f_has[:, :0], mv_jac[:0])
+                order[:0], c_pt[:0, 0], order[:0], f_has[:, :0], mv_jac[:0])
 
 
 @_jit
@@ -1788,7 +1969,7 @@ def _poses_memo(start, stop, step, mode, rot, trans, wj, vj, q, mv_loc, mv_jac, 
                 wr_method, obj_kind, obj_seg, obj_rot, obj_trans, obj_size, obj_axis, obj_sign,
                 obj_active, out_len, out_arm, out_pull, world, active, path, c_pt, c_len, f_has,
                 f_pt, fr_r, fr_c, order, result, work, fan, ja, jb, memo_x, memo_y, memo_n,
-                sl_dof, sl_mask, mv_loc_sl):
+                cand, sl_dof, sl_mask, mv_loc_sl):
     """:func:`_poses` with the wrap answers remembered per muscle and pose (:func:`_wrap_memo`)
     and the sliding of the moving points beside a wrap differentiated through the wraps.
 
@@ -1807,7 +1988,7 @@ def _poses_memo(start, stop, step, mode, rot, trans, wj, vj, q, mv_loc, mv_jac, 
                                  pt_hi, pt_mv, wr0, wr_obj, wr_lo, wr_hi, wr_method, obj_kind,
                                  obj_seg, obj_rot, obj_trans, obj_size, obj_axis, obj_sign,
                                  obj_active, world, active, path, c_pt, c_len, f_has, f_pt, fr_r,
-                                 fr_c, order, result, work, fan, memo_x, memo_y, memo_n)
+                                 fr_c, order, result, work, fan, memo_x, memo_y, memo_n, cand)
             out_len[n, m] = _total(path, n_path, world, c_pt, c_len, f_has, f_pt, wr0[m], wr_obj)
             if mode == ARMS:
                 _arms(m, n, path, n_path, world, c_pt, f_has, f_pt, rot, wj, vj, mv_jac, pt0,
@@ -1820,13 +2001,13 @@ def _poses_memo(start, stop, step, mode, rot, trans, wj, vj, q, mv_loc, mv_jac, 
                                         wr_hi, wr_method, obj_kind, obj_seg, obj_rot, obj_trans,
                                         obj_size, obj_axis, obj_sign, obj_active, world, active,
                                         path, c_pt, c_len, f_has, f_pt, fr_r, fr_c, order,
-                                        result, work, fan, memo_x, memo_y, memo_n)
+                                        result, work, fan, memo_x, memo_y, memo_n, cand)
                     lm = _frozen_length(m, n, rot, trans, q, mv_loc_sl[2 * s + 1], pt0, pt_seg,
                                         pt_local, pt_cc, pt_lo, pt_hi, pt_mv, wr0, wr_obj, wr_lo,
                                         wr_hi, wr_method, obj_kind, obj_seg, obj_rot, obj_trans,
                                         obj_size, obj_axis, obj_sign, obj_active, world, active,
                                         path, c_pt, c_len, f_has, f_pt, fr_r, fr_c, order,
-                                        result, work, fan, memo_x, memo_y, memo_n)
+                                        result, work, fan, memo_x, memo_y, memo_n, cand)
                     out_arm[n, m, sl_dof[s]] -= (lp - lm) / (2 * SLIDE_STEP)
             elif mode == PULLS:
                 _pulls(m, n, path, n_path, world, c_pt, f_has, f_pt, seg_on, pt0, pt_seg, wr0,
@@ -1837,13 +2018,14 @@ def _poses_memo(start, stop, step, mode, rot, trans, wj, vj, q, mv_loc, mv_jac, 
 def _frozen_length(m, n, rot, trans, q, mv_loc, pt0, pt_seg, pt_local, pt_cc, pt_lo, pt_hi, pt_mv,
                    wr0, wr_obj, wr_lo, wr_hi, wr_method, obj_kind, obj_seg, obj_rot, obj_trans,
                    obj_size, obj_axis, obj_sign, obj_active, world, active, path, c_pt, c_len,
-                   f_has, f_pt, fr_r, fr_c, order, result, work, fan, memo_x, memo_y, memo_n):
+                   f_has, f_pt, fr_r, fr_c, order, result, work, fan, memo_x, memo_y, memo_n,
+                   cand):
     """Muscle ``m``'s length at pose ``n`` with its moving points at ``mv_loc`` (m)."""
     n_path = _build_path(m, n, rot, trans, q, mv_loc, pt0, pt_seg, pt_local, pt_cc, pt_lo, pt_hi,
                          pt_mv, wr0, wr_obj, wr_lo, wr_hi, wr_method, obj_kind, obj_seg, obj_rot,
                          obj_trans, obj_size, obj_axis, obj_sign, obj_active, world, active, path,
                          c_pt, c_len, f_has, f_pt, fr_r, fr_c, order, result, work, fan, memo_x,
-                         memo_y, memo_n)
+                         memo_y, memo_n, cand)
     return _total(path, n_path, world, c_pt, c_len, f_has, f_pt, wr0[m], wr_obj)
 
 
@@ -1894,6 +2076,7 @@ def _osim_paths(mode, rot, trans, wj, vj, q, mv_loc, mv_jac, seg_on, pt0, pt_seg
         memo_x = np.empty((max_w, cap, 6))
         memo_y = np.empty((max_w, cap, 8))
         memo_n = np.zeros(max_w, np.int64)
+        cand = np.empty((max_pt + 2 * max_w if memo_cap > 0 else 0, CAND_COLS))
         # Block ``bl`` takes every ``n_block``-th pose from ``bl`` on: neighbouring poses
         # (a grid row) cost alike, and the threads, each given a run of blocks, get the
         # same mix of them. One call per block: calls from this function count references
@@ -1903,7 +2086,7 @@ def _osim_paths(mode, rot, trans, wj, vj, q, mv_loc, mv_jac, seg_on, pt0, pt_seg
                     wr_method, obj_kind, obj_seg, obj_rot, obj_trans, obj_size, obj_axis,
                     obj_sign, obj_active, out_len, out_arm, out_pull, world, active, path, c_pt,
                     c_len, f_has, f_pt, fr_r, fr_c, order, result, work, fan, ja, jb, memo_x,
-                    memo_y, memo_n, sl_dof, sl_mask, mv_loc_sl)
+                    memo_y, memo_n, cand, sl_dof, sl_mask, mv_loc_sl)
 
 
 _osim_paths_serial, _osim_paths_parallel = serial_and_parallel(_osim_paths)
