@@ -7,7 +7,10 @@ run in this process; OpenSim is timed on a subset of the poses (its cost per pos
 constant) and its rate scaled. A rate counts muscle·poses per second, each with its
 length and its moment arms about every independent coordinate. Also reported: the
 largest disagreement on the shared poses (lengths; moment arms where OpenSim's
-``computeMomentArm`` is exact: muscles without moving points).
+``computeMomentArm`` is exact: muscles without moving points). carpus is timed on all
+numba threads and again on one (``ratio_1_thread``); OpenSim runs on one. The load
+averages at the start and end of the run are stored with the figures: on a shared
+machine both sides slow down, the ratio (measured in the same run) less than each.
 
 OpenSim's dependent (coupled) coordinates are set from its own coupler functions, not
 by ``assemble`` (whose tolerance would blur the comparison); wrist.osim's are assembled
@@ -22,11 +25,13 @@ Run: ``python benchmarks/bench_osim_geometry.py [--poses 10000] [--opensim-poses
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 import warnings
 from pathlib import Path
 
+import numba
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -57,7 +62,13 @@ def measure(osim, path: Path, q: np.ndarray, n_osim: int, assemble: bool,
     spec, model = _load(path)
     n_mus = model.n_muscles
     carpus.path_geometry(model, q[:10])  # compiled kernels loaded
-    t_carpus = best_of(lambda: carpus.path_geometry(model, q), 5)
+    threads = numba.get_num_threads()
+    t_carpus = best_of(lambda: carpus.path_geometry(model, q), 3)
+    numba.set_num_threads(1)  # the same code on one thread
+    try:
+        t_carpus_1 = best_of(lambda: carpus.path_geometry(model, q), 2)
+    finally:
+        numba.set_num_threads(threads)
     geom = carpus.path_geometry(model, q)
     exact = np.array([not any(isinstance(p, MovingPathPointSpec) for p in m.path.points)
                       if hasattr(m.path, "points") else True for m in spec.muscles])
@@ -96,9 +107,12 @@ def measure(osim, path: Path, q: np.ndarray, n_osim: int, assemble: bool,
         "coupled_coordinates": len(model.all_coordinate_names) - model.n_dof,
         "tori": tori, "moving_point_muscles": int((~exact).sum()),
         "poses": len(q), "opensim_poses": len(sub), "opensim_moment_arms_about": list(arm_names),
+        "carpus_threads": threads,
         "carpus_s": t_carpus, "carpus_muscle_pose_per_s": len(q) * n_mus / t_carpus,
+        "carpus_s_1_thread": t_carpus_1,
+        "carpus_muscle_pose_per_s_1_thread": len(q) * n_mus / t_carpus_1,
         "opensim_s_scaled": t_osim, "opensim_muscle_pose_per_s": len(q) * n_mus / t_osim,
-        "ratio": t_osim / t_carpus,
+        "ratio": t_osim / t_carpus, "ratio_1_thread": t_osim / t_carpus_1,
         "max_length_difference_m": worst_len,
         "max_moment_arm_difference_m_exact_muscles": worst_arm,
     }
@@ -140,8 +154,10 @@ def main() -> None:
         results["models"]["mobl_arms"] = skipped(f"{mobl} not present")
 
     m = results["machine"]
+    m["load_average_end"] = list(os.getloadavg())
     print(f"machine: {m['machine']}, {m['cpu_count']} cores, Python {m['python']}, "
-          f"numpy {m['numpy']}, opensim {m.get('opensim')}, load {m['load_average_start']}")
+          f"numpy {m['numpy']}, opensim {m.get('opensim')}, load {m['load_average_start']} "
+          f"-> {m['load_average_end']}")
     for key, r in results["models"].items():
         if "status" in r:
             print(f"{key}: skipped ({r['reason']})")
@@ -150,10 +166,11 @@ def main() -> None:
               f"({r['coupled_coordinates']} coupled), {r['tori']} tori, "
               f"{r['moving_point_muscles']} muscles with moving points")
         print(f"  carpus : {r['poses']} poses in {r['carpus_s'] * 1e3:.1f} ms -> "
-              f"{r['carpus_muscle_pose_per_s'] / 1e6:.3f} M muscle·pose/s")
+              f"{r['carpus_muscle_pose_per_s'] / 1e6:.3f} M muscle·pose/s "
+              f"({r['carpus_threads']} threads); 1 thread {r['carpus_s_1_thread'] * 1e3:.1f} ms")
         print(f"  OpenSim: {r['opensim_poses']} poses, scaled: {r['opensim_s_scaled']:.1f} s -> "
               f"{r['opensim_muscle_pose_per_s']:.0f} muscle·pose/s")
-        print(f"  ratio carpus / OpenSim: {r['ratio']:.0f}x; largest |difference|: length "
+        print(f"  ratio carpus / OpenSim: {r['ratio']:.0f}x ({r['ratio_1_thread']:.0f}x on 1 thread); largest |difference|: length "
               f"{r['max_length_difference_m']:.1e} m, moment arms (muscles without moving "
               f"points) {r['max_moment_arm_difference_m_exact_muscles']:.1e} m")
     if not args.no_json:
