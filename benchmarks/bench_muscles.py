@@ -29,7 +29,7 @@ from _timing import best_of, machine, write_json  # benchmarks/ is on sys.path w
 from scipy.optimize import brentq
 
 from carpus.muscles import (
-    EquilibriumTendonModel,
+    EquilibriumTendonSolver,
     MuscleTendonParameters,
     equilibrium_elastic_tendon,
     millard2012_curves,
@@ -97,7 +97,7 @@ def main(argv: list[str] | None = None) -> int:
     vmt = rng.uniform(-0.3, 0.3, (rows, n_mus))
     act = rng.uniform(0.0, 1.0, (rows, n_mus))
     n_states = rows * n_mus
-    solver = EquilibriumTendonModel()
+    solver = EquilibriumTendonSolver()
 
     equilibrium_elastic_tendon(p, lmt[:10], vmt[:10], act[:10], solver=solver)  # compile
     st = equilibrium_elastic_tendon(p, lmt, vmt, act, solver=solver)

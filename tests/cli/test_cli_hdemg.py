@@ -161,27 +161,6 @@ def test_bad_decomposition_options(tmp_path):
     assert not (tmp_path / "o").exists()
 
 
-def test_progress_counts_accepted_units_over_all_grids():
-    """Issue 16: the bar started at "0/None" and ended at "0 accepted" when units were found.
-
-    The library's ``found`` is per grid; the CLI's counter adds the earlier grids', also
-    when a grid stops early (patience) before its ``iterations``."""
-    from carpus.cli.hdemg import AcceptedCounter
-
-    seen = []
-    counter = AcceptedCounter(lambda done, total, info: seen.append((done, total, dict(info))), 10)
-    # grid 0 stops early after 6 candidates with 3 units; grid 1 starts at candidate 11
-    for done, found in [(2, 1), (6, 3), (12, 0), (15, 2), (20, 4)]:
-        counter(done, 20, found)
-    assert [s[2]["accepted"] for s in seen] == [1, 3, 3, 5, 7]
-    assert counter.accepted == 7 and all(s[1] == 20 for s in seen)
-    # a grid that finishes all its 10 candidates stays grid 0 at done == 10
-    c2 = AcceptedCounter(lambda *a: None, 10)
-    c2(10, 20, 4)
-    c2(11, 20, 0)
-    assert c2.found == {0: 4, 1: 0} and c2.accepted == 4
-
-
 def test_decompose_progress_is_plain_lines_on_piped_stderr(tmp_path, capsys, monkeypatch):
     """stderr not a terminal (captured): plain ``carpus: hdemg decompose: ...`` lines, never
     "None", a total and the accepted count; stdout only has the result line."""

@@ -76,3 +76,20 @@ def test_participant_means_use_held_out_trials_only_unless_asked():
     assert both["n_trials"] == 2 and both["r_mean"] == pytest.approx((held.r + 1.0) / 2)
     none = participant_summary([short])
     assert none["r_mean"] is None and "no held-out trial" in none["r_mean_status"]
+
+
+def test_trial_evaluation_status():
+    """issue 14 (carpus.status): 0 scored; EXCLUDED without a cycle (the reason is the
+    message); NOT_FINITE when R does not exist (a constant estimate: 0/0)."""
+    from carpus.status import StatusCode
+
+    t = np.arange(0, 10, 0.01)
+    m = np.sin(2 * np.pi * 0.5 * t)
+    ok = evaluate_trial(t, m, 0.8 * m, name="ok")
+    assert ok.status == 0 and ok.ok and ok.message == "ok"
+    short = evaluate_trial(t[:200], m[:200], m[:200], name="short")
+    assert short.status == StatusCode.EXCLUDED and not short.ok
+    assert short.message == f"excluded: {short.reason}"
+    flat = evaluate_trial(t, m, np.zeros_like(m), name="flat")
+    assert np.isnan(flat.r) and flat.status == StatusCode.NOT_FINITE
+    assert "R not computed" in flat.message

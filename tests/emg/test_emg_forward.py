@@ -80,3 +80,28 @@ def test_parameters_json_round_trip(tmp_path):
     np.testing.assert_array_equal(q.muscles.strength, p.muscles.strength)
     np.testing.assert_array_equal(q.muscles.tendon_slack_length, p.muscles.tendon_slack_length)
     assert q.names == p.names and q.delay == p.delay
+
+
+def test_status_per_frame_reports_the_tendon_equilibrium():
+    """issue 14 (carpus.status): 0 where every MTU's EET equilibrium was found; a solver
+    allowed one iteration cannot converge (its own ``converged`` flags say where), and
+    those frames are NOT_CONVERGED with the MTUs named."""
+    from carpus.muscles import EquilibriumTendonSolver, equilibrium_elastic_tendon
+    from carpus.status import StatusCode
+
+    sub = small_subject()
+    tr = sub.trials[0]
+    r = forward(sub.truth, tr, stiffness=False)
+    assert r.status.shape == r.time.shape and r.ok and set(r.message) == {"ok"}
+    one = EquilibriumTendonSolver(max_iterations=1, force_tolerance=1e-12)
+    bad = forward(sub.truth, tr, stiffness=False, solver=one)
+    kin = tr.kinematics.select(bad.muscles)
+    st = equilibrium_elastic_tendon(sub.truth.muscles, kin.length, kin.velocity, bad.activation,
+                                    solver=one)
+    expect = np.where(st.converged.all(axis=1), 0, StatusCode.NOT_CONVERGED)
+    assert not bad.ok and (expect != 0).any()
+    np.testing.assert_array_equal(bad.status, expect)
+    k = int(np.flatnonzero(bad.status)[0])
+    names = [m for m, c in zip(bad.muscles, st.converged[k], strict=True) if not c]
+    assert bad.message[k].startswith("not converged: t = ")
+    assert f"no tendon equilibrium for {', '.join(names)}" in bad.message[k]

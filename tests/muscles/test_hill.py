@@ -11,7 +11,7 @@ from muscle_helpers import FAMILIES, mtu_grid, wrist_params
 from carpus.errors import CarpusError, SpecError
 from carpus.muscles import (
     CurveSet,
-    EquilibriumTendonModel,
+    EquilibriumTendonSolver,
     MuscleTendonParameters,
     ThelenTendonForceStrain,
     equilibrium_elastic_tendon,
@@ -112,14 +112,14 @@ def test_unbracketed_elements_fall_back_to_rigid_and_are_flagged():
 
 
 def test_solver_bounds_validated():
-    with pytest.raises(SpecError, match="EquilibriumTendonModel: force_tolerance must be > 0"):
-        EquilibriumTendonModel(force_tolerance=0.0)
+    with pytest.raises(SpecError, match="EquilibriumTendonSolver: force_tolerance must be > 0"):
+        EquilibriumTendonSolver(force_tolerance=0.0)
     with pytest.raises(SpecError, match="lower_bound < upper_bound"):
-        EquilibriumTendonModel(lower_bound=2.0, upper_bound=1.0)
+        EquilibriumTendonSolver(lower_bound=2.0, upper_bound=1.0)
     with pytest.raises(SpecError, match="velocity must be"):
-        EquilibriumTendonModel(velocity="millard")
+        EquilibriumTendonSolver(velocity="millard")
     with pytest.raises(SpecError, match="max_iterations"):
-        EquilibriumTendonModel(max_iterations=0)
+        EquilibriumTendonSolver(max_iterations=0)
 
 
 def test_velocity_choices():
@@ -128,7 +128,7 @@ def test_velocity_choices():
     v = np.full_like(lmt, -0.1)
     rigid_v = equilibrium_elastic_tendon(p, lmt, v, 0.5)
     zero_v = equilibrium_elastic_tendon(p, lmt, v, 0.5,
-                                        solver=EquilibriumTendonModel(velocity="zero"))
+                                        solver=EquilibriumTendonSolver(velocity="zero"))
     static = equilibrium_elastic_tendon(p, lmt, 0.0, 0.5)
     np.testing.assert_array_equal(zero_v.fiber_length, static.fiber_length)
     np.testing.assert_allclose(rigid_v.fiber_velocity, rigid_tendon(p, lmt, v, 0.5).fiber_velocity)

@@ -11,12 +11,12 @@ from muscle_helpers import FAMILIES, mtu_grid, wrist_params
 from carpus.errors import SpecError
 from carpus.muscles import (
     AbstractCurve,
-    AbstractMuscleModel,
+    AbstractMuscleSolver,
     CurveSet,
-    EquilibriumTendonModel,
+    EquilibriumTendonSolver,
     MuscleStiffness,
     MuscleTendonState,
-    RigidTendonModel,
+    RigidTendonSolver,
     ceinms_curves,
     curve_set,
     degroote2016_curves,
@@ -32,7 +32,7 @@ CURVES = [getattr(cs, f) for cs in SETS for f in
 CURVES.append(C.MillardForceVelocityInverse())  # a curve outside every CurveSet
 CURVES.append(C.SimmSplineCurve(x=(0.0, 0.5, 1.0, 1.5), y=(0.0, 0.2, 1.0, 0.3), floor=0.0))
 CURVE_CLASSES = sorted({type(c) for c in CURVES}, key=lambda t: t.__name__)
-MODELS = [RigidTendonModel(), EquilibriumTendonModel(), EquilibriumTendonModel(velocity="zero")]
+MODELS = [RigidTendonSolver(), EquilibriumTendonSolver(), EquilibriumTendonSolver(velocity="zero")]
 
 
 def test_every_curve_class_is_covered():
@@ -65,7 +65,7 @@ def test_curve_frozen_and_slotted(cls):
 
 def test_records_frozen():
     p = wrist_params()
-    st = RigidTendonModel().solve(p, mtu_grid(p, 2), 0.0, 0.5)
+    st = RigidTendonSolver().solve(p, mtu_grid(p, 2), 0.0, 0.5)
     for rec in (p, st, SETS[0], MODELS[1]):
         with pytest.raises(dataclasses.FrozenInstanceError):
             setattr(rec, dataclasses.fields(rec)[0].name, None)
@@ -82,7 +82,7 @@ def test_curve_set_validates():
 @pytest.mark.parametrize("model", MODELS, ids=lambda m: repr(m))
 @pytest.mark.parametrize("family", FAMILIES)
 def test_model_broadcasting_batch_equals_loop(model, family):
-    assert isinstance(model, AbstractMuscleModel)
+    assert isinstance(model, AbstractMuscleSolver)
     p = wrist_params(family)
     lmt = mtu_grid(p, 4)  # (4, 3)
     v = np.linspace(-0.05, 0.05, 4)[:, None] * np.ones(3)
@@ -103,6 +103,6 @@ def test_model_broadcasting_batch_equals_loop(model, family):
 def test_equilibrium_deterministic():
     p = wrist_params("degroote2016")
     lmt = mtu_grid(p, 50)
-    a = EquilibriumTendonModel().solve(p, lmt, 0.0, 0.5)
-    b = EquilibriumTendonModel().solve(p, lmt, 0.0, 0.5)
+    a = EquilibriumTendonSolver().solve(p, lmt, 0.0, 0.5)
+    b = EquilibriumTendonSolver().solve(p, lmt, 0.0, 0.5)
     np.testing.assert_array_equal(a.fiber_length, b.fiber_length)

@@ -9,7 +9,7 @@ from muscle_helpers import FAMILIES, mtu_grid, wrist_params
 import carpus
 from carpus.errors import CarpusError
 from carpus.muscles import (
-    EquilibriumTendonModel,
+    EquilibriumTendonSolver,
     MuscleTendonParameters,
     equilibrium_elastic_tendon,
     joint_stiffness,
@@ -18,7 +18,7 @@ from carpus.muscles import (
     rigid_tendon,
 )
 
-STATIC = EquilibriumTendonModel(velocity="zero", force_tolerance=1e-11)
+STATIC = EquilibriumTendonSolver(velocity="zero", force_tolerance=1e-11)
 
 
 @pytest.mark.parametrize("family", FAMILIES)

@@ -27,6 +27,7 @@ from numpy.typing import NDArray
 
 from carpus.activation import _validate as v
 from carpus.errors import CarpusError, SpecError
+from carpus.status import StatusMixin, describe, element_name, finite_status
 
 __all__ = [
     "ExcitationClippedWarning",
@@ -204,7 +205,7 @@ def recursive_filter(e: Any, c1: float, c2: float) -> FloatArray:
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
-class CEINMSResult:
+class CEINMSResult(StatusMixin):
     """Output of :meth:`CEINMSActivation.compute`; arrays ``(n_t, ...)`` on the input grid.
 
     Attributes
@@ -214,7 +215,10 @@ class CEINMSResult:
     neural_activation : ``u(t - d)``, the filtered excitation delayed by ``d``.
     activation : muscle activation, the nonlinearity of ``neural_activation``.
     delay_samples : float, ``d * sample_rate``.
-    n_clipped : int, number of clipped excitation samples.
+    n_clipped : int, number of clipped excitation samples (a warning, not a failure).
+    status : (...) int, per channel: 0, or :attr:`~carpus.status.StatusCode.NOT_FINITE`
+        where its neural or muscle activation holds a NaN or an infinity
+        (:mod:`carpus.status`); message : one line per channel (C order); ok : all 0.
     """
 
     time: FloatArray
@@ -223,6 +227,17 @@ class CEINMSResult:
     activation: FloatArray
     delay_samples: float
     n_clipped: int
+
+    @property
+    def status(self) -> NDArray[np.int64]:
+        """(...) 0 where the channel's activations are finite."""
+        return finite_status(self.neural_activation, self.activation, member_axes=-1)
+
+    @property
+    def message(self) -> str | tuple[str, ...]:
+        """One line per channel: "ok" or what went wrong."""
+        shape = np.shape(self.activation)[1:]
+        return describe(self.status, detail=lambda k: element_name(k, shape))
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)

@@ -30,6 +30,7 @@ from numpy.typing import NDArray
 
 from carpus.activation import _validate as v
 from carpus.errors import CarpusError
+from carpus.status import StatusMixin, describe, element_name, finite_status
 
 __all__ = [
     "AbstractActivation",
@@ -273,7 +274,7 @@ class Schutte1993Activation(AbstractActivation):
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
-class ActivationTrajectory:
+class ActivationTrajectory(StatusMixin):
     """Result of :func:`integrate_activation`.
 
     Attributes
@@ -281,11 +282,25 @@ class ActivationTrajectory:
     time : (n_t,) s
     excitation : (n_t, ...) unit-free, the input ``u``.
     activation : (n_t, ...) unit-free.
+    status : (...) int, per channel: 0, or :attr:`~carpus.status.StatusCode.NOT_FINITE`
+        where its activation holds a NaN or an infinity (:mod:`carpus.status`);
+        message : one line per channel (C order); ok : all 0.
     """
 
     time: FloatArray
     excitation: FloatArray
     activation: FloatArray
+
+    @property
+    def status(self) -> NDArray[np.int64]:
+        """(...) 0 where the channel's activation is finite."""
+        return finite_status(self.activation, member_axes=-1)
+
+    @property
+    def message(self) -> str | tuple[str, ...]:
+        """One line per channel: "ok" or what went wrong."""
+        shape = np.shape(self.activation)[1:]
+        return describe(self.status, detail=lambda k: element_name(k, shape))
 
 
 @numba.njit(cache=True)

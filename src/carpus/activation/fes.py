@@ -24,6 +24,7 @@ from numpy.typing import NDArray
 from carpus.activation import _validate as v
 from carpus.activation.dynamics import FirstOrderActivation, _time_grid
 from carpus.errors import CarpusError, SpecError, unknown
+from carpus.status import StatusMixin, describe, finite_status
 
 __all__ = [
     "train_edges",
@@ -440,7 +441,7 @@ class StimulationProtocol:
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
-class FESTrajectory:
+class FESTrajectory(StatusMixin):
     """Result of :meth:`FESActivation.simulate`; arrays ``(n_t, n_muscles)``.
 
     Attributes
@@ -451,6 +452,9 @@ class FESTrajectory:
     excitation : ``a_r a_f`` at ``time``.
     activation : calcium activation ``a``.
     fitness : fatigue state ``p`` in ``[p_min, 1]`` (1 without fatigue).
+    status : (n_muscles,) int, per muscle: 0, or :attr:`~carpus.status.StatusCode.NOT_FINITE`
+        where its excitation, activation or fitness holds a NaN or an infinity
+        (:mod:`carpus.status`); message : one line per muscle; ok : all 0.
     """
 
     time: FloatArray
@@ -460,6 +464,16 @@ class FESTrajectory:
     excitation: FloatArray
     activation: FloatArray
     fitness: FloatArray
+
+    @property
+    def status(self) -> NDArray[np.int64]:
+        """(n_muscles,) 0 where the muscle's trajectory is finite."""
+        return finite_status(self.excitation, self.activation, self.fitness)
+
+    @property
+    def message(self) -> tuple[str, ...]:
+        """(n_muscles,) "ok" or what went wrong, per muscle."""
+        return describe(self.status, detail=lambda k: f"muscle {self.muscle_names[k]!r}")
 
     @property
     def effective_activation(self) -> FloatArray:

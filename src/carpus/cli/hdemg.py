@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import sys
 import warnings
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -19,8 +19,9 @@ import typer
 
 from carpus.errors import CarpusError
 from carpus.io.atomic import output_folder
+from carpus.status import ProgressCallback
 
-__all__ = ["register", "hdemg_app", "demo_part", "synth", "decompose_file", "score", "AcceptedCounter"]
+__all__ = ["register", "hdemg_app", "demo_part", "synth", "decompose_file", "score"]
 
 hdemg_app = typer.Typer(no_args_is_help=True, add_completion=False,
                         pretty_exceptions_enable=False,
@@ -85,7 +86,7 @@ def _write_synth(output: Path, syn: Any, settings: Any, snr: float, duration: fl
 
 def decompose_file(path: Path, output: Path, *, iterations: int = 200, extension: int = 16,
                    sil: float = 0.9, figures: bool = True,
-                   progress: Callable[[int, int, int], None] | None = None,
+                   progress: ProgressCallback | None = None,
                    max_memory: str | None = None, options: dict[str, Any] | None = None,
                    openhdemg: bool = False) -> tuple[Any, list[Path], list[str]]:
     """Decompose ``path`` and write the results into ``output``.
@@ -278,32 +279,6 @@ def synth_command(
     typer.echo(f"wrote {len(files)} files to {output}")
 
 
-class AcceptedCounter:
-    """The decomposition's ``progress(done, total, found)`` as the CLI's progress callback.
-
-    The library counts candidates over all grids (``done`` of ``total``) but ``found`` is
-    the *current grid's* accepted units; this adds the earlier grids' so the count never
-    falls back to 0 when a new grid starts (issue 16: the bar ended at "0 accepted").
-    Grid ``i`` is ``(done - 1) // iterations`` (its candidates are numbered from
-    ``i * iterations + 1``; a grid may stop early, before ``iterations``).
-    """
-
-    def __init__(self, report: Callable[[int, int, Mapping[str, object]], None], iterations: int) -> None:
-        self.report = report
-        self.iterations = max(int(iterations), 1)
-        self.found: dict[int, int] = {}
-
-    @property
-    def accepted(self) -> int:
-        """Units accepted so far, all grids."""
-        return sum(self.found.values())
-
-    def __call__(self, done: int, total: int, found: int) -> None:
-        if done >= 1:
-            self.found[(int(done) - 1) // self.iterations] = int(found)
-        self.report(int(done), int(total), {"accepted": self.accepted})
-
-
 @hdemg_app.command("decompose")
 def decompose_command(
     file: Annotated[Path, typer.Argument(help="Recording: .otb+, an OTBioLab+ .mat export, or .npy/.csv/.mat with a .json sidecar.")],
@@ -326,10 +301,9 @@ def decompose_command(
     from carpus.cli.progress import progress_reporter
 
     with progress_reporter("hdemg decompose", unit="candidates") as bar:
-        progress = AcceptedCounter(bar, iterations)
         dec, files, notes = decompose_file(
             file, output, iterations=iterations, extension=extension, sil=sil,
-            progress=progress, max_memory=max_memory,
+            progress=bar, max_memory=max_memory,
             options={"sil_method": sil_method, "accept": accept, "pnr_threshold": pnr,
                      "restart": restart, "patience": patience, "notch": notch,
                      "bad_channels": bad_channels, "seed": seed}, openhdemg=openhdemg)

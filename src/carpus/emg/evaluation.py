@@ -28,6 +28,7 @@ from scipy.interpolate import CubicSpline
 from scipy.signal import find_peaks
 
 from carpus.errors import CarpusError
+from carpus.status import StatusCode, StatusMixin
 
 __all__ = ["extract_cycles", "time_normalise", "cycle_average", "pearson_r", "rmse",
            "TrialEvaluation", "evaluate_trial", "participant_summary"]
@@ -94,7 +95,7 @@ def rmse(a: ArrayLike, b: ArrayLike) -> float:
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
-class TrialEvaluation:
+class TrialEvaluation(StatusMixin):
     """Cycle-average comparison of one trial.
 
     Attributes
@@ -106,6 +107,10 @@ class TrialEvaluation:
     measured_mean, measured_sd, estimated_mean, estimated_sd : (101,) N m.
     cycles : (start, stop) indices.
     reason : why the trial is excluded from cycle scores; "" when it is scored.
+    status : int (:mod:`carpus.status`): 0 scored;
+        :attr:`~carpus.status.StatusCode.EXCLUDED` without a complete cycle;
+        :attr:`~carpus.status.StatusCode.NOT_FINITE` when R is not computed (a cycle-mean
+        signal is constant). message : "ok" or why; ok : status 0.
     """
 
     name: str
@@ -133,6 +138,23 @@ class TrialEvaluation:
     def excluded(self) -> bool:
         """True when the trial has no cycle scores (see :attr:`reason`)."""
         return self.n_cycles == 0
+
+    @property
+    def status(self) -> int:
+        """0 scored, EXCLUDED (no complete cycle) or NOT_FINITE (R not computed)."""
+        if self.excluded:
+            return int(StatusCode.EXCLUDED)
+        return int(StatusCode.OK) if np.isfinite(self.r) else int(StatusCode.NOT_FINITE)
+
+    @property
+    def message(self) -> str:
+        """"ok", or why the trial has no cycle scores."""
+        code = self.status
+        if code == StatusCode.EXCLUDED:
+            return f"excluded: {self.reason}"
+        if code == StatusCode.NOT_FINITE:
+            return "R not computed: a cycle-mean signal is constant"
+        return "ok"
 
     def to_dict(self) -> dict:
         """JSON-ready summary (no arrays): NaN scores are None with a ``*_status`` reason."""

@@ -27,8 +27,9 @@ from carpus._readonly import frozen
 from carpus.activation import CEINMSActivation, ExponentialNonlinearity
 from carpus.errors import CarpusError, FileFormatError
 from carpus.io import write_json
+from carpus.status import StatusCode, StatusMixin, describe
 from carpus.muscles import (
-    EquilibriumTendonModel,
+    EquilibriumTendonSolver,
     MuscleTendonParameters,
     curve_set,
     equilibrium_elastic_tendon,
@@ -250,7 +251,7 @@ class Trial:
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
-class ForwardResult:
+class ForwardResult(StatusMixin):
     """Everything one open-loop run computes; arrays ``(n_t, n_mus)`` unless noted.
 
     Attributes
@@ -264,6 +265,11 @@ class ForwardResult:
     converged : bool, EET equilibrium found (True everywhere for a rigid tendon).
     fiber_stiffness, tendon_stiffness, mtu_stiffness : N/m (K^m, K^t, K^MTU), or None.
     joint_stiffness : (n_t,) N m/rad incl. the −(dr/dθ) F term, or None.
+    status : (n_t,) int per frame (:mod:`carpus.status`): 0;
+        :attr:`~carpus.status.StatusCode.NOT_CONVERGED` where an MTU's tendon
+        equilibrium was not found (it holds the rigid-tendon values, and the CEINMS
+        penalty counts it); :attr:`~carpus.status.StatusCode.NOT_FINITE` where the
+        torque is not finite. message : (n_t,) one line per frame; ok : all 0.
     """
 
     time: FloatArray
@@ -283,6 +289,25 @@ class ForwardResult:
     tendon_stiffness: FloatArray | None = None
     mtu_stiffness: FloatArray | None = None
     joint_stiffness: FloatArray | None = None
+
+    @property
+    def status(self) -> NDArray[np.int64]:
+        """(n_t,) per frame: 0, NOT_CONVERGED or NOT_FINITE (class docstring)."""
+        conv = np.asarray(self.converged, dtype=bool).reshape(len(self.time), -1).all(axis=1)
+        code = np.where(conv, 0, int(StatusCode.NOT_CONVERGED))
+        return np.where(np.isfinite(self.torque), code, int(StatusCode.NOT_FINITE)).astype(np.int64)
+
+    @property
+    def message(self) -> tuple[str, ...]:
+        """(n_t,) "ok", or the frame's time and the MTUs without a tendon equilibrium."""
+        conv = np.asarray(self.converged, dtype=bool).reshape(len(self.time), -1)
+
+        def detail(k: int) -> str:
+            bad = [m for m, c in zip(self.muscles, conv[k], strict=True) if not c]
+            return (f"t = {float(self.time[k]):.4g} s"
+                    + (f", no tendon equilibrium for {', '.join(bad)} (rigid-tendon values "
+                       "used)" if bad else ""))
+        return describe(self.status, detail=detail)  # type: ignore[return-value]
 
 
 def activations(params: SubjectParameters, excitation: FloatArray, sample_rate: float,
@@ -310,7 +335,7 @@ def penalties(state_lnorm: FloatArray, converged: NDArray[np.bool_]) -> FloatArr
 
 def muscle_forces(mtp: MuscleTendonParameters, kin_length: FloatArray, kin_velocity: FloatArray,
                   activation: FloatArray, tendon: Tendon = "elastic",
-                  solver: EquilibriumTendonModel | None = None):
+                  solver: EquilibriumTendonSolver | None = None):
     """The :class:`~carpus.muscles.MuscleTendonState` of the MTUs (rigid or EET)."""
     if tendon == "elastic":
         return equilibrium_elastic_tendon(mtp, kin_length, kin_velocity, activation, solver=solver)
@@ -321,7 +346,7 @@ def muscle_forces(mtp: MuscleTendonParameters, kin_length: FloatArray, kin_veloc
 
 def forward(params: SubjectParameters, trial: Trial, *, mapping: GroupMapping | None = None,
             tendon: Tendon = "elastic", stiffness: bool = True,
-            solver: EquilibriumTendonModel | None = None) -> ForwardResult:
+            solver: EquilibriumTendonSolver | None = None) -> ForwardResult:
     """Open-loop estimation on one trial (spec 2.2–2.7).
 
     Parameters
@@ -331,7 +356,7 @@ def forward(params: SubjectParameters, trial: Trial, *, mapping: GroupMapping | 
     mapping : groups → MTUs, default Table I.
     tendon : "elastic" (EET, default [DEFAULT, spec 2.10]) or "rigid" (ST).
     stiffness : also compute fibre, tendon, MTU and joint stiffness.
-    solver : EET settings (default ``EquilibriumTendonModel()``, velocity "rigid").
+    solver : EET settings (default ``EquilibriumTendonSolver()``, velocity "rigid").
 
     Departures from the published model
     -----------------------------------

@@ -33,6 +33,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from carpus.geometry._kernels import N_WRAP_OUT, wrap_many
+from carpus.status import StatusCode, StatusMixin, describe
 
 __all__ = ["WrapResult", "wrap_cylinder", "unpack_wrap"]
 
@@ -40,7 +41,7 @@ FloatArray = NDArray[np.float64]
 
 
 @dataclass(frozen=True, slots=True)
-class WrapResult:
+class WrapResult(StatusMixin):
     """The path from P to Q over one cylinder (all arrays share the leading shape).
 
     Attributes
@@ -57,6 +58,11 @@ class WrapResult:
         Unit direction of the path leaving P (dL/dP = -this).
     direction_at_end : (..., 3)
         Unit direction of the path arriving at Q (dL/dQ = +this).
+    status : (...) int
+        Per path (:mod:`carpus.status`): 0, or
+        :attr:`~carpus.status.StatusCode.NOT_FINITE` where the length or a contact
+        point is not finite (non-finite input). ``message``: one line per path (C
+        order); ``ok``: all 0.
     """
 
     active: NDArray[np.bool_]
@@ -66,6 +72,19 @@ class WrapResult:
     tangent_out: FloatArray
     direction_at_start: FloatArray
     direction_at_end: FloatArray
+
+    @property
+    def status(self) -> NDArray[np.int64]:
+        """(...) 0 where the path's length and contact points are finite."""
+        bad = ~np.isfinite(self.length)
+        for a in (self.tangent_in, self.tangent_out):
+            bad = bad | ~np.all(np.isfinite(a), axis=-1)
+        return np.where(bad, int(StatusCode.NOT_FINITE), 0).astype(np.int64)
+
+    @property
+    def message(self) -> str | tuple[str, ...]:
+        """"ok" or what went wrong, per path."""
+        return describe(self.status)
 
 
 def wrap_cylinder(

@@ -38,10 +38,10 @@ from carpus.muscles.fiber_dynamics import (
     Thelen2003FiberVelocity,
 )
 from carpus.muscles.hill import (
-    AbstractMuscleModel,
-    EquilibriumTendonModel,
+    AbstractMuscleSolver,
+    EquilibriumTendonSolver,
     MuscleTendonState,
-    RigidTendonModel,
+    RigidTendonSolver,
     equilibrium_elastic_tendon,
     fiber_length_derivative,
     pennation_angle,
@@ -84,9 +84,9 @@ __all__ = [
     "yao2012_curves",
     "MuscleTendonParameters",
     "MuscleTendonState",
-    "AbstractMuscleModel",
-    "RigidTendonModel",
-    "EquilibriumTendonModel",
+    "AbstractMuscleSolver",
+    "RigidTendonSolver",
+    "EquilibriumTendonSolver",
     "rigid_tendon",
     "equilibrium_elastic_tendon",
     "fiber_length_derivative",
@@ -102,3 +102,9 @@ __all__ = [
     "joint_stiffness",
     "moment_arm_derivative",
 ]
+
+
+def __getattr__(name: str) -> object:
+    from carpus.muscles.hill import _deprecated_name  # the *Model names of the solvers
+
+    return _deprecated_name(__name__, name)

@@ -45,7 +45,7 @@ Departures from OpenSim
 * carpus's activation-dependent optimal length ``l_opt(a) = l_opt (γ (1 - a) + 1)``
   (CEINMS) enters the active force-length argument of every rule; with the
   default γ = 0 the rules are OpenSim's.
-* :class:`RigidTendon` is carpus's rigid tendon (:class:`~carpus.muscles.RigidTendonModel`),
+* :class:`RigidTendon` is carpus's rigid tendon (:class:`~carpus.muscles.RigidTendonSolver`),
   not the ``ignore_tendon_compliance`` branch of each OpenSim class (Millard's,
   for instance, zeroes the fibre velocity of a buckled tendon and saturates
   compressive damping forces).
@@ -420,7 +420,7 @@ class RigidTendon(AbstractFiberVelocity):
     """Inextensible tendon: no fibre state, the fibre follows the MTU.
 
     :func:`fiber_state` returns ``dl_m/dt = 0`` (meaningless: there is no state)
-    and the rigid-tendon force of :class:`carpus.muscles.RigidTendonModel`, which
+    and the rigid-tendon force of :class:`carpus.muscles.RigidTendonSolver`, which
     needs the MTU lengthening speed ``v_MT``.
     """
 

@@ -19,6 +19,7 @@ to a common shape ``(..., n_mus)`` and returns a :class:`MuscleTendonState`.
 from __future__ import annotations
 
 import abc
+import warnings
 from dataclasses import dataclass
 from typing import Literal
 
@@ -29,12 +30,13 @@ from carpus._readonly import read_only
 from carpus.errors import CarpusError, SpecError
 from carpus.muscles import _kernels as K
 from carpus.muscles.params import MuscleTendonParameters
+from carpus.status import StatusCode, StatusMixin, describe
 
 __all__ = [
     "MuscleTendonState",
-    "AbstractMuscleModel",
-    "RigidTendonModel",
-    "EquilibriumTendonModel",
+    "AbstractMuscleSolver",
+    "RigidTendonSolver",
+    "EquilibriumTendonSolver",
     "rigid_tendon",
     "equilibrium_elastic_tendon",
     "fiber_length_derivative",
@@ -45,7 +47,7 @@ FloatArray = NDArray[np.float64]
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
-class MuscleTendonState:
+class MuscleTendonState(StatusMixin):
     """Muscle-tendon quantities, every array of shape ``(..., n_mus)``.
 
     Attributes
@@ -64,6 +66,9 @@ class MuscleTendonState:
     residual : N, ``F_tendon - F_fibre cos φ`` at the returned equilibrium
         (0 for a rigid tendon; NaN where no bracket could be formed).
     iterations : int, root-finder iterations (0 for a rigid tendon).
+    status : (..., n_mus) int per element (:mod:`carpus.status`): 0, or
+        :attr:`~carpus.status.StatusCode.NOT_CONVERGED` where ``converged`` is False.
+        message : one line per element (C order); ok : all 0.
     """
 
     fiber_length: FloatArray
@@ -85,6 +90,20 @@ class MuscleTendonState:
     def force(self) -> FloatArray:
         """MTU force (N), ``(..., n_mus)``: the tendon force."""
         return self.tendon_force
+
+    @property
+    def status(self) -> NDArray[np.int64]:
+        """(..., n_mus) 0 where the equilibrium was found, NOT_CONVERGED elsewhere."""
+        return np.where(self.converged, 0, int(StatusCode.NOT_CONVERGED)).astype(np.int64)
+
+    @property
+    def message(self) -> str | tuple[str, ...]:
+        """"ok", or why the element holds the rigid-tendon solution (C order)."""
+        res = np.asarray(self.residual).reshape(-1)
+        return describe(self.status, {int(StatusCode.NOT_CONVERGED):
+                                      "no tendon equilibrium (the element holds the rigid-tendon "
+                                      "solution), or l_MT <= l_ts for a rigid tendon"},
+                        lambda k: f"element {k}, residual {res[k]:.3g} N")
 
 
 def _inputs(params: MuscleTendonParameters, l_mt, v_mt, activation,
@@ -142,8 +161,9 @@ def _state(params: MuscleTendonParameters, shape, lmt, out) -> MuscleTendonState
     )
 
 
-class AbstractMuscleModel(abc.ABC):
-    """A contraction model: MTU length, speed and activation → :class:`MuscleTendonState`."""
+class AbstractMuscleSolver(abc.ABC):
+    """A muscle-tendon solver: MTU length, speed and activation → :class:`MuscleTendonState`
+    (formerly ``AbstractMuscleModel``, a deprecated alias)."""
 
     __slots__ = ()
 
@@ -154,8 +174,9 @@ class AbstractMuscleModel(abc.ABC):
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
-class RigidTendonModel(AbstractMuscleModel):
-    """Inextensible tendon, ``l_t = l_ts`` (spec 2.4.1, CEINMS "stiff tendon").
+class RigidTendonSolver(AbstractMuscleSolver):
+    """Inextensible tendon, ``l_t = l_ts`` (spec 2.4.1, CEINMS "stiff tendon"); formerly
+    ``RigidTendonModel`` (a deprecated alias).
 
     ``l_m = sqrt((l_MT - l_ts)^2 + (l_opt sin φ0)^2)`` and
     ``v_m = v_MT (l_MT - l_ts) / l_m`` (= v_MT cos φ). The MTU force is
@@ -174,8 +195,9 @@ class RigidTendonModel(AbstractMuscleModel):
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
-class EquilibriumTendonModel(AbstractMuscleModel):
-    """Elastic tendon in static equilibrium (spec 2.4.2, CEINMS "EET").
+class EquilibriumTendonSolver(AbstractMuscleSolver):
+    """Elastic tendon in static equilibrium (spec 2.4.2, CEINMS "EET"): the solver and its
+    settings (formerly ``EquilibriumTendonModel``, a deprecated alias).
 
     Solves ``g(l_m) = F_tendon(l_m) - F_fibre(l_m) cos φ(l_m) = 0`` for every
     element with a bracketed, safeguarded Newton method (Newton steps that leave
@@ -241,7 +263,7 @@ class EquilibriumTendonModel(AbstractMuscleModel):
 
 def rigid_tendon(params: MuscleTendonParameters, l_mt: FloatArray, v_mt: FloatArray,
                  activation: FloatArray) -> MuscleTendonState:
-    """Rigid-tendon state; see :class:`RigidTendonModel`.
+    """Rigid-tendon state; see :class:`RigidTendonSolver`.
 
     Parameters
     ----------
@@ -250,22 +272,22 @@ def rigid_tendon(params: MuscleTendonParameters, l_mt: FloatArray, v_mt: FloatAr
     v_mt : (..., n_mus) m/s, MTU lengthening speed.
     activation : (..., n_mus) in [0, 1].
     """
-    return RigidTendonModel().solve(params, l_mt, v_mt, activation)
+    return RigidTendonSolver().solve(params, l_mt, v_mt, activation)
 
 
 def equilibrium_elastic_tendon(
     params: MuscleTendonParameters, l_mt: FloatArray, v_mt: FloatArray, activation: FloatArray,
-    *, solver: EquilibriumTendonModel | None = None,
+    *, solver: EquilibriumTendonSolver | None = None,
 ) -> MuscleTendonState:
-    """Elastic-tendon equilibrium state; see :class:`EquilibriumTendonModel`.
+    """Elastic-tendon equilibrium state; see :class:`EquilibriumTendonSolver`.
 
     Parameters
     ----------
     params : the muscles.
     l_mt : (..., n_mus) m.   v_mt : (..., n_mus) m/s.   activation : (..., n_mus) in [0, 1].
-    solver : the solver settings (default ``EquilibriumTendonModel()``).
+    solver : the solver settings (default ``EquilibriumTendonSolver()``).
     """
-    return (solver or EquilibriumTendonModel()).solve(params, l_mt, v_mt, activation)
+    return (solver or EquilibriumTendonSolver()).solve(params, l_mt, v_mt, activation)
 
 
 def pennation_angle(params: MuscleTendonParameters, fiber_length: FloatArray) -> FloatArray:
@@ -318,3 +340,23 @@ def fiber_length_derivative(params: MuscleTendonParameters, fiber_length: FloatA
     out = np.empty(lm.shape)
     K.fiber_velocity_many(kinds, cp, mp, lm, lmt, act, out)
     return out.reshape(shape)
+
+
+#: Deprecated names (issue 14: solvers are named ``*Solver``) → the current ones.
+_DEPRECATED = {"AbstractMuscleModel": "AbstractMuscleSolver",
+               "RigidTendonModel": "RigidTendonSolver",
+               "EquilibriumTendonModel": "EquilibriumTendonSolver"}
+
+
+def _deprecated_name(module: str, name: str) -> object:
+    """The class a deprecated name stands for, with a :class:`DeprecationWarning`."""
+    new = _DEPRECATED.get(name)
+    if new is None:
+        raise AttributeError(f"module {module!r} has no attribute {name!r}")
+    warnings.warn(f"{name} is deprecated; use {new} (carpus.muscles.{new}: it is a solver and "
+                  "its settings, not a model)", DeprecationWarning, stacklevel=3)
+    return globals()[new]
+
+
+def __getattr__(name: str) -> object:
+    return _deprecated_name(__name__, name)

@@ -28,6 +28,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from carpus.errors import CarpusError
+from carpus.status import StatusMixin, describe
 
 __all__ = [
     "QPBatch",
@@ -89,8 +90,12 @@ class QPBatch:
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
-class QPBatchResult:
-    """Solutions ``x`` (N, n), multipliers ``y`` (N, m_eq), ``z`` (N, m_in), ``z_box`` (N, n)."""
+class QPBatchResult(StatusMixin):
+    """Solutions ``x`` (N, n), multipliers ``y`` (N, m_eq), ``z`` (N, m_in), ``z_box`` (N, n).
+
+    ``status`` (N,) :class:`QPStatus` codes, ``message`` one line per problem and ``ok``
+    (every problem solved), as every result record (:mod:`carpus.status`).
+    """
 
     x: FloatArray
     y: FloatArray
@@ -98,6 +103,13 @@ class QPBatchResult:
     z_box: FloatArray
     status: NDArray[np.int64]
     iterations: NDArray[np.int64]
+
+    @property
+    def message(self) -> tuple[str, ...]:
+        """(N,) "ok", or the problem's :class:`QPStatus` in words."""
+        words = {int(c): ("ok" if c == QPStatus.SOLVED else c.name.lower().replace("_", " "))
+                 for c in QPStatus}
+        return describe(self.status, words)  # type: ignore[return-value]
 
 
 class AbstractQPSolver(abc.ABC):

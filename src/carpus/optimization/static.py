@@ -226,7 +226,8 @@ class StaticOptimizationResult:
     jrf_angles : (n, 2) rad, (α, β) in the reference frame.
     equality_residual : (n, n_eq) N m, ``R f + τ_res − (τ_ID − τ_passive)``.
     inequality_violation : (n,) largest violation of bounds and JRF rows (≤ 0 is none).
-    status : (n,) QPStatus codes.
+    status : (n,) QPStatus codes; ``message`` (= :attr:`messages`) one line per frame and
+        ``ok`` (every frame solved), as every result record (:mod:`carpus.status`).
     balance : the moment balance used ("generalized" or "joint_centre").
     iterations : (n,) int, the solver's own iteration count per frame (proxsuite's counts
         its inner iterations, so it may exceed ``max_iter``). A frame that used up the
@@ -260,6 +261,16 @@ class StaticOptimizationResult:
         return tuple(words.get(QPStatus(int(s)), f"status {int(s)}")
                      + ("" if its is None or s == QPStatus.SOLVED else f" (after {int(its[k])} iterations)")
                      for k, s in enumerate(self.status))
+
+    @property
+    def message(self) -> tuple[str, ...]:
+        """(n,) the same as :attr:`messages` (the name every result record uses)."""
+        return self.messages
+
+    @property
+    def ok(self) -> bool:
+        """True when every frame is solved."""
+        return bool(np.all(self.status == QPStatus.SOLVED))
 
     @property
     def solved(self) -> NDArray[np.bool_]:

@@ -10,7 +10,7 @@ import numpy as np
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
-    from carpus.emg.hdemg.decompose import Decomposition, MotorUnit
+    from carpus.emg.hdemg.decompose import DecompositionResult, MotorUnit
     from carpus.emg.hdemg.layout import GridLayout
 
 __all__ = ["RasterDisplay", "MUAPDisplay"]
@@ -20,7 +20,7 @@ __all__ = ["RasterDisplay", "MUAPDisplay"]
 class RasterDisplay:
     """Discharge raster of every unit (one row per unit, grids stacked), with SIL."""
 
-    decomposition: Decomposition
+    decomposition: DecompositionResult
     title: str = ""
 
     def plot(self, ax: Any = None) -> Figure:

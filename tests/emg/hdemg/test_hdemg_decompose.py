@@ -22,6 +22,7 @@ from carpus.emg.hdemg import (
 from carpus.emg.hdemg.decompose import extend, whiten
 from carpus.emg.processing import lowpass
 from carpus.errors import CarpusError
+from carpus.status import StatusCode
 from hdemg_helpers import short, ten_seconds
 
 #: Fewer candidates than the default 200 (test time); the benchmark uses the full size.
@@ -108,7 +109,7 @@ def test_saturated_channel_is_excluded_with_warning():
     x[:, 12] = np.clip(x[:, 12], -lim, lim)
     with pytest.warns(SaturatedChannelWarning, match="channel\\(s\\) 12 saturated"):
         dec = decompose(as_recording(x, 2048.0), DecompositionSettings(iterations=32))
-    assert dec.excluded_channels["grid1"] == (12,)
+    assert dec.excluded_channels["grid1"] == (12,) and dec.ok and dec.message == ("ok",)
     assert dec.n_units >= 1 and all(np.all(u.muap[:, 12] == 0) for u in dec.units)
 
 
@@ -125,6 +126,38 @@ def test_no_units_gives_empty_valid_result():
     assert dec.n_units == 0
     assert dec.discharges().n_units("grid1") == 0
     assert np.all(dec.cst("grid1") == 0) and dec.cst("grid1").shape == (8192,)
+    # the result's status says so per grid (issue 14, carpus.status)
+    assert dec.status.tolist() == [StatusCode.EMPTY] and not dec.ok
+    assert dec.message[0].startswith("no motor unit accepted") and "grid 'grid1'" in dec.message[0]
+
+
+def test_progress_and_status_per_grid():
+    """``progress(done, total, info)``: ``done`` of all grids' candidates, and
+    ``info["accepted"]`` counts the earlier grids' units too (issue 16: the CLI's bar fell
+    back to 0 when a grid without units followed one with units); ``status`` per grid."""
+    x = np.concatenate([short().recording.data,
+                        np.random.default_rng(2).standard_normal((short().recording.n_samples, 64))
+                        * 1e-6], axis=1)
+    seen = []
+    with pytest.warns(NoMotorUnitsWarning, match="grid 'grid2'"):
+        dec = decompose(as_recording(x, 2048.0), DecompositionSettings(iterations=32),
+                        progress=lambda done, total, info: seen.append((done, total, dict(info))))
+    n1 = len(dec.grid_units("grid1"))
+    assert n1 >= 1 and dec.status.tolist() == [0, StatusCode.EMPTY]
+    assert dec.message[0] == "ok" and not dec.ok
+    assert all(t == 64 for _, t, _ in seen) and [d for d, _, _ in seen] == sorted(d for d, _, _ in seen)
+    second = [i for _, _, i in seen if i["grid"] == "grid2"]
+    assert second and all(i["found"] == 0 and i["accepted"] == n1 for i in second)
+    first = [i["accepted"] for _, _, i in seen if i["grid"] == "grid1"]
+    assert first == sorted(first) and first[-1] >= n1
+
+
+def test_decomposition_is_a_deprecated_name():
+    from carpus.emg.hdemg import DecompositionResult
+
+    with pytest.warns(DeprecationWarning, match="use DecompositionResult"):
+        from carpus.emg.hdemg import Decomposition
+    assert Decomposition is DecompositionResult
 
 
 def test_settings_validation():

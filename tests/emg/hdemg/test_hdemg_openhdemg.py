@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from carpus.emg.hdemg import as_recording
-from carpus.emg.hdemg.decompose import Decomposition, MotorUnit
+from carpus.emg.hdemg.decompose import DecompositionResult, MotorUnit
 from carpus.emg.hdemg.openhdemg_json import read_openhdemg, write_openhdemg
 from carpus.errors import FileFormatError
 
@@ -69,7 +69,7 @@ def test_carpus_writer_round_trip(tmp_path):
         units.append(MotorUnit(grid="CST_FLE", samples=k, times=k / 2048.0, sil=0.9 + 0.01 * j,
                                pnr=25.0, rate=10.0, cov=0.1, source=src,
                                muap=np.zeros((10, 64))))
-    dec = Decomposition(units=tuple(units), grids=("CST_FLE",), sample_rate=2048.0,
+    dec = DecompositionResult(units=tuple(units), grids=("CST_FLE",), sample_rate=2048.0,
                         n_samples=N)
     ref = np.sin(np.arange(N) / 50.0)
     path = write_openhdemg(tmp_path / "c.json", rec, dec, ref_signal=ref)

@@ -25,7 +25,7 @@ from carpus.emg.hdemg.decompose import (
     Deflation,
     Restart,
     SilMethod,
-    Decomposition,
+    DecompositionResult,
     DecompositionSettings,
     MotorUnit,
     NoMotorUnitsWarning,
@@ -50,7 +50,7 @@ from carpus.emg.hdemg.quality import (
 __all__ = [
     "Agreement", "Matching", "match_units", "rate_of_agreement",
     "Acceptance", "BadChannelWarning", "Deflation", "Restart", "SilMethod",
-    "Contrast", "Decomposition", "DecompositionSettings", "MotorUnit", "NoMotorUnitsWarning",
+    "Contrast", "DecompositionResult", "DecompositionSettings", "MotorUnit", "NoMotorUnitsWarning",
     "SaturatedChannelWarning", "decompose",
     "read_hdemg", "read_otb_plus", "write_hdemg", "OTBExport", "read_otb_mat",
     "OpenHDEMGFile", "read_openhdemg", "write_openhdemg", "read_decomposition_mat",
@@ -59,3 +59,11 @@ __all__ = [
     "OracleUnit", "detectable_units",
     "discharge_rate", "isi_cov", "pulse_to_noise", "silhouette", "silhouette_squared",
 ]
+
+
+def __getattr__(name: str) -> object:
+    if name == "Decomposition":  # deprecated alias (issue 14: results are named *Result)
+        import importlib  # (the package's name ``decompose`` is the function)
+
+        return getattr(importlib.import_module("carpus.emg.hdemg.decompose"), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

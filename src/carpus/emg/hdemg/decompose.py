@@ -67,7 +67,7 @@ from __future__ import annotations
 import math
 import time
 import warnings
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from enum import StrEnum
 
@@ -77,6 +77,7 @@ from scipy.signal import butter, find_peaks, iirnotch, sosfiltfilt, tf2sos, welc
 
 from carpus.emg.neural import MotorUnitDischarges
 from carpus.errors import CarpusError
+from carpus.status import ProgressCallback, StatusCode, StatusMixin, describe
 
 from carpus.emg.hdemg.accuracy import rate_of_agreement
 from carpus.emg.hdemg.layout import GridLayout, HDEMGRecording
@@ -90,7 +91,7 @@ from carpus.emg.hdemg.quality import (
 )
 
 __all__ = ["Contrast", "SilMethod", "Acceptance", "Restart", "Deflation",
-           "DecompositionSettings", "MotorUnit", "Decomposition", "Preprocessed",
+           "DecompositionSettings", "MotorUnit", "DecompositionResult", "Preprocessed",
            "SaturatedChannelWarning", "BadChannelWarning", "NoMotorUnitsWarning", "decompose",
            "preprocess", "preprocess_grid", "detect_mains", "bad_channels", "extend", "whiten", "Whitening",
            "detect_spikes", "source_quality"]
@@ -98,7 +99,8 @@ __all__ = ["Contrast", "SilMethod", "Acceptance", "Restart", "Deflation",
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
-Progress = Callable[[int, int, int], None]
+#: The progress callback of :func:`decompose`: ``progress(done, total, info)``.
+Progress = ProgressCallback
 
 
 class SaturatedChannelWarning(UserWarning):
@@ -330,8 +332,8 @@ class MotorUnit:
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
-class Decomposition:
-    """Result of :func:`decompose`.
+class DecompositionResult(StatusMixin):
+    """Result of :func:`decompose` (formerly ``Decomposition``, a deprecated alias).
 
     Attributes
     ----------
@@ -346,6 +348,10 @@ class Decomposition:
     candidates : grid → candidate sources tried.
     stop_reason : grid → why the search stopped.
     settings : the settings used.
+    status : (n_grids,) int per grid (:mod:`carpus.status`): 0, or
+        :attr:`~carpus.status.StatusCode.EMPTY` where no motor unit was accepted (a valid,
+        empty result; :class:`NoMotorUnitsWarning`). message : (n_grids,) "ok" or why,
+        with the stop reason; ok : every grid has units.
     """
 
     units: tuple[MotorUnit, ...]
@@ -365,6 +371,26 @@ class Decomposition:
     def n_units(self) -> int:
         """Number of accepted units."""
         return len(self.units)
+
+    @property
+    def status(self) -> IntArray:
+        """(n_grids,) 0 where the grid has accepted units, EMPTY where it has none."""
+        found = {u.grid for u in self.units}
+        return np.array([0 if g in found else int(StatusCode.EMPTY) for g in self.grids],
+                        dtype=np.int64)
+
+    @property
+    def message(self) -> tuple[str, ...]:
+        """(n_grids,) "ok", or "no motor unit accepted" with the grid and its stop reason."""
+        s = self.settings
+        words = {int(StatusCode.EMPTY): f"no motor unit accepted ({s.accept}: SIL >= "
+                                        f"{s.sil_threshold}, PNR >= {s.pnr_threshold} dB)"}
+
+        def detail(k: int) -> str:
+            g = self.grids[k]
+            why = self.stop_reason.get(g)
+            return f"grid {g!r}" + (f", stopped after {why}" if why else "")
+        return describe(self.status, words, detail)  # type: ignore[return-value]
 
     def grid_units(self, grid: str) -> tuple[MotorUnit, ...]:
         """Units of ``grid``."""
@@ -833,7 +859,7 @@ def _starts(st: _Search, b: int, s: DecompositionSettings, rng: np.random.Genera
 
 def _decompose_grid(x: FloatArray, fs: float, grid: str, s: DecompositionSettings,
                     progress: Progress | None, done0: int, total: int, t0: float,
-                    layout: GridLayout | None = None
+                    layout: GridLayout | None = None, found0: int = 0
                     ) -> tuple[list[MotorUnit], Preprocessed, int, str]:
     n, m = x.shape
     need = int(math.ceil(s.min_samples_per_dim * s.extension * m))
@@ -904,7 +930,8 @@ def _decompose_grid(x: FloatArray, fs: float, grid: str, s: DecompositionSetting
         tried += len(starts)
         since_new = 0 if new else since_new + len(starts)
         if progress is not None:
-            progress(done0 + tried, total, len(accepted))
+            progress(done0 + tried, total,
+                     {"accepted": found0 + len(accepted), "grid": grid, "found": len(accepted)})
         if s.patience and since_new >= s.patience:
             reason = f"no new unit in {since_new} candidates"
             break
@@ -927,7 +954,7 @@ def _decompose_grid(x: FloatArray, fs: float, grid: str, s: DecompositionSetting
 
 def decompose(recording: HDEMGRecording, settings: DecompositionSettings | None = None, *,
               grids: tuple[str, ...] | None = None, progress: Progress | None = None
-              ) -> Decomposition:
+              ) -> DecompositionResult:
     """Decompose each grid of ``recording`` into motor-unit discharges.
 
     Parameters
@@ -935,11 +962,15 @@ def decompose(recording: HDEMGRecording, settings: DecompositionSettings | None 
     recording : the HD-EMG recording (V).
     settings : :class:`DecompositionSettings`.
     grids : grids to decompose (default all).
-    progress : optional ``progress(done, total, n_found)`` called after each batch.
+    progress : optional ``progress(done, total, info)`` (:class:`carpus.status.ProgressCallback`)
+        called after each batch: ``done`` of ``total`` candidates over all grids (a grid
+        that stops early skips the rest of its ``iterations``); ``info`` holds
+        ``"accepted"`` (units so far, all grids; before the final duplicate check),
+        ``"grid"`` (the current grid) and ``"found"`` (its units so far).
 
     Returns
     -------
-    Decomposition
+    DecompositionResult
         Possibly with no unit (then a :class:`NoMotorUnitsWarning` is issued).
 
     Raises
@@ -964,7 +995,7 @@ def decompose(recording: HDEMGRecording, settings: DecompositionSettings | None 
         t = time.perf_counter()
         u, pre, tried, why = _decompose_grid(recording.grid_data(g), fs, g, s, progress,
                                              i * s.iterations, total, recording.t0,
-                                             recording.layout(g))
+                                             recording.layout(g), found0=len(units))
         units.extend(u)
         excluded[g] = pre.excluded
         flags[g] = dict(pre.flags)
@@ -976,7 +1007,16 @@ def decompose(recording: HDEMGRecording, settings: DecompositionSettings | None 
             warnings.warn(f"grid {g!r}: no motor unit accepted ({s.accept}: SIL >= "
                           f"{s.sil_threshold}, PNR >= {s.pnr_threshold} dB)",
                           NoMotorUnitsWarning, stacklevel=2)
-    return Decomposition(units=tuple(units), grids=tuple(names), sample_rate=fs,
+    return DecompositionResult(units=tuple(units), grids=tuple(names), sample_rate=fs,
                          n_samples=recording.n_samples, t0=recording.t0,
                          excluded_channels=excluded, channel_flags=flags, mains=mains,
                          elapsed=elapsed, candidates=cands, stop_reason=reasons, settings=s)
+
+
+def __getattr__(name: str) -> object:
+    if name == "Decomposition":
+        warnings.warn("carpus.emg.hdemg.decompose.Decomposition is deprecated; use "
+                      "DecompositionResult (issue 14: results are named *Result)",
+                      DeprecationWarning, stacklevel=2)
+        return DecompositionResult
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

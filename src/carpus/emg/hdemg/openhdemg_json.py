@@ -205,15 +205,15 @@ def write_openhdemg(path: str | Path, recording: HDEMGRecording, decomposition: 
     ----------
     path : the ``.json`` file (gzip-compressed, as openhdemg writes it).
     recording : the decomposed recording (V; written in µV).
-    decomposition : a :class:`~carpus.emg.hdemg.decompose.Decomposition` of it.
+    decomposition : a :class:`~carpus.emg.hdemg.decompose.DecompositionResult` of it.
     grid : the grid to write (default: the only one).
     ref_signal : (n_samples,) force/torque (default: zeros, openhdemg needs a column).
     compresslevel : gzip level (4, openhdemg's default).
     """
-    from carpus.emg.hdemg.decompose import Decomposition
+    from carpus.emg.hdemg.decompose import DecompositionResult
 
-    if not isinstance(decomposition, Decomposition):
-        raise CarpusError("write_openhdemg needs a Decomposition")
+    if not isinstance(decomposition, DecompositionResult):
+        raise CarpusError("write_openhdemg needs a DecompositionResult")
     names = recording.grids
     if grid is None:
         if len(names) != 1:
