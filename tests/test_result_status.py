@@ -87,7 +87,6 @@ NOT_RESULTS: dict[str, str] = {
     "RunSummary": "a log of what run_study did: a failing chunk raises; each sample's "
                   "outcome is the store's status column",
     "AssembledProblem": "a problem (the input of the QP solver)",
-    "EMGDrivenModel": "an estimator (fit returns self)",
     "PiecewiseCoefficients": "coefficients of a nonlinearity (part of a model)",
     "OracleUnit": "a true unit judged detectable (ground truth for a score)",
     "ParameterRow": "a row of the Yao 2012 parameter table: its status is where a value "

@@ -192,3 +192,24 @@ def test_annealing_budget_warning_on_the_cli(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "warning: simulated annealing did not converge: it stopped at its budget of 20" in err
     assert json.loads(p.read_text())["calibration"]["converged"] is False
+
+
+def test_calibrate_progress_is_the_shared_reporter(tmp_path, capsys, monkeypatch):
+    """issue 14: ``emg calibrate`` reports through carpus.cli.progress (the library's
+    ``progress(done, total, info)``): on a piped stderr, plain lines with the starts done
+    and the best objective; stdout keeps only the result line."""
+    from carpus.cli import progress
+
+    monkeypatch.setattr(progress, "QUIET_S", 0.0)
+    monkeypatch.setattr(progress, "INTERVAL_S", 0.0)
+    app = _app()
+    d = tmp_path / "subj"
+    app(args=["emg", "synth", "-o", str(d), "--n-trials", "2", "--cycles", "2"],
+        standalone_mode=False)
+    capsys.readouterr()
+    app(args=["emg", "calibrate", str(d), "--trials", "2", "--max-evaluations", "3", "-o",
+              str(tmp_path / "p.json")], standalone_mode=False)
+    out, err = capsys.readouterr()
+    lines = [ln for ln in err.splitlines() if ln.startswith("carpus: emg calibrate (fast):")]
+    assert lines and "2/2 starts" in lines[-2] and "best " in lines[-2]
+    assert "done in" in lines[-1] and out.startswith("wrote ") and "carpus:" not in out

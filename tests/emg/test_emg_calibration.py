@@ -81,3 +81,79 @@ def test_save_and_load(fitted, tmp_path):
     path = model.save(tmp_path / "p.json")
     back = EMGDrivenModel.load(path)
     np.testing.assert_array_equal(back.parameters_.c1, model.parameters_.c1)
+
+
+# ------------------------------------------------------- scikit-learn estimator (issue 14)
+def test_the_constructor_only_stores_hyperparameters():
+    """As scikit-learn's estimators: ``__init__`` stores its arguments as given (no
+    validation, no fitted attribute); ``get_params``/``set_params`` round-trip them."""
+    from carpus.emg.calibration import FITTED_ATTRIBUTES
+
+    model = EMGDrivenModel(n_starts=3, optimizer="newton")  # invalid: refused by fit, not here
+    params = model.get_params()
+    assert params["n_starts"] == 3 and params["optimizer"] == "newton"
+    assert params["parameters"] is None and params["mapping"] is None
+    assert EMGDrivenModel(**params).get_params() == params  # what sklearn.base.clone does
+    assert not model.is_fitted
+    assert not any(hasattr(model, a) for a in FITTED_ATTRIBUTES)
+    assert all(a.endswith("_") for a in FITTED_ATTRIBUTES)
+    assert model.set_params(optimizer="fast") is model and model.optimizer == "fast"
+    assert repr(model) == "EMGDrivenModel(n_starts=3)"
+    with pytest.raises(CarpusError, match="unknown hyperparameter 'speed'"):
+        model.set_params(speed=2)
+    with pytest.raises(TypeError, match="unexpected keyword"):
+        EMGDrivenModel(speed=2)
+
+
+def test_use_before_fit_is_a_clear_error():
+    sub = small_subject()
+    model = EMGDrivenModel(parameters=sub.truth)
+    for call in (lambda: model.predict(sub.trials[0]), lambda: model.evaluate(sub.trials[0]),
+                 lambda: model.score(sub.trials[0]), lambda: model.save("never.json"),
+                 model.not_identifiable):
+        with pytest.raises(CarpusError, match=r"not fitted; call fit\(trials\) first"):
+            call()
+
+
+def test_fit_sets_the_fitted_attributes_and_reports_progress():
+    """fit validates, sets every attribute of FITTED_ATTRIBUTES and returns self; progress
+    is the library's ``(done, total, info)`` with the best objective so far."""
+    from carpus.emg.calibration import FITTED_ATTRIBUTES
+
+    sub = small_subject()
+    seen = []
+    model = EMGDrivenModel(parameters=perturbed(sub.truth), free=("strength",), n_starts=2,
+                           max_evaluations=5,
+                           progress=lambda done, total, info: seen.append((done, total, dict(info))))
+    assert model.fit(sub.trials[2:3]) is model and model.is_fitted
+    assert all(hasattr(model, a) for a in FITTED_ATTRIBUTES)
+    assert [(d, t) for d, t, _ in seen] == [(1, 2), (2, 2)]
+    best = [i["best"] for _, _, i in seen]
+    assert best[-1] == model.objective_ and best[0] >= best[1]  # the best so far
+    assert model.objective_ <= model.initial_objective_
+    with pytest.raises(CarpusError, match="n_starts must be an integer >= 1"):
+        EMGDrivenModel(parameters=sub.truth, n_starts=0).fit(sub.trials[2:3])
+
+
+def test_annealing_progress_counts_evaluations():
+    sub = small_subject()
+    seen = []
+    model = EMGDrivenModel(parameters=perturbed(sub.truth), free=("strength",),
+                           optimizer="annealing",
+                           annealing=AnnealingSettings(n_s=2, n_t=1, n_epsilon=2, epsilon=1e9,
+                                                       initial_temperature=0.1,
+                                                       relative_temperature=True,
+                                                       max_evaluations=50),
+                           progress=lambda done, total, info: seen.append((done, total, dict(info))))
+    model.fit(sub.trials[2:3])
+    assert model.converged_ is True and seen and all(t == 50 for _, t, _ in seen)
+    done = [d for d, _, _ in seen]
+    assert done == sorted(done) and 0 < done[-1] <= 50
+    assert seen[-1][2]["best"] == pytest.approx(model.objective_)
+
+
+def test_fitted_attributes_as_constructor_arguments_are_deprecated():
+    sub = small_subject()
+    with pytest.warns(DeprecationWarning, match="fitted attributes as constructor arguments"):
+        model = EMGDrivenModel(parameters=sub.truth, parameters_=sub.truth)
+    assert model.is_fitted and model.predict(sub.trials[0], stiffness=False).ok

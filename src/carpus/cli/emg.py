@@ -27,6 +27,7 @@ import typer
 
 from carpus.errors import CarpusError
 from carpus.io.atomic import output_folder
+from carpus.status import ProgressCallback
 
 #: The output sets, written as a whole (:func:`carpus.io.atomic.output_folder`): an
 #: existing ``-o`` folder is replaced; other files in it are kept. ``emg synth`` owns
@@ -102,7 +103,8 @@ def _initial_parameters(path: Path | None, mapping: Any) -> Any:
 
 def calibrate(folder: Path, trials: list[str], output: Path, *, optimizer: str = "fast",
               tendon: str = "elastic", max_evaluations: int | None = None,
-              progress: Any = None, initial: Path | None = None, bounds: Path | None = None,
+              progress: ProgressCallback | None = None, initial: Path | None = None,
+              bounds: Path | None = None,
               strength_scale: str = "torque") -> Any:
     """Calibrate on ``trials`` of the participant in ``folder``; writes ``output`` (JSON).
 
@@ -291,21 +293,15 @@ def calibrate_command(
     bounds: Annotated[Path | None, typer.Option("--bounds", help="Calibration bounds (.toml; docs/emg.md).")] = None,
     strength_scale: Annotated[str, typer.Option("--strength-scale", help="torque: strength bounds relative to the torque-matched strength; initial: absolute.")] = "torque",
 ) -> None:
-    """Calibrate the six-MTU model on the given trials (rich progress bar)."""
-    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+    """Calibrate the six-MTU model on the given trials (progress on stderr)."""
+    from carpus.cli.progress import progress_reporter
 
     names = _parse_trials(trials)
-    with Progress(TextColumn("[bold]calibrating ({task.fields[opt]})"), BarColumn(),
-                  TextColumn("objective {task.fields[best]}"), TimeElapsedColumn(),
-                  transient=True) as bar:
-        task = bar.add_task("cal", total=None, opt=optimizer, best="-")
-
-        def progress(done: int, total: int, best: float) -> None:
-            bar.update(task, completed=done, total=total, best=f"{best:.5g}")
-
+    unit = "evaluations" if optimizer == "annealing" else "starts"
+    with progress_reporter(f"emg calibrate ({optimizer})", unit=unit) as bar:
         t0 = time.perf_counter()
         model = calibrate(folder, names, output, optimizer=optimizer, tendon=tendon,
-                          max_evaluations=max_evaluations, progress=progress, initial=initial,
+                          max_evaluations=max_evaluations, progress=bar, initial=initial,
                           bounds=bounds, strength_scale=strength_scale)
     typer.echo(f"wrote {output} (objective {model.objective_:.5g} from "
                f"{model.initial_objective_:.5g}, {model.n_evaluations_} runs, "

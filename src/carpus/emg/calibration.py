@@ -38,8 +38,8 @@ from __future__ import annotations
 import math
 import time as _time
 import warnings
-from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
 
@@ -53,6 +53,7 @@ from carpus.emg.forward import (
     SubjectParameters,
     Trial,
     activations,
+    default_parameters,
     forward,
     load_parameters,
     muscle_forces,
@@ -62,11 +63,13 @@ from carpus.emg.forward import (
 from carpus.emg.mapping import STRENGTH_GROUPS, GroupMapping
 from carpus.errors import CarpusError, FileFormatError
 from carpus.io.validate import StrictSchema
+from carpus.status import ProgressCallback
 
 __all__ = [
     "BUDGET_ANNEALING",
     "DEFAULT_FREE",
     "FAST_ANNEALING",
+    "FITTED_ATTRIBUTES",
     "PER_MTU",
     "AnnealingNotConvergedWarning",
     "AnnealingSettings",
@@ -537,7 +540,7 @@ def _projected_lm(problem: _Problem, z0: FloatArray, max_iterations: int, *,
 
 
 def _annealing(problem: _Problem, z0: FloatArray, s: AnnealingSettings,
-               progress: Callable[[int, int, float], None] | None
+               progress: ProgressCallback | None
                ) -> tuple[FloatArray, float, int, bool]:
     """Corana et al. 1987 simulated annealing as in CEINMS ``SimulatedAnnealing.cpp``.
 
@@ -594,7 +597,7 @@ def _annealing(problem: _Problem, z0: FloatArray, s: AnnealingSettings,
             v[down] /= 1.0 + 2.0 * (0.4 - ratio[down]) / 0.4
             v = np.minimum(v, 1.0)
         if progress is not None:
-            progress(nfev, s.max_evaluations, fopt)
+            progress(nfev, s.max_evaluations, {"best": float(fopt)})
         fstar = fstar[1:] + [f]
         if abs(f - fopt) <= s.epsilon and all(abs(x - f) <= s.epsilon for x in fstar):
             return zopt, fopt, nfev, True
@@ -605,23 +608,41 @@ def _annealing(problem: _Problem, z0: FloatArray, s: AnnealingSettings,
         f1, psum = problem.unit_forces(a, range(problem.n))
 
 
-@dataclass(slots=True, kw_only=True)
+#: The constructor's hyperparameters and their defaults (scikit-learn's ``get_params``).
+_HYPERPARAMETERS: dict[str, Any] = {
+    "parameters": None, "mapping": None, "free": DEFAULT_FREE, "bounds": None,
+    "optimizer": "fast", "tendon": "elastic", "n_starts": 2, "max_evaluations": 100,
+    "annealing": None, "strength_groups": None, "seed": 0, "progress": None,
+    "strength_scale": "torque"}
+
+#: What :meth:`EMGDrivenModel.fit` sets (scikit-learn's trailing underscore).
+FITTED_ATTRIBUTES = ("parameters_", "objective_", "initial_objective_", "n_evaluations_",
+                     "labels_", "x_", "identifiability_", "fit_time_", "strength_scale_",
+                     "converged_")
+
+
 class EMGDrivenModel:
-    """EMG-driven wrist model with subject-specific calibration (scikit-learn style).
+    """EMG-driven wrist model with subject-specific calibration, a scikit-learn estimator.
+
+    The constructor only stores its hyperparameters (:meth:`get_params`,
+    :meth:`set_params`); :meth:`fit` validates them, calibrates, sets the fitted
+    attributes (their names end in ``_``) and returns ``self``. Before :meth:`fit` the
+    fitted attributes do not exist, and :meth:`predict`, :meth:`evaluate`,
+    :meth:`score` and :meth:`save` raise a :class:`~carpus.errors.CarpusError` saying so.
 
     Parameters
     ----------
-    parameters : initial :class:`SubjectParameters` (e.g. :func:`default_parameters`).
-    mapping : groups → MTUs (default Table I).
+    parameters : initial :class:`SubjectParameters` (default :func:`default_parameters`).
+    mapping : groups → MTUs (default Table I, :class:`GroupMapping`).
     free : calibrated parameter kinds, default ``DEFAULT_FREE`` (spec 2.6; add
         ``"delay"`` to calibrate the EMD).
-    bounds : :class:`Bounds`.
+    bounds : :class:`Bounds` (default ``Bounds()``).
     optimizer : "fast" (default) or "annealing".
     tendon : "elastic" (EET, default) or "rigid".
     n_starts : fast: number of starts (the initial guess, then seeded uniform draws).
     max_evaluations : fast: Levenberg–Marquardt iterations per start.
     annealing : :class:`AnnealingSettings` (default: CEINMS manual values).
-    strength_groups : sharing of the strength coefficient.
+    strength_groups : sharing of the strength coefficient (default ``STRENGTH_GROUPS``).
     strength_scale : "torque" (default) or "initial". With "torque", the initial strengths
         and the strength bounds are multiplied by the least-squares gain ``g`` of the
         measured torque on the initial model's torque (weighted as in the objective), so
@@ -630,10 +651,13 @@ class EMGDrivenModel:
         with "initial", the bounds are CEINMS's absolute multipliers of F_max
         [DEFAULT "torque": carpus's choice, CEINMS has only the absolute bounds].
     seed : seed of the fast multi-start draws.
-    progress : optional callback ``(done, total, best_objective)``.
+    progress : optional ``progress(done, total, info)`` (:class:`carpus.status.ProgressCallback`):
+        fast: after each start (``done`` of ``n_starts``); annealing: after each
+        temperature (``done`` of ``max_evaluations`` evaluations); ``info`` holds
+        ``"best"``, the best objective so far.
 
-    Attributes (after :meth:`fit`)
-    ------------------------------
+    Attributes (set by :meth:`fit`)
+    -------------------------------
     parameters_ : calibrated :class:`SubjectParameters`.
     objective_ : final objective; initial_objective_ : objective at the initial guess.
     n_evaluations_ : forward runs (one full or single-MTU run each).
@@ -646,32 +670,92 @@ class EMGDrivenModel:
     converged_ : annealing: the convergence test held (False: stopped at the budget,
         with an :class:`AnnealingNotConvergedWarning`); fast: the last start stopped on
         its tolerances rather than on ``max_evaluations``.
+
+    Examples
+    --------
+    >>> from carpus import emg                                      # doctest: +SKIP
+    >>> model = emg.EMGDrivenModel(n_starts=1).fit(trials)          # doctest: +SKIP
+    >>> model.parameters_, model.score(held_out)                    # doctest: +SKIP
     """
 
-    parameters: SubjectParameters
-    mapping: GroupMapping = field(default_factory=GroupMapping)
-    free: Sequence[str] = DEFAULT_FREE
-    bounds: Bounds = field(default_factory=Bounds)
-    optimizer: Literal["fast", "annealing"] = "fast"
-    tendon: Literal["elastic", "rigid"] = "elastic"
-    n_starts: int = 2
-    max_evaluations: int = 100
-    annealing: AnnealingSettings = field(default_factory=AnnealingSettings)
-    strength_groups: Mapping[str, tuple[str, ...]] = field(
-        default_factory=lambda: dict(STRENGTH_GROUPS))
-    seed: int = 0
-    progress: Callable[[int, int, float], None] | None = None
-    strength_scale: Literal["torque", "initial"] = "torque"
-    parameters_: SubjectParameters | None = None
-    objective_: float = math.nan
-    initial_objective_: float = math.nan
-    n_evaluations_: int = 0
-    labels_: tuple[str, ...] = ()
-    x_: FloatArray | None = None
-    identifiability_: dict[str, float] = field(default_factory=dict)
-    fit_time_: float = math.nan
-    strength_scale_: float = 1.0
-    converged_: bool | None = None
+    def __init__(self, parameters: SubjectParameters | None = None, *,
+                 mapping: GroupMapping | None = None, free: Sequence[str] = DEFAULT_FREE,
+                 bounds: Bounds | None = None, optimizer: Literal["fast", "annealing"] = "fast",
+                 tendon: Literal["elastic", "rigid"] = "elastic", n_starts: int = 2,
+                 max_evaluations: int = 100, annealing: AnnealingSettings | None = None,
+                 strength_groups: Mapping[str, tuple[str, ...]] | None = None, seed: int = 0,
+                 progress: ProgressCallback | None = None,
+                 strength_scale: Literal["torque", "initial"] = "torque",
+                 **fitted: Any) -> None:
+        self.parameters = parameters
+        self.mapping = mapping
+        self.free = free
+        self.bounds = bounds
+        self.optimizer = optimizer
+        self.tendon = tendon
+        self.n_starts = n_starts
+        self.max_evaluations = max_evaluations
+        self.annealing = annealing
+        self.strength_groups = strength_groups
+        self.seed = seed
+        self.progress = progress
+        self.strength_scale = strength_scale
+        if fitted:  # the old dataclass took the fitted attributes as constructor fields
+            unknown = sorted(set(fitted) - set(FITTED_ATTRIBUTES))
+            if unknown:
+                raise TypeError(f"EMGDrivenModel() got unexpected keyword argument(s) "
+                                f"{', '.join(unknown)}")
+            warnings.warn(f"EMGDrivenModel({', '.join(sorted(fitted))}=...): fitted attributes "
+                          "as constructor arguments are deprecated; fit() sets them "
+                          "(EMGDrivenModel.load reads a saved fit)", DeprecationWarning,
+                          stacklevel=2)
+            for k, v in fitted.items():
+                setattr(self, k, v)
+
+    # -- scikit-learn's estimator protocol -------------------------------------------------
+    def get_params(self, deep: bool = True) -> dict[str, Any]:
+        """The constructor's hyperparameters, as given (``deep`` is accepted and ignored)."""
+        return {k: getattr(self, k) for k in _HYPERPARAMETERS}
+
+    def set_params(self, **params: Any) -> EMGDrivenModel:
+        """Set hyperparameters by name; returns ``self`` (the fitted attributes stay)."""
+        for k, v in params.items():
+            if k not in _HYPERPARAMETERS:
+                raise CarpusError(f"EMGDrivenModel.set_params: unknown hyperparameter {k!r}; "
+                                  f"choose from {', '.join(_HYPERPARAMETERS)}")
+            setattr(self, k, v)
+        return self
+
+    def __repr__(self) -> str:
+        changed = []
+        for k, default in _HYPERPARAMETERS.items():
+            v = getattr(self, k)
+            if v is not default and not (isinstance(v, (str, int, float, tuple)) and v == default):
+                changed.append(f"{k}={'<SubjectParameters>' if k == 'parameters' else repr(v)}")
+        return f"EMGDrivenModel({', '.join(changed)})"
+
+    @property
+    def is_fitted(self) -> bool:
+        """True once :meth:`fit` (or :meth:`load`) has set the fitted attributes."""
+        return getattr(self, "parameters_", None) is not None
+
+    # -- the resolved hyperparameters ------------------------------------------------------
+    def _initial(self) -> SubjectParameters:
+        if self.parameters is None:
+            return default_parameters()
+        if not isinstance(self.parameters, SubjectParameters):
+            raise CarpusError(f"EMGDrivenModel: parameters must be SubjectParameters; got "
+                              f"{type(self.parameters).__name__}")
+        return self.parameters
+
+    def _mapping(self) -> GroupMapping:
+        return GroupMapping() if self.mapping is None else self.mapping
+
+    def _bounds(self) -> Bounds:
+        return Bounds() if self.bounds is None else self.bounds
+
+    def _strength_groups(self) -> Mapping[str, tuple[str, ...]]:
+        return dict(STRENGTH_GROUPS) if self.strength_groups is None else self.strength_groups
 
     def _problem(self, trials: Sequence[Trial]) -> _Problem:
         if self.optimizer not in ("fast", "annealing"):
@@ -679,85 +763,97 @@ class EMGDrivenModel:
         if self.strength_scale not in ("torque", "initial"):
             raise CarpusError("strength_scale must be 'torque' or 'initial'; got "
                               f"{self.strength_scale!r}")
+        if self.tendon not in ("elastic", "rigid"):
+            raise CarpusError(f"tendon must be 'elastic' or 'rigid'; got {self.tendon!r}")
+        for name in ("n_starts", "max_evaluations"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
+                raise CarpusError(f"EMGDrivenModel: {name} must be an integer >= 1; got {v!r}")
         if not trials:
             raise CarpusError("calibration needs at least one trial")
-        return _Problem(self.parameters, list(trials), self.mapping, self.free, self.bounds,
-                        self.tendon, self.strength_groups)
+        return _Problem(self._initial(), list(trials), self._mapping(), self.free,
+                        self._bounds(), self.tendon, self._strength_groups())
 
     def objective(self, trials: Sequence[Trial], parameters: SubjectParameters | None = None
                   ) -> float:
         """The CEINMS objective of ``parameters`` (default: fitted, else initial) on ``trials``."""
         if not trials:
             raise CarpusError("calibration needs at least one trial")
-        p = parameters or self.parameters_ or self.parameters
-        pb = _Problem(p, list(trials), self.mapping, (), self.bounds, self.tendon,
-                      self.strength_groups)
+        p = parameters or getattr(self, "parameters_", None) or self._initial()
+        pb = _Problem(p, list(trials), self._mapping(), (), self._bounds(), self.tendon,
+                      self._strength_groups())
         return pb.objective(np.zeros(0))
 
     def fit(self, trials: Sequence[Trial]) -> EMGDrivenModel:
-        """Calibrate on ``trials`` (with measured torque); returns ``self``."""
+        """Calibrate on ``trials`` (with measured torque); sets the fitted attributes and
+        returns ``self``."""
         t0 = _time.perf_counter()
         pb = self._problem(trials)
         if not pb.kind:
             raise CarpusError("no free parameters to calibrate")
-        self.strength_scale_ = 1.0
+        gain = 1.0
         if self.strength_scale == "torque" and "strength" in pb.free:
-            g = pb.torque_gain(pb.x_from(self.parameters))
+            g = pb.torque_gain(pb.x_from(pb.base))
             if not (math.isfinite(g) and g > 0):
                 raise CarpusError(
                     f"the measured torque does not scale with the initial model's (least-squares "
                     f"gain {g:.3g}); is the torque's sign right (subject.json torque_sign)? "
                     "strength_scale='initial' keeps the absolute strength bounds")
             pb.scale_strength(g)
-            self.strength_scale_ = g
+            gain = g
         z0 = pb.x_from(pb.base)
-        self.initial_objective_ = pb.objective(z0)
+        initial = pb.objective(z0)
+        converged: bool | None = None
         if self.optimizer == "annealing":
-            z, f, _, self.converged_ = _annealing(pb, z0, self.annealing, self.progress)
-            if not self.converged_:
-                a = self.annealing
+            a = self.annealing or AnnealingSettings()
+            z, f, _, converged = _annealing(pb, z0, a, self.progress)
+            if not converged:
                 warnings.warn(
                     f"simulated annealing did not converge: it stopped at its budget of "
                     f"{a.max_evaluations} evaluations (objective {f:.4g} from "
-                    f"{self.initial_objective_:.4g}) before the best objective held to "
+                    f"{initial:.4g}) before the best objective held to "
                     f"epsilon {a.epsilon:g} over {a.n_epsilon} temperatures; raise "
                     "max_evaluations, or use BUDGET_ANNEALING or the fast optimiser",
                     AnnealingNotConvergedWarning, stacklevel=2)
         else:
             rng = np.random.default_rng(self.seed)
             starts = [z0] + [rng.uniform(0.1, 0.9, z0.size) for _ in range(max(self.n_starts, 1) - 1)]
-            best = (z0, self.initial_objective_)
+            best = (z0, initial)
             for k, zs in enumerate(starts):
-                zk, fk, conv = _projected_lm(pb, zs, self.max_evaluations)
+                zk, fk, converged = _projected_lm(pb, zs, self.max_evaluations)
                 if fk < best[1]:
                     best = (zk, fk)
-                self.converged_ = conv
                 if self.progress is not None:
-                    self.progress(k + 1, len(starts), best[1])
+                    self.progress(k + 1, len(starts), {"best": float(best[1])})
             z, f = best
-        self.parameters_ = pb.params(z)
-        self.objective_ = float(f)
-        self.labels_ = tuple(pb.labels)
-        self.x_ = pb.lo + z * (pb.hi - pb.lo)
         J = pb.jacobian(z)
         r = pb.residuals(z)
         dof = max(r.size - z.size, 1)
         s2 = float(r @ r) / dof
         cov = s2 * np.linalg.pinv(J.T @ J, rcond=1e-12, hermitian=True)
         se = np.sqrt(np.clip(np.diag(cov), 0.0, None))
+        self.parameters_ = pb.params(z)
+        self.objective_ = float(f)
+        self.initial_objective_ = float(initial)
+        self.labels_ = tuple(pb.labels)
+        self.x_ = pb.lo + z * (pb.hi - pb.lo)
         self.identifiability_ = {lab: float(v) for lab, v in zip(pb.labels, se, strict=True)}
         self.n_evaluations_ = pb.evaluations
+        self.strength_scale_ = gain
+        self.converged_ = converged
         self.fit_time_ = _time.perf_counter() - t0
         return self
 
     def _fitted(self) -> SubjectParameters:
-        if self.parameters_ is None:
-            raise CarpusError("EMGDrivenModel is not fitted; call fit(trials) first")
-        return self.parameters_
+        p = getattr(self, "parameters_", None)
+        if p is None:
+            raise CarpusError("EMGDrivenModel is not fitted; call fit(trials) first "
+                              "(or EMGDrivenModel.load(path) for a saved calibration)")
+        return p
 
     def predict(self, trial: Trial, *, stiffness: bool = True) -> ForwardResult:
         """Open-loop run of the calibrated model on ``trial``."""
-        return forward(self._fitted(), trial, mapping=self.mapping, tendon=self.tendon,
+        return forward(self._fitted(), trial, mapping=self._mapping(), tendon=self.tendon,
                        stiffness=stiffness)
 
     def evaluate(self, trial: Trial) -> TrialEvaluation:
@@ -773,6 +869,7 @@ class EMGDrivenModel:
 
     def not_identifiable(self, threshold: float = 0.1) -> tuple[str, ...]:
         """Free parameters whose local standard error exceeds ``threshold`` of their range."""
+        self._fitted()
         return tuple(k for k, v in self.identifiability_.items() if v > threshold)
 
     def save(self, path: str | Path) -> Path:
@@ -784,15 +881,27 @@ class EMGDrivenModel:
             "n_evaluations": self.n_evaluations_, "fit_time_s": self.fit_time_,
             "converged": self.converged_, "strength_scale": self.strength_scale,
             "strength_gain": self.strength_scale_,
-            "mapping": self.mapping.to_dict(),
+            "mapping": self._mapping().to_dict(),
             "identifiability_se_fraction": self.identifiability_,
             "not_identifiable": list(self.not_identifiable())}}
         return save_parameters(p, path, extra)
 
     @classmethod
     def load(cls, path: str | Path, **kwargs: Any) -> EMGDrivenModel:
-        """A fitted model from a file written by :meth:`save`."""
+        """A fitted model from a file written by :meth:`save` (``kwargs``: hyperparameters).
+
+        The parameters read become both the initial and the fitted parameters; the other
+        fitted attributes hold "not known here" values (NaN objective, 0 evaluations,
+        ``converged_`` None, no identifiability).
+        """
         p = load_parameters(path)
         m = cls(parameters=p, **kwargs)
         m.parameters_ = p
+        m.objective_ = m.initial_objective_ = m.fit_time_ = math.nan
+        m.n_evaluations_ = 0
+        m.labels_ = ()
+        m.x_ = None
+        m.identifiability_ = {}
+        m.strength_scale_ = 1.0
+        m.converged_ = None
         return m
