@@ -87,7 +87,7 @@ def test_save_and_load(fitted, tmp_path):
 def test_the_constructor_only_stores_hyperparameters():
     """As scikit-learn's estimators: ``__init__`` stores its arguments as given (no
     validation, no fitted attribute); ``get_params``/``set_params`` round-trip them."""
-    from carpus.emg.calibration import FITTED_ATTRIBUTES
+    from carpus.emg import FITTED_ATTRIBUTES
 
     model = EMGDrivenModel(n_starts=3, optimizer="newton")  # invalid: refused by fit, not here
     params = model.get_params()

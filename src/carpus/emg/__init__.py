@@ -13,6 +13,7 @@ from carpus.emg.c3d import AnalogRecord, read_c3d_analogs, write_c3d_analogs
 from carpus.emg.calibration import (
     DEFAULT_FREE,
     FAST_ANNEALING,
+    FITTED_ATTRIBUTES,
     AnnealingSettings,
     Bounds,
     EMGDrivenModel,
@@ -77,6 +78,7 @@ from carpus.emg.synthetic import (
 __all__ = [
     "DEFAULT_FREE",
     "FAST_ANNEALING",
+    "FITTED_ATTRIBUTES",
     "MONSABERT_SUBSTITUTES",
     "MTU_NAMES",
     "STRENGTH_GROUPS",
