@@ -28,6 +28,7 @@ if TYPE_CHECKING:
     from carpus.emg.calibration import (
         DEFAULT_FREE,
         FAST_ANNEALING,
+        FITTED_ATTRIBUTES,
         AnnealingSettings,
         Bounds,
         EMGDrivenModel,
@@ -92,6 +93,7 @@ if TYPE_CHECKING:
     __all__ = [
         "DEFAULT_FREE",
         "FAST_ANNEALING",
+        "FITTED_ATTRIBUTES",
         "MONSABERT_SUBSTITUTES",
         "MTU_NAMES",
         "STRENGTH_GROUPS",

@@ -8,7 +8,16 @@ from carpus._lazy import lazy_exports
 
 #: The public names are imported on first use (PEP 562), from the modules that the
 #: ``if TYPE_CHECKING:`` imports below name.
-__getattr__, __dir__ = lazy_exports(__name__, globals())
+_lazy_getattr, __dir__ = lazy_exports(__name__, globals())
+
+
+def __getattr__(name: str) -> object:
+    try:
+        return _lazy_getattr(name)
+    except AttributeError:
+        from carpus.muscles.hill import _deprecated_name  # the *Model names of the solvers
+
+        return _deprecated_name(__name__, name)
 
 if TYPE_CHECKING:
     from carpus.muscles.curves import (
@@ -49,10 +58,10 @@ if TYPE_CHECKING:
         Thelen2003FiberVelocity,
     )
     from carpus.muscles.hill import (
-        AbstractMuscleModel,
-        EquilibriumTendonModel,
+        AbstractMuscleSolver,
+        EquilibriumTendonSolver,
         MuscleTendonState,
-        RigidTendonModel,
+        RigidTendonSolver,
         equilibrium_elastic_tendon,
         fiber_length_derivative,
         pennation_angle,
@@ -95,9 +104,9 @@ if TYPE_CHECKING:
         "yao2012_curves",
         "MuscleTendonParameters",
         "MuscleTendonState",
-        "AbstractMuscleModel",
-        "RigidTendonModel",
-        "EquilibriumTendonModel",
+        "AbstractMuscleSolver",
+        "RigidTendonSolver",
+        "EquilibriumTendonSolver",
         "rigid_tendon",
         "equilibrium_elastic_tendon",
         "fiber_length_derivative",
