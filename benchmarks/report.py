@@ -42,12 +42,13 @@ def forward_rows(d: dict[str, Any]) -> list[str]:
     """The three ``bench_forward.py`` rows."""
     classes = ("Schutte1993", "Thelen2003", "Millard2012")
     o = [d["opensim"][c] for c in classes]
-    call = " / ".join(f"{r['dopri5']['call_s'] * 1e3:.0f}" for r in o)
-    integ = " / ".join(f"{r['dopri5']['integrate_s'] * 1e3:.0f}" for r in o)
-    x_call = " / ".join(f"{r['dopri5']['speedup_vs_opensim_call']:.1f}×" for r in o)
-    x_int = " / ".join(f"{r['dopri5']['speedup_vs_opensim_integrate']:.0f}×" for r in o)
+    so = [r["dopri5"]["states_only"] for r in o]
+    call = " / ".join(f"{r['call_s'] * 1e3:.0f}" for r in so)
+    full = " / ".join(f"{r['dopri5']['call_s'] * 1e3:.0f}" for r in o)
+    x_call = " / ".join(f"{r['speedup_vs_opensim_call']:.1f}×" for r in so)
+    x_full = " / ".join(f"{r['dopri5']['speedup_vs_opensim_call']:.0f}×" for r in o)
     osim = " / ".join(f"{r['opensim']['integrate_s']:.2f}" for r in o)
-    worst = min(r["dopri5"]["speedup_vs_opensim_call"] for r in o)
+    worst = min(r["speedup_vs_opensim_call"] for r in so)
     met = "met" if worst >= 100 else "not met"
     b = d["batch"]
     m = d["mujoco"]
@@ -56,18 +57,19 @@ def forward_rows(d: dict[str, Any]) -> list[str]:
     return [
         (f"| `bench_forward.py`: `wrist_hand_wrist6.osim`, 1 s, the same job at equal accuracy "
          f"(Schutte1993 / Thelen2003 / Millard2012 muscles; `benchmarks/results/forward.json`, "
-         f"commit {commit}) | {call} ms per `simulate` call (integration {integ} ms) | "
-         f"**{x_call}** OpenSim 4.6's Manager at accuracy 1e-8 ({osim} s); {x_int} counting the "
-         f"integration only. The goal, 100×, is {met} |"),
-        (f"| `bench_forward.py`: the same job, {b['members']:,} members ({b['threads']} threads) | "
-         f"{b['simulated_s_per_wall_s']:.0f} simulated s per wall s | "
+         f"commit {commit}) | {call} ms per `simulate` call, states on a 1-ms grid as OpenSim "
+         f"records them (`derived=False`); {full} ms with forces and accelerations at every "
+         f"output | **{x_call}** OpenSim 4.6's Manager at accuracy 1e-8 ({osim} s); {x_full} "
+         f"with the derived outputs. The goal, 100×, is {met} |"),
+        (f"| `bench_forward.py`: the same job, {b['members']:,} members ({b['threads']} threads), "
+         f"states only | {b['simulated_s_per_wall_s']:.0f} simulated s per wall s | "
          f"{b['speedup_vs_opensim']:.0f}× {b['members']:,} OpenSim runs; "
          f"{b['speedup_vs_sequential_carpus']:.1f}× {b['members']:,} single carpus calls; the goal, "
          f"20,000 s/s, is {'met' if b['simulated_s_per_wall_s'] >= 20000 else 'not met'} |"),
         (f"| `bench_forward.py`: Monsabert wrist, rigid tendons, 1 s, vs MuJoCo's `mj_step` loop "
          f"(2 ms steps, MuJoCo muscle actuators, same geometry and inertia; curves and integrator "
          f"differ) | {m['carpus_dp5']['call_s'] * 1e3:.0f} ms (error-controlled DP5, rtol "
-         f"{m['carpus_dp5']['rtol']:g}) | MuJoCo {m['mujoco_python_loop_s'] * 1e3:.1f} ms: "
+         f"{m['carpus_dp5']['rtol']:g}, states only) | MuJoCo {m['mujoco_python_loop_s'] * 1e3:.1f} ms: "
          f"**{_x(ratio)}** (the goal, 2×, is {'met' if ratio >= 2 else 'not met'}) |"),
     ]
 

@@ -215,3 +215,19 @@ def test_timing_excludes_the_warm_up(app, tmp_path, monkeypatch, capsys):
     assert run["warmup_s"] > 0 and run["wall_time_s"] > 0
     assert run["real_time_factor"] == pytest.approx(0.5 / run["wall_time_s"])
     assert "after a 0.01-s warm-up run" in run["timing"]
+
+
+def test_large_damping_runs_with_the_implicit_integrator(app, tmp_path):
+    """`--set B_*=3` makes Yao's rotors stiff: the explicit run stops naming the implicit
+    integrator; `--integrator implicit` runs it (docs/tremor.md)."""
+    damp = ["--set", "B_FE=3", "--set", "B_RUD=3", "--set", "B_PS=3", "--duration", "0.6"]
+    with pytest.raises(CarpusError, match="stiff"):
+        _run(app, [*damp, "-o", str(tmp_path / "explicit")])
+    assert not (tmp_path / "explicit").exists()
+    out = tmp_path / "implicit"
+    _run(app, [*damp, "--integrator", "implicit", "-o", str(out)])
+    s = json.loads((out / "summary.json").read_text())
+    assert s["settings"]["integrator"] == "implicit"
+    assert abs(s["flexion"]["dominant_frequency_hz"] - 5.0) < 0.5
+    with pytest.raises(CarpusError, match="--integrator 'radau'"):
+        _run(app, [*damp, "--integrator", "radau", "-o", str(tmp_path / "x")])

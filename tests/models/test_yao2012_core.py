@@ -72,3 +72,22 @@ def test_a_run_continues_from_its_final_state_with_fatigue():
     second = carpus.simulate(model, ctl, (1.0, 2.0), first.state(-1), settings=tight)
     np.testing.assert_allclose(second.q[0, -1], whole.q[0, -1], rtol=0, atol=1e-8)
     np.testing.assert_allclose(second.fitness[0, -1], whole.fitness[0, -1], rtol=0, atol=1e-10)
+
+
+def test_large_damping_is_stiff_and_the_implicit_integrator_runs_it():
+    """B = 3 N m s/rad on Yao's light rotors: DP5 stops ("stiff"), Radau IIA runs it and
+    agrees with DP5 at a fixed step far below the stability limit (no error control)."""
+    from carpus.errors import CarpusError
+
+    p = dataclasses.replace(Yao2012Parameters(), B_FE=3.0, B_RUD=3.0, B_PS=3.0)
+    prot = StimulationProtocol.yao2012(duration=0.1)
+    with pytest.raises(CarpusError, match="stiff"):
+        simulate_yao2012(p, prot, (0.0, 0.1))
+    implicit = simulate_yao2012(p, prot, (0.0, 0.1), integrator="implicit", rtol=1e-8,
+                                atol=1e-10)
+    fixed = simulate_yao2012(p, prot, (0.0, 0.1), fixed_step=2e-6, max_step=2e-6)
+    assert np.abs(fixed.angles).max() > 1e-3  # it moves
+    # measured 2e-11 rad over 0.3 s
+    np.testing.assert_allclose(implicit.angles, fixed.angles, rtol=0, atol=2e-10)
+    with pytest.raises(carpus.SpecError, match="integrator 'radau'"):
+        simulate_yao2012(p, prot, (0.0, 0.1), integrator="radau")

@@ -23,7 +23,7 @@ WARMUP_INTERVALS = 10
 #: existing ``-o`` folder is replaced; other files in it are kept.
 OUTPUT_FILES = ("states.sto", "forces.sto", "summary.json", "angles.png")
 #: ``--integrator`` values: DP5(4), DOP853, Radau IIA 5.
-INTEGRATORS = ("explicit", "explicit8", "implicit")
+INTEGRATORS = ("explicit", "explicit8", "implicit")  # = integrators.INTEGRATOR_NAMES
 
 
 def parse_excitations(items: Sequence[str]) -> dict[str, float]:
@@ -181,9 +181,7 @@ def run_simulate(
     else:
         ctl = ConstantControls(values=parse_excitations(excitations), default=default_excitation)
     try:
-        settings = (I.ImplicitSettings(rtol=rtol, atol=atol) if integrator == "implicit"
-                    else I.ExplicitSettings(rtol=rtol, atol=atol,
-                                            order=8 if integrator == "explicit8" else 5))
+        settings = I.settings_for(integrator, rtol=rtol, atol=atol)
     except CarpusError as exc:
         raise CarpusError(f"--rtol/--atol: {exc}") from None
     x0 = None

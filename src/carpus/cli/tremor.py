@@ -214,6 +214,7 @@ def run_tremor(
     atol: float = 1e-6,
     progress: bool = False,
     max_memory: str | None = None,
+    integrator: str = "explicit",
 ) -> Iterator[Path]:
     """Validate, simulate, then write ``tremor.sto``, ``summary.json``, ``angles.png``,
     ``acceleration.png`` into ``output`` (``acceleration.png`` on yao2012 only); yields
@@ -232,6 +233,10 @@ def run_tremor(
 
     check_options(duration=duration, burst_frequency=burst_frequency,
                   pulse_frequency=pulse_frequency, rtol=rtol, atol=atol, max_memory=max_memory)
+    from carpus.dynamics.integrators import INTEGRATOR_NAMES
+
+    if integrator not in INTEGRATOR_NAMES:
+        raise CarpusError(f"--integrator {integrator!r}: use {', '.join(INTEGRATOR_NAMES)}")
     check_output_folder(output, OUTPUT_FILES)
     from carpus.dynamics.tremor import tremor_metrics
     from carpus.io import save_figure, table_from_arrays, write_json, write_table
@@ -247,7 +252,7 @@ def run_tremor(
         yield from _run_tremor_core(output, model=model, duration=duration,
                                     burst_frequency=burst_frequency,
                                     pulse_frequency=pulse_frequency, pw=pw, pw_file=pw_file,
-                                    rtol=rtol, atol=atol)
+                                    rtol=rtol, atol=atol, integrator=integrator)
         return
     if moment_arms not in _MOMENT_ARMS and not moment_arms.lower().endswith(".osim"):
         raise CarpusError(f"--moment-arms {moment_arms!r}: use one of {', '.join(_MOMENT_ARMS)}")
@@ -258,7 +263,7 @@ def run_tremor(
     # right-hand side it replaced to 1.3e-7 of the angles: tests/models/test_yao2012_core.py)
     def run(t1: float) -> Any:
         return simulate_yao2012(params, prot, (0.0, t1), rtol=rtol, atol=atol,
-                                moment_arms=moment_arms)
+                                moment_arms=moment_arms, integrator=integrator)
 
     traj, wall, warmup = _timed(run, duration)
     metrics = tremor_metrics(traj, start=min(0.5, 0.2 * duration), hand_point=params.d,
@@ -288,6 +293,7 @@ def run_tremor(
         "pulse_width_us": {m: round(w * 1e6, 9) for m, w in parse_pw(pw, MUSCLES).items()},
         "pw_file": None if pw_file is None else str(pw_file),
         "overrides": parse_overrides(list(overrides)), "rtol": rtol, "atol": atol,
+        "integrator": integrator,
         "analysis": {"band_hz": list(metrics.band), "start_s": metrics.start,
                      "hand_point_m": metrics.hand_point},
     }
@@ -316,7 +322,7 @@ class _CoreTrajectory:
 
 def _run_tremor_core(output: Path, *, model: str, duration: float, burst_frequency: float,
                      pulse_frequency: float, pw: str, pw_file: Path | None, rtol: float,
-                     atol: float) -> Iterator[Path]:
+                     atol: float, integrator: str = "explicit") -> Iterator[Path]:
     """Yao's FES protocol on any model (an .osim file with a hand mass, say), through the
     forward-dynamics core: the file's own muscles and activation dynamics, excitations
     ``u = a_r(PW) a_f(f)`` from Yao's FES model; no fatigue."""
@@ -333,7 +339,7 @@ def _run_tremor_core(output: Path, *, model: str, duration: float, burst_frequen
     prot = _protocol(parse_pw(pw, m.muscle_names), m.muscle_names,
                      burst_frequency=burst_frequency, pulse_frequency=pulse_frequency,
                      duration=duration, pw_file=pw_file)
-    settings = I.ExplicitSettings(rtol=rtol, atol=atol)
+    settings = I.settings_for(integrator, rtol=rtol, atol=atol)
 
     def run(t1: float) -> Any:
         return simulate(m, FESControls(protocol=prot), (0.0, t1), settings=settings)
@@ -365,7 +371,8 @@ def _run_tremor_core(output: Path, *, model: str, duration: float, burst_frequen
                            "pulse_width_us": {k: round(v * 1e6, 9) for k, v in
                                               parse_pw(pw, m.muscle_names).items()},
                            "pw_file": None if pw_file is None else str(pw_file),
-                           "rtol": rtol, "atol": atol, "fatigue": False,
+                           "rtol": rtol, "atol": atol, "integrator": sim.method,
+                           "fatigue": False,
                            "muscles": "the model's own (class, curves, activation dynamics)"}
     summary["run"] = {"steps": int(sim.n_steps[0]), "rejected_steps": int(sim.n_rejected[0]),
                       "rhs_evaluations": int(sim.n_rhs[0]), **_timing(duration, wall, warmup)}
@@ -395,6 +402,7 @@ def register(app: typer.Typer) -> None:
         set_: Annotated[list[str] | None, typer.Option("--set", help="Override a model parameter, NAME=VALUE in SI units (repeatable).")] = None,
         rtol: Annotated[float, typer.Option("--rtol", help="Relative tolerance.")] = 1e-6,
         atol: Annotated[float, typer.Option("--atol", help="Absolute tolerance.")] = 1e-6,
+        integrator: Annotated[str, typer.Option("--integrator", help="explicit (Dormand-Prince 5(4)), explicit8 (DOP853) or implicit (Radau IIA 5: for large joint damping, --set B_FE=3 say, which makes the light rotors stiff).")] = "explicit",
         max_memory: Annotated[str | None, typer.Option("--max-memory", help="Refuse runs estimated above this size, e.g. 4G (default: half the RAM).")] = None,
     ) -> None:
         """FES-driven 3-DoF wrist tremor (Yao 2012): simulate and analyse."""
@@ -404,7 +412,8 @@ def register(app: typer.Typer) -> None:
         written = list(run_tremor(output, model=model, moment_arms=moment_arms, duration=duration,
                                   burst_frequency=burst_frequency, pulse_frequency=pulse_frequency,
                                   pw=pw, pw_file=pw_file, overrides=set_ or [], rtol=rtol,
-                                  atol=atol, progress=True, max_memory=max_memory))
+                                  atol=atol, progress=True, max_memory=max_memory,
+                                  integrator=integrator))
         console.print("wrote " + ", ".join(str(p) for p in written))
 
 

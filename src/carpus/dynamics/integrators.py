@@ -134,6 +134,8 @@ __all__ = [
     "STATUS_TOO_MANY_STEPS",
     "ExplicitSettings",
     "ImplicitSettings",
+    "INTEGRATOR_NAMES",
+    "settings_for",
     "Solution",
     "dop853",
     "dopri5",
@@ -1248,6 +1250,23 @@ def integrator_function(settings: ExplicitSettings | ImplicitSettings) -> Any:
         return radau5
     raise CarpusError("integrator_function: settings must be ExplicitSettings or "
                       f"ImplicitSettings; got {type(settings).__name__}")
+
+
+#: Integrator names of the CLI's ``--integrator`` and of :func:`settings_for`.
+INTEGRATOR_NAMES = ("explicit", "explicit8", "implicit")
+
+
+def settings_for(name: str, **fields: Any) -> ExplicitSettings | ImplicitSettings:
+    """Settings of the integrator called ``name``: "explicit" (Dormand-Prince 5(4)),
+    "explicit8" (DOP853) or "implicit" (Radau IIA 5), with ``fields`` (rtol, atol,
+    max_step, ...; ``fixed_step`` only for the explicit ones)."""
+    if name not in INTEGRATOR_NAMES:
+        raise CarpusError(f"integrator {name!r}: use one of {', '.join(INTEGRATOR_NAMES)}")
+    if name == "implicit":
+        if fields.pop("fixed_step", 0.0):
+            raise CarpusError("integrator 'implicit': fixed steps are for the explicit methods")
+        return ImplicitSettings(**fields)
+    return ExplicitSettings(order=8 if name == "explicit8" else 5, **fields)
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)

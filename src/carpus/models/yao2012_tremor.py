@@ -111,6 +111,7 @@ def simulate_yao2012(
     output_step: float = 1e-3,
     max_step: float = 0.02,
     fixed_step: float = 0.0,
+    integrator: str = "explicit",
     max_angle: float = 2.0 * math.pi,
     max_steps: int = 10_000_000,
     threads: int | None = None,
@@ -134,6 +135,9 @@ def simulate_yao2012(
     t_eval : (n_t,) s output times from t0, increasing; default every ``output_step``.
     max_step : s, largest step. fixed_step : s; > 0 steps without error control
         (convergence studies).
+    integrator : "explicit" (Dormand-Prince 5(4), default), "explicit8" (DOP853) or
+        "implicit" (Radau IIA 5: for large joint damping, which makes the light rotors
+        stiff; the explicit method stops there and says so).
     max_angle : rad; a member whose angle leaves ``[-max_angle, max_angle]`` has diverged.
     max_steps : cap on attempted steps per member.
     threads : worker threads for batches (default: the machine's cores).
@@ -190,8 +194,11 @@ def simulate_yao2012(
     if not (math.isfinite(max_angle) and max_angle > 0):
         raise SpecError(f"simulate_yao2012: max_angle must be > 0 rad; got {max_angle!r}")
     t_out = _output_times(t0, t1, t_eval, output_step)
-    settings = I.ExplicitSettings(rtol=rtol, atol=atol, max_step=max_step, max_steps=max_steps,
-                                  fixed_step=fixed_step)
+    try:
+        settings = I.settings_for(integrator, rtol=rtol, atol=atol, max_step=max_step,
+                                  max_steps=max_steps, fixed_step=fixed_step)
+    except CarpusError as exc:
+        raise SpecError(f"simulate_yao2012: {exc}") from None
 
     member_params = [with_overrides(pick(bases, k) or Yao2012Parameters(), pick(overrides, k))
                      if pick(overrides, k) else (pick(bases, k) or Yao2012Parameters())
