@@ -163,7 +163,7 @@ def _arm_slope(model: Model, q: FloatArray, j: int, idx: Sequence[int],
     The entries ``[..., idx, j, j]`` of :func:`carpus.muscles.moment_arm_derivative`, the
     same numbers, from 2 moment-arm evaluations per frame instead of 2 ``n_dof``.
     """
-    from carpus import moment_arms
+    from carpus.geometry.paths import moment_arms
 
     qq = np.stack([q, q])  # (2, n_t, n_dof): q + step e_j, q - step e_j
     qq[0, :, j] = q[:, j] + step
