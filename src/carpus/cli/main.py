@@ -105,10 +105,13 @@ def main(argv: list[str] | None = None) -> int:
             print("carpus: aborted", file=sys.stderr)
             code = 1
         except no_args as exc:  # the help text, as click shows it
-            exc.show()
+            # rich help is printed (stdout) as the error is made and its message is
+            # empty: echoing it would add a stray empty line on stderr
+            if exc.format_message().strip():
+                exc.show()
             code = 2
         except usage as exc:
-            ctx = exc.ctx.command_path if exc.ctx is not None else "carpus"
+            ctx = exc.ctx.command_path if exc.ctx is not None else _command_path(argv)
             _error(f"{exc.format_message()} (see '{ctx} --help')")
             code = 2
         except click_error as exc:
@@ -138,6 +141,21 @@ def _click_exceptions() -> tuple[tuple[type, ...], tuple[type, ...], tuple[type,
             continue
     return (tuple(m.NoArgsIsHelpError for m in fams if hasattr(m, "NoArgsIsHelpError")),
             tuple(m.UsageError for m in fams), tuple(m.ClickException for m in fams))
+
+
+def _command_path(argv: list[str] | None) -> str:
+    """``carpus SUB ...``: the deepest (sub-)command that ``argv`` names, for the usage
+    errors that click raises without a context (e.g. an option missing its value)."""
+    cmd = typer.main.get_command(app)
+    path = ["carpus"]
+    for token in sys.argv[1:] if argv is None else argv:
+        sub = getattr(cmd, "commands", {}).get(token)
+        if sub is None:
+            if token.startswith("-"):
+                continue  # an option of the command reached so far
+            break  # an argument or an option's value: no deeper command
+        cmd, path = sub, [*path, token]
+    return " ".join(path)
 
 
 def _error(message: str) -> None:
