@@ -104,6 +104,7 @@ def register(app: typer.Typer) -> None:
     ) -> None:
         """Sample and plot the normalised muscle curves of the built-in families."""
         from carpus.io import ensure_writable_dir, save_figure, write_records_csv
+        from carpus.io.atomic import output_files
         from carpus.muscles import CURVE_FAMILIES, curve_set
         from carpus.plot.curves import CurveDisplay, curve_samples
 
@@ -118,8 +119,10 @@ def register(app: typer.Typer) -> None:
             for k in range(len(s["normalized_fiber_length"])):
                 rows.append([cs.family, *(float(v[k]) for v in s.values())])
         header = ["family", *curve_samples(sets[0]).keys()]
-        write_records_csv(output, header, rows)
-        png = save_figure(CurveDisplay(sets).plot(), output.with_suffix(".png"))
+        png = output.with_suffix(".png")
+        with output_files(output, png) as (csv_stage, png_stage):  # one set: both or neither
+            write_records_csv(csv_stage, header, rows)
+            save_figure(CurveDisplay(sets).plot(), png_stage)
         console.print(f"wrote {output} and {png}")
 
 
@@ -139,6 +142,7 @@ def register(app: typer.Typer) -> None:
         from carpus.cli.parsing import check_angles_in_range, parse_assignments_deg, parse_range_deg
         from carpus.geometry.sweep import sweep_coordinate
         from carpus.io import ensure_writable_dir, save_figure, write_sweep_csv
+        from carpus.io.atomic import output_files
         from carpus.plot import MomentArmDisplay
 
         m = load(model, option)
@@ -152,8 +156,10 @@ def register(app: typer.Typer) -> None:
             raise CarpusError(f"--output {output}: expected a .csv file name")
         ensure_writable_dir(output.parent if str(output.parent) else Path("."))
         sweep = sweep_coordinate(m, coord, values, fixed)
-        write_sweep_csv(sweep, output)
-        png = save_figure(MomentArmDisplay(sweep).plot(), output.with_suffix(".png"))
+        png = output.with_suffix(".png")
+        with output_files(output, png) as (csv_stage, png_stage):  # one set: both or neither
+            write_sweep_csv(sweep, csv_stage)
+            save_figure(MomentArmDisplay(sweep).plot(), png_stage)
         console.print(f"wrote {output} ({m.n_muscles * len(values)} rows) and {png}")
 
 

@@ -99,6 +99,7 @@ def run_view(model_name: str, output: Path, *, pose: str | None = None, motion: 
     from carpus.cli.parsing import check_angles_in_range
     from carpus.dynamics.motion import motion_from_table
     from carpus.io import ensure_writable_dir, read_table
+    from carpus.io.atomic import output_files
     from carpus.plot.viewer import COLOR_BY, model_png, write_model_html
 
     if output.suffix.lower() not in (".html", ".htm"):
@@ -125,18 +126,22 @@ def run_view(model_name: str, output: Path, *, pose: str | None = None, motion: 
         raise CarpusError("--color-by force needs --results DIR (a static-opt or simulate output)")
     bones = bone_meshes(Path(model_name), model) if meshes else ()
     ensure_writable_dir(output.parent if str(output.parent) else Path("."))
-    written = [write_model_html(model, output, q, color_by=color_by, coordinate=coordinate,
-                                steps=steps, motion=None if mot is None else (mot.t, mot.q),
-                                force=force, meshes=bones)]
+    written = [output]
     if png is not None:
         ensure_writable_dir(png.parent if str(png.parent) else Path("."))
-        peak = None
-        if force is not None:
-            f = np.abs(force[1])
-            peak = np.where(np.isfinite(f).any(axis=0), np.where(np.isfinite(f), f, 0.0).max(axis=0),
-                            np.nan)
-        model_png(model, png, q, color_by=color_by, coordinate=coordinate, force=peak, meshes=bones)
         written.append(png)
+    with output_files(*written) as staged:  # one set: the page and its PNG, or neither
+        write_model_html(model, staged[0], q, color_by=color_by, coordinate=coordinate,
+                         steps=steps, motion=None if mot is None else (mot.t, mot.q),
+                         force=force, meshes=bones)
+        if png is not None:
+            peak = None
+            if force is not None:
+                f = np.abs(force[1])
+                peak = np.where(np.isfinite(f).any(axis=0),
+                                np.where(np.isfinite(f), f, 0.0).max(axis=0), np.nan)
+            model_png(model, staged[1], q, color_by=color_by, coordinate=coordinate, force=peak,
+                      meshes=bones)
     return written
 
 

@@ -31,6 +31,14 @@ Output folders (:func:`output_folder`)
     it is stale; the next :func:`output_folder` beside the same ``DIR`` removes the
     staging and aside folders whose process is no longer alive.
 
+Output files (:func:`output_files`)
+    A set of files at paths of the user's choosing (``-o curves.csv`` and the PNG
+    beside it), which may share a folder with anything, is written the same way, one
+    staging folder ``.<name>.carpus-new-<pid>-<random>.tmp`` beside each file; the
+    files are moved into place, one :func:`os.replace` each, only once all of them
+    are written. A failure or a kill while writing leaves the previous set; only a
+    kill between the final renames (microseconds apart) can leave a mix.
+
 Every :class:`OSError` is turned into a :class:`~carpus.errors.CarpusError` naming the
 file or folder.
 """
@@ -56,6 +64,7 @@ __all__ = [
     "atomic_write_text",
     "check_output_folder",
     "ensure_writable_dir",
+    "output_files",
     "output_folder",
     "stale_temporaries",
 ]
@@ -392,3 +401,55 @@ def _rmdir_quietly(path: Path) -> None:
         os.rmdir(path)
     except OSError:
         pass
+
+
+@contextmanager
+def output_files(*paths: StrPath) -> Iterator[tuple[Path, ...]]:
+    """Yield staging paths for a set of output files; move them all onto ``paths``
+    when the body succeeds.
+
+    Each staging path has its destination's name (so writers that read the suffix
+    work), inside a staging folder beside the destination. If the body raises (or a
+    staged file is missing), every staging folder is removed and the destinations are
+    left as they were. Stale staging folders of killed runs are removed on entry.
+
+    Parameters
+    ----------
+    *paths : str or os.PathLike
+        The destination files. Their folders must exist (:func:`ensure_writable_dir`).
+
+    Yields
+    ------
+    tuple of pathlib.Path
+        One staging path per destination, in order.
+
+    Raises
+    ------
+    CarpusError
+        A staging folder or a destination cannot be written.
+    """
+    targets = [Path(p) for p in paths]
+    stages: list[Path] = []
+    try:
+        for target in targets:
+            if target.is_dir():
+                raise CarpusError(f"cannot write {target}: it is a folder")
+            for stale in stale_temporaries(target):
+                _remove_tree(stale)
+            try:
+                stages.append(_temp_name(target, "new"))
+                stages[-1].mkdir()
+            except OSError as exc:
+                raise _write_error(target, exc) from exc
+        yield tuple(stage / t.name for stage, t in zip(stages, targets, strict=True))
+        for stage, target in zip(stages, targets, strict=True):
+            if not (stage / target.name).is_file():
+                raise CarpusError(f"cannot write {target}: it was not written")
+        for stage, target in zip(stages, targets, strict=True):
+            try:
+                os.replace(stage / target.name, target)
+            except OSError as exc:
+                raise _write_error(target, exc) from exc
+    finally:
+        for stage in stages:
+            _remove_tree(stage)
