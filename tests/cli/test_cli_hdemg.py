@@ -250,3 +250,34 @@ def test_output_sets_are_written_whole(tmp_path, monkeypatch):
         H.decompose_file(d / "hdemg.npy", dec, iterations=4, figures=False)
     assert {p.name: p.read_bytes() for p in dec.iterdir()} == first
     assert not [p for p in tmp_path.iterdir() if ".carpus-new" in p.name]
+
+
+def test_score_refuses_a_discharges_csv_that_is_not_the_decomposition_s(tmp_path):
+    """decompose records the SHA-256 of its discharges.csv in decomposition.json (the
+    truth: hashlib over the file's bytes); score refuses a discharges.csv that the user
+    copied in afterwards (one line naming the file, nothing scored), and still scores
+    a folder written before the field existed."""
+    import hashlib
+
+    import carpus.cli.hdemg as H
+
+    d, out = tmp_path / "syn", tmp_path / "dec"
+    H.synth(d, duration=2.0, n_units=10, seed=0)
+    H.decompose_file(d / "hdemg.npy", out, iterations=4, figures=False)
+    info = json.loads((out / "decomposition.json").read_text())
+    dis = out / "discharges.csv"
+    assert info["discharges_sha256"] == hashlib.sha256(dis.read_bytes()).hexdigest()
+    H.score(out, d)
+    (out / "score.csv").unlink()
+    # a new discharges.csv (here the truth's) next to the old decomposition.json
+    dis.write_bytes((d / "truth_discharges.csv").read_bytes())
+    with pytest.raises(CarpusError) as err:
+        H.score(out, d)
+    msg = str(err.value)
+    assert msg.startswith(f"{dis}: not the discharges.csv that ") and "\n" not in msg
+    assert "decomposition.json" in msg and not (out / "score.csv").exists()
+    # an older folder (no discharges_sha256): scored as before
+    del info["discharges_sha256"]
+    (out / "decomposition.json").write_text(json.dumps(info))
+    rows, path = H.score(out, d)
+    assert path.is_file() and rows

@@ -130,6 +130,8 @@ def decompose_file(path: Path, output: Path, *, iterations: int = 200, extension
 
 def _write_decomposition(output: Path, path: Path, rec: Any, dec: Any, settings: Any,
                          notes: list[str], figures: bool, openhdemg: bool) -> list[Path]:
+    import hashlib
+
     from carpus.emg.neural import write_discharges
     from carpus.io import save_figure, table_from_arrays, write_json, write_records_csv, write_table
     from carpus.plot.hdemg import MUAPDisplay, RasterDisplay
@@ -153,6 +155,7 @@ def _write_decomposition(output: Path, path: Path, rec: Any, dec: Any, settings:
         [(u.grid, k, u.n_discharges, u.sil, u.pnr, u.rate, u.cov) for u, k in records]))
     files.append(write_json({
         "input": str(path), "sample_rate_hz": dec.sample_rate, "n_samples": dec.n_samples,
+        "discharges_sha256": hashlib.sha256(files[0].read_bytes()).hexdigest(),  # score checks it
         "grids": list(dec.grids), "n_units": {g: len(dec.grid_units(g)) for g in dec.grids},
         "excluded_channels": {g: list(v) for g, v in dec.excluded_channels.items()},
         "bad_channels": {g: [{"channel": c, "reason": r} for c, r in v.items()]
@@ -232,6 +235,8 @@ def score(folder: Path, truth: Path) -> tuple[list[dict], Path]:
     ``.mat`` export, whose reference decomposition (OTB's units) is then the truth:
     the reference is a subset of the active units, so unmatched units are extras.
     """
+    import hashlib
+
     from carpus.emg.hdemg.accuracy import match_units
     from carpus.io.validate import DecompositionInfo, load_json, validated
     from carpus.emg.neural import read_discharges
@@ -242,8 +247,12 @@ def score(folder: Path, truth: Path) -> tuple[list[dict], Path]:
     if not info_path.is_file() or not dis_path.is_file():
         raise CarpusError(f"{folder}: not a decomposition folder (need decomposition.json "
                           "and discharges.csv from `carpus hdemg decompose`)")
-    fs = validated(DecompositionInfo, load_json(info_path, "decomposition summary"),
-                   info_path).sample_rate_hz
+    info = validated(DecompositionInfo, load_json(info_path, "decomposition summary"), info_path)
+    fs = info.sample_rate_hz
+    if info.discharges_sha256 not in (None, hashlib.sha256(dis_path.read_bytes()).hexdigest()):
+        raise CarpusError(f"{dis_path}: not the discharges.csv that {info_path} was written with "
+                          "(its SHA-256 differs from discharges_sha256); rerun `carpus hdemg "
+                          "decompose`, or restore the file")
     found = read_discharges(dis_path)
     true = _read_truth(truth)
     rows: list[dict] = []

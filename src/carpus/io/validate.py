@@ -511,6 +511,8 @@ class DecompositionInfo(StrictSchema):
     sample_rate_hz: float = Field(ge=100.0, le=1e6)
     n_samples: int | None = Field(default=None, ge=1)
     grids: list[str] | None = None
+    #: SHA-256 of the ``discharges.csv`` written with it (absent in older folders)
+    discharges_sha256: str | None = Field(default=None, pattern=r"^[0-9a-f]{64}$")
 
 
 class _MuscleParameters(StrictSchema):
