@@ -32,7 +32,7 @@ def _half_written():
 
 
 def _files(folder):
-    return {p.name: p.read_bytes() for p in folder.iterdir()}
+    return {p.name: p.read_bytes() for p in folder.iterdir() if p.is_file()}
 
 
 CASES = {
@@ -92,3 +92,43 @@ def test_stale_staging_of_a_killed_run_is_removed(tmp_path):
                  str(tmp_path / "ma.csv")]) == 0
     assert not stale.exists() and live.is_dir()
     assert (tmp_path / "ma.csv").is_file() and (tmp_path / "ma.png").is_file()
+
+
+_KILLED = """
+import sys, time
+import carpus.io
+real = carpus.io.save_figure
+def slow(fig, path, *args, **kwargs):
+    out = real(fig, path, *args, **kwargs)
+    print("png written", flush=True)
+    time.sleep(60)
+    return out
+carpus.io.save_figure = slow
+from carpus.cli.main import main
+sys.exit(main(["moment-arms", "monsabert2018", "--range", "-20:20:10", "-o", sys.argv[1]]))
+"""
+
+
+def test_sigkill_after_both_files_are_written_leaves_the_previous_pair(tmp_path):
+    """``carpus moment-arms`` SIGKILLed after it has written both files of a rerun (CSV
+    and PNG, not yet moved into place): the previous pair, byte for byte; the next run
+    removes the staging folders and writes the new pair."""
+    import signal
+
+    csv = tmp_path / "ma.csv"
+    assert main(["moment-arms", "monsabert2018", "--range", "-10:10:10", "-o", str(csv)]) == 0
+    before = _files(tmp_path)
+    proc = subprocess.Popen([sys.executable, "-c", _KILLED, str(csv)], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        line = proc.stdout.readline()
+        assert line.strip() == "png written", proc.stderr.read()
+    finally:
+        proc.send_signal(signal.SIGKILL)
+        proc.communicate()
+    stale = sorted(p.name for p in tmp_path.iterdir() if p.name.startswith("."))
+    assert [s.split(".carpus-new-")[0] for s in stale] == [".ma.csv", ".ma.png"], stale
+    assert {k: v for k, v in _files(tmp_path).items() if not k.startswith(".")} == before
+    assert main(["moment-arms", "monsabert2018", "--range", "-20:20:10", "-o", str(csv)]) == 0
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]
+    assert len(csv.read_text().splitlines()) > len(before["ma.csv"].decode().splitlines())
