@@ -22,7 +22,7 @@ import pytest
 from carpus.cli import static_opt as so
 
 SCRIPT = r"""
-import json, resource, sys
+import json, sys
 import carpus
 import carpus.cli.static_opt as so
 from carpus.cli.static_opt import _motion, _problem
@@ -31,8 +31,16 @@ model = carpus.load_model("monsabert2018")
 chunk, k = int(sys.argv[1]), int(sys.argv[2])
 
 
-def peak():
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024  # KiB on Linux
+def peak():  # the resident-set high-water mark (bytes, Linux's VmHWM)
+    with open("/proc/self/status") as f:
+        return next(int(line.split()[1]) * 1024 for line in f if line.startswith("VmHWM"))
+
+
+def reset_peak():
+    # the high-water mark afresh at the current RSS (Linux >= 4.0): the first call's
+    # numba compile, whose peak exceeds a run's, must not hide the runs
+    with open("/proc/self/clear_refs", "w") as f:
+        f.write("5")
 
 
 def run(n_frames, chunk_frames):
@@ -43,13 +51,16 @@ def run(n_frames, chunk_frames):
     return int(result.solved.sum())
 
 
-run(chunk, chunk)  # one chunk's work: the baseline
+run(chunk, chunk)  # one chunk's work (and the compile): the baseline
+reset_peak()
 a = peak()
 solved_chunked = run(k * chunk, chunk)
 b = peak()
+reset_peak()
+b0 = peak()
 solved_whole = run(k * chunk, 10**9)
 c = peak()
-print(json.dumps({"chunked": b - a, "whole": c - b, "solved": [solved_chunked, solved_whole]}))
+print(json.dumps({"chunked": b - a, "whole": c - b0, "solved": [solved_chunked, solved_whole]}))
 """
 
 CHUNK, K = 250, 16
@@ -57,7 +68,7 @@ CHUNK, K = 250, 16
 
 def test_memory_grows_by_the_kept_results_only_so_10_6_frames_fit(monsabert):
     if not sys.platform.startswith("linux"):
-        pytest.skip("ru_maxrss is in KiB on Linux only")
+        pytest.skip("VmHWM and clear_refs are Linux's")
     proc = subprocess.run([sys.executable, "-c", SCRIPT, str(CHUNK), str(K)],
                           capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr
