@@ -410,7 +410,7 @@ def _scaling(work: Path) -> tuple[float, str]:
         fibres = max(fibres,
                      float(np.max(np.abs(ours.optimal_fiber_length - theirs.optimal_fiber_length))),
                      float(np.max(np.abs(ours.tendon_slack_length - theirs.tendon_slack_length))))
-    return worst, f"l_opt and l_ts {fibres:.1e} m (bound 1e-9 m); {len(q)} poses"
+    return worst, f"l_opt and l_ts {fibres:.1e} m (bound 1e-15 m); {len(q)} poses"
 
 
 def _mujoco(_: Path) -> tuple[float, str]:
@@ -643,59 +643,59 @@ def rows() -> list[Row]:
             test=om, bound=1e-6, bound_literal=1e-6,
             measure=_non_default(("thelen", "millard", "millard_damped"))),
         Row(id="muscle_osim_non_default_degroote", quantity="the same, DeGrooteFregly2016",
-            oracle="OpenSim 4.6 `equilibrateMuscles`", unit="relative", test=om, bound=2e-8,
-            bound_literal=2e-8, measure=_non_default(("degroote",))),
+            oracle="OpenSim 4.6 `equilibrateMuscles`", unit="relative", test=om, bound=1.7e-8,
+            bound_literal=1.7e-8, measure=_non_default(("degroote",))),
     ]
     io, wr = "tests/io/test_osim.py::", "tests/io/test_osim_write.py::"
     get = "OpenSim 4.6 `getLength`, `computeMomentArm`"
     out += [
         Row(id="paths_wrist_osim", quantity="`wrist.osim` lengths and moment arms (flexion, "
             "deviation), −70…70° × −20…20° step 5°, 25 muscles", oracle=get, unit="m",
-            test=io + "test_wrist_osim_matches_opensim_on_the_issue_grid", bound=1e-7,
-            bound_literal=1e-7, measure=lambda _: _wrist_grid_rows()),
+            test=io + "test_wrist_osim_matches_opensim_on_the_issue_grid", bound=1e-10,
+            bound_literal=1e-10, measure=lambda _: _wrist_grid_rows()),
         Row(id="paths_mini_arm", quantity="`mini_arm.osim` fixture (every joint type, a "
             "coupler, conditional points) lengths and moment arms", oracle=get, unit="m",
-            test=io + "test_fixture_matches_opensim", bound=1e-9, bound_literal=1e-9,
+            test=io + "test_fixture_matches_opensim", bound=4e-10, bound_literal=4e-10,
             measure=_mini_arm),
         Row(id="paths_mobl_lengths", quantity="MoBL-ARMS 4.1 lengths, 50 muscles (11 tori, "
             "13 couplers), 100 random poses", oracle="OpenSim 4.6 `getLength`", unit="m",
             test="tests/io/test_osim_mobl.py::test_mobl_lengths_match_opensim_for_every_muscle",
-            bound=1e-9, bound_literal=1e-9, measure=_mobl(False)),
+            bound=5e-10, bound_literal=5e-10, measure=_mobl(False)),
         Row(id="paths_mobl_moment_arms", quantity="MoBL-ARMS 4.1 moment arms of the 33 "
             "muscles without moving points", oracle="OpenSim 4.6 `computeMomentArm`", unit="m",
             test="tests/io/test_osim_mobl.py::"
                  "test_mobl_moment_arms_match_opensim_where_its_formula_is_exact",
-            bound=1e-12, bound_literal=1e-12, measure=_mobl(True)),
+            bound=5e-13, bound_literal=5e-13, measure=_mobl(True)),
         Row(id="paths_arm26_cylinders", quantity="`arm26.osim` single-cylinder muscles "
             "(TRIlat, TRImed, BRA) and BICshort, 13 × 13 grid", oracle=get, unit="m",
             test="tests/io/test_osim_wraps.py::test_arm26_single_cylinder_muscles_match_opensim",
-            bound=1e-10, bound_literal=1e-10,
+            bound=9e-15, bound_literal=9e-15,
             measure=_arm26_wraps(("TRIlat", "TRImed", "BRA", "BICshort"))),
         Row(id="paths_arm26_ellipsoids", quantity="`arm26.osim` BIClong (ellipsoid) and "
             "TRIlong (two cylinders and an ellipsoid)", oracle=get, unit="m",
             test="tests/io/test_osim_wraps.py::test_arm26_ellipsoid_muscles_match_opensim",
-            bound=1e-12, bound_literal=1e-12, measure=_arm26_wraps(("BIClong", "TRIlong"))),
+            bound=1e-14, bound_literal=1e-14, measure=_arm26_wraps(("BIClong", "TRIlong"))),
         Row(id="export_monsabert", quantity="`monsabert2018` written with `write_osim` "
             "(without wraps), loaded in OpenSim", oracle=get, unit="m",
-            test=wr + "test_monsabert_without_wraps_matches_opensim", bound=1e-12,
-            bound_literal=1e-12, measure=_export("monsabert")),
+            test=wr + "test_monsabert_without_wraps_matches_opensim", bound=1e-15,
+            bound_literal=1e-15, measure=_export("monsabert")),
         Row(id="export_monsabert_opensim_rules", quantity="`monsabert2018` with "
             "`wrap_rule=\"opensim\"` (14 `WrapCylinder`s), written and loaded in OpenSim",
             oracle=get, unit="m",
             test=wr + "test_monsabert_with_opensim_rules_matches_its_export_in_opensim",
-            bound=1e-9, bound_literal=1e-9, measure=_export("monsabert_opensim_rules")),
+            bound=4e-13, bound_literal=4e-13, measure=_export("monsabert_opensim_rules")),
         Row(id="export_wrist_round_trip", quantity="`wrist.osim` read → written → loaded in "
             "OpenSim", oracle=get, unit="m", test=wr + "test_wrist_osim_round_trip",
             bound=1e-10, bound_literal=1e-10, measure=_export("wrist")),
         Row(id="export_arm26_round_trip", quantity="`arm26.osim` (cylinders, ellipsoids, "
             "quadrants, PathWrap ranges) read → written → loaded in OpenSim", oracle=get,
             unit="m", test=wr + "test_arm26_wraps_survive_a_round_trip_in_opensim",
-            bound=1e-12, bound_literal=1e-12, measure=_export("arm26")),
+            bound=1.5e-14, bound_literal=1.5e-14, measure=_export("arm26")),
         Row(id="export_moving_points_round_trip", quantity="`moving_point.osim` fixture "
             "read → written (as `MovingPathPoint`s) → loaded in OpenSim",
             oracle="OpenSim 4.6 on the original file", unit="m",
-            test=wr + "test_moving_points_survive_a_round_trip_in_opensim", bound=1e-12,
-            bound_literal=1e-12, measure=_moving_points),
+            test=wr + "test_moving_points_survive_a_round_trip_in_opensim", bound=2e-15,
+            bound_literal=2e-15, measure=_moving_points),
         *([] if not V3_UPGRADE_ROW else [Row(id="osim_v3_upgrade", quantity="OpenSim 3.x files (Version 30000: `mini_arm`, "
             "its elbow reversed, a reversed chain) upgraded on read: lengths and moment arms",
             oracle="OpenSim 4.6 loading the same 3.x files", unit="m",
@@ -705,12 +705,12 @@ def rows() -> list[Row]:
             "distribution kept or not): lengths and moment arms on the grid",
             oracle="OpenSim 4.6 `Model::scale` (what ScaleTool calls)", unit="m",
             test="tests/models/test_scaling.py::test_wrist_matches_opensim_scale_tool",
-            bound=1e-7, bound_literal=1e-7, measure=_scaling),
+            bound=1e-15, bound_literal=1e-15, measure=_scaling),
         Row(id="mujoco_tendons", quantity="`write_mjcf` export of `monsabert2018`, one "
             "cylinder per muscle (or none): tendon lengths and moment arms, FE −70…70°, "
             "RUD −20…20°", oracle="MuJoCo `mj_fwdPosition` (`ten_length`, `ten_J`)", unit="m",
-            test="tests/io/test_mjcf_write.py::test_mujoco_agrees_with_carpus", bound=1e-12,
-            bound_literal=1e-12, measure=_mujoco),
+            test="tests/io/test_mjcf_write.py::test_mujoco_agrees_with_carpus", bound=2e-15,
+            bound_literal=2e-15, measure=_mujoco),
         Row(id="static_opt_wrist6", quantity="static optimisation, `wrist_hand_wrist6.osim` "
             "(6 muscles, Σa², 70° flexion sine, 201 frames), muscle forces over 5–95 %",
             oracle="OpenSim 4.6 StaticOptimization (convergence 1e-10)", unit="of peak",
@@ -746,8 +746,8 @@ def rows() -> list[Row]:
             bound_literal=1.2e-4, measure=_schutte(True)),
         Row(id="forward_activation_ramp", quantity="activations under an ECRB excitation "
             "ramp 0.01 → 0.6, Thelen2003 and Millard2012", oracle=man + " (accuracy 1e-10)",
-            unit="", test=fw + "test_activation_dynamics_over_an_excitation_ramp", bound=1e-9,
-            bound_literal=1e-9, measure=_ramp),
+            unit="", test=fw + "test_activation_dynamics_over_an_excitation_ramp", bound=9e-10,
+            bound_literal=9e-10, measure=_ramp),
         Row(id="forward_energy", quantity="energy drift, Monsabert skeleton without muscles, "
             "DP5 and Radau IIA at rtol 1e-10", oracle="energy conservation (closed form)",
             unit="J", test="tests/dynamics/test_forward.py::"

@@ -366,12 +366,19 @@ def agreement_rows(d: dict[str, Any]) -> list[str]:
             fig = f"{_e(meas)}{unit}"
             if r.get("show_note") and r.get("note"):
                 fig += f" ({r['note']})"
-            ratio = r["bound"] / meas if meas > 0 else float("inf")
+            # a figure below one ulp (0: the same doubles) counts as one ulp, as in
+            # tests/test_agreement_table.py
+            floor = max(meas, _ROUNDING.get(r["unit"], 0.0))
+            ratio = r["bound"] / floor if floor > 0 else float("inf")
             if ratio > 10:
                 loose = "∞" if ratio == float("inf") else _times(ratio)
                 test = test[:-1] + f"; {loose} the figure)"
         lines.append(f"| {r['quantity']} | {r['oracle']} | {fig} | {test} |")
     return lines
+
+
+#: The spacing of doubles where a unit's quantities live (lengths below 1 m: 2**-53 m).
+_ROUNDING = {"m": 2.0**-53}
 
 
 BLOCKS: dict[str, tuple[str, str, str, Callable[[dict[str, Any]], list[str]]]] = {

@@ -5,7 +5,8 @@ and stores it in ``benchmarks/results/agreement.json`` with the test's bound;
 ``benchmarks/report.py`` writes the README's table from that file (``--check`` in
 ``tests/test_readme_figures.py``). Here, reading only the stored file (nothing is
 re-measured): every figure is within its test's bound, and the bound is at most 10x the
-figure (the house rule), except the rows listed in ``LOOSE`` with the reason; the named
+figure (the house rule; a figure below one ulp counts as one ulp, ``ROUNDING``), except
+the rows listed in ``LOOSE`` with the reason; the named
 test exists and its source carries the bound; the stored rows are the benchmark's.
 """
 
@@ -25,27 +26,16 @@ REPO = Path(__file__).resolve().parents[1]
 RESULTS = REPO / "benchmarks" / "results" / "agreement.json"
 
 #: Rows whose test bound is more than 10x the stored figure: id -> why, and the change
-#: that would bring it within 10x (the tests belong to their authors; not edited here).
-#: The list must be exactly the rows that break the rule, so tightening a test (and
-#: re-running the benchmark) forces its entry out.
-LOOSE: dict[str, str] = {
-    "muscle_osim_non_default_degroote": "2e-8 on 1.8e-9 (11x): 'degroote': 1.7e-8 would do",
-    "paths_wrist_osim": "1e-7 m on 1.2e-11 m (8,100x): 1e-10 would do",
-    "paths_mini_arm": "1e-9 m on 4.6e-11 m (22x): atol=4e-10 would do",
-    "paths_mobl_lengths": "1e-9 m on 7.6e-11 m (13x): 5e-10 would do",
-    "paths_mobl_moment_arms": "1e-12 m on 7.0e-14 m (14x): 5e-13 would do",
-    "paths_arm26_cylinders": "1e-10 m on 9.4e-16 m (rounding; 1e5x): 5e-15 would do",
-    "paths_arm26_ellipsoids": "1e-12 m on 1.2e-15 m (rounding; 860x): 1e-14 would do",
-    "export_monsabert": "1e-12 m on 1.1e-16 m (rounding; 9,000x): 1e-15 would do",
-    "export_monsabert_opensim_rules": "1e-9 m on 4.2e-14 m (24,000x): 3e-13 would do",
-    "export_arm26_round_trip": "1e-12 m on 1.9e-15 m (530x): 1.5e-14 would do",
-    "export_moving_points_round_trip": "1e-12 m on 2.2e-16 m (rounding; 4,500x): 2e-15 "
-                                       "would do",
-    "scale_wrist": "1e-7 m on 0 (carpus and OpenSim scale to the same doubles): 1e-15 would "
-                   "do",
-    "mujoco_tendons": "1e-12 m on 2.5e-16 m (rounding; 4,000x): 2e-15 would do",
-    "forward_activation_ramp": "atol 1e-9 on 9.9e-11 (10.1x): 9e-10 would do",
-}
+#: that would bring it within 10x. The list must be exactly the rows that break the rule,
+#: so tightening a test (and re-running the benchmark) forces its entry out. Empty: every
+#: bound is within 10x of its figure.
+LOOSE: dict[str, str] = {}
+
+#: Figures at rounding level are judged at the spacing of doubles where the quantity
+#: lives: lengths and moment arms below 1 m have a spacing of at most 2**-53 m (1.1e-16 m).
+#: A figure of 0 (``scale_wrist``: carpus and OpenSim scale to the same doubles) is then
+#: bounded by at most 10 such ulps, which leaves another platform's rounding some room.
+ROUNDING: dict[str, float] = {"m": 2.0**-53}
 
 
 def _results() -> dict[str, Any]:
@@ -84,7 +74,8 @@ def test_every_stored_figure_is_within_its_tests_bound():
 
 def test_every_bound_is_at_most_ten_times_its_figure_or_listed():
     rows = _measured(_results())
-    loose = {r["id"] for r in rows if r["bound"] > 10 * r["measured"]}
+    loose = {r["id"] for r in rows
+             if r["bound"] > 10 * max(r["measured"], ROUNDING.get(r["unit"], 0.0))}
     measured_ids = {r["id"] for r in rows}
     assert loose == set(LOOSE) & measured_ids, (
         f"bound more than 10x the figure, not listed: {sorted(loose - set(LOOSE))}; "

@@ -155,7 +155,7 @@ def test_activation_dynamics_over_an_excitation_ramp(wrist6, muscle_class, tmp_p
     assert np.ptp(act[:, model.muscle("ECRB")]) > 0.5  # the ramp is followed
     # measured 8.6e-11 / 9.0e-11 (activations) and 5.3e-7 / 7.8e-7 deg (flexion), Thelen /
     # Millard (OpenSim restarts its integrator at each 50 ms sample)
-    np.testing.assert_allclose(act, np.array(ref_act), rtol=0, atol=1e-9)
+    np.testing.assert_allclose(act, np.array(ref_act), rtol=0, atol=9e-10)
     np.testing.assert_allclose(np.rad2deg(r.q[0, 1:, model.coordinate("flexion")]), ref_q,
                                rtol=0, atol=7e-6)
 

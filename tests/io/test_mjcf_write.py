@@ -45,8 +45,9 @@ def test_mujoco_agrees_with_carpus(suffix):
     if suffix is not None:  # the cylinders are really in use
         bare = carpus.path_geometry(carpus.compile(one_cylinder(None)), poses)
         assert np.max(np.abs(bare.length - g.length)) > 1e-3
-    assert np.max(np.abs(g.length - lengths)) <= 1e-12
-    assert np.max(np.abs(g.moment_arms - arms)) <= 1e-12
+    # measured 2.5e-16 m at most (rounding)
+    assert np.max(np.abs(g.length - lengths)) <= 2e-15
+    assert np.max(np.abs(g.moment_arms - arms)) <= 2e-15
 
 
 def test_write_mjcf_is_atomic_and_loads(tmp_path):

@@ -143,8 +143,9 @@ def test_fixture_matches_opensim(mini):
     poses[:, 1] = rng.uniform(-0.4, 0.4, 40)
     order, lengths, arms = opensim_reference(FIXTURE, mini, poses, ["flexion", "thumb_abd"])
     g = carpus.path_geometry(mini, poses)
-    np.testing.assert_allclose(g.length[:, order], lengths, rtol=0, atol=1e-9)
-    np.testing.assert_allclose(g.moment_arms[:, order][:, :, [0, 1]], arms, rtol=0, atol=1e-9)
+    # measured 2.1e-11 m (lengths) and 4.6e-11 m (moment arms)
+    np.testing.assert_allclose(g.length[:, order], lengths, rtol=0, atol=2e-10)
+    np.testing.assert_allclose(g.moment_arms[:, order][:, :, [0, 1]], arms, rtol=0, atol=4e-10)
 
 
 def test_wrist_osim_matches_opensim_on_the_issue_grid(opensim_dir):
@@ -160,8 +161,9 @@ def test_wrist_osim_matches_opensim_on_the_issue_grid(opensim_dir):
     order, lengths, arms = opensim_reference(path, model, poses, ["flexion", "deviation"])
     g = carpus.path_geometry(model, poses)
     cols = [model.coordinate("flexion"), model.coordinate("deviation")]
-    assert np.max(np.abs(g.length[:, order] - lengths)) <= 1e-7
-    assert np.max(np.abs(g.moment_arms[:, order][:, :, cols] - arms)) <= 1e-7
+    # measured 1.2e-11 m (lengths and arms): wrist.osim's own rounding of OpenSim's splines
+    assert np.max(np.abs(g.length[:, order] - lengths)) <= 1e-10
+    assert np.max(np.abs(g.moment_arms[:, order][:, :, cols] - arms)) <= 1e-10
 
 
 def test_arm26_reads_and_reports_what_it_cannot_represent(opensim_dir):

@@ -87,7 +87,7 @@ def test_mobl_lengths_match_opensim_for_every_muscle(mobl, tmp_path, monkeypatch
     poses = _poses(model, N_LENGTH_POSES)
     ref, _ = _opensim(path, model, poses, with_arms=False)
     got = carpus.length(model, poses)
-    assert np.max(np.abs(got - ref)) <= 1e-9  # measured 2.3e-11 (TMIN)
+    assert np.max(np.abs(got - ref)) <= 5e-10  # measured 7.6e-11 m
 
 
 def test_mobl_moment_arms_match_opensim_where_its_formula_is_exact(mobl, tmp_path, monkeypatch):
@@ -101,8 +101,8 @@ def test_mobl_moment_arms_match_opensim_where_its_formula_is_exact(mobl, tmp_pat
               if any(isinstance(p, MovingPathPointSpec) for p in m.path.points)}
     assert len(moving) == 17
     exact = [model.muscle(n) for n in model.muscle_names if n not in moving]
-    # measured 3.3e-14 m, the torus muscles (ECRL, ECRB, ECU, FCR, DELT3, INFSP) included
-    assert np.max(np.abs(g.moment_arms[:, exact] - ref_arm[:, exact])) <= 1e-12
+    # measured 7.0e-14 m, the torus muscles (ECRL, ECRB, ECU, FCR, DELT3, INFSP) included
+    assert np.max(np.abs(g.moment_arms[:, exact] - ref_arm[:, exact])) <= 5e-13
     # moving points: OpenSim's formula misses their sliding on same-body pieces
     rows = [model.muscle(n) for n in sorted(moving)]
     assert np.max(np.abs(g.moment_arms[:, rows] - ref_arm[:, rows])) > 1e-3

@@ -255,8 +255,8 @@ def test_non_default_muscles_match_opensim(osim, others_path):
     ours = _carpus_equilibrium(model, lmt, act)
     err_l = np.abs(ours[..., 0] - ref[..., 0]) / np.abs(ref[..., 0])
     err_f = np.abs(ours[..., 1:] - ref[..., 1:]) / np.maximum(np.abs(ref[..., 1:]), 1e-3 * F_MAX)
-    bound = {"thelen": 1e-6, "millard": 1e-6, "millard_damped": 1e-6, "degroote": 2e-8,
-             "rigid": 1e-14}  # 10x the measured figures, at most 1e-6
+    bound = {"thelen": 1e-6, "millard": 1e-6, "millard_damped": 1e-6, "degroote": 1.7e-8,
+             "rigid": 2.5e-15}  # at most 10x the measured figures, at most 1e-6
     for k, name in enumerate(model.muscle_names):
         e = max(err_l[..., k].max(), err_f[..., k, :].max())
         assert e <= bound[name], f"{name}: {e:.2e}"

@@ -237,8 +237,9 @@ def test_arm26_single_cylinder_muscles_match_opensim(opensim_dir, tmp_path, monk
     poses = grid(model)
     lengths, arms = opensim_paths(path, poses, names)
     g = carpus.path_geometry(model, poses)
-    assert np.max(np.abs(g.length[:, cols] - lengths)) <= 1e-10
-    assert np.max(np.abs(g.moment_arms[:, cols] - arms)) <= 1e-10
+    # measured 9.4e-16 m (BRA), rounding: the bound leaves a platform some ulps
+    assert np.max(np.abs(g.length[:, cols] - lengths)) <= 9e-15
+    assert np.max(np.abs(g.moment_arms[:, cols] - arms)) <= 9e-15
     # the wrap is really in use: contact points appear over part of the grid only
     wrapped = [s for s in model.paths if isinstance(s, OsimWrappedPathSet)][0]
     n_contacts = [max(len(p) for p in wrapped.polylines(model, q)) for q in poses[::6]]
@@ -275,11 +276,12 @@ def test_arm26_ellipsoid_muscles_match_opensim(opensim_dir, tmp_path, monkeypatc
     lengths, arms = opensim_paths(path, poses, names)
     g = carpus.path_geometry(model, poses)
     i, j = model.muscle("BIClong"), model.muscle("TRIlong")
-    assert np.max(np.abs(g.length[:, i] - lengths[:, 0])) <= 1e-12
-    assert np.max(np.abs(g.moment_arms[:, i] - arms[:, 0])) <= 1e-12
+    # measured 3.3e-16 m (BIClong) and 1.2e-15 m (TRIlong), rounding
+    assert np.max(np.abs(g.length[:, i] - lengths[:, 0])) <= 1e-14
+    assert np.max(np.abs(g.moment_arms[:, i] - arms[:, 0])) <= 1e-14
     # TRIlong: three wraps re-applied in turn, both cylinders running their tangency slide
-    assert np.max(np.abs(g.length[:, j] - lengths[:, 1])) <= 1e-12
-    assert np.max(np.abs(g.moment_arms[:, j] - arms[:, 1])) <= 1e-12
+    assert np.max(np.abs(g.length[:, j] - lengths[:, 1])) <= 1e-14
+    assert np.max(np.abs(g.moment_arms[:, j] - arms[:, 1])) <= 1e-14
 
 
 def test_arm26_warns_only_for_what_it_cannot_represent(opensim_dir):

@@ -201,7 +201,7 @@ def test_monsabert_without_wraps_matches_opensim(in_tmp):
     poses = wrist_grid(model)
     lengths, arms = opensim_geometry(in_tmp / "monsabert2018.osim", model, poses, ["flexion", "deviation"])
     dl, da = gap(model, poses, lengths, arms, ["flexion", "deviation"])
-    assert dl <= 1e-12 and da <= 1e-12, (dl, da)  # measured 1.1e-16 m and 3e-17 m
+    assert dl <= 1e-15 and da <= 1e-15, (dl, da)  # measured 1.1e-16 m and 3e-17 m: rounding
 
 
 def test_wrist_osim_round_trip(opensim_dir, in_tmp):
@@ -284,7 +284,7 @@ def test_monsabert_with_opensim_rules_matches_its_export_in_opensim(in_tmp):
     g = carpus.path_geometry(model, poses)
     assert np.ptp(g.length, axis=0).min() > 1e-3  # every path moves over the grid
     dl, da = gap(model, poses, lengths, arms, ["flexion", "deviation"])
-    assert dl <= 1e-9 and da <= 1e-9, (dl, da)
+    assert dl <= 1e-14 and da <= 4e-13, (dl, da)  # measured 1.1e-15 m and 4.2e-14 m
     # and it differs from the paper's rule where both cylinders touch a tendon
     paper = carpus.path_geometry(carpus.compile(model_spec("monsabert2018")), poses)
     assert np.max(np.abs(paper.length - g.length)) > 1e-3
@@ -302,9 +302,9 @@ def test_arm26_wraps_survive_a_round_trip_in_opensim(opensim_dir, in_tmp):
     coords = list(model.coordinate_names)
     l0, r0 = opensim_geometry(original, model, poses, coords)
     l1, r1 = opensim_geometry(path, model, poses, coords)
-    assert np.max(np.abs(l1 - l0)) <= 1e-12 and np.max(np.abs(r1 - r0)) <= 1e-12
+    assert np.max(np.abs(l1 - l0)) <= 1.5e-14 and np.max(np.abs(r1 - r0)) <= 1.5e-14
     dl, da = gap(model, poses, l1, r1, coords)
-    assert dl <= 1e-12 and da <= 1e-12, (dl, da)
+    assert dl <= 1.5e-14 and da <= 1.5e-14, (dl, da)  # measured 1.9e-15 m and 1.8e-15 m
 
 
 def test_moving_points_survive_a_round_trip_in_opensim(in_tmp):
@@ -321,8 +321,9 @@ def test_moving_points_survive_a_round_trip_in_opensim(in_tmp):
     coords = list(model.coordinate_names)
     l0, r0 = opensim_geometry(original, model, poses, coords)
     l1, r1 = opensim_geometry(path, model, poses, coords)
-    assert np.max(np.abs(l1 - l0)) <= 1e-12
-    assert np.max(np.abs(r1 - r0)) <= 1e-12
+    # measured 2.2e-16 m and 1.1e-16 m: rounding
+    assert np.max(np.abs(l1 - l0)) <= 2e-15
+    assert np.max(np.abs(r1 - r0)) <= 2e-15
 
 
 def test_a_moving_point_with_a_condition_is_refused(tmp_path):

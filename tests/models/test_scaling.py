@@ -73,10 +73,11 @@ def test_wrist_matches_opensim_scale_tool(opensim_dir, in_tmp, preserve):
     q = grid(ours)
     g1, g2, g0 = (carpus.path_geometry(m, q) for m in (ours, theirs, generic))
     assert np.max(np.abs(g1.length - g0.length)) > 5e-3  # the factors do change the model
-    assert np.max(np.abs(g1.length - g2.length)) <= 1e-7
-    assert np.max(np.abs(g1.moment_arms - g2.moment_arms)) <= 1e-7
-    np.testing.assert_allclose(ours.optimal_fiber_length, theirs.optimal_fiber_length, rtol=0, atol=1e-9)
-    np.testing.assert_allclose(ours.tendon_slack_length, theirs.tendon_slack_length, rtol=0, atol=1e-9)
+    # measured 0 (the same doubles); the bounds leave a platform a few ulps of 0.1-0.3 m
+    assert np.max(np.abs(g1.length - g2.length)) <= 1e-15
+    assert np.max(np.abs(g1.moment_arms - g2.moment_arms)) <= 1e-15
+    np.testing.assert_allclose(ours.optimal_fiber_length, theirs.optimal_fiber_length, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(ours.tendon_slack_length, theirs.tendon_slack_length, rtol=0, atol=1e-15)
     assert np.max(np.abs(ours.optimal_fiber_length - generic.optimal_fiber_length)) > 1e-4
 
 
