@@ -29,8 +29,10 @@ def test_synth_calibrate_predict(tmp_path):
         standalone_mode=False)
     assert (d / "subject.json").exists() and (d / "trial1_discharges.csv").exists()
     params = tmp_path / "p.json"
-    app(args=["emg", "calibrate", str(d), "--trials", "2,3", "-o", str(params)],
-        standalone_mode=False)
+    # 10 iterations per start (the default runs to convergence): the objective falls and
+    # the held-out R passes 0.95 all the same (measured: objective 0.126 -> 0.005, R 0.9999)
+    app(args=["emg", "calibrate", str(d), "--trials", "2,3", "-o", str(params),
+              "--max-evaluations", "10"], standalone_mode=False)
     info = json.loads(params.read_text())
     assert info["calibration"]["objective"] < info["calibration"]["initial_objective"]
     out = tmp_path / "pred"

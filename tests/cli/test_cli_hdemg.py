@@ -33,10 +33,12 @@ def test_synth_decompose_score(tmp_path, capsys):
     assert (d / "hdemg.npy").exists() and (d / "hdemg.json").exists()
     assert (d / "truth_discharges.csv").exists()
     out = tmp_path / "dec"
-    app(args=["hdemg", "decompose", str(d / "hdemg.npy"), "-o", str(out), "--iterations", "32"],
-        standalone_mode=False)
+    # 32 candidates and extension factor 8 (defaults 200 and 16) keep the test short
+    app(args=["hdemg", "decompose", str(d / "hdemg.npy"), "-o", str(out), "--iterations", "32",
+              "--extension", "8"], standalone_mode=False)
     info = json.loads((out / "decomposition.json").read_text())
     assert info["grids"] == ["CST_FLE", "CST_EXT"] and info["settings"]["iterations"] == 32
+    assert info["settings"]["extension"] == 8
     dis = read_discharges(out / "discharges.csv")
     assert sum(dis.n_units(g) for g in dis.groups) >= 4
     cst = read_table(out / "cst.sto")

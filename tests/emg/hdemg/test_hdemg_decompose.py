@@ -107,7 +107,9 @@ def test_saturated_channel_is_excluded_with_warning():
     lim = 0.3 * np.abs(x[:, 12]).max()
     x[:, 12] = np.clip(x[:, 12], -lim, lim)
     with pytest.warns(SaturatedChannelWarning, match="channel\\(s\\) 12 saturated"):
-        dec = decompose(as_recording(x, 2048.0), DecompositionSettings(iterations=32))
+        # extension factor 8 (default 16): a smaller whitening keeps the test short
+        dec = decompose(as_recording(x, 2048.0), DecompositionSettings(iterations=32,
+                                                                       extension=8))
     assert dec.excluded_channels["grid1"] == (12,)
     assert dec.n_units >= 1 and all(np.all(u.muap[:, 12] == 0) for u in dec.units)
 

@@ -87,8 +87,10 @@ def test_bad_channel_by_amplitude_is_excluded_and_reported():
     x[:, 5] *= 10.0                      # a noisy electrode
     x[:, 33] *= 0.05                     # a nearly disconnected one
     with pytest.warns(BadChannelWarning, match="5 \\(amplitude\\), 33 \\(amplitude\\)"):
-        dec = decompose(as_recording(x, 2048.0), DecompositionSettings(iterations=16,
-                                                                       patience=0))
+        # extension 4 (not 16): the flags come from the channels, before the extension;
+        # the smaller whitening (256 rows, not 1024) keeps the test short
+        dec = decompose(as_recording(x, 2048.0), DecompositionSettings(
+            iterations=16, patience=0, extension=4))
     assert dec.excluded_channels["grid1"] == (5, 33)
     assert dec.channel_flags["grid1"] == {5: "amplitude", 33: "amplitude"}
     with warnings.catch_warnings():
