@@ -63,7 +63,7 @@ def test_empty_result_is_valid(tmp_path, capsys):
     out = tmp_path / "dec"
     app = _app()
     app(args=["hdemg", "decompose", str(tmp_path / "n.npy"), "-o", str(out), "--iterations",
-              "16"], standalone_mode=False)
+              "16", "--extension", "4"], standalone_mode=False)  # noise: no unit at any R
     captured = capsys.readouterr()
     assert "no motor unit found" in captured.out and "warning" in captured.err
     assert (out / "discharges.csv").read_text().strip() == "group,unit,time_s"
@@ -196,7 +196,7 @@ def test_decompose_progress_is_plain_lines_on_piped_stderr(tmp_path, capsys, mon
     app(args=["hdemg", "synth", "-o", str(d), "--duration", "3", "--units", "15"], standalone_mode=False)
     capsys.readouterr()
     app(args=["hdemg", "decompose", str(d / "hdemg.npy"), "-o", str(tmp_path / "dec"), "--iterations", "8",
-              "--seed", "0"], standalone_mode=False)
+              "--seed", "0", "--extension", "4"], standalone_mode=False)  # R 4: a short run
     out, err = capsys.readouterr()
     lines = [ln for ln in err.splitlines() if ln.startswith("carpus: hdemg decompose:")]
     assert lines and "None" not in err
@@ -238,8 +238,9 @@ def test_output_sets_are_written_whole(tmp_path, monkeypatch):
     assert not [p for p in tmp_path.iterdir() if ".carpus-new" in p.name]
 
     dec = tmp_path / "dec"
+    # extension factor 4 (default 16): what is checked is the writing, not the units
     app(args=["hdemg", "decompose", str(d / "hdemg.npy"), "-o", str(dec), "--iterations", "4",
-              "--seed", "0"], standalone_mode=False)
+              "--seed", "0", "--extension", "4"], standalone_mode=False)
     first = {p.name: p.read_bytes() for p in dec.iterdir()}
     real_dec = H._write_decomposition
 
@@ -249,6 +250,6 @@ def test_output_sets_are_written_whole(tmp_path, monkeypatch):
 
     monkeypatch.setattr(H, "_write_decomposition", broken_dec)
     with pytest.raises(CarpusError, match="injected"):
-        H.decompose_file(d / "hdemg.npy", dec, iterations=4, figures=False)
+        H.decompose_file(d / "hdemg.npy", dec, iterations=4, extension=4, figures=False)
     assert {p.name: p.read_bytes() for p in dec.iterdir()} == first
     assert not [p for p in tmp_path.iterdir() if ".carpus-new" in p.name]
