@@ -121,7 +121,7 @@ def test_otb_export_decompose_and_score_against_its_reference(tmp_path, capsys):
     out = tmp_path / "dec"
     app = _app()
     app(args=["hdemg", "decompose", str(mat), "-o", str(out), "--iterations", "48",
-              "--sil-method", "squared", "--accept", "either", "--pnr", "25",
+              "--extension", "8", "--sil-method", "squared", "--accept", "either", "--pnr", "25",
               "--restart", "activity", "--patience", "32", "--notch", "none",
               "--keep-all-channels", "--seed", "3", "--openhdemg"], standalone_mode=False)
     info = json.loads((out / "decomposition.json").read_text())
