@@ -123,7 +123,9 @@ def test_too_short_for_the_extension_factor():
 def test_no_units_gives_empty_valid_result():
     noise = np.random.default_rng(2).standard_normal((8192, 64)) * 1e-6
     with pytest.warns(NoMotorUnitsWarning):
-        dec = decompose(as_recording(noise, 2048.0), DecompositionSettings(iterations=16))
+        # extension factor 4 (default 16): noise has no unit at any R, and the run is short
+        dec = decompose(as_recording(noise, 2048.0), DecompositionSettings(iterations=16,
+                                                                           extension=4))
     assert dec.n_units == 0
     assert dec.discharges().n_units("grid1") == 0
     assert np.all(dec.cst("grid1") == 0) and dec.cst("grid1").shape == (8192,)
