@@ -108,7 +108,9 @@ def test_saturated_channel_is_excluded_with_warning():
     lim = 0.3 * np.abs(x[:, 12]).max()
     x[:, 12] = np.clip(x[:, 12], -lim, lim)
     with pytest.warns(SaturatedChannelWarning, match="channel\\(s\\) 12 saturated"):
-        dec = decompose(as_recording(x, 2048.0), DecompositionSettings(iterations=32))
+        # extension factor 8 (default 16): a smaller whitening keeps the test short
+        dec = decompose(as_recording(x, 2048.0), DecompositionSettings(iterations=32,
+                                                                       extension=8))
     assert dec.excluded_channels["grid1"] == (12,) and dec.ok and dec.message == ("ok",)
     assert dec.n_units >= 1 and all(np.all(u.muap[:, 12] == 0) for u in dec.units)
 
@@ -122,7 +124,9 @@ def test_too_short_for_the_extension_factor():
 def test_no_units_gives_empty_valid_result():
     noise = np.random.default_rng(2).standard_normal((8192, 64)) * 1e-6
     with pytest.warns(NoMotorUnitsWarning):
-        dec = decompose(as_recording(noise, 2048.0), DecompositionSettings(iterations=16))
+        # extension factor 4 (default 16): noise has no unit at any R, and the run is short
+        dec = decompose(as_recording(noise, 2048.0), DecompositionSettings(iterations=16,
+                                                                           extension=4))
     assert dec.n_units == 0
     assert dec.discharges().n_units("grid1") == 0
     assert np.all(dec.cst("grid1") == 0) and dec.cst("grid1").shape == (8192,)
