@@ -28,7 +28,7 @@ What is measured (test in brackets):
 3. Export: ``monsabert2018`` without wraps, with ``wrap_rule="opensim"``, ``wrist.osim``,
    ``arm26.osim`` and the moving-point fixture read → written → loaded in OpenSim
    [tests/io/test_osim_write.py]; OpenSim 3.x files upgraded on read
-   [tests/io/test_osim_upgrade.py; see ``V3_UPGRADE_ROW``]; ``scale(wrist.osim)`` against OpenSim's
+   [tests/io/test_osim_upgrade.py]; ``scale(wrist.osim)`` against OpenSim's
    ``Model::scale`` [tests/models/test_scaling.py].
 4. MuJoCo tendon lengths and moment arms of the ``write_mjcf`` export, one cylinder per
    muscle [tests/io/test_mjcf_write.py::test_mujoco_agrees_with_carpus].
@@ -366,30 +366,31 @@ def _moving_points(work: Path) -> tuple[float, str]:
     return max(dl, da), f"lengths {dl:.1e} m, moment arms {da:.1e} m; {len(poses)} poses"
 
 
-def _v3_upgrade(work: Path) -> tuple[float, str]:
-    """``test_lengths_and_moment_arms_match_opensim`` of the 3.x upgrade, its three cases."""
-    mod = test_module("io/test_osim_upgrade.py")
-    _need("opensim")
-    per = {}
-    for case in ("mini_arm", "mini_arm_elbow_reversed", "reversed_chain"):
-        tmp = Path(tempfile.mkdtemp(prefix=case, dir=work))
-        here = os.getcwd()
-        os.chdir(tmp)  # OpenSim moves into the model's folder while it loads
-        try:
-            if case == "mini_arm_elbow_reversed":
-                path, _ = mod.edited(tmp, *mod.ELBOW_REVERSE)
+def _v3_upgrade(what: str) -> Callable[[Path], tuple[float, str]]:
+    """``test_lengths_and_moment_arms_match_opensim`` of the 3.x upgrade, its three cases:
+    ``what`` "geometry" (lengths and moment arms, TRI's sliding column aside) or "sliding"
+    (that column against OpenSim's own -dL/dq)."""
+
+    def measure(work: Path) -> tuple[float, str]:
+        mod = test_module("io/test_osim_upgrade.py")
+        _need("opensim")
+        per = {}
+        for case in mod.CASES:
+            tmp = Path(tempfile.mkdtemp(prefix=case, dir=work))
+            here = os.getcwd()
+            os.chdir(tmp)  # OpenSim moves into the model's folder while it loads
+            try:
+                err = mod.upgrade_errors(tmp, case)
+            finally:
+                os.chdir(here)
+            if what == "sliding":
+                if "sliding" in err:
+                    per[case] = err["sliding"]
             else:
-                path = mod.local_copy(tmp, mod.REVERSED if case == "reversed_chain" else mod.V3)
-            model = carpus.load_model(str(path))
-            poses = (mod.reversed_chain_poses(model) if case == "reversed_chain"
-                     else mod.mini_arm_poses())
-            order, lengths, arms = mod.opensim_geometry(path, model, poses)
-        finally:
-            os.chdir(here)
-        g = carpus.path_geometry(model, poses)
-        per[case] = float(max(np.max(np.abs(g.length[:, order] - lengths)),
-                              np.max(np.abs(g.moment_arms[:, order] - arms))))
-    return max(per.values()), ", ".join(f"{k} {v:.1e} m" for k, v in per.items())
+                per[case] = max(err["length"], err["arms"])
+        return max(per.values()), ", ".join(f"{k} {v:.1e} m" for k, v in per.items())
+
+    return measure
 
 
 def _scaling(work: Path) -> tuple[float, str]:
@@ -626,12 +627,6 @@ def _emg(what: str) -> Callable[[Path], tuple[float, str]]:
 
 # --- the table -------------------------------------------------------------------------
 
-#: The OpenSim 3.x upgrade row is left out while its test fails at HEAD (measured at
-#: deec118: mini_arm's moment arms 7.5e-6 m, its elbow reversed 2.5e-3 m off OpenSim's,
-#: against a 1e-12 m bound); set True once tests/io/test_osim_upgrade.py passes again.
-V3_UPGRADE_ROW = False
-
-
 def rows() -> list[Row]:
     """Every agreement row, in the README's order."""
     out = [_muscle_row(k, b) for k, b in _MUSCLE_BOUNDS.items()]
@@ -696,11 +691,17 @@ def rows() -> list[Row]:
             oracle="OpenSim 4.6 on the original file", unit="m",
             test=wr + "test_moving_points_survive_a_round_trip_in_opensim", bound=2e-15,
             bound_literal=2e-15, measure=_moving_points),
-        *([] if not V3_UPGRADE_ROW else [Row(id="osim_v3_upgrade", quantity="OpenSim 3.x files (Version 30000: `mini_arm`, "
-            "its elbow reversed, a reversed chain) upgraded on read: lengths and moment arms",
+        Row(id="osim_v3_upgrade", quantity="OpenSim 3.x files (Version 30000: `mini_arm`, "
+            "its elbow reversed, a reversed chain) upgraded on read: lengths and moment arms "
+            "(TRI's sliding column aside)",
             oracle="OpenSim 4.6 loading the same 3.x files", unit="m",
             test="tests/io/test_osim_upgrade.py::test_lengths_and_moment_arms_match_opensim",
-            bound=1e-12, bound_literal=1e-12, measure=_v3_upgrade)]),
+            bound=5e-15, bound_literal=5e-15, measure=_v3_upgrade("geometry")),
+        Row(id="osim_v3_upgrade_sliding", quantity="the same, TRI's moving insertion beside "
+            "the elbow cylinder, about elbow_flex",
+            oracle="OpenSim 4.6 −dL/dq over a slide coordinate", unit="m",
+            test="tests/io/test_osim_upgrade.py::test_lengths_and_moment_arms_match_opensim",
+            bound=1e-9, bound_literal=1e-9, measure=_v3_upgrade("sliding")),
         Row(id="scale_wrist", quantity="`scale(wrist.osim)` (per-body factors, mass "
             "distribution kept or not): lengths and moment arms on the grid",
             oracle="OpenSim 4.6 `Model::scale` (what ScaleTool calls)", unit="m",
