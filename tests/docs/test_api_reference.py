@@ -26,7 +26,7 @@ pdoc = pytest.importorskip("pdoc", reason="pdoc (test extra) builds the API refe
 
 #: The modules given to pdoc; their subpackages follow from each package's ``__all__``.
 API_MODULES = ("carpus", "carpus.geometry", "carpus.models", "carpus.emg.hdemg", "carpus.spec",
-               "carpus.model", "carpus.errors")
+               "carpus.model", "carpus.errors", "carpus.status")
 #: pdoc warnings accepted (regex): annotations it cannot evaluate are shown as written.
 TOLERATED = (r"^Error parsing type annotation .* Import of \w+ failed",)
 

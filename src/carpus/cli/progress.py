@@ -37,7 +37,9 @@ import threading
 import time
 from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
-from typing import Any, Protocol, TextIO
+from typing import Any, TextIO
+
+from carpus.status import ProgressCallback  # the one definition, re-exported here
 
 __all__ = ["COMPILE_NOTICE_S", "INTERVAL_S", "QUIET_S", "ProgressCallback", "ProgressReporter",
            "compile_notice", "format_info", "note", "progress_reporter"]
@@ -50,12 +52,6 @@ QUIET_S = 5.0
 #: [DEFAULT]: measured on ``carpus tremor`` at a load of 10 on 2 cores, loading them from
 #: numba's cache took 2.2 s and compiling them 200 s.
 COMPILE_NOTICE_S = 3.0
-
-
-class ProgressCallback(Protocol):
-    """The library's progress signature: ``progress(done, total, info)``."""
-
-    def __call__(self, done: int, total: int, info: Mapping[str, object], /) -> None: ...
 
 
 def _stderr() -> TextIO:
