@@ -15,7 +15,7 @@ Run ``python benchmarks/bench_forward.py [--quick]``. Like for like, in one run:
      repeats; OpenSim's own error: max |q(1e-8) - q(1e-10)| over the 1-ms grid (deg,
      flexion and deviation).
    * carpus's ``simulate`` wall time (the whole call, and the integration alone,
-     ``Simulation.wall_time``) with ``ExplicitSettings(rtol=1e-8, atol=...)`` (DP5) and
+     ``SimulationResult.wall_time``) with ``ExplicitSettings(rtol=1e-8, atol=...)`` (DP5) and
      ``ImplicitSettings(rtol=1e-8, atol=...)`` (Radau IIA 5), where ``atol`` is the
      loosest of 1e-6 ... 1e-12 that keeps carpus's error against its own tight
      reference (DP5 at rtol 1e-12, atol 1e-14) no larger than OpenSim's own error at
@@ -114,7 +114,7 @@ def machine() -> dict[str, Any]:
     return shared_machine(("opensim", "mujoco"))
 
 
-def _fe_dev(model: carpus.Model, sim: F.Simulation, names: tuple[str, ...]) -> np.ndarray:
+def _fe_dev(model: carpus.Model, sim: F.SimulationResult, names: tuple[str, ...]) -> np.ndarray:
     """(n_t, 2) deg: member 0's coordinates ``names`` (OpenSim's order)."""
     return np.rad2deg(sim.q[0][:, [model.coordinate(n) for n in names]])
 
@@ -124,7 +124,7 @@ def _max_diff(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.max(d)) if np.all(np.isfinite(d)) else float("inf")
 
 
-def _carpus_timing(fn: Callable[[], F.Simulation], repeats: int) -> dict[str, Any]:
+def _carpus_timing(fn: Callable[[], F.SimulationResult], repeats: int) -> dict[str, Any]:
     """Best whole-call wall time and best integration time of ``repeats`` calls."""
     integ: list[float] = []
 

@@ -3,8 +3,8 @@
 The records are found, not listed: every class exported (``__all__``) by ``carpus`` or one
 of its modules that
 
-* is named like a result (``*Result``, ``*Trajectory``, ``*Simulation``, ``*Solution``,
-  ``*Evaluation``), or
+* is named like a result (``*Result``; issue 14 renamed the ``*Trajectory``,
+  ``Simulation``, ``Solution`` and ``*Evaluation`` records), or
 * is a dataclass returned (its return annotation) by an exported function, or by a
   public method of an exported class,
 
@@ -30,6 +30,7 @@ import carpus
 from carpus.status import STATUS_OK, StatusCode, StatusMixin, StatusRecord, describe, finite_status
 
 #: Name patterns of result records.
+#: (The old suffixes stay, so that a record named the old way is still checked.)
 RESULT_NAME = re.compile(r"(Result|Trajectory|Simulation|Solution|Evaluation)$")
 
 #: Classes returned by public functions that are not result records: name -> why.
@@ -71,7 +72,7 @@ NOT_RESULTS: dict[str, str] = {
     "Kinematics": "a closed-form evaluation of the model (no failure mode)",
     "PathGeometry": "a closed-form evaluation of the paths (no failure mode)",
     "WrapState": "a closed-form evaluation of a wrap (no failure mode)",
-    "InverseDynamics": "a closed-form evaluation (no failure mode)",
+    "InverseDynamicsResult": "a closed-form evaluation (no failure mode)",
     "MuscleStiffness": "a closed-form evaluation of a muscle-tendon state (no failure mode)",
     "CoordinateSweep": "a closed-form evaluation over one coordinate (no failure mode)",
     "Scene": "a 3-D scene of a model for the viewer (a display)",
@@ -83,7 +84,7 @@ NOT_RESULTS: dict[str, str] = {
     "Agreement": "a measure comparing two discharge trains (no computation that can fail)",
     "Matching": "a measure matching units (no computation that can fail)",
     "ForceComparison": "a measure comparing two force sets (no computation that can fail)",
-    "TremorMetrics": "measures of a tremor run (the run, TremorTrajectory, has the status)",
+    "TremorMetrics": "measures of a tremor run (the run, TremorResult, has the status)",
     "StudyReport": "statistics of a study's store (the per-sample status is its columns)",
     "ResourceEstimate": "an estimate before a run (not a result)",
     "RunSummary": "a log of what run_study did: a failing chunk raises; each sample's "
@@ -159,9 +160,10 @@ def exported():
 def test_every_public_result_record_has_a_status(exported):
     found = result_classes(*exported)
     # the walk sees the records it must (a broken walk would pass vacuously)
-    for name in ("StaticOptimizationResult", "Simulation", "ForwardResult", "FESTrajectory",
-                 "ActivationTrajectory", "CEINMSResult", "TrialEvaluation", "DecompositionResult",
-                 "WrapResult", "MuscleTendonState", "TremorTrajectory", "QPBatchResult"):
+    for name in ("StaticOptimizationResult", "SimulationResult", "ForwardResult", "FESResult",
+                 "ActivationResult", "CEINMSResult", "TrialEvaluationResult",
+                 "DecompositionResult", "WrapResult", "MuscleTendonResult", "TremorResult",
+                 "QPBatchResult", "IntegrationResult"):
         assert name in found, f"{name} not found by the walk"
     bad = missing_status(found, NOT_RESULTS)
     assert not bad, ("result records without status/message/ok (add them, see carpus.status, "
@@ -298,3 +300,34 @@ def test_solver_settings_are_named_solver_and_old_names_warn(old, new):
     assert old not in M.__all__ and new in M.__all__
     with pytest.raises(AttributeError):
         M.NoSuchModel  # noqa: B018
+
+
+#: issue 14: records renamed to ``*Result`` (and one ``*Settings``): (module, old, new).
+RENAMED = [
+    ("carpus", "Simulation", "SimulationResult"),
+    ("carpus.dynamics.forward", "Simulation", "SimulationResult"),
+    ("carpus.dynamics.integrators", "Solution", "IntegrationResult"),
+    ("carpus.dynamics.tremor", "TremorTrajectory", "TremorResult"),
+    ("carpus.dynamics.inverse", "InverseDynamics", "InverseDynamicsResult"),
+    ("carpus.activation", "FESTrajectory", "FESResult"),
+    ("carpus.activation.fes", "FESTrajectory", "FESResult"),
+    ("carpus.activation", "ActivationTrajectory", "ActivationResult"),
+    ("carpus.activation.dynamics", "ActivationTrajectory", "ActivationResult"),
+    ("carpus.emg", "TrialEvaluation", "TrialEvaluationResult"),
+    ("carpus.emg.evaluation", "TrialEvaluation", "TrialEvaluationResult"),
+    ("carpus.muscles", "MuscleTendonState", "MuscleTendonResult"),
+    ("carpus.muscles.hill", "MuscleTendonState", "MuscleTendonResult"),
+    ("carpus.models.monsabert2018", "Monsabert2018Options", "Monsabert2018Settings"),
+]
+
+
+@pytest.mark.parametrize("module, old, new", RENAMED)
+def test_renamed_records_keep_their_old_name_with_a_warning(module, old, new):
+    """The old name still resolves, from where it was, to the very same class, and warns;
+    it is no longer exported; an unknown name still raises AttributeError."""
+    mod = importlib.import_module(module)
+    with pytest.warns(DeprecationWarning, match=f"{module}.{old} is deprecated; use {new}"):
+        assert getattr(mod, old) is getattr(mod, new)
+    assert old not in getattr(mod, "__all__", ()) and old not in dir(mod)
+    with pytest.raises(AttributeError):
+        getattr(mod, old + "Nope")

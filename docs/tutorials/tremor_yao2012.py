@@ -45,7 +45,7 @@ DURATION = 2.0  # s (the paper shows 5 s; 2 s keep the tutorial quick)
 # %% [markdown]
 # ## The paper's protocol, with carpus's defaults and with more damping
 #
-# `simulate_yao2012` returns a `TremorTrajectory`: angles, velocities and accelerations
+# `simulate_yao2012` returns a `TremorResult`: angles, velocities and accelerations
 # (rad), activations, fatigue, pulse widths (s) and forces (N) on a 1-ms grid. Yao's
 # passive-moment constants and damping were lost in the PDF extraction; carpus's
 # defaults (fits to Monsabert 2018's passive curves, B = 0.03 N m s/rad guessed) are much

@@ -9,13 +9,16 @@
 
 from typing import TYPE_CHECKING
 
+from carpus._deprecated import renamed
 from carpus._lazy import lazy_exports
 from carpus._readers import register_model_reader
 from carpus._version import __version__
 
 #: The public names are imported on first use (PEP 562), from the modules that the
 #: ``if TYPE_CHECKING:`` imports below name.
-__getattr__, __dir__ = lazy_exports(__name__, globals())
+_lazy_getattr, __dir__ = lazy_exports(__name__, globals())
+#: Old names (issue 14) that still import, with a DeprecationWarning.
+__getattr__ = renamed(__name__, {"Simulation": "SimulationResult"}, fallback=_lazy_getattr)
 
 # The io layer's model-file readers, for ``load_model(path)`` in the models layer below it
 # (a string: the reader and lxml are imported when a file is first read).
@@ -27,7 +30,7 @@ if TYPE_CHECKING:  # the public names: read by type checkers, and by lazy_export
     from carpus import cli, geometry, models  # noqa: F401
     from carpus.compiler import compile
     from carpus.dynamics import gravity_moments, gravity_vector, passive_moments
-    from carpus.dynamics.forward import Simulation, simulate
+    from carpus.dynamics.forward import SimulationResult, simulate
     from carpus.dynamics.inverse import inverse_dynamics
     from carpus.dynamics.motion import Motion, motion_from_table, sine_motion
     from carpus.editing import edit
@@ -61,7 +64,7 @@ if TYPE_CHECKING:  # the public names: read by type checkers, and by lazy_export
         "JointReactionLimits",
         "Model",
         "Motion",
-        "Simulation",
+        "SimulationResult",
         "SpecError",
         "State",
         "StaticOptimizationProblem",

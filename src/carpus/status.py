@@ -3,7 +3,7 @@
 Status
 ------
 Every public result record of carpus (:class:`~carpus.optimization.StaticOptimizationResult`,
-:class:`~carpus.Simulation`, :class:`~carpus.emg.ForwardResult`,
+:class:`~carpus.SimulationResult`, :class:`~carpus.emg.ForwardResult`,
 :class:`~carpus.emg.hdemg.DecompositionResult`, ...) says how its computation went with
 the same three attributes (:class:`StatusRecord`):
 

@@ -15,7 +15,7 @@ from carpus.muscles import (
     CurveSet,
     EquilibriumTendonSolver,
     MuscleStiffness,
-    MuscleTendonState,
+    MuscleTendonResult,
     RigidTendonSolver,
     ceinms_curves,
     curve_set,
@@ -70,7 +70,7 @@ def test_records_frozen():
         with pytest.raises(dataclasses.FrozenInstanceError):
             setattr(rec, dataclasses.fields(rec)[0].name, None)
     assert not st.fiber_length.flags.writeable
-    assert isinstance(st, MuscleTendonState) and isinstance(SETS[0], CurveSet)
+    assert isinstance(st, MuscleTendonResult) and isinstance(SETS[0], CurveSet)
     assert MuscleStiffness.__dataclass_params__.frozen
 
 

@@ -10,11 +10,15 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
+from carpus._deprecated import renamed
 from carpus._lazy import lazy_exports
 
 #: The public names are imported on first use (PEP 562), from the modules that the
 #: ``if TYPE_CHECKING:`` imports below name.
-__getattr__, __dir__ = lazy_exports(__name__, globals())
+_lazy_getattr, __dir__ = lazy_exports(__name__, globals())
+#: Old names (issue 14) that still import, with a DeprecationWarning.
+__getattr__ = renamed(__name__, {"ActivationTrajectory": "ActivationResult",
+                                 "FESTrajectory": "FESResult"}, fallback=_lazy_getattr)
 
 if TYPE_CHECKING:
     from carpus.activation.ceinms import (
@@ -30,7 +34,7 @@ if TYPE_CHECKING:
     )
     from carpus.activation.dynamics import (
         AbstractActivation,
-        ActivationTrajectory,
+        ActivationResult,
         DeGrooteActivation,
         FirstOrderActivation,
         OpenSimFirstOrderActivation,
@@ -43,7 +47,7 @@ if TYPE_CHECKING:
         ConstantTrain,
         FatigueModel,
         FESActivation,
-        FESTrajectory,
+        FESResult,
         ForceFrequencyCurve,
         RecruitmentCurve,
         SampledTrain,
@@ -60,7 +64,7 @@ if TYPE_CHECKING:
         "OpenSimFirstOrderActivation",
         "Schutte1993Activation",
         "activation_derivative",
-        "ActivationTrajectory",
+        "ActivationResult",
         "integrate_activation",
         "ExcitationClippedWarning",
         "AbstractNonlinearity",
@@ -75,7 +79,7 @@ if TYPE_CHECKING:
         "ForceFrequencyCurve",
         "FatigueModel",
         "FESActivation",
-        "FESTrajectory",
+        "FESResult",
         "AbstractPulseWidthTrain",
         "ConstantTrain",
         "SquareBurstTrain",

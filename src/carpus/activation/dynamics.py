@@ -28,13 +28,14 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
+from carpus._deprecated import renamed
 from carpus.activation import _validate as v
 from carpus.errors import CarpusError
 from carpus.status import StatusMixin, describe, element_name, finite_status
 
 __all__ = [
     "AbstractActivation",
-    "ActivationTrajectory",
+    "ActivationResult",
     "DeGrooteActivation",
     "FirstOrderActivation",
     "OpenSimFirstOrderActivation",
@@ -274,7 +275,7 @@ class Schutte1993Activation(AbstractActivation):
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
-class ActivationTrajectory(StatusMixin):
+class ActivationResult(StatusMixin):
     """Result of :func:`integrate_activation`.
 
     Attributes
@@ -375,7 +376,7 @@ def _time_grid(t: Any) -> FloatArray:
 
 def integrate_activation(
     activation: AbstractActivation, u: Any, t: Any, a0: Any = 0.0
-) -> ActivationTrajectory:
+) -> ActivationResult:
     """Integrate activation dynamics on a time grid, for whole batches at once.
 
     Parameters
@@ -392,7 +393,7 @@ def integrate_activation(
 
     Returns
     -------
-    ActivationTrajectory
+    ActivationResult
         ``activation`` has the shape of ``u``.
 
     Notes
@@ -442,4 +443,8 @@ def integrate_activation(
             um = 0.5 * (flat[n] + flat[n + 1])
             ah = um + (a[n] - um) * np.exp(-0.5 * h * activation.rate(a[n], um))
             a[n + 1] = um + (a[n] - um) * np.exp(-h * activation.rate(ah, um))
-    return ActivationTrajectory(time=t, excitation=u, activation=a.reshape(u.shape))
+    return ActivationResult(time=t, excitation=u, activation=a.reshape(u.shape))
+
+
+#: Old names (issue 14) that still import, with a DeprecationWarning.
+__getattr__ = renamed(__name__, {"ActivationTrajectory": "ActivationResult"})

@@ -21,6 +21,7 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
+from carpus._deprecated import renamed
 from carpus.activation import _validate as v
 from carpus.activation.dynamics import FirstOrderActivation, _time_grid
 from carpus.errors import CarpusError, SpecError, unknown
@@ -32,7 +33,7 @@ __all__ = [
     "ForceFrequencyCurve",
     "FatigueModel",
     "FESActivation",
-    "FESTrajectory",
+    "FESResult",
     "AbstractPulseWidthTrain",
     "ConstantTrain",
     "SquareBurstTrain",
@@ -441,7 +442,7 @@ class StimulationProtocol:
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
-class FESTrajectory(StatusMixin):
+class FESResult(StatusMixin):
     """Result of :meth:`FESActivation.simulate`; arrays ``(n_t, n_muscles)``.
 
     Attributes
@@ -558,7 +559,7 @@ class FESActivation:
 
     def simulate(
         self, protocol: StimulationProtocol, t: Any, *, a0: Any = 0.0, p0: Any = 1.0
-    ) -> FESTrajectory:
+    ) -> FESResult:
         """Integrate activation and fatigue for a stimulation protocol on a time grid.
 
         Parameters
@@ -606,7 +607,7 @@ class FESActivation:
             fat.t_fat if fat else 1.0,
             fat.t_rec if fat else 1.0,
         )
-        return FESTrajectory(
+        return FESResult(
             time=t,
             muscle_names=protocol.muscle_names,
             pulse_width=stim.pulse_width,
@@ -615,3 +616,7 @@ class FESActivation:
             activation=a,
             fitness=p,
         )
+
+
+#: Old names (issue 14) that still import, with a DeprecationWarning.
+__getattr__ = renamed(__name__, {"FESTrajectory": "FESResult"})

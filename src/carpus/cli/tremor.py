@@ -311,7 +311,7 @@ def run_tremor(
 
 
 class _CoreTrajectory:
-    """The view of one :class:`carpus.Simulation` member that ``tremor_metrics`` reads."""
+    """The view of one :class:`carpus.SimulationResult` member that ``tremor_metrics`` reads."""
 
     def __init__(self, sim: Any, columns: list[int]) -> None:
         self.time = sim.t

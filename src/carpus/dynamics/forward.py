@@ -44,6 +44,7 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
+from carpus._deprecated import renamed
 from carpus.activation.dynamics import AbstractActivation, FirstOrderActivation
 from carpus.dynamics import _forward_kernels as FK
 from carpus.dynamics import integrators as I
@@ -81,7 +82,7 @@ __all__ = [
     "TENDON_MODES",
     "ControlClampWarning",
     "MemberStates",
-    "Simulation",
+    "SimulationResult",
     "simulate",
 ]
 
@@ -122,7 +123,7 @@ class MemberStates:
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
-class Simulation:
+class SimulationResult:
     """Result of :func:`simulate`: trajectories of ``N`` members at ``n_t`` times.
 
     Attributes
@@ -774,7 +775,7 @@ def simulate(
     threads: int | None = None,
     progress: Callable[[int, int, Mapping[str, Any]], None] | None = None,
     derived: bool = True,
-) -> Simulation:
+) -> SimulationResult:
     """Integrate a model's forward dynamics for one or many members.
 
     Parameters
@@ -807,7 +808,7 @@ def simulate(
 
     Returns
     -------
-    Simulation
+    SimulationResult
         With one status and message per member; a failing member stops at its
         ``t_reached`` and leaves NaN rows after it, the others go on.
     """
@@ -975,7 +976,7 @@ def _describe_failure(model: Model, packed: _Packed, status: int, t: float, y: F
 
 
 def _assemble(model: Model, packed: _Packed, members, works, times, results, method,
-              wall) -> Simulation:
+              wall) -> SimulationResult:
     n = len(results)
     n_f, n_mus, n_dof = packed.n_free, model.n_muscles, model.n_dof
     q = np.tile(packed.q_fixed, (n, times.size, 1))
@@ -1017,9 +1018,13 @@ def _assemble(model: Model, packed: _Packed, members, works, times, results, met
     t.setflags(write=False)
     if not derived:
         qdd = exc = lmt = ft = None
-    return Simulation(t=t, q=q, qdot=qd, qddot=qdd, activation=act, fitness=fit, excitation=exc, fiber_length=lm,
-                      mtu_length=lmt, tendon_force=ft, status=status, message=tuple(messages),
-                      t_reached=t_reached, n_steps=stats[:, 0], n_rejected=stats[:, 1],
-                      n_rhs=stats[:, 2], coordinate_names=model.coordinate_names,
-                      muscle_names=model.muscle_names,
-                      method=METHOD_NAMES[method], wall_time=wall)
+    return SimulationResult(t=t, q=q, qdot=qd, qddot=qdd, activation=act, fitness=fit, excitation=exc, fiber_length=lm,
+                            mtu_length=lmt, tendon_force=ft, status=status, message=tuple(messages),
+                            t_reached=t_reached, n_steps=stats[:, 0], n_rejected=stats[:, 1],
+                            n_rhs=stats[:, 2], coordinate_names=model.coordinate_names,
+                            muscle_names=model.muscle_names,
+                            method=METHOD_NAMES[method], wall_time=wall)
+
+
+#: Old names (issue 14) that still import, with a DeprecationWarning.
+__getattr__ = renamed(__name__, {"Simulation": "SimulationResult"})

@@ -118,6 +118,7 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
+from carpus._deprecated import renamed
 from carpus._readonly import frozen
 from carpus.dynamics import _dop853_tableau as _tab8
 from carpus.errors import CarpusError, SpecError
@@ -136,7 +137,7 @@ __all__ = [
     "ImplicitSettings",
     "INTEGRATOR_NAMES",
     "settings_for",
-    "Solution",
+    "IntegrationResult",
     "dop853",
     "dopri5",
     "integrator_function",
@@ -1270,7 +1271,7 @@ def settings_for(name: str, **fields: Any) -> ExplicitSettings | ImplicitSetting
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
-class Solution:
+class IntegrationResult:
     """The result of :func:`solve_ivp_compiled`.
 
     Attributes
@@ -1322,7 +1323,7 @@ def _as_atol(atol: float | tuple[float, ...], n: int) -> FloatArray:
 
 def solve_ivp_compiled(rhs: Any, data: tuple[Any, ...], y0: Any, t_out: Any,
                        settings: ExplicitSettings | ImplicitSettings,
-                       breakpoints: Sequence[float] | FloatArray = ()) -> Solution:
+                       breakpoints: Sequence[float] | FloatArray = ()) -> IntegrationResult:
     """Integrate ``dy/dt = rhs(t, y)`` once with a compiled integrator.
 
     Parameters
@@ -1342,7 +1343,7 @@ def solve_ivp_compiled(rhs: Any, data: tuple[Any, ...], y0: Any, t_out: Any,
 
     Returns
     -------
-    Solution
+    IntegrationResult
         Failures are reported in ``status``/``message``, not raised.
 
     Raises
@@ -1382,9 +1383,9 @@ def solve_ivp_compiled(rhs: Any, data: tuple[Any, ...], y0: Any, t_out: Any,
     message = STATUS_MESSAGES[int(status)]
     if status != STATUS_OK:
         message = f"{message} (stopped at t = {t_reached:.9g} s)"
-    return Solution(t=frozen(ta), y=frozen(out), y_end=frozen(y_end), status=int(status),
-                    message=message, n_steps=int(n_steps), n_rejected=int(n_rej),
-                    n_rhs=int(n_rhs), t_reached=float(t_reached), method=settings.method)
+    return IntegrationResult(t=frozen(ta), y=frozen(out), y_end=frozen(y_end), status=int(status),
+                             message=message, n_steps=int(n_steps), n_rejected=int(n_rej),
+                             n_rhs=int(n_rhs), t_reached=float(t_reached), method=settings.method)
 
 
 # ----------------------------------------------------------------------------- cached binding
@@ -1451,3 +1452,7 @@ def bind(rhs: Any, tag: str) -> BoundIntegrators:
         namespace[name] = compiled[name]
     return BoundIntegrators(dopri5=compiled["dopri5"], radau5=compiled["radau5"],
                             dop853=compiled["dop853"])
+
+
+#: Old names (issue 14) that still import, with a DeprecationWarning.
+__getattr__ = renamed(__name__, {"Solution": "IntegrationResult"})

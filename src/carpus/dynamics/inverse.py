@@ -19,10 +19,11 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from carpus._deprecated import renamed
 from carpus.geometry.kinematics import cross, kinematics, point_jacobians, point_positions
 from carpus.model import Model
 
-__all__ = ["ExternalLoad", "InverseDynamics", "inverse_dynamics"]
+__all__ = ["ExternalLoad", "InverseDynamicsResult", "inverse_dynamics"]
 
 FloatArray = NDArray[np.float64]
 
@@ -46,7 +47,7 @@ class ExternalLoad:
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
-class InverseDynamics:
+class InverseDynamicsResult:
     """Result of :func:`inverse_dynamics` (leading shape ``...`` of the inputs).
 
     Attributes
@@ -90,7 +91,7 @@ def inverse_dynamics(
     gravity: FloatArray | None = None,
     loads: tuple[ExternalLoad, ...] = (),
     h: float = 1e-6,
-) -> InverseDynamics:
+) -> InverseDynamicsResult:
     """Generalised forces for a motion.
 
     Parameters
@@ -141,6 +142,11 @@ def inverse_dynamics(
                 - np.einsum("...ij,...i->...j", kin.angular_jacobian[..., s, :, :], mom)
             ext_f[..., s, :] += f
             ext_m[..., s, :] += cross(p, f) + mom
-    return InverseDynamics(generalized_forces=tau, com_acceleration=a_c, net_force=net, com=com,
-                           angular_velocity=omega, angular_acceleration=alpha, inertia=inertia_world,
-                           external_force=ext_f, external_moment=ext_m)
+    return InverseDynamicsResult(generalized_forces=tau, com_acceleration=a_c, net_force=net,
+                                 com=com, angular_velocity=omega, angular_acceleration=alpha,
+                                 inertia=inertia_world, external_force=ext_f,
+                                 external_moment=ext_m)
+
+
+#: Old names (issue 14) that still import, with a DeprecationWarning.
+__getattr__ = renamed(__name__, {"InverseDynamics": "InverseDynamicsResult"})

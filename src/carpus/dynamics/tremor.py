@@ -16,16 +16,17 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy import signal
 
+from carpus._deprecated import renamed
 from carpus.errors import CarpusError
 
-__all__ = ["TremorMetrics", "TremorTrajectory", "tremor_metrics"]
+__all__ = ["TremorMetrics", "TremorResult", "tremor_metrics"]
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
-class TremorTrajectory:
+class TremorResult:
     """An FES tremor run (:func:`carpus.models.yao2012.simulate_yao2012`), one run or a batch.
 
     ``...`` is ``()`` for one run and ``(N,)`` for a batch.
@@ -83,15 +84,15 @@ class TremorTrajectory:
         """True when every member reached the end of the run."""
         return bool(np.all(np.asarray(self.status) == 0))
 
-    def member(self, i: int) -> TremorTrajectory:
+    def member(self, i: int) -> TremorResult:
         """Member ``i`` of a batch as a single-run trajectory."""
         if self.batch_size is None:
             raise CarpusError("member(): this trajectory is a single run, not a batch")
         if not -self.batch_size <= i < self.batch_size:
             raise CarpusError(f"member(): index {i} out of range for a batch of {self.batch_size}")
         kw = {f: getattr(self, f)[i] for f in TRAJECTORY_BATCHED}
-        return TremorTrajectory(time=self.time, coordinate_names=self.coordinate_names,
-                                muscle_names=self.muscle_names, message=(self.message[i],), **kw)
+        return TremorResult(time=self.time, coordinate_names=self.coordinate_names,
+                            muscle_names=self.muscle_names, message=(self.message[i],), **kw)
 
 
 TRAJECTORY_BATCHED = ("angles", "velocities", "accelerations", "activations", "fatigue",
@@ -153,11 +154,11 @@ def tremor_metrics(
     segment: float = 4.0,
     resolution: float = 0.01,
 ) -> TremorMetrics:
-    """Tremor measures of a :class:`TremorTrajectory`.
+    """Tremor measures of a :class:`TremorResult`.
 
     Parameters
     ----------
-    trajectory : TremorTrajectory
+    trajectory : TremorResult
         Uniformly sampled (``time`` evenly spaced), single run or batch.
     band : (low, high) Hz
         Band-pass (4th-order Butterworth, zero phase) for the amplitudes and the
@@ -225,3 +226,7 @@ def tremor_metrics(
         rms_acceleration_g=hand_point * rms_acc / gravity, band=(lo, hi), start=float(start),
         hand_point=float(hand_point),
     )
+
+
+#: Old names (issue 14) that still import, with a DeprecationWarning.
+__getattr__ = renamed(__name__, {"TremorTrajectory": "TremorResult"})

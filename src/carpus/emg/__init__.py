@@ -13,11 +13,15 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
+from carpus._deprecated import renamed
 from carpus._lazy import lazy_exports
 
 #: The public names are imported on first use (PEP 562), from the modules that the
 #: ``if TYPE_CHECKING:`` imports below name.
-__getattr__, __dir__ = lazy_exports(__name__, globals())
+_lazy_getattr, __dir__ = lazy_exports(__name__, globals())
+#: Old names (issue 14) that still import, with a DeprecationWarning.
+__getattr__ = renamed(__name__, {"TrialEvaluation": "TrialEvaluationResult"},
+                      fallback=_lazy_getattr)
 
 # ``forward`` is also a submodule's name: importing carpus.emg.forward would rebind the
 # attribute to the module, so the function is bound here, eagerly.
@@ -35,7 +39,7 @@ if TYPE_CHECKING:
     )
     from carpus.emg.controls import excitation_controls
     from carpus.emg.evaluation import (
-        TrialEvaluation,
+        TrialEvaluationResult,
         cycle_average,
         evaluate_trial,
         extract_cycles,
@@ -115,7 +119,7 @@ if TYPE_CHECKING:
         "SyntheticSettings",
         "SyntheticSubject",
         "Trial",
-        "TrialEvaluation",
+        "TrialEvaluationResult",
         "bandpass",
         "bipolar_emg",
         "bipolar_envelope",

@@ -47,7 +47,7 @@ import numpy as np
 from numpy.typing import NDArray
 from pydantic import ConfigDict, Field, ValidationInfo, field_validator
 
-from carpus.emg.evaluation import TrialEvaluation, evaluate_trial
+from carpus.emg.evaluation import TrialEvaluationResult, evaluate_trial
 from carpus.emg.forward import (
     ForwardResult,
     SubjectParameters,
@@ -856,7 +856,7 @@ class EMGDrivenModel:
         return forward(self._fitted(), trial, mapping=self._mapping(), tendon=self.tendon,
                        stiffness=stiffness)
 
-    def evaluate(self, trial: Trial) -> TrialEvaluation:
+    def evaluate(self, trial: Trial) -> TrialEvaluationResult:
         """Cycle-average R and RMSE of the prediction on ``trial`` (spec 2.9)."""
         if trial.torque is None:
             raise CarpusError(f"trial {trial.name}: no measured torque to score against")

@@ -6,9 +6,9 @@ measured and estimated cycle means are compared by Pearson R and RMSE; per
 participant the trial values are averaged.
 
 No silent NaN: a trial whose measured torque holds no complete cycle (fewer than two
-prominent minima) is *excluded*, with its reason in :attr:`TrialEvaluation.reason`;
+prominent minima) is *excluded*, with its reason in :attr:`TrialEvaluationResult.reason`;
 its cycle scores are NaN in the record and ``null`` with a ``"r_status"`` reason in
-:meth:`TrialEvaluation.to_dict`. :func:`participant_summary` averages the held-out
+:meth:`TrialEvaluationResult.to_dict`. :func:`participant_summary` averages the held-out
 trials only (the paper's validation: calibration trials are not scored) unless asked,
 and lists the trials it left out and why.
 
@@ -27,11 +27,12 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.interpolate import CubicSpline
 from scipy.signal import find_peaks
 
+from carpus._deprecated import renamed
 from carpus.errors import CarpusError
 from carpus.status import StatusCode, StatusMixin
 
 __all__ = ["extract_cycles", "time_normalise", "cycle_average", "pearson_r", "rmse",
-           "TrialEvaluation", "evaluate_trial", "participant_summary"]
+           "TrialEvaluationResult", "evaluate_trial", "participant_summary"]
 
 FloatArray = NDArray[np.float64]
 
@@ -95,7 +96,7 @@ def rmse(a: ArrayLike, b: ArrayLike) -> float:
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
-class TrialEvaluation(StatusMixin):
+class TrialEvaluationResult(StatusMixin):
     """Cycle-average comparison of one trial.
 
     Attributes
@@ -128,11 +129,11 @@ class TrialEvaluation(StatusMixin):
 
     def __post_init__(self) -> None:
         if self.n_cycles != len(self.cycles):
-            raise CarpusError(f"TrialEvaluation {self.name!r}: n_cycles={self.n_cycles} but "
+            raise CarpusError(f"TrialEvaluationResult {self.name!r}: n_cycles={self.n_cycles} but "
                               f"{len(self.cycles)} cycles given")
         if self.n_cycles == 0 and not self.reason:
-            raise CarpusError(f"TrialEvaluation {self.name!r}: a trial without cycles needs a "
-                              "reason (field 'reason')")
+            raise CarpusError(f"TrialEvaluationResult {self.name!r}: a trial without cycles "
+                              "needs a reason (field 'reason')")
 
     @property
     def excluded(self) -> bool:
@@ -173,7 +174,7 @@ class TrialEvaluation(StatusMixin):
 
 
 def evaluate_trial(time: ArrayLike, measured: ArrayLike, estimated: ArrayLike, *,
-                   name: str = "", n: int = 101, prominence: float = 0.3) -> TrialEvaluation:
+                   name: str = "", n: int = 101, prominence: float = 0.3) -> TrialEvaluationResult:
     """Cycles of the measured torque applied to both signals; R and RMSE of the means."""
     t = np.asarray(time, dtype=np.float64)
     m = np.asarray(measured, dtype=np.float64)
@@ -193,12 +194,13 @@ def evaluate_trial(time: ArrayLike, measured: ArrayLike, estimated: ArrayLike, *
         reason = (f"no complete cycle: the measured torque has {n_min} prominent minim"
                   f"{'um' if n_min == 1 else 'a'} (a cycle runs from one minimum to the next; "
                   f"prominence {prominence} of the range, at least 5 samples)")
-    return TrialEvaluation(name=name, n_cycles=len(cycles), r=r, rmse=err, r_raw=pearson_r(m, e),
-                           rmse_raw=rmse(m, e), measured_mean=mm, measured_sd=ms,
-                           estimated_mean=em, estimated_sd=es, cycles=tuple(cycles), reason=reason)
+    return TrialEvaluationResult(name=name, n_cycles=len(cycles), r=r, rmse=err,
+                                 r_raw=pearson_r(m, e), rmse_raw=rmse(m, e), measured_mean=mm,
+                                 measured_sd=ms, estimated_mean=em, estimated_sd=es,
+                                 cycles=tuple(cycles), reason=reason)
 
 
-def participant_summary(evaluations: Sequence[TrialEvaluation], *,
+def participant_summary(evaluations: Sequence[TrialEvaluationResult], *,
                         calibration_trials: Sequence[str] = (),
                         include_calibration: bool = False) -> dict:
     """Mean and SD (population, ddof 0) of R and RMSE over the scored held-out trials.
@@ -244,3 +246,7 @@ def participant_summary(evaluations: Sequence[TrialEvaluation], *,
                     "rmse_mean_Nm": float(er.mean()), "rmse_sd_Nm": float(er.std())})
     out["left_out"] = left_out
     return out
+
+
+#: Old names (issue 14) that still import, with a DeprecationWarning.
+__getattr__ = renamed(__name__, {"TrialEvaluation": "TrialEvaluationResult"})

@@ -336,7 +336,7 @@ def penalties(state_lnorm: FloatArray, converged: NDArray[np.bool_]) -> FloatArr
 def muscle_forces(mtp: MuscleTendonParameters, kin_length: FloatArray, kin_velocity: FloatArray,
                   activation: FloatArray, tendon: Tendon = "elastic",
                   solver: EquilibriumTendonSolver | None = None):
-    """The :class:`~carpus.muscles.MuscleTendonState` of the MTUs (rigid or EET)."""
+    """The :class:`~carpus.muscles.MuscleTendonResult` of the MTUs (rigid or EET)."""
     if tendon == "elastic":
         return equilibrium_elastic_tendon(mtp, kin_length, kin_velocity, activation, solver=solver)
     if tendon == "rigid":

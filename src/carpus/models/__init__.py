@@ -20,9 +20,9 @@ __all__ = ["available_models", "model_spec", "load_model"]
 
 
 def _monsabert(**options: Any) -> ModelSpec:
-    from carpus.models.monsabert2018 import Monsabert2018Options, monsabert2018_spec
+    from carpus.models.monsabert2018 import Monsabert2018Settings, monsabert2018_spec
 
-    return monsabert2018_spec(Monsabert2018Options(**options))
+    return monsabert2018_spec(Monsabert2018Settings(**options))
 
 
 _BUILDERS: dict[str, tuple[Callable[..., ModelSpec], str]] = {
@@ -40,9 +40,9 @@ _BUILDERS: dict[str, tuple[Callable[..., ModelSpec], str]] = {
 def _monsabert_options() -> list[str]:
     import dataclasses
 
-    from carpus.models.monsabert2018 import Monsabert2018Options
+    from carpus.models.monsabert2018 import Monsabert2018Settings
 
-    return [f.name for f in dataclasses.fields(Monsabert2018Options)]
+    return [f.name for f in dataclasses.fields(Monsabert2018Settings)]
 
 
 def _yao_options() -> list[str]:

@@ -49,6 +49,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from carpus._deprecated import renamed
 from carpus.compiler import compile
 from carpus.dynamics.passive import ExponentialBranch, MonsabertPassiveMoment
 from carpus.errors import SpecError
@@ -73,7 +74,7 @@ from carpus.spec import (
 __all__ = [
     "MTU_PARAMETERS",
     "PAPER_RANGE_DEG",
-    "Monsabert2018Options",
+    "Monsabert2018Settings",
     "fit_tendon_slack_lengths",
     "fitted_tendon_slack_table",
     "joint_centre",
@@ -112,7 +113,7 @@ def _mm(row: dict[str, str], *keys: str) -> NDArray[np.float64]:
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
-class Monsabert2018Options:
+class Monsabert2018Settings:
     """Configurable choices the paper left open (all documented defaults).
 
     Attributes
@@ -229,12 +230,12 @@ def _segment_of(bone: str) -> str:
     raise SpecError(f"monsabert2018_muscle_points.csv: unknown segment {bone!r}")
 
 
-def monsabert2018_spec(options: Monsabert2018Options | None = None) -> ModelSpec:
+def monsabert2018_spec(options: Monsabert2018Settings | None = None) -> ModelSpec:
     """The editable spec of the Monsabert 2018 wrist (SI units, radians).
 
     Parameters
     ----------
-    options : Monsabert2018Options, optional
+    options : Monsabert2018Settings, optional
         The choices the paper did not state; defaults as documented there.
 
     Returns
@@ -269,7 +270,7 @@ def monsabert2018_spec(options: Monsabert2018Options | None = None) -> ModelSpec
     <= 0.96 F_max for ``wrap_rule`` "switch" and "opensim", ``rud_through_joint_centre``
     and the other hinge order); :func:`fit_tendon_slack_lengths` refits for them.
     """
-    opt = options or Monsabert2018Options()
+    opt = options or Monsabert2018Settings()
     lm = _landmarks()
     axes = {r["motion"]: r for r in read_table("monsabert2018_joint_axes")}
     fe_axis = np.array([float(axes["FE"][k]) for k in ("axis_x", "axis_y", "axis_z")])
@@ -416,11 +417,11 @@ class _SlackFit:
     tendon_slack_length: NDArray[np.float64]
 
 
-def _fit(options: Monsabert2018Options | None, step_deg: float) -> _SlackFit:
+def _fit(options: Monsabert2018Settings | None, step_deg: float) -> _SlackFit:
     if isinstance(step_deg, bool) or not isinstance(step_deg, int | float | np.number) \
             or not (np.isfinite(step_deg) and 0 < step_deg <= 15.0):
         raise SpecError(f"fit_tendon_slack_lengths: step_deg must be in (0, 15]; got {step_deg!r}")
-    opt = options or Monsabert2018Options()
+    opt = options or Monsabert2018Settings()
     model = compile(monsabert2018_spec(replace(opt, mtu_parameters="paper")))
     axes = []
     for coordinate in model.coordinate_names:
@@ -440,7 +441,7 @@ def _fit(options: Monsabert2018Options | None, step_deg: float) -> _SlackFit:
                      pennation_angle=np.array(model.pennation_angle), tendon_slack_length=slack)
 
 
-def fit_tendon_slack_lengths(options: Monsabert2018Options | None = None, *,
+def fit_tendon_slack_lengths(options: Monsabert2018Settings | None = None, *,
                              step_deg: float = FIT_STEP_DEG) -> dict[str, float]:
     """Tendon slack lengths (m) fitted to the model's own paths.
 
@@ -457,7 +458,7 @@ def fit_tendon_slack_lengths(options: Monsabert2018Options | None = None, *,
 
     Parameters
     ----------
-    options : Monsabert2018Options, optional
+    options : Monsabert2018Settings, optional
         Geometry to fit (its ``mtu_parameters`` is ignored); default the default model.
     step_deg : float
         Grid spacing in degrees on both coordinates, in (0, 15]; default 1°.
@@ -476,7 +477,7 @@ def fit_tendon_slack_lengths(options: Monsabert2018Options | None = None, *,
     return {n: float(v) for n, v in zip(fit.names, fit.tendon_slack_length, strict=True)}
 
 
-def fitted_tendon_slack_table(options: Monsabert2018Options | None = None, *,
+def fitted_tendon_slack_table(options: Monsabert2018Settings | None = None, *,
                               step_deg: float = FIT_STEP_DEG) -> str:
     """The CSV text of ``monsabert2018_fitted_tendon_slack.csv`` (mm, degrees).
 
@@ -529,3 +530,7 @@ def _passive_moments() -> list[MonsabertPassiveMoment]:
             negative=branch(rows["Radial deviation"], True),
         ),
     ]
+
+
+#: Old names (issue 14) that still import, with a DeprecationWarning.
+__getattr__ = renamed(__name__, {"Monsabert2018Options": "Monsabert2018Settings"})

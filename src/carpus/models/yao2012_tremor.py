@@ -11,7 +11,7 @@ right-hand side: the same core runs OpenSim models (``carpus tremor --model PATH
 :func:`simulate_yao2012` adds what a tremor study needs on top of the core: parameter
 records (one, a sequence, or per-member overrides), one protocol or one per member,
 output on a fixed grid, a divergence guard on the angles, and the moments of the
-record :class:`carpus.dynamics.tremor.TremorTrajectory`.
+record :class:`carpus.dynamics.tremor.TremorResult`.
 
 Departures from the published model
 -----------------------------------
@@ -148,7 +148,7 @@ def simulate_yao2012(
 
     Returns
     -------
-    TremorTrajectory
+    TremorResult
         Leading axis ``N`` when any of ``params``, ``protocol``, ``x0`` or ``batch`` is
         a batch (length-1 inputs broadcast), else none.
 
@@ -163,7 +163,7 @@ def simulate_yao2012(
     from carpus.dynamics.controls import FESControls
     from carpus.dynamics.forward import simulate
     from carpus.dynamics.passive import CosineMoment
-    from carpus.dynamics.tremor import TremorTrajectory
+    from carpus.dynamics.tremor import TremorResult
     from carpus.geometry.paths import moment_arms as arms_of
     from carpus.state import State
 
@@ -295,7 +295,7 @@ def simulate_yao2012(
     out: dict[str, Any] = {**fields, **counts, "t_reached": t_reached}
     if not batched:
         out = {key: v[0] for key, v in out.items()}
-    return TremorTrajectory(time=frozen(t_out, dtype=None), coordinate_names=COORDINATES,
-                            muscle_names=first.muscle_names,
-                            message=tuple(messages[:1] if not batched else messages),
-                            **{key: frozen(np.asarray(v), dtype=None) for key, v in out.items()})
+    return TremorResult(time=frozen(t_out, dtype=None), coordinate_names=COORDINATES,
+                        muscle_names=first.muscle_names,
+                        message=tuple(messages[:1] if not batched else messages),
+                        **{key: frozen(np.asarray(v), dtype=None) for key, v in out.items()})

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
+from carpus._deprecated import renamed
 from carpus._lazy import lazy_exports
 
 #: The public names are imported on first use (PEP 562), from the modules that the
@@ -11,13 +12,12 @@ from carpus._lazy import lazy_exports
 _lazy_getattr, __dir__ = lazy_exports(__name__, globals())
 
 
-def __getattr__(name: str) -> object:
-    try:
-        return _lazy_getattr(name)
-    except AttributeError:
-        from carpus.muscles.hill import _deprecated_name  # the *Model names of the solvers
-
-        return _deprecated_name(__name__, name)
+#: The old names of the solvers (``*Model``) and of their result (``MuscleTendonState``).
+__getattr__ = renamed(__name__, {"AbstractMuscleModel": "AbstractMuscleSolver",
+                                 "RigidTendonModel": "RigidTendonSolver",
+                                 "EquilibriumTendonModel": "EquilibriumTendonSolver",
+                                 "MuscleTendonState": "MuscleTendonResult"},
+                      fallback=_lazy_getattr)
 
 if TYPE_CHECKING:
     from carpus.muscles.curves import (
@@ -60,7 +60,7 @@ if TYPE_CHECKING:
     from carpus.muscles.hill import (
         AbstractMuscleSolver,
         EquilibriumTendonSolver,
-        MuscleTendonState,
+        MuscleTendonResult,
         RigidTendonSolver,
         equilibrium_elastic_tendon,
         fiber_length_derivative,
@@ -103,7 +103,7 @@ if TYPE_CHECKING:
         "thelen2003_curves",
         "yao2012_curves",
         "MuscleTendonParameters",
-        "MuscleTendonState",
+        "MuscleTendonResult",
         "AbstractMuscleSolver",
         "RigidTendonSolver",
         "EquilibriumTendonSolver",

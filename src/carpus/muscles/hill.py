@@ -13,19 +13,19 @@ the fibre damping β of OpenSim's ``Millard2012EquilibriumMuscle``)::
 Equilibrium: ``F_tendon = F_fibre cos φ``.
 
 Every function broadcasts ``l_mt``, ``v_mt`` and ``activation`` over leading axes
-to a common shape ``(..., n_mus)`` and returns a :class:`MuscleTendonState`.
+to a common shape ``(..., n_mus)`` and returns a :class:`MuscleTendonResult`.
 """
 
 from __future__ import annotations
 
 import abc
-import warnings
 from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
 from numpy.typing import NDArray
 
+from carpus._deprecated import renamed
 from carpus._readonly import read_only
 from carpus.errors import CarpusError, SpecError
 from carpus.muscles import _kernels as K
@@ -33,7 +33,7 @@ from carpus.muscles.params import MuscleTendonParameters
 from carpus.status import StatusCode, StatusMixin, describe
 
 __all__ = [
-    "MuscleTendonState",
+    "MuscleTendonResult",
     "AbstractMuscleSolver",
     "RigidTendonSolver",
     "EquilibriumTendonSolver",
@@ -47,7 +47,7 @@ FloatArray = NDArray[np.float64]
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
-class MuscleTendonState(StatusMixin):
+class MuscleTendonResult(StatusMixin):
     """Muscle-tendon quantities, every array of shape ``(..., n_mus)``.
 
     Attributes
@@ -133,7 +133,7 @@ def _inputs(params: MuscleTendonParameters, l_mt, v_mt, activation,
     return shape, flat
 
 
-def _state(params: MuscleTendonParameters, shape, lmt, out) -> MuscleTendonState:
+def _state(params: MuscleTendonParameters, shape, lmt, out) -> MuscleTendonResult:
     o = out.reshape(shape + (K.N_OUT,))
     lm = o[..., K.O_LM]
     vm = o[..., K.O_VM]
@@ -142,7 +142,7 @@ def _state(params: MuscleTendonParameters, shape, lmt, out) -> MuscleTendonState
     fact = o[..., K.O_FACT]
     fpas = o[..., K.O_FPAS]
     lt = lmt.reshape(shape) - lm * np.cos(phi)
-    return MuscleTendonState(
+    return MuscleTendonResult(
         fiber_length=read_only(lm.copy()),
         fiber_velocity=read_only(vm.copy()),
         normalized_fiber_length=read_only(lm / lopt),
@@ -162,14 +162,14 @@ def _state(params: MuscleTendonParameters, shape, lmt, out) -> MuscleTendonState
 
 
 class AbstractMuscleSolver(abc.ABC):
-    """A muscle-tendon solver: MTU length, speed and activation → :class:`MuscleTendonState`
+    """A muscle-tendon solver: MTU length, speed and activation → :class:`MuscleTendonResult`
     (formerly ``AbstractMuscleModel``, a deprecated alias)."""
 
     __slots__ = ()
 
     @abc.abstractmethod
     def solve(self, params: MuscleTendonParameters, l_mt: FloatArray, v_mt: FloatArray,
-              activation: FloatArray) -> MuscleTendonState:
+              activation: FloatArray) -> MuscleTendonResult:
         """State for ``l_mt`` (m), ``v_mt`` (m/s) and ``activation`` (1), ``(..., n_mus)``."""
 
 
@@ -186,7 +186,7 @@ class RigidTendonSolver(AbstractMuscleSolver):
     """
 
     def solve(self, params: MuscleTendonParameters, l_mt: FloatArray, v_mt: FloatArray,
-              activation: FloatArray) -> MuscleTendonState:
+              activation: FloatArray) -> MuscleTendonResult:
         shape, (lmt, vmt, act) = _inputs(params, l_mt, v_mt, activation)
         kinds, cp, mp = params._packed
         out = np.empty(lmt.shape + (K.N_OUT,))
@@ -251,7 +251,7 @@ class EquilibriumTendonSolver(AbstractMuscleSolver):
             raise SpecError(f"{name}: velocity must be 'rigid' or 'zero'; got {self.velocity!r}")
 
     def solve(self, params: MuscleTendonParameters, l_mt: FloatArray, v_mt: FloatArray,
-              activation: FloatArray) -> MuscleTendonState:
+              activation: FloatArray) -> MuscleTendonResult:
         shape, (lmt, vmt, act) = _inputs(params, l_mt, v_mt, activation)
         kinds, cp, mp = params._packed
         out = np.empty(lmt.shape + (K.N_OUT,))
@@ -262,7 +262,7 @@ class EquilibriumTendonSolver(AbstractMuscleSolver):
 
 
 def rigid_tendon(params: MuscleTendonParameters, l_mt: FloatArray, v_mt: FloatArray,
-                 activation: FloatArray) -> MuscleTendonState:
+                 activation: FloatArray) -> MuscleTendonResult:
     """Rigid-tendon state; see :class:`RigidTendonSolver`.
 
     Parameters
@@ -278,7 +278,7 @@ def rigid_tendon(params: MuscleTendonParameters, l_mt: FloatArray, v_mt: FloatAr
 def equilibrium_elastic_tendon(
     params: MuscleTendonParameters, l_mt: FloatArray, v_mt: FloatArray, activation: FloatArray,
     *, solver: EquilibriumTendonSolver | None = None,
-) -> MuscleTendonState:
+) -> MuscleTendonResult:
     """Elastic-tendon equilibrium state; see :class:`EquilibriumTendonSolver`.
 
     Parameters
@@ -342,21 +342,11 @@ def fiber_length_derivative(params: MuscleTendonParameters, fiber_length: FloatA
     return out.reshape(shape)
 
 
-#: Deprecated names (issue 14: solvers are named ``*Solver``) → the current ones.
+#: Deprecated names (issue 14: solvers are named ``*Solver``, results ``*Result``) → the
+#: current ones.
 _DEPRECATED = {"AbstractMuscleModel": "AbstractMuscleSolver",
                "RigidTendonModel": "RigidTendonSolver",
-               "EquilibriumTendonModel": "EquilibriumTendonSolver"}
+               "EquilibriumTendonModel": "EquilibriumTendonSolver",
+               "MuscleTendonState": "MuscleTendonResult"}
 
-
-def _deprecated_name(module: str, name: str) -> object:
-    """The class a deprecated name stands for, with a :class:`DeprecationWarning`."""
-    new = _DEPRECATED.get(name)
-    if new is None:
-        raise AttributeError(f"module {module!r} has no attribute {name!r}")
-    warnings.warn(f"{name} is deprecated; use {new} (carpus.muscles.{new}: it is a solver and "
-                  "its settings, not a model)", DeprecationWarning, stacklevel=3)
-    return globals()[new]
-
-
-def __getattr__(name: str) -> object:
-    return _deprecated_name(__name__, name)
+__getattr__ = renamed(__name__, _DEPRECATED)

@@ -25,7 +25,7 @@ from numpy.typing import NDArray
 from carpus._readonly import read_only
 from carpus.errors import CarpusError
 from carpus.model import Model
-from carpus.muscles.hill import MuscleTendonState
+from carpus.muscles.hill import MuscleTendonResult
 from carpus.muscles.params import MuscleTendonParameters
 
 __all__ = [
@@ -56,7 +56,7 @@ class MuscleStiffness:
     muscle_tendon: FloatArray
 
 
-def muscle_stiffness(params: MuscleTendonParameters, state: MuscleTendonState,
+def muscle_stiffness(params: MuscleTendonParameters, state: MuscleTendonResult,
                      activation: FloatArray, *, rigid_tendon: bool = False) -> MuscleStiffness:
     """Fibre, tendon and MTU stiffness at a muscle-tendon state (spec 2.7).
 

@@ -10,7 +10,7 @@ import numpy as np
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
-    from carpus.emg.evaluation import TrialEvaluation
+    from carpus.emg.evaluation import TrialEvaluationResult
     from carpus.emg.forward import ForwardResult
 
 __all__ = ["PipelineDisplay", "CycleTorqueDisplay", "StiffnessDisplay"]
@@ -61,7 +61,7 @@ class CycleTorqueDisplay:
     trial's exclusion reason rather than drawing an empty figure.
     """
 
-    evaluation: TrialEvaluation
+    evaluation: TrialEvaluationResult
 
     def plot(self, ax: Any = None) -> Figure:
         """One axis; returns the figure."""

@@ -17,7 +17,7 @@ __all__ = ["SimulationDisplay"]
 
 @dataclass(frozen=True, slots=True)
 class SimulationDisplay:
-    """Display of one member of a :class:`carpus.Simulation`.
+    """Display of one member of a :class:`carpus.SimulationResult`.
 
     ``coordinates`` names the coordinates to draw (default: those that move);
     ``rotational`` (n_dof,) says which are angles (drawn in degrees).

@@ -30,7 +30,7 @@ def _legend_outside(ax: Any) -> None:
 class TremorDisplay:
     """Pulse widths and angles (Fig. 3), angular accelerations (Fig. 4), in degrees.
 
-    ``trajectory`` is a single-run :class:`~carpus.dynamics.tremor.TremorTrajectory`.
+    ``trajectory`` is a single-run :class:`~carpus.dynamics.tremor.TremorResult`.
     Legends sit beside the axes; the acceleration axis is scaled to the samples after
     the first :data:`ONSET_S` s (the onset spike is clipped, and the title says so).
     """

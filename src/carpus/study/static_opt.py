@@ -146,9 +146,9 @@ def _prepare(definition: Any, assignments: tuple[tuple[str, float], ...]) -> _Pr
     if any(p.startswith("cylinder_origin.") for p in vals):
         default = dict(opts).get("cylinder_origin")
         if default is None:
-            from carpus.models.monsabert2018 import Monsabert2018Options
+            from carpus.models.monsabert2018 import Monsabert2018Settings
 
-            default = Monsabert2018Options().cylinder_origin
+            default = Monsabert2018Settings().cylinder_origin
         origin = tuple(float(vals.get(f"cylinder_origin.{a}", default[i])) for i, a in enumerate("xyz"))
     ma = _dataset_value(definition, "dataset.moment_arms", vals["dataset.moment_arms"]) \
         if "dataset.moment_arms" in vals else "geometry"
