@@ -72,7 +72,6 @@ NOT_RESULTS: dict[str, str] = {
     "Kinematics": "a closed-form evaluation of the model (no failure mode)",
     "PathGeometry": "a closed-form evaluation of the paths (no failure mode)",
     "WrapState": "a closed-form evaluation of a wrap (no failure mode)",
-    "InverseDynamicsResult": "a closed-form evaluation (no failure mode)",
     "MuscleStiffness": "a closed-form evaluation of a muscle-tendon state (no failure mode)",
     "CoordinateSweep": "a closed-form evaluation over one coordinate (no failure mode)",
     "Scene": "a 3-D scene of a model for the viewer (a display)",
@@ -331,3 +330,21 @@ def test_renamed_records_keep_their_old_name_with_a_warning(module, old, new):
     assert old not in getattr(mod, "__all__", ()) and old not in dir(mod)
     with pytest.raises(AttributeError):
         getattr(mod, old + "Nope")
+
+
+def test_inverse_dynamics_status_marks_a_non_finite_pose():
+    """NaN inputs are refused at the edge; a speed whose square overflows gives a
+    NOT_FINITE status at that pose, the others are ok."""
+    import carpus
+    from carpus.dynamics.inverse import inverse_dynamics
+    from carpus.status import StatusCode
+
+    model = carpus.load_model("monsabert2018")
+    q = np.zeros((3, model.n_dof))
+    qd = np.zeros_like(q)
+    qd[1, :] = 1e200
+    with np.errstate(over="ignore", invalid="ignore"):
+        r = inverse_dynamics(model, q, qd, np.zeros_like(q))
+    assert r.status.tolist() == [0, int(StatusCode.NOT_FINITE), 0]
+    assert not r.ok and r.message[0] == "ok" and r.message[1] != "ok"
+    assert inverse_dynamics(model, q, np.zeros_like(q), np.zeros_like(q)).ok

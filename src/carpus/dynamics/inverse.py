@@ -22,10 +22,12 @@ from numpy.typing import NDArray
 from carpus._deprecated import renamed
 from carpus.geometry.kinematics import cross, kinematics, point_jacobians, point_positions
 from carpus.model import Model
+from carpus.status import StatusCode, StatusMixin, describe
 
 __all__ = ["ExternalLoad", "InverseDynamicsResult", "inverse_dynamics"]
 
 FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -47,7 +49,7 @@ class ExternalLoad:
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
-class InverseDynamicsResult:
+class InverseDynamicsResult(StatusMixin):
     """Result of :func:`inverse_dynamics` (leading shape ``...`` of the inputs).
 
     Attributes
@@ -74,6 +76,19 @@ class InverseDynamicsResult:
     inertia: FloatArray
     external_force: FloatArray
     external_moment: FloatArray
+
+    @property
+    def status(self) -> IntArray:
+        """(...,) int per pose: 0, or ``StatusCode.NOT_FINITE`` where a generalised force is
+        NaN or infinite (a non-finite input: the closed form has no other failure)."""
+        g = np.asarray(self.generalized_forces)
+        return np.where(np.all(np.isfinite(g), axis=-1), StatusCode.OK,
+                        StatusCode.NOT_FINITE).astype(np.int64)
+
+    @property
+    def message(self) -> str | tuple[str, ...]:
+        """"ok" or what went wrong, per pose (one string for a single pose)."""
+        return describe(self.status)
 
 
 def _com_jacobians(model: Model, q: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
