@@ -58,6 +58,7 @@ import dataclasses
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numba import njit
@@ -523,6 +524,38 @@ def _inverse_fv(kinds, cp, mp, damp, lm, lmt, a):
     return v * lopt * mp[K.V_MAX], sf * ft, STATUS_OK
 
 
+@njit(cache=True, inline="always")
+def _fiber_forces(kinds, cp, mp, lm, lmt, a, amin, maxpen, penmin, lmin):
+    """The fibre geometry and normalised curve forces that Thelen and Millard share.
+
+    Parameters
+    ----------
+    kinds, cp, mp : one muscle's packed curve kinds, curve parameters and parameters.
+    lm, lmt : m, fibre and MTU length.
+    a : activation; clamped to [amin, 1].
+    amin, maxpen : the rule's minimum activation and maximum pennation (rad).
+    penmin : m, the fibre length at the maximum pennation.
+    lmin : m, the fibre's lower length bound (>= penmin).
+
+    Returns
+    -------
+    lmc : m, ``lm`` clamped at ``lmin``.
+    cphi : cos of the pennation angle at ``lmc``.
+    fse, ac, fal, fpe : normalised tendon force, clamped activation, active
+        force-length (at the activation-dependent optimum) and passive force-length.
+    """
+    lopt = mp[K.L_OPT]
+    lmc = max(lm, lmin)
+    cphi = math.cos(_pennation(mp[K.HEIGHT], lopt, maxpen, penmin, lmc))
+    lt = lmt - lmc * cphi
+    fse, _ = K.curve_eval(kinds[K.TENDON], cp[K.TENDON], lt / mp[K.L_TS] - 1.0)
+    ac = min(max(a, amin), 1.0)
+    lopt_a = lopt * (mp[K.GAMMA] * (1.0 - ac) + 1.0)
+    fal, _ = K.curve_eval(kinds[K.ACTIVE], cp[K.ACTIVE], lmc / lopt_a)
+    fpe, _ = K.curve_eval(kinds[K.PASSIVE], cp[K.PASSIVE], lmc / lopt)
+    return lmc, cphi, fse, ac, fal, fpe
+
+
 @njit(cache=True)
 def _thelen(fp, kinds, cp, mp, lm, lmt, a):
     af = fp[0]
@@ -532,17 +565,10 @@ def _thelen(fp, kinds, cp, mp, lm, lmt, a):
     maxpen = fp[4]
     h = mp[K.HEIGHT]
     lopt = mp[K.L_OPT]
-    lts = mp[K.L_TS]
     sf = mp[K.STRENGTH] * mp[K.F_MAX]
     lmin = _pennation_minimum(h, lopt, maxpen)
-    lmc = max(lm, lmin)
-    cphi = math.cos(_pennation(h, lopt, maxpen, lmin, lmc))
-    lt = lmt - lmc * cphi
-    fse, _ = K.curve_eval(kinds[K.TENDON], cp[K.TENDON], lt / lts - 1.0)
-    ac = min(max(a, amin), 1.0)
-    lopt_a = lopt * (mp[K.GAMMA] * (1.0 - ac) + 1.0)
-    fal, _ = K.curve_eval(kinds[K.ACTIVE], cp[K.ACTIVE], lmc / lopt_a)
-    fpe, _ = K.curve_eval(kinds[K.PASSIVE], cp[K.PASSIVE], lmc / lopt)
+    _, cphi, fse, ac, fal, fpe = _fiber_forces(kinds, cp, mp, lm, lmt, a, amin, maxpen,
+                                               lmin, lmin)
     dlcen = _thelen_dlcen(ac, fal, fse / cphi - fpe, af, flen, thr)
     if lm <= lmin and dlcen <= 0.0:
         return 0.0, sf * fse, STATUS_CLAMPED
@@ -558,18 +584,11 @@ def _millard(fp, kinds, cp, mp, lm, lmt, a):
     inv_p = fp[M_INV_PARAMS:]
     h = mp[K.HEIGHT]
     lopt = mp[K.L_OPT]
-    lts = mp[K.L_TS]
     fiso = mp[K.STRENGTH] * mp[K.F_MAX]
     penmin = _pennation_minimum(h, lopt, maxpen)
     lmin = max(SIGNIFICANT_REAL, max(fp[M_LMIN_ACTIVE] * lopt, penmin))
-    lmc = max(lm, lmin)
-    cphi = math.cos(_pennation(h, lopt, maxpen, penmin, lmc))
-    lt = lmt - lmc * cphi
-    fse, _ = K.curve_eval(kinds[K.TENDON], cp[K.TENDON], lt / lts - 1.0)
-    ac = min(max(a, amin), 1.0)
-    lopt_a = lopt * (mp[K.GAMMA] * (1.0 - ac) + 1.0)
-    fal, _ = K.curve_eval(kinds[K.ACTIVE], cp[K.ACTIVE], lmc / lopt_a)
-    fpe, _ = K.curve_eval(kinds[K.PASSIVE], cp[K.PASSIVE], lmc / lopt)
+    lmc, cphi, fse, ac, fal, fpe = _fiber_forces(kinds, cp, mp, lm, lmt, a, amin, maxpen,
+                                                 penmin, lmin)
     status = STATUS_OK
     if beta == 0.0:
         # classic Hill model: the inverse force-velocity curve (Millard 2013 eq. 6)
