@@ -31,7 +31,7 @@ import json
 import math
 import os
 import re
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any, Literal, TypeVar
 
@@ -578,6 +578,50 @@ def _csv_rows(p: Path, what: str) -> list[list[str]]:
     return rows
 
 
+def _csv_table(p: Path, what: str, required: Sequence[str]
+               ) -> tuple[list[str], Iterator[tuple[int, list[str]]]]:
+    """The header of CSV ``p`` (each ``required`` column once) and its body rows.
+
+    Returns
+    -------
+    header : list of str
+        The stripped column names.
+    body : iterator of (line number, row)
+        Lazily, so that a row's field count is checked when the caller reaches it.
+    """
+    rows = _csv_rows(p, what)
+    header = [c.strip() for c in rows[0]]
+    for col in required:
+        if header.count(col) != 1:
+            raise FileFormatError(f"{p}: line 1: expected one column {col!r}; got columns "
+                                  f"{short(', '.join(header))}")
+
+    def body() -> Iterator[tuple[int, list[str]]]:
+        for k, r in enumerate(rows[1:], start=2):
+            if len(r) != len(header):
+                raise FileFormatError(f"{p}: line {k}: {len(r)} fields, the header has "
+                                      f"{len(header)}")
+            yield k, r
+
+    return header, body()
+
+
+def _csv_known(p: Path, line: int, field: str, value: str, known: Sequence[str]) -> None:
+    """Refuse ``value`` of column ``field`` unless it is one of ``known`` (names)."""
+    if value not in known:
+        raise FileFormatError(f"{p}: line {line}: field {field!r}: unknown {field} "
+                              f"{short(value)}; available: {', '.join(known)}")
+
+
+def _csv_number(p: Path, line: int, field: str, cell: str) -> float:
+    """``cell`` of column ``field`` as a float (not yet checked finite)."""
+    try:
+        return float(cell)
+    except ValueError:
+        raise FileFormatError(f"{p}: line {line}: field {field!r}: {short(cell)} is not a "
+                              "number") from None
+
+
 def read_pcsa_csv(path: StrPath, muscle_names: Sequence[str]) -> dict[str, float]:
     """PCSAs (m²) from a CSV with columns ``muscle, pcsa_cm2`` (cm²).
 
@@ -594,29 +638,15 @@ def read_pcsa_csv(path: StrPath, muscle_names: Sequence[str]) -> dict[str, float
         One line naming the file, the line, the field and the value.
     """
     p = Path(path)
-    rows = _csv_rows(p, "'muscle' and 'pcsa_cm2'")
-    header = [c.strip() for c in rows[0]]
-    for col in ("muscle", "pcsa_cm2"):
-        if header.count(col) != 1:
-            raise FileFormatError(f"{p}: line 1: expected one column {col!r}; got columns "
-                                  f"{short(', '.join(header))}")
+    header, body = _csv_table(p, "'muscle' and 'pcsa_cm2'", ("muscle", "pcsa_cm2"))
     im, iv = header.index("muscle"), header.index("pcsa_cm2")
     out: dict[str, float] = {}
-    known = set(muscle_names)
-    for k, r in enumerate(rows[1:], start=2):
-        if len(r) != len(header):
-            raise FileFormatError(f"{p}: line {k}: {len(r)} fields, the header has {len(header)}")
+    for k, r in body:
         name, cell = r[im].strip(), r[iv].strip()
-        if name not in known:
-            raise FileFormatError(f"{p}: line {k}: field 'muscle': unknown muscle {short(name)}; "
-                                  f"available: {', '.join(muscle_names)}")
+        _csv_known(p, k, "muscle", name, muscle_names)
         if name in out:
             raise FileFormatError(f"{p}: line {k}: field 'muscle': {name!r} appears twice")
-        try:
-            v = float(cell)
-        except ValueError:
-            raise FileFormatError(f"{p}: line {k}: field 'pcsa_cm2': {short(cell)} is not a "
-                                  "number") from None
+        v = _csv_number(p, k, "pcsa_cm2", cell)
         if not (math.isfinite(v) and 0.0 < v <= 1000.0):
             raise FileFormatError(f"{p}: line {k}: field 'pcsa_cm2': {short(cell)} must be a "
                                   "finite number in (0, 1000] cm²")
@@ -651,12 +681,8 @@ def read_moment_arm_csv(path: StrPath, muscle_names: Sequence[str],
     import numpy as np
 
     p = Path(path)
-    rows = _csv_rows(p, "'muscle', 'coordinate', 'c0', 'c1', ...")
-    header = [c.strip() for c in rows[0]]
-    for col in ("muscle", "coordinate"):
-        if header.count(col) != 1:
-            raise FileFormatError(f"{p}: line 1: expected one column {col!r}; got columns "
-                                  f"{short(', '.join(header))}")
+    header, body = _csv_table(p, "'muscle', 'coordinate', 'c0', 'c1', ...",
+                              ("muscle", "coordinate"))
     coef = sorted((c for c in header if c.startswith("c") and c[1:].isdigit()),
                   key=lambda c: int(c[1:]))
     if not coef:
@@ -665,29 +691,18 @@ def read_moment_arm_csv(path: StrPath, muscle_names: Sequence[str],
     if len(set(coef)) != len(coef):
         raise FileFormatError(f"{p}: line 1: a coefficient column appears twice")
     im, ic = header.index("muscle"), header.index("coordinate")
-    known_m, known_c = set(muscle_names), set(coordinate_names)
     out: dict[str, dict[str, Any]] = {}
-    for k, r in enumerate(rows[1:], start=2):
-        if len(r) != len(header):
-            raise FileFormatError(f"{p}: line {k}: {len(r)} fields, the header has {len(header)}")
+    for k, r in body:
         name, coord = r[im].strip(), r[ic].strip()
-        if name not in known_m:
-            raise FileFormatError(f"{p}: line {k}: field 'muscle': unknown muscle {short(name)}; "
-                                  f"available: {', '.join(muscle_names)}")
-        if coord not in known_c:
-            raise FileFormatError(f"{p}: line {k}: field 'coordinate': unknown coordinate "
-                                  f"{short(coord)}; available: {', '.join(coordinate_names)}")
+        _csv_known(p, k, "muscle", name, muscle_names)
+        _csv_known(p, k, "coordinate", coord, coordinate_names)
         if coord in out.get(name, {}):
             raise FileFormatError(f"{p}: line {k}: muscle {name!r} and coordinate {coord!r} "
                                   "appear twice")
         values = []
         for c in coef:
             cell = r[header.index(c)].strip() or "0"
-            try:
-                v = float(cell)
-            except ValueError:
-                raise FileFormatError(f"{p}: line {k}: field {c!r}: {short(cell)} is not a "
-                                      "number") from None
+            v = _csv_number(p, k, c, cell)
             if not math.isfinite(v):
                 raise FileFormatError(f"{p}: line {k}: field {c!r}: {short(cell)} is not finite")
             values.append(v)
