@@ -31,7 +31,8 @@ SRC = Path(__file__).resolve().parents[1] / "src"
 #: Layers, lowest first: (name, module prefixes). ``|`` joins siblings of one layer.
 LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("base", ("carpus.errors", "carpus.status", "carpus._readonly", "carpus._compiled",
-              "carpus._lazy", "carpus._readers", "carpus._version", "carpus._deprecated")),
+              "carpus._lazy", "carpus._readers", "carpus._version", "carpus._deprecated",
+              "carpus._types")),
     ("spec", ("carpus.spec",)),
     ("model", ("carpus.model", "carpus.physiology", "carpus.state", "carpus.editing")),
     ("geometry | muscles | activation", ("carpus.geometry", "carpus.muscles", "carpus.activation")),

@@ -25,6 +25,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from carpus._readonly import frozen
+from carpus._types import FloatArray, IntArray
 from carpus.errors import SpecError, unknown
 from carpus.physiology import MusclePhysiology
 
@@ -32,9 +33,6 @@ if TYPE_CHECKING:
     from carpus.geometry.paths import AbstractPathSet
 
 __all__ = ["Model"]
-
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
 
 
 def _index(names: tuple[str, ...]) -> Mapping[str, int]:
@@ -343,8 +341,6 @@ def _positive(value: float, what: str) -> float:
     if not np.isfinite(v) or v <= 0:
         raise SpecError(f"{what} must be finite and > 0; got {value!r}")
     return v
-
-
 
 
 def _check_muscle(name: str, max_isometric_force: float, optimal_fiber_length: float,

@@ -22,6 +22,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from carpus._readonly import frozen
+from carpus._types import FloatArray
 from carpus.errors import SpecError
 
 if TYPE_CHECKING:
@@ -29,8 +30,6 @@ if TYPE_CHECKING:
     from carpus.muscles.curves import CurveSet
 
 __all__ = ["MusclePhysiology"]
-
-FloatArray = NDArray[np.float64]
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)

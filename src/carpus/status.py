@@ -43,12 +43,12 @@ from collections.abc import Callable, Mapping
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
-from numpy.typing import NDArray
+
+from carpus._types import IntArray
 
 __all__ = ["STATUS_OK", "ProgressCallback", "StatusCode", "StatusMixin", "StatusRecord",
            "describe", "element_name", "finite_status"]
 
-IntArray = NDArray[np.int64]
 
 #: The code of a frame or member that is fine, in every record.
 STATUS_OK = 0

@@ -25,6 +25,7 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
+from carpus._types import FloatArray
 from carpus.activation import _validate as v
 from carpus.errors import CarpusError, SpecError
 from carpus.status import StatusMixin, describe, element_name, finite_status
@@ -41,7 +42,6 @@ __all__ = [
     "recursive_filter",
 ]
 
-FloatArray = NDArray[np.float64]
 COS45 = 0.7071  # CEINMS writes cos(45 deg) with four decimals
 
 

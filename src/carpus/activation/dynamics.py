@@ -29,6 +29,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from carpus._deprecated import renamed
+from carpus._types import FloatArray
 from carpus.activation import _validate as v
 from carpus.errors import CarpusError
 from carpus.status import StatusMixin, describe, element_name, finite_status
@@ -44,7 +45,6 @@ __all__ = [
     "integrate_activation",
 ]
 
-FloatArray = NDArray[np.float64]
 
 _FIRST_ORDER = 0  # p = [tau_act, tau_deact, 0]
 _DE_GROOTE = 1  # p = [tau_act, tau_deact, b]

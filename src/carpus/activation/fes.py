@@ -22,6 +22,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from carpus._deprecated import renamed
+from carpus._types import FloatArray
 from carpus.activation import _validate as v
 from carpus.activation.dynamics import FirstOrderActivation, _time_grid
 from carpus.errors import CarpusError, SpecError, unknown
@@ -41,8 +42,6 @@ __all__ = [
     "Stimulation",
     "StimulationProtocol",
 ]
-
-FloatArray = NDArray[np.float64]
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)

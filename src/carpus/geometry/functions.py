@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from carpus._types import FloatArray
 from carpus.errors import SpecError
 
 __all__ = [
@@ -35,8 +36,6 @@ __all__ = [
     "EllipsoidTranslation",
     "polynomial_exponents",
 ]
-
-FloatArray = NDArray[np.float64]
 
 
 class AbstractFunction(abc.ABC):

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from carpus._types import FloatArray
 from carpus.geometry._kernels import chain_kinematics
 from carpus.model import Model
 
@@ -26,8 +27,6 @@ __all__ = [
     "point_jacobians",
     "marker_positions",
 ]
-
-FloatArray = NDArray[np.float64]
 
 
 @dataclass(frozen=True, slots=True)

@@ -24,15 +24,15 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
+from carpus._types import FloatArray, IntArray
 from carpus.errors import CarpusError, SpecError
+from carpus.geometry._kernels import N_WRAP_OUT, point_paths
 from carpus.geometry.kinematics import (
     Kinematics,
-    cross,
     expand_coordinates,
     kinematics,
     point_positions,
 )
-from carpus.geometry._kernels import N_WRAP_OUT, point_paths
 from carpus.geometry.wrapping import WrapResult, unpack_wrap
 from carpus.spec import ModelSpec, MovingPathPointSpec, PointPathSpec, PolynomialPathSpec
 
@@ -57,8 +57,6 @@ __all__ = [
     "CONDITION_TOLERANCE",
 ]
 
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
 CONDITION_TOLERANCE = 1e-5  # rad, OpenSim's inclusive ConditionalPathPoint margin
 
 

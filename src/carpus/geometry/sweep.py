@@ -9,15 +9,13 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
 
+from carpus._types import FloatArray
 from carpus.errors import SpecError
 from carpus.geometry.paths import path_geometry
 from carpus.model import Model
 
 __all__ = ["CoordinateSweep", "sweep_coordinate"]
-
-FloatArray = NDArray[np.float64]
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)

@@ -63,9 +63,9 @@ from typing import Any
 
 import numpy as np
 from lxml import etree
-from numpy.typing import NDArray
 
 from carpus._readers import ModelFileWarning
+from carpus._types import FloatArray
 from carpus.errors import FileFormatError, SpecError
 from carpus.geometry import functions as fn
 from carpus.io.osim_muscles import SUPPORTED, opensim_muscle
@@ -93,7 +93,6 @@ from carpus.spec import (
 
 __all__ = ["MUSCLE_TYPES", "OsimWarning", "read_osim"]
 
-FloatArray = NDArray[np.float64]
 StrPath = str | os.PathLike[str]
 
 MUSCLE_TYPES = SUPPORTED  # the muscle classes read (carpus.io.osim_muscles)

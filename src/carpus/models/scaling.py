@@ -50,8 +50,8 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
+from carpus._types import FloatArray
 from carpus.errors import SpecError
 from carpus.geometry import functions as fn
 from carpus.spec import (
@@ -69,7 +69,6 @@ from carpus.spec import (
 
 __all__ = ["scale", "scale_factors", "scale_inertia"]
 
-FloatArray = NDArray[np.float64]
 Factor = float | Sequence[float]
 
 
@@ -233,8 +232,8 @@ def scale(
     SpecError
         For an unknown segment, a non-positive factor or a non-positive total mass.
     """
-    from carpus.geometry.paths import length
     from carpus.compiler import compile
+    from carpus.geometry.paths import length
 
     s = scale_factors(spec, factors)
     if total_mass is not None and not (np.isfinite(total_mass) and total_mass > 0):

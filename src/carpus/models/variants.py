@@ -21,8 +21,8 @@ import os
 from collections.abc import Mapping
 
 import numpy as np
-from numpy.typing import NDArray
 
+from carpus._types import FloatArray
 from carpus.compiler import compile
 from carpus.errors import CarpusError
 from carpus.geometry.paths import length, moment_arms
@@ -38,7 +38,6 @@ __all__ = [
     "with_cylinders",
 ]
 
-FloatArray = NDArray[np.float64]
 StrPath = str | os.PathLike[str]
 
 #: Spec 3.10 placeholder (UNVERIFIED): FE moment arm in cm, angle in rad, + = flexion,

@@ -44,8 +44,8 @@ from importlib import resources
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
+from carpus._types import FloatArray
 from carpus.activation.dynamics import FirstOrderActivation
 from carpus.dynamics.passive import CosineMoment, EdrichPassiveMoment, LinearSpringMoment
 from carpus.errors import CarpusError, SpecError, unknown
@@ -74,7 +74,6 @@ __all__ = [
     "yao2012_spec",
 ]
 
-FloatArray = NDArray[np.float64]
 
 #: Coordinate names, in state order.
 COORDINATES = ("flexion", "deviation", "pro_sup")

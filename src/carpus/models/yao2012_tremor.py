@@ -28,9 +28,9 @@ from collections.abc import Callable, Mapping, Sequence
 from typing import Any, Literal
 
 import numpy as np
-from numpy.typing import NDArray
 
 from carpus._readonly import frozen
+from carpus._types import FloatArray
 from carpus.errors import CarpusError, SpecError
 from carpus.models.yao2012 import (
     COORDINATES,
@@ -42,7 +42,6 @@ from carpus.models.yao2012 import (
 
 __all__ = ["simulate_yao2012", "yao2012_tremor_model"]
 
-FloatArray = NDArray[np.float64]
 
 #: Status of a member whose angle left ``[-max_angle, max_angle]``.
 STATUS_ANGLE_LIMIT = -1

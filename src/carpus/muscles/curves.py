@@ -47,10 +47,11 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, replace
 from importlib import resources
 from types import MappingProxyType
+from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
+from carpus._types import FloatArray
 from carpus.errors import SpecError, unknown
 from carpus.geometry.functions import SimmSpline
 from carpus.muscles import _kernels as K
@@ -88,8 +89,6 @@ __all__ = [
     "unregister_curve_family",
     "yao2012_curves",
 ]
-
-FloatArray = NDArray[np.float64]
 
 
 def _positive(obj: object, name: str, value: float) -> None:

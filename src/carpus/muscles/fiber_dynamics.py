@@ -64,6 +64,7 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
+from carpus._types import FloatArray
 from carpus.errors import CarpusError, SpecError
 from carpus.muscles import _kernels as K
 from carpus.muscles.curves import MillardForceVelocity, MillardForceVelocityInverse
@@ -87,7 +88,6 @@ __all__ = [
     "pack_rules",
 ]
 
-FloatArray = NDArray[np.float64]
 
 # rule codes of :func:`fiber_state`
 RULE_INVERSE_FV = 0  # fp = [damping]

@@ -27,6 +27,7 @@ from numpy.typing import NDArray
 
 from carpus._deprecated import renamed
 from carpus._readonly import read_only
+from carpus._types import FloatArray
 from carpus.errors import CarpusError, SpecError
 from carpus.muscles import _kernels as K
 from carpus.muscles.params import MuscleTendonParameters
@@ -42,8 +43,6 @@ __all__ = [
     "fiber_length_derivative",
     "pennation_angle",
 ]
-
-FloatArray = NDArray[np.float64]
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)

@@ -11,9 +11,9 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
-from numpy.typing import NDArray
 
 from carpus._readonly import frozen
+from carpus._types import FloatArray
 from carpus.errors import SpecError
 from carpus.model import Model
 from carpus.muscles import _kernels as K
@@ -21,7 +21,6 @@ from carpus.muscles.curves import CURVE_FAMILIES, CurveSet, curve_set
 
 __all__ = ["MuscleTendonParameters"]
 
-FloatArray = NDArray[np.float64]
 
 _ARRAYS = ("max_isometric_force", "optimal_fiber_length", "tendon_slack_length",
            "pennation_angle", "max_contraction_velocity", "strength", "gamma", "damping")

@@ -20,9 +20,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
 
 from carpus._readonly import read_only
+from carpus._types import FloatArray
 from carpus.errors import CarpusError
 from carpus.model import Model
 from carpus.muscles.hill import MuscleTendonResult
@@ -34,8 +34,6 @@ __all__ = [
     "joint_stiffness",
     "moment_arm_derivative",
 ]
-
-FloatArray = NDArray[np.float64]
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)

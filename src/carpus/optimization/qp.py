@@ -27,6 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from carpus._types import FloatArray
 from carpus.errors import CarpusError
 from carpus.status import StatusMixin, describe
 
@@ -41,7 +42,6 @@ __all__ = [
     "solver_by_name",
 ]
 
-FloatArray = NDArray[np.float64]
 INF = 1e20
 
 

@@ -38,6 +38,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from carpus._types import FloatArray
 from carpus.dynamics.inverse import inverse_dynamics
 from carpus.dynamics.motion import Motion
 from carpus.dynamics.passive import passive_moments
@@ -55,8 +56,6 @@ __all__ = [
     "assemble",
     "static_optimization",
 ]
-
-FloatArray = NDArray[np.float64]
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -431,7 +430,6 @@ def static_optimization(
         required=b,
         iterations=np.asarray(res.iterations, np.int64),
     )
-
 
 
 def _joint_centre_balance(problem: StaticOptimizationProblem, inv: object, gravity: FloatArray,
