@@ -12,8 +12,8 @@ def _bad(obj: Any, name: str, value: Any, rule: str) -> SpecError:
     return SpecError(f"{type(obj).__name__}.{name} must be {rule}; got {value!r}")
 
 
-def finite(obj: Any, name: str) -> float:
-    """Return ``getattr(obj, name)`` as a float, raising unless it is finite."""
+def _finite(obj: Any, name: str) -> float:
+    """``getattr(obj, name)`` as a float, raising unless it is finite."""
     value = getattr(obj, name)
     try:
         v = float(value)
@@ -24,25 +24,29 @@ def finite(obj: Any, name: str) -> float:
     return v
 
 
-def positive(obj: Any, name: str) -> float:
-    """Finite and > 0."""
-    v = finite(obj, name)
-    if v <= 0:
-        raise _bad(obj, name, getattr(obj, name), "> 0")
-    return v
+def finite(obj: Any, *names: str) -> None:
+    """Raise unless each field ``names`` of ``obj`` is a finite number (checked in order)."""
+    for name in names:
+        _finite(obj, name)
 
 
-def nonnegative(obj: Any, name: str) -> float:
-    """Finite and >= 0."""
-    v = finite(obj, name)
-    if v < 0:
-        raise _bad(obj, name, getattr(obj, name), ">= 0")
-    return v
+def positive(obj: Any, *names: str) -> None:
+    """Raise unless each field ``names`` of ``obj`` is finite and > 0 (checked in order)."""
+    for name in names:
+        if _finite(obj, name) <= 0:
+            raise _bad(obj, name, getattr(obj, name), "> 0")
+
+
+def nonnegative(obj: Any, *names: str) -> None:
+    """Raise unless each field ``names`` of ``obj`` is finite and >= 0 (checked in order)."""
+    for name in names:
+        if _finite(obj, name) < 0:
+            raise _bad(obj, name, getattr(obj, name), ">= 0")
 
 
 def in_open(obj: Any, name: str, lo: float, hi: float) -> float:
     """Finite and in the open interval ``(lo, hi)``."""
-    v = finite(obj, name)
+    v = _finite(obj, name)
     if not lo < v < hi:
         raise _bad(obj, name, getattr(obj, name), f"in ({lo}, {hi})")
     return v
@@ -50,7 +54,7 @@ def in_open(obj: Any, name: str, lo: float, hi: float) -> float:
 
 def in_half_open(obj: Any, name: str, lo: float, hi: float) -> float:
     """Finite and in ``(lo, hi]``."""
-    v = finite(obj, name)
+    v = _finite(obj, name)
     if not lo < v <= hi:
         raise _bad(obj, name, getattr(obj, name), f"in ({lo}, {hi}]")
     return v
@@ -58,7 +62,7 @@ def in_half_open(obj: Any, name: str, lo: float, hi: float) -> float:
 
 def in_closed(obj: Any, name: str, lo: float, hi: float) -> float:
     """Finite and in ``[lo, hi]``."""
-    v = finite(obj, name)
+    v = _finite(obj, name)
     if not lo <= v <= hi:
         raise _bad(obj, name, getattr(obj, name), f"in [{lo}, {hi}]")
     return v

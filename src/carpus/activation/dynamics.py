@@ -52,6 +52,11 @@ _OPENSIM_FIRST_ORDER = 2  # p = [tau_act, tau_deact, min_activation]
 _SCHUTTE = 3  # p = [activation1, activation2, time_scale]
 
 
+def _float64(a: FloatArray, u: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Activation ``a`` and excitation ``u`` as float64 arrays (of their own shapes)."""
+    return np.asarray(a, dtype=np.float64), np.asarray(u, dtype=np.float64)
+
+
 class AbstractActivation(abc.ABC):
     """Activation dynamics ``da/dt = f(a, u)`` with ``f = rate(a, u) (u - a)``.
 
@@ -67,8 +72,7 @@ class AbstractActivation(abc.ABC):
 
     def derivative(self, a: FloatArray, u: FloatArray) -> FloatArray:
         """``da/dt`` (1/s) for activation ``a`` and excitation ``u`` (broadcast)."""
-        a = np.asarray(a, dtype=np.float64)
-        u = np.asarray(u, dtype=np.float64)
+        a, u = _float64(a, u)
         return self.rate(a, u) * (u - a)
 
     def _kernel(self) -> tuple[int, FloatArray] | None:
@@ -104,12 +108,10 @@ class FirstOrderActivation(AbstractActivation):
     tau_deact: float = 0.070
 
     def __post_init__(self) -> None:
-        v.positive(self, "tau_act")
-        v.positive(self, "tau_deact")
+        v.positive(self, "tau_act", "tau_deact")
 
     def rate(self, a: FloatArray, u: FloatArray) -> FloatArray:
-        u = np.asarray(u, dtype=np.float64)
-        a = np.asarray(a, dtype=np.float64)
+        a, u = _float64(a, u)
         return u / self.tau_act + 1.0 / self.tau_deact + np.zeros_like(a)
 
     def _kernel(self) -> tuple[int, FloatArray]:
@@ -151,13 +153,10 @@ class DeGrooteActivation(AbstractActivation):
     b: float = 0.1
 
     def __post_init__(self) -> None:
-        v.positive(self, "tau_act")
-        v.positive(self, "tau_deact")
-        v.positive(self, "b")
+        v.positive(self, "tau_act", "tau_deact", "b")
 
     def rate(self, a: FloatArray, u: FloatArray) -> FloatArray:
-        a = np.asarray(a, dtype=np.float64)
-        u = np.asarray(u, dtype=np.float64)
+        a, u = _float64(a, u)
         f = 0.5 + 0.5 * np.tanh(self.b * (u - a))
         s = 0.5 + 1.5 * a
         return f / (self.tau_act * s) + s * (1.0 - f) / self.tau_deact
@@ -201,8 +200,7 @@ class OpenSimFirstOrderActivation(AbstractActivation):
     min_activation: float = 0.01
 
     def __post_init__(self) -> None:
-        v.positive(self, "tau_act")
-        v.positive(self, "tau_deact")
+        v.positive(self, "tau_act", "tau_deact")
         v.finite(self, "min_activation")
         if not 0.0 <= self.min_activation < 1.0:
             raise CarpusError(f"OpenSimFirstOrderActivation.min_activation must be in [0, 1); "
@@ -219,16 +217,14 @@ class OpenSimFirstOrderActivation(AbstractActivation):
         return cls(tau_act=0.010, tau_deact=0.040, min_activation=0.01)
 
     def rate(self, a: FloatArray, u: FloatArray) -> FloatArray:
-        a = np.asarray(a, dtype=np.float64)
-        u = np.asarray(u, dtype=np.float64)
+        a, u = _float64(a, u)
         ac = np.clip(a, self.min_activation, 1.0)
         s = 0.5 + 1.5 * ac
         return np.where(u > ac, 1.0 / (self.tau_act * s), s / self.tau_deact)
 
     def derivative(self, a: FloatArray, u: FloatArray) -> FloatArray:
         """``da/dt`` (1/s), OpenSim's: ``(u - a_c)`` over the time constant at ``a_c``."""
-        a = np.asarray(a, dtype=np.float64)
-        u = np.asarray(u, dtype=np.float64)
+        a, u = _float64(a, u)
         ac = np.clip(a, self.min_activation, 1.0)
         return self.rate(ac, u) * (u - ac)
 
@@ -260,13 +256,10 @@ class Schutte1993Activation(AbstractActivation):
     time_scale: float = 0.1
 
     def __post_init__(self) -> None:
-        v.positive(self, "activation1")
-        v.positive(self, "activation2")
-        v.positive(self, "time_scale")
+        v.positive(self, "activation1", "activation2", "time_scale")
 
     def rate(self, a: FloatArray, u: FloatArray) -> FloatArray:
-        a = np.asarray(a, dtype=np.float64)
-        u = np.asarray(u, dtype=np.float64)
+        a, u = _float64(a, u)
         return np.where(u >= a, self.activation1 * u + self.activation2,
                         self.activation2 + 0.0 * u) / self.time_scale
 

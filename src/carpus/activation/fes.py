@@ -137,9 +137,7 @@ class FatigueModel:
         v.finite(self, "p_min")
         if not 0.0 <= self.p_min < 1.0:
             raise SpecError(f"{type(self).__name__}.p_min must be in [0, 1); got {self.p_min!r}")
-        v.positive(self, "t_fat")
-        v.positive(self, "t_rec")
-        v.positive(self, "f_ref")
+        v.positive(self, "t_fat", "t_rec", "f_ref")
 
     def frequency_factor(self, frequency: FloatArray) -> FloatArray:
         """``lam(f)`` (unit-free) for pulse frequencies ``f`` (Hz), any shape."""
