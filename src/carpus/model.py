@@ -39,6 +39,14 @@ def _index(names: tuple[str, ...]) -> Mapping[str, int]:
     return MappingProxyType({n: i for i, n in enumerate(names)})
 
 
+def _lookup(index: Mapping[str, int], kind: str, name: str, names: tuple[str, ...]) -> int:
+    """``index[name]``, or the :class:`~carpus.errors.UnknownNameError` listing ``names``."""
+    try:
+        return index[name]
+    except KeyError:
+        raise unknown(kind, name, names) from None
+
+
 _EMPTY: Mapping[str, int] = MappingProxyType({})
 _EMPTY_INT = frozen(np.zeros(0, np.int64), np.int64)
 _EMPTY_AXES = frozen(np.zeros((0, 3, 3)))
@@ -182,31 +190,19 @@ class Model:
 
     def coordinate(self, name: str) -> int:
         """Index of coordinate ``name``; the error lists the valid names."""
-        try:
-            return self.coordinate_index[name]
-        except KeyError:
-            raise unknown("coordinate", name, self.coordinate_names) from None
+        return _lookup(self.coordinate_index, "coordinate", name, self.coordinate_names)
 
     def muscle(self, name: str) -> int:
         """Index of muscle ``name``; the error lists the valid names."""
-        try:
-            return self.muscle_index[name]
-        except KeyError:
-            raise unknown("muscle", name, self.muscle_names) from None
+        return _lookup(self.muscle_index, "muscle", name, self.muscle_names)
 
     def segment(self, name: str) -> int:
         """Index of segment ``name``; the error lists the valid names."""
-        try:
-            return self.segment_index[name]
-        except KeyError:
-            raise unknown("segment", name, self.segment_names) from None
+        return _lookup(self.segment_index, "segment", name, self.segment_names)
 
     def marker(self, name: str) -> int:
         """Index of marker ``name``; the error lists the valid names."""
-        try:
-            return self.marker_index[name]
-        except KeyError:
-            raise unknown("marker", name, self.marker_names) from None
+        return _lookup(self.marker_index, "marker", name, self.marker_names)
 
     def frame(self, name: str) -> int:
         """Index of named frame ``name``; the error lists the model's frames (or says it has none)."""
