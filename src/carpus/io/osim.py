@@ -701,11 +701,7 @@ class _Reader:
             min_activation=min(max(self.number(el, "min_control", DEFAULT_MIN_CONTROL.get(el.tag, 0.0),
                                                infinite=True), 0.0), 1.0),
             max_activation=min(max(self.number(el, "max_control", 1.0, infinite=True), 0.0), 1.0),
-            curves=phys.curves,
-            fiber_velocity=phys.fiber_velocity,
-            activation=phys.activation,
-            rigid_tendon=phys.rigid_tendon,
-            fiber_damping=phys.fiber_damping,
+            **phys.spec_fields(),
             osim_class=el.tag,
             osim_properties=kept,
         )

@@ -55,7 +55,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import Any
 
 from lxml import etree
@@ -168,6 +168,11 @@ class OsimMuscle:
     activation: AbstractActivation | None
     rigid_tendon: bool
     fiber_damping: float
+
+    def spec_fields(self) -> dict[str, Any]:
+        """These five fields by name: the keywords of :class:`~carpus.spec.MuscleSpec`
+        that they fill (the same names there)."""
+        return {f.name: getattr(self, f.name) for f in fields(self)}
 
 
 Fail = Callable[[Any, str], Exception]

@@ -1051,11 +1051,15 @@ def _fv_validate(obj: object, *, strict_ends: bool) -> None:
     _in_unit(obj, "eccentric_curviness", obj.eccentric_curviness)  # type: ignore[attr-defined]
 
 
+#: The parameters that :class:`MillardForceVelocity` and its inverse share, in the
+#: order of :func:`_fv_points`.
+_FV_FIELDS = ("max_eccentric_velocity_force_multiplier", "concentric_slope_at_vmax",
+              "concentric_slope_near_vmax", "isometric_slope", "eccentric_slope_at_vmax",
+              "eccentric_slope_near_vmax", "concentric_curviness", "eccentric_curviness")
+
+
 def _fv_args(obj: object) -> tuple[float, ...]:
-    return tuple(float(getattr(obj, f)) for f in (
-        "max_eccentric_velocity_force_multiplier", "concentric_slope_at_vmax",
-        "concentric_slope_near_vmax", "isometric_slope", "eccentric_slope_at_vmax",
-        "eccentric_slope_near_vmax", "concentric_curviness", "eccentric_curviness"))
+    return tuple(float(getattr(obj, f)) for f in _FV_FIELDS)
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -1107,15 +1111,7 @@ class MillardForceVelocity(_BezierMixin, AbstractCurve):
 
     def inverse(self) -> MillardForceVelocityInverse:
         """The inverse curve with the same parameters (needs slopes at ±v_max > 0)."""
-        return MillardForceVelocityInverse(
-            concentric_slope_at_vmax=self.concentric_slope_at_vmax,
-            concentric_slope_near_vmax=self.concentric_slope_near_vmax,
-            isometric_slope=self.isometric_slope,
-            eccentric_slope_at_vmax=self.eccentric_slope_at_vmax,
-            eccentric_slope_near_vmax=self.eccentric_slope_near_vmax,
-            max_eccentric_velocity_force_multiplier=self.max_eccentric_velocity_force_multiplier,
-            concentric_curviness=self.concentric_curviness,
-            eccentric_curviness=self.eccentric_curviness)
+        return MillardForceVelocityInverse(**{f: getattr(self, f) for f in _FV_FIELDS})
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
