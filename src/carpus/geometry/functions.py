@@ -150,12 +150,13 @@ class _CubicPieces(AbstractFunction):
 
     def __post_init__(self) -> None:
         xa, ya = _knots(type(self).__name__, self.x, self.y, 2)
-        object.__setattr__(self, "_coef", self._coefficients(xa, ya))
+        coef = _line(xa, ya) if len(xa) < 3 else self._coefficients(xa, ya)
+        object.__setattr__(self, "_coef", coef)
 
     @staticmethod
     @abc.abstractmethod
     def _coefficients(x: FloatArray, y: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """b, c, d per knot."""
+        """b, c, d per knot, for three knots or more (two give the straight line)."""
 
     def _eval(self, x: FloatArray, derivative: bool) -> FloatArray:
         xa, ya = np.asarray(self.x), np.asarray(self.y)
@@ -186,8 +187,6 @@ class SimmSpline(_CubicPieces):
     @staticmethod
     def _coefficients(x: FloatArray, y: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
         n = len(x)
-        if n < 3:
-            return _line(x, y)
         h = np.diff(x)
         slope = np.diff(y) / h
         diag = np.empty(n)
@@ -226,9 +225,6 @@ class NaturalCubicSpline(_CubicPieces):
     def _coefficients(x: FloatArray, y: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
         from scipy.interpolate import CubicSpline
 
-        n = len(x)
-        if n < 3:
-            return _line(x, y)
         cs = CubicSpline(x, y, bc_type="natural")
         d3, d2, d1, _ = cs.c  # highest power first, per interval
         b = np.append(d1, cs(x[-1], 1))
