@@ -68,8 +68,8 @@ from typing import Any
 
 import numpy as np
 from lxml import etree
-from numpy.typing import NDArray
 
+from carpus._types import FloatArray
 from carpus.errors import SpecError
 from carpus.geometry import functions as fn
 from carpus.io.atomic import atomic_path
@@ -97,7 +97,6 @@ from carpus.spec import (
 
 __all__ = ["CYLINDER_LENGTH", "DEFAULT_MUSCLE_TYPE", "OsimExportWarning", "write_osim"]
 
-FloatArray = NDArray[np.float64]
 StrPath = str | os.PathLike[str]
 
 DEFAULT_MUSCLE_TYPE = "Thelen2003Muscle"

@@ -39,14 +39,14 @@ from pathlib import Path
 from typing import IO, NoReturn
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
+from carpus._types import FloatArray
 from carpus.errors import CarpusError, FileFormatError, unknown
 from carpus.io.atomic import atomic_path
 
 __all__ = ["Table", "read_table", "table_from_arrays", "write_table"]
 
-FloatArray = NDArray[np.float64]
 StrPath = str | os.PathLike[str]
 
 _OPENSIM_SUFFIXES = (".sto", ".mot")
