@@ -56,6 +56,7 @@ from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
 
+from carpus._types import StrPath
 from carpus.errors import CarpusError
 
 __all__ = [
@@ -68,8 +69,6 @@ __all__ = [
     "output_folder",
     "stale_temporaries",
 ]
-
-StrPath = str | os.PathLike[str]
 
 
 def _reason(exc: OSError) -> str:

@@ -53,7 +53,6 @@ uses both by default, and says so in one warning line each):
 
 from __future__ import annotations
 
-import os
 import warnings
 from pathlib import Path
 from typing import Any, Literal
@@ -61,6 +60,7 @@ from typing import Any, Literal
 import numpy as np
 from lxml import etree
 
+from carpus._types import StrPath
 from carpus.errors import SpecError
 from carpus.io.atomic import atomic_path
 from carpus.spec import (
@@ -80,7 +80,6 @@ OsimWrapChoice = Literal["error", "approximate"]
 class MJCFWarning(UserWarning):
     """Something of the model was approximated or left out when writing MJCF."""
 
-StrPath = str | os.PathLike[str]
 
 SIDE_SITE_DISTANCE = 2.0  # sidesite at this many radii from the axis, on the carpus side
 _MIN_MASS = 1e-6  # kg; MuJoCo needs a positive mass on a body that moves

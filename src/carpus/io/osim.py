@@ -54,7 +54,6 @@ different coordinates).
 
 from __future__ import annotations
 
-import os
 import re
 import warnings
 from dataclasses import dataclass
@@ -65,7 +64,7 @@ import numpy as np
 from lxml import etree
 
 from carpus._readers import ModelFileWarning
-from carpus._types import FloatArray
+from carpus._types import FloatArray, StrPath
 from carpus.errors import FileFormatError, SpecError
 from carpus.geometry import functions as fn
 from carpus.io.osim_muscles import SUPPORTED, opensim_muscle
@@ -93,7 +92,6 @@ from carpus.spec import (
 
 __all__ = ["MUSCLE_TYPES", "OsimWarning", "read_osim"]
 
-StrPath = str | os.PathLike[str]
 
 MUSCLE_TYPES = SUPPORTED  # the muscle classes read (carpus.io.osim_muscles)
 #: Core properties every muscle class has; they are MuscleSpec fields, not kept as text.

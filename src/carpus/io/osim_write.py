@@ -60,7 +60,6 @@ Departures (each reported with an :class:`OsimExportWarning`)
 
 from __future__ import annotations
 
-import os
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -69,7 +68,7 @@ from typing import Any
 import numpy as np
 from lxml import etree
 
-from carpus._types import FloatArray
+from carpus._types import FloatArray, StrPath
 from carpus.errors import SpecError
 from carpus.geometry import functions as fn
 from carpus.io.atomic import atomic_path
@@ -97,7 +96,6 @@ from carpus.spec import (
 
 __all__ = ["CYLINDER_LENGTH", "DEFAULT_MUSCLE_TYPE", "OsimExportWarning", "write_osim"]
 
-StrPath = str | os.PathLike[str]
 
 DEFAULT_MUSCLE_TYPE = "Thelen2003Muscle"
 _MIN_ACTIVATION_TYPES = ("Thelen2003Muscle", "Millard2012EquilibriumMuscle")

@@ -21,6 +21,7 @@ from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from carpus._types import StrPath
 from carpus.io.atomic import atomic_path, atomic_write_text
 
 if TYPE_CHECKING:
@@ -29,8 +30,6 @@ if TYPE_CHECKING:
     from carpus.geometry.sweep import CoordinateSweep
 
 __all__ = ["save_figure", "write_json", "strict_json", "json_text", "write_records_csv", "write_sweep_csv", "sweep_rows"]
-
-StrPath = str | os.PathLike[str]
 
 
 def save_figure(fig: Figure, path: StrPath, dpi: int = 120) -> Path:

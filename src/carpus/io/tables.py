@@ -31,7 +31,6 @@ steps) are :func:`carpus.io.validate.checked_motion`.
 from __future__ import annotations
 
 import csv
-import os
 import re
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
@@ -41,13 +40,12 @@ from typing import IO, NoReturn
 import numpy as np
 from numpy.typing import ArrayLike
 
-from carpus._types import FloatArray
+from carpus._types import FloatArray, StrPath
 from carpus.errors import CarpusError, FileFormatError, unknown
 from carpus.io.atomic import atomic_path
 
 __all__ = ["Table", "read_table", "table_from_arrays", "write_table"]
 
-StrPath = str | os.PathLike[str]
 
 _OPENSIM_SUFFIXES = (".sto", ".mot")
 _CSV_SUFFIXES = (".csv",)

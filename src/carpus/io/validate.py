@@ -45,6 +45,7 @@ from pydantic import (
     model_validator,
 )
 
+from carpus._types import StrPath
 from carpus.errors import CarpusError, FileFormatError
 
 __all__ = [
@@ -72,7 +73,6 @@ __all__ = [
     "validated",
 ]
 
-StrPath = str | os.PathLike[str]
 S = TypeVar("S", bound=BaseModel)
 
 #: Smallest time step accepted in a motion or signal file (s), issue 17.
@@ -654,7 +654,6 @@ def read_pcsa_csv(path: StrPath, muscle_names: Sequence[str]) -> dict[str, float
     if not out:
         raise FileFormatError(f"{p}: no muscle rows after the header")
     return out
-
 
 
 def read_moment_arm_csv(path: StrPath, muscle_names: Sequence[str],

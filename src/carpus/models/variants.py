@@ -17,7 +17,6 @@ The user files that feed them (PCSA and moment-arm CSVs) are read by
 from __future__ import annotations
 
 import dataclasses
-import os
 from collections.abc import Mapping
 
 import numpy as np
@@ -38,7 +37,6 @@ __all__ = [
     "with_cylinders",
 ]
 
-StrPath = str | os.PathLike[str]
 
 #: Spec 3.10 placeholder (UNVERIFIED): FE moment arm in cm, angle in rad, + = flexion,
 #: coefficients of a^0 .. a^5.
