@@ -35,11 +35,10 @@ which the output is constant give NaN indices and are left out of the percentile
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
-
-import warnings
 
 import numpy as np
 from numpy.typing import NDArray
@@ -86,6 +85,16 @@ def quantiles(values: Any, q: Sequence[float] = QUANTILES) -> dict[str, float]:
     return out
 
 
+def _saltelli_blocks(y: Any, d: int) -> FloatArray:
+    """``y`` (N (d + 2),) as (n, d + 2) base-point blocks ``A_j, B_j, AB_j^(1..d)``, the
+    blocks with a non-finite output dropped (``n <= N``)."""
+    y = np.asarray(y, dtype=np.float64)
+    if y.ndim != 1 or y.size % (d + 2):
+        raise CarpusError(f"sobol indices: expected N (d + 2) = N x {d + 2} outputs; got {y.shape}")
+    blocks = y.reshape(-1, d + 2)
+    return blocks[np.all(np.isfinite(blocks), axis=1)]
+
+
 def sobol_indices_saltelli(y: Any, d: int) -> dict[str, FloatArray]:
     """First-order (Saltelli 2010) and total (Jansen 1999) Sobol' indices.
 
@@ -102,11 +111,7 @@ def sobol_indices_saltelli(y: Any, d: int) -> dict[str, FloatArray]:
     dict
         ``first`` (d,), ``total`` (d,), ``n`` (number of base points used), ``variance``.
     """
-    y = np.asarray(y, dtype=np.float64)
-    if y.ndim != 1 or y.size % (d + 2):
-        raise CarpusError(f"sobol indices: expected N (d + 2) = N x {d + 2} outputs; got {y.shape}")
-    blocks = y.reshape(-1, d + 2)
-    blocks = blocks[np.all(np.isfinite(blocks), axis=1)]
+    blocks = _saltelli_blocks(y, d)
     n = blocks.shape[0]
     nan = np.full(d, np.nan)
     if n < 2:
@@ -209,11 +214,7 @@ def bootstrap_sobol(y: Any, d: int, *, n_bootstrap: int = N_BOOTSTRAP, level: fl
         base points); ``n`` base points used.
     """
     _check_bootstrap(n_bootstrap)
-    y = np.asarray(y, dtype=np.float64)
-    if y.ndim != 1 or y.size % (d + 2):
-        raise CarpusError(f"sobol indices: expected N (d + 2) = N x {d + 2} outputs; got {y.shape}")
-    blocks = y.reshape(-1, d + 2)
-    blocks = blocks[np.all(np.isfinite(blocks), axis=1)]
+    blocks = _saltelli_blocks(y, d)
     n = blocks.shape[0]
     nan = np.full((d, 2), np.nan)
     if n < 2:
