@@ -40,6 +40,7 @@ def test_tremor_writes_files(app, tmp_path):
         assert set(s[c]) >= {"dominant_frequency_hz", "rms_deg", "peak_to_peak_deg", "rms_acc_deg_s2"}
     assert abs(s["flexion"]["dominant_frequency_hz"] - 5.0) < 0.3
     assert s["settings"]["overrides"] == {"B_FE": 0.1}
+    assert (s["settings"]["integrator"], s["settings"]["method"]) == ("explicit", "dopri5")
     t = read_table(out / "tremor.sto")
     assert t.in_degrees and t.labels[:4] == ("time", "flexion", "deviation", "pro_sup")
     assert "ECRB_force" in t.labels and t.data.shape[0] == 2001
@@ -94,6 +95,8 @@ def test_tremor_on_an_opensim_model_through_the_core(tmp_path, opensim_dir):
     summary = json.loads((out / "summary.json").read_text())
     assert summary["flexion"]["dominant_frequency_hz"] == pytest.approx(5.0, abs=0.1)
     assert summary["settings"]["fatigue"] is False
+    # the same convention as Yao's model: the option name and the method it runs
+    assert (summary["settings"]["integrator"], summary["settings"]["method"]) == ("explicit", "dopri5")
     assert (out / "tremor.sto").is_file() and (out / "angles.png").is_file()
 
 
@@ -227,7 +230,7 @@ def test_large_damping_runs_with_the_implicit_integrator(app, tmp_path):
     out = tmp_path / "implicit"
     _run(app, [*damp, "--integrator", "implicit", "-o", str(out)])
     s = json.loads((out / "summary.json").read_text())
-    assert s["settings"]["integrator"] == "implicit"
+    assert (s["settings"]["integrator"], s["settings"]["method"]) == ("implicit", "radau5")
     assert abs(s["flexion"]["dominant_frequency_hz"] - 5.0) < 0.5
     with pytest.raises(CarpusError, match="--integrator 'radau'"):
         _run(app, [*damp, "--integrator", "radau", "-o", str(tmp_path / "x")])

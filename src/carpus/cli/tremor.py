@@ -191,6 +191,13 @@ def _timed(run: Any, duration: float) -> tuple[Any, float, float]:
     return out, time.perf_counter() - t0, warmup
 
 
+def _method(integrator: str) -> str:
+    """The method that ``--integrator integrator`` runs: "dopri5", "dop853" or "radau5"."""
+    from carpus.dynamics.integrators import settings_for
+
+    return settings_for(integrator).method
+
+
 def _timing(duration: float, wall: float, warmup: float) -> dict[str, Any]:
     return {"wall_time_s": wall, "real_time_factor": duration / wall if wall > 0 else None,
             "warmup_s": warmup,
@@ -227,7 +234,9 @@ def run_tremor(
     run leaves the previous complete folder (or none). The paths are yielded once the
     set is in place. ``summary.json``'s ``run.wall_time_s`` and
     ``run.real_time_factor`` time the simulation alone, after a short warm-up run
-    (``run.warmup_s``) that loads or compiles the numba kernels.
+    (``run.warmup_s``) that loads or compiles the numba kernels. On either model,
+    ``settings.integrator`` is the ``--integrator`` option name ("implicit") and
+    ``settings.method`` the method it ran ("radau5").
     """
     from carpus.io.atomic import check_output_folder
 
@@ -293,7 +302,7 @@ def run_tremor(
         "pulse_width_us": {m: round(w * 1e6, 9) for m, w in parse_pw(pw, MUSCLES).items()},
         "pw_file": None if pw_file is None else str(pw_file),
         "overrides": parse_overrides(list(overrides)), "rtol": rtol, "atol": atol,
-        "integrator": integrator,
+        "integrator": integrator, "method": _method(integrator),
         "analysis": {"band_hz": list(metrics.band), "start_s": metrics.start,
                      "hand_point_m": metrics.hand_point},
     }
@@ -371,7 +380,8 @@ def _run_tremor_core(output: Path, *, model: str, duration: float, burst_frequen
                            "pulse_width_us": {k: round(v * 1e6, 9) for k, v in
                                               parse_pw(pw, m.muscle_names).items()},
                            "pw_file": None if pw_file is None else str(pw_file),
-                           "rtol": rtol, "atol": atol, "integrator": sim.method,
+                           "rtol": rtol, "atol": atol, "integrator": integrator,
+                           "method": sim.method,
                            "fatigue": False,
                            "muscles": "the model's own (class, curves, activation dynamics)"}
     summary["run"] = {"steps": int(sim.n_steps[0]), "rejected_steps": int(sim.n_rejected[0]),
