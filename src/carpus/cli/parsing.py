@@ -8,7 +8,7 @@ stderr, or with ``--strict`` a :class:`~carpus.errors.CarpusError` (exit code 2)
 from __future__ import annotations
 
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any, TextIO
 
 import numpy as np
@@ -17,7 +17,7 @@ from numpy.typing import NDArray
 from carpus.errors import CarpusError
 from carpus.model import Model
 
-__all__ = ["parse_range_deg", "parse_assignments_deg", "parse_model_options", "check_angles_in_range",
+__all__ = ["split_assignment", "parse_range_deg", "parse_assignments_deg", "parse_model_options", "check_angles_in_range",
            "MODEL_OPTION_HELP", "STRICT_HELP", "RANGE_TOLERANCE"]
 
 STRICT_HELP = "Make angles outside a coordinate's range an error (default: one warning line)."
@@ -25,6 +25,23 @@ RANGE_TOLERANCE = 1e-9  # rad (m for sliders): rounding of a degree value at a r
 
 MODEL_OPTION_HELP = ("Option of a built-in model, KEY=VALUE (repeatable), e.g. wrap_rule=opensim; "
                      "VALUE is a number, true/false, a comma list or a string.")
+
+
+def split_assignment(item: str, option: str, expected: str,
+                     valid: Callable[[str], bool] | None = None) -> tuple[str, str]:
+    """``"NAME=VALUE"`` → ``("NAME", "VALUE")``, the name stripped.
+
+    Raises
+    ------
+    CarpusError
+        ``invalid OPTION 'ITEM': expected EXPECTED`` for an item without ``=`` or (with
+        ``valid``) a name that ``valid`` refuses.
+    """
+    name, sep, value = item.partition("=")
+    name = name.strip()
+    if not sep or (valid is not None and not valid(name)):
+        raise CarpusError(f"invalid {option} {item!r}: expected {expected}")
+    return name, value
 
 
 def parse_range_deg(text: str, option: str = "--range", degrees: bool = True) -> NDArray[np.float64]:
@@ -51,10 +68,7 @@ def parse_assignments_deg(model: Model, items: list[str], option: str = "--set")
     """``["deviation=10", ...]`` in degrees → ``{"deviation": rad}``, names checked."""
     out: dict[str, float] = {}
     for item in items:
-        name, sep, value = item.partition("=")
-        name = name.strip()
-        if not sep:
-            raise CarpusError(f"invalid {option} {item!r}: expected NAME=DEGREES, e.g. deviation=0")
+        name, value = split_assignment(item, option, "NAME=DEGREES, e.g. deviation=0")
         j = model.coordinate(name)
         try:
             out[name] = float(model.from_display(float(value), j))
@@ -89,10 +103,7 @@ def parse_model_options(items: list[str], option: str = "--option") -> dict:
     """
     out: dict = {}
     for item in items:
-        key, sep, value = item.partition("=")
-        key = key.strip()
-        if not sep or not key.isidentifier():
-            raise CarpusError(f"invalid {option} {item!r}: expected KEY=VALUE, e.g. wrap_rule=opensim")
+        key, value = split_assignment(item, option, "KEY=VALUE, e.g. wrap_rule=opensim", str.isidentifier)
         if key in out:
             raise CarpusError(f"invalid {option}: {key!r} is given twice")
         out[key] = _option_value(value)

@@ -16,6 +16,7 @@ from typing import Annotated, Any
 import numpy as np
 import typer
 
+from carpus.cli.parsing import split_assignment
 from carpus.errors import CarpusError
 
 __all__ = ["OUTPUT_FILES", "PAPER_FIGURES", "check_options", "demo_part", "parse_overrides", "parse_pw",
@@ -42,10 +43,7 @@ def parse_pw(text: str, muscles: Sequence[str]) -> dict[str, float]:
     for item in (s.strip() for s in text.split(",")):
         if not item:
             continue
-        name, sep, value = item.partition("=")
-        name = name.strip()
-        if not sep:
-            raise CarpusError(f"invalid --pw {item!r}: expected MUSCLE=MICROSECONDS, e.g. ECRB=300")
+        name, value = split_assignment(item, "--pw", "MUSCLE=MICROSECONDS, e.g. ECRB=300")
         if name not in muscles:
             raise CarpusError(f"invalid --pw {item!r}: unknown muscle {name!r}; available: "
                               f"{', '.join(muscles)}")
@@ -70,10 +68,7 @@ def parse_overrides(items: Sequence[str]) -> dict[str, float]:
     names = parameter_names()
     out: dict[str, float] = {}
     for item in items:
-        name, sep, value = item.partition("=")
-        name = name.strip()
-        if not sep:
-            raise CarpusError(f"invalid --set {item!r}: expected NAME=VALUE, e.g. B_FE=1.0")
+        name, value = split_assignment(item, "--set", "NAME=VALUE, e.g. B_FE=1.0")
         if name not in names:
             raise CarpusError(f"invalid --set {item!r}: unknown parameter {name!r}; valid names: "
                               f"{', '.join(names)}")
