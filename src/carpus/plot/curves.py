@@ -8,6 +8,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from carpus.muscles import CurveSet
+from carpus.plot._axes import figure_and_axes
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -39,12 +40,7 @@ class CurveDisplay:
 
     def plot(self, axes: Any = None) -> Figure:
         """Draw on three axes or a new figure; returns the figure."""
-        import matplotlib.pyplot as plt
-
-        if axes is None:
-            fig, axes = plt.subplots(1, 3, figsize=(12, 3.8), constrained_layout=True)
-        else:
-            fig = axes[0].figure
+        fig, axes = figure_and_axes(axes, 1, 3, figsize=(12, 3.8))
         for cs in self.families:
             s = curve_samples(cs)
             line = axes[0].plot(s["normalized_fiber_length"], s["active_force_length"], label=cs.family)[0]

@@ -7,6 +7,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from carpus.plot._axes import figure_and_axes
+
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
@@ -26,12 +28,7 @@ class PipelineDisplay:
 
     def plot(self, axes: Any = None) -> Figure:
         """Four stacked axes (or the given ones); returns the figure."""
-        import matplotlib.pyplot as plt
-
-        if axes is None:
-            fig, axes = plt.subplots(4, 1, figsize=(8, 9), sharex=True, constrained_layout=True)
-        else:
-            fig = axes[0].figure
+        fig, axes = figure_and_axes(axes, 4, 1, figsize=(8, 9), sharex=True)
         r = self.result
         for i, m in enumerate(r.muscles):
             axes[0].plot(r.time, r.excitation[:, i], label=m)
@@ -65,17 +62,12 @@ class CycleTorqueDisplay:
 
     def plot(self, ax: Any = None) -> Figure:
         """One axis; returns the figure."""
-        import matplotlib.pyplot as plt
-
         from carpus.errors import CarpusError
 
         if self.evaluation.n_cycles == 0:
             raise CarpusError(f"trial {self.evaluation.name!r} has no cycle figure: "
                               f"{self.evaluation.reason}")
-        if ax is None:
-            fig, ax = plt.subplots(figsize=(6, 4), constrained_layout=True)
-        else:
-            fig = ax.figure
+        fig, ax = figure_and_axes(ax, figsize=(6, 4))
         e = self.evaluation
         x = np.linspace(0, 100, e.measured_mean.size)
         for mean, sd, col, lab, ls, z in (
@@ -100,12 +92,7 @@ class StiffnessDisplay:
 
     def plot(self, axes: Any = None) -> Figure:
         """Two axes; returns the figure."""
-        import matplotlib.pyplot as plt
-
-        if axes is None:
-            fig, axes = plt.subplots(2, 1, figsize=(8, 5), sharex=True, constrained_layout=True)
-        else:
-            fig = axes[0].figure
+        fig, axes = figure_and_axes(axes, 2, 1, figsize=(8, 5), sharex=True)
         r = self.result
         if r.joint_stiffness is not None:
             axes[0].plot(r.time, r.joint_stiffness, color="k")

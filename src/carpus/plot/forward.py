@@ -8,6 +8,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from carpus.errors import CarpusError
+from carpus.plot._axes import figure_and_axes
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -42,13 +43,8 @@ class SimulationDisplay:
 
     def plot_angles(self, axes: Any = None) -> Figure:
         """Coordinates (deg, or m for sliders) above the activations, against time (s)."""
-        import matplotlib.pyplot as plt
-
         sim = self.simulation
-        if axes is None:
-            fig, axes = plt.subplots(2, 1, figsize=(7, 6), sharex=True, constrained_layout=True)
-        else:
-            fig = axes[0].figure
+        fig, axes = figure_and_axes(axes, 2, 1, figsize=(7, 6), sharex=True)
         rot = np.asarray(self.rotational, bool)
         for j in self._moving():
             q = sim.q[self.member, :, j]

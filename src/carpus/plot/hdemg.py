@@ -7,6 +7,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from carpus.plot._axes import figure_and_axes
+
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
@@ -28,11 +30,7 @@ class RasterDisplay:
         import matplotlib.pyplot as plt
 
         d = self.decomposition
-        if ax is None:
-            fig, ax = plt.subplots(figsize=(9, 1.5 + 0.25 * max(d.n_units, 4)),
-                                   constrained_layout=True)
-        else:
-            fig = ax.figure
+        fig, ax = figure_and_axes(ax, figsize=(9, 1.5 + 0.25 * max(d.n_units, 4)))
         colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
         for i, u in enumerate(d.units):
             c = colors[d.grids.index(u.grid) % len(colors)]
@@ -62,12 +60,7 @@ class MUAPDisplay:
 
     def plot(self, ax: Any = None) -> Figure:
         """One axis; returns the figure."""
-        import matplotlib.pyplot as plt
-
-        if ax is None:
-            fig, ax = plt.subplots(figsize=(4, 8), constrained_layout=True)
-        else:
-            fig = ax.figure
+        fig, ax = figure_and_axes(ax, figsize=(4, 8))
         h = self.unit.muap
         peak = float(np.max(np.abs(h))) or 1.0
         L = h.shape[0]

@@ -8,6 +8,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from carpus.geometry.sweep import CoordinateSweep
+from carpus.plot._axes import figure_and_axes
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -23,12 +24,7 @@ class MomentArmDisplay:
 
     def plot(self, axes: Any = None) -> Figure:
         """Draw on two axes (excursion, moment arm), or on a new figure; returns the figure."""
-        import matplotlib.pyplot as plt
-
-        if axes is None:
-            fig, axes = plt.subplots(1, 2, figsize=(10, 4), constrained_layout=True)
-        else:
-            fig = axes[0].figure
+        fig, axes = figure_and_axes(axes, 1, 2, figsize=(10, 4))
         s = self.sweep
         j = s.coordinate_names.index(s.coordinate)
         rotational = s.coordinate_rotational[j]

@@ -8,6 +8,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from carpus.optimization.static import StaticOptimizationResult
+from carpus.plot._axes import figure_and_axes
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -51,14 +52,11 @@ class StaticOptimizationDisplay:
 
         r = self.result
         jrf_panel = self.jrf_limits is not None and bool(np.isfinite(r.jrf_angles).any())
-        if axes is None:
-            n = 4 if jrf_panel else 3
-            fig, axes = plt.subplots(n, 1, figsize=(7, 8 + 2 * (n - 3)), sharex=True,
-                                     constrained_layout=True,
-                                     gridspec_kw={"height_ratios": [1, 2, 2, 1.5][:n]})
-        else:
-            fig = axes[0].figure
+        if axes is not None:
             jrf_panel = jrf_panel and len(axes) > 3
+        n = 4 if jrf_panel else 3
+        fig, axes = figure_and_axes(axes, n, 1, figsize=(7, 8 + 2 * (n - 3)), sharex=True,
+                                    gridspec_kw={"height_ratios": [1, 2, 2, 1.5][:n]})
         axes[0].plot(r.t, self.angle_deg, color="k")
         axes[0].set_ylabel(self.angle_label)
         colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]

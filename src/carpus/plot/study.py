@@ -9,6 +9,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from carpus.errors import CarpusError
+from carpus.plot._axes import figure_and_axes
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -52,8 +53,6 @@ class StudyDisplay:
 
         Sobol' studies show first-order and total indices; other designs the PRCC.
         """
-        import matplotlib.pyplot as plt
-
         if output not in self.report.sensitivity:
             raise CarpusError(f"StudyDisplay: unknown output {output!r}; available: "
                               f"{', '.join(self.report.outputs)}")
@@ -62,10 +61,7 @@ class StudyDisplay:
         key = "total" if "total" in s else "prcc"
         main = np.nan_to_num(np.asarray(s[key], dtype=np.float64))
         order = np.argsort(np.abs(main))
-        if ax is None:
-            fig, ax = plt.subplots(figsize=(6, 0.45 * len(params) + 1.5), constrained_layout=True)
-        else:
-            fig = ax.figure
+        fig, ax = figure_and_axes(ax, figsize=(6, 0.45 * len(params) + 1.5))
         y = np.arange(len(params))
         if key == "total":
             first = np.nan_to_num(np.asarray(s["first"], dtype=np.float64))

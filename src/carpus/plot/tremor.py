@@ -8,6 +8,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from carpus.errors import CarpusError
+from carpus.plot._axes import figure_and_axes
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -43,13 +44,8 @@ class TremorDisplay:
 
     def plot_angles(self, axes: Any = None) -> Figure:
         """PW (µs) of the stimulated muscles above the three angles (deg) against time."""
-        import matplotlib.pyplot as plt
-
         tr = self.trajectory
-        if axes is None:
-            fig, axes = plt.subplots(2, 1, figsize=(8.5, 6), sharex=True, constrained_layout=True)
-        else:
-            fig = axes[0].figure
+        fig, axes = figure_and_axes(axes, 2, 1, figsize=(8.5, 6), sharex=True)
         for i, name in enumerate(tr.muscle_names):
             if np.any(tr.pulse_width[:, i] > 0):
                 axes[0].plot(tr.time, tr.pulse_width[:, i] * 1e6, label=name)
@@ -64,13 +60,8 @@ class TremorDisplay:
 
     def plot_acceleration(self, ax: Any = None) -> Figure:
         """Angular accelerations (deg/s^2) against time."""
-        import matplotlib.pyplot as plt
-
         tr = self.trajectory
-        if ax is None:
-            fig, ax = plt.subplots(figsize=(8.5, 3.5), constrained_layout=True)
-        else:
-            fig = ax.figure
+        fig, ax = figure_and_axes(ax, figsize=(8.5, 3.5))
         acc = np.rad2deg(np.asarray(tr.accelerations, dtype=np.float64))
         for j, name in enumerate(tr.coordinate_names):
             ax.plot(tr.time, acc[:, j], label=_LABELS.get(name, name), lw=0.8)
