@@ -1,6 +1,11 @@
-"""Small synthetic models with known geometry, for the geometry tests."""
+"""Small synthetic models with known geometry, for the geometry tests; the headless
+browser of the browser tests (:func:`require_chromium`)."""
 
 from __future__ import annotations
+
+import os
+import shutil
+from pathlib import Path
 
 import numpy as np
 
@@ -82,3 +87,29 @@ def two_link():
 
 def random_poses(n: int, n_dof: int, seed: int = 0, scale: float = 1.2) -> np.ndarray:
     return np.random.default_rng(seed).uniform(-scale, scale, size=(n, n_dof))
+
+
+#: Why a browser test is skipped when :func:`require_chromium` finds no browser.
+NO_CHROMIUM = ("headless browser test skipped: Debian's chromium is not installed (no "
+               "$CARPUS_CHROMIUM, no chromium on the PATH, no /usr/bin/chromium; "
+               "apt-get install -y chromium)")
+
+
+def find_chromium() -> Path | None:
+    """``$CARPUS_CHROMIUM``, else ``chromium`` on the PATH, else Debian's /usr/bin/chromium
+    (the order of ``.ci/run``, which exports the one it finds as ``CARPUS_CHROMIUM``)."""
+    for candidate in (os.environ.get("CARPUS_CHROMIUM"), shutil.which("chromium"), "/usr/bin/chromium"):
+        if candidate and Path(candidate).is_file() and os.access(candidate, os.X_OK):
+            return Path(candidate)
+    return None
+
+
+def require_chromium() -> Path | None:
+    """:func:`find_chromium`; None (the caller skips, with :data:`NO_CHROMIUM`) when there
+    is none, except under ``CARPUS_REQUIRE_BROWSER=1`` (set by ``.ci/run`` when it found
+    one): then a missing browser is a RuntimeError, not a skip."""
+    found = find_chromium()
+    if found is None and os.environ.get("CARPUS_REQUIRE_BROWSER") == "1":
+        raise RuntimeError("CARPUS_REQUIRE_BROWSER=1 but no chromium found ($CARPUS_CHROMIUM, PATH, "
+                           "/usr/bin/chromium)")
+    return found

@@ -79,10 +79,11 @@ def test_user_errors_are_one_line(tmp_path, capsys):
 def test_demo_index_loads_in_a_browser(demo_run, tmp_path):
     """Headless Chromium loads index.html: its figures render, no console error."""
     import pytest
+    from helpers import NO_CHROMIUM, require_chromium
 
-    chromium = Path("/usr/bin/chromium")
-    if not chromium.exists():
-        pytest.skip("headless browser test: /usr/bin/chromium not installed")
+    chromium = require_chromium()  # .ci/run's order: $CARPUS_CHROMIUM, then the PATH
+    if chromium is None:
+        pytest.skip(NO_CHROMIUM)
     import subprocess
 
     import matplotlib.image as mpimg
@@ -99,3 +100,28 @@ def test_demo_index_loads_in_a_browser(demo_run, tmp_path):
     img = mpimg.imread(png)[..., :3]
     # measured: 0.56 % of the first 3000 px rows are coloured (figures); a blank page has 0
     assert (img.max(axis=-1) - img.min(axis=-1) > 0.25).mean() > 0.001
+
+
+def test_browser_discovery_follows_ci_run(tmp_path, monkeypatch):
+    """The browser tests look where .ci/run looks: ``$CARPUS_CHROMIUM`` first, then
+    ``chromium`` on the PATH; none with CARPUS_REQUIRE_BROWSER=1 is an error, not a skip."""
+    import os
+
+    import pytest
+    from helpers import find_chromium, require_chromium
+
+    on_path, chosen = tmp_path / "bin" / "chromium", tmp_path / "chosen-chromium"
+    on_path.parent.mkdir()
+    for exe in (on_path, chosen):
+        exe.write_text("#!/bin/sh\n")
+        exe.chmod(0o755)
+    monkeypatch.setenv("PATH", str(on_path.parent) + os.pathsep + os.environ.get("PATH", ""))
+    monkeypatch.setenv("CARPUS_CHROMIUM", str(chosen))
+    assert find_chromium() == chosen
+    monkeypatch.delenv("CARPUS_CHROMIUM")
+    assert find_chromium() == on_path
+    if not Path("/usr/bin/chromium").exists():
+        monkeypatch.setenv("PATH", str(tmp_path / "empty"))
+        monkeypatch.setenv("CARPUS_REQUIRE_BROWSER", "1")
+        with pytest.raises(RuntimeError, match="CARPUS_REQUIRE_BROWSER=1 but no chromium"):
+            require_chromium()

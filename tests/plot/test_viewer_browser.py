@@ -6,37 +6,21 @@ where it found one."""
 
 from __future__ import annotations
 
-import os
 import re
-import shutil
 import subprocess
 from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import NO_CHROMIUM, require_chromium
 
 import carpus
 from carpus.plot.viewer import write_model_html
 
-
-def find_chromium() -> Path | None:
-    """``$CARPUS_CHROMIUM``, else ``chromium`` on the PATH, else Debian's /usr/bin/chromium."""
-    for candidate in (os.environ.get("CARPUS_CHROMIUM"), shutil.which("chromium"), "/usr/bin/chromium"):
-        if candidate and Path(candidate).is_file() and os.access(candidate, os.X_OK):
-            return Path(candidate)
-    return None
-
-
-CHROMIUM = find_chromium() or Path("/usr/bin/chromium")
 #: ``.ci/run`` sets CARPUS_REQUIRE_BROWSER=1 when it finds chromium: then a missing
 #: browser fails these tests instead of skipping them.
-if find_chromium() is None and os.environ.get("CARPUS_REQUIRE_BROWSER") == "1":
-    raise RuntimeError("CARPUS_REQUIRE_BROWSER=1 but no chromium found ($CARPUS_CHROMIUM, PATH, "
-                       "/usr/bin/chromium)")
-pytestmark = pytest.mark.skipif(find_chromium() is None,
-                                reason="headless browser test skipped: Debian's chromium is not "
-                                       "installed (no $CARPUS_CHROMIUM, no chromium on the PATH, "
-                                       "no /usr/bin/chromium; apt-get install -y chromium)")
+CHROMIUM = require_chromium()
+pytestmark = pytest.mark.skipif(CHROMIUM is None, reason=NO_CHROMIUM)
 ERRORS = re.compile(r"Uncaught|TypeError|ReferenceError|SyntaxError|RangeError|"
                     r"Failed to load resource|net::ERR_")
 
