@@ -16,6 +16,7 @@ from typing import Annotated, Any
 import numpy as np
 import typer
 
+from carpus.cli.parsing import split_assignment
 from carpus.errors import CarpusError
 
 __all__ = ["OUTPUT_FILES", "PAPER_FIGURES", "check_options", "demo_part", "parse_overrides", "parse_pw",
@@ -42,10 +43,7 @@ def parse_pw(text: str, muscles: Sequence[str]) -> dict[str, float]:
     for item in (s.strip() for s in text.split(",")):
         if not item:
             continue
-        name, sep, value = item.partition("=")
-        name = name.strip()
-        if not sep:
-            raise CarpusError(f"invalid --pw {item!r}: expected MUSCLE=MICROSECONDS, e.g. ECRB=300")
+        name, value = split_assignment(item, "--pw", "MUSCLE=MICROSECONDS, e.g. ECRB=300")
         if name not in muscles:
             raise CarpusError(f"invalid --pw {item!r}: unknown muscle {name!r}; available: "
                               f"{', '.join(muscles)}")
@@ -70,10 +68,7 @@ def parse_overrides(items: Sequence[str]) -> dict[str, float]:
     names = parameter_names()
     out: dict[str, float] = {}
     for item in items:
-        name, sep, value = item.partition("=")
-        name = name.strip()
-        if not sep:
-            raise CarpusError(f"invalid --set {item!r}: expected NAME=VALUE, e.g. B_FE=1.0")
+        name, value = split_assignment(item, "--set", "NAME=VALUE, e.g. B_FE=1.0")
         if name not in names:
             raise CarpusError(f"invalid --set {item!r}: unknown parameter {name!r}; valid names: "
                               f"{', '.join(names)}")
@@ -191,6 +186,13 @@ def _timed(run: Any, duration: float) -> tuple[Any, float, float]:
     return out, time.perf_counter() - t0, warmup
 
 
+def _method(integrator: str) -> str:
+    """The method that ``--integrator integrator`` runs: "dopri5", "dop853" or "radau5"."""
+    from carpus.dynamics.integrators import settings_for
+
+    return settings_for(integrator).method
+
+
 def _timing(duration: float, wall: float, warmup: float) -> dict[str, Any]:
     return {"wall_time_s": wall, "real_time_factor": duration / wall if wall > 0 else None,
             "warmup_s": warmup,
@@ -227,7 +229,9 @@ def run_tremor(
     run leaves the previous complete folder (or none). The paths are yielded once the
     set is in place. ``summary.json``'s ``run.wall_time_s`` and
     ``run.real_time_factor`` time the simulation alone, after a short warm-up run
-    (``run.warmup_s``) that loads or compiles the numba kernels.
+    (``run.warmup_s``) that loads or compiles the numba kernels. On either model,
+    ``settings.integrator`` is the ``--integrator`` option name ("implicit") and
+    ``settings.method`` the method it ran ("radau5").
     """
     from carpus.io.atomic import check_output_folder
 
@@ -293,7 +297,7 @@ def run_tremor(
         "pulse_width_us": {m: round(w * 1e6, 9) for m, w in parse_pw(pw, MUSCLES).items()},
         "pw_file": None if pw_file is None else str(pw_file),
         "overrides": parse_overrides(list(overrides)), "rtol": rtol, "atol": atol,
-        "integrator": integrator,
+        "integrator": integrator, "method": _method(integrator),
         "analysis": {"band_hz": list(metrics.band), "start_s": metrics.start,
                      "hand_point_m": metrics.hand_point},
     }
@@ -371,7 +375,8 @@ def _run_tremor_core(output: Path, *, model: str, duration: float, burst_frequen
                            "pulse_width_us": {k: round(v * 1e6, 9) for k, v in
                                               parse_pw(pw, m.muscle_names).items()},
                            "pw_file": None if pw_file is None else str(pw_file),
-                           "rtol": rtol, "atol": atol, "integrator": sim.method,
+                           "rtol": rtol, "atol": atol, "integrator": integrator,
+                           "method": sim.method,
                            "fatigue": False,
                            "muscles": "the model's own (class, curves, activation dynamics)"}
     summary["run"] = {"steps": int(sim.n_steps[0]), "rejected_steps": int(sim.n_rejected[0]),
