@@ -172,8 +172,9 @@ def test_osim_demo_part_is_one_output_set(tmp_path, monkeypatch):
 
 
 def test_demo_summary_holds_the_hdemg_torque_and_the_dataset_comparison(demo_run):
-    """Issue 16: the top-level summary shows the HD-EMG → torque R/RMSE and the dataset
-    comparison, recomputed here from the files the parts wrote."""
+    """Issue 16: the top-level summary shows the HD-EMG → torque R/RMSE (collected from
+    the HD-EMG part's own summary, recomputed here from its ``torque.sto``) and the
+    dataset comparison (from the file the static-optimisation part wrote)."""
     import json
 
     from carpus.emg.evaluation import pearson_r, rmse
@@ -181,12 +182,16 @@ def test_demo_summary_holds_the_hdemg_torque_and_the_dataset_comparison(demo_run
 
     out, _ = demo_run
     summary = json.loads((out / "summary.json").read_text(), parse_constant=_no_constant)
+    part = json.loads((out / "hdemg" / "summary.json").read_text(), parse_constant=_no_constant)
+    assert summary["workflows"]["hdemg"] == part
     t = read_table(out / "hdemg" / "torque.sto")
     dec = t.data[:, t.labels.index("torque_decomposed")]
     true = t.data[:, t.labels.index("torque_true")]
-    assert summary["hdemg_torque"]["r"] == pearson_r(dec, true)
-    assert summary["hdemg_torque"]["rmse_nm"] == rmse(dec, true)
-    assert summary["hdemg_torque"]["r"] > 0.8
+    torque = summary["workflows"]["hdemg"]["torque"]
+    assert torque["r"] == pearson_r(dec, true)  # .sto floats are repr: read back exactly
+    assert torque["rmse_nm"] == rmse(dec, true)
+    assert torque["r"] > 0.8
+    assert "hdemg_torque" not in summary  # one place for it: the part's summary
     comparison = json.loads((out / "static_opt" / "compare_datasets" / "comparison.json")
                             .read_text())
     assert {k: v for k, v in summary["dataset_comparison"].items() if k != "file"} == comparison

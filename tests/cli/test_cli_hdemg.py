@@ -263,3 +263,53 @@ def test_score_refuses_a_discharges_csv_that_is_not_the_decomposition_s(tmp_path
     (out / "decomposition.json").write_text(json.dumps(info))
     rows, path = H.score(out, d)
     assert path.is_file() and rows
+
+
+def test_demo_part_summary_holds_the_torque_agreement(demo_run):
+    """The HD-EMG demo part's own ``summary.json`` holds R and RMSE of the torque from the
+    decomposed discharges against the torque from the true ones; recomputed here from
+    its ``torque.sto`` (repr floats: read back exactly), and its matched count from
+    ``score.csv``."""
+    from carpus.emg.evaluation import pearson_r, rmse
+
+    out, lines = demo_run  # the whole demo, run once per session, holds this part
+    root = out / "hdemg"
+    summary = json.loads((root / "summary.json").read_text(), parse_constant=_no_constant)
+    assert f"wrote {root / 'summary.json'}" in lines
+    t = read_table(root / summary["torque"]["file"])
+    dec = t.data[:, t.labels.index("torque_decomposed")]
+    true = t.data[:, t.labels.index("torque_true")]
+    assert summary["torque"]["r"] == pearson_r(dec, true) > 0.8
+    assert summary["torque"]["rmse_nm"] == rmse(dec, true)
+    rows = (root / summary["score_file"]).read_text().splitlines()[1:]
+    assert summary["n_matched"] == sum(int(r.split(",")[2]) >= 0 for r in rows) >= 2
+    assert summary["n_units"] == json.loads((root / "decomposition" / "decomposition.json")
+                                            .read_text())["n_units"]
+
+
+def test_demo_part_without_units_on_a_grid_says_why(tmp_path, monkeypatch):
+    """A grid with no decomposed unit: no torque.sto, and the summary's ``torque`` is a
+    status with the reason (strict JSON, no NaN). The workflow is stubbed: what is
+    checked is the summary, not the decomposition."""
+    import types
+
+    import carpus.cli.hdemg as H
+
+    dec = types.SimpleNamespace(grids=("CST_FLE", "CST_EXT"),
+                                grid_units=lambda g: [object()] if g == "CST_FLE" else [])
+    monkeypatch.setattr(H, "synth", lambda folder, **kw: [])
+    monkeypatch.setattr(H, "decompose_file", lambda path, folder, **kw: (dec, [], []))
+    monkeypatch.setattr(H, "score", lambda folder, truth: ([{"true_unit": 3}], folder / "s.csv"))
+    (tmp_path / "hdemg").mkdir()
+    lines = list(H.demo_part(tmp_path))
+    summary = json.loads((tmp_path / "hdemg" / "summary.json").read_text(),
+                         parse_constant=_no_constant)
+    assert lines[-1] == f"wrote {tmp_path / 'hdemg' / 'summary.json'}"
+    assert summary["n_units"] == {"CST_FLE": 1, "CST_EXT": 0} and summary["n_matched"] == 1
+    assert summary["torque"]["status"] == "not computed" and "no decomposed unit" in \
+        summary["torque"]["reason"]
+    assert not (tmp_path / "hdemg" / "torque.sto").exists()
+
+
+def _no_constant(name: str) -> None:
+    raise ValueError(f"non-strict JSON constant {name}")

@@ -197,42 +197,19 @@ def _write_demo(output: Path, parts: list[tuple[str, Any]], step: Callable[[str]
 
 
 def _headlines(output: Path) -> dict[str, Any]:
-    """The figures that no part's ``summary.json`` holds: the HD-EMG → torque agreement
-    (``hdemg/torque.sto``: torque from the decomposed discharges against the torque from
-    the true ones, R and RMSE) and the dataset comparison
-    (``static_opt/compare_datasets/comparison.json``). A part that did not write its file
-    gets a status and the reason (strict JSON, no NaN)."""
+    """The figures that no part's ``summary.json`` holds: the dataset comparison
+    (``static_opt/compare_datasets/comparison.json``), or a status and the reason when the
+    static-optimisation part did not write it (strict JSON, no NaN). The HD-EMG → torque
+    agreement (R, RMSE) is in the HD-EMG part's own summary, ``workflows.hdemg.torque``."""
     import json
 
-    from carpus.emg.evaluation import pearson_r, rmse
-    from carpus.io import read_table
-
-    out: dict[str, Any] = {}
-    torque = output / "hdemg" / "torque.sto"
-    if torque.is_file():
-        t = read_table(torque)
-        dec = t.data[:, t.labels.index("torque_decomposed")]
-        true = t.data[:, t.labels.index("torque_true")]
-        r = pearson_r(dec, true)
-        out["hdemg_torque"] = {
-            "file": "hdemg/torque.sto",
-            "compared": "torque from the decomposed discharges vs from the true discharges",
-            "r": r if np.isfinite(r) else None, "rmse_nm": rmse(dec, true),
-            **({} if np.isfinite(r) else {"status": "not computed",
-                                          "reason": "a torque signal is constant"})}
-    else:
-        out["hdemg_torque"] = {"status": "not computed",
-                               "reason": "the HD-EMG part found no units on a grid, so it "
-                                         "wrote no hdemg/torque.sto"}
     comparison = output / "static_opt" / "compare_datasets" / "comparison.json"
     if comparison.is_file():
-        out["dataset_comparison"] = {"file": "static_opt/compare_datasets/comparison.json",
-                                     **json.loads(comparison.read_text(encoding="utf-8"))}
-    else:
-        out["dataset_comparison"] = {"status": "not computed",
-                                     "reason": "the static-optimisation part wrote no "
-                                               "comparison.json"}
-    return out
+        return {"dataset_comparison": {"file": "static_opt/compare_datasets/comparison.json",
+                                       **json.loads(comparison.read_text(encoding="utf-8"))}}
+    return {"dataset_comparison": {"status": "not computed",
+                                   "reason": "the static-optimisation part wrote no "
+                                             "comparison.json"}}
 
 
 def _record_final_paths(stage: Path, final: Path) -> None:

@@ -345,8 +345,17 @@ def score_command(
     typer.echo(f"{len(matched)}/{len(rows)} units matched, mean RoA {mean:.3f}; wrote {path}")
 
 
-def _torque(dec: Any, truth: Any, n_samples: int, fs: float, output: Path) -> list[Path]:
-    """EMG-driven torque from the decomposed and the true CSTs (isometric-to-sinusoid FE)."""
+def _torque(dec: Any, truth: Any, n_samples: int, fs: float,
+            output: Path) -> tuple[list[Path], dict[str, Any]]:
+    """EMG-driven torque from the decomposed and the true CSTs (isometric-to-sinusoid FE).
+
+    Writes ``output / "torque.sto"`` (columns ``torque_decomposed``, ``torque_true``, N m,
+    100 Hz) and returns (files, agreement): the Pearson R (1) and RMSE (N m) of the torque
+    from the decomposed discharges against the torque from the true ones, as written
+    (``repr`` floats: the file reads back to the same numbers). R is ``None`` with a
+    ``status`` and a ``reason`` when a torque is constant (strict JSON, no NaN).
+    """
+    from carpus.emg.evaluation import pearson_r, rmse
     from carpus.emg.forward import Trial, forward
     from carpus.emg.mtu_kinematics import kinematics_from_model
     from carpus.emg.processing import envelope, resample
@@ -369,13 +378,30 @@ def _torque(dec: Any, truth: Any, n_samples: int, fs: float, output: Path) -> li
         exc = np.clip(env / np.where(peak > 0, peak, 1.0), 0.0, 1.0)
         tr = Trial(name=label, time=t, groups=groups, excitation=exc, kinematics=kin)
         cols[f"torque_{label}"] = forward(ground_truth(), tr, stiffness=False).torque
-    return [write_table(table_from_arrays(t, cols, name="hdemg_torque", in_degrees=False),
-                        output / "torque.sto")]
+    path = write_table(table_from_arrays(t, cols, name="hdemg_torque", in_degrees=False),
+                       output / "torque.sto")
+    r = pearson_r(cols["torque_decomposed"], cols["torque_true"])
+    agreement: dict[str, Any] = {
+        "file": "torque.sto",
+        "compared": "torque from the decomposed discharges vs from the true discharges",
+        "r": r if np.isfinite(r) else None,
+        "rmse_nm": rmse(cols["torque_decomposed"], cols["torque_true"]),
+    }
+    if not np.isfinite(r):
+        agreement.update(status="not computed", reason="a torque signal is constant")
+    return [path], agreement
 
 
 def demo_part(output: Path) -> Iterator[str]:
-    """synth (8 s, 2 grids) → decompose → CST → EMG-driven torque into ``output / "hdemg"``."""
+    """synth (8 s, 2 grids) → decompose → CST → EMG-driven torque into ``output / "hdemg"``.
+
+    ``hdemg/summary.json`` holds the headline figures: units found and matched (RoA
+    >= 0.9 counted by ``score``), and ``torque``, the agreement of the torque from the
+    decomposed discharges with the torque from the true ones (:func:`_torque`), or a
+    ``status`` and ``reason`` when a grid has no unit and no torque was computed.
+    """
     from carpus.emg.neural import read_discharges
+    from carpus.io import write_json
 
     root = Path(output) / "hdemg"
     data = root / "synthetic"
@@ -385,8 +411,20 @@ def demo_part(output: Path) -> Iterator[str]:
     for p in files:
         yield f"wrote {p}"
     rows, path = score(root / "decomposition", data)
-    yield f"wrote {path} ({sum(r['true_unit'] >= 0 for r in rows)}/{len(rows)} units matched)"
+    matched = sum(r["true_unit"] >= 0 for r in rows)
+    yield f"wrote {path} ({matched}/{len(rows)} units matched)"
+    torque: dict[str, Any] = {
+        "status": "not computed",
+        "reason": "a grid has no decomposed unit, so no torque was computed (no torque.sto)"}
     if all(dec.grid_units(g) for g in ("CST_FLE", "CST_EXT")):
         truth = read_discharges(data / "truth_discharges.csv")
-        for p in _torque(dec.discharges(), truth, dec.n_samples, dec.sample_rate, root):
+        written, torque = _torque(dec.discharges(), truth, dec.n_samples, dec.sample_rate, root)
+        for p in written:
             yield f"wrote {p}"
+    summary = {
+        "recording": "synthetic/hdemg.npy", "duration_s": 8.0,
+        "n_units": {g: len(dec.grid_units(g)) for g in dec.grids},
+        "n_matched": matched, "score_file": "decomposition/score.csv",
+        "torque": torque,
+    }
+    yield f"wrote {write_json(summary, root / 'summary.json')}"
