@@ -148,7 +148,19 @@ def _run_carpus(argv: list[str], cwd: Path, request) -> None:
     assert code == 0, f"`carpus {shlex.join(argv)}` exited with {code}"
 
 
-@pytest.mark.parametrize("block", RUNNABLE, ids=[b.id for b in RUNNABLE])
+def _runs_demo(block: Block) -> bool:
+    """A shell block that runs ``carpus demo -o DIR`` (it reads the session's demo)."""
+    return block.lang != "python" and any(argv[:2] == ["carpus", "demo"]
+                                          for argv in shell_commands(block))
+
+
+#: Blocks that run ``carpus demo`` read the session's demo: marked ``demo``, so that the
+#: suite runs them with the other demo tests, last (``tests/conftest.py``).
+PARAMS = [pytest.param(b, id=b.id, marks=[pytest.mark.demo] if _runs_demo(b) else [])
+          for b in RUNNABLE]
+
+
+@pytest.mark.parametrize("block", PARAMS)
 def test_docs_block_runs(block: Block, page_dirs, request, capsys, monkeypatch):
     if block.directive == "skip":
         pytest.skip(f"marked in the page: {block.reason}")
