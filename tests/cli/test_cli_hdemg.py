@@ -245,7 +245,8 @@ def test_score_refuses_a_discharges_csv_that_is_not_the_decomposition_s(tmp_path
 
     d, out = tmp_path / "syn", tmp_path / "dec"
     H.synth(d, duration=2.0, n_units=10, seed=0)
-    H.decompose_file(d / "hdemg.npy", out, iterations=4, figures=False)
+    # extension factor 4 (default 16): what is checked is the file's hash, not the units
+    H.decompose_file(d / "hdemg.npy", out, iterations=4, extension=4, figures=False)
     info = json.loads((out / "decomposition.json").read_text())
     dis = out / "discharges.csv"
     assert info["discharges_sha256"] == hashlib.sha256(dis.read_bytes()).hexdigest()

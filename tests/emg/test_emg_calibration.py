@@ -58,12 +58,20 @@ def test_annealing_and_fast_reach_comparable_objectives():
         sa.fit(trials)  # 1500 evaluations: not yet converged, and it says so
     assert sa.objective_ < 0.1 * sa.initial_objective_
     assert sa.objective_ <= 3.0 * fast.objective_ + 1e-3
-    # deterministic with a seed
-    again = EMGDrivenModel(parameters=init, free=free, optimizer="annealing",
-                           annealing=sa.annealing)
-    with pytest.warns(AnnealingNotConvergedWarning):
-        again.fit(trials)
-    assert again.objective_ == sa.objective_
+    # deterministic with a seed: two runs on a 200-evaluation budget (a third of the
+    # test's time each at 1500) reach the same objective, and the same parameters
+    import dataclasses
+
+    short = dataclasses.replace(sa.annealing, max_evaluations=200)
+    runs = []
+    for _ in range(2):
+        run = EMGDrivenModel(parameters=init, free=free, optimizer="annealing", annealing=short)
+        with pytest.warns(AnnealingNotConvergedWarning, match="budget of 200 evaluations"):
+            run.fit(trials)
+        runs.append(run)
+    assert runs[0].objective_ == runs[1].objective_ < runs[0].initial_objective_
+    np.testing.assert_array_equal(runs[0].parameters_.muscles.strength,
+                                  runs[1].parameters_.muscles.strength)
 
 
 def test_bad_calibration_inputs(fitted):

@@ -144,7 +144,8 @@ def test_progress_and_status_per_grid():
                         * 1e-6], axis=1)
     seen = []
     with pytest.warns(NoMotorUnitsWarning, match="grid 'grid2'"):
-        dec = decompose(as_recording(x, 2048.0), DecompositionSettings(iterations=32),
+        # extension factor 8 (default 16): what is checked is the counting, not the units
+        dec = decompose(as_recording(x, 2048.0), DecompositionSettings(iterations=32, extension=8),
                         progress=lambda done, total, info: seen.append((done, total, dict(info))))
     n1 = len(dec.grid_units("grid1"))
     assert n1 >= 1 and dec.status.tolist() == [0, StatusCode.EMPTY]
