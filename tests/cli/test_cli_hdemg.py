@@ -25,20 +25,27 @@ def _app():
     return app
 
 
-def test_synth_decompose_score(tmp_path, capsys):
+#: docs/hdemg.md's quick run, exactly as the page writes it (tests/docs/test_docs_run.py
+#: checks that the page still says this and leaves the block to this test).
+DOCS_QUICK_RUN = [["hdemg", "synth", "-o", "syn", "--duration", "5", "--units", "20"],
+                  ["hdemg", "decompose", "syn/hdemg.npy", "-o", "dec", "--iterations", "30"],
+                  ["hdemg", "score", "dec", "--truth", "syn"]]
+
+
+def test_synth_decompose_score(tmp_path, capsys, monkeypatch):
+    """docs/hdemg.md's quick run (5 s, 20 units, 30 candidates per grid, R = 16)."""
+    monkeypatch.chdir(tmp_path)
     app = _app()
+    synth, decompose, score = DOCS_QUICK_RUN
+    app(args=synth, standalone_mode=False)
     d = tmp_path / "syn"
-    app(args=["hdemg", "synth", "-o", str(d), "--duration", "5", "--snr", "20", "--units", "25"],
-        standalone_mode=False)
     assert (d / "hdemg.npy").exists() and (d / "hdemg.json").exists()
     assert (d / "truth_discharges.csv").exists()
     out = tmp_path / "dec"
-    # 32 candidates and extension factor 8 (defaults 200 and 16) keep the test short
-    app(args=["hdemg", "decompose", str(d / "hdemg.npy"), "-o", str(out), "--iterations", "32",
-              "--extension", "8"], standalone_mode=False)
+    app(args=decompose, standalone_mode=False)
     info = json.loads((out / "decomposition.json").read_text())
-    assert info["grids"] == ["CST_FLE", "CST_EXT"] and info["settings"]["iterations"] == 32
-    assert info["settings"]["extension"] == 8
+    assert info["grids"] == ["CST_FLE", "CST_EXT"] and info["settings"]["iterations"] == 30
+    assert info["settings"]["extension"] == 16
     dis = read_discharges(out / "discharges.csv")
     assert sum(dis.n_units(g) for g in dis.groups) >= 4
     cst = read_table(out / "cst.sto")
@@ -46,7 +53,7 @@ def test_synth_decompose_score(tmp_path, capsys):
     assert (out / "quality.csv").read_text().startswith("grid,unit,n_discharges,sil,pnr_db")
     assert (out / "raster.png").exists() and list(out.glob("muap_*.png"))
     capsys.readouterr()
-    app(args=["hdemg", "score", str(out), "--truth", str(d)], standalone_mode=False)
+    app(args=score, standalone_mode=False)
     text = capsys.readouterr().out
     assert "rate of agreement" in text
     rows = (out / "score.csv").read_text().splitlines()

@@ -46,6 +46,11 @@ DIRECTIVE = re.compile(r"<!--\s*docs-test:\s*(\w+)\s*(?:\((.*)\))?\s*-->")
 #: README.md is the lead's file: blocks waiting for an edit there (text in the block -> the
 #: edit needed), skipped with that reason until it lands; remove the entry then.
 README_PENDING: dict[str, str] = {}
+#: Blocks whose commands a named test runs exactly as written, with its own checks of the
+#: results (block id -> "module:NAME" of the commands, the test that runs them): here the
+#: block is checked to still say exactly that, and is not run a second time.
+COVERED = {"docs/hdemg.md:25": ("cli.test_cli_hdemg", "DOCS_QUICK_RUN",
+                                "tests/cli/test_cli_hdemg.py::test_synth_decompose_score")}
 SKIPPED_COMMANDS = {  # command prefix -> reason (printed, not failed)
     ("pip", "install"): "pip install: the environment is already installed",
     ("python", "-m", "pytest"): "python -m pytest: the test suite runs itself",
@@ -167,6 +172,15 @@ def test_docs_block_runs(block: Block, page_dirs, request, capsys, monkeypatch):
     pending = [r for text, r in README_PENDING.items() if block.page.name == "README.md" and text in block.text]
     if pending:
         pytest.skip(f"pending: {pending[0]}")
+    if block.id in COVERED:
+        import importlib
+
+        module, name, test = COVERED[block.id]
+        commands = getattr(importlib.import_module(module), name)
+        assert shell_commands(block) == [["carpus", *argv] for argv in commands], (
+            f"{block.id} no longer runs {module}.{name}, which {test} runs: update both")
+        print(f"{block.id}: run as written by {test}")
+        return
     cwd = page_dirs(block.page)
     if missing := _missing_shared(block, cwd):
         pytest.skip(f"the shared data is absent: {', '.join(missing)}")
