@@ -48,7 +48,8 @@ DIRECTIVE = re.compile(r"<!--\s*docs-test:\s*(\w+)\s*(?:\((.*)\))?\s*-->")
 README_PENDING: dict[str, str] = {}
 #: Blocks whose commands a named test runs exactly as written, with its own checks of the
 #: results (block id -> "module:NAME" of the commands, the test that runs them): here the
-#: block is checked to still say exactly that, and is not run a second time.
+#: block is checked to still say exactly that, and is not run a second time. Only for a
+#: block whose files no later block of its page reads (the page's folder lacks them).
 COVERED = {"docs/hdemg.md:25": ("cli.test_cli_hdemg", "DOCS_QUICK_RUN",
                                 "tests/cli/test_cli_hdemg.py::test_synth_decompose_score")}
 SKIPPED_COMMANDS = {  # command prefix -> reason (printed, not failed)
