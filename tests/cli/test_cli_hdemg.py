@@ -25,20 +25,27 @@ def _app():
     return app
 
 
-def test_synth_decompose_score(tmp_path, capsys):
+#: docs/hdemg.md's quick run, exactly as the page writes it (tests/docs/test_docs_run.py
+#: checks that the page still says this and leaves the block to this test).
+DOCS_QUICK_RUN = [["hdemg", "synth", "-o", "syn", "--duration", "5", "--units", "20"],
+                  ["hdemg", "decompose", "syn/hdemg.npy", "-o", "dec", "--iterations", "30"],
+                  ["hdemg", "score", "dec", "--truth", "syn"]]
+
+
+def test_synth_decompose_score(tmp_path, capsys, monkeypatch):
+    """docs/hdemg.md's quick run (5 s, 20 units, 30 candidates per grid, R = 16)."""
+    monkeypatch.chdir(tmp_path)
     app = _app()
+    synth, decompose, score = DOCS_QUICK_RUN
+    app(args=synth, standalone_mode=False)
     d = tmp_path / "syn"
-    app(args=["hdemg", "synth", "-o", str(d), "--duration", "5", "--snr", "20", "--units", "25"],
-        standalone_mode=False)
     assert (d / "hdemg.npy").exists() and (d / "hdemg.json").exists()
     assert (d / "truth_discharges.csv").exists()
     out = tmp_path / "dec"
-    # 32 candidates and extension factor 8 (defaults 200 and 16) keep the test short
-    app(args=["hdemg", "decompose", str(d / "hdemg.npy"), "-o", str(out), "--iterations", "32",
-              "--extension", "8"], standalone_mode=False)
+    app(args=decompose, standalone_mode=False)
     info = json.loads((out / "decomposition.json").read_text())
-    assert info["grids"] == ["CST_FLE", "CST_EXT"] and info["settings"]["iterations"] == 32
-    assert info["settings"]["extension"] == 8
+    assert info["grids"] == ["CST_FLE", "CST_EXT"] and info["settings"]["iterations"] == 30
+    assert info["settings"]["extension"] == 16
     dis = read_discharges(out / "discharges.csv")
     assert sum(dis.n_units(g) for g in dis.groups) >= 4
     cst = read_table(out / "cst.sto")
@@ -46,7 +53,7 @@ def test_synth_decompose_score(tmp_path, capsys):
     assert (out / "quality.csv").read_text().startswith("grid,unit,n_discharges,sil,pnr_db")
     assert (out / "raster.png").exists() and list(out.glob("muap_*.png"))
     capsys.readouterr()
-    app(args=["hdemg", "score", str(out), "--truth", str(d)], standalone_mode=False)
+    app(args=score, standalone_mode=False)
     text = capsys.readouterr().out
     assert "rate of agreement" in text
     rows = (out / "score.csv").read_text().splitlines()
@@ -245,7 +252,8 @@ def test_score_refuses_a_discharges_csv_that_is_not_the_decomposition_s(tmp_path
 
     d, out = tmp_path / "syn", tmp_path / "dec"
     H.synth(d, duration=2.0, n_units=10, seed=0)
-    H.decompose_file(d / "hdemg.npy", out, iterations=4, figures=False)
+    # extension factor 4 (default 16): what is checked is the file's hash, not the units
+    H.decompose_file(d / "hdemg.npy", out, iterations=4, extension=4, figures=False)
     info = json.loads((out / "decomposition.json").read_text())
     dis = out / "discharges.csv"
     assert info["discharges_sha256"] == hashlib.sha256(dis.read_bytes()).hexdigest()
@@ -263,3 +271,53 @@ def test_score_refuses_a_discharges_csv_that_is_not_the_decomposition_s(tmp_path
     (out / "decomposition.json").write_text(json.dumps(info))
     rows, path = H.score(out, d)
     assert path.is_file() and rows
+
+
+def test_demo_part_summary_holds_the_torque_agreement(demo_run):
+    """The HD-EMG demo part's own ``summary.json`` holds R and RMSE of the torque from the
+    decomposed discharges against the torque from the true ones; recomputed here from
+    its ``torque.sto`` (repr floats: read back exactly), and its matched count from
+    ``score.csv``."""
+    from carpus.emg.evaluation import pearson_r, rmse
+
+    out, lines = demo_run  # the whole demo, run once per session, holds this part
+    root = out / "hdemg"
+    summary = json.loads((root / "summary.json").read_text(), parse_constant=_no_constant)
+    assert f"wrote {root / 'summary.json'}" in lines
+    t = read_table(root / summary["torque"]["file"])
+    dec = t.data[:, t.labels.index("torque_decomposed")]
+    true = t.data[:, t.labels.index("torque_true")]
+    assert summary["torque"]["r"] == pearson_r(dec, true) > 0.8
+    assert summary["torque"]["rmse_nm"] == rmse(dec, true)
+    rows = (root / summary["score_file"]).read_text().splitlines()[1:]
+    assert summary["n_matched"] == sum(int(r.split(",")[2]) >= 0 for r in rows) >= 2
+    assert summary["n_units"] == json.loads((root / "decomposition" / "decomposition.json")
+                                            .read_text())["n_units"]
+
+
+def test_demo_part_without_units_on_a_grid_says_why(tmp_path, monkeypatch):
+    """A grid with no decomposed unit: no torque.sto, and the summary's ``torque`` is a
+    status with the reason (strict JSON, no NaN). The workflow is stubbed: what is
+    checked is the summary, not the decomposition."""
+    import types
+
+    import carpus.cli.hdemg as H
+
+    dec = types.SimpleNamespace(grids=("CST_FLE", "CST_EXT"),
+                                grid_units=lambda g: [object()] if g == "CST_FLE" else [])
+    monkeypatch.setattr(H, "synth", lambda folder, **kw: [])
+    monkeypatch.setattr(H, "decompose_file", lambda path, folder, **kw: (dec, [], []))
+    monkeypatch.setattr(H, "score", lambda folder, truth: ([{"true_unit": 3}], folder / "s.csv"))
+    (tmp_path / "hdemg").mkdir()
+    lines = list(H.demo_part(tmp_path))
+    summary = json.loads((tmp_path / "hdemg" / "summary.json").read_text(),
+                         parse_constant=_no_constant)
+    assert lines[-1] == f"wrote {tmp_path / 'hdemg' / 'summary.json'}"
+    assert summary["n_units"] == {"CST_FLE": 1, "CST_EXT": 0} and summary["n_matched"] == 1
+    assert summary["torque"]["status"] == "not computed" and "no decomposed unit" in \
+        summary["torque"]["reason"]
+    assert not (tmp_path / "hdemg" / "torque.sto").exists()
+
+
+def _no_constant(name: str) -> None:
+    raise ValueError(f"non-strict JSON constant {name}")
