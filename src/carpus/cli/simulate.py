@@ -22,8 +22,8 @@ WARMUP_INTERVALS = 10
 #: The output set, written as a whole (:func:`carpus.io.atomic.output_folder`): an
 #: existing ``-o`` folder is replaced; other files in it are kept.
 OUTPUT_FILES = ("states.sto", "forces.sto", "summary.json", "angles.png")
-#: ``--integrator`` values: DP5(4), DOP853, Radau IIA 5.
-INTEGRATORS = ("explicit", "explicit8", "implicit")  # = integrators.INTEGRATOR_NAMES
+#: ``--integrator`` values: DP5(4), DOP853, Radau IIA 5, semi-implicit Euler.
+INTEGRATORS = ("explicit", "explicit8", "implicit", "semi-implicit")  # = integrators.INTEGRATOR_NAMES
 
 
 def parse_excitations(items: Sequence[str]) -> dict[str, float]:
@@ -297,7 +297,7 @@ def register(app: typer.Typer) -> None:
         default_excitation: Annotated[float, typer.Option("--default-excitation", help="Excitation of the muscles not named.")] = 0.0,
         controls: Annotated[Path | None, typer.Option("--controls", help="OpenSim controls table (.sto/.mot/.csv): time and one column per muscle, interpolated linearly.")] = None,
         duration: Annotated[float, typer.Option("--duration", help="Simulated time (s).")] = 1.0,
-        integrator: Annotated[str, typer.Option("--integrator", help="explicit (Dormand-Prince 5(4)), explicit8 (DOP853, fewer steps at tight tolerances on smooth problems) or implicit (Radau IIA 5, for stiff tendons and large damping).")] = "explicit",
+        integrator: Annotated[str, typer.Option("--integrator", help="explicit (Dormand-Prince 5(4)), explicit8 (DOP853, fewer steps at tight tolerances on smooth problems), implicit (Radau IIA 5, for stiff tendons and large damping) or semi-implicit (MuJoCo's fixed-step Euler, 2-ms steps, no tolerances).")] = "explicit",
         rtol: Annotated[float, typer.Option("--rtol", help="Relative tolerance.")] = 1e-8,
         atol: Annotated[float, typer.Option("--atol", help="Absolute tolerance.")] = 1e-10,
         tendon: Annotated[str, typer.Option("--tendon", help="model (each muscle as its class defines), rigid or equilibrium.")] = "model",

@@ -18,8 +18,8 @@ a fibre state for an elastic tendon, none for a rigid one), ``"rigid"``, or
 rigid-tendon fibre velocity; CEINMS's choice).
 
 The integrators are :mod:`carpus.dynamics.integrators` (error-controlled
-Dormand-Prince 5(4) or DOP853, or an implicit stiff method); members run in threads, each
-with its own step size and status.
+Dormand-Prince 5(4) or DOP853, an implicit stiff method, or MuJoCo's fixed-step
+semi-implicit Euler); members run in threads, each with its own step size and status.
 
 Departures
 ----------
@@ -90,7 +90,7 @@ FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
 TENDON_MODES = ("model", "rigid", "equilibrium")
-METHOD_CODES = {"dopri5": 0, "radau5": 1, "dop853": 2}
+METHOD_CODES = {"dopri5": 0, "radau5": 1, "dop853": 2, "semi_implicit": 3}
 METHOD_NAMES = {v: k for k, v in METHOD_CODES.items()}
 
 #: Member status: the integrator's codes, plus the model's own failures.
@@ -144,7 +144,8 @@ class SimulationResult:
     message : N strings: "ok" or what went wrong, with the time and state.
     t_reached : (N,) s; n_steps, n_rejected, n_rhs : (N,) int.
     coordinate_names, muscle_names : the model's names.
-    method : "dopri5", "dop853" or "radau5"; wall_time : s spent integrating.
+    method : "dopri5", "dop853", "radau5" or "semi_implicit"; wall_time : s spent
+        integrating.
     Rows past a member's ``t_reached`` are NaN.
     """
 
@@ -682,11 +683,19 @@ def _source_tag() -> str:
 _BOUND = I.bind(FK.rhs, _source_tag())
 
 
+def _free_count(shared: tuple) -> int:
+    """The number of free coordinates (the state's positions) of a packed ``shared``."""
+    return int(shared[12].shape[0])
+
+
 def _run(method: int, shared: tuple, member: tuple, work: tuple, y0: FloatArray,
          t_out: FloatArray, breaks: FloatArray, rtol: float, atol: FloatArray, h0: float,
          max_step: float, max_steps: int, detect: bool, out: FloatArray, y_end: FloatArray,
          fout: FloatArray, fixed_step: float = 0.0) -> tuple:
     data = (shared, member, work, fout)
+    if method == 3:  # positions: the free coordinates, whose derivatives are the speeds
+        return _BOUND.semi_implicit_euler(data, y0, t_out, breaks, fixed_step, _free_count(shared),
+                                          max_steps, out, y_end)
     if method in (0, 2):
         kernel = _BOUND.dopri5 if method == 0 else _BOUND.dop853
         if fixed_step > 0.0:
@@ -702,18 +711,19 @@ def _integrate_member(method: int, packed: _Packed, member: tuple, work: tuple, 
                       t_out: FloatArray, settings: Any, n_mus: int, derived: bool = True) -> tuple:
     n_y = y0.size
     out = np.full((t_out.size, n_y), np.nan)
-    atol = np.broadcast_to(np.asarray(settings.atol, float), (n_y,)).copy()
+    atol = np.broadcast_to(np.asarray(getattr(settings, "atol", 1.0), float), (n_y,)).copy()
     fout = np.zeros((4, n_mus))
     detect = bool(getattr(settings, "detect_stiffness", False))
+    fixed = float(settings.step if method == 3 else getattr(settings, "fixed_step", 0.0))
     knots = member[13]
     # every knot is a breakpoint: held controls jump there, interpolated ones kink
     breaks = np.ascontiguousarray(knots[(knots > t_out[0]) & (knots < t_out[-1])])
     y_end = np.empty(n_y)
     status, ns, nr, nf, t_reached = _run(method, packed.shared, member, work, y0.copy(), t_out,
-                                         breaks, float(settings.rtol), atol, float(settings.h0),
-                                         float(settings.max_step), int(settings.max_steps),
-                                         detect, out, y_end, fout,
-                                         float(getattr(settings, "fixed_step", 0.0)))
+                                         breaks, float(getattr(settings, "rtol", 1.0)), atol,
+                                         float(getattr(settings, "h0", 0.0)),
+                                         float(getattr(settings, "max_step", 0.0)),
+                                         int(settings.max_steps), detect, out, y_end, fout, fixed)
     total = np.array([ns, nr, nf], np.int64)
     y = y_end
     res, acc = _outputs(packed, member, work, t_out, out, n_mus) if derived else (None, None)
@@ -790,8 +800,9 @@ def simulate(
     x0 : initial :class:`carpus.State` (q, qdot, optional activation and
         fiber_length), or N of them. Default: the model's default pose at rest,
         activations equal to the first excitations, fibres in static equilibrium.
-    settings : ``carpus.dynamics.integrators.ExplicitSettings`` (default) or
-        ``ImplicitSettings`` (tolerances, step limits).
+    settings : ``carpus.dynamics.integrators.ExplicitSettings`` (default),
+        ``ImplicitSettings`` (tolerances, step limits) or ``SemiImplicitSettings``
+        (fixed-step semi-implicit Euler, MuJoCo's integrator).
     report_interval : s between outputs (ignored with ``t_out``).
     t_out : (n_t,) output times within t_span, increasing.
     tendon : "model", "rigid" or "equilibrium" (see the module docstring).
@@ -981,29 +992,28 @@ def _assemble(model: Model, packed: _Packed, members, works, times, results, met
     n_f, n_mus, n_dof = packed.n_free, model.n_muscles, model.n_dof
     q = np.tile(packed.q_fixed, (n, times.size, 1))
     qd = np.zeros((n, times.size, n_dof))
-    qdd = np.zeros((n, times.size, n_dof))
     act = np.empty((n, times.size, n_mus))
     fit = np.ones((n, times.size, n_mus))
-    exc = np.empty_like(act)
-    lm = np.empty_like(act)
-    lmt = np.empty_like(act)
-    ft = np.empty_like(act)
+    derived = results[0][5] is not None
+    # the outputs of the right-hand side at the output times: only with ``derived``
+    qdd = exc = lmt = ft = None
+    if derived:
+        qdd = np.zeros((n, times.size, n_dof))
+        exc, lmt, ft = np.empty_like(act), np.empty_like(act), np.empty_like(act)
+    lm = np.empty_like(act) if derived else np.full_like(act, np.nan)  # NaN: not computed
     status = np.empty(n, np.int64)
     t_reached = np.empty(n)
     stats = np.empty((n, 3), np.int64)
     messages = []
-    derived = results[0][5] is not None
-    if not derived:
-        lm[:] = np.nan  # no fibre state: not computed (see ``derived``)
     for i, (out, y_end, st, tr, tot, o, acc) in enumerate(results):
         q[i][:, packed.free] = out[:, :n_f]
         qd[i][:, packed.free] = out[:, n_f:2 * n_f]
         bad = ~np.all(np.isfinite(out), axis=1)
         q[i][bad] = np.nan
         qd[i][bad] = np.nan
-        qdd[i][bad] = np.nan
         act[i] = out[:, 2 * n_f:2 * n_f + n_mus]
-        if derived:
+        if qdd is not None and exc is not None and lmt is not None and ft is not None:
+            qdd[i][bad] = np.nan
             qdd[i][:, packed.free] = acc
             lmt[i], ft[i], exc[i], lm[i] = o[:, 0], o[:, 1], o[:, 2], o[:, 3]
         lm[i][:, packed.fiber_muscles] = out[:, 2 * n_f + n_mus:2 * n_f + n_mus + packed.n_fib]
@@ -1013,11 +1023,10 @@ def _assemble(model: Model, packed: _Packed, members, works, times, results, met
     for i, (out, *_rest) in enumerate(results):
         fit[i][~np.all(np.isfinite(out), axis=1)] = np.nan
     for a in (q, qd, qdd, act, fit, exc, lm, lmt, ft, status, t_reached, stats):
-        a.setflags(write=False)
+        if a is not None:
+            a.setflags(write=False)
     t = times.copy()
     t.setflags(write=False)
-    if not derived:
-        qdd = exc = lmt = ft = None
     return SimulationResult(t=t, q=q, qdot=qd, qddot=qdd, activation=act, fitness=fit, excitation=exc, fiber_length=lm,
                             mtu_length=lmt, tendon_force=ft, status=status, message=tuple(messages),
                             t_reached=t_reached, n_steps=stats[:, 0], n_rejected=stats[:, 1],

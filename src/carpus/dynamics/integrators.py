@@ -1,4 +1,5 @@
-"""Compiled ODE integrators: explicit Dormand-Prince 5(4) and implicit Radau IIA order 5.
+"""Compiled ODE integrators: explicit Dormand-Prince 5(4) and 8(5,3), implicit Radau IIA
+order 5, and fixed-step semi-implicit Euler.
 
 One place for the integrators of carpus. Both are numba functions that take the
 right-hand side as an argument, so every model's compiled ``rhs`` can use them::
@@ -53,6 +54,13 @@ fixed_step : bool
     only at breakpoints and at the end (for convergence studies). For Radau the
     tolerances then only set the stopping test of the Newton iteration, so give tight
     ones (e.g. ``rtol = 1e-13``).
+
+Semi-implicit Euler
+-------------------
+:func:`semi_implicit_euler` is MuJoCo's ``Euler`` integrator (velocities first, from the
+accelerations at the step's start; positions from the new velocities): fixed steps, one
+evaluation each, first order, symplectic. It takes ``(rhs, data, y0, t_out,
+breakpoints, h, n_pos, max_steps, out, y_end)``.
 
 Returns ``(status, n_steps, n_rejected, n_rhs, t_reached)``; status codes are the
 ``STATUS_*`` constants, described in :data:`STATUS_MESSAGES`.
@@ -136,6 +144,8 @@ __all__ = [
     "ExplicitSettings",
     "ImplicitSettings",
     "INTEGRATOR_NAMES",
+    "SemiImplicitSettings",
+    "semi_implicit_euler",
     "settings_for",
     "IntegrationResult",
     "dop853",
@@ -1121,6 +1131,103 @@ def radau5(rhs: Any, data: Any, y0: Any, t_out: Any, breakpoints: Any, rtol: flo
     return status, n_steps, n_rej, n_rhs, t
 
 
+# ----------------------------------------------------------------------------- semi-implicit Euler
+@numba.njit(cache=True)
+def _euler_update(y: Any, f: Any, h: float, n_pos: int, y_new: Any) -> None:  # pragma: no cover
+    """``y_new``: the non-position components by an explicit Euler step, then the
+    ``n_pos`` positions from the new velocities (components ``n_pos .. 2 n_pos``)."""
+    for c in range(n_pos, y.shape[0]):
+        y_new[c] = y[c] + h * f[c]
+    for c in range(n_pos):
+        y_new[c] = y[c] + h * y_new[n_pos + c]
+
+
+@numba.njit(cache=True)
+def _linear_dense(out: Any, io: int, t_out: Any, t: float, t_new: float, y: Any,
+                  y_new: Any) -> int:  # pragma: no cover
+    """Linear interpolation between the step's ends at the output times in ``(t, t_new]``."""
+    while io < t_out.shape[0] and t_out[io] <= t_new:
+        th = (t_out[io] - t) / (t_new - t)
+        for c in range(y.shape[0]):
+            out[io, c] = y[c] + th * (y_new[c] - y[c])
+        io += 1
+    return io
+
+
+@numba.njit
+def semi_implicit_euler(rhs: Any, data: Any, y0: Any, t_out: Any, breakpoints: Any, h: float,
+                        n_pos: int, max_steps: int, out: Any,
+                        y_end: Any) -> tuple[int, int, int, int, float]:  # pragma: no cover
+    """Fixed-step semi-implicit (symplectic) Euler, as MuJoCo's ``Euler`` integrator.
+
+    The state is ``[positions (n_pos), velocities (n_pos), others]`` with d(position)/dt
+    equal to the velocity. One evaluation per step, at ``(t, y)``; the velocities and the
+    other components (activations, ...) take the explicit Euler step
+    ``v_new = v + h dv/dt``, then the positions move with the new velocities,
+    ``q_new = q + h v_new`` (Hairer, Lubich & Wanner 2006, I.1.2, the symplectic Euler
+    method; first order, symplectic for separable Hamiltonian systems). ``n_pos = 0`` is
+    the explicit Euler method. Step ``k`` after the start or a breakpoint ``t_b`` ends at
+    ``t_b + k h`` (no drift from summing ``h``), shortened at the next breakpoint and at
+    the end (a last step within 1 % of ``h`` of it stretched to it, as in
+    :func:`dopri5`); outputs between two steps are interpolated linearly. The other arguments and the returns are those of
+    :func:`dopri5` (``n_rejected`` is always 0); a non-finite state stops with status 2,
+    a failed evaluation with status 1.
+    """
+    n = y0.shape[0]
+    t = t_out[0]
+    t_end = t_out[t_out.shape[0] - 1]
+    f = np.empty(n)
+    y = np.empty(n)
+    y_new = np.empty(n)
+    _copy(y0, y)
+    _start(y0, out, y_end)
+    io = 1
+    ib = _skip_breakpoints(t, breakpoints, 0)
+    on_bp = ib > 0 and breakpoints[ib - 1] == t
+    n_steps = 0
+    n_rhs = 0
+    status = STATUS_OK
+    # step k of a stretch between stops ends at t_seg + k h (no drift from summing h)
+    t_seg = t
+    k_seg = 0
+    while t < t_end:
+        if n_steps >= max_steps:
+            status = STATUS_TOO_MANY_STEPS
+            break
+        t_stop, stop_bp = _next_stop(t, t_end, breakpoints, ib)
+        t_new = t_seg + (k_seg + 1) * h
+        last = t_new + 0.01 * h >= t_stop
+        if last:
+            t_new = t_stop
+        hs = t_new - t
+        if hs <= 16.0 * _EPS * abs(t) or hs < 1e-300:
+            status = STATUS_STEP_UNDERFLOW
+            break
+        t_lo = _up(t) if on_bp else t
+        n_rhs += 1
+        if rhs(t_lo, y, f, data) != 0:
+            status = STATUS_RHS_FAILED
+            break
+        _euler_update(y, f, hs, n_pos, y_new)
+        if not _all_finite(y_new):
+            status = STATUS_STEP_UNDERFLOW
+            break
+        n_steps += 1
+        io = _linear_dense(out, io, t_out, t, t_new, y, y_new)
+        t = t_new
+        k_seg += 1
+        _copy(y_new, y)
+        if last and stop_bp:
+            ib = _skip_breakpoints(t, breakpoints, ib)
+            on_bp = True
+            t_seg = t
+            k_seg = 0
+        else:
+            on_bp = False
+    _copy(y, y_end)
+    return status, n_steps, 0, n_rhs, t
+
+
 # ----------------------------------------------------------------------------- Python side
 def _positive(owner: str, name: str, value: Any, *, zero_ok: bool = False) -> float:
     if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
@@ -1239,30 +1346,74 @@ class ImplicitSettings:
         _check_common("ImplicitSettings", self)
 
 
-def integrator_function(settings: ExplicitSettings | ImplicitSettings) -> Any:
-    """The numba kernel for ``settings``: :func:`dopri5` or :func:`radau5`.
+@dataclass(frozen=True, slots=True, kw_only=True)
+class SemiImplicitSettings:
+    """Settings of the fixed-step semi-implicit Euler method (:func:`semi_implicit_euler`).
 
-    Both take ``(rhs, data, y0, t_out, breakpoints, rtol, atol, h0, max_step, max_steps,
-    out, y_end)``; :func:`dopri5` also takes ``detect_stiffness`` after ``y_end``.
+    Attributes
+    ----------
+    step : float
+        s, the step (default 2 ms, MuJoCo's default ``timestep``); > 0.
+    max_steps : int
+        Cap on steps.
+    """
+
+    method: ClassVar[str] = "semi_implicit"
+    step: float = 0.002
+    max_steps: int = 100_000_000
+
+    def __post_init__(self) -> None:
+        _positive("SemiImplicitSettings", "step", self.step)
+        if isinstance(self.max_steps, bool) or not isinstance(self.max_steps, int) \
+                or self.max_steps < 1:
+            raise SpecError("SemiImplicitSettings.max_steps must be a positive integer; got "
+                            f"{self.max_steps!r}")
+
+
+#: Any integrator's settings record.
+Settings = ExplicitSettings | ImplicitSettings | SemiImplicitSettings
+
+
+def integrator_function(settings: Settings) -> Any:
+    """The numba kernel for ``settings``: :func:`dopri5`, :func:`dop853`, :func:`radau5`
+    or :func:`semi_implicit_euler`.
+
+    The first three take ``(rhs, data, y0, t_out, breakpoints, rtol, atol, h0, max_step,
+    max_steps, out, y_end)`` (the explicit ones then ``detect_stiffness`` and
+    ``fixed_step``); :func:`semi_implicit_euler` takes ``(rhs, data, y0, t_out,
+    breakpoints, h, n_pos, max_steps, out, y_end)``.
     """
     if isinstance(settings, ExplicitSettings):
         return dopri5 if settings.order == 5 else dop853
     if isinstance(settings, ImplicitSettings):
         return radau5
-    raise CarpusError("integrator_function: settings must be ExplicitSettings or "
-                      f"ImplicitSettings; got {type(settings).__name__}")
+    if isinstance(settings, SemiImplicitSettings):
+        return semi_implicit_euler
+    raise CarpusError("integrator_function: settings must be ExplicitSettings, "
+                      f"ImplicitSettings or SemiImplicitSettings; got {type(settings).__name__}")
 
 
 #: Integrator names of the CLI's ``--integrator`` and of :func:`settings_for`.
-INTEGRATOR_NAMES = ("explicit", "explicit8", "implicit")
+INTEGRATOR_NAMES = ("explicit", "explicit8", "implicit", "semi-implicit")
 
 
-def settings_for(name: str, **fields: Any) -> ExplicitSettings | ImplicitSettings:
+def settings_for(name: str, **fields: Any) -> Settings:
     """Settings of the integrator called ``name``: "explicit" (Dormand-Prince 5(4)),
-    "explicit8" (DOP853) or "implicit" (Radau IIA 5), with ``fields`` (rtol, atol,
-    max_step, ...; ``fixed_step`` only for the explicit ones)."""
+    "explicit8" (DOP853), "implicit" (Radau IIA 5) or "semi-implicit" (fixed-step
+    semi-implicit Euler), with ``fields`` (rtol, atol, max_step, ...; ``fixed_step``
+    only for the explicit ones). "semi-implicit" has no tolerances: ``rtol``, ``atol``
+    and ``h0`` are not used; its step is ``fixed_step``, else ``max_step``, else 2 ms."""
     if name not in INTEGRATOR_NAMES:
         raise CarpusError(f"integrator {name!r}: use one of {', '.join(INTEGRATOR_NAMES)}")
+    if name == "semi-implicit":
+        for unused in ("rtol", "atol", "h0"):
+            fields.pop(unused, None)
+        step = fields.pop("fixed_step", 0.0) or fields.pop("max_step", 0.0)
+        fields.pop("max_step", None)
+        unknown = sorted(set(fields) - {"max_steps"})
+        if unknown:
+            raise CarpusError(f"integrator 'semi-implicit': no field {unknown[0]!r}")
+        return SemiImplicitSettings(**({"step": step} if step else {}), **fields)
     if name == "implicit":
         if fields.pop("fixed_step", 0.0):
             raise CarpusError("integrator 'implicit': fixed steps are for the explicit methods")
@@ -1292,7 +1443,7 @@ class IntegrationResult:
     t_reached : float
         s, the last accepted time.
     method : str
-        "dopri5", "dop853" or "radau5".
+        "dopri5", "dop853", "radau5" or "semi_implicit".
     """
 
     t: FloatArray
@@ -1322,8 +1473,9 @@ def _as_atol(atol: float | tuple[float, ...], n: int) -> FloatArray:
 
 
 def solve_ivp_compiled(rhs: Any, data: tuple[Any, ...], y0: Any, t_out: Any,
-                       settings: ExplicitSettings | ImplicitSettings,
-                       breakpoints: Sequence[float] | FloatArray = ()) -> IntegrationResult:
+                       settings: Settings,
+                       breakpoints: Sequence[float] | FloatArray = (),
+                       n_positions: int = 0) -> IntegrationResult:
     """Integrate ``dy/dt = rhs(t, y)`` once with a compiled integrator.
 
     Parameters
@@ -1336,10 +1488,14 @@ def solve_ivp_compiled(rhs: Any, data: tuple[Any, ...], y0: Any, t_out: Any,
         Initial state at ``t_out[0]``, finite.
     t_out : (n_t,) s
         Strictly increasing output times, at least two.
-    settings : ExplicitSettings or ImplicitSettings
+    settings : ExplicitSettings, ImplicitSettings or SemiImplicitSettings
         Chooses the method.
     breakpoints : (n_b,) s
         Sorted times of discontinuities of ``rhs``.
+    n_positions : int
+        Semi-implicit Euler only: the state's first ``n_positions`` components are
+        positions whose derivatives are the next ``n_positions`` (velocities); 0: every
+        component takes the explicit Euler step.
 
     Returns
     -------
@@ -1369,16 +1525,24 @@ def solve_ivp_compiled(rhs: Any, data: tuple[Any, ...], y0: Any, t_out: Any,
         raise CarpusError("solve_ivp_compiled: breakpoints must be finite and sorted")
     kernel = integrator_function(settings)
     n = y0a.size
-    atol = _as_atol(settings.atol, n)
     out = np.empty((ta.size, n))
     y_end = np.empty(n)
-    args = (rhs, data, y0a, ta, bp, float(settings.rtol), atol, float(settings.h0),
-            float(settings.max_step), int(settings.max_steps), out, y_end)
-    # all arguments given explicitly: one compiled specialisation per rhs, shared with callers
-    if isinstance(settings, ExplicitSettings):
-        res = kernel(*args, bool(settings.detect_stiffness), False)
+    if isinstance(settings, SemiImplicitSettings):
+        if isinstance(n_positions, bool) or not isinstance(n_positions, int) \
+                or not 0 <= 2 * n_positions <= n:
+            raise CarpusError(f"solve_ivp_compiled: n_positions must be an integer in "
+                              f"[0, {n // 2}]; got {n_positions!r}")
+        res = kernel(rhs, data, y0a, ta, bp, float(settings.step), int(n_positions),
+                     int(settings.max_steps), out, y_end)
     else:
-        res = kernel(*args, False)
+        atol = _as_atol(settings.atol, n)
+        args = (rhs, data, y0a, ta, bp, float(settings.rtol), atol, float(settings.h0),
+                float(settings.max_step), int(settings.max_steps), out, y_end)
+        # all arguments given explicitly: one compiled specialisation per rhs, shared with callers
+        if isinstance(settings, ExplicitSettings):
+            res = kernel(*args, bool(settings.detect_stiffness), False)
+        else:
+            res = kernel(*args, False)
     status, n_steps, n_rej, n_rhs, t_reached = res
     message = STATUS_MESSAGES[int(status)]
     if status != STATUS_OK:
@@ -1390,14 +1554,15 @@ def solve_ivp_compiled(rhs: Any, data: tuple[Any, ...], y0: Any, t_out: Any,
 
 # ----------------------------------------------------------------------------- cached binding
 _BOUND_TEMPLATES = ("_initial_step", "_fd_jacobian", "_explicit_rk", "dopri5", "dop853",
-                     "radau5")
+                     "radau5", "semi_implicit_euler")
 _DEF_WITH_RHS = re.compile(r"^def (\w+)\(rhs: Any, ", re.MULTILINE)
 _HELPER_CALL = re.compile(r"\b(_initial_step|_fd_jacobian|_explicit_rk)\(rhs, ")
 
 
 @dataclass(frozen=True, slots=True)
 class BoundIntegrators:
-    """:func:`dopri5` and :func:`radau5` compiled for one right-hand side (cached).
+    """:func:`dopri5`, :func:`dop853`, :func:`radau5` and :func:`semi_implicit_euler`
+    compiled for one right-hand side (cached).
 
     Same arguments as the free functions, without ``rhs``.
     """
@@ -1405,6 +1570,7 @@ class BoundIntegrators:
     dopri5: Any
     radau5: Any
     dop853: Any
+    semi_implicit_euler: Any
 
 
 def _bound_source(fn: Any) -> tuple[str, int]:
@@ -1451,7 +1617,8 @@ def bind(rhs: Any, tag: str) -> BoundIntegrators:
         compiled[name] = numba.njit(cache=True, nogil=True)(fn)
         namespace[name] = compiled[name]
     return BoundIntegrators(dopri5=compiled["dopri5"], radau5=compiled["radau5"],
-                            dop853=compiled["dop853"])
+                            dop853=compiled["dop853"],
+                            semi_implicit_euler=compiled["semi_implicit_euler"])
 
 
 #: Old names (issue 14) that still import, with a DeprecationWarning.
