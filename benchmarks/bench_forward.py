@@ -38,8 +38,10 @@ Run ``python benchmarks/bench_forward.py [--quick]``. Like for like, in one run:
    1-s ``mj_step`` loop in Python (compiled outside the timed region), ``mj_step`` with
    ``nstep`` (the loop in C) and ``mujoco.rollout`` (also a batch of N), under the same
    constant controls. carpus: the same spec compiled, ``tendon="rigid"``,
-   ``curves="thelen2003"``, DP5 at rtol 1e-6 (atol 1e-8), and DP5 at a fixed step equal
-   to MuJoCo's timestep (see below).
+   ``curves="thelen2003"``: like for like, **semi-implicit Euler at MuJoCo's timestep**
+   (``SemiImplicitSettings(step=timestep)``, MuJoCo's integrator 0: velocities first,
+   then positions from the new velocities; one right-hand side per step); also DP5 at
+   rtol 1e-6 (atol 1e-8), and DP5 at a fixed step equal to MuJoCo's timestep.
 
    Alike: segments, hinges, inertia, gravity, the 7 paths and their 7 cylinders
    (``bench_mujoco.py`` shows the tendon lengths agree to 1e-16 m), rigid tendons,
@@ -48,13 +50,22 @@ Run ``python benchmarks/bench_forward.py [--quick]``. Like for like, in one run:
    Thelen 2003's), pennation (MuJoCo has none: its ``force`` is F_max cos(phi0) and its
    length scale L0 = l_opt cos(phi0), normalised length (L - l_ts) / L0, vmax 10 L0/s),
    activation dynamics (MuJoCo's ``timeconst`` 0.01/0.04 s; both stay at the constant
-   control here), Monsabert's passive joint moments (carpus only) and the integrator
-   (MuJoCo's fixed-step semi-implicit Euler at its default 2 ms vs carpus's
-   error-controlled DP5). The trajectories therefore differ (both flex under gravity to
-   50-65 deg); the figure is speed per simulated second.
+   control here) and Monsabert's passive joint moments (carpus only). The trajectories
+   therefore differ (both flex under gravity to 50-65 deg; the largest difference is
+   printed); the figure is speed per simulated second. Without muscles and passive
+   moments the two semi-implicit runs agree to 1e-13 rad
+   (``tests/dynamics/test_semi_implicit.py``).
 
-   The fixed-step carpus row uses ``ExplicitSettings(fixed_step=timestep)``: DP5 at
+   Ratios: MuJoCo's time over carpus's, for carpus's whole ``simulate`` call (its
+   per-call packing of the model included) and for its integration alone
+   (``SimulationResult.wall_time``; MuJoCo's compilation and ``MjData`` are outside its
+   timed region too). The goal row uses the Python ``mj_step`` loop and the integration.
+
+   The fixed-step DP5 row uses ``ExplicitSettings(fixed_step=timestep)``: DP5 at
    MuJoCo's step, without error control.
+
+   ``--only mujoco`` runs this part alone and merges it into the stored json (the other
+   parts and their goals as they were, marked with the run that wrote them).
 
 4. Everything goes to ``benchmarks/results/forward.json`` (strict JSON; what cannot be
    measured is ``{"status": "skipped", "reason": ...}``), written atomically.
@@ -133,6 +144,24 @@ def _carpus_timing(fn: Callable[[], F.SimulationResult], repeats: int) -> dict[s
 
     call = best_of(run, repeats)
     return {"call_s": call, "integrate_s": min(integ)}
+
+
+def _interleaved(contenders: dict[str, Callable[[], Any]],
+                 repeats: int) -> tuple[dict[str, float], dict[str, float]]:
+    """Best wall time and best CPU time of the calling thread (s) of each contender over
+    ``repeats`` rounds, one call each per round. Under load, a run longer than the
+    scheduler's slice waits for other jobs between its slices: its best wall time grows
+    more than a short run's; the thread's CPU time does not."""
+    best = dict.fromkeys(contenders, math.inf)
+    cpu = dict.fromkeys(contenders, math.inf)
+    for _ in range(repeats):
+        for name, fn in contenders.items():
+            c0 = time.thread_time()
+            t0 = time.perf_counter()
+            fn()
+            best[name] = min(best[name], time.perf_counter() - t0)
+            cpu[name] = min(cpu[name], time.thread_time() - c0)
+    return best, cpu
 
 
 # ----------------------------------------------------------------------------- OpenSim
@@ -333,13 +362,31 @@ def bench_mujoco(repeats: int, n_batch: int, threads: int) -> dict[str, Any]:
 
     loop()
     q_mj = np.rad2deg(d.qpos.copy())
+    ctl = ConstantControls(values=JOB, default=DEFAULT_EXCITATION)
+    kw = {"tendon": "rigid", "curves": "thelen2003"}
+    semi = I.SemiImplicitSettings(step=h)
+    si = simulate(model, ctl, (0.0, DURATION), settings=semi, report_interval=h, **kw)
+    si_integ: list[float] = []
+
+    def carpus_semi() -> None:
+        si_integ.append(simulate(model, ctl, (0.0, DURATION), settings=semi, report_interval=h,
+                                 derived=False, **kw).wall_time)
+
+    # the like-for-like pair interleaved, round by round: load from other jobs on the
+    # shared cores falls on both alike
+    best, cpu = _interleaved({"loop": loop, "nstep": nstep, "semi": carpus_semi}, repeats)
+    tms = {"call_s": best["semi"], "integrate_s": min(si_integ), "call_cpu_s": cpu["semi"]}
     res: dict[str, Any] = {
         "model": "monsabert2018, one cylinder per muscle (C_flex), write_mjcf + 7 <muscle> actuators",
         "muscle_parameters": params, "timestep_s": h, "integrator": int(mm.opt.integrator),
         "n_steps": n_step,
-        "mujoco_python_loop_s": best_of(loop, repeats),
-        "mujoco_nstep_s": best_of(nstep, repeats),
+        "mujoco_python_loop_s": best["loop"],
+        "mujoco_nstep_s": best["nstep"],
         "mujoco_final_q_deg": q_mj.tolist(),
+        "mujoco_python_loop_cpu_s": cpu["loop"], "mujoco_nstep_cpu_s": cpu["nstep"],
+        "timing_note": "MuJoCo's loops and carpus's semi-implicit call interleaved in each "
+                       "of the repeats, best of each; *_cpu_s: CPU time of the calling "
+                       "thread (time.thread_time), robust to the load on the shared cores",
     }
     try:
         from mujoco import rollout
@@ -361,8 +408,23 @@ def bench_mujoco(repeats: int, n_batch: int, threads: int) -> dict[str, Any]:
     except Exception as exc:  # noqa: BLE001 - an older MuJoCo without rollout
         res["mujoco_rollout_s"] = skipped(f"mujoco.rollout: {type(exc).__name__}: {exc}")
 
-    ctl = ConstantControls(values=JOB, default=DEFAULT_EXCITATION)
-    kw = {"tendon": "rigid", "curves": "thelen2003"}
+    reset()  # MuJoCo's trajectory on its step grid (untimed), for the difference
+    q_traj = [d.qpos.copy()]
+    for _ in range(n_step):
+        mujoco.mj_step(mm, d)
+        q_traj.append(d.qpos.copy())
+    q_mj_traj = np.rad2deg(np.array(q_traj))
+
+    si_q = np.rad2deg(si.q[0])
+    res["carpus_semi_implicit"] = {
+        "step_s": h, "ok": si.ok, "n_steps": int(si.n_steps[0]), "n_rhs": int(si.n_rhs[0]),
+        **tms, "rhs_us": tms["integrate_s"] / int(si.n_rhs[0]) * 1e6,
+        "final_q_deg": si_q[-1].tolist(),
+        "max_difference_vs_mujoco_deg": _max_diff(si_q, q_mj_traj),
+        "difference_note": "max over the 2-ms grid of |q_carpus - q_MuJoCo| (flexion, "
+                           "deviation); the muscle curves, pennation and passive moments "
+                           "differ (see the docstring)",
+        "note": "SemiImplicitSettings(step=MuJoCo's timestep): MuJoCo's Euler, like for like"}
     settings = I.ExplicitSettings(rtol=MUJOCO_RTOL, atol=MUJOCO_ATOL)
     sim = simulate(model, ctl, (0.0, DURATION), settings=settings, **kw)
     tm = _carpus_timing(lambda: simulate(model, ctl, (0.0, DURATION), settings=settings,
@@ -385,6 +447,11 @@ def bench_mujoco(repeats: int, n_batch: int, threads: int) -> dict[str, Any]:
         if isinstance(base, float):
             res[f"ratio_{key[:-2]}_over_carpus_dp5"] = base / tm["call_s"]
             res[f"ratio_{key[:-2]}_over_carpus_fixed"] = base / tmf["call_s"]
+            res[f"ratio_{key[:-2]}_over_carpus_semi_implicit"] = base / tms["call_s"]
+            res[f"ratio_{key[:-2]}_over_carpus_semi_implicit_integration"] = \
+                base / tms["integrate_s"]
+    res["ratio_mujoco_python_loop_over_carpus_semi_implicit_cpu"] = \
+        cpu["loop"] / tms["call_cpu_s"]
     return res
 
 
@@ -440,7 +507,8 @@ def _table(results: dict[str, Any]) -> str:
                           ("mujoco_rollout_s", "MuJoCo rollout")):
             if isinstance(m[key], float):
                 lines.append(f"  {name:34} {m[key] * 1e3:8.2f} ms  {DURATION / m[key]:10,.0f} sim s/s")
-        for key, name in (("carpus_dp5", f"carpus DP5 rtol {MUJOCO_RTOL:g}"),
+        for key, name in (("carpus_semi_implicit", "carpus semi-implicit Euler"),
+                          ("carpus_dp5", f"carpus DP5 rtol {MUJOCO_RTOL:g}"),
                           ("carpus_dp5_fixed_step", "carpus DP5 fixed step")):
             c = m[key]
             lines.append(f"  {name:34} {c['call_s'] * 1e3:8.2f} ms  {DURATION / c['call_s']:10,.0f} "
@@ -449,9 +517,21 @@ def _table(results: dict[str, Any]) -> str:
         if isinstance(rb, dict):
             lines.append(f"  MuJoCo rollout batch of {rb['members']} ({rb['threads']} threads): "
                          f"{rb['wall_s']:.3f} s, {rb['simulated_s_per_wall_s']:,.0f} sim s/s")
-        lines.append(f"  carpus DP5 / MuJoCo Python loop speed: "
-                     f"{m['ratio_mujoco_python_loop_over_carpus_dp5']:.3f}x; fixed step: "
-                     f"{m['ratio_mujoco_python_loop_over_carpus_fixed']:.3f}x")
+        si = m["carpus_semi_implicit"]
+        lines.append(f"  carpus semi-implicit: {si['rhs_us']:.2f} us per right-hand side; "
+                     f"largest difference from MuJoCo's trajectory "
+                     f"{si['max_difference_vs_mujoco_deg']:.1f} deg (other muscle curves)")
+        lines.append(f"  speed vs MuJoCo Python loop: semi-implicit "
+                     f"{m['ratio_mujoco_python_loop_over_carpus_semi_implicit']:.3f}x call, "
+                     f"{m['ratio_mujoco_python_loop_over_carpus_semi_implicit_integration']:.3f}x "
+                     f"integration; vs mj_step(nstep) "
+                     f"{m['ratio_mujoco_nstep_over_carpus_semi_implicit_integration']:.3f}x "
+                     f"integration; DP5 {m['ratio_mujoco_python_loop_over_carpus_dp5']:.3f}x; "
+                     f"DP5 fixed step {m['ratio_mujoco_python_loop_over_carpus_fixed']:.3f}x")
+        lines.append(f"  CPU time of the calling thread: MuJoCo Python loop "
+                     f"{m['mujoco_python_loop_cpu_s'] * 1e3:.2f} ms, carpus semi-implicit call "
+                     f"{si['call_cpu_s'] * 1e3:.2f} ms: "
+                     f"{m['ratio_mujoco_python_loop_over_carpus_semi_implicit_cpu']:.3f}x")
     else:
         lines.append(f"MuJoCo part skipped: {m['reason']}")
     lines.append("goals: " + "; ".join(f"{k}: {v}" for k, v in results["goals"].items()))
@@ -472,11 +552,32 @@ def _goals(results: dict[str, Any]) -> dict[str, str]:
             f"{'met' if rate >= 2e4 else 'MISSED'} ({rate:,.0f})"
     m = results["mujoco"]
     if "status" not in m:
-        r = m["ratio_mujoco_python_loop_over_carpus_dp5"]
-        out["rigid tendon >= 2x MuJoCo step loop"] = f"{'met' if r >= 2 else 'MISSED'} ({r:.3f}x)"
+        r = m["ratio_mujoco_python_loop_over_carpus_semi_implicit_integration"]
+        rc = m["ratio_mujoco_python_loop_over_carpus_semi_implicit"]
+        rcpu = m["ratio_mujoco_python_loop_over_carpus_semi_implicit_cpu"]
+        out["rigid tendon >= 2x MuJoCo step loop"] = (
+            f"{'met' if r >= 2 else 'MISSED'} (semi-implicit Euler at MuJoCo's step: "
+            f"{r:.3f}x integration, {rc:.3f}x whole call, {rcpu:.3f}x whole call in CPU time)")
     return out
 
 
+
+
+def _keep_stored(results: dict[str, Any], path: Path, parts: tuple[str, ...]) -> None:
+    """Copy ``parts`` from the json stored at ``path`` (skipped entries if there is none),
+    each marked with the machine record of the run that measured it."""
+    import json
+
+    stored = json.loads(path.read_text()) if path.is_file() else {}
+    for part in parts:
+        if part in stored:
+            results[part] = stored[part]
+            if isinstance(results[part], dict) and "status" not in results[part]:
+                results[part]["measured_by_run"] = stored[part].get(
+                    "measured_by_run", {k: stored["machine"].get(k) for k in
+                                        ("commit", "load_average_start", "load_average_end")})
+        else:
+            results[part] = skipped(f"--only: no stored {part} part in {path}")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -486,6 +587,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--repeats", type=int, default=None)
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("-o", "--output", type=Path, default=RESULTS)
+    parser.add_argument("--only", choices=("mujoco",), default=None,
+                        help="run only this part; the others are kept from the stored json")
     args = parser.parse_args(argv)
     repeats = args.repeats or (2 if args.quick else 5)
     members = args.members or (100 if args.quick else 1000)
@@ -502,11 +605,14 @@ def main(argv: list[str] | None = None) -> int:
                                          "quick": args.quick},
                                "job": {"excitations": JOB, "default_excitation": DEFAULT_EXCITATION,
                                        "start": "rest at q = 0, a = u, fibres equilibrated"}}
-    with tempfile.TemporaryDirectory() as tmp:
-        results["opensim"] = bench_opensim(repeats, Path(tmp))
-    osr = results["opensim"]
-    single = osr["Schutte1993"]["opensim"]["integrate_s"] if "status" not in osr else None
-    results["batch"] = bench_batch(members, single, args.threads)
+    if args.only == "mujoco":
+        _keep_stored(results, args.output, ("opensim", "batch"))
+    else:
+        with tempfile.TemporaryDirectory() as tmp:
+            results["opensim"] = bench_opensim(repeats, Path(tmp))
+        osr = results["opensim"]
+        single = osr["Schutte1993"]["opensim"]["integrate_s"] if "status" not in osr else None
+        results["batch"] = bench_batch(members, single, args.threads)
     results["mujoco"] = bench_mujoco(repeats, members, args.threads)
     results["goals"] = _goals(results)
     results["benchmark_wall_s"] = time.perf_counter() - t_start

@@ -52,7 +52,9 @@ def forward_rows(d: dict[str, Any]) -> list[str]:
     met = "met" if worst >= 100 else "not met"
     b = d["batch"]
     m = d["mujoco"]
-    ratio = m["ratio_mujoco_python_loop_over_carpus_dp5"]
+    si = m["carpus_semi_implicit"]
+    ratio = m["ratio_mujoco_python_loop_over_carpus_semi_implicit_integration"]
+    ratio_call = m["ratio_mujoco_python_loop_over_carpus_semi_implicit"]
     commit = d["machine"]["commit"]
     return [
         (f"| `bench_forward.py`: `wrist_hand_wrist6.osim`, 1 s, the same job at equal accuracy "
@@ -67,10 +69,13 @@ def forward_rows(d: dict[str, Any]) -> list[str]:
          f"{b['speedup_vs_sequential_carpus']:.1f}× {b['members']:,} single carpus calls; the goal, "
          f"20,000 s/s, is {'met' if b['simulated_s_per_wall_s'] >= 20000 else 'not met'} |"),
         (f"| `bench_forward.py`: Monsabert wrist, rigid tendons, 1 s, vs MuJoCo's `mj_step` loop "
-         f"(2 ms steps, MuJoCo muscle actuators, same geometry and inertia; curves and integrator "
-         f"differ) | {m['carpus_dp5']['call_s'] * 1e3:.0f} ms (error-controlled DP5, rtol "
-         f"{m['carpus_dp5']['rtol']:g}, states only) | MuJoCo {m['mujoco_python_loop_s'] * 1e3:.1f} ms: "
-         f"**{_x(ratio)}** (the goal, 2×, is {'met' if ratio >= 2 else 'not met'}) |"),
+         f"(MuJoCo muscle actuators, same geometry and inertia, both semi-implicit Euler at 2 ms; "
+         f"muscle curves differ) | {si['integrate_s'] * 1e3:.1f} ms integration "
+         f"({si['rhs_us']:.1f} µs per right-hand side), {si['call_s'] * 1e3:.1f} ms per "
+         f"`simulate` call; DP5 rtol {m['carpus_dp5']['rtol']:g}: "
+         f"{m['carpus_dp5']['call_s'] * 1e3:.0f} ms | MuJoCo {m['mujoco_python_loop_s'] * 1e3:.1f} ms: "
+         f"**{_x(ratio)}** integration, {_x(ratio_call)} call (the goal, 2×, is "
+         f"{'met' if ratio >= 2 else 'not met'}) |"),
     ]
 
 

@@ -451,7 +451,7 @@ def test_settings_defaults_methods_and_kernels():
     for bad in (4, 8.0, True, "8"):
         with pytest.raises(SpecError, match="order must be 5"):
             ExplicitSettings(order=bad)
-    with pytest.raises(CarpusError, match="ExplicitSettings or ImplicitSettings"):
+    with pytest.raises(CarpusError, match="ExplicitSettings, ImplicitSettings or SemiImplicitSettings"):
         integrator_function("dopri5")
 
 

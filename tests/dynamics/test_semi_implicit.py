@@ -28,8 +28,8 @@ from carpus.dynamics.forward import simulate
 from carpus.errors import CarpusError, SpecError
 
 OMEGA2, DAMPING = 4.0, 0.3  # x'' = -OMEGA2 x - DAMPING x'
-# measured (2026-12-20): observed orders 1.00 (h = 1/100 ... 1/800), error 9.7e-3 at h = 1/100
-MEASURED_ERROR_H100 = 9.7e-3
+# measured: observed orders 1.004, 1.002, 1.001 (h = 1/100 ... 1/800), error 9.1e-3 at h = 1/100
+MEASURED_ERROR_H100 = 9.1e-3
 # measured: the invariant's relative change over 10^5 steps, 3.4e-14 (rounding)
 MEASURED_INVARIANT = 3.4e-14
 # measured: passive Monsabert chain, carpus vs MuJoCo, 500 steps of 2 ms: 8.7e-14 rad
@@ -68,7 +68,7 @@ def test_first_order_convergence_against_the_closed_form():
         assert res.ok and res.n_steps == round(5.0 / h) and res.n_rhs == res.n_steps
         errors.append(np.abs(res.y[:, 0] - _closed_form(res.t)).max())
     orders = np.log2(np.array(errors[:-1]) / np.array(errors[1:]))
-    np.testing.assert_allclose(orders, 1.0, atol=0.05)
+    np.testing.assert_allclose(orders, 1.0, atol=0.04)  # measured within 0.004
     assert errors[0] <= 10 * MEASURED_ERROR_H100
 
 

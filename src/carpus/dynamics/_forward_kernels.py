@@ -12,8 +12,9 @@ derivative and, on request, the outputs (MTU lengths, tendon forces, excitations
 3. the muscle paths (the compiled via-point/cylinder kernel, OpenSim's wrap objects
    through :mod:`carpus.geometry._osim_wrap_kernels`, or polynomials);
 4. each muscle: excitation (interpolated, clamped to its control limits),
-   activation derivative, tendon force (rigid, equilibrium, or fibre-length state
-   with the muscle class's own fibre-velocity rule);
+   activation derivative, tendon force (rigid: inline, without the general muscle
+   kernel's output table; equilibrium; or fibre-length state with the muscle class's
+   own fibre-velocity rule);
 5. generalised forces: muscles, passive joint moments, constant external
    moments; then ``M q̈ = τ − h`` by Cholesky.
 
@@ -31,6 +32,7 @@ from carpus.dynamics.multibody import pose_dynamics_into
 from carpus.geometry import _osim_wrap_kernels as OWK
 from carpus.geometry._kernels import _one_pose, chain_pose
 from carpus.muscles import _kernels as K
+from carpus.muscles.fiber_dynamics import fiber_state
 
 # muscle modes
 RIGID, EQUILIBRIUM, FIBER_STATE = 0, 1, 2
@@ -122,6 +124,27 @@ def _cholesky_solve(a, b, n):  # pragma: no cover
             s -= a[k, i] * b[k]
         b[i] = s / a[i, i]
     return True
+
+
+@numba.njit(cache=True, inline="always")
+def _rigid_tendon(kinds, cp, mp, lmt, vmt, a):  # pragma: no cover
+    """A rigid-tendon muscle: tendon force (N), fibre length (m), active fibre force (N)
+    and cos(pennation).
+
+    The rigid branch of :func:`carpus.muscles._kernels._one` (fibre length and velocity
+    from the MTU's, spec 2.4.1), without its output table, its ``asin`` and its call:
+    cos(pennation) is the fibre's projection on the tendon, ``sqrt(l_m^2 - h^2) / l_m``.
+    """
+    h = mp[K.HEIGHT]
+    lopt = mp[K.L_OPT]
+    slack = lmt - mp[K.L_TS]
+    lm = math.sqrt(slack * slack + h * h)
+    if lm <= 0.0:
+        lm = 1e-3 * lopt
+    vt = max(-1.0, min(1.0, vmt * slack / lm / (lopt * mp[K.V_MAX])))
+    act, pas, _ = K._fiber_force(kinds, cp, mp, lm, vt, a)
+    along = math.sqrt(max(lm * lm - h * h, 0.0))
+    return (act + pas) * along / lm, lm, act, along / lm  # _one's rounding, bit for bit
 
 
 @numba.njit(cache=True)
@@ -256,14 +279,19 @@ def evaluate(t, y, dy, shared, member, work, want_outputs, fout):  # pragma: no 
                 status = FIBER_COLLAPSED
             dy[k] = dlm
         else:
-            K._one(kinds[i], cp[i], mp[i], lmt, vmt, a, mode[i] == EQUILIBRIUM, True, 0.3, 1.8,
-                   1e-9, 60, res)
-            ft = res[K.O_FT]
-            lm = res[K.O_LM]
+            if mode[i] == RIGID:
+                ft, lm, fact, cphi = _rigid_tendon(kinds[i], cp[i], mp[i], lmt, vmt, a)
+            else:
+                K._one(kinds[i], cp[i], mp[i], lmt, vmt, a, True, True, 0.3, 1.8, 1e-9, 60,
+                       res)
+                ft = res[K.O_FT]
+                lm = res[K.O_LM]
+                fact = res[K.O_FACT]
+                cphi = math.cos(res[K.O_PHI])
             kp = fat_index[i]
             if kp >= 0:  # FES fatigue (Yao 2012): fitness p scales the active force
                 pf = y[kp]
-                ft -= (1.0 - pf) * res[K.O_FACT] * math.cos(res[K.O_PHI])
+                ft -= (1.0 - pf) * fact * cphi
                 x = min(max(a * fat[i, 3], 0.0), 1.0)
                 dy[kp] = (fat[i, 0] - pf) * x / fat[i, 1] + (1.0 - pf) * (1.0 - x) / fat[i, 2]
         for j in range(n_f):
@@ -293,26 +321,3 @@ def rhs(t, y, dy, data):  # pragma: no cover
     """The integrators' right-hand side: ``data = (shared, member, work, fout)``."""
     shared, member, work, fout = data
     return evaluate(t, y, dy, shared, member, work, False, fout)
-
-
-# the fibre rules live with the muscles
-try:
-    from carpus.muscles.fiber_dynamics import fiber_state  # noqa: E402
-except ImportError:  # pragma: no cover - until the compiled rules land
-    @numba.njit(cache=True)
-    def fiber_state(code, fp, kinds, cp, mp, lm, lmt, vmt, a):
-        h = mp[K.HEIGHT]
-        lopt = mp[K.L_OPT]
-        lts = mp[K.L_TS]
-        along = math.sqrt(max(lm * lm - h * h, 0.0))
-        if not (along > 0.0):
-            return 0.0, 0.0, 1
-        cphi = along / lm
-        eps = (lmt - along - lts) / lts
-        ft, _ = K.curve_eval(kinds[K.TENDON], cp[K.TENDON], eps)
-        lopt_a = lopt * (mp[K.GAMMA] * (1.0 - a) + 1.0)
-        fa, _ = K.curve_eval(kinds[K.ACTIVE], cp[K.ACTIVE], lm / lopt_a)
-        fpas, _ = K.curve_eval(kinds[K.PASSIVE], cp[K.PASSIVE], lm / lopt)
-        v = K._fv_invert(kinds, cp, a * fa, ft / cphi - fpas, fp[0], 200)
-        sf = mp[K.STRENGTH] * mp[K.F_MAX]
-        return v * lopt * mp[K.V_MAX], sf * ft, 0

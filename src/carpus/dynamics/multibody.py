@@ -241,6 +241,16 @@ def lumped_mass_properties(parent: NDArray[np.int64], hinge_first: NDArray[np.in
     return mass_out, com_out, inertia_out
 
 
+@numba.njit(cache=True)
+def _pose_scratch(n_seg: int, n_h: int, n_dof: int) -> tuple:  # pragma: no cover
+    """Work arrays of one pose for :func:`pose_dynamics`: ``amount`` (n_h,), ``rot``
+    (n_seg, 3, 3), ``trans`` (n_seg, 3), ``wjac``/``vjac`` (n_seg, 3, n_dof),
+    ``hinge_w``/``hinge_c`` (n_h, 3)."""
+    return (np.empty(n_h), np.empty((n_seg, 3, 3)), np.empty((n_seg, 3)),
+            np.empty((n_seg, 3, n_dof)), np.empty((n_seg, 3, n_dof)), np.empty((n_h, 3)),
+            np.empty((n_h, 3)))
+
+
 def constant_mass_matrix(parent: NDArray[np.int64], hinge_first: NDArray[np.int64],
                          hinge_count: NDArray[np.int64], hinge_axis: FloatArray,
                          hinge_point: FloatArray, hinge_translation: NDArray[np.bool_],
@@ -265,14 +275,7 @@ def constant_mass_matrix(parent: NDArray[np.int64], hinge_first: NDArray[np.int6
     n_dof = hinge_grad.shape[1]
     moving = np.any(hinge_grad != 0.0, axis=1)
     q0 = np.zeros(n_dof)
-    n_h = hinge_axis.shape[0]
-    amount = np.empty(n_h)
-    rot = np.empty((n_seg, 3, 3))
-    trans = np.empty((n_seg, 3))
-    wjac = np.empty((n_seg, 3, n_dof))
-    vjac = np.empty((n_seg, 3, n_dof))
-    hw = np.empty((n_h, 3))
-    hc = np.empty((n_h, 3))
+    amount, rot, trans, wjac, vjac, hw, hc = _pose_scratch(n_seg, hinge_axis.shape[0], n_dof)
     mm = np.empty((n_dof, n_dof))
     h = np.empty(n_dof)
     pose_dynamics(parent, hinge_first, hinge_count, hinge_axis, hinge_point, hinge_translation,
@@ -540,14 +543,7 @@ def _many(parent, hinge_first, hinge_count, hinge_axis, hinge_point, hinge_trans
           h_out):  # pragma: no cover
     n_pose, n_dof = q.shape
     n_seg = parent.shape[0]
-    n_h = hinge_axis.shape[0]
-    amount = np.empty(n_h)
-    rot = np.empty((n_seg, 3, 3))
-    trans = np.empty((n_seg, 3))
-    wjac = np.empty((n_seg, 3, n_dof))
-    vjac = np.empty((n_seg, 3, n_dof))
-    hw = np.empty((n_h, 3))
-    hc = np.empty((n_h, 3))
+    amount, rot, trans, wjac, vjac, hw, hc = _pose_scratch(n_seg, hinge_axis.shape[0], n_dof)
     vb = np.empty((n_seg, 25))
     jcw = np.empty((6, n_dof))
     for n in range(n_pose):
