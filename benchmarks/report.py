@@ -55,7 +55,8 @@ def forward_rows(d: dict[str, Any]) -> list[str]:
     si = m["carpus_semi_implicit"]
     ratio = m["ratio_mujoco_python_loop_over_carpus_semi_implicit_integration"]
     ratio_call = m["ratio_mujoco_python_loop_over_carpus_semi_implicit"]
-    commit = d["machine"]["commit"]
+    # a part kept from an earlier run (``--only``) names the commit that measured it
+    commit = d["opensim"].get("measured_by_run", d["machine"])["commit"]
     return [
         (f"| `bench_forward.py`: `wrist_hand_wrist6.osim`, 1 s, the same job at equal accuracy "
          f"(Schutte1993 / Thelen2003 / Millard2012 muscles; `benchmarks/results/forward.json`, "

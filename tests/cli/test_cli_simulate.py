@@ -61,8 +61,9 @@ def test_explicit8_runs_dop853_and_agrees_with_dp5(tmp_path):
                             "-o", str(out)]) == 0
         runs[name] = (json.loads((out / "summary.json").read_text()),
                       read_table(out / "states.sto"))
-    assert runs["explicit8"][0]["integrator"] == "dop853"
-    assert runs["explicit"][0]["integrator"] == "dopri5"
+    # the option as given, and the method it ran (as carpus tremor records them)
+    assert (runs["explicit8"][0]["integrator"], runs["explicit8"][0]["method"]) == ("explicit8", "dop853")
+    assert (runs["explicit"][0]["integrator"], runs["explicit"][0]["method"]) == ("explicit", "dopri5")
     d = np.abs(runs["explicit8"][1].data - runs["explicit"][1].data).max()
     assert d < MEASURED_EXPLICIT8 * 10
 
