@@ -37,7 +37,7 @@ from numba.extending import intrinsic
 
 from carpus._compiled import serial_and_parallel
 
-__all__ = ["osim_paths", "cylinder", "sphere", "ellipsoid", "torus", "PARALLEL_MIN_POSES",
+__all__ = ["osim_paths", "moving_points", "cylinder", "sphere", "ellipsoid", "torus", "PARALLEL_MIN_POSES",
            "LENGTHS", "ARMS", "PULLS", "HYBRID", "MIDPOINT", "AXIAL", "METHODS"]
 
 # The rules' constants, here for both implementations (``osim_wrap`` imports them).
@@ -330,10 +330,22 @@ def _within_tangency(ca, co):
 
 
 @_jit
+def _cos_z(d):
+    """``_dot(_unit(d), (0, 0, 1))`` bit for bit, without the unit vector's x and y.
+
+    For a finite norm ``n``, ``(d0 / n) * 0 + (d1 / n) * 0 + d2 / n`` is ``d2 / n`` (a
+    signed zero at most, where ``d2`` is zero, which the tangency test reads alike).
+    """
+    n = _norm(d)
+    if n > 0.0 and n < math.inf:
+        return d[2] / n
+    return _dot(_unit(d), (0.0, 0.0, 1.0))
+
+
+@_jit
 def _slide_to_tangency(p, r, w):
     """(moved, new r): the reference's ``_slide_to_tangency`` (None: moved False)."""
-    zhat = (0.0, 0.0, 1.0)
-    if _within_tangency(_dot(_unit(_sub(r, p)), zhat), _dot(_unit(_sub(w, r)), zhat)):
+    if _within_tangency(_cos_z(_sub(r, p)), _cos_z(_sub(w, r))):
         return False, r
     pa = (r[0], r[1], p[2])
     wa = (r[0], r[1], w[2])
@@ -491,14 +503,27 @@ def _cylinder_slide(p1, p2, radius, r1, r2, long_wrap, single):
     for bit, saved anew at steps 1, 2, 4, 8, ...) finds its period, and the slide then
     stops at the first later step whose state is the one of step 100: the same result,
     sooner. The surface length is only needed at the end; on the way, the number of
-    pieces comes from a plain ``sqrt`` (:func:`_pieces`).
+    pieces comes from a plain ``sqrt`` (:func:`_pieces`). The slide moves r1 and r2
+    along z only, so the wrap angle (``atan2`` of their x and y) and the spiral's
+    ``cos``/``sin`` (of that angle times 1/pieces) mostly repeat: each is recomputed
+    only when its arguments' bits change (a function of the same bits gives the same
+    bits).
     """
     sense = -1.0 if long_wrap else 1.0
     saved1, saved2 = r1, r2
     power, lam = 1, 0
     stop = MAX_TANGENCY_ITERATIONS  # the step whose state is the answer
+    key = (math.nan, math.nan, math.nan, math.nan)  # r1, r2's x and y of ``theta``
+    theta = 0.0
+    ang1 = ang2 = math.nan  # the spiral points' angles and their cos, sin
+    c1 = s1 = c2 = s2 = 0.0
+    x = rise = 0.0
     for iteration in range(MAX_TANGENCY_ITERATIONS + 1):
-        theta, rise = _spiral_angle(r1, r2, long_wrap)
+        if not (_same_bits(r1[0], key[0]) and _same_bits(r1[1], key[1])
+                and _same_bits(r2[0], key[2]) and _same_bits(r2[1], key[3])):
+            theta, _ = _spiral_angle(r1, r2, long_wrap)
+            key = (r1[0], r1[1], r2[0], r2[1])
+        rise = r2[2] - r1[2]
         x = radius * theta
         if single or iteration == stop:
             break
@@ -506,10 +531,19 @@ def _cylinder_slide(p1, p2, radius, r1, r2, long_wrap, single):
         if n_seg < 2:
             break
         tt = 1.0 / n_seg
-        moved1, new1 = _slide_to_tangency(p1, r1, _spiral_point(r1, theta, rise, sense, tt))
+        a = sense * tt * theta  # _spiral_point's angle at t = tt
+        if not _same_bits(a, ang1):
+            ang1, c1, s1 = a, math.cos(a), math.sin(a)
+        moved1, new1 = _slide_to_tangency(p1, r1, (c1 * r1[0] - s1 * r1[1],
+                                                   s1 * r1[0] + c1 * r1[1], r1[2] + tt * rise))
         r1_now = new1 if moved1 else r1
-        moved2, new2 = _slide_to_tangency(p2, r2,
-                                          _spiral_point(r1_now, theta, rise, sense, 1.0 - tt))
+        t2 = 1.0 - tt
+        a = sense * t2 * theta
+        if not _same_bits(a, ang2):
+            ang2, c2, s2 = a, math.cos(a), math.sin(a)
+        moved2, new2 = _slide_to_tangency(p2, r2, (c2 * r1_now[0] - s2 * r1_now[1],
+                                                   s2 * r1_now[0] + c2 * r1_now[1],
+                                                   r1_now[2] + t2 * rise))
         if not moved1 and not moved2:
             break
         r1 = r1_now
@@ -1422,6 +1456,37 @@ def ellipsoid(p1, p2, dims, axis, sign, method, work, fan):
             length = _ellipsoid_surface(r1, r2, a, vs, vs4, True, factor)[0]
     return (MANDATORY_WRAP, (r1[0] / factor, r1[1] / factor, r1[2] / factor),
             (r2[0] / factor, r2[1] / factor, r2[2] / factor), length / factor)
+
+
+# --- moving points -----------------------------------------------------------------------
+@_jit
+def moving_points(pos, rot, coords, has, chosen, f, d, dq, with_jacobian, loc, jac):
+    """Moving points' segment-frame locations and their derivatives, from their functions.
+
+    Point ``k`` (where ``chosen[k]``) at pose ``p``: ``loc[p, k] = pos[k] + rot[k] @ f[p, k]``
+    (m) and, with ``with_jacobian``, ``jac[p, k] = rot[k] @ df`` (3, n_dof), ``df[a] =
+    d[p, k, a] * dq[p, coords[k, a]]`` where ``has[k, a]`` (a function of a coordinate),
+    else 0. Shapes: pos (n_mv, 3), rot (n_mv, 3, 3), coords (n_mv, 3), has (n_mv, 3),
+    chosen (n_mv,), f and d (n, n_mv, 3), dq (n, n_all, n_dof), loc (n, n_mv, 3), jac
+    (n, n_mv, 3, n_dof). Each element is summed in numpy's order (no fused multiply-adds).
+    """
+    n, n_mv = f.shape[0], f.shape[1]
+    n_dof = jac.shape[3]
+    for p in range(n):
+        for k in range(n_mv):
+            if not chosen[k]:
+                continue
+            for i in range(3):
+                loc[p, k, i] = pos[k, i] + (rot[k, i, 0] * f[p, k, 0] + rot[k, i, 1] * f[p, k, 1]
+                                            + rot[k, i, 2] * f[p, k, 2])
+            if not with_jacobian:
+                continue
+            for j in range(n_dof):
+                df0 = d[p, k, 0] * dq[p, coords[k, 0], j] if has[k, 0] else 0.0
+                df1 = d[p, k, 1] * dq[p, coords[k, 1], j] if has[k, 1] else 0.0
+                df2 = d[p, k, 2] * dq[p, coords[k, 2], j] if has[k, 2] else 0.0
+                for i in range(3):
+                    jac[p, k, i, j] = rot[k, i, 0] * df0 + rot[k, i, 1] * df1 + rot[k, i, 2] * df2
 
 
 # --- paths -------------------------------------------------------------------------------

@@ -595,33 +595,38 @@ class OsimWrappedPathSet(AbstractPathSet):
         ar = self.arrays
         n, n_dof = q_all.shape[0], dq_all.shape[-1]
         n_mv = len(ar.moving_point)
-        loc = np.empty((n, n_mv, 3)) if base is None else np.array(base)
-        jac = np.zeros((n if with_jacobian else 1, n_mv, 3, n_dof))
-        for k in (range(n_mv) if only is None else only):
-            f = np.zeros((n, 3))
-            df = np.zeros((n, 3, n_dof))
+        pick = list(range(n_mv)) if only is None else list(only)
+        # the function values (n, n_mv, 3) and their derivatives where the coordinate is
+        # inside its range (0 past it, or without a function or coordinate), evaluated in
+        # numpy; the compiled :func:`~._osim_wrap_kernels.moving_points` assembles them
+        f = np.zeros((n, n_mv, 3))
+        d = np.zeros((n, n_mv, 3))
+        has = np.zeros((n_mv, 3), np.bool_)  # d is a derivative (else the motion is 0)
+        for k in pick:
             for i, (g, c) in enumerate(zip(ar.moving_functions[k], ar.moving_coordinates[k],
                                            strict=True)):
                 if g is None:
                     continue
                 if c >= 0:
                     raw = q_all[:, c]
-                    x = np.clip(raw, ar.moving_lo[k, i], ar.moving_hi[k, i])
+                    lo, hi = ar.moving_lo[k, i], ar.moving_hi[k, i]
+                    x = np.clip(raw, lo, hi)
+                    inside = (raw >= lo) & (raw <= hi)
                     if shift is not None:
-                        x = x + np.where((raw >= ar.moving_lo[k, i]) & (raw <= ar.moving_hi[k, i]),
-                                         shift[:, c], 0.0)
+                        x = x + np.where(inside, shift[:, c], 0.0)
                 else:
                     x = np.zeros(n)
-                f[:, i] = g.value(x)
+                f[:, k, i] = g.value(x)
                 if with_jacobian and c >= 0:  # clamped: no motion past the range
-                    inside = (raw >= ar.moving_lo[k, i]) & (raw <= ar.moving_hi[k, i])
-                    df[:, i] = np.where(inside, g.derivative(x), 0.0)[:, None] * dq_all[:, c]
-            r = ar.moving_rotation[k]
-            for i in range(3):
-                loc[:, k, i] = ar.moving_position[k, i] + (r[i, 0] * f[:, 0] + r[i, 1] * f[:, 1]
-                                                          + r[i, 2] * f[:, 2])
-                if with_jacobian:
-                    jac[:, k, i] = r[i, 0] * df[:, 0] + r[i, 1] * df[:, 1] + r[i, 2] * df[:, 2]
+                    d[:, k, i] = np.where(inside, g.derivative(x), 0.0)
+                    has[k, i] = True
+        chosen = np.zeros(n_mv, np.bool_)
+        chosen[pick] = True
+        loc = np.empty((n, n_mv, 3)) if base is None else np.array(base)
+        jac = np.zeros((n if with_jacobian else 1, n_mv, 3, n_dof))
+        _k.moving_points(ar.moving_position, ar.moving_rotation, ar.moving_coordinates,
+                         has, chosen, f, d, _ro_view(dq_all), with_jacobian,
+                         loc, jac)
         return _ro_view(loc), _ro_view(jac)
 
     def _run_compiled(self, model: Model, q: FloatArray, kin: Kinematics, mode: int,
