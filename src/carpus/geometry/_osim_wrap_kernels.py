@@ -1590,6 +1590,18 @@ def _to_world(rot, trans, n, s, x):
 
 
 @_jit
+def _piece(k, path, world, c_pt, fr_r, slot, c, w0, wr_obj):
+    """Piece ``k`` of the path for path wrap ``slot``: (ok, a, b, pa, pb), its entries and
+    their current locations in the wrap's frame; ok False (no straight piece to wrap)
+    where both ends are contact points of one object."""
+    a, b = path[k], path[k + 1]
+    if _same_object(a, b, w0, wr_obj):
+        return False, a, b, Z3, Z3
+    return (True, a, b, _to_frame(fr_r, slot, c, _where(a, world, c_pt)),
+            _to_frame(fr_r, slot, c, _where(b, world, c_pt)))
+
+
+@_jit
 def _wrap(pa, pb, o, single, method, obj_kind, obj_size, obj_axis, obj_sign, work, fan):
     """Object ``o``'s wrap rule on the segment pa -> pb (its frame): (code, r1, r2, length)."""
     kind, axis, sign = obj_kind[o], obj_axis[o], obj_sign[o]
@@ -1690,11 +1702,9 @@ def _pick_sliding(slot, o, i, start, end, path, world, c_pt, f_has, f_pt, fr_r, 
     n_c = 0
     ex, ez, oo = Z3, Z3, Z3
     for k in range(start, end):
-        a, b = path[k], path[k + 1]
-        if _same_object(a, b, w0, wr_obj):
+        ok, a, b, pa, pb = _piece(k, path, world, c_pt, fr_r, slot, c, w0, wr_obj)
+        if not ok:
             continue
-        pa = _to_frame(fr_r, slot, c, _where(a, world, c_pt))
-        pb = _to_frame(fr_r, slot, c, _where(b, world, c_pt))
         hit, code, r1, r2, wl = _memo_find(slot, pa, pb, memo_x, memo_y, memo_n)
         if hit:
             result[i] = code
@@ -1871,11 +1881,9 @@ def _build_path(m, n, rot, trans, q, mv_loc, pt0, pt_seg, pt_local, pt_cc, pt_lo
                     obj_kind, obj_size, obj_axis, obj_sign, memo_x, memo_y, memo_n, result, cand)
                 end = start  # done: the plain loop below runs no piece
             for k in range(start, end):
-                a, b = path[k], path[k + 1]
-                if _same_object(a, b, w0, wr_obj):
+                ok, a, b, pa, pb = _piece(k, path, world, c_pt, fr_r, slot, c, w0, wr_obj)
+                if not ok:
                     continue
-                pa = _to_frame(fr_r, slot, c, _where(a, world, c_pt))
-                pb = _to_frame(fr_r, slot, c, _where(b, world, c_pt))
                 code, r1, r2, wl = _wrap_memo(slot, pa, pb, o, n_w == 1, wr_method[w0 + slot],
                                               obj_kind, obj_size, obj_axis, obj_sign, work, fan,
                                               memo_x, memo_y, memo_n)

@@ -134,7 +134,8 @@ class OsimWrapArrays:
     condition coordinate (-1: none) and its range with OpenSim's tolerance applied
     (``point_lo``, ``point_hi``), moving-point index (-1: fixed). Wrap arrays: object,
     first and last point (0-based within the muscle), method (:data:`~._osim_wrap_kernels.METHODS`).
-    Object arrays repeat the set's. Moving point ``k`` is flat point ``moving_point[k]``:
+    ``objects``: the set's object arrays (its ``object_*`` fields, kind to active, in the
+    kernels' order: :data:`OBJECT_FIELDS`), C-contiguous and read-only. Moving point ``k`` is flat point ``moving_point[k]``:
     location ``moving_position[k] + moving_rotation[k] @ f(q)``, its functions and
     coordinate indices in ``moving_functions[k]`` / ``moving_coordinates[k]``, each
     coordinate clamped into ``moving_lo[k]``..``moving_hi[k]`` (OpenSim's rule; +-inf:
@@ -154,14 +155,7 @@ class OsimWrapArrays:
     wrap_lo: IntArray
     wrap_hi: IntArray
     wrap_method: IntArray
-    object_kind: IntArray
-    object_segment: IntArray
-    object_rotation: FloatArray
-    object_translation: FloatArray
-    object_size: FloatArray
-    object_axis: IntArray
-    object_sign: IntArray
-    object_active: NDArray[np.bool_]
+    objects: tuple
     moving_point: IntArray
     moving_position: FloatArray
     moving_rotation: FloatArray
@@ -174,9 +168,14 @@ class OsimWrapArrays:
         """The set's arrays in the order :func:`~._osim_wrap_kernels.osim_paths` takes them."""
         return (self.point_start, self.point_segment, self.point_local, self.point_condition,
                 self.point_lo, self.point_hi, self.point_moving, self.wrap_start,
-                self.wrap_object, self.wrap_lo, self.wrap_hi, self.wrap_method, self.object_kind,
-                self.object_segment, self.object_rotation, self.object_translation,
-                self.object_size, self.object_axis, self.object_sign, self.object_active)
+                self.wrap_object, self.wrap_lo, self.wrap_hi, self.wrap_method) + self.objects
+
+
+#: The wrap objects' arrays as the kernels take them: (name after ``object_``, dtype, shape).
+OBJECT_FIELDS = (("kind", np.int64, (-1,)), ("segment", np.int64, (-1,)),
+                 ("rotation", np.float64, (-1, 3, 3)), ("translation", np.float64, (-1, 3)),
+                 ("size", np.float64, (-1, 3)), ("axis", np.int64, (-1,)),
+                 ("sign", np.int64, (-1,)), ("active", np.bool_, (-1,)))
 
 
 def _pack(paths: OsimWrappedPathSet) -> OsimWrapArrays:
@@ -223,14 +222,8 @@ def _pack(paths: OsimWrappedPathSet) -> OsimWrapArrays:
         wrap_lo=_ro_view(w_lo, i64),
         wrap_hi=_ro_view(w_hi, i64),
         wrap_method=_ro_view(w_method, i64),
-        object_kind=_ro_view(paths.object_kind, i64),
-        object_segment=_ro_view(paths.object_segment, i64),
-        object_rotation=_ro_view(np.reshape(paths.object_rotation, (-1, 3, 3))),
-        object_translation=_ro_view(np.reshape(paths.object_translation, (-1, 3))),
-        object_size=_ro_view(np.reshape(paths.object_size, (-1, 3))),
-        object_axis=_ro_view(paths.object_axis, i64),
-        object_sign=_ro_view(paths.object_sign, i64),
-        object_active=_ro_view(paths.object_active, np.bool_),
+        objects=tuple(_ro_view(np.reshape(getattr(paths, f"object_{name}"), shape), dtype)
+                      for name, dtype, shape in OBJECT_FIELDS),
         moving_point=_ro_view(mv_point, i64),
         moving_position=_ro_view(np.reshape(mv_pos, (-1, 3))),
         moving_rotation=_ro_view(np.reshape(mv_rot, (-1, 3, 3))),
@@ -323,11 +316,9 @@ class OsimWrappedPathSet(AbstractPathSet):
                 sub = OsimWrappedPathSet(
                     muscles=self.muscles[g], points=tuple(self.points[r] for r in g),
                     wraps=tuple(self.wraps[r] for r in g),
-                    methods=tuple(self.methods[r] for r in g), object_kind=self.object_kind,
-                    object_segment=self.object_segment, object_rotation=self.object_rotation,
-                    object_translation=self.object_translation, object_size=self.object_size,
-                    object_axis=self.object_axis, object_sign=self.object_sign,
-                    object_active=self.object_active)
+                    methods=tuple(self.methods[r] for r in g),
+                    **{f"object_{name}": getattr(self, f"object_{name}")
+                       for name, _, _ in OBJECT_FIELDS})
             out.append((_ro_view(g, np.int64), coords, sub))
         object.__setattr__(self, "slider_groups", tuple(out))
 
