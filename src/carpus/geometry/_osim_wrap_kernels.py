@@ -323,7 +323,7 @@ def _within_tangency(ca, co):
     sa2 = 1.0 - ca * ca
     so2 = 1.0 - co * co
     if sa2 > 0.01 and so2 > 0.01:
-        cd = ca * co + math.sqrt(sa2) * math.sqrt(so2)
+        cd = ca * co + math.sqrt(sa2 * so2)  # sin A sin B, one sqrt (within 2 ulp of two)
         if abs(cd - COS_TANGENCY) > 1e-13:
             return cd > COS_TANGENCY
     return abs(math.acos(ca) - math.acos(co)) <= TANGENCY
@@ -343,9 +343,10 @@ def _cos_z(d):
 
 
 @_jit
-def _slide_to_tangency(p, r, w):
-    """(moved, new r): the reference's ``_slide_to_tangency`` (None: moved False)."""
-    if _within_tangency(_cos_z(_sub(r, p)), _cos_z(_sub(w, r))):
+def _slide_to_tangency(p, r, w, ca):
+    """(moved, new r): the reference's ``_slide_to_tangency`` (None: moved False);
+    ``ca`` is ``_cos_z(_sub(r, p))``, kept by the caller while r stays."""
+    if _within_tangency(ca, _cos_z(_sub(w, r))):
         return False, r
     pa = (r[0], r[1], p[2])
     wa = (r[0], r[1], w[2])
@@ -518,6 +519,8 @@ def _cylinder_slide(p1, p2, radius, r1, r2, long_wrap, single):
     ang1 = ang2 = math.nan  # the spiral points' angles and their cos, sin
     c1 = s1 = c2 = s2 = 0.0
     x = rise = 0.0
+    ca1 = _cos_z(_sub(r1, p1))  # the tangency test's cosines of p -> r, while r stays
+    ca2 = _cos_z(_sub(r2, p2))
     for iteration in range(MAX_TANGENCY_ITERATIONS + 1):
         if not (_same_bits(r1[0], key[0]) and _same_bits(r1[1], key[1])
                 and _same_bits(r2[0], key[2]) and _same_bits(r2[1], key[3])):
@@ -535,7 +538,8 @@ def _cylinder_slide(p1, p2, radius, r1, r2, long_wrap, single):
         if not _same_bits(a, ang1):
             ang1, c1, s1 = a, math.cos(a), math.sin(a)
         moved1, new1 = _slide_to_tangency(p1, r1, (c1 * r1[0] - s1 * r1[1],
-                                                   s1 * r1[0] + c1 * r1[1], r1[2] + tt * rise))
+                                                   s1 * r1[0] + c1 * r1[1], r1[2] + tt * rise),
+                                          ca1)
         r1_now = new1 if moved1 else r1
         t2 = 1.0 - tt
         a = sense * t2 * theta
@@ -543,11 +547,15 @@ def _cylinder_slide(p1, p2, radius, r1, r2, long_wrap, single):
             ang2, c2, s2 = a, math.cos(a), math.sin(a)
         moved2, new2 = _slide_to_tangency(p2, r2, (c2 * r1_now[0] - s2 * r1_now[1],
                                                    s2 * r1_now[0] + c2 * r1_now[1],
-                                                   r1_now[2] + t2 * rise))
+                                                   r1_now[2] + t2 * rise), ca2)
         if not moved1 and not moved2:
             break
         r1 = r1_now
-        r2 = new2 if moved2 else r2
+        if moved1:
+            ca1 = _cos_z(_sub(r1, p1))
+        if moved2:
+            r2 = new2
+            ca2 = _cos_z(_sub(r2, p2))
         if stop == MAX_TANGENCY_ITERATIONS:  # (r1, r2) is now the state of step iteration + 1
             lam += 1
             if _same_state(r1, r2, saved1, saved2):  # a period of lam steps
@@ -566,7 +574,7 @@ def _pieces(x, rise):
     ``sqrt(x^2 + rise^2)`` is within 3 ulp of it; where the quotient is farther than
     1e-12 (relative) from an integer, both truncate alike.
     """
-    v = math.sqrt(x * x + rise * rise) / SURFACE_STEP
+    v = math.sqrt(x * x + rise * rise) * (1.0 / SURFACE_STEP)  # within 2 ulp of the quotient
     if v < 1e12:  # also False for NaN
         k = int(v)
         margin = 1e-12 * (v + 1.0)
