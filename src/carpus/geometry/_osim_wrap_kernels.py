@@ -1,7 +1,7 @@
 """Compiled (numba) kernels of :mod:`carpus.geometry.osim_wrap`: OpenSim's wrap rules, batched.
 
 A port of the plain-Python reference in ``osim_wrap`` (``wrap_cylinder``, ``wrap_sphere``,
-``wrap_ellipsoid`` with their helpers, and ``OsimWrappedPathSet._path`` / ``_one`` /
+``wrap_ellipsoid``, ``wrap_torus`` with their helpers, and ``OsimWrappedPathSet._path`` / ``_one`` /
 ``_pulls``: the passes, the first-seen contact cache, the order swap, PathWrap ranges,
 conditional points, inactive objects), over flat float64 arrays and 3-tuples, pose after
 pose. It keeps the reference's operations and their order, so that both give the same
@@ -17,7 +17,8 @@ bits (the tests check it). To that end:
 Where the reference's arithmetic would be slow here, the kernels get the same result
 another way: the ellipsoid's 298-point "fan" runs its Newton searches side by side in
 vectorised loops (:func:`_fan`); the cylinder's tangency slide skips to its 100th step
-once its state repeats exactly (:func:`cylinder`); comparisons of ``x ** 2`` and of two
+once its state repeats exactly, and calls ``atan2``, ``cos`` and ``sin`` only when their
+arguments' bits change (:func:`_cylinder_slide`); comparisons of ``x ** 2`` and of two
 ``acos`` call libm only when a cheaper bound cannot decide them (:func:`_squares_below`,
 :func:`_within_tangency`).
 
