@@ -134,7 +134,8 @@ class OsimWrapArrays:
     condition coordinate (-1: none) and its range with OpenSim's tolerance applied
     (``point_lo``, ``point_hi``), moving-point index (-1: fixed). Wrap arrays: object,
     first and last point (0-based within the muscle), method (:data:`~._osim_wrap_kernels.METHODS`).
-    Object arrays repeat the set's. Moving point ``k`` is flat point ``moving_point[k]``:
+    ``objects``: the set's object arrays (its ``object_*`` fields, kind to active, in the
+    kernels' order: :data:`OBJECT_FIELDS`), C-contiguous and read-only. Moving point ``k`` is flat point ``moving_point[k]``:
     location ``moving_position[k] + moving_rotation[k] @ f(q)``, its functions and
     coordinate indices in ``moving_functions[k]`` / ``moving_coordinates[k]``, each
     coordinate clamped into ``moving_lo[k]``..``moving_hi[k]`` (OpenSim's rule; +-inf:
@@ -154,14 +155,7 @@ class OsimWrapArrays:
     wrap_lo: IntArray
     wrap_hi: IntArray
     wrap_method: IntArray
-    object_kind: IntArray
-    object_segment: IntArray
-    object_rotation: FloatArray
-    object_translation: FloatArray
-    object_size: FloatArray
-    object_axis: IntArray
-    object_sign: IntArray
-    object_active: NDArray[np.bool_]
+    objects: tuple
     moving_point: IntArray
     moving_position: FloatArray
     moving_rotation: FloatArray
@@ -174,9 +168,14 @@ class OsimWrapArrays:
         """The set's arrays in the order :func:`~._osim_wrap_kernels.osim_paths` takes them."""
         return (self.point_start, self.point_segment, self.point_local, self.point_condition,
                 self.point_lo, self.point_hi, self.point_moving, self.wrap_start,
-                self.wrap_object, self.wrap_lo, self.wrap_hi, self.wrap_method, self.object_kind,
-                self.object_segment, self.object_rotation, self.object_translation,
-                self.object_size, self.object_axis, self.object_sign, self.object_active)
+                self.wrap_object, self.wrap_lo, self.wrap_hi, self.wrap_method) + self.objects
+
+
+#: The wrap objects' arrays as the kernels take them: (name after ``object_``, dtype, shape).
+OBJECT_FIELDS = (("kind", np.int64, (-1,)), ("segment", np.int64, (-1,)),
+                 ("rotation", np.float64, (-1, 3, 3)), ("translation", np.float64, (-1, 3)),
+                 ("size", np.float64, (-1, 3)), ("axis", np.int64, (-1,)),
+                 ("sign", np.int64, (-1,)), ("active", np.bool_, (-1,)))
 
 
 def _pack(paths: OsimWrappedPathSet) -> OsimWrapArrays:
@@ -223,14 +222,8 @@ def _pack(paths: OsimWrappedPathSet) -> OsimWrapArrays:
         wrap_lo=_ro_view(w_lo, i64),
         wrap_hi=_ro_view(w_hi, i64),
         wrap_method=_ro_view(w_method, i64),
-        object_kind=_ro_view(paths.object_kind, i64),
-        object_segment=_ro_view(paths.object_segment, i64),
-        object_rotation=_ro_view(np.reshape(paths.object_rotation, (-1, 3, 3))),
-        object_translation=_ro_view(np.reshape(paths.object_translation, (-1, 3))),
-        object_size=_ro_view(np.reshape(paths.object_size, (-1, 3))),
-        object_axis=_ro_view(paths.object_axis, i64),
-        object_sign=_ro_view(paths.object_sign, i64),
-        object_active=_ro_view(paths.object_active, np.bool_),
+        objects=tuple(_ro_view(np.reshape(getattr(paths, f"object_{name}"), shape), dtype)
+                      for name, dtype, shape in OBJECT_FIELDS),
         moving_point=_ro_view(mv_point, i64),
         moving_position=_ro_view(np.reshape(mv_pos, (-1, 3))),
         moving_rotation=_ro_view(np.reshape(mv_rot, (-1, 3, 3))),
@@ -323,11 +316,9 @@ class OsimWrappedPathSet(AbstractPathSet):
                 sub = OsimWrappedPathSet(
                     muscles=self.muscles[g], points=tuple(self.points[r] for r in g),
                     wraps=tuple(self.wraps[r] for r in g),
-                    methods=tuple(self.methods[r] for r in g), object_kind=self.object_kind,
-                    object_segment=self.object_segment, object_rotation=self.object_rotation,
-                    object_translation=self.object_translation, object_size=self.object_size,
-                    object_axis=self.object_axis, object_sign=self.object_sign,
-                    object_active=self.object_active)
+                    methods=tuple(self.methods[r] for r in g),
+                    **{f"object_{name}": getattr(self, f"object_{name}")
+                       for name, _, _ in OBJECT_FIELDS})
             out.append((_ro_view(g, np.int64), coords, sub))
         object.__setattr__(self, "slider_groups", tuple(out))
 
@@ -595,33 +586,38 @@ class OsimWrappedPathSet(AbstractPathSet):
         ar = self.arrays
         n, n_dof = q_all.shape[0], dq_all.shape[-1]
         n_mv = len(ar.moving_point)
-        loc = np.empty((n, n_mv, 3)) if base is None else np.array(base)
-        jac = np.zeros((n if with_jacobian else 1, n_mv, 3, n_dof))
-        for k in (range(n_mv) if only is None else only):
-            f = np.zeros((n, 3))
-            df = np.zeros((n, 3, n_dof))
+        pick = list(range(n_mv)) if only is None else list(only)
+        # the function values (n, n_mv, 3) and their derivatives where the coordinate is
+        # inside its range (0 past it, or without a function or coordinate), evaluated in
+        # numpy; the compiled :func:`~._osim_wrap_kernels.moving_points` assembles them
+        f = np.zeros((n, n_mv, 3))
+        d = np.zeros((n, n_mv, 3))
+        has = np.zeros((n_mv, 3), np.bool_)  # d is a derivative (else the motion is 0)
+        for k in pick:
             for i, (g, c) in enumerate(zip(ar.moving_functions[k], ar.moving_coordinates[k],
                                            strict=True)):
                 if g is None:
                     continue
                 if c >= 0:
                     raw = q_all[:, c]
-                    x = np.clip(raw, ar.moving_lo[k, i], ar.moving_hi[k, i])
+                    lo, hi = ar.moving_lo[k, i], ar.moving_hi[k, i]
+                    x = np.clip(raw, lo, hi)
+                    inside = (raw >= lo) & (raw <= hi)
                     if shift is not None:
-                        x = x + np.where((raw >= ar.moving_lo[k, i]) & (raw <= ar.moving_hi[k, i]),
-                                         shift[:, c], 0.0)
+                        x = x + np.where(inside, shift[:, c], 0.0)
                 else:
                     x = np.zeros(n)
-                f[:, i] = g.value(x)
+                f[:, k, i] = g.value(x)
                 if with_jacobian and c >= 0:  # clamped: no motion past the range
-                    inside = (raw >= ar.moving_lo[k, i]) & (raw <= ar.moving_hi[k, i])
-                    df[:, i] = np.where(inside, g.derivative(x), 0.0)[:, None] * dq_all[:, c]
-            r = ar.moving_rotation[k]
-            for i in range(3):
-                loc[:, k, i] = ar.moving_position[k, i] + (r[i, 0] * f[:, 0] + r[i, 1] * f[:, 1]
-                                                          + r[i, 2] * f[:, 2])
-                if with_jacobian:
-                    jac[:, k, i] = r[i, 0] * df[:, 0] + r[i, 1] * df[:, 1] + r[i, 2] * df[:, 2]
+                    d[:, k, i] = np.where(inside, g.derivative(x), 0.0)
+                    has[k, i] = True
+        chosen = np.zeros(n_mv, np.bool_)
+        chosen[pick] = True
+        loc = np.empty((n, n_mv, 3)) if base is None else np.array(base)
+        jac = np.zeros((n if with_jacobian else 1, n_mv, 3, n_dof))
+        _k.moving_points(ar.moving_position, ar.moving_rotation, ar.moving_coordinates,
+                         has, chosen, f, d, _ro_view(dq_all), with_jacobian,
+                         loc, jac)
         return _ro_view(loc), _ro_view(jac)
 
     def _run_compiled(self, model: Model, q: FloatArray, kin: Kinematics, mode: int,
