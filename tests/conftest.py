@@ -1,5 +1,7 @@
 """Shared fixtures: floating-point errors fail tests; the shared OpenSim data folder; the
-demo, run once per session in a process of its own beside the later tests."""
+demo, run once per session in a process of its own beside the later tests; the
+forward-dynamics core compiled in a process of its own while the tests that do not use it
+run."""
 
 from __future__ import annotations
 
@@ -65,6 +67,41 @@ lines = list(run_demo(out / "demo"))
 #: (``cache=True``), and the demo loads them instead of compiling them a second time.
 DEMO_START_AFTER = 0.6
 
+#: Compiles the forward-dynamics core with every integrator (numba, ``cache=True``) in a
+#: process of its own, started at collection, while this process runs the tests that do
+#: not use the core; those that do run after it (:data:`FORWARD_TESTS`) and find the
+#: kernels on disk. On a fresh checkout the first ``carpus.simulate`` call compiles for
+#: 2-4 minutes (measured: 112 s DP5, 24 s DOP853, 29 s Radau, 10 s semi-implicit Euler on
+#: an idle core); the suite paid that on its one core before.
+_WARM_SCRIPT = """
+import warnings
+import numpy as np
+np.seterr(all="raise", under="ignore")
+warnings.simplefilter("error")
+import carpus
+from carpus.dynamics import integrators as I
+from carpus.dynamics.controls import ConstantControls
+from carpus.models.yao2012_tremor import simulate_yao2012
+model = carpus.load_model("monsabert2018")
+controls = ConstantControls(values={"ECRB": 0.2}, default=0.01)
+for name in I.INTEGRATOR_NAMES:
+    carpus.simulate(model, controls, (0.0, 0.01), settings=I.settings_for(name),
+                    curves="thelen2003")
+simulate_yao2012(t_span=(0.0, 0.01))
+"""
+
+#: Test files (or folders) whose tests run the forward-dynamics core: they run after the
+#: others, once the warm-up process has compiled it.
+FORWARD_TESTS = (
+    "tests/dynamics/", "tests/cli/test_cli_simulate.py", "tests/cli/test_cli_tremor.py",
+    "tests/models/test_yao2012_core.py", "tests/models/test_yao2012_tremor.py",
+    "tests/study/", "tests/docs/", "tests/plot/test_plot_defects.py",
+    "tests/emg/test_emg_controls.py", "tests/muscles/test_curve_registry.py",
+    "tests/fuzz/test_fuzz_study_toml.py", "tests/test_readme_figures.py",
+)
+
+_WARM = pytest.StashKey[tuple[subprocess.Popen, Path, object]]()
+_FIRST_FORWARD = pytest.StashKey[str]()
 _DEMO = pytest.StashKey[tuple[subprocess.Popen, Path, object]]()
 _DEMO_AT = pytest.StashKey[list[int]]()  # [tests finished, tests to finish before the start]
 
@@ -94,9 +131,12 @@ def pytest_collection_modifyitems(session: pytest.Session, config: pytest.Config
     fresh checkout (it compiles the numba kernels that this process compiles too, at the
     same time), 77 s with the kernels cached. Started later it costs its own work only,
     and on a free core it adds nothing to the suite's wall time."""
+    if config.option.collectonly:
+        return
+    _run_forward_tests_last(config, items)
     reads = [item for item in items if "demo_run" in getattr(item, "fixturenames", ())
              or item.get_closest_marker("demo") is not None]
-    if not reads or config.option.collectonly:
+    if not reads:
         return
     later = {id(item) for item in reads}
     items[:] = [item for item in items if id(item) not in later] + reads
@@ -104,6 +144,38 @@ def pytest_collection_modifyitems(session: pytest.Session, config: pytest.Config
     config.stash[_DEMO_AT] = [0, int(DEMO_START_AFTER * before)]
     if config.stash[_DEMO_AT][1] == 0:
         _start_demo(config)
+
+
+def _is_forward(item: pytest.Item) -> bool:
+    path = Path(str(item.path)).resolve().relative_to(REPO).as_posix() \
+        if Path(str(item.path)).resolve().is_relative_to(REPO) else ""
+    return path.startswith(FORWARD_TESTS)
+
+
+def _run_forward_tests_last(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Move the tests of :data:`FORWARD_TESTS` after the others (each group in its own
+    order) and start the warm-up process (:data:`_WARM_SCRIPT`) when both groups exist."""
+    forward = [item for item in items if _is_forward(item)]
+    if not forward or len(forward) == len(items):
+        return
+    moved = {id(item) for item in forward}
+    items[:] = [item for item in items if id(item) not in moved] + forward
+    folder = Path(tempfile.mkdtemp(prefix="carpus-test-warm-"))
+    log = (folder / "warm.log").open("w", encoding="utf-8")
+    proc = subprocess.Popen([sys.executable, "-c", _WARM_SCRIPT], stdout=log,
+                            stderr=subprocess.STDOUT, cwd=folder,
+                            env={**os.environ, "MPLBACKEND": "Agg"})
+    config.stash[_WARM] = (proc, folder, log)
+    config.stash[_FIRST_FORWARD] = forward[0].nodeid
+
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_runtest_setup(item: pytest.Item) -> None:
+    """Before the first forward-dynamics test, wait for the warm-up process: its kernels
+    are then on disk. If it failed, the tests compile them themselves (and fail on their
+    own if the core is broken)."""
+    if item.config.stash.get(_FIRST_FORWARD, None) == item.nodeid:
+        item.config.stash[_WARM][0].wait()
 
 
 @pytest.hookimpl(tryfirst=True)
@@ -118,15 +190,16 @@ def pytest_runtest_teardown(item: pytest.Item, nextitem: pytest.Item | None) -> 
 
 
 def pytest_unconfigure(config: pytest.Config) -> None:
-    started = config.stash.get(_DEMO, None)
-    if started is None:
-        return
-    proc, folder, log = started
-    if proc.poll() is None:  # the session ended before a demo test waited for it
-        proc.kill()
-        proc.wait()
-    log.close()
-    shutil.rmtree(folder, ignore_errors=True)
+    for key in (_DEMO, _WARM):
+        started = config.stash.get(key, None)
+        if started is None:
+            continue
+        proc, folder, log = started
+        if proc.poll() is None:  # the session ended before a test waited for it
+            proc.kill()
+            proc.wait()
+        log.close()
+        shutil.rmtree(folder, ignore_errors=True)
 
 
 @pytest.fixture(scope="session")
