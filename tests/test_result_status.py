@@ -39,8 +39,6 @@ NOT_RESULTS: dict[str, str] = {
     "Model": "a compiled model (an input)",
     "ModelSpec": "a model specification (an input)",
     "WrapCylinderSpec": "a model-specification part (an input)",
-    "ExplicitSettings": "integrator settings (an input)",
-    "ImplicitSettings": "integrator settings (an input)",
     "Motion": "a prescribed motion (an input)",
     "State": "a state of a model (an input or one instant of a result)",
     "SubjectParameters": "EMG-driven model parameters (an input, or what fit() estimates)",
