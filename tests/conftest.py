@@ -147,9 +147,8 @@ def pytest_collection_modifyitems(session: pytest.Session, config: pytest.Config
 
 
 def _is_forward(item: pytest.Item) -> bool:
-    path = Path(str(item.path)).resolve().relative_to(REPO).as_posix() \
-        if Path(str(item.path)).resolve().is_relative_to(REPO) else ""
-    return path.startswith(FORWARD_TESTS)
+    path = Path(str(item.path)).resolve()
+    return path.is_relative_to(REPO) and path.relative_to(REPO).as_posix().startswith(FORWARD_TESTS)
 
 
 def _run_forward_tests_last(config: pytest.Config, items: list[pytest.Item]) -> None:

@@ -405,7 +405,8 @@ def demo_part(output: Path) -> Iterator[str]:
 
     root = Path(output) / "hdemg"
     data = root / "synthetic"
-    for p in synth(data, duration=8.0, n_units=40):
+    duration = 8.0
+    for p in synth(data, duration=duration, n_units=40):
         yield f"wrote {p}"
     dec, files, _ = decompose_file(data / "hdemg.npy", root / "decomposition", iterations=64)
     for p in files:
@@ -422,7 +423,7 @@ def demo_part(output: Path) -> Iterator[str]:
         for p in written:
             yield f"wrote {p}"
     summary = {
-        "recording": "synthetic/hdemg.npy", "duration_s": 8.0,
+        "recording": "synthetic/hdemg.npy", "duration_s": duration,
         "n_units": {g: len(dec.grid_units(g)) for g in dec.grids},
         "n_matched": matched, "score_file": "decomposition/score.csv",
         "torque": torque,

@@ -187,7 +187,8 @@ def _timed(run: Any, duration: float) -> tuple[Any, float, float]:
 
 
 def _method(integrator: str) -> str:
-    """The method that ``--integrator integrator`` runs: "dopri5", "dop853" or "radau5"."""
+    """The method that ``--integrator integrator`` runs: "dopri5", "dop853", "radau5" or
+    "semi_implicit"."""
     from carpus.dynamics.integrators import settings_for
 
     return settings_for(integrator).method
